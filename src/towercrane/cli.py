@@ -8,6 +8,7 @@ is a completed command: its status and message are in ``metrics.json`` and on st
 from __future__ import annotations
 
 import argparse
+import importlib
 import sys
 import time
 from collections.abc import Callable, Sequence
@@ -19,6 +20,11 @@ from .errors import InputError
 
 EXIT_OK = 0
 EXIT_BAD_INPUT = 2
+
+# Modules that add subcommands: each has ``register(subparsers)``, which adds its parsers
+# with ``set_defaults(func=...)``; a func returns the exit status and raises InputError for
+# bad input.  They must import only argparse-level things at module level (keep --help fast).
+_COMMAND_MODULES: tuple[str, ...] = ()
 
 
 class _Parser(argparse.ArgumentParser):
@@ -228,6 +234,8 @@ def make_parser() -> argparse.ArgumentParser:
 
     dflt = sub.add_parser("defaults", help="print the resolved default scenario (every key)")
     dflt.set_defaults(func=cmd_defaults)
+    for module in _COMMAND_MODULES:
+        importlib.import_module(module).register(sub)
     return parser
 
 
