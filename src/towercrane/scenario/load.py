@@ -538,27 +538,32 @@ def apply_overrides(data: dict[str, Any], overrides: Iterable[str]) -> dict[str,
     out = copy.deepcopy(data)
     for text in overrides:
         path, value = parse_override(text)
-        node: Any = out
-        for i, part in enumerate(path[:-1]):
-            nxt = path[i + 1]
-            if isinstance(part, int):
-                if not isinstance(node, list) or part >= len(node):
-                    raise InputError(_dotted(path[: i + 1]), "no such array element", "--set")
-                node = node[part]
-            else:
-                if not isinstance(node, dict):
-                    raise InputError(_dotted(path[: i + 1]), "is not a table", "--set")
-                node = node.setdefault(part, [] if isinstance(nxt, int) else {})
-        last = path[-1]
-        if isinstance(last, int):
-            if not isinstance(node, list) or last >= len(node):
-                raise InputError(_dotted(path), "no such array element", "--set")
-            node[last] = value
-        elif isinstance(node, dict):
-            node[last] = value
-        else:
-            raise InputError(_dotted(path), "is not a table", "--set")
+        set_path(out, path, value, "--set")
     return out
+
+
+def set_path(data: dict[str, Any], path: list[str | int], value: Any, source: str) -> None:
+    """Set ``data[path] = value`` in place, creating tables as ``--set`` does."""
+    node: Any = data
+    for i, part in enumerate(path[:-1]):
+        nxt = path[i + 1]
+        if isinstance(part, int):
+            if not isinstance(node, list) or part >= len(node):
+                raise InputError(_dotted(path[: i + 1]), "no such array element", source)
+            node = node[part]
+        else:
+            if not isinstance(node, dict):
+                raise InputError(_dotted(path[: i + 1]), "is not a table", source)
+            node = node.setdefault(part, [] if isinstance(nxt, int) else {})
+    last = path[-1]
+    if isinstance(last, int):
+        if not isinstance(node, list) or last >= len(node):
+            raise InputError(_dotted(path), "no such array element", source)
+        node[last] = value
+    elif isinstance(node, dict):
+        node[last] = value
+    else:
+        raise InputError(_dotted(path), "is not a table", source)
 
 
 def _dotted(path: list[str | int]) -> str:
