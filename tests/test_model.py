@@ -147,10 +147,20 @@ def test_solvers_match_numpy(solver):
         np.testing.assert_allclose(out, np.linalg.solve(M, b), rtol=1e-9, atol=1e-12)
 
 
+def test_crane_inverse_matches_numpy_inverse():
+    for _ in range(50):
+        q, _, p = random_state(rng)
+        M = M_of(q, p)
+        out = np.empty(25)
+        assert kernels.crane_inverse(M, out)
+        np.testing.assert_allclose(out.reshape(5, 5), np.linalg.inv(M), rtol=1e-9, atol=1e-12)
+
+
 def test_solver_refuses_indefinite_matrix():
     M = np.eye(5)
     M[3, 3] = 0.0
     assert not kernels.crane_solve(M, np.ones(5), np.empty(5))
+    assert not kernels.crane_inverse(M, np.empty(25))
     assert not kernels.cholesky_solve(M, np.ones(5), np.empty((5, 5)), np.empty(5))
 
 

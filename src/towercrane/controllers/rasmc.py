@@ -29,19 +29,14 @@ from ..model.affine import affine_terms
 from .base import IO_U, IO_Y, IO_Z, Controller
 from .sliding import (
     N_SCRATCH,
-    SC_A,
-    SC_B,
-    SC_COL,
     SC_E,
     SC_ED,
     SC_GAMMA,
     SC_H,
-    SC_L,
     SC_M,
     SC_MINV,
     SC_RDD,
     SC_S,
-    SC_UNIT,
     SC_V,
     SC_X,
     pinv_apply,
@@ -223,7 +218,7 @@ class RASMC(Controller):
 def rasmc_eval(cp: np.ndarray, io: np.ndarray) -> None:
     sc = io[SCR : SCR + N_SCRATCH]
     M = sc[SC_M : SC_M + 25].reshape((5, 5))
-    Minv = sc[SC_MINV : SC_MINV + 25].reshape((5, 5))
+    Minv = sc[SC_MINV : SC_MINV + 25]
     h = sc[SC_H : SC_H + 5]
     gam = sc[SC_GAMMA : SC_GAMMA + 5]
     e = sc[SC_E : SC_E + 5]
@@ -246,8 +241,6 @@ def rasmc_eval(cp: np.ndarray, io: np.ndarray) -> None:
         Minv,
         h,
         gam,
-        sc[SC_UNIT : SC_UNIT + 5],
-        sc[SC_COL : SC_COL + 5],
     )
     for i in range(5):
         k = cp[P_K + i]
@@ -259,20 +252,13 @@ def rasmc_eval(cp: np.ndarray, io: np.ndarray) -> None:
     for i in range(5):
         md = 0.0  # (M^-1 D_hat)_i
         for j in range(5):
-            md += Minv[i, j] * io[Z_D + j]
+            md += Minv[5 * i + j] * io[Z_D + j]
         # (28): reaching law -I S - H tanh(S), minus the disturbance estimate
         v[i] = -cp[P_MU + i] * S[i] - cp[P_GAM + i] * switch(S[i], sign) - md
         if full:  # (24): the terms (28) drops
             k = cp[P_K + i]
             v[i] += -gam[i] + rdd[i] - k * io[ZD + i] * e[i] - k * io[Z_LAM + i] * ed[i]
-    pinv_apply(
-        Minv,
-        v,
-        sc[SC_A : SC_A + 9].reshape((3, 3)),
-        sc[SC_L : SC_L + 9].reshape((3, 3)),
-        sc[SC_B : SC_B + 3],
-        x,
-    )
+    pinv_apply(Minv, v, x)
     c12 = math.cos(q[3]) * math.cos(q[4])
     g = cp[P_NOM + 3]
     epsf = cp[P_EPSF]
@@ -285,7 +271,7 @@ def rasmc_eval(cp: np.ndarray, io: np.ndarray) -> None:
         io[IO_U + j] = u
         phis = 0.0  # (Phi^T S)_j
         for i in range(5):
-            phis += Minv[i, j] * S[i]
+            phis += Minv[5 * i + j] * S[i]
         adapt_f = cp[P_ADAPT + 1] != 0.0
         io[ZD + 5 + j] = -v1 * phis / cp[P_PHI1 + j] if adapt_f else 0.0  # (29)
         io[ZD + 8 + j] = -v2 * phis / cp[P_PHI2 + j] if adapt_f else 0.0  # (30)
@@ -296,7 +282,7 @@ def rasmc_eval(cp: np.ndarray, io: np.ndarray) -> None:
     for i in range(5):
         ms = 0.0  # ((M^-1)^T S)_i, M symmetric
         for j in range(5):
-            ms += Minv[j, i] * S[j]
+            ms += Minv[5 * j + i] * S[j]
         io[ZD + 11 + i] = ms / cp[P_PHID + i] if cp[P_ADAPT + 2] != 0.0 else 0.0  # (31)
     for i in range(5):
         io[SIG + i] = S[i]

@@ -19,19 +19,14 @@ from ..model.affine import affine_terms
 from .base import IO_U, IO_Y, IO_Z, Controller
 from .sliding import (
     N_SCRATCH,
-    SC_A,
-    SC_B,
-    SC_COL,
     SC_E,
     SC_ED,
     SC_GAMMA,
     SC_H,
-    SC_L,
     SC_M,
     SC_MINV,
     SC_RDD,
     SC_S,
-    SC_UNIT,
     SC_V,
     SC_X,
     pinv_apply,
@@ -89,7 +84,7 @@ class SMC(Controller):
 def smc_eval(cp: np.ndarray, io: np.ndarray) -> None:
     sc = io[SCR : SCR + N_SCRATCH]
     M = sc[SC_M : SC_M + 25].reshape((5, 5))
-    Minv = sc[SC_MINV : SC_MINV + 25].reshape((5, 5))
+    Minv = sc[SC_MINV : SC_MINV + 25]
     gam = sc[SC_GAMMA : SC_GAMMA + 5]
     e = sc[SC_E : SC_E + 5]
     ed = sc[SC_ED : SC_ED + 5]
@@ -106,22 +101,13 @@ def smc_eval(cp: np.ndarray, io: np.ndarray) -> None:
         Minv,
         sc[SC_H : SC_H + 5],
         gam,
-        sc[SC_UNIT : SC_UNIT + 5],
-        sc[SC_COL : SC_COL + 5],
     )
     for i in range(5):
         zeta = cp[4 + i]
         S[i] = ed[i] + zeta * e[i]
         # (47)
         v[i] = -gam[i] + rdd[i] - zeta * ed[i] - cp[9 + i] * S[i] - cp[14 + i] * np.tanh(S[i])
-    pinv_apply(
-        Minv,
-        v,
-        sc[SC_A : SC_A + 9].reshape((3, 3)),
-        sc[SC_L : SC_L + 9].reshape((3, 3)),
-        sc[SC_B : SC_B + 3],
-        x,
-    )
+    pinv_apply(Minv, v, x)
     for j in range(3):
         io[IO_U + j] = x[j]
     for i in range(5):

@@ -17,11 +17,11 @@ import math
 import numpy as np
 
 from .._jit import kernel
-from .kernels import crane_solve, mass_and_bias
+from .kernels import crane_inverse, mass_and_bias
 from .params import PlantParams
 
 
-@kernel
+@kernel(inline=True)
 def affine_terms(
     q: np.ndarray,
     qd: np.ndarray,
@@ -30,28 +30,21 @@ def affine_terms(
     Minv: np.ndarray,
     h: np.ndarray,
     gamma: np.ndarray,
-    unit: np.ndarray,
-    col: np.ndarray,
 ) -> bool:
-    """Fill ``M``, ``Minv`` (5, 5) and ``gamma`` (5,) at ``(q, qd)``; ``Phi`` is ``Minv[:, :3]``.
+    """Fill ``M`` (5, 5), flat ``Minv`` (25,) and ``gamma`` (5,) at ``(q, qd)``.
 
-    ``h``, ``unit`` and ``col`` are (5,) scratch.  Returns False if M is not positive definite.
+    ``Minv[5 i + j]`` is entry ``(i, j)`` of ``M^-1``; ``Phi`` is its first three columns.
+    Flat, because a (5, 5) view of the controllers' 1-D scratch costs a runtime reshape on
+    every evaluation.  ``h`` is (5,) scratch.  Returns False if M is not positive definite.
     """
     mass_and_bias(q, qd, p, M, h)
     # (11): take the hoist's gravity -m g C1 C2 out of the bias; it is G_c, compensated apart
     h[2] += p[0] * p[3] * math.cos(q[3]) * math.cos(q[4])
-    ok = True
-    for j in range(5):
-        for i in range(5):
-            unit[i] = 0.0
-        unit[j] = 1.0
-        ok = crane_solve(M, unit, col) and ok
-        for i in range(5):
-            Minv[i, j] = col[i]
+    ok = crane_inverse(M, Minv)
     for i in range(5):
         s = 0.0
         for j in range(5):
-            s += Minv[i, j] * h[j]
+            s += Minv[5 * i + j] * h[j]
         gamma[i] = -s
     return ok
 
@@ -62,11 +55,10 @@ def affine_form(
     """``(Gamma (5,), Phi (5, 3))`` of (12) at one state."""
     params = params or PlantParams()
     M = np.empty((5, 5))
-    Minv = np.empty((5, 5))
+    Minv = np.empty(25)
     gamma = np.empty(5)
-    scratch = [np.empty(5) for _ in range(3)]
     q = np.ascontiguousarray(q, dtype=np.float64)
     qd = np.ascontiguousarray(qd, dtype=np.float64)
-    if not affine_terms(q, qd, params.to_array(), M, Minv, scratch[0], gamma, *scratch[1:]):
+    if not affine_terms(q, qd, params.to_array(), M, Minv, np.empty(5), gamma):
         raise ValueError("mass matrix not positive definite at this state")
-    return gamma, Minv[:, :3].copy()
+    return gamma, Minv.reshape(5, 5)[:, :3].copy()

@@ -102,6 +102,73 @@ def crane_solve(M: np.ndarray, b: np.ndarray, out: np.ndarray) -> bool:
 
 
 @kernel(inline=True)
+def crane_inverse(M: np.ndarray, out: np.ndarray) -> bool:
+    """``M^-1`` by the same block elimination as :func:`crane_solve`, into flat ``out`` (25,).
+
+    With ``A = M[:2, :2]``, ``B = M[:2, 2:]``, diagonal ``D = M[2:, 2:]`` and the Schur
+    complement ``S = A - B D^-1 B^T``::
+
+        M^-1 = [[ S^-1,              -S^-1 B D^-1                 ],
+                [ -D^-1 B^T S^-1,    D^-1 + D^-1 B^T S^-1 B D^-1  ]]
+
+    ``out[5 i + j]`` is entry ``(i, j)``.  About a fifth of the cost of five solves with unit
+    vectors.  Returns False unless M is numerically positive definite.
+    """
+    d2 = M[2, 2]
+    d3 = M[3, 3]
+    d4 = M[4, 4]
+    if not (d2 > 0.0 and d3 > 0.0 and d4 > 0.0):
+        return False
+    i2 = 1.0 / d2
+    i3 = 1.0 / d3
+    i4 = 1.0 / d4
+    s00 = M[0, 0] - M[0, 2] * M[0, 2] * i2 - M[0, 3] * M[0, 3] * i3 - M[0, 4] * M[0, 4] * i4
+    s01 = M[0, 1] - M[0, 2] * M[1, 2] * i2 - M[0, 3] * M[1, 3] * i3 - M[0, 4] * M[1, 4] * i4
+    s11 = M[1, 1] - M[1, 2] * M[1, 2] * i2 - M[1, 3] * M[1, 3] * i3 - M[1, 4] * M[1, 4] * i4
+    det = s00 * s11 - s01 * s01
+    if not (s00 > 0.0 and det > 0.0):
+        return False
+    idet = 1.0 / det
+    t00 = s11 * idet  # S^-1
+    t01 = -s01 * idet
+    t11 = s00 * idet
+    out[0] = t00
+    out[1] = t01
+    out[5] = t01
+    out[6] = t11
+    # W = B D^-1 (2 x 3): row a, column c is M[a, 2 + c] / M[2 + c, 2 + c]
+    w00 = M[0, 2] * i2
+    w01 = M[0, 3] * i3
+    w02 = M[0, 4] * i4
+    w10 = M[1, 2] * i2
+    w11 = M[1, 3] * i3
+    w12 = M[1, 4] * i4
+    # upper right block -S^-1 W, and its transpose below
+    for c in range(3):
+        wa = w00 if c == 0 else (w01 if c == 1 else w02)
+        wb = w10 if c == 0 else (w11 if c == 1 else w12)
+        u0 = -(t00 * wa + t01 * wb)
+        u1 = -(t01 * wa + t11 * wb)
+        out[2 + c] = u0
+        out[7 + c] = u1
+        out[5 * (2 + c)] = u0
+        out[5 * (2 + c) + 1] = u1
+    # lower right block D^-1 + W^T S^-1 W
+    for c in range(3):
+        wa = w00 if c == 0 else (w01 if c == 1 else w02)
+        wb = w10 if c == 0 else (w11 if c == 1 else w12)
+        for e in range(c, 3):
+            xa = w00 if e == 0 else (w01 if e == 1 else w02)
+            xb = w10 if e == 0 else (w11 if e == 1 else w12)
+            v = wa * (t00 * xa + t01 * xb) + wb * (t01 * xa + t11 * xb)
+            if e == c:
+                v += i2 if c == 0 else (i3 if c == 1 else i4)
+            out[5 * (2 + c) + 2 + e] = v
+            out[5 * (2 + e) + 2 + c] = v
+    return True
+
+
+@kernel(inline=True)
 def friction(qd: np.ndarray, fr: np.ndarray, out: np.ndarray) -> None:
     """Friction on the actuated axes: (9) with an optional Stribeck breakaway peak.
 
