@@ -2,6 +2,10 @@
 
 The engine calls only :func:`controller_eval`; a new controller adds its kernel here and
 its class to :data:`towercrane.controllers.REGISTRY`.
+
+A ``kind`` of ``RESIDUAL_OFFSET + k`` evaluates kind ``k`` and adds the last three entries
+of ``cp`` to its output (:mod:`towercrane.controllers.residual`): one branch after the
+base kernels rather than a second copy of each, so the engine compiles no more kernels.
 """
 
 from __future__ import annotations
@@ -10,11 +14,13 @@ import numpy as np
 
 from .._jit import kernel
 from .asrc import asrc_eval
+from .base import IO_U
 from .lqr import lqr_eval
 from .none import none_eval
 from .pd import pd_eval
 from .rasmc import rasmc_eval
 from .replay import replay_eval
+from .residual import RESIDUAL_OFFSET
 from .smc import smc_eval
 
 
@@ -25,17 +31,22 @@ def controller_eval(
     io: np.ndarray,
 ) -> None:
     """Evaluate controller ``kind`` on its ``io`` array (see :mod:`towercrane.controllers.base`)."""
-    if kind == 1:
+    base = kind - RESIDUAL_OFFSET if kind >= RESIDUAL_OFFSET else kind
+    if base == 1:
         replay_eval(cp, io)
-    elif kind == 2:
+    elif base == 2:
         pd_eval(cp, io)
-    elif kind == 3:
+    elif base == 3:
         rasmc_eval(cp, io)
-    elif kind == 4:
+    elif base == 4:
         smc_eval(cp, io)
-    elif kind == 5:
+    elif base == 5:
         lqr_eval(cp, io)
-    elif kind == 6:
+    elif base == 6:
         asrc_eval(cp, io)
     else:
         none_eval(cp, io)
+    if kind >= RESIDUAL_OFFSET:
+        n = cp.shape[0]
+        for i in range(3):
+            io[IO_U + i] += cp[n - 3 + i]
