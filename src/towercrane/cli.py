@@ -24,7 +24,7 @@ EXIT_BAD_INPUT = 2
 # Modules that add subcommands: each has ``register(subparsers)``, which adds its parsers
 # with ``set_defaults(func=...)``; a func returns the exit status and raises InputError for
 # bad input.  They must import only argparse-level things at module level (keep --help fast).
-_COMMAND_MODULES: tuple[str, ...] = ()
+_COMMAND_MODULES: tuple[str, ...] = ("towercrane.sweep.cli",)
 
 
 class _Parser(argparse.ArgumentParser):

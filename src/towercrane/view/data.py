@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import math
 import tomllib
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -26,6 +26,19 @@ U_NAMES = ("T", "Fx", "Fl")
 TRAJECTORY_FILES = ("trajectory.csv", "trajectory_10ms.csv")
 # 50 frames per second of simulated time: smooth playback, and a 15 s run stays ~100 kB.
 DEFAULT_FPS = 50.0
+# Colour-blind-safe (Okabe-Ito) colours, one per run, in order.
+COLORS = (
+    "#0072B2",
+    "#D55E00",
+    "#009E73",
+    "#CC79A7",
+    "#E69F00",
+    "#56B4E9",
+    "#F0E442",
+    "#000000",
+)
+TOWER_TOP = 0.35  # [m] above the jib: where the jib's ties meet; only drawn
+COUNTER_JIB = 0.3  # counter-jib length as a fraction of the jib's
 
 
 @dataclass(frozen=True, eq=False)
@@ -127,6 +140,37 @@ class ViewRun:
         return replace(self, t=self.t[idx], q=self.q[idx], u=self.u[idx], reference=ref)
 
 
+def scene_geometry(runs: Sequence[ViewRun]) -> dict[str, float]:
+    """Jib length, ground depth and scene box shared by every run, so cranes line up."""
+    x_all = np.concatenate([np.abs(r.q[:, 1]) for r in runs])
+    l_all = np.concatenate([r.q[:, 2] for r in runs])
+    x_max = [r.x_max for r in runs if r.x_max is not None]
+    jib = max([float(np.nanmax(x_all)) * 1.1, *x_max, 0.2])
+    depth = max(float(np.nanmax(l_all)) * 1.25, 0.5)
+    pts = [np.zeros((1, 3))]
+    for r in runs:
+        a = r.q[:, 0]
+        tip = np.column_stack([jib * np.cos(a), jib * np.sin(a), np.zeros_like(a)])
+        pts += [r.payload(), tip, -COUNTER_JIB * tip]
+        tp = r.target_position()
+        if tp is not None:
+            pts.append(tp[None, :])
+    allp = np.concatenate(pts)
+    allp = allp[np.all(np.isfinite(allp), axis=1)]
+    lo, hi = allp.min(axis=0), allp.max(axis=0)
+    margin = 0.08 * float(np.max(hi - lo))
+    return {
+        "jib": jib,
+        "depth": depth,
+        "x0": float(lo[0]) - margin,
+        "x1": float(hi[0]) + margin,
+        "y0": float(lo[1]) - margin,
+        "y1": float(hi[1]) + margin,
+        "z0": -depth,
+        "z1": TOWER_TOP + margin,
+    }
+
+
 def payload_positions(q: np.ndarray) -> np.ndarray:
     """Payload positions for rows ``alpha, x, l, theta1, theta2``, shape (N, 3).
 
@@ -210,7 +254,9 @@ def load_view_run(folder: Path, name: str | None = None) -> ViewRun:
     """
     folder = Path(folder)
     if not folder.is_dir():
-        raise InputError("DIR", "no such folder; give a run folder written by simulate", str(folder))
+        raise InputError(
+            "DIR", "no such folder; give a run folder written by simulate", str(folder)
+        )
     path = find_trajectory(folder)
     if path is None:
         raise InputError(

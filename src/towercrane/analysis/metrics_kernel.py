@@ -1,0 +1,107 @@
+"""The metrics of :func:`towercrane.analysis.metrics.table2_row`, compiled, for batched runs.
+
+A sweep computes these for every run right after it is simulated, in the same compiled
+loop, so no trajectory has to leave the worker.  The numpy functions in
+:mod:`~towercrane.analysis.metrics` stay the definition; a test checks that this kernel
+gives the same numbers (to rounding: numpy sums pairwise, this kernel in order).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .._jit import kernel
+from .metrics import HOLD, SETTLING_BAND
+
+METRIC_NAMES: tuple[str, ...] = (
+    "t_r_alpha",
+    "t_r_x",
+    "t_r_l",
+    "t_c_alpha",
+    "t_c_x",
+    "t_c_l",
+    "e_s_alpha_deg",
+    "e_s_x_m",
+    "e_s_l_m",
+    "theta1m_deg",
+    "theta2m_deg",
+    "theta1_residual_deg",
+    "theta2_residual_deg",
+    "overshoot_alpha_deg",
+    "overshoot_x_m",
+    "overshoot_l_m",
+    *(f"{u}_{m}" for u in ("T", "Fx", "Fl") for m in ("peak", "rms", "effort", "chattering")),
+)
+N_METRICS = len(METRIC_NAMES)
+_DEG = 180.0 / math.pi
+
+
+@kernel
+def _settling(dt: float, m: int, y: np.ndarray, col: int, final: float, band: float) -> float:
+    """:func:`~towercrane.analysis.metrics.settling_time` on column ``col`` of ``y[:m]``."""
+    last = -1
+    for k in range(m - 1, -1, -1):
+        if abs(y[k, col] - final) > band:
+            last = k
+            break
+    if last < 0:
+        return 0.0
+    if last + 1 >= m:
+        return math.nan
+    return (last + 1) * dt
+
+
+@kernel
+def table2_metrics(
+    dt: float,
+    m: int,
+    x: np.ndarray,
+    u: np.ndarray,
+    targets: np.ndarray,
+    starts: np.ndarray,
+    ref_end: float,
+    row: np.ndarray,
+) -> None:
+    """Fill ``row`` (:data:`N_METRICS`) from the first ``m`` samples (``t_k = k dt``)."""
+    t_end = (m - 1) * dt
+    for i in range(3):
+        move = abs(targets[i] - starts[i])
+        band = SETTLING_BAND * move if move > 0 else SETTLING_BAND
+        row[i] = _settling(dt, m, x, i, targets[i], band)  # t_r
+        peak = 0.0
+        sq = 0.0
+        tv = 0.0
+        for k in range(m):
+            a = abs(u[k, i])
+            peak = max(peak, a)
+            if k > 0:
+                sq += 0.5 * dt * (u[k - 1, i] * u[k - 1, i] + u[k, i] * u[k, i])
+                tv += abs(u[k, i] - u[k - 1, i])
+        ts = _settling(dt, m, u, i, u[m - 1, i], SETTLING_BAND * max(peak, 1e-12))
+        row[3 + i] = ts if ts <= t_end - HOLD else math.nan  # t_c
+        es = abs(x[m - 1, i] - targets[i])
+        row[6 + i] = es * _DEG if i == 0 else es
+        d = 1.0 if targets[i] >= starts[i] else -1.0
+        ov = 0.0
+        for k in range(m):
+            ov = max(ov, d * (x[k, i] - targets[i]))
+        row[13 + i] = ov * _DEG if i == 0 else ov
+        row[16 + 4 * i] = peak
+        if t_end > 0.0:
+            row[17 + 4 * i] = math.sqrt(sq / t_end)
+        else:
+            row[17 + 4 * i] = math.sqrt(u[0, i] * u[0, i])
+        row[18 + 4 * i] = sq
+        row[19 + 4 * i] = tv
+    for j in range(2):
+        big = 0.0
+        late = -math.inf
+        for k in range(m):
+            a = abs(x[k, 3 + j])
+            big = max(big, a)
+            if k * dt >= ref_end - 1e-12:
+                late = max(late, a)
+        row[9 + j] = big * _DEG
+        row[11 + j] = late * _DEG if late > -math.inf else math.nan

@@ -1,0 +1,372 @@
+"""``TowerCraneEnv``: the tower crane as a Gymnasium environment, stepped by the compiled engine."""
+
+from __future__ import annotations
+
+import copy
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+import gymnasium
+import numpy as np
+from gymnasium import spaces
+
+from .._validate import nonnegative, positive
+from ..controllers import REGISTRY
+from ..controllers.residual import ResidualController
+from ..engine import rk4
+from ..engine.events import collect
+from ..engine.simulate import _STATUS, _arrays
+from ..engine.system import CraneSystem
+from ..errors import InputError
+from ..model.devices import INPUT_NAMES, STATE_NAMES
+from ..scenario.load import Scenario, build, read_toml
+from ..scenario.vary import Vary
+from ._kernels import N_OBS, observe
+
+DEFAULT_SCENARIO = Path(__file__).resolve().parents[1] / "scenarios" / "gym" / "tower_crane_v0.toml"
+"""The scenario used when ``scenario`` is not given."""
+
+REWARD_WEIGHTS: dict[str, float] = {"tracking": 1.0, "swing": 1.0, "effort": 0.01, "stop": 10.0}
+"""Default reward weights (see :class:`TowerCraneEnv`)."""
+
+DEFAULT_CONTROL_DT = 0.01
+OBSERVATION_NAMES = (
+    *(f"y_{n}" for n in STATE_NAMES),
+    *(f"r_{a}" for a in ("alpha", "x", "l")),
+    *(f"r_{a}_dot" for a in ("alpha", "x", "l")),
+    *(f"r_{a}_ddot" for a in ("alpha", "x", "l")),
+)
+# Finite bounds that hold every finite state in practice (the engine stops on diverging
+# speeds and non-finite values): infinite ones make check_env warn, and float32's range
+# keeps Box.sample() working.
+_OBS_BOUND = float(np.finfo(np.float32).max)
+
+
+def _read_scenario(
+    scenario: str | Path | Mapping[str, Any] | None,
+) -> tuple[dict[str, Any], str, Path | None]:
+    """The raw scenario document, its source name and the folder relative paths start from."""
+    if scenario is None:
+        return read_toml(DEFAULT_SCENARIO), str(DEFAULT_SCENARIO), DEFAULT_SCENARIO.parent
+    if isinstance(scenario, str | Path):
+        path = Path(scenario)
+        return read_toml(path), str(path), path.resolve().parent
+    if isinstance(scenario, Mapping):
+        return copy.deepcopy(dict(scenario)), "<dict>", None
+    raise InputError(
+        "scenario", f"must be a path or a scenario table (dict), got {type(scenario).__name__}"
+    )
+
+
+def _weights(table: Any, source: str) -> dict[str, float]:
+    if table is None:
+        return {}
+    if not isinstance(table, Mapping):
+        raise InputError("reward", "must be a table of weights", source)
+    out = {}
+    for key, value in table.items():
+        if key not in REWARD_WEIGHTS:
+            allowed = ", ".join(REWARD_WEIGHTS)
+            raise InputError(f"reward.{key}", f"unknown key; allowed: {allowed}", source)
+        try:
+            out[key] = nonnegative(f"reward.{key}", value)
+        except InputError as err:
+            raise err.with_source(source) from None
+    return out
+
+
+def _uses_seed(system: CraneSystem) -> bool:
+    """True when the scenario's ``seed`` changes the run (noise or gusts are on)."""
+    return (
+        system.sensor.noisy
+        or any(p.kind == "noise" for p in system.disturbance.parts)
+        or (system.wind.enabled and system.wind.gust_rms > 0)
+    )
+
+
+class TowerCraneEnv(gymnasium.Env[np.ndarray, np.ndarray]):
+    """The 5-DOF tower crane of a scenario file as a Gymnasium environment.
+
+    One :meth:`step` advances the compiled RK4 engine (:func:`towercrane.engine.rk4.run_rk4`)
+    over ``control_dt``; between steps the engine keeps its state, so an episode with a
+    zero residual is the same computation as :func:`towercrane.engine.simulate`.
+
+    Parameters
+    ----------
+    scenario
+        A scenario file, a scenario document (the dict a TOML file reads as), or ``None``
+        for ``scenarios/gym/tower_crane_v0.toml`` (the paper's task with actuator limits).
+        Two extra top-level tables are read and removed before the scenario is built:
+        ``[vary]`` (see below) and ``[reward]`` (weights, see below).
+    base_controller
+        ``None``: the action is the drive command ``[T, Fx, Fl]`` (N m, N, N).  A
+        controller kind (``"rasmc"``, ``"pd"``, ``"lqr"``, ...): the action is a residual
+        added to that controller's command, before saturation and rate limits.  The
+        controller's options are the scenario's ``[controller]`` table when its ``kind``
+        is this one, its defaults otherwise.
+    control_dt
+        Time per step [s], a whole multiple of the scenario's ``dt``.  Default: the
+        scenario's ``control_dt`` in ``mode = "sampled"`` (the base controller then samples
+        at the same instants as the agent), 10 ms in continuous mode (the base controller
+        runs at every RK4 stage and the action is held over the step).
+    vary
+        A ``[vary]`` table (:mod:`towercrane.scenario.vary` syntax) used instead of the
+        scenario's own.  Every :meth:`reset` draws all its keys (one value of each grid)
+        from the environment's generator.
+    reward
+        Reward weights, over the scenario's ``[reward]`` table, over
+        :data:`REWARD_WEIGHTS`.
+    action_limit
+        Bounds ``[T, Fx, Fl]`` of the action Box; default the scenario's actuator
+        saturation ``[T_max, Fx_max, Fl_max]``, which must then be finite.
+    normalize_actions
+        Actions in ``[-1, 1]^3``, scaled by the bounds (what most RL libraries expect).
+    reseed
+        Each reset sets the scenario's ``seed`` from the environment's generator, so sensor
+        noise, noise disturbances and gusts differ per episode and follow
+        ``reset(seed=...)``.  ``False`` keeps the file's seed.  Seeds given explicitly in
+        the file (``sensor.seed``, ``wind.seed``, a part's ``seed``) win either way.
+
+    Notes
+    -----
+    *Action*: a Box of shape (3,), ``[T, Fx, Fl]`` or their residuals, bounded by
+    ``action_limit``; values outside are clipped to it.  The actuator's saturation and rate
+    limits still act on the sum.
+
+    *Observation*: 19 floats, :data:`OBSERVATION_NAMES`: the measured state ``[q (5),
+    qd (5)]`` through the scenario's sensor model (noise, quantization, delay; SI, rad) at
+    the current sample, then the reference ``[r, r_dot, r_ddot]`` of ``(alpha, x, l)``.
+
+    *Reward* of a step that ends at sample ``k`` after ``h`` seconds::
+
+        -h (w_tracking |q_a - r|^2 + w_swing (theta1^2 + theta2^2) + w_effort |u / u_lim|^2)
+        - w_stop  (only on the step that terminates)
+
+    with ``q_a = [alpha, x, l]`` and the swing angles the *true* state at ``k`` (rad, m),
+    ``u`` the input applied at the start of the step (after saturation) and ``u_lim`` the
+    action bounds.  The return of an episode is thus a time integral that does not depend
+    on ``control_dt``.
+
+    *Episode end*: ``terminated`` when the engine stops the run (a limit configured to
+    ``stop`` in ``[events]``, a non-finite state, the rope or swing domain), checked as
+    :func:`~towercrane.engine.simulate` does: at the start of each integration step, with
+    the input applied there; ``truncated`` at the scenario's ``duration``.  A limit
+    crossed in the last integration step of a step is therefore reported by the next
+    step, which then takes no time (the run ends at the sample where it was seen).  The final
+    ``info`` has ``status`` and ``events`` (the limits crossed, as in ``metrics.json``).
+
+    *Determinism*: ``reset(seed=s)`` followed by the same actions gives bit-identical
+    observations and rewards.
+    """
+
+    metadata: dict[str, Any] = {"render_modes": []}  # noqa: RUF012 (gymnasium's API)
+
+    def __init__(
+        self,
+        scenario: str | Path | Mapping[str, Any] | None = None,
+        *,
+        base_controller: str | None = None,
+        control_dt: float | None = None,
+        vary: Mapping[str, Any] | None = None,
+        reward: Mapping[str, float] | None = None,
+        action_limit: Sequence[float] | None = None,
+        normalize_actions: bool = False,
+        reseed: bool = True,
+        render_mode: str | None = None,
+    ) -> None:
+        if render_mode is not None:
+            raise InputError("render_mode", "the environment does not render; leave it None")
+        doc, source, base_dir = _read_scenario(scenario)
+        file_vary = doc.pop("vary", None)
+        file_reward = doc.pop("reward", None)
+        self._source = source
+        self._base_dir = base_dir
+        self._vary = Vary.from_table(vary if vary is not None else file_vary, source)
+        w = {**REWARD_WEIGHTS, **_weights(file_reward, source), **_weights(reward, "reward=")}
+        self.reward_weights: dict[str, float] = w
+        self._weights = np.array([w["tracking"], w["swing"], w["effort"]])
+        self._stop_penalty = w["stop"]
+
+        table = doc.get("controller", {})
+        if not isinstance(table, dict):
+            raise InputError("controller", "must be a table", source)
+        if base_controller is None:
+            doc["controller"] = {"kind": "none"}
+        elif base_controller not in REGISTRY:
+            listed = ", ".join(f'"{k}"' for k in REGISTRY)
+            raise InputError("base_controller", f"must be None or one of {listed}")
+        elif table.get("kind", "pd") != base_controller:
+            doc["controller"] = {"kind": base_controller}
+        self.base_controller = base_controller
+        self._doc = doc
+        self._reseed = bool(reseed)
+
+        base = build(doc, source, base_dir)  # refuse a bad scenario now, not at reset
+        self._resolved = base.resolved
+        if base.options.method != "rk4":
+            raise InputError(
+                "method", 'the environment steps the compiled engine: use "rk4"', source
+            )
+        if control_dt is None:
+            sampled = base.options.mode == "sampled"
+            control_dt = base.options.control_dt if sampled else DEFAULT_CONTROL_DT
+        self.control_dt = positive("control_dt", control_dt)
+        replace(base.options, control_dt=self.control_dt)  # a whole multiple of dt?
+
+        if action_limit is None:
+            limit = tuple(base.system.actuator.max_abs)
+            for name, v in zip(INPUT_NAMES, limit, strict=True):
+                if not math.isfinite(v):
+                    raise InputError(
+                        f"actuator.{name}_max",
+                        "the action space needs finite actuator limits; set them or "
+                        "pass action_limit=[T, Fx, Fl]",
+                        source,
+                    )
+        else:
+            if len(action_limit) != 3:
+                raise InputError("action_limit", "needs 3 entries [T, Fx, Fl]")
+            limit = tuple(positive(f"action_limit[{i}]", v) for i, v in enumerate(action_limit))
+        self._u_scale = np.array(limit, dtype=np.float64)
+        self._normalize = bool(normalize_actions)
+        bound = np.ones(3) if self._normalize else self._u_scale
+        self.action_space = spaces.Box(-bound, bound, shape=(3,), dtype=np.float64)
+        self._low = self.action_space.low.copy()
+        self._high = self.action_space.high.copy()
+        self.observation_space = spaces.Box(
+            -_OBS_BOUND, _OBS_BOUND, shape=(N_OBS,), dtype=np.float64
+        )
+        self.observation_names = OBSERVATION_NAMES
+        self.render_mode = None
+
+        self._cached: tuple[dict[str, Any], Scenario] | None = None
+        self._scenario: Scenario = base
+        self._done = True
+        self._k = 0
+        self._n = 0
+        self._out_x = np.zeros((1, 10))
+
+    # ------------------------------------------------------------------ episodes
+
+    @property
+    def scenario(self) -> Scenario:
+        """The scenario of the current episode (after ``[vary]`` and the seed)."""
+        return self._scenario
+
+    @property
+    def state(self) -> np.ndarray:
+        """The true state ``[q, qd]`` at the current sample (a copy)."""
+        return self._out_x[self._k].copy()
+
+    def trajectory(self) -> np.ndarray:
+        """True states of the episode so far, one row per integration step (a copy)."""
+        return self._out_x[: self._k + 1].copy()
+
+    def _episode_scenario(self, doc: dict[str, Any]) -> Scenario:
+        """Build ``doc``, reusing the last build when only a seed that does not matter moved."""
+        unseeded = {k: v for k, v in doc.items() if k != "seed"}
+        if self._cached is not None:
+            last_doc, last = self._cached
+            if last_doc == doc or (last_doc == unseeded and not _uses_seed(last.system)):
+                return last
+        sc = build(doc, self._source, self._base_dir)
+        self._cached = (doc if _uses_seed(sc.system) else unseeded, sc)
+        return sc
+
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[np.ndarray, dict[str, Any]]:
+        """Start an episode; draws ``[vary]`` and the episode's seed from the generator."""
+        super().reset(seed=seed)
+        if options:
+            raise InputError("options", f"reset takes no options, got {sorted(options)}")
+        rng = self.np_random
+        values = self._vary.draw_all(rng) if self._vary.distributions else {}
+        doc = self._vary.apply(self._doc, values, self._resolved) if values else self._doc
+        if self._reseed:  # drawn after [vary], always, so the stream does not depend on caching
+            doc = {**doc, "seed": int(rng.integers(0, 2**31))}
+        sc = self._episode_scenario(doc)
+        self._scenario = sc
+        system = replace(sc.system, controller=ResidualController(base=sc.system.controller))
+        opts = replace(sc.options, control_dt=self.control_dt)
+        a = _arrays(system, opts)
+        n = opts.n_steps
+        dt = opts.dt
+        out_x = np.zeros((n + 1, 10))
+        out_z = np.zeros((n + 1, a.z0.size))
+        out_x[0] = a.x0
+        out_z[0] = a.z0
+        out_u = np.zeros((n + 1, 3))
+        out_ucmd = np.zeros((n + 1, 3))
+        out_sig = np.zeros((n + 1, a.nsig))
+        carry = np.zeros(rk4.C_SIG + a.nsig)
+        carry[rk4.C_TPREV] = -math.inf
+        ws = rk4.workspace(a.z0.size, a.nio)
+        ev_def = system.limits.table()
+        self._ev_out = np.zeros((ev_def.shape[0], 3))
+        self._limits = system.limits
+        self._cp = a.cp  # the engine reads the residual from its last three entries
+        self._fail = np.zeros(3)
+        every = opts.control_every
+        sampled = opts.mode == "sampled"
+        self._run_tail = (
+            0.0, dt, every, sampled, a.p, a.fr, a.dparts, a.dcomp, a.wparts, a.wcomps,
+            a.wdir, a.rmoves, a.rcount, a.rstart, a.kind, a.cp, a.act, a.noise, a.delay,
+            a.quant, 0.0, opts.theta2_limit, carry, out_x, out_z, out_u, out_ucmd, out_sig,
+            self._fail, ws, ev_def, self._ev_out,
+        )  # fmt: skip
+        self._final_args = (
+            0.0, dt, every, sampled, a.kind, a.cp, a.act, a.noise, a.delay, a.quant,
+            a.rmoves, a.rcount, a.rstart, carry, out_x, out_z, out_u, out_ucmd, out_sig, ws,
+            a.fr, a.dparts, a.dcomp, ev_def, self._ev_out,
+        )  # fmt: skip
+        self._obs_args = (
+            out_x, out_u, a.noise, a.delay, a.quant, a.rmoves, a.rcount, a.rstart,
+            np.empty(10), np.empty(10), np.empty(9),
+        )  # fmt: skip
+        self._out_x = out_x
+        self._dt = dt
+        self._every = every
+        self._n = n
+        self._k = 0
+        self._done = False
+        obs = np.empty(N_OBS)
+        observe(0, 0, 0.0, *self._obs_args, obs, self._u_scale, self._weights)
+        return obs, {"t": 0.0, "vary": values}
+
+    def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        """Hold ``action`` for ``control_dt`` (or until the run stops)."""
+        if self._done:
+            raise gymnasium.error.ResetNeeded("the episode has ended: call reset()")
+        u = np.minimum(np.maximum(np.asarray(action, dtype=np.float64), self._low), self._high)
+        if self._normalize:
+            u = u * self._u_scale
+        self._cp[-3:] = u
+        k = self._k
+        k_end = min(self._n, k + self._every)
+        status, last = rk4.run_rk4(k, k_end, *self._run_tail)
+        terminated = status != rk4.STATUS_OK
+        truncated = False
+        if not terminated and last == self._n:
+            # as simulate() does: the limits are checked at the final sample too
+            if rk4.log_final(last, *self._final_args) >= 0:
+                status = rk4.STATUS_EVENT
+                terminated = True
+            else:
+                truncated = True
+        t = last * self._dt
+        obs = np.empty(N_OBS)
+        rate = observe(last, k, t, *self._obs_args, obs, self._u_scale, self._weights)
+        reward = -rate * (last - k) * self._dt
+        if terminated:
+            reward -= self._stop_penalty
+        self._k = last
+        info: dict[str, Any] = {"t": t}
+        if terminated or truncated:
+            self._done = True
+            info["status"] = _STATUS[status].value
+            info["events"] = [e.to_dict() for e in collect(self._limits, self._ev_out)]
+        return obs, float(reward), terminated, truncated, info

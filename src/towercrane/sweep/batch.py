@@ -1,0 +1,331 @@
+"""The batched engine: many runs per call, one compiled loop over runs and time.
+
+Runs that share their array shapes (controller kind, number of disturbance parts, noise or
+not, the step and duration, ...) are stacked along a leading axis and handed to
+:func:`run_batch` in one call.  For each run it calls the single-run kernel
+:func:`towercrane.engine.rk4.run_rk4` over the whole horizon into buffers it reuses, then
+computes the run's metrics in compiled code (:mod:`towercrane.analysis.metrics_kernel`),
+so no trajectory leaves the loop.  A run's numbers do not depend on what else is in its
+batch: they are those of :func:`towercrane.engine.simulate` on the same system (a test
+checks it bit for bit).  The kernel releases the GIL, so threads run batches on all cores.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import defaultdict
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from .._jit import kernel
+from ..analysis.metrics_kernel import METRIC_NAMES, N_METRICS, table2_metrics
+from ..engine import rk4
+from ..engine.events import EVENTS, collect
+from ..engine.result import Status
+from ..engine.simulate import _STATUS, _Arrays, _arrays, _message
+from ..engine.stepcheck import step_warnings
+from ..engine.system import CraneSystem, SimulationOptions
+
+
+@kernel
+def run_batch(
+    n: int,
+    dt: float,
+    every: int,
+    sampled: bool,
+    theta2_max: float,
+    kind: int,
+    x0: np.ndarray,
+    z0: np.ndarray,
+    p: np.ndarray,
+    fr: np.ndarray,
+    dparts: np.ndarray,
+    dcomp: np.ndarray,
+    wparts: np.ndarray,
+    wcomps: np.ndarray,
+    wdir: np.ndarray,
+    rmoves: np.ndarray,
+    rcount: np.ndarray,
+    rstart: np.ndarray,
+    cp: np.ndarray,
+    act: np.ndarray,
+    noise: np.ndarray,
+    delay: np.ndarray,
+    quant: np.ndarray,
+    ev_def: np.ndarray,
+    targets: np.ndarray,
+    starts: np.ndarray,
+    ref_end: np.ndarray,
+    carry: np.ndarray,
+    out_x: np.ndarray,
+    out_z: np.ndarray,
+    out_u: np.ndarray,
+    out_ucmd: np.ndarray,
+    out_sig: np.ndarray,
+    fail: np.ndarray,
+    ws: tuple[np.ndarray, ...],
+    ev_out: np.ndarray,
+    status_out: np.ndarray,
+    last_out: np.ndarray,
+    fail_out: np.ndarray,
+    ev_rec: np.ndarray,
+    metrics: np.ndarray,
+) -> None:
+    """Simulate every run ``r`` of the stacked inputs (leading axis) and record its metrics.
+
+    Per run: ``status_out[r]``, ``last_out[r]`` (last valid sample), ``fail_out[r]`` (the
+    kernel's ``[t, quantity, value]``), ``ev_rec[r]`` (limits crossed) and ``metrics[r]``
+    (:data:`~towercrane.analysis.metrics_kernel.METRIC_NAMES`).  The trajectory buffers
+    are shared by the runs and hold the last run's trajectory afterwards.
+    """
+    io = ws[6]
+    nz = out_z.shape[1]
+    for r in range(x0.shape[0]):
+        for i in range(carry.shape[0]):
+            carry[i] = 0.0
+        carry[rk4.C_TPREV] = -math.inf
+        for i in range(io.shape[0]):
+            io[i] = 0.0
+        for i in range(3):
+            fail[i] = 0.0
+        for e in range(ev_out.shape[0]):
+            for j in range(3):
+                ev_out[e, j] = 0.0
+        for i in range(10):
+            out_x[0, i] = x0[r, i]
+        for i in range(nz):
+            out_z[0, i] = z0[r, i]
+        status, last = rk4.run_rk4(
+            0,
+            n,
+            0.0,
+            dt,
+            every,
+            sampled,
+            p[r],
+            fr[r],
+            dparts[r],
+            dcomp[r],
+            wparts[r],
+            wcomps[r],
+            wdir[r],
+            rmoves[r],
+            rcount[r],
+            rstart[r],
+            kind,
+            cp[r],
+            act[r],
+            noise[r],
+            delay[r],
+            quant[r],
+            0.0,
+            theta2_max,
+            carry,
+            out_x,
+            out_z,
+            out_u,
+            out_ucmd,
+            out_sig,
+            fail,
+            ws,
+            ev_def[r],
+            ev_out,
+        )
+        hit = rk4.log_final(
+            last,
+            0.0,
+            dt,
+            every,
+            sampled,
+            kind,
+            cp[r],
+            act[r],
+            noise[r],
+            delay[r],
+            quant[r],
+            rmoves[r],
+            rcount[r],
+            rstart[r],
+            carry,
+            out_x,
+            out_z,
+            out_u,
+            out_ucmd,
+            out_sig,
+            ws,
+            fr[r],
+            dparts[r],
+            dcomp[r],
+            ev_def[r],
+            ev_out,
+        )
+        if hit >= 0 and status == rk4.STATUS_OK:
+            status = rk4.STATUS_EVENT
+            fail[0] = last * dt
+            fail[1] = float(hit)
+            fail[2] = ev_out[hit, 1]
+        status_out[r] = status
+        last_out[r] = last
+        for i in range(3):
+            fail_out[r, i] = fail[i]
+        for e in range(ev_out.shape[0]):
+            for j in range(3):
+                ev_rec[r, e, j] = ev_out[e, j]
+        table2_metrics(dt, last + 1, out_x, out_u, targets[r], starts[r], ref_end[r], metrics[r])
+
+
+@dataclass(frozen=True)
+class RunOutcome:
+    """What a sweep keeps of one run.
+
+    Attributes
+    ----------
+    status, message
+        As :class:`~towercrane.engine.result.SimulationResult` has them.
+    t_end
+        Time of the last valid sample [s].
+    events
+        Names of the limits crossed, in :data:`~towercrane.engine.events.EVENTS` order.
+    warnings
+        The step checks' sentences.
+    metrics
+        :data:`~towercrane.analysis.metrics_kernel.METRIC_NAMES` to values.
+    """
+
+    status: Status
+    message: str
+    t_end: float
+    events: tuple[str, ...]
+    warnings: tuple[str, ...]
+    metrics: dict[str, float]
+
+
+def _signature(options: SimulationOptions, a: _Arrays) -> tuple:
+    return (
+        a.kind,
+        a.z0.size,
+        a.nsig,
+        a.nio,
+        a.cp.size,
+        options.n_steps,
+        options.dt,
+        options.control_every,
+        options.mode,
+        options.theta2_limit,
+        a.dparts.shape,
+        a.dcomp.shape,
+        a.wparts.shape,
+        a.wcomps.shape,
+        a.rmoves.shape,
+        a.noise.shape,
+    )
+
+
+def run_many(
+    systems: Sequence[CraneSystem], options: Sequence[SimulationOptions]
+) -> list[RunOutcome]:
+    """Simulate each ``systems[i]`` with ``options[i]`` through :func:`run_batch`.
+
+    Only the RK4 method is batched; pass ``method = "rk4"`` options.
+    """
+    if len(systems) != len(options):
+        raise ValueError("one options object per system")
+    arrays: list[_Arrays] = []
+    groups: dict[tuple, list[int]] = defaultdict(list)
+    for i, (system, opt) in enumerate(zip(systems, options, strict=True)):
+        if opt.method != "rk4":
+            raise ValueError("the batched engine runs the rk4 method only")
+        a = _arrays(system, opt)
+        arrays.append(a)
+        groups[_signature(opt, a)].append(i)
+    out: list[RunOutcome | None] = [None] * len(systems)
+    for members in groups.values():
+        for i, outcome in zip(members, _run_group(systems, options, arrays, members), strict=True):
+            out[i] = outcome
+    return [o for o in out if o is not None]
+
+
+def _run_group(
+    systems: Sequence[CraneSystem],
+    options: Sequence[SimulationOptions],
+    arrays: list[_Arrays],
+    members: list[int],
+) -> list[RunOutcome]:
+    first = arrays[members[0]]
+    opt = options[members[0]]
+    n = opt.n_steps
+    nz = first.z0.size
+
+    def stack(name: str) -> np.ndarray:
+        return np.ascontiguousarray(np.stack([getattr(arrays[i], name) for i in members]))
+
+    refs = [systems[i].reference for i in members]
+    count = len(members)
+    status = np.zeros(count, dtype=np.int64)
+    last = np.zeros(count, dtype=np.int64)
+    fail = np.zeros((count, 3))
+    ev_rec = np.zeros((count, len(EVENTS), 3))
+    metrics = np.zeros((count, N_METRICS))
+    run_batch(
+        n,
+        opt.dt,
+        opt.control_every,
+        opt.mode == "sampled",
+        opt.theta2_limit,
+        first.kind,
+        stack("x0"),
+        stack("z0"),
+        stack("p"),
+        stack("fr"),
+        stack("dparts"),
+        stack("dcomp"),
+        stack("wparts"),
+        stack("wcomps"),
+        stack("wdir"),
+        stack("rmoves"),
+        stack("rcount"),
+        stack("rstart"),
+        stack("cp"),
+        stack("act"),
+        stack("noise"),
+        np.array([arrays[i].delay for i in members], dtype=np.int64),
+        stack("quant"),
+        np.stack([systems[i].limits.table() for i in members]),
+        np.stack([r.targets() for r in refs]),
+        np.stack([r.starts() for r in refs]),
+        np.array([r.end_time for r in refs], dtype=np.float64),
+        np.zeros(rk4.C_SIG + first.nsig),
+        np.zeros((n + 1, 10)),
+        np.zeros((n + 1, nz)),
+        np.zeros((n + 1, 3)),
+        np.zeros((n + 1, 3)),
+        np.zeros((n + 1, first.nsig)),
+        np.zeros(3),
+        rk4.workspace(nz, first.nio),
+        np.zeros((len(EVENTS), 3)),
+        status,
+        last,
+        fail,
+        ev_rec,
+        metrics,
+    )
+    outcomes = []
+    for j, i in enumerate(members):
+        system = systems[i]
+        st = _STATUS[int(status[j])]
+        names = system.controller.state_names
+        message = _message(st, float(fail[j, 0]), int(fail[j, 1]), float(fail[j, 2]), names)
+        events = tuple(e.name for e in collect(system.limits, ev_rec[j]))
+        outcomes.append(
+            RunOutcome(
+                status=st,
+                message=message,
+                t_end=float(last[j]) * options[i].dt,
+                events=events,
+                warnings=tuple(step_warnings(system, options[i])),
+                metrics={k: float(v) for k, v in zip(METRIC_NAMES, metrics[j], strict=True)},
+            )
+        )
+    return outcomes

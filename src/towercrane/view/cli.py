@@ -1,0 +1,131 @@
+"""Subcommands ``towercrane view`` and ``towercrane animate``.
+
+Only argparse is imported at module level, so ``towercrane --help`` stays fast; the
+handlers import the drawing code.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from .data import ViewRun
+
+
+def register(subparsers: Any) -> None:
+    """Add the ``view`` and ``animate`` parsers to ``towercrane``'s subparsers."""
+    view = subparsers.add_parser(
+        "view", help="write one self-contained HTML page showing runs in 3-D, animated"
+    )
+    view.add_argument(
+        "dirs",
+        nargs="+",
+        metavar="DIR",
+        help="run folders (or a folder of run folders, e.g. reproduce's runs/fig2)",
+    )
+    view.add_argument("--out", required=True, help="the .html file to write")
+    view.add_argument("--title", help="page title (default: the run names)")
+    view.add_argument("-q", "--quiet", action="store_true", help="print nothing on success")
+    view.set_defaults(func=cmd_view)
+
+    anim = subparsers.add_parser("animate", help="write a GIF or MP4 animation of runs")
+    anim.add_argument(
+        "dirs", nargs="+", metavar="DIR", help="run folder(s); several are drawn overlaid"
+    )
+    anim.add_argument("--out", required=True, help="the .gif or .mp4 file to write")
+    anim.add_argument("--fps", type=float, default=15.0, help="frames per second (default 15)")
+    anim.add_argument(
+        "--max-frames",
+        type=int,
+        default=300,
+        help="at most this many frames; longer runs play faster (default 300)",
+    )
+    anim.add_argument("-q", "--quiet", action="store_true", help="print nothing on success")
+    anim.set_defaults(func=cmd_animate)
+
+
+def load_runs(dirs: list[str]) -> list[ViewRun]:
+    """The runs of ``dirs``: each a run folder, or a folder whose subfolders are run folders.
+
+    Raises
+    ------
+    InputError
+        For a folder with no trajectory in it or in any subfolder.
+    """
+    from ..errors import InputError
+    from .data import TRAJECTORY_FILES, find_trajectory, load_view_run
+
+    folders: list[Path] = []
+    for d in dirs:
+        folder = Path(d)
+        if folder.is_dir() and find_trajectory(folder) is None:
+            subs = sorted(p for p in folder.iterdir() if p.is_dir() and find_trajectory(p))
+            if not subs:
+                raise InputError(
+                    "DIR",
+                    f"no {' or '.join(TRAJECTORY_FILES)} here or in its subfolders; "
+                    "give run folders written by simulate or reproduce",
+                    str(folder),
+                )
+            folders.extend(subs)
+        else:
+            folders.append(folder)  # load_view_run says what is wrong with it
+    names = [f.resolve().name for f in folders]
+    if len(set(names)) < len(names):  # same-named folders: tell them apart by their parent
+        names = [f"{f.resolve().parent.name}/{f.resolve().name}" for f in folders]
+    return [load_view_run(f, n) for f, n in zip(folders, names, strict=True)]
+
+
+def _check_out(out: Path, suffixes: tuple[str, ...]) -> None:
+    from ..errors import InputError
+
+    if out.suffix.lower() not in suffixes:
+        raise InputError(
+            "--out", f"must end in {' or '.join(suffixes)}, got {out.name!r}", "command line"
+        )
+    if out.is_dir():
+        raise InputError("--out", f"{out} is a folder; give a file name", "command line")
+
+
+def write_text_atomic(out: Path, text: str) -> None:
+    """Write ``text`` to ``out`` via a temporary file beside it, so no half file is left."""
+    import os
+    import tempfile
+
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{out.name}-", suffix=".tmp", dir=out.parent)
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as fh:
+            fh.write(text)
+        os.replace(tmp, out)
+    finally:
+        Path(tmp).unlink(missing_ok=True)
+
+
+def cmd_view(args: argparse.Namespace) -> int:
+    """Write the HTML view of the given run folders."""
+    from .html import view_html
+
+    out = Path(args.out)
+    _check_out(out, (".html", ".htm"))
+    runs = load_runs(args.dirs)
+    title = args.title or "towercrane: " + ", ".join(r.name for r in runs)
+    write_text_atomic(out, view_html(runs, title))
+    if not args.quiet:
+        print(out)
+    return 0
+
+
+def cmd_animate(args: argparse.Namespace) -> int:
+    """Write a GIF or MP4 animation of the given run folders."""
+    from .animate import FORMATS, animate_runs
+
+    out = Path(args.out)
+    _check_out(out, FORMATS)
+    runs = load_runs(args.dirs)
+    animate_runs(runs, out, fps=args.fps, max_frames=args.max_frames)
+    if not args.quiet:
+        print(out)
+    return 0

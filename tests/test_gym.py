@@ -1,0 +1,332 @@
+"""The Gymnasium environment: registration, API conformance, determinism, and that its
+steps are the engine's own computation (checked against simulate() runs of other
+controllers, never against the environment's own numbers)."""
+
+from __future__ import annotations
+
+import math
+import subprocess
+import sys
+import textwrap
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+gymnasium = pytest.importorskip("gymnasium")
+
+from gymnasium.utils.env_checker import check_env  # noqa: E402
+
+from towercrane.engine import simulate  # noqa: E402
+from towercrane.envs import ENV_ID  # noqa: E402
+from towercrane.envs.crane_env import DEFAULT_SCENARIO, TowerCraneEnv  # noqa: E402
+from towercrane.errors import InputError  # noqa: E402
+from towercrane.scenario import build  # noqa: E402
+from towercrane.scenario.load import read_toml  # noqa: E402
+
+LIMITS = {"T_max": 10.0, "Fx_max": 15.0, "Fl_max": 30.0}
+
+
+def run_fresh(code: str) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(
+        [sys.executable, "-c", textwrap.dedent(code)],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+
+
+def rollout(env, seed: int, n: int | None = None) -> tuple[np.ndarray, np.ndarray, list]:
+    """Observations and rewards of one episode with actions from a seeded action space."""
+    obs, _ = env.reset(seed=seed)
+    env.action_space.seed(seed)
+    observations, rewards, infos = [obs], [], []
+    while n is None or len(rewards) < n:
+        obs, r, term, trunc, info = env.step(env.action_space.sample())
+        observations.append(obs)
+        rewards.append(r)
+        infos.append(info)
+        if term or trunc:
+            break
+    return np.array(observations), np.array(rewards), infos
+
+
+# ----------------------------------------------------------------------------- registration
+
+
+def test_entry_point_registers_without_importing_towercrane():
+    # what gymnasium 0.26-0.29 do on import: call every "gymnasium.envs" entry point in the
+    # namespace of its name; gymnasium 1.x no longer does, see the next test
+    proc = run_fresh(
+        """
+        import sys
+        from importlib.metadata import entry_points
+        import gymnasium
+        from gymnasium.envs.registration import namespace
+        assert not any(m.startswith("towercrane") for m in sys.modules)
+        (ep,) = [e for e in entry_points(group="gymnasium.envs") if e.name == "towercrane"]
+        with namespace(ep.name):
+            ep.load()()
+        env = gymnasium.make("towercrane/TowerCrane-v0")
+        obs, _ = env.reset(seed=0)
+        obs, r, term, trunc, info = env.step(env.action_space.sample())
+        print(type(env.unwrapped).__name__, obs.shape)
+        """
+    )
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.split() == ["TowerCraneEnv", "(19,)"]
+
+
+def test_make_with_module_prefix_in_a_fresh_process():
+    proc = run_fresh(
+        """
+        import sys
+        import gymnasium
+        assert not any(m.startswith("towercrane") for m in sys.modules)
+        env = gymnasium.make(
+            "towercrane.envs:towercrane/TowerCrane-v0", base_controller="pd", control_dt=0.02
+        )
+        obs, _ = env.reset(seed=3)
+        env.step(env.action_space.sample())
+        print(type(env.unwrapped).__name__, env.unwrapped.control_dt)
+        """
+    )
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.split() == ["TowerCraneEnv", "0.02"]
+
+
+def test_core_does_not_import_gymnasium_or_control():
+    proc = run_fresh(
+        """
+        import sys
+        import towercrane, towercrane.engine, towercrane.scenario, towercrane.controllers
+        import towercrane.analysis.linear, towercrane.analysis.linear_cli
+        print(sorted(m for m in ("gymnasium", "control") if m in sys.modules))
+        """
+    )
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.strip() == "[]"
+
+
+# ----------------------------------------------------------------------------- API
+
+
+def _checked_warnings(env) -> list[str]:
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        check_env(env)
+    return [str(w.message) for w in caught]
+
+
+def test_check_env_normalized_has_no_warnings():
+    env = gymnasium.make(ENV_ID, base_controller="rasmc", normalize_actions=True)
+    assert _checked_warnings(env.unwrapped) == []
+
+
+def test_check_env_physical_units_only_recommends_normalizing():
+    env = gymnasium.make(ENV_ID)
+    messages = _checked_warnings(env.unwrapped)
+    assert len(messages) == 1 and "normalized space" in messages[0]
+
+
+def test_action_bounds_are_the_actuator_limits():
+    doc = {"actuator": {"T_max": 3.0, "Fx_max": 4.5, "Fl_max": 11.0}}
+    env = TowerCraneEnv(doc)
+    assert np.array_equal(env.action_space.high, [3.0, 4.5, 11.0])
+    assert np.array_equal(env.action_space.low, [-3.0, -4.5, -11.0])
+    assert env.observation_space.shape == (19,)
+    with pytest.raises(InputError, match="actuator.T_max"):
+        TowerCraneEnv({})  # no saturation: no bounded action space
+    env = TowerCraneEnv({}, action_limit=[1.0, 2.0, 3.0])
+    assert np.array_equal(env.action_space.high, [1.0, 2.0, 3.0])
+
+
+def test_normalized_action_is_scaled_by_the_limits():
+    doc = {"duration": 0.3, "actuator": LIMITS}
+    a = TowerCraneEnv(doc, normalize_actions=True)
+    b = TowerCraneEnv(doc)
+    a.reset(seed=0)
+    b.reset(seed=0)
+    for _ in range(10):
+        a.step(np.array([0.5, -0.25, -0.4]))
+        b.step(np.array([5.0, -3.75, -12.0]))
+    assert np.array_equal(a.trajectory(), b.trajectory())
+
+
+def test_bad_arguments_are_input_errors():
+    with pytest.raises(InputError, match="base_controller"):
+        TowerCraneEnv(base_controller="bogus")
+    with pytest.raises(InputError, match="reward.speed"):
+        TowerCraneEnv(reward={"speed": 1.0})
+    with pytest.raises(InputError, match="control_dt"):
+        TowerCraneEnv(control_dt=0.0105)
+    with pytest.raises(InputError, match="vary"):
+        TowerCraneEnv(vary={"plant.m": {"uniform": [2.0, 1.0]}})
+
+
+# ----------------------------------------------------------------------------- determinism
+
+
+def _varied_doc() -> dict:
+    doc = read_toml(DEFAULT_SCENARIO)
+    doc["sensor"] = {"noise": {"x": 1e-3, "theta1": 0.1}}
+    doc["vary"] = {
+        "plant.m": {"uniform": [0.5, 2.0]},
+        "initial.theta1": {"normal": [0.0, 2.0], "min": -5.0, "max": 5.0},
+        "reference.x.target": {"grid": [0.6, 0.8, 1.0]},
+    }
+    doc["duration"] = 2.0
+    return doc
+
+
+def test_same_seed_same_episode_bit_for_bit():
+    env = TowerCraneEnv(_varied_doc(), base_controller="pd")
+    o1, r1, _ = rollout(env, seed=11)
+    o2, r2, _ = rollout(env, seed=11)
+    other = TowerCraneEnv(_varied_doc(), base_controller="pd")  # a second instance too
+    o3, r3, _ = rollout(other, seed=11)
+    assert o1.tobytes() == o2.tobytes() == o3.tobytes()
+    assert r1.tobytes() == r2.tobytes() == r3.tobytes()
+    o4, r4, _ = rollout(env, seed=12)
+    assert o4.shape[0] > 1 and not np.array_equal(o4[0], o1[0])  # theta1_0 was drawn
+    assert not np.array_equal(r4, r1[: len(r4)])
+
+
+def test_reset_draws_vary_from_the_seed():
+    env = TowerCraneEnv(_varied_doc())
+    masses = set()
+    for seed in range(8):
+        _, info = env.reset(seed=seed)
+        m = env.scenario.system.plant.m
+        assert m == info["vary"]["plant.m"] and 0.5 <= m <= 2.0
+        assert info["vary"]["reference.x.target"] in (0.6, 0.8, 1.0)
+        masses.add(m)
+    assert len(masses) == 8
+    env.reset(seed=3)
+    m3 = env.scenario.system.plant.m
+    env.reset(seed=5)
+    env.reset(seed=3)
+    assert env.scenario.system.plant.m == m3
+
+
+# ----------------------------------------------------------------------------- the engine
+
+
+@pytest.mark.parametrize(
+    ("kind", "extra"),
+    [("rasmc", {}), ("pd", {"mode": "sampled", "control_dt": 0.01}), ("lqr", {})],
+)
+def test_zero_residual_is_the_base_controllers_own_run(kind, extra):
+    # simulate() runs the scenario's controller itself, in one call; the environment runs
+    # it wrapped in the residual kind, in 10-step chunks.  Chunked calls and adding +0.0
+    # change no bit, so the trajectories must be identical (no sensor effects: the
+    # observation is the state).
+    doc = {**read_toml(DEFAULT_SCENARIO), **extra, "duration": 3.0}
+    doc["controller"] = {"kind": kind}
+    sc = build(doc)
+    expected = simulate(sc.system, sc.options)
+    assert expected.ok
+    env = TowerCraneEnv(doc, base_controller=kind, control_dt=0.01)
+    obs, _ = env.reset(seed=0)
+    observed = [obs]
+    while True:
+        obs, _, term, trunc, _ = env.step(np.zeros(3))
+        observed.append(obs)
+        if term or trunc:
+            break
+    assert trunc and not term
+    got = np.array(observed)[:, :10]
+    assert got.shape == expected.x[::10].shape
+    assert np.array_equal(got, expected.x[::10])
+    assert np.array_equal(env.trajectory(), expected.x)
+    ref = sc.system.reference.evaluate(expected.t[::10])
+    assert np.allclose(np.array(observed)[:, 10:], np.asarray(ref).reshape(-1, 9), atol=1e-12)
+
+
+def test_pure_action_is_a_replayed_command(tmp_path: Path):
+    # the same commands as a replay CSV through simulate(): an independent path
+    rng = np.random.default_rng(5)
+    actions = rng.uniform(-1, 1, (100, 3)) * [2.0, 3.0, 4.0] + [0.0, 0.0, -9.8]
+    dt, every = 1e-3, 10
+    rows = "".join(
+        "%.17g,%.17g,%.17g,%.17g\n" % ((j * every) * dt, *a) for j, a in enumerate(actions)
+    )
+    (tmp_path / "u.csv").write_text("t,T,Fx,Fl\n" + rows)
+    doc = {"duration": 1.0, "actuator": LIMITS}
+    sc = build({**doc, "controller": {"kind": "replay", "file": str(tmp_path / "u.csv")}})
+    expected = simulate(sc.system, sc.options)
+    env = TowerCraneEnv(doc)
+    env.reset(seed=0)
+    for a in actions:
+        env.step(a)
+    assert np.array_equal(env.trajectory(), expected.x)
+
+
+def test_reward_is_the_documented_formula():
+    w = {"tracking": 2.0, "swing": 30.0, "effort": 0.5, "stop": 0.0}
+    doc = {"duration": 1.0, "actuator": LIMITS, "initial": {"theta1": 3.0}}
+    env = TowerCraneEnv(doc, reward=w)
+    obs, _ = env.reset(seed=0)
+    sc = env.scenario
+    u = np.array([1.0, -2.0, -9.0])
+    h = 0.01
+    for j in range(1, 20):
+        obs, r, *_ = env.step(u)
+        x = env.state
+        ref = np.asarray(sc.system.reference.evaluate(j * h)).ravel()[:3]
+        expected = -h * (
+            2.0 * np.sum((x[:3] - ref) ** 2)
+            + 30.0 * (x[3] ** 2 + x[4] ** 2)
+            + 0.5 * np.sum((u / [10.0, 15.0, 30.0]) ** 2)
+        )
+        assert r == pytest.approx(expected, rel=1e-12)
+
+
+def test_terminates_on_a_stop_event_with_the_penalty():
+    doc = {"actuator": LIMITS, "events": {"trolley_range": "stop"}, "limits": {"x_max": 0.4}}
+    env = TowerCraneEnv(doc, reward={"stop": 7.0})
+    env.reset(seed=0)
+    for _ in range(1000):
+        obs, r, term, trunc, info = env.step(np.array([0.0, 15.0, -9.8]))
+        if term or trunc:
+            break
+    assert term and not trunc
+    assert info["status"] == "stopped_by_event"
+    assert [e["event"] for e in info["events"] if e["action"] == "stop"] == ["trolley_range"]
+    assert env.state[1] > 0.4 and obs[1] == env.state[1]
+    # the run stops at the sample where the limit is first seen, as simulate() does
+    assert info["t"] == info["events"][0]["first_time_s"]
+    assert r <= -7.0
+    with pytest.raises(gymnasium.error.ResetNeeded):
+        env.step(np.zeros(3))
+    sc = build({**doc, "controller": {"kind": "none"}})
+    assert sc.system.limits.actions[2] == "stop"
+
+
+def test_truncates_at_the_scenario_duration():
+    env = TowerCraneEnv({"duration": 0.5, "actuator": LIMITS}, base_controller="pd")
+    env.reset(seed=0)
+    flags = []
+    while True:
+        _, _, term, trunc, info = env.step(np.zeros(3))
+        flags.append((term, trunc))
+        if term or trunc:
+            break
+    assert len(flags) == 50 and flags[-1] == (False, True)
+    assert not any(t or tr for t, tr in flags[:-1])
+    assert info["t"] == pytest.approx(0.5) and info["status"] == "completed"
+
+
+def test_sampled_scenario_steps_at_its_control_dt():
+    doc = {"mode": "sampled", "control_dt": 0.005, "duration": 0.1, "actuator": LIMITS}
+    env = TowerCraneEnv(doc)
+    env.reset(seed=0)
+    n = 0
+    while True:
+        *_, term, trunc, _ = env.step(np.zeros(3))
+        n += 1
+        if term or trunc:
+            break
+    assert env.control_dt == 0.005 and n == 20
+    assert math.isclose(env.scenario.options.duration, 0.1)
