@@ -136,7 +136,7 @@ def test_action_bounds_are_the_actuator_limits():
     assert np.array_equal(env.action_space.high, [3.0, 4.5, 11.0])
     assert np.array_equal(env.action_space.low, [-3.0, -4.5, -11.0])
     assert env.observation_space.shape == (19,)
-    with pytest.raises(InputError, match="actuator.T_max"):
+    with pytest.raises(InputError, match=r"actuator.T_max"):
         TowerCraneEnv({})  # no saturation: no bounded action space
     env = TowerCraneEnv({}, action_limit=[1.0, 2.0, 3.0])
     assert np.array_equal(env.action_space.high, [1.0, 2.0, 3.0])
@@ -157,7 +157,7 @@ def test_normalized_action_is_scaled_by_the_limits():
 def test_bad_arguments_are_input_errors():
     with pytest.raises(InputError, match="base_controller"):
         TowerCraneEnv(base_controller="bogus")
-    with pytest.raises(InputError, match="reward.speed"):
+    with pytest.raises(InputError, match=r"reward.speed"):
         TowerCraneEnv(reward={"speed": 1.0})
     with pytest.raises(InputError, match="control_dt"):
         TowerCraneEnv(control_dt=0.0105)
@@ -250,7 +250,7 @@ def test_pure_action_is_a_replayed_command(tmp_path: Path):
     actions = rng.uniform(-1, 1, (100, 3)) * [2.0, 3.0, 4.0] + [0.0, 0.0, -9.8]
     dt, every = 1e-3, 10
     rows = "".join(
-        "%.17g,%.17g,%.17g,%.17g\n" % ((j * every) * dt, *a) for j, a in enumerate(actions)
+        ",".join(f"{v:.17g}" for v in ((j * every) * dt, *a)) + "\n" for j, a in enumerate(actions)
     )
     (tmp_path / "u.csv").write_text("t,T,Fx,Fl\n" + rows)
     doc = {"duration": 1.0, "actuator": LIMITS}
@@ -267,12 +267,12 @@ def test_reward_is_the_documented_formula():
     w = {"tracking": 2.0, "swing": 30.0, "effort": 0.5, "stop": 0.0}
     doc = {"duration": 1.0, "actuator": LIMITS, "initial": {"theta1": 3.0}}
     env = TowerCraneEnv(doc, reward=w)
-    obs, _ = env.reset(seed=0)
+    env.reset(seed=0)
     sc = env.scenario
     u = np.array([1.0, -2.0, -9.0])
     h = 0.01
     for j in range(1, 20):
-        obs, r, *_ = env.step(u)
+        _, r, *_ = env.step(u)
         x = env.state
         ref = np.asarray(sc.system.reference.evaluate(j * h)).ravel()[:3]
         expected = -h * (
