@@ -278,22 +278,33 @@ def load_view_run(folder: Path, name: str | None = None) -> ViewRun:
 
 def _read_trajectory(path: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """``t, q, u`` from a trajectory CSV; every way it can be malformed is one InputError."""
-    import pandas as pd
+    import warnings
 
     src = str(path)
     try:
-        frame = pd.read_csv(path, dtype=np.float64, float_precision="round_trip")
-    except (OSError, UnicodeDecodeError, ValueError, pd.errors.ParserError) as exc:
-        # pandas' EmptyDataError is a ValueError too
+        with path.open(encoding="utf-8", newline="") as fh:
+            header = fh.readline().strip().split(",")
+            with warnings.catch_warnings():  # a file with a header only: said below instead
+                warnings.simplefilter("ignore", UserWarning)
+                # numpy parses floats exactly (the file has 17 digits), and fast
+                table = np.loadtxt(fh, delimiter=",", dtype=np.float64, ndmin=2)
+    except (OSError, UnicodeDecodeError, ValueError) as exc:
         raise InputError("(file)", f"not a trajectory written by simulate: {exc}", src) from None
-    missing = [c for c in ("t", *Q_NAMES, *U_NAMES) if c not in frame.columns]
+    if header == [""]:
+        raise InputError("(file)", "not a trajectory written by simulate: the file is empty", src)
+    missing = [c for c in ("t", *Q_NAMES, *U_NAMES) if c not in header]
     if missing:
         raise InputError("(header)", f"missing columns {', '.join(missing)}", src)
-    if frame.shape[0] == 0:
+    if table.shape[0] == 0:
         raise InputError("(rows)", "no data rows", src)
-    t = frame["t"].to_numpy()
-    q = frame[list(Q_NAMES)].to_numpy()
-    u = frame[list(U_NAMES)].to_numpy()
+    if table.shape[1] != len(header):
+        raise InputError(
+            "(rows)", f"rows have {table.shape[1]} values, the header {len(header)}", src
+        )
+    col = {name: i for i, name in enumerate(header)}
+    t = table[:, col["t"]].copy()
+    q = table[:, [col[c] for c in Q_NAMES]]
+    u = table[:, [col[c] for c in U_NAMES]]
     if not (np.all(np.isfinite(t)) and np.all(np.diff(t) > 0)):
         raise InputError("t", "times must be finite and increasing", src)
     return t, q, u

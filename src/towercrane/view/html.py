@@ -216,18 +216,6 @@ def _figure(runs: Sequence[ViewRun], geo: dict[str, float]) -> tuple[Any, list[d
             },
             "uirevision": "keep",
         },
-        shapes=[
-            {
-                "type": "line",
-                "xref": "x",
-                "yref": "paper",
-                "x0": t0,
-                "x1": t0,
-                "y0": 0,
-                "y1": 1,
-                "line": {"color": "#c00000", "width": 1.5},
-            }
-        ],
         legend={"x": 0.01, "y": 0.99, "bgcolor": "rgba(255,255,255,0.7)"},
         margin={"l": 10, "r": 20, "t": 10, "b": 45},
         paper_bgcolor="white",
@@ -236,6 +224,17 @@ def _figure(runs: Sequence[ViewRun], geo: dict[str, float]) -> tuple[Any, list[d
         hovermode="closest",
     )
     return fig, moving
+
+
+def _cursor_axes(fig: Any) -> dict[str, str]:
+    """Layout names of the time plots' axes that bound the time cursor."""
+    top = fig.get_subplot(row=1, col=2)
+    bottom = fig.get_subplot(row=len(PLOTS), col=2)
+    return {
+        "x": top.xaxis.plotly_name,
+        "top": top.yaxis.plotly_name,
+        "bottom": bottom.yaxis.plotly_name,
+    }
 
 
 _STYLE = """
@@ -248,7 +247,10 @@ h1 { font-size: 1.05em; margin: 0; font-weight: 600; }
 #time { flex: 1; min-width: 160px; }
 #readout { font-variant-numeric: tabular-nums; min-width: 10em; }
 button { min-width: 5.5em; padding: 0.25em 0.8em; font-size: 0.95em; }
-#plot { flex: 1; min-height: 520px; }
+#stage { flex: 1; min-height: 520px; position: relative; }
+#plot { position: absolute; inset: 0; }
+#cursor { position: absolute; width: 0; border-left: 2px solid #c00000; pointer-events: none;
+          display: none; }
 """
 
 _SCRIPT = r"""
@@ -260,6 +262,7 @@ _SCRIPT = r"""
   const readout = document.getElementById("readout");
   const playButton = document.getElementById("play");
   const speedSelect = document.getElementById("speed");
+  const cursor = document.getElementById("cursor");
   let time = D.t0, playing = false, speed = 1, lastWall = null, drawn = null;
 
   function frameIndex(t, time) {  // the frame nearest to time, clamped to the run
@@ -269,6 +272,22 @@ _SCRIPT = r"""
     let lo = 0, hi = n - 1;
     while (hi - lo > 1) { const mid = (lo + hi) >> 1; if (t[mid] <= time) lo = mid; else hi = mid; }
     return (time - t[lo] <= t[hi] - time) ? lo : hi;
+  }
+
+  // The time cursor is a line over the time plots, not a plotly shape: moving a shape makes
+  // plotly recompute every trace, which costs more than drawing the 3-D scene.
+  let cursorAt = null;
+  function placeCursor() {
+    const L = gd._fullLayout;
+    if (!L || !L._size || !L[D.axes.x]) return;
+    const s = L._size, ax = L[D.axes.x], r = ax.range;
+    const top = L[D.axes.top].domain[1], bottom = L[D.axes.bottom].domain[0];
+    const f = (time - r[0]) / (r[1] - r[0]);
+    cursor.style.left = (s.l + (ax.domain[0] + f * (ax.domain[1] - ax.domain[0])) * s.w) + "px";
+    cursor.style.top = (s.t + (1 - top) * s.h) + "px";
+    cursor.style.height = ((top - bottom) * s.h) + "px";
+    cursor.style.display = (f < 0 || f > 1) ? "none" : "block";
+    cursorAt = time;
   }
 
   function draw() {
@@ -283,7 +302,8 @@ _SCRIPT = r"""
     slider.value = time;
     readout.textContent = "t = " + time.toFixed(2) + " s / " + D.duration.toFixed(2) + " s";
     drawn = time;
-    return Plotly.update(gd, upd, {"shapes[0].x0": time, "shapes[0].x1": time}, traces);
+    placeCursor();
+    return Plotly.restyle(gd, upd, traces);
   }
 
   function setTime(t) {
@@ -329,12 +349,17 @@ _SCRIPT = r"""
     },
     play: play, pause: pause, playing: function () { return playing; },
     setSpeed: setSpeed, speed: function () { return speed; },
+    cursor: function () {  // the time the cursor shows, and where it is [px]
+      return {time: cursorAt, left: parseFloat(cursor.style.left), shown: cursor.style.display};
+    },
     ready: false
   };
   Plotly.newPlot(gd, D.figure.data, D.figure.layout,
                  {responsive: true, displaylogo: false, scrollZoom: true})
     .then(draw)
     .then(function () {
+      gd.on("plotly_afterplot", placeCursor);  // after zooms and resizes
+      gd.on("plotly_relayout", placeCursor);
       window.towercraneView.ready = true;
       window.requestAnimationFrame(tick);
     });
@@ -382,7 +407,8 @@ def view_html(
         + fig.to_json()
         + ',"runs":'
         + json.dumps([_frames(r, geo["jib"]) for r in small], allow_nan=False)
-        + f',"moving":{json.dumps(moving)},"top":{TOWER_TOP},"t0":{t0!r},'
+        + f',"moving":{json.dumps(moving)},"axes":{json.dumps(_cursor_axes(fig))},'
+        + f'"top":{TOWER_TOP},"t0":{t0!r},'
         + f'"duration":{duration!r}}}'
     )
     # "</" inside a script element would end it; "<\/" is the same JSON string
@@ -412,7 +438,7 @@ def view_html(
 <label>speed <select id="speed">{options}</select></label>
 </div>
 </header>
-<div id="plot"></div>
+<div id="stage"><div id="plot"></div><div id="cursor"></div></div>
 <script type="application/json" id="towercrane-data">{data}</script>
 <script>{_SCRIPT}</script>
 </body>

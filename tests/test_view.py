@@ -1,0 +1,388 @@
+"""The 3-D browser view and the animations: the page's content, the loader, and a real browser.
+
+Run folders come from real ``towercrane simulate`` runs.  The browser tests drive Debian's
+Chromium with Playwright (never a downloaded browser): without it they are skipped on a
+workstation and fail in CI (the environment variable CI set).
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import os
+import re
+import shutil
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from towercrane import cli
+from towercrane.errors import InputError
+from towercrane.view import ViewRun, load_view_run, payload_positions, view_html
+
+ROOT = Path(__file__).resolve().parents[1]
+QUICKSTART = ROOT / "examples" / "quickstart.toml"
+CHROMIUM = Path("/usr/bin/chromium")
+CHROMIUM_ARGS = [
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+    # WebGL (plotly's 3-D scene) on the CPU: headless without a GPU falls back to SwiftShader
+    "--enable-unsafe-swiftshader",
+]
+
+
+def tc(*argv: str) -> int:
+    """``towercrane ARGV`` through the real entry point, with the view's subcommands."""
+    modules = cli._COMMAND_MODULES
+    if "towercrane.view.cli" not in modules:
+        modules = (*modules, "towercrane.view.cli")
+    saved = cli._COMMAND_MODULES
+    cli._COMMAND_MODULES = modules
+    try:
+        return cli.main(list(argv))
+    finally:
+        cli._COMMAND_MODULES = saved
+
+
+@pytest.fixture(scope="module")
+def runs_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """Two short real runs: the quickstart, and the same with softer gains."""
+    root = tmp_path_factory.mktemp("runs")
+    common = ["--set", "duration=3", "-q"]
+    assert tc("simulate", str(QUICKSTART), "--out", str(root / "pd"), *common) == 0
+    soft = ["--set", "controller.kp=[10.0, 10.0, 10.0]"]
+    assert tc("simulate", str(QUICKSTART), "--out", str(root / "soft"), *soft, *common) == 0
+    return root
+
+
+def read_csv(path: Path) -> dict[str, np.ndarray]:
+    """The trajectory's columns, read independently of the package (csv module)."""
+    with path.open(newline="") as fh:
+        rows = list(csv.reader(fh))
+    data = np.array([[float(v) for v in r] for r in rows[1:]])
+    return {name: data[:, i] for i, name in enumerate(rows[0])}
+
+
+def expected_payload(cols: dict[str, np.ndarray], t: float) -> np.ndarray:
+    """p = Rz(alpha) [x + l S1 C2, l S2, -l C1 C2] at the CSV row nearest to ``t``."""
+    i = int(np.argmin(np.abs(cols["t"] - t)))
+    a, x, l, th1, th2 = (cols[k][i] for k in ("alpha", "x", "l", "theta1", "theta2"))
+    v = np.array(
+        [
+            x + l * math.sin(th1) * math.cos(th2),
+            l * math.sin(th2),
+            -l * math.cos(th1) * math.cos(th2),
+        ]
+    )
+    rz = np.array([[math.cos(a), -math.sin(a), 0], [math.sin(a), math.cos(a), 0], [0, 0, 1]])
+    return rz @ v
+
+
+def page_data(page: str) -> dict:
+    """The JSON the page embeds."""
+    m = re.search(
+        r'<script type="application/json" id="towercrane-data">(.*?)</script>', page, re.S
+    )
+    assert m
+    return json.loads(m.group(1))
+
+
+# --- the page and the loader ---------------------------------------------------------------
+
+
+def test_page_is_self_contained_and_holds_every_run(runs_dir):
+    runs = [load_view_run(runs_dir / "pd"), load_view_run(runs_dir / "soft")]
+    page = view_html(runs, "two runs")
+    # nothing is fetched: no external scripts, styles or images
+    assert not re.search(r"<(script|link|img|iframe)[^>]*(src|href)\s*=", page, re.I)
+    assert "Plotly.newPlot" in page and "<title>two runs</title>" in page
+    data = page_data(page)
+    assert [r["name"] for r in data["runs"]] == ["pd", "soft"]
+    for r in data["runs"]:
+        assert len(r["t"]) == 151  # 3 s at 50 frames/s, both ends kept
+        assert all(len(r[k]) == 151 for k in ("px", "py", "pz", "tx", "ty", "jx", "jy"))
+    assert data["duration"] == pytest.approx(3.0)
+    # a 15 s run is well under plotly.js's own size on top
+    assert len(page) < len(__import__("plotly.offline").offline.get_plotlyjs()) + 400_000
+
+
+def test_loader_reads_the_folder_in_si_units(runs_dir):
+    run = load_view_run(runs_dir / "pd")
+    cols = read_csv(runs_dir / "pd" / "trajectory.csv")
+    np.testing.assert_array_equal(run.t, cols["t"])
+    np.testing.assert_array_equal(run.q[:, 0], cols["alpha"])  # radians, as in the file
+    np.testing.assert_array_equal(run.u[:, 1], cols["Fx"])
+    assert run.name == "pd"
+    # quickstart: alpha 15 -> 45 deg, x 0.3 -> 0.8 m, l 0.5 -> 1.0 m
+    np.testing.assert_allclose(run.target, [math.radians(45), 0.8, 1.0])
+    assert run.reference is not None
+    np.testing.assert_allclose(run.reference[0], [math.radians(15), 0.3, 0.5])
+    assert run.x_max == 1.5
+
+
+def test_frames_are_rows_of_the_trajectory(runs_dir):
+    run = load_view_run(runs_dir / "pd")
+    small = run.downsample(50.0)
+    assert small.t.size == 151
+    rows = np.searchsorted(run.t, small.t)
+    np.testing.assert_array_equal(run.t[rows], small.t)
+    np.testing.assert_array_equal(run.q[rows], small.q)
+    np.testing.assert_allclose(np.diff(small.t), 0.02, atol=1e-9)
+
+
+def test_from_result_equals_the_folder(runs_dir):
+    from towercrane.engine import simulate
+    from towercrane.scenario import load
+
+    scenario = load(QUICKSTART, ["duration=3"])
+    result = simulate(scenario.system, scenario.options)
+    mem = ViewRun.from_result("pd", result, scenario.resolved)
+    disk = load_view_run(runs_dir / "pd")
+    np.testing.assert_array_equal(mem.t, disk.t)
+    np.testing.assert_array_equal(mem.q, disk.q)  # the CSV keeps every bit
+    np.testing.assert_array_equal(mem.target, disk.target)
+    assert page_data(view_html([mem]))["runs"] == page_data(view_html([disk]))["runs"]
+
+
+def test_payload_positions_match_the_compiled_kernel():
+    from towercrane.model.kernels import payload_position
+
+    rng = np.random.default_rng(1)
+    q = np.column_stack(
+        [
+            rng.uniform(-3, 3, 50),
+            rng.uniform(0.1, 1.5, 50),
+            rng.uniform(0.1, 2.0, 50),
+            rng.uniform(-1, 1, 50),
+            rng.uniform(-1, 1, 50),
+        ]
+    )
+    out = np.empty(3)
+    for row, p in zip(q, payload_positions(q), strict=True):
+        payload_position(np.ascontiguousarray(row), out)
+        np.testing.assert_allclose(p, out, atol=1e-14)
+
+
+@pytest.mark.parametrize(
+    ("content", "message"),
+    [
+        (None, "no trajectory.csv or trajectory_10ms.csv here"),
+        ("", "not a trajectory written by simulate"),
+        ("t,alpha,x\n0,0,0\n", "missing columns l, theta1, theta2, T, Fx, Fl"),
+        ("t,alpha,x,l,theta1,theta2,T,Fx,Fl\n", "no data rows"),
+        ("t,alpha,x,l,theta1,theta2,T,Fx,Fl\n0,a,0,1,0,0,0,0,0\n", "not a trajectory"),
+        ("t,alpha,x,l,theta1,theta2,T,Fx,Fl\n1,0,0,1,0,0,0,0,0\n0,0,0,1,0,0,0,0,0\n", "times"),
+    ],
+)
+def test_malformed_folders_are_one_input_error(tmp_path, capsys, content, message):
+    if content is not None:
+        (tmp_path / "trajectory.csv").write_text(content)
+    with pytest.raises(InputError, match=re.escape(message)):
+        load_view_run(tmp_path)
+    assert tc("view", str(tmp_path), "--out", str(tmp_path / "v.html")) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and message in err[0]
+    assert not (tmp_path / "v.html").exists()
+
+
+def test_bad_scenario_file_and_missing_folder(tmp_path, runs_dir):
+    run = tmp_path / "run"
+    shutil.copytree(runs_dir / "pd", run)
+    (run / "scenario.resolved.toml").write_text("[reference\n")
+    with pytest.raises(InputError, match="not a readable scenario"):
+        load_view_run(run)
+    (run / "scenario.resolved.toml").write_text("[reference.alpha]\nstart = 1.0\n")
+    with pytest.raises(InputError, match=r"reference\.x"):
+        load_view_run(run)
+    (run / "scenario.resolved.toml").unlink()
+    assert load_view_run(run).target is None  # still drawn, without a target
+    with pytest.raises(InputError, match="no such folder"):
+        load_view_run(tmp_path / "nowhere")
+
+
+def test_view_command(runs_dir, tmp_path, capsys):
+    out = tmp_path / "deep" / "view.html"
+    assert tc("view", str(runs_dir / "pd"), str(runs_dir / "soft"), "--out", str(out), "-q") == 0
+    assert capsys.readouterr().out == ""
+    assert [r["name"] for r in page_data(out.read_text())["runs"]] == ["pd", "soft"]
+    # a folder of run folders (like reproduce's runs/fig2) means all of them
+    both = tmp_path / "both.html"
+    assert tc("view", str(runs_dir), "--out", str(both)) == 0
+    assert [r["name"] for r in page_data(both.read_text())["runs"]] == ["pd", "soft"]
+    assert tc("view", str(runs_dir / "pd"), "--out", str(tmp_path / "v.png")) == 2
+    assert "must end in .html" in capsys.readouterr().err
+    assert tc("view", str(tmp_path / "deep"), "--out", str(tmp_path / "x.html")) == 2
+    assert "no trajectory.csv" in capsys.readouterr().err
+    assert not [p for p in tmp_path.rglob(".*") if p.is_file()]  # no temporary left behind
+
+
+# --- animate -------------------------------------------------------------------------------
+
+
+def test_animate_writes_a_gif_whose_frames_move(runs_dir, tmp_path):
+    from PIL import Image, ImageChops
+
+    out = tmp_path / "run.gif"
+    assert tc("animate", str(runs_dir / "pd"), "--out", str(out), "--fps", "10", "-q") == 0
+    with Image.open(out) as im:
+        assert im.n_frames == 31  # 3 s at 10 frames/s, both ends
+        im.seek(0)
+        first = im.convert("RGB")
+        im.seek(im.n_frames - 1)
+        last = im.convert("RGB")
+    assert ImageChops.difference(first, last).getbbox() is not None
+    assert len(first.getcolors(1 << 20) or []) > 10  # a drawing, not a blank frame
+    assert [p.name for p in tmp_path.iterdir()] == ["run.gif"]
+
+
+def test_animate_refuses_bad_output(runs_dir, tmp_path, capsys, monkeypatch):
+    assert tc("animate", str(runs_dir / "pd"), "--out", str(tmp_path / "run.avi")) == 2
+    assert "must end in .gif or .mp4" in capsys.readouterr().err
+    monkeypatch.setattr(shutil, "which", lambda name: None)
+    assert tc("animate", str(runs_dir / "pd"), "--out", str(tmp_path / "run.mp4")) == 2
+    assert "needs ffmpeg" in capsys.readouterr().err
+    assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.skipif(shutil.which("ffmpeg") is None, reason="ffmpeg not installed")
+def test_animate_mp4(runs_dir, tmp_path):
+    out = tmp_path / "run.mp4"
+    args = ("--out", str(out), "--max-frames", "20", "-q")
+    assert tc("animate", str(runs_dir / "pd"), str(runs_dir / "soft"), *args) == 0
+    assert out.stat().st_size > 1000 and out.read_bytes()[4:8] == b"ftyp"
+
+
+# --- a real browser ------------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def browser():
+    if not CHROMIUM.exists():
+        if os.environ.get("CI"):
+            pytest.fail(f"{CHROMIUM} is missing; CI must install Debian's chromium package")
+        pytest.skip(f"{CHROMIUM} is not installed")
+    sync_api = pytest.importorskip("playwright.sync_api")
+    with sync_api.sync_playwright() as pw:
+        b = pw.chromium.launch(executable_path=str(CHROMIUM), args=CHROMIUM_ARGS)
+        yield b
+        b.close()
+
+
+@pytest.mark.slow
+def test_view_in_chromium(browser, runs_dir, tmp_path):
+    from PIL import Image
+
+    out = tmp_path / "view.html"
+    assert tc("view", str(runs_dir / "pd"), str(runs_dir / "soft"), "--out", str(out), "-q") == 0
+    page = browser.new_page(viewport={"width": 1280, "height": 760})
+    problems: list[str] = []
+    fetched: list[str] = []
+    page.on("console", lambda m: problems.append(m.text) if m.type == "error" else None)
+    page.on("pageerror", lambda e: problems.append(str(e)))
+
+    def only_the_file(route) -> None:  # the page must not need the network
+        if route.request.url.startswith("file://"):
+            route.continue_()
+        else:
+            fetched.append(route.request.url)
+            route.abort()
+
+    page.route("**/*", only_the_file)
+    page.goto(out.as_uri())
+    page.wait_for_function(
+        "() => window.towercraneView && window.towercraneView.ready", timeout=60_000
+    )
+    view = "window.towercraneView"
+    assert page.evaluate(f"{view}.runs") == ["pd", "soft"]
+
+    # scrubbing: the drawn payload is where the trajectory says, and moves between times
+    drawn = {}
+    for k, name in enumerate(("pd", "soft")):
+        cols = read_csv(runs_dir / name / "trajectory.csv")
+        for t in (0.5, 2.0):
+            page.evaluate(f"{view}.setTime({t})")
+            assert page.evaluate(f"{view}.time()") == pytest.approx(t)
+            drawn[name, t] = np.array(page.evaluate(f"{view}.payload({k})"))
+            np.testing.assert_allclose(drawn[name, t], expected_payload(cols, t), atol=2e-6)
+        assert np.linalg.norm(drawn[name, 2.0] - drawn[name, 0.5]) > 0.02
+    cursor = page.evaluate(f"{view}.cursor()")
+    assert cursor["time"] == pytest.approx(2.0) and cursor["shown"] == "block"
+    page.evaluate(f"{view}.setTime(0.5)")
+    left_05 = page.evaluate(f"{view}.cursor()")["left"]
+    page.evaluate(f"{view}.setTime(2.0)")
+    assert page.evaluate(f"{view}.cursor()")["left"] - left_05 > 100  # it moved right [px]
+
+    # the slider: a click three quarters along the track scrubs there
+    box = page.locator("#time").bounding_box()
+    page.mouse.click(box["x"] + 0.75 * box["width"], box["y"] + box["height"] / 2)
+    now = page.evaluate(f"{view}.time()")
+    assert now == pytest.approx(2.25, abs=0.15)
+    assert page.evaluate(f"{view}.cursor()")["time"] == pytest.approx(now)
+    assert f"t = {now:.2f} s" in page.inner_text("#readout")
+
+    # the Play button: it starts and stops the clock (slowly, so the 3 s run does not end)
+    page.select_option("#speed", "0.25")
+    page.evaluate(f"{view}.setTime(0)")
+    # force: a real click, without waiting for the animating page to look "stable"
+    page.click("#play", force=True)
+    assert page.evaluate(f"{view}.playing()") and page.inner_text("#play") == "Pause"
+    page.wait_for_timeout(300)
+    page.click("#play", force=True)
+    assert not page.evaluate(f"{view}.playing()") and page.inner_text("#play") == "Play"
+    paused_at = page.evaluate(f"{view}.time()")
+    assert paused_at > 0.05
+    page.wait_for_timeout(300)
+    assert page.evaluate(f"{view}.time()") == paused_at  # pause stops the clock
+
+    def rate(speed: str) -> float:
+        """Simulated seconds per wall second while playing at ``speed`` (set by its menu)."""
+        page.select_option("#speed", speed)
+        assert page.evaluate(f"{view}.speed()") == float(speed)
+        page.evaluate(f"{view}.setTime(0); {view}.play()")
+        t_a, w_a = page.evaluate(f"[{view}.time(), performance.now()]")
+        page.wait_for_timeout(400)
+        t_b, w_b = page.evaluate(f"[{view}.time(), performance.now()]")
+        page.evaluate(f"{view}.pause()")
+        return (t_b - t_a) / ((w_b - w_a) / 1000.0)
+
+    slow = rate("1")
+    assert 0.5 < slow < 1.5
+    fast = rate("4")
+    assert fast > 2.5 * slow
+    played = np.array(page.evaluate(f"{view}.payload(0)"))
+    t_now = page.evaluate(f"{view}.time()")
+    cols = read_csv(runs_dir / "pd" / "trajectory.csv")
+    np.testing.assert_allclose(played, expected_payload(cols, t_now), atol=0.02)
+
+    # playing to the end stops there; Play again starts over
+    page.evaluate(f"{view}.setSpeed(4); {view}.setTime(2.9); {view}.play()")
+    deadline = time.monotonic() + 10
+    while page.evaluate(f"{view}.playing()") and time.monotonic() < deadline:
+        page.wait_for_timeout(50)
+    assert page.evaluate(f"{view}.time()") == pytest.approx(3.0)
+
+    page.evaluate(f"{view}.setTime(1.5)")
+    shot = tmp_path / "view.png"
+    page.screenshot(path=str(shot))
+    with Image.open(shot) as im:
+        rgb = im.convert("RGB")
+        w, h = rgb.size
+        scene = rgb.crop((0, int(0.1 * h), int(0.55 * w), h))  # the 3-D scene (WebGL)
+        assert len(rgb.getcolors(1 << 20) or []) > 200
+        assert len(scene.getcolors(1 << 20) or []) > 50
+        blue = np.array(scene)
+        # the first run's payload, jib and trail are drawn in its colour, #0072B2
+        near = np.abs(blue.astype(int) - [0x00, 0x72, 0xB2]).sum(axis=2) < 60
+        assert near.sum() > 50
+    assert problems == []
+    assert fetched == []
+    page.close()
