@@ -64,7 +64,6 @@ def kernel(fn: F | None = None, *, inline: bool = False) -> Any:
         "cache": True,
         "nogil": True,
         "error_model": "numpy",
-        "fastmath": {"contract", "arcp", "nsz", "reassoc"},
         "inline": "always" if inline else "never",
     }
     njit: Any = numba.njit

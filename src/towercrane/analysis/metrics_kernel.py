@@ -35,7 +35,8 @@ METRIC_NAMES: tuple[str, ...] = (
     *(f"{u}_{m}" for u in ("T", "Fx", "Fl") for m in ("peak", "rms", "effort", "chattering")),
 )
 N_METRICS = len(METRIC_NAMES)
-_DEG = 180.0 / math.pi
+# the kernel leaves these in radians; to_row converts them with numpy, as metrics.py does
+DEGREE_FIELDS = tuple(i for i, n in enumerate(METRIC_NAMES) if n.endswith("_deg"))
 
 
 @kernel
@@ -64,7 +65,10 @@ def table2_metrics(
     ref_end: float,
     row: np.ndarray,
 ) -> None:
-    """Fill ``row`` (:data:`N_METRICS`) from the first ``m`` samples (``t_k = k dt``)."""
+    """Fill ``row`` (:data:`N_METRICS`) from the first ``m`` samples (``t_k = k dt``).
+
+    Angles stay in radians here (see :data:`DEGREE_FIELDS` and :func:`to_row`).
+    """
     t_end = (m - 1) * dt
     for i in range(3):
         move = abs(targets[i] - starts[i])
@@ -82,12 +86,12 @@ def table2_metrics(
         ts = _settling(dt, m, u, i, u[m - 1, i], SETTLING_BAND * max(peak, 1e-12))
         row[3 + i] = ts if ts <= t_end - HOLD else math.nan  # t_c
         es = abs(x[m - 1, i] - targets[i])
-        row[6 + i] = es * _DEG if i == 0 else es
+        row[6 + i] = es
         d = 1.0 if targets[i] >= starts[i] else -1.0
         ov = 0.0
         for k in range(m):
             ov = max(ov, d * (x[k, i] - targets[i]))
-        row[13 + i] = ov * _DEG if i == 0 else ov
+        row[13 + i] = ov
         row[16 + 4 * i] = peak
         if t_end > 0.0:
             row[17 + 4 * i] = math.sqrt(sq / t_end)
@@ -103,5 +107,12 @@ def table2_metrics(
             big = max(big, a)
             if k * dt >= ref_end - 1e-12:
                 late = max(late, a)
-        row[9 + j] = big * _DEG
-        row[11 + j] = late * _DEG if late > -math.inf else math.nan
+        row[9 + j] = big
+        row[11 + j] = late if late > -math.inf else math.nan
+
+
+def to_row(values: np.ndarray) -> dict[str, float]:
+    """The kernel's row as :func:`~towercrane.analysis.metrics.table2_row` gives it."""
+    v = np.array(values, dtype=np.float64)
+    v[list(DEGREE_FIELDS)] = np.degrees(v[list(DEGREE_FIELDS)])
+    return {k: float(x) for k, x in zip(METRIC_NAMES, v, strict=True)}

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .._jit import kernel
-from ..analysis.metrics_kernel import METRIC_NAMES, N_METRICS, table2_metrics
+from ..analysis.metrics_kernel import N_METRICS, table2_metrics, to_row
 from ..engine import rk4
 from ..engine.events import EVENTS, collect
 from ..engine.result import Status
@@ -325,7 +325,7 @@ def _run_group(
                 t_end=float(last[j]) * options[i].dt,
                 events=events,
                 warnings=tuple(step_warnings(system, options[i])),
-                metrics={k: float(v) for k, v in zip(METRIC_NAMES, metrics[j], strict=True)},
+                metrics=to_row(metrics[j]),
             )
         )
     return outcomes

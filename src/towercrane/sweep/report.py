@@ -161,8 +161,6 @@ def _worst(spec: SweepSpec, d: pd.DataFrame) -> list[str]:
         if rows.empty:
             continue
         r = rows.loc[rows["largest_swing_deg"].idxmax()]
-        vals = "".join(
-            f" {_fmt(float(r[k])) if isinstance(r[k], float) else r[k]} |" for k in keys
-        )
+        vals = "".join(f" {_fmt(float(r[k])) if isinstance(r[k], float) else r[k]} |" for k in keys)
         out.append(f"| {ctrl.name} | {int(r['run_id'])} | {_fmt(r['largest_swing_deg'])} |{vals}")
     return out

@@ -97,7 +97,7 @@ def columns(spec: SweepSpec) -> list[str]:
 
 def _cell(value: Any) -> Any:
     """A varied value as a parquet cell: numbers as float, text and flags as they are."""
-    if isinstance(value, bool) or isinstance(value, str):
+    if isinstance(value, bool | str):
         return value
     if isinstance(value, int | float):
         return float(value)
@@ -123,9 +123,8 @@ def run_chunk(spec: SweepSpec, runs: Sequence[RunSpec]) -> list[dict[str, Any]]:
         where.append(j)
     for j, out in zip(where, run_many(systems, options), strict=True):
         m = out.metrics
-        reached = (
-            out.status is Status.COMPLETED
-            and all(math.isfinite(m[f"t_r_{a}"]) for a in ("alpha", "x", "l"))
+        reached = out.status is Status.COMPLETED and all(
+            math.isfinite(m[f"t_r_{a}"]) for a in ("alpha", "x", "l")
         )
         rows[j] = _row(
             spec,
@@ -253,7 +252,7 @@ class _Store:
         for path in sorted(self.parts.glob("part-*.parquet")):
             try:
                 frame = pd.read_parquet(path, engine="pyarrow")
-            except Exception:  # noqa: BLE001  (a part that cannot be read is run again)
+            except Exception:  # a part that cannot be read is run again
                 path.unlink(missing_ok=True)
                 continue
             for row in frame.to_dict("records"):
@@ -317,6 +316,7 @@ def run_sweep(
     progress
         Called after every chunk with ``(runs done, runs total)``.
     """
+    client = _connect(scheduler) if scheduler else None  # refuse a bad address before writing
     store = _Store(out, spec, fresh)
     done = set(store.rows)
     resumed = len(done)
@@ -328,16 +328,16 @@ def run_sweep(
         progress(len(store.rows), total)
     work = list(chunks(todo, spec.chunk))
     try:
-        if scheduler:
-            _run_dask(spec, work, scheduler, store, total, progress)
+        if client is not None:
+            _run_dask(spec, work, client, store, total, progress)
         else:
             _run_local(spec, work, workers or os.cpu_count() or 1, store, total, progress)
     finally:
         store.write_table()
+        if client is not None:
+            client.close()
     table = store.table()
-    return SweepOutcome(
-        table, total, resumed, len(table) == total, time.perf_counter() - started
-    )
+    return SweepOutcome(table, total, resumed, len(table) == total, time.perf_counter() - started)
 
 
 def _run_local(
@@ -372,35 +372,37 @@ def _run_local(
         pool.shutdown(wait=True, cancel_futures=True)
 
 
-def _run_dask(
-    spec: SweepSpec,
-    work: list[list[RunSpec]],
-    address: str,
-    store: _Store,
-    total: int,
-    progress: Progress | None,
-) -> None:
+def _connect(address: str) -> Any:
     try:
-        from distributed import Client, as_completed
+        from distributed import Client
     except ImportError:
         raise InputError(
             "--scheduler", 'needs dask.distributed: pip install "towercrane[cluster]"'
         ) from None
     try:
-        client = Client(address, timeout=10)
+        return Client(address, timeout=5)
     except (OSError, TimeoutError, ValueError) as exc:
         raise InputError(
-            "--scheduler", f"no Dask scheduler reachable at {address} ({exc})"
+            "--scheduler", f"no Dask scheduler reachable at {address} ({exc})", "command line"
         ) from None
-    try:
-        # named keys: a resubmitted chunk (a worker died) is the same task, not a new one
-        futures = [
-            client.submit(run_chunk, spec, chunk, key=f"towercrane-{spec.digest()}-{chunk[0].run_id}")
-            for chunk in work
-        ]
-        for fut in as_completed(futures):
-            store.add(fut.result())
-            if progress:
-                progress(len(store.rows), total)
-    finally:
-        client.close()
+
+
+def _run_dask(
+    spec: SweepSpec,
+    work: list[list[RunSpec]],
+    client: Any,
+    store: _Store,
+    total: int,
+    progress: Progress | None,
+) -> None:
+    from distributed import as_completed
+
+    # named keys: a resubmitted chunk (a worker died) is the same task, not a new one
+    futures = [
+        client.submit(run_chunk, spec, chunk, key=f"towercrane-{spec.digest()}-{chunk[0].run_id}")
+        for chunk in work
+    ]
+    for fut in as_completed(futures):
+        store.add(fut.result())
+        if progress:
+            progress(len(store.rows), total)

@@ -242,9 +242,7 @@ def load_spec(path: str | Path) -> SweepSpec:
     base = read_toml(scen)
     base.pop("vary", None)
     scenario = build(base, str(scen), scen.parent)
-    spec = SweepSpec(
-        p, scen, base, scenario.resolved, controllers, samples, seed, vary, chunk, raw
-    )
+    spec = SweepSpec(p, scen, base, scenario.resolved, controllers, samples, seed, vary, chunk, raw)
     _check_first_runs(spec)
     return spec
 

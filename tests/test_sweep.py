@@ -1,0 +1,371 @@
+"""Sweeps: the [vary] table, the batched engine against single runs, the folder that loses
+nothing (kill -9, Ctrl-C, a killed Dask worker), the Dask path against the local one, and
+the summary."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import shlex
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from towercrane.analysis.metrics import table2_row
+from towercrane.cli import main
+from towercrane.engine import simulate
+from towercrane.errors import InputError
+from towercrane.scenario import load, read_toml
+from towercrane.scenario.vary import Vary
+from towercrane.sweep.batch import run_many
+from towercrane.sweep.report import derived
+from towercrane.sweep.runner import run_sweep
+from towercrane.sweep.spec import load_spec
+
+ROOT = Path(__file__).resolve().parents[1]
+SCEN = ROOT / "scenarios"
+
+
+def write(path: Path, text: str) -> Path:
+    path.write_text(text)
+    return path
+
+
+def small_sweep(tmp: Path, samples: int = 6, duration: float = 2.0, chunk: int = 2) -> Path:
+    write(
+        tmp / "base.toml",
+        f"""
+duration = {duration}
+[friction]
+enabled = true
+[controller]
+kind = "rasmc"
+[sensor.noise]
+theta1 = 0.001
+""",
+    )
+    return write(
+        tmp / "spec.toml",
+        f"""
+scenario = "base.toml"
+controllers = ["rasmc", "lqr", {{ name = "pd-soft", kind = "pd" }}]
+samples = {samples}
+seed = 11
+chunk = {chunk}
+[vary]
+"plant.m" = {{ uniform = [0.3, 2.5] }}
+"reference.l.target" = {{ grid = [0.7, 1.2] }}
+"friction.x.f1" = {{ uniform = [0.5, 1.5], scale = true }}
+""",
+    )
+
+
+# ----------------------------------------------------------------------------------------
+# [vary]
+
+
+def test_grid_is_a_product_in_order_and_draws_are_per_sample():
+    v = Vary.from_table({"a.b": {"grid": [1, 2]}, "c": {"grid": ["x", "y", "z"]}})
+    pts = list(v.points())
+    assert v.n_grid == 6 and len(pts) == 6
+    assert pts[0] == {"a.b": 1, "c": "x"} and pts[1] == {"a.b": 1, "c": "y"}
+    assert pts[-1] == {"a.b": 2, "c": "z"}
+
+
+def test_truncated_normal_stays_in_bounds_and_keeps_its_centre():
+    v = Vary.from_table({"plant": {"m": {"normal": [1.0, 0.5], "min": 0.8, "max": 1.5}}})
+    rng = np.random.default_rng(0)
+    draws = np.array([v.draw(rng)["plant.m"] for _ in range(4000)])
+    assert draws.min() >= 0.8 and draws.max() <= 1.5
+    # the shape is the normal's, cut: compare the CDF with scipy's truncated normal
+    from scipy.stats import kstest, truncnorm
+
+    dist = truncnorm((0.8 - 1.0) / 0.5, (1.5 - 1.0) / 0.5, loc=1.0, scale=0.5)
+    assert kstest(draws, dist.cdf).pvalue > 0.01
+    assert kstest(draws, "uniform", args=(0.8, 0.7)).pvalue < 1e-6
+
+
+def test_scale_multiplies_the_resolved_base_value():
+    base = read_toml(SCEN / "paper" / "fig2.toml")
+    resolved = load(SCEN / "paper" / "fig2.toml").resolved
+    v = Vary.from_table({"friction.x.f1": {"uniform": [0.5, 1.5], "scale": True}})
+    doc = v.apply(base, {"friction.x.f1": 1.25}, resolved)
+    assert doc["friction"]["x"]["f1"] == pytest.approx(1.25 * resolved["friction"]["x"]["f1"])
+
+
+@pytest.mark.parametrize(
+    ("table", "key"),
+    [
+        ({"plant.m": {"uniform": [2.0, 1.0]}}, "vary.plant.m.uniform"),
+        ({"plant.m": {"uniform": [1.0]}}, "vary.plant.m.uniform"),
+        ({"plant.m": {"normal": [1.0, -1.0]}}, "vary.plant.m.normal"),
+        ({"plant.m": {"uniform": [0, 1], "grid": [1]}}, "vary.plant.m"),
+        ({"plant.m": {"uniform": [0, 1], "min": 0}}, "vary.plant.m.min"),
+        ({"plant.m": {"choice": []}}, "vary.plant.m.choice"),
+        ({"plant.m": {"uniform": [0, 1], "spread": 2}}, "vary.plant.m.spread"),
+        ({"plant.m": 3}, "vary.plant.m"),
+    ],
+)
+def test_bad_vary_entries_name_the_key(table, key):
+    with pytest.raises(InputError) as err:
+        Vary.from_table(table, "s.toml")
+    assert err.value.key == key and err.value.source == "s.toml"
+
+
+# ----------------------------------------------------------------------------------------
+# the batched engine
+
+
+def _scenarios() -> list:
+    return [
+        load(SCEN / "paper" / "fig2.toml", ["duration=4.0", "plant.m=0.6"]),
+        load(SCEN / "paper" / "fig2.toml", ["duration=4.0", "controller.kind='lqr'"]),
+        load(SCEN / "paper" / "fig6.toml", ["duration=4.0"]),  # disturbance parts
+        load(SCEN / "effects" / "sensor_noise.toml", ["duration=3.0"]),
+        load(SCEN / "effects" / "delay.toml", ["duration=3.0"]),
+        load(SCEN / "effects" / "sampled.toml", ["duration=3.0"]),
+        load(SCEN / "effects" / "wind.toml", ["duration=3.0"]),
+        # a run that a limit stops early
+        load(
+            SCEN / "paper" / "fig2.toml",
+            ["duration=4.0", "events.trolley_range='stop'", "limits.x_max=0.35"],
+        ),
+    ]
+
+
+def test_batched_runs_equal_single_runs_bit_for_bit():
+    scs = _scenarios()
+    outcomes = run_many([s.system for s in scs], [s.options for s in scs])
+    for sc, out in zip(scs, outcomes, strict=True):
+        res = simulate(sc.system, sc.options)
+        assert out.status == res.status and out.message == res.message
+        assert out.t_end == res.t[-1]
+        assert out.events == tuple(e.name for e in res.events)
+        assert out.warnings == res.warnings
+        row = table2_row(res, sc.system.reference)
+        # the final errors and extremes come straight from the trajectory: identical bits
+        for k in ("e_s_alpha_deg", "e_s_x_m", "e_s_l_m", "theta1m_deg", "theta2m_deg"):
+            assert out.metrics[k] == row[k], k
+        for k, v in row.items():  # sums: numpy adds pairwise, the kernel in order
+            if math.isnan(v):
+                assert math.isnan(out.metrics[k]), k
+            else:
+                assert out.metrics[k] == pytest.approx(v, rel=1e-9, abs=1e-12), k
+    assert outcomes[-1].status.value == "stopped_by_event"
+
+
+def test_a_run_does_not_depend_on_its_batch():
+    scs = _scenarios()[:3]
+    together = run_many([s.system for s in scs], [s.options for s in scs])
+    alone = run_many([scs[2].system], [scs[2].options])[0]
+    a, b = together[2], alone
+    assert (a.status, a.message, a.t_end, a.events) == (b.status, b.message, b.t_end, b.events)
+    np.testing.assert_array_equal(list(a.metrics.values()), list(b.metrics.values()))
+
+
+# ----------------------------------------------------------------------------------------
+# the sweep command
+
+
+def test_sweep_writes_every_run_once_and_is_reproducible(tmp_path):
+    spec = small_sweep(tmp_path)
+    a, b = tmp_path / "a", tmp_path / "b"
+    assert main(["sweep", str(spec), "--out", str(a), "-q", "--workers", "2"]) == 0
+    assert main(["sweep", str(spec), "--out", str(b), "-q", "--workers", "1"]) == 0
+    ta = pd.read_parquet(a / "runs.parquet")
+    tb = pd.read_parquet(b / "runs.parquet")
+    assert len(ta) == 2 * 6 * 3 and list(ta["run_id"]) == list(range(36))
+    pd.testing.assert_frame_equal(ta, tb)
+    # every controller saw the same draws
+    by = ta.groupby("sample")["plant.m"].nunique()
+    assert (by == 1).all() and ta["plant.m"].nunique() == 6
+    assert set(ta["reference.l.target"]) == {0.7, 1.2}
+    for name in ("summary.md", "sweep.json", "spec.toml", "scenario.resolved.toml"):
+        assert (a / name).is_file()
+    assert json.loads((a / "towercrane-complete.json").read_text())["towercrane_version"]
+    figs = sorted(p.name for p in (a / "figures").iterdir())
+    assert "compare.png" in figs and "vs_plant_m.png" in figs
+    assert any(f.startswith("heat_plant_m__") for f in figs)
+
+
+def test_a_row_recreates_its_run(tmp_path):
+    spec = small_sweep(tmp_path, samples=2)
+    out = tmp_path / "s"
+    assert main(["sweep", str(spec), "--out", str(out), "-q"]) == 0
+    table = pd.read_parquet(out / "runs.parquet")
+    row = table.iloc[4]
+    run = tmp_path / "one"
+    args = ["simulate", str(tmp_path / "base.toml"), "--out", str(run), "-q"]
+    assert main(args + shlex.split(row["set"])) == 0
+    metrics = json.loads((run / "metrics.json").read_text())
+    assert abs(metrics["final_error_x_m"]) == row["e_s_x_m"]
+    assert math.degrees(abs(math.radians(metrics["final_error_alpha_deg"]))) == pytest.approx(
+        row["e_s_alpha_deg"], rel=1e-15
+    )
+    assert metrics["theta1_max_deg"] == row["theta1m_deg"]
+
+
+def test_summary_counts_match_the_table(tmp_path):
+    spec = small_sweep(tmp_path, samples=3)
+    out = tmp_path / "s"
+    assert main(["sweep", str(spec), "--out", str(out), "-q"]) == 0
+    table = derived(pd.read_parquet(out / "runs.parquet"))
+    text = (out / "summary.md").read_text()
+    for name in ("rasmc", "lqr", "pd-soft"):
+        rows = table[table["controller"] == name]
+        reached = int(rows["reached"].sum())
+        assert f"| {name} | {len(rows)} | {reached} (" in text
+        med = float(np.median(rows["largest_swing_deg"]))
+        assert f"{med:.4g}" in text
+
+
+def test_a_bad_draw_is_a_row_not_the_end_of_the_sweep(tmp_path):
+    write(tmp_path / "base.toml", "duration = 1.0\n")
+    spec = write(
+        tmp_path / "spec.toml",
+        """
+scenario = "base.toml"
+controllers = ["pd"]
+samples = 40
+seed = 5
+[vary]
+"plant.m" = { normal = [0.3, 0.3] }
+""",
+    )
+    out = tmp_path / "s"
+    assert main(["sweep", str(spec), "--out", str(out), "-q"]) == 0
+    table = pd.read_parquet(out / "runs.parquet")
+    bad = table[table["status"] == "invalid_input"]
+    assert len(table) == 40 and len(bad) > 0
+    assert (bad["plant.m"] <= 0).all() and (
+        table.loc[table["status"] != "invalid_input", "plant.m"] > 0
+    ).all()
+    assert bad["message"].str.contains("plant.m").all()
+
+
+@pytest.mark.parametrize(
+    ("text", "key"),
+    [
+        ('scenario = "base.toml"\nsampels = 3\n', "sampels"),
+        ('controllers = ["pd"]\n', "scenario"),
+        ('scenario = "base.toml"\ncontrollers = ["pid"]\n', "controllers[0].kind"),
+        ('scenario = "base.toml"\ncontrollers = []\n', "controllers"),
+        ('scenario = "base.toml"\nsamples = 0\n', "samples"),
+        ('scenario = "base.toml"\n[vary]\n"plant.mass" = { uniform = [1, 2] }\n', "plant.mass"),
+        ('scenario = "missing.toml"\n', "(file)"),
+    ],
+)
+def test_bad_specs_are_one_line_and_exit_2(tmp_path, capsys, text, key):
+    write(tmp_path / "base.toml", "duration = 1.0\n")
+    spec = write(tmp_path / "spec.toml", text)
+    out = tmp_path / "s"
+    assert main(["sweep", str(spec), "--out", str(out), "-q"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and key in err[0]
+    assert not out.exists()
+
+
+def test_another_sweep_in_the_folder_is_refused_unless_fresh(tmp_path, capsys):
+    spec = small_sweep(tmp_path, samples=1)
+    out = tmp_path / "s"
+    assert main(["sweep", str(spec), "--out", str(out), "-q"]) == 0
+    spec.write_text(spec.read_text().replace("seed = 11", "seed = 12"))
+    assert main(["sweep", str(spec), "--out", str(out), "-q"]) == 2
+    assert "another sweep" in capsys.readouterr().err
+    assert main(["sweep", str(spec), "--out", str(out), "-q", "--fresh"]) == 0
+    assert set(pd.read_parquet(out / "runs.parquet")["seed"]) != set()
+
+
+def _spawn_sweep(spec: Path, out: Path, *extra: str) -> subprocess.Popen[str]:
+    return subprocess.Popen(
+        [sys.executable, "-m", "towercrane.cli", "sweep", str(spec), "--out", str(out), *extra],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+
+
+def _wait_for_parts(out: Path, proc: subprocess.Popen[str], n: int = 1) -> int:
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline:
+        parts = list((out / "parts").glob("part-*.parquet")) if (out / "parts").exists() else []
+        if len(parts) >= n:
+            return len(parts)
+        if proc.poll() is not None:
+            pytest.fail(f"sweep ended before it was interrupted: {proc.stderr.read()}")  # type: ignore[union-attr]
+        time.sleep(0.01)
+    pytest.fail("no part written within 120 s")
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("how", ["kill9", "sigint"])
+def test_an_interrupted_sweep_completes_only_the_missing_runs(tmp_path, how):
+    spec = small_sweep(tmp_path, samples=30, duration=3.0, chunk=3)
+    ref = tmp_path / "ref"
+    assert main(["sweep", str(spec), "--out", str(ref), "-q"]) == 0
+    expected = pd.read_parquet(ref / "runs.parquet")
+    out = tmp_path / "cut"
+    proc = _spawn_sweep(spec, out, "--workers", "1", "-q")
+    _wait_for_parts(out, proc, 2)
+    proc.send_signal(signal.SIGKILL if how == "kill9" else signal.SIGINT)
+    code = proc.wait(60)
+    assert code == (-signal.SIGKILL if how == "kill9" else 130)
+    done = len(pd.read_parquet(out / "runs.parquet")) if (out / "runs.parquet").exists() else 0
+    assert done < len(expected), "the sweep finished before the interruption"
+    assert not (out / "towercrane-complete.json").exists()
+    again = _spawn_sweep(spec, out, "-q")
+    _, err = again.communicate(timeout=300)
+    assert again.returncode == 0, err
+    got = pd.read_parquet(out / "runs.parquet")
+    pd.testing.assert_frame_equal(got, expected)
+    assert (out / "towercrane-complete.json").exists()
+
+
+# ----------------------------------------------------------------------------------------
+# Dask
+
+
+@pytest.mark.slow
+def test_dask_cluster_gives_the_local_result_even_when_a_worker_dies(tmp_path):
+    distributed = pytest.importorskip("distributed")
+    spec = small_sweep(tmp_path, samples=12, duration=3.0, chunk=2)
+    local = run_sweep(load_spec(spec), tmp_path / "local", workers=2).table
+    with (
+        distributed.LocalCluster(
+            n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
+        ) as cluster,
+        distributed.Client(cluster) as client,
+    ):
+        address = cluster.scheduler_address
+        plain = _spawn_sweep(spec, tmp_path / "dask", "--scheduler", address, "-q")
+        _, err = plain.communicate(timeout=300)
+        assert plain.returncode == 0, err
+        pd.testing.assert_frame_equal(pd.read_parquet(tmp_path / "dask" / "runs.parquet"), local)
+        # kill one worker process while the sweep runs; its tasks go to the other one
+        pids = sorted(client.run(os.getpid).values())
+        hurt = _spawn_sweep(spec, tmp_path / "hurt", "--scheduler", address, "-q")
+        parts_before = _wait_for_parts(tmp_path / "hurt", hurt, 1)
+        os.kill(pids[0], signal.SIGKILL)
+        assert parts_before < 36, "the sweep was over before the worker died"
+        _, err = hurt.communicate(timeout=300)
+        assert hurt.returncode == 0, err
+        got = pd.read_parquet(tmp_path / "hurt" / "runs.parquet")
+        pd.testing.assert_frame_equal(got, local)
+        assert pids[0] not in client.run(os.getpid).values()  # it really died
+
+
+def test_unreachable_scheduler_is_one_line(tmp_path, capsys):
+    spec = small_sweep(tmp_path, samples=1)
+    code = main(
+        ["sweep", str(spec), "--out", str(tmp_path / "s"), "-q", "--scheduler", "tcp://127.0.0.1:9"]
+    )
+    assert code == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--scheduler" in err[0]
