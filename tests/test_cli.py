@@ -350,7 +350,7 @@ def test_a_finished_folder_carries_its_marker_and_loading_runs_no_code(tmp_path)
     )
     marker = json.loads((out / COMPLETE_MARKER).read_text())
     assert sorted(marker["files"]) == sorted(
-        ["trajectory.csv", "scenario.resolved.toml", "controller.json", "metrics.json"]
+        ["trajectory.csv", "scenario.resolved.toml", "controller.json", "metrics.json", "view.html"]
     )
     source = Path(loader.__file__).read_text()
     for forbidden in ("eval(", "exec(", "pickle", "__import__", "importlib"):

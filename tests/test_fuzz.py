@@ -167,7 +167,7 @@ def test_random_overrides(tmp_path_factory, capsys, overrides):
     tmp = tmp_path_factory.mktemp("fz")
     scen = tmp / "s.toml"
     scen.write_text("duration = 0.05\n")
-    args = ["simulate", str(scen), "--out", str(tmp / "out"), "-q"]
+    args = ["simulate", str(scen), "--out", str(tmp / "out"), "-q", "--no-view"]
     for key, value in overrides:
         args += ["--set", f"{key}={toml_value(value)}"]
     code = main(args)
@@ -211,7 +211,7 @@ def test_random_documents(tmp_path_factory, capsys, doc):
     except (TypeError, ValueError, tomllib.TOMLDecodeError):
         text = "duration = 0.05\n" + repr(doc)
     scen.write_text(text)
-    code = main(["simulate", str(scen), "--out", str(tmp / "out"), "-q"])
+    code = main(["simulate", str(scen), "--out", str(tmp / "out"), "-q", "--no-view"])
     check(capsys, tmp / "out", code, scen)
 
 
@@ -221,7 +221,7 @@ def test_random_bytes(tmp_path_factory, capsys, data):
     tmp = tmp_path_factory.mktemp("fz")
     scen = tmp / "s.toml"
     scen.write_bytes(b"duration = 0.05\n" + data)
-    code = main(["simulate", str(scen), "--out", str(tmp / "out"), "-q"])
+    code = main(["simulate", str(scen), "--out", str(tmp / "out"), "-q", "--no-view"])
     check(capsys, tmp / "out", code, scen)
 
 
@@ -244,7 +244,7 @@ def test_replay_csvs(tmp_path_factory, capsys, rows, header):
     (tmp / "d.csv").write_text(header + "\n" + "".join(",".join(map(str, r)) + "\n" for r in rows))
     scen = tmp / "s.toml"
     scen.write_text('duration = 0.05\n[controller]\nkind = "replay"\nfile = "d.csv"\n')
-    code = main(["simulate", str(scen), "--out", str(tmp / "out"), "-q"])
+    code = main(["simulate", str(scen), "--out", str(tmp / "out"), "-q", "--no-view"])
     check(capsys, tmp / "out", code, scen)
 
 
@@ -312,7 +312,7 @@ def test_plausible_scenarios_complete_with_a_status(tmp_path_factory, capsys, ov
     tmp = tmp_path_factory.mktemp("fz")
     scen = tmp / "s.toml"
     scen.write_text("duration = 0.5\n")
-    args = ["simulate", str(scen), "--out", str(tmp / "out"), "-q"]
+    args = ["simulate", str(scen), "--out", str(tmp / "out"), "-q", "--no-view"]
     for key, value in overrides.items():
         args += ["--set", f"{key}={value}"]
     code = main(args)

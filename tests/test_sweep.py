@@ -190,6 +190,13 @@ def test_sweep_writes_every_run_once_and_is_reproducible(tmp_path):
     for name in ("summary.md", "sweep.json", "spec.toml", "scenario.resolved.toml"):
         assert (a / name).is_file()
     assert json.loads((a / "towercrane-complete.json").read_text())["towercrane_version"]
+    # the largest-swing run of each controller is kept, simulated again from its row
+    kept = sorted(p.name for p in (a / "kept").iterdir() if p.is_dir())
+    assert len(kept) == 3 and (a / "kept" / "view.html").is_file()
+    for name in kept:
+        rid = int(name.rsplit("run", 1)[1])
+        m = json.loads((a / "kept" / name / "metrics.json").read_text())
+        assert m["theta1_max_deg"] == ta.loc[ta["run_id"] == rid, "theta1m_deg"].item()
     figs = sorted(p.name for p in (a / "figures").iterdir())
     assert "compare.png" in figs and "vs_plant_m.png" in figs
     assert any(f.startswith("heat_plant_m__") for f in figs)

@@ -20,11 +20,12 @@ from .errors import InputError
 
 EXIT_OK = 0
 EXIT_BAD_INPUT = 2
+VIEW_FILE = "view.html"
 
 # Modules that add subcommands: each has ``register(subparsers)``, which adds its parsers
 # with ``set_defaults(func=...)``; a func returns the exit status and raises InputError for
 # bad input.  They must import only argparse-level things at module level (keep --help fast).
-_COMMAND_MODULES: tuple[str, ...] = ("towercrane.sweep.cli",)
+_COMMAND_MODULES: tuple[str, ...] = ("towercrane.sweep.cli", "towercrane.view.cli")
 
 
 class _Parser(argparse.ArgumentParser):
@@ -62,7 +63,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     from .scenario import dumps, load
 
     out = Path(args.out)
-    check_out_dir(out, RUN_FILES)
+    check_out_dir(out, (*RUN_FILES, VIEW_FILE))
     scenario = load(args.scenario, args.set or [])
     header = (
         f"Resolved by towercrane {__version__} from {scenario.source}\n"
@@ -75,7 +76,13 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     wall = time.perf_counter() - started
     metrics = basic_metrics(result, scenario.system.reference)
     metrics["wall_time_s"] = wall
-    write_files(out, run_files(result, resolved, scenario.controller.describe(), metrics))
+    files = run_files(result, resolved, scenario.controller.describe(), metrics)
+    if not args.no_view:
+        from .view import ViewRun, view_html
+
+        run = ViewRun.from_result(Path(args.scenario).stem, result, scenario.resolved)
+        files[VIEW_FILE] = view_html([run], f"towercrane: {Path(args.scenario).name}")
+    write_files(out, files)
     for text in result.warnings:
         sys.stderr.write(f"towercrane: warning: {text}\n")
     for ev in result.events:
@@ -88,7 +95,8 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     if not args.quiet:
         print(
             f"{result.status.value}: wrote {out}/ (trajectory.csv, scenario.resolved.toml, "
-            f"controller.json, metrics.json); simulated in {wall:.3f} s"
+            f"controller.json, metrics.json{'' if args.no_view else ', view.html'}); "
+            f"simulated in {wall:.3f} s"
         )
     if args.plot:
         from .plotting import plot_run
@@ -149,6 +157,15 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
             if group != "ablation":  # every 10th sample; the resolved scenario reruns it all
                 table = run.result.table()[::10]
                 files[f"{folder}/trajectory_10ms.csv"] = csv_text(run.result.columns(), table)
+    say("views")
+    from .view import ViewRun, view_html
+
+    for group in ("fig2", "fig6", "fig7"):
+        views = [
+            ViewRun.from_result(name, run.result, run.scenario.resolved)
+            for name, run in groups[group].items()
+        ]
+        files[f"runs/{group}/{VIEW_FILE}"] = view_html(views, f"towercrane reproduce: {group}")
     say("figures")
     with tempfile.TemporaryDirectory() as tmp:
         for path in plot_reproduction(rep, Path(tmp)):
@@ -206,6 +223,9 @@ def make_parser() -> argparse.ArgumentParser:
         help="override a scenario key, e.g. --set plant.m=1.2 (repeatable; VALUE is TOML)",
     )
     sim.add_argument("--plot", action="store_true", help="also draw the PNG figures")
+    sim.add_argument(
+        "--no-view", action="store_true", help="do not write view.html (the 3-D browser view)"
+    )
     sim.add_argument("-q", "--quiet", action="store_true", help="print nothing on success")
     sim.set_defaults(func=cmd_simulate)
 

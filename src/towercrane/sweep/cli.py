@@ -24,6 +24,9 @@ def register(sub: Any) -> None:
     p.add_argument("--workers", type=int, default=None, help="local threads (default: all cores)")
     p.add_argument("--scheduler", default=None, help="address of a Dask distributed scheduler")
     p.add_argument("--fresh", action="store_true", help="forget earlier results in DIR")
+    p.add_argument(
+        "--no-view", action="store_true", help="do not keep the worst runs with their 3-D view"
+    )
     p.add_argument("-q", "--quiet", action="store_true", help="no progress, no summary line")
     p.set_defaults(func=cmd_sweep)
 
@@ -92,6 +95,8 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     with tempfile.TemporaryDirectory() as tmp:
         for path in plot_sweep(spec, outcome.table, Path(tmp)):
             files[f"figures/{path.name}"] = path.read_bytes()
+    if not args.no_view:
+        files.update(kept_runs(spec, outcome.table))
     write_files(out, files)
     if not args.quiet:
         again = f" ({outcome.resumed} were already done)" if outcome.resumed else ""
@@ -100,3 +105,47 @@ def cmd_sweep(args: argparse.Namespace) -> int:
             f"figures/ in {outcome.wall:.1f} s"
         )
     return 0
+
+
+def kept_runs(spec: Any, table: Any) -> dict[str, str | bytes]:
+    """Run folders of the run with the largest swing per controller, and their 3-D view.
+
+    A sweep keeps no trajectories; these few are simulated again from their rows (the same
+    numbers, bit for bit), so ``kept/view.html`` shows what the worst case looks like.
+    """
+    import math
+
+    from .. import __version__
+    from ..analysis.metrics import basic_metrics
+    from ..engine import simulate
+    from ..output import run_files
+    from ..scenario import build, dumps
+    from ..view import ViewRun, view_html
+    from .report import derived
+
+    d = derived(table)
+    wanted: dict[int, str] = {}
+    for ctrl in spec.controllers:
+        rows = d[(d["controller"] == ctrl.name) & d["largest_swing_deg"].map(math.isfinite)]
+        if not rows.empty:
+            wanted[int(rows.loc[rows["largest_swing_deg"].idxmax(), "run_id"])] = ctrl.name
+    files: dict[str, str | bytes] = {}
+    views = []
+    for run in spec.runs():
+        if run.run_id not in wanted:
+            continue
+        sc = build(spec.document(run), str(spec.scenario_path), spec.scenario_path.parent)
+        result = simulate(sc.system, sc.options)
+        name = f"{run.controller}-run{run.run_id}"
+        header = f"Resolved by towercrane {__version__} (sweep {spec.path.name}, run {run.run_id})"
+        metrics = basic_metrics(result, sc.system.reference)
+        for fname, content in run_files(
+            result, dumps(sc.resolved, header=header), sc.controller.describe(), metrics
+        ).items():
+            files[f"kept/{name}/{fname}"] = content
+        views.append(ViewRun.from_result(f"{name} (largest swing)", result, sc.resolved))
+        if len(views) == len(wanted):
+            break
+    if views:
+        files["kept/view.html"] = view_html(views, f"towercrane sweep {spec.path.name}: worst runs")
+    return files

@@ -143,7 +143,9 @@ def summary_md(spec: SweepSpec, table: pd.DataFrame, wall: float | None = None) 
         "is fewer than all.",
         "",
         "Re-create any run from its row: `towercrane simulate "
-        f"{spec.scenario_path.name}` with the row's `set` column as arguments.",
+        f"{spec.scenario_path.name}` with the row's `set` column as arguments. The run with "
+        "the largest swing of each controller is kept, simulated again that way, in `kept/` "
+        "(run folders and `kept/view.html`, the 3-D view), unless `--no-view` was given.",
     ]
     if wall is not None:
         lines += ["", f"This call ran for {wall:.1f} s."]
