@@ -91,9 +91,9 @@ def test_operating_point_defaults_to_target_and_takes_overrides():
     assert lin.u_op[2] == pytest.approx(-9.8)  # holding the 1 kg payload
     lin = linearize_scenario(sc, {"x": 0.5, "theta1": 2.0})
     assert np.allclose(lin.x_op[:5], [math.radians(30.0), 0.5, 0.8, math.radians(2.0), 0.0])
-    with pytest.raises(InputError, match="point.speed"):
+    with pytest.raises(InputError, match=r"point.speed"):
         linearize_scenario(sc, {"speed": 1.0})
-    with pytest.raises(InputError, match="point.l"):
+    with pytest.raises(InputError, match=r"point.l"):
         linearize_scenario(sc, {"l": -1.0})
     with pytest.raises(InputError, match="R"):
         linearize_scenario(sc, None, np.ones(10), [1.0, 0.0, 1.0])
