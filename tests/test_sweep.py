@@ -376,3 +376,21 @@ def test_unreachable_scheduler_is_one_line(tmp_path, capsys):
     assert code == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "--scheduler" in err[0]
+
+
+@pytest.mark.parametrize("name", ["payload_rope", "friction", "disturbance", "fig7_spread"])
+def test_shipped_sweeps_load_and_build_their_first_runs(name):
+    spec = load_spec(SCEN / "sweeps" / f"{name}.toml")
+    assert spec.n_runs >= 1000 and len(spec.controllers) == 5
+
+
+def test_one_draw_set_into_several_keys():
+    spec = load_spec(SCEN / "sweeps" / "disturbance.toml")
+    run = next(r for r in spec.runs() if r.sample == 3)
+    factor = run.values["disturbance_scale"]
+    doc = spec.document(run)
+    base = spec.resolved["disturbance"]["parts"]
+    got = doc["disturbance"]["parts"]
+    assert got[0]["amplitude"] == pytest.approx(factor * base[0]["amplitude"])
+    assert got[3]["rms"] == pytest.approx(factor * base[3]["rms"])
+    assert got[4]["value"] == pytest.approx(factor * base[4]["value"])

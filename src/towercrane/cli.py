@@ -25,7 +25,11 @@ VIEW_FILE = "view.html"
 # Modules that add subcommands: each has ``register(subparsers)``, which adds its parsers
 # with ``set_defaults(func=...)``; a func returns the exit status and raises InputError for
 # bad input.  They must import only argparse-level things at module level (keep --help fast).
-_COMMAND_MODULES: tuple[str, ...] = ("towercrane.sweep.cli", "towercrane.view.cli")
+_COMMAND_MODULES: tuple[str, ...] = (
+    "towercrane.sweep.cli",
+    "towercrane.view.cli",
+    "towercrane.analysis.linear_cli",
+)
 
 
 class _Parser(argparse.ArgumentParser):

@@ -7,13 +7,17 @@ A ``[vary]`` table maps a scenario key, dotted as in ``--set``, to one distribut
     "reference.l" = { normal = [1.0, 0.1], min = 0.6, max = 1.4 }   # truncated normal
     "controller.kind" = { choice = ["rasmc", "lqr"] }
     "reference.alpha" = { grid = [30.0, 60.0, 90.0] }
-    "friction.f1" = { uniform = [0.5, 1.5], scale = true }          # times the base value
+    "friction.x.f1" = { uniform = [0.5, 1.5], scale = true }        # times the base value
+    "load" = { uniform = [0, 2], scale = true, keys = ["disturbance.parts.0.amplitude",
+                                                      "disturbance.parts.1.rms"] }
 
 Keys may also be nested (``[vary.plant] m = { uniform = [0.2, 3.0] }``).  ``grid`` keys
 combine as a product; every other key is drawn at random per sample.  With
 ``scale = true`` the drawn number multiplies the key's value in the fully resolved base
 scenario (every element, if it is an array); that is how "friction +-50 %" or "the
-disturbance scaled 0-2x" is written without restating the base values.
+disturbance scaled 0-2x" is written without restating the base values.  With
+``keys = [...]`` one draw is set into (or, with ``scale``, multiplies) every listed key,
+and the table key is only the draw's name (the column of a sweep's table).
 """
 
 from __future__ import annotations
@@ -31,7 +35,7 @@ from ..errors import InputError
 from .load import parse_override, set_path
 
 KINDS = ("uniform", "normal", "choice", "grid")
-_OPTIONS = {"min", "max", "scale"}
+_OPTIONS = {"min", "max", "scale", "keys"}
 _MAX_GRID = 1_000_000
 _MAX_TRUNCATION_TRIES = 10_000
 
@@ -66,6 +70,12 @@ class Distribution:
     low: float = -math.inf
     high: float = math.inf
     scale: bool = False
+    targets: tuple[str, ...] = ()
+
+    @property
+    def keys(self) -> tuple[str, ...]:
+        """The scenario keys the draw is set into."""
+        return self.targets or (self.key,)
 
     @classmethod
     def parse(cls, key: str, spec: Any) -> Distribution:
@@ -86,6 +96,16 @@ class Distribution:
         scale = spec.get("scale", False)
         if not isinstance(scale, bool):
             raise InputError(f"{name}.scale", f"must be true or false, got {scale!r}")
+        targets: tuple[str, ...] = ()
+        if "keys" in spec:
+            raw_keys = spec["keys"]
+            if (
+                not isinstance(raw_keys, list)
+                or not raw_keys
+                or not all(isinstance(k, str) and k for k in raw_keys)
+            ):
+                raise InputError(f"{name}.keys", "must be a non-empty list of dotted keys")
+            targets = tuple(raw_keys)
         if ("min" in spec or "max" in spec) and kind != "normal":
             raise InputError(f"{name}.min", "min and max truncate a normal only")
         if kind in ("uniform", "normal"):
@@ -102,13 +122,13 @@ class Distribution:
                 raise InputError(f"{name}.min", f"must be <= max, got {low:g} > {high:g}")
             if kind == "normal" and not low <= a <= high and b == 0:
                 raise InputError(where, "an sd of 0 needs the mean within [min, max]")
-            return cls(key, kind, (a, b), low, high, scale)
+            return cls(key, kind, (a, b), low, high, scale, targets)
         if not isinstance(raw, list) or not raw:
             raise InputError(where, f"must be a non-empty list of values, got {raw!r}")
         if scale:
             for x in raw:
                 _number(where, x)
-        return cls(key, kind, tuple(raw), scale=scale)
+        return cls(key, kind, tuple(raw), scale=scale, targets=targets)
 
     def draw(self, rng: np.random.Generator) -> Any:
         """One random value (``grid`` keys are not drawn: see :meth:`Vary.points`)."""
@@ -142,8 +162,12 @@ class Vary:
             if not isinstance(table, Mapping):
                 raise InputError("vary", "must be a table of key = { distribution }")
             dists = tuple(Distribution.parse(k, v) for k, v in _leaves(table, ""))
-            for d in dists:  # the key must be one --set accepts
-                parse_override(f"{d.key}=0")
+            for d in dists:  # every key must be one --set accepts
+                for k in d.keys:
+                    try:
+                        parse_override(f"{k}=0")
+                    except InputError:
+                        raise InputError(f"vary.{d.key}", f"{k!r} is not a dotted key") from None
             n = 1
             for d in dists:
                 if d.kind == "grid":
@@ -207,12 +231,15 @@ class Vary:
         ``base`` the file as written: derived values (the sensor's seed from ``seed``)
         are then derived again from what was set.
         """
-        scaled = {d.key for d in self.distributions if d.scale}
+        by_name = {d.key: d for d in self.distributions}
         out = copy.deepcopy(base)
-        for key, value in values.items():
-            if key in scaled:
-                value = _scaled(resolved if resolved is not None else base, key, value)
-            _set(out, key, value)
+        for name, value in values.items():
+            dist = by_name.get(name)
+            for key in dist.keys if dist else (name,):
+                v = value
+                if dist is not None and dist.scale:
+                    v = _scaled(resolved if resolved is not None else base, key, value)
+                _set(out, key, v)
         return out
 
 

@@ -228,13 +228,13 @@ def load_spec(path: str | Path) -> SweepSpec:
         scen = (p.resolve().parent / raw["scenario"]).resolve()
         controllers = _controllers(raw.get("controllers", ["rasmc"]))
         vary = Vary.from_table(raw.get("vary"))
+        # without random keys, samples are replicates that differ in their seed (sensor noise,
+        # gusts): a Monte Carlo over the scenario's own randomness
         samples = _int("samples", raw.get("samples", 1 if not vary.random else 100), 1, MAX_RUNS)
         seed = _int("seed", raw.get("seed", 0), 0, 2**63 - 1)
         chunk = _int("chunk", raw.get("chunk", 16), 1, 100_000)
         if samples * vary.n_grid * len(controllers) > MAX_RUNS:
             raise InputError("samples", f"the sweep would have more than {MAX_RUNS:,} runs")
-        if not vary.random and samples != 1 and "samples" in raw:
-            raise InputError("samples", "only random [vary] keys are drawn per sample; use 1")
         if "description" in raw and not isinstance(raw["description"], str):
             raise InputError("description", "must be a string")
     except InputError as err:
