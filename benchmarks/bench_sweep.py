@@ -113,27 +113,33 @@ def bench_loop(repeats: int) -> dict[str, Any]:
 
 
 class _Counter(ast.NodeVisitor):
-    """Arithmetic operations and math calls of a kernel's body, loops multiplied out."""
+    """Arithmetic operations and math calls of a kernel's body, loops multiplied out.
 
-    def __init__(self) -> None:
+    A loop bound that is a literal or a module-level integer is used as it is; any other
+    bound counts as 5 (the DOF).  Both arms of a branch are counted: an upper estimate.
+    """
+
+    def __init__(self, names: dict[str, Any]) -> None:
         self.flops = 0.0
         self.calls = 0.0
         self.scale = 1.0
+        self.names = names
+
+    def _int(self, node: ast.expr) -> int | None:
+        if isinstance(node, ast.Constant) and isinstance(node.value, int):
+            return node.value
+        if isinstance(node, ast.Name) and isinstance(self.names.get(node.id), int):
+            return int(self.names[node.id])
+        return None
 
     def visit_For(self, node: ast.For) -> None:
-        n = 5.0  # ranges over the DOF, the default where the bound is not a literal
+        n = 5.0
         it = node.iter
         if isinstance(it, ast.Call) and it.args:
-            bound = it.args[-1] if len(it.args) < 3 else it.args[1]
-            if isinstance(bound, ast.Constant) and isinstance(bound.value, int):
-                n = float(
-                    bound.value
-                    - (
-                        it.args[0].value
-                        if len(it.args) > 1 and isinstance(it.args[0], ast.Constant)
-                        else 0
-                    )
-                )
+            stop = self._int(it.args[0] if len(it.args) == 1 else it.args[1])
+            start = 0 if len(it.args) == 1 else self._int(it.args[0])
+            if stop is not None:
+                n = float(stop - (start if start is not None else stop // 2))
         old = self.scale
         self.scale *= n
         self.generic_visit(node)
@@ -156,8 +162,9 @@ class _Counter(ast.NodeVisitor):
 
 
 def _count(fn: Any) -> tuple[float, float]:
-    src = textwrap.dedent(inspect.getsource(getattr(fn, "py_func", fn)))
-    c = _Counter()
+    py = getattr(fn, "py_func", fn)
+    src = textwrap.dedent(inspect.getsource(py))
+    c = _Counter(py.__globals__)
     c.visit(ast.parse(src))
     return c.flops, c.calls
 

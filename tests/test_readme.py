@@ -101,3 +101,19 @@ def test_the_readmes_error_lines_are_what_the_loader_prints():
         with pytest.raises(InputError) as err:
             build(cases[key], "s.toml")
         assert err.value.line() == line
+
+
+def test_the_gymnasium_example_runs(capsys):
+    block = README.split("## Gymnasium", 1)[1]
+    code = re.search(r"```python\n(.*?)```", block, re.S)
+    assert code is not None
+    exec(compile(code.group(1), "README.md (Gymnasium)", "exec"), {})
+    assert capsys.readouterr().out.startswith("return ")
+
+
+def test_the_sweep_example_is_the_shipped_file():
+    block = README.split("## Sweeps", 1)[1]
+    shown = re.search(r"```toml\n# (scenarios/sweeps/\S+)\n(.*?)```", block, re.S)
+    assert shown is not None
+    shipped = tomllib.loads((ROOT / shown.group(1)).read_text())
+    assert tomllib.loads(shown.group(2)) == {k: v for k, v in shipped.items() if k != "description"}

@@ -55,6 +55,8 @@ def plot_sweep(spec: SweepSpec, table: pd.DataFrame, out_dir: Path) -> list[Path
     share = [100 * d.loc[d["controller"] == n, "reached"].mean() for n in names]
     ax = axes[0, 0]
     ax.bar(names, share, color=[colors[n] for n in names])
+    for i, v in enumerate(share):
+        ax.text(i, min(v, 92.0) + 2.0, f"{v:.0f} %", ha="center", fontsize="small")
     ax.set_ylabel("runs that reached the target [%]")
     ax.set_ylim(0, 100)
     ax.set_title("reached (no stop, all axes settled)")
@@ -78,6 +80,8 @@ def plot_sweep(spec: SweepSpec, table: pd.DataFrame, out_dir: Path) -> list[Path
             positive = [v[v > 0] for v in data if np.any(v > 0)]
             if positive and max(v.max() for v in positive) / min(v.min() for v in positive) > 100:
                 ax.set_yscale("log")
+    for ax in axes.flat:
+        ax.tick_params(axis="x", labelrotation=30)
     fig.suptitle(f"{spec.path.name}: {len(table)} runs (whiskers: 5th-95th percentile)")
     written.append(_save(fig, out_dir / "compare.png", plt))
 
