@@ -18,7 +18,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from towercrane.analysis.metrics import table2_row
+from towercrane.analysis.metrics import METRIC_NAMES, table2_row
 from towercrane.cli import main
 from towercrane.engine import simulate
 from towercrane.errors import InputError
@@ -150,6 +150,7 @@ def test_batched_runs_equal_single_runs_bit_for_bit():
         assert out.events == tuple(e.name for e in res.events)
         assert out.warnings == res.warnings
         row = table2_row(res, sc.system.reference)
+        assert list(row) == list(METRIC_NAMES) == list(out.metrics)
         # the final errors and extremes come straight from the trajectory: identical bits
         for k in ("e_s_alpha_deg", "e_s_x_m", "e_s_l_m", "theta1m_deg", "theta2m_deg"):
             assert out.metrics[k] == row[k], k

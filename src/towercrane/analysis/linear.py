@@ -18,25 +18,13 @@ import numpy as np
 
 from ..errors import InputError
 from ..model.devices import INPUT_NAMES, STATE_NAMES
-from ..model.linearize import PAPER_STATE_ORDER, linearize, lqr
+from ..model.linearize import PAPER_STATE_NAMES, PAPER_STATE_ORDER, linearize, lqr
 from ..scenario.load import Scenario
 
 POINT_KEYS = ("alpha", "x", "l", "theta1", "theta2")
 """Keys of an operating point, in file units: alpha, theta1, theta2 in deg; x, l in m."""
 ANGLE_KEYS = {"alpha", "theta1", "theta2"}
 ORDERS = ("state", "paper")
-PAPER_STATE_NAMES = (
-    "e_alpha",
-    "de_alpha",
-    "e_x",
-    "de_x",
-    "e_l",
-    "de_l",
-    "theta1",
-    "dtheta1",
-    "theta2",
-    "dtheta2",
-)
 MODELS = ("plant", "nominal")
 
 

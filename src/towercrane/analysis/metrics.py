@@ -98,6 +98,27 @@ def basic_metrics(result: SimulationResult, reference: Reference) -> dict[str, A
     return out
 
 
+# the keys of table2_row, in order: Table 2's columns first, then the extra metrics
+METRIC_NAMES: tuple[str, ...] = (
+    "t_r_alpha",
+    "t_r_x",
+    "t_r_l",
+    "t_c_alpha",
+    "t_c_x",
+    "t_c_l",
+    "e_s_alpha_deg",
+    "e_s_x_m",
+    "e_s_l_m",
+    "theta1m_deg",
+    "theta2m_deg",
+    "theta1_residual_deg",
+    "theta2_residual_deg",
+    "overshoot_alpha_deg",
+    "overshoot_x_m",
+    "overshoot_l_m",
+    *(f"{u}_{m}" for u in ("T", "Fx", "Fl") for m in ("peak", "rms", "effort", "chattering")),
+)
+
 SETTLING_BAND = 0.02  # 2 %: the usual settling criterion
 HOLD = 1.0  # an input must stay settled this long [s] before the end to count as settled
 

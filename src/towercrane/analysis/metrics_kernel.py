@@ -13,27 +13,8 @@ import math
 import numpy as np
 
 from .._jit import kernel
-from .metrics import HOLD, SETTLING_BAND
+from .metrics import HOLD, METRIC_NAMES, SETTLING_BAND
 
-METRIC_NAMES: tuple[str, ...] = (
-    "t_r_alpha",
-    "t_r_x",
-    "t_r_l",
-    "t_c_alpha",
-    "t_c_x",
-    "t_c_l",
-    "e_s_alpha_deg",
-    "e_s_x_m",
-    "e_s_l_m",
-    "theta1m_deg",
-    "theta2m_deg",
-    "theta1_residual_deg",
-    "theta2_residual_deg",
-    "overshoot_alpha_deg",
-    "overshoot_x_m",
-    "overshoot_l_m",
-    *(f"{u}_{m}" for u in ("T", "Fx", "Fl") for m in ("peak", "rms", "effort", "chattering")),
-)
 N_METRICS = len(METRIC_NAMES)
 # the kernel leaves these in radians; to_row converts them with numpy, as metrics.py does
 DEGREE_FIELDS = tuple(i for i, n in enumerate(METRIC_NAMES) if n.endswith("_deg"))

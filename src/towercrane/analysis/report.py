@@ -10,6 +10,7 @@ from .. import __version__
 from ..controllers.rasmc import RASMC
 from ..model.affine import affine_form
 from ..model.params import PlantParams
+from .metrics import METRIC_NAMES
 from .reproduce import (
     ABLATIONS,
     VARIANTS,
@@ -21,19 +22,7 @@ from .reproduce import (
     fmt,
 )
 
-TABLE2_COLUMNS = (
-    "t_r_alpha",
-    "t_r_x",
-    "t_r_l",
-    "t_c_alpha",
-    "t_c_x",
-    "t_c_l",
-    "e_s_alpha_deg",
-    "e_s_x_m",
-    "e_s_l_m",
-    "theta1m_deg",
-    "theta2m_deg",
-)
+TABLE2_COLUMNS = METRIC_NAMES[: METRIC_NAMES.index("theta2m_deg") + 1]  # the paper's own
 
 
 def table2_columns(rep: Reproduction) -> list[str]:

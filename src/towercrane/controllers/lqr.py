@@ -21,7 +21,7 @@ import numpy as np
 from .._jit import kernel
 from .._validate import boolean, positive
 from ..errors import InputError
-from ..model.linearize import linearize, lqr
+from ..model.linearize import PAPER_STATE_NAMES, linearize, lqr
 from ..model.params import PlantParams
 from .base import IO_REF, IO_U, IO_Y, Controller
 
@@ -93,18 +93,7 @@ class LQR(Controller):
     def describe(self) -> dict[str, Any]:
         d = super().describe()
         d["K"] = np.round(self.K, 12).tolist()
-        d["K_state_order"] = [
-            "e_alpha",
-            "de_alpha",
-            "e_x",
-            "de_x",
-            "e_l",
-            "de_l",
-            "theta1",
-            "dtheta1",
-            "theta2",
-            "dtheta2",
-        ]
+        d["K_state_order"] = list(PAPER_STATE_NAMES)
         d["printed_gains"] = {
             "k11": self.K[0, 0],
             "k12": self.K[0, 1],

@@ -62,6 +62,26 @@ def cholesky_solve(A: np.ndarray, b: np.ndarray, L: np.ndarray, out: np.ndarray)
 
 
 @kernel(inline=True)
+def _schur(M: np.ndarray) -> tuple[bool, float, float, float, float, float, float]:
+    """``(ok, 1/M22, 1/M33, 1/M44, S00, S01, S11)``: the diagonal block's inverse and the
+    2x2 Schur complement ``S = A - B D^-1 B^T`` onto (alpha, x); ``ok`` is False unless M
+    is numerically positive definite."""
+    d2 = M[2, 2]
+    d3 = M[3, 3]
+    d4 = M[4, 4]
+    if not (d2 > 0.0 and d3 > 0.0 and d4 > 0.0):
+        return False, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+    i2 = 1.0 / d2
+    i3 = 1.0 / d3
+    i4 = 1.0 / d4
+    s00 = M[0, 0] - M[0, 2] * M[0, 2] * i2 - M[0, 3] * M[0, 3] * i3 - M[0, 4] * M[0, 4] * i4
+    s01 = M[0, 1] - M[0, 2] * M[1, 2] * i2 - M[0, 3] * M[1, 3] * i3 - M[0, 4] * M[1, 4] * i4
+    s11 = M[1, 1] - M[1, 2] * M[1, 2] * i2 - M[1, 3] * M[1, 3] * i3 - M[1, 4] * M[1, 4] * i4
+    ok = s00 > 0.0 and s00 * s11 - s01 * s01 > 0.0
+    return ok, i2, i3, i4, s00, s01, s11
+
+
+@kernel(inline=True)
 def crane_solve(M: np.ndarray, b: np.ndarray, out: np.ndarray) -> bool:
     """Solve ``M out = b`` for the crane's mass matrix by block elimination.
 
@@ -70,27 +90,15 @@ def crane_solve(M: np.ndarray, b: np.ndarray, out: np.ndarray) -> bool:
     About a third of the cost of :func:`cholesky_solve`.  Returns False unless M is
     numerically positive definite.
     """
-    d2 = M[2, 2]
-    d3 = M[3, 3]
-    d4 = M[4, 4]
-    if not (d2 > 0.0 and d3 > 0.0 and d4 > 0.0):
+    ok, i2, i3, i4, s00, s01, s11 = _schur(M)
+    if not ok:
         return False
-    i2 = 1.0 / d2
-    i3 = 1.0 / d3
-    i4 = 1.0 / d4
-    # S = A - B D^-1 B^T and r = b_a - B D^-1 b_d, with B = M[0:2, 2:5]
-    s00 = M[0, 0] - M[0, 2] * M[0, 2] * i2 - M[0, 3] * M[0, 3] * i3 - M[0, 4] * M[0, 4] * i4
-    s01 = M[0, 1] - M[0, 2] * M[1, 2] * i2 - M[0, 3] * M[1, 3] * i3 - M[0, 4] * M[1, 4] * i4
-    s11 = M[1, 1] - M[1, 2] * M[1, 2] * i2 - M[1, 3] * M[1, 3] * i3 - M[1, 4] * M[1, 4] * i4
     w2 = b[2] * i2
     w3 = b[3] * i3
     w4 = b[4] * i4
     r0 = b[0] - M[0, 2] * w2 - M[0, 3] * w3 - M[0, 4] * w4
     r1 = b[1] - M[1, 2] * w2 - M[1, 3] * w3 - M[1, 4] * w4
-    det = s00 * s11 - s01 * s01
-    if not (s00 > 0.0 and det > 0.0):
-        return False
-    idet = 1.0 / det
+    idet = 1.0 / (s00 * s11 - s01 * s01)
     a0 = (s11 * r0 - s01 * r1) * idet
     a1 = (s00 * r1 - s01 * r0) * idet
     out[0] = a0
@@ -114,21 +122,10 @@ def crane_inverse(M: np.ndarray, out: np.ndarray) -> bool:
     ``out[5 i + j]`` is entry ``(i, j)``.  About a fifth of the cost of five solves with unit
     vectors.  Returns False unless M is numerically positive definite.
     """
-    d2 = M[2, 2]
-    d3 = M[3, 3]
-    d4 = M[4, 4]
-    if not (d2 > 0.0 and d3 > 0.0 and d4 > 0.0):
+    ok, i2, i3, i4, s00, s01, s11 = _schur(M)
+    if not ok:
         return False
-    i2 = 1.0 / d2
-    i3 = 1.0 / d3
-    i4 = 1.0 / d4
-    s00 = M[0, 0] - M[0, 2] * M[0, 2] * i2 - M[0, 3] * M[0, 3] * i3 - M[0, 4] * M[0, 4] * i4
-    s01 = M[0, 1] - M[0, 2] * M[1, 2] * i2 - M[0, 3] * M[1, 3] * i3 - M[0, 4] * M[1, 4] * i4
-    s11 = M[1, 1] - M[1, 2] * M[1, 2] * i2 - M[1, 3] * M[1, 3] * i3 - M[1, 4] * M[1, 4] * i4
-    det = s00 * s11 - s01 * s01
-    if not (s00 > 0.0 and det > 0.0):
-        return False
-    idet = 1.0 / det
+    idet = 1.0 / (s00 * s11 - s01 * s01)
     t00 = s11 * idet  # S^-1
     t01 = -s01 * idet
     t11 = s00 * idet

@@ -19,6 +19,19 @@ from .params import PlantParams
 # The paper's LQR state order [e_a, de_a, e_x, de_x, e_l, de_l, th1, dth1, th2, dth2] as
 # indices into our state [q (5), qd (5)].
 PAPER_STATE_ORDER = (0, 5, 1, 6, 2, 7, 3, 8, 4, 9)
+PAPER_STATE_NAMES = (
+    "e_alpha",
+    "de_alpha",
+    "e_x",
+    "de_x",
+    "e_l",
+    "de_l",
+    "theta1",
+    "dtheta1",
+    "theta2",
+    "dtheta2",
+)
+"""Names of the paper's LQR state order (48)-(50)."""
 
 
 @dataclass(frozen=True)
