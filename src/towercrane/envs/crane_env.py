@@ -18,7 +18,7 @@ from ..controllers import REGISTRY
 from ..controllers.residual import ResidualController
 from ..engine import rk4
 from ..engine.events import collect
-from ..engine.simulate import _STATUS, _arrays
+from ..engine.simulate import _STATUS, _allocate, _arrays
 from ..engine.system import CraneSystem
 from ..errors import InputError
 from ..model.devices import INPUT_NAMES, STATE_NAMES
@@ -295,13 +295,7 @@ class TowerCraneEnv(gymnasium.Env[np.ndarray, np.ndarray]):
         a = _arrays(system, opts)
         n = opts.n_steps
         dt = opts.dt
-        out_x = np.zeros((n + 1, 10))
-        out_z = np.zeros((n + 1, a.z0.size))
-        out_x[0] = a.x0
-        out_z[0] = a.z0
-        out_u = np.zeros((n + 1, 3))
-        out_ucmd = np.zeros((n + 1, 3))
-        out_sig = np.zeros((n + 1, a.nsig))
+        out_x, out_z, out_u, out_ucmd, out_sig = _allocate(a, n)
         carry = np.zeros(rk4.C_SIG + a.nsig)
         carry[rk4.C_TPREV] = -math.inf
         ws = rk4.workspace(a.z0.size, a.nio)

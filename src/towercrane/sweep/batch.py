@@ -24,7 +24,7 @@ from ..analysis.metrics_kernel import N_METRICS, table2_metrics, to_row
 from ..engine import rk4
 from ..engine.events import EVENTS, collect
 from ..engine.result import Status
-from ..engine.simulate import _STATUS, _Arrays, _arrays, _message
+from ..engine.simulate import _STATUS, _allocate, _Arrays, _arrays, _message
 from ..engine.stepcheck import step_warnings
 from ..engine.system import CraneSystem, SimulationOptions
 
@@ -297,11 +297,7 @@ def _run_group(
         np.stack([r.starts() for r in refs]),
         np.array([r.end_time for r in refs], dtype=np.float64),
         np.zeros(rk4.C_SIG + first.nsig),
-        np.zeros((n + 1, 10)),
-        np.zeros((n + 1, nz)),
-        np.zeros((n + 1, 3)),
-        np.zeros((n + 1, 3)),
-        np.zeros((n + 1, first.nsig)),
+        *_allocate(first, n),  # the first sample is set per run by run_batch
         np.zeros(3),
         rk4.workspace(nz, first.nio),
         np.zeros((len(EVENTS), 3)),
