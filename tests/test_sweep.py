@@ -7,11 +7,13 @@ from __future__ import annotations
 import json
 import math
 import os
+import re
 import shlex
 import signal
 import subprocess
 import sys
 import time
+import tomllib
 from pathlib import Path
 
 import numpy as np
@@ -22,7 +24,7 @@ from towercrane.analysis.metrics import METRIC_NAMES, table2_row
 from towercrane.cli import main
 from towercrane.engine import simulate
 from towercrane.errors import InputError
-from towercrane.scenario import load, read_toml
+from towercrane.scenario import build, load, read_toml
 from towercrane.scenario.vary import Vary
 from towercrane.sweep.batch import run_many
 from towercrane.sweep.report import derived
@@ -395,3 +397,129 @@ def test_one_draw_set_into_several_keys():
     assert got[0]["amplitude"] == pytest.approx(factor * base[0]["amplitude"])
     assert got[3]["rms"] == pytest.approx(factor * base[3]["rms"])
     assert got[4]["value"] == pytest.approx(factor * base[4]["value"])
+
+
+# ----------------------------------------------------------------------------------------
+# review findings: each was a traceback, a wrong result, or lost data
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["payload_rope", "friction", "disturbance", "fig7_spread"])
+def test_shipped_sweeps_run_end_to_end(tmp_path, name):
+    shipped = SCEN / "sweeps" / f"{name}.toml"
+    text = shipped.read_text()
+    doc = tomllib.loads(text)
+    base = (shipped.parent / doc["scenario"]).resolve()
+    text = text.replace(f'scenario = "{doc["scenario"]}"', f'scenario = "{base}"')
+    text = text.replace(f"samples = {doc['samples']}", "samples = 1")
+    if re.search(r"^\[set\]", text, re.M):
+        text = re.sub(r"^\[set\].*$", '[set]\n"duration" = 1.0', text, count=1, flags=re.M)
+    else:
+        text = re.sub(r"^\[vary", '[set]\n"duration" = 1.0\n\n[vary', text, count=1, flags=re.M)
+    spec = write(tmp_path / "spec.toml", text)
+    out = tmp_path / "s"
+    assert main(["sweep", str(spec), "--out", str(out), "-q", "--no-view"]) == 0
+    table = pd.read_parquet(out / "runs.parquet")
+    assert len(table) == 5 and (table["status"] != "invalid_input").all()
+    # every row re-creates its run, whatever form its varied keys take
+    row = table.iloc[-1]
+    args = ["simulate", str(base), "--out", str(tmp_path / "one"), "-q", "--no-view"]
+    assert main(args + shlex.split(row["set"])) == 0
+    metrics = json.loads((tmp_path / "one" / "metrics.json").read_text())
+    assert metrics["theta1_max_deg"] == row["theta1m_deg"]
+
+
+def test_payload_sweep_keeps_the_nominal_model_fixed():
+    spec = load_spec(SCEN / "sweeps" / "payload_rope.toml")
+    run = next(r for r in spec.runs() if abs(r.values["plant.m"] - 1.0) > 0.3)
+    sc = build(spec.document(run))
+    assert sc.resolved["nominal"]["m"] == 1.0 and sc.resolved["plant"]["m"] != 1.0
+
+
+def test_controller_options_can_be_varied_and_recreated(tmp_path):
+    write(tmp_path / "base.toml", "duration = 1.0\n")
+    spec = write(
+        tmp_path / "spec.toml",
+        """
+scenario = "base.toml"
+controllers = ["pd"]
+[vary]
+"controller.kp" = { grid = [[40.0, 40.0, 40.0], [90.0, 90.0, 90.0]] }
+"gain" = { grid = [0.5, 1.0], scale = true, keys = ["controller.kd"] }
+"initial.theta1" = { grid = [0.0, "bad"] }
+""",
+    )
+    out = tmp_path / "s"
+    assert main(["sweep", str(spec), "--out", str(out), "-q", "--no-view"]) == 0
+    t = pd.read_parquet(out / "runs.parquet")
+    assert len(t) == 8 and t["controller.kp"].dtype.kind in "OUT"  # lists as JSON text
+    ok = t[t["status"] == "completed"]
+    assert ok["Fx_peak"].nunique() == len(ok) > 1  # the options took effect
+    for _, row in ok.iterrows():
+        args = ["simulate", str(tmp_path / "base.toml"), "--out", str(tmp_path / "one"), "-q"]
+        assert main([*args, "--no-view", *shlex.split(row["set"])]) == 0
+        m = json.loads((tmp_path / "one" / "metrics.json").read_text())
+        assert m["Fx_peak"] == row["Fx_peak"]
+    bad = t[t["status"] == "invalid_input"]
+    assert bad["message"].str.contains("initial.theta1").all()
+
+
+@pytest.mark.parametrize(
+    ("spec_text", "base_text", "key"),
+    [
+        ('controllers = ["pd"]\n[vary]\n"controller.kind" = { choice = ["pd"] }\n', "", "kind"),
+        ('controllers = ["pd"]\n[vary]\n"seed" = { grid = [1, 2] }\n', "", "vary.seed"),
+        (
+            'controllers = ["pd"]\n[vary.status]\nuniform = [0.5, 1]\nkeys = ["plant.m"]\n',
+            "",
+            "vary.status",
+        ),
+        ('controllers = [{ kind = ["pd"] }]\n', "", "controllers[0].kind"),
+        ('controllers = ["pd"]\n', 'method = "dop853"\n', "method"),
+        ('controllers = ["pd"]\n[set]\n"plant.mass" = 2\n', "", "plant.mass"),
+        (
+            'controllers = ["pd"]\n[vary]\n"plant.m" = { normal = [0, 1], min = 3.4, max = 3.41 }\n'
+            "samples = 5000\n",
+            "",
+            "truncation",
+        ),
+    ],
+)
+def test_more_bad_specs_are_one_line(tmp_path, capsys, spec_text, base_text, key):
+    write(tmp_path / "base.toml", "duration = 1.0\n" + base_text)
+    head, _, tail = spec_text.partition("\n[")
+    body = 'scenario = "base.toml"\n' + head + "\n" + ("[" + tail if tail else "")
+    if "samples = 5000" in body:  # a top-level key must come before the tables
+        body = 'scenario = "base.toml"\nsamples = 5000\n' + spec_text.replace(
+            "samples = 5000\n", ""
+        )
+    spec = write(tmp_path / "spec.toml", body)
+    out = tmp_path / "s"
+    assert main(["sweep", str(spec), "--out", str(out), "-q"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and key in err[0], err
+    assert not out.exists()
+
+
+def test_fresh_never_deletes_the_spec_in_the_folder(tmp_path):
+    folder = tmp_path / "proj"
+    folder.mkdir()
+    spec = small_sweep(folder, samples=1)
+    spec = spec.rename(folder / "spec.toml")
+    assert main(["sweep", str(spec), "--out", str(folder), "-q", "--no-view"]) == 0
+    assert main(["sweep", str(spec), "--out", str(folder), "-q", "--no-view", "--fresh"]) == 0
+    assert spec.is_file() and (folder / "base.toml").is_file()
+
+
+def test_an_edited_replay_file_is_another_sweep(tmp_path, capsys):
+    csv = write(tmp_path / "u.csv", "t,T,Fx,Fl\n0,0.5,0,0\n")
+    write(tmp_path / "base.toml", "duration = 0.5\n")
+    spec = write(
+        tmp_path / "spec.toml",
+        'scenario = "base.toml"\ncontrollers = [{ kind = "replay", file = "u.csv" }]\n',
+    )
+    out = tmp_path / "s"
+    assert main(["sweep", str(spec), "--out", str(out), "-q", "--no-view"]) == 0
+    csv.write_text("t,T,Fx,Fl\n0,1.5,0,0\n")
+    assert main(["sweep", str(spec), "--out", str(out), "-q", "--no-view"]) == 2
+    assert "another sweep" in capsys.readouterr().err

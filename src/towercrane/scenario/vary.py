@@ -5,7 +5,7 @@ A ``[vary]`` table maps a scenario key, dotted as in ``--set``, to one distribut
     [vary]
     "plant.m" = { uniform = [0.2, 3.0] }
     "reference.l" = { normal = [1.0, 0.1], min = 0.6, max = 1.4 }   # truncated normal
-    "controller.kind" = { choice = ["rasmc", "lqr"] }
+    "initial.theta1" = { choice = [0.0, 2.0, 5.0] }
     "reference.alpha" = { grid = [30.0, 60.0, 90.0] }
     "friction.x.f1" = { uniform = [0.5, 1.5], scale = true }        # times the base value
     "load" = { uniform = [0, 2], scale = true, keys = ["disturbance.parts.0.amplitude",

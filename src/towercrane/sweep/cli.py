@@ -88,6 +88,12 @@ def cmd_sweep(args: argparse.Namespace) -> int:
             f"{out}/{RUNS_FILE}. Run the same command again to complete it.\n"
         )
         return 130
+    if not outcome.complete:  # every chunk returned, so this would be a bug: say so, keep data
+        sys.stderr.write(
+            f"towercrane: sweep incomplete: {len(outcome.table)} of {outcome.total} runs in "
+            f"{out}/{RUNS_FILE}; run the same command again\n"
+        )
+        return 1
     files: dict[str, str | bytes] = {
         RUNS_FILE: _parquet_bytes(outcome.table),
         "summary.md": summary_md(spec, outcome.table),

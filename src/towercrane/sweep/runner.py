@@ -14,6 +14,7 @@ import io
 import json
 import math
 import os
+import shlex
 import shutil
 import time
 from collections.abc import Callable, Iterator, Sequence
@@ -95,12 +96,32 @@ def columns(spec: SweepSpec) -> list[str]:
     ]
 
 
-def _cell(value: Any) -> Any:
-    """A varied value as a parquet cell: numbers as float, text and flags as they are."""
-    if isinstance(value, bool | str):
-        return value
-    if isinstance(value, int | float):
+def column_kinds(spec: SweepSpec) -> dict[str, str]:
+    """Per varied column, how its cells are stored: ``float``, ``bool``, ``str`` or ``json``.
+
+    Decided from the distribution, not from the values a chunk happens to draw, so every
+    part has the same schema; a choice that mixes types is stored as JSON text throughout.
+    """
+    out = {}
+    for d in spec.vary.distributions:
+        if d.kind in ("uniform", "normal") or d.scale:
+            out[d.key] = "float"
+        elif all(isinstance(v, bool) for v in d.args):
+            out[d.key] = "bool"
+        elif all(isinstance(v, str) for v in d.args):
+            out[d.key] = "str"
+        elif all(isinstance(v, int | float) and not isinstance(v, bool) for v in d.args):
+            out[d.key] = "float"
+        else:
+            out[d.key] = "json"
+    return out
+
+
+def _cell(value: Any, kind: str) -> Any:
+    if kind == "float":
         return float(value)
+    if kind in ("bool", "str"):
+        return value
     return json.dumps(value, sort_keys=True)
 
 
@@ -117,6 +138,14 @@ def run_chunk(spec: SweepSpec, runs: Sequence[RunSpec]) -> list[dict[str, Any]]:
             sc = build(spec.document(run), str(spec.scenario_path), spec.scenario_path.parent)
         except InputError as err:
             rows[j] = _row(spec, run, INVALID, False, err.line(), math.nan, (), (), {})
+            continue
+        except Exception as exc:  # a value the loader let through but a model step refused
+            text = f"{type(exc).__name__}: {exc}".splitlines()[0]
+            rows[j] = _row(spec, run, INVALID, False, text, math.nan, (), (), {})
+            continue
+        if sc.options.method != "rk4":
+            text = f'method: a sweep runs "rk4", this run sets {sc.options.method!r}'
+            rows[j] = _row(spec, run, INVALID, False, text, math.nan, (), (), {})
             continue
         systems.append(sc.system)
         options.append(sc.options)
@@ -158,8 +187,8 @@ def _row(
         "controller": run.controller,
         "seed": run.seed,
     }
-    for key in value_columns(spec):
-        row[key] = _cell(run.values[key])
+    for key, kind in column_kinds(spec).items():
+        row[key] = _cell(run.values[key], kind)
     row.update(
         status=status,
         reached=bool(reached),
@@ -171,8 +200,8 @@ def _row(
     for name in METRIC_NAMES:
         row[name] = float(metrics.get(name, math.nan))
     try:
-        row["set"] = " ".join(f"--set '{s}'" for s in spec.overrides(run))
-    except InputError:
+        row["set"] = " ".join(f"--set {shlex.quote(s)}" for s in spec.overrides(run))
+    except Exception:  # a value TOML cannot write: the row still holds the values
         row["set"] = ""
     return row
 
@@ -180,13 +209,22 @@ def _row(
 def _frame(spec: SweepSpec, rows: list[dict[str, Any]]) -> pd.DataFrame:
     import pandas as pd
 
-    frame = pd.DataFrame(rows, columns=columns(spec))
+    return _typed(spec, pd.DataFrame(rows, columns=columns(spec)))
+
+
+def _typed(spec: SweepSpec, frame: pd.DataFrame) -> pd.DataFrame:
+    """``frame`` with the table's column types, sorted by ``run_id``."""
+    frame = frame[columns(spec)].copy()
     for name in ("run_id", "point", "sample"):
         frame[name] = frame[name].astype("int64")
+    for name in ("controller", "status", "message", "events", "warnings", "set"):
+        frame[name] = frame[name].astype("str")
     frame["seed"] = frame["seed"].astype("uint64")
     frame["reached"] = frame["reached"].astype(bool)
     for name in ("t_end", *METRIC_NAMES):
         frame[name] = frame[name].astype("float64")
+    for name, kind in column_kinds(spec).items():
+        frame[name] = frame[name].astype({"float": "float64", "bool": bool}.get(kind, "str"))
     return frame.sort_values("run_id", kind="stable").reset_index(drop=True)
 
 
@@ -209,15 +247,23 @@ def chunks(runs: Sequence[RunSpec], size: int) -> Iterator[list[RunSpec]]:
 
 
 class _Store:
-    """The sweep folder: state file, parts, and the consolidated table."""
+    """The sweep folder: state file, parts, and the consolidated table.
+
+    Finished chunks are kept as the frames of their parts (not row by row), and
+    ``runs.parquet`` is rebuilt from them at most every few seconds, less often as it grows,
+    so a long sweep does not spend its time rewriting its table.
+    """
 
     def __init__(self, out: Path, spec: SweepSpec, fresh: bool) -> None:
+
         self.out = out
         self.spec = spec
         self.parts = out / PARTS
+        if not str(out).strip():
+            raise InputError("--out", "must name a folder", "command line")
         check_out_dir(out, SWEEP_FILES)
         state = out / STATE_FILE
-        if fresh:
+        if fresh and state.exists():
             self._clear()
         elif state.exists():
             try:
@@ -227,24 +273,30 @@ class _Store:
             if old.get("digest") != spec.digest():
                 raise InputError(
                     "--out",
-                    f"{out} holds another sweep (or another version of this spec); "
-                    "use --fresh to start over, or another folder",
+                    f"{out} holds another sweep, or this one with another spec, base scenario "
+                    "or towercrane; use --fresh to start over, or another folder",
                     "command line",
                 )
-        elif self.parts.exists() and any(self.parts.iterdir()):
+        if self.parts.exists() and any(self.parts.iterdir()) and not state.exists():
             raise InputError("--out", f"{self.parts} has files of unknown origin", "command line")
         self.parts.mkdir(parents=True, exist_ok=True)
-        for stale in self.parts.glob(".tmp-*"):  # a part that was being written when killed
+        for stale in (*self.parts.glob(".tmp-*"), *out.glob(".tmp-*")):  # killed mid-write
             stale.unlink(missing_ok=True)
-        self.rows: dict[int, dict[str, Any]] = {}
+        self.frames: list[pd.DataFrame] = []
+        self.done: set[int] = set()
         self._read_parts()
         self.last_write = 0.0
+        self.write_cost = 0.0
 
     def _clear(self) -> None:
+        keep = {self.spec.path.resolve(), self.spec.scenario_path.resolve()}
         shutil.rmtree(self.parts, ignore_errors=True)
         for name in (*SWEEP_FILES, COMPLETE_MARKER):
-            (self.out / name).unlink(missing_ok=True)
-        shutil.rmtree(self.out / "figures", ignore_errors=True)
+            path = self.out / name
+            if path.resolve() not in keep:
+                path.unlink(missing_ok=True)
+        for folder in ("figures", "kept"):
+            shutil.rmtree(self.out / folder, ignore_errors=True)
 
     def _read_parts(self) -> None:
         import pandas as pd
@@ -255,8 +307,12 @@ class _Store:
             except Exception:  # a part that cannot be read is run again
                 path.unlink(missing_ok=True)
                 continue
-            for row in frame.to_dict("records"):
-                self.rows.setdefault(int(row["run_id"]), row)
+            ids = set(int(i) for i in frame["run_id"])
+            if ids & self.done:  # cannot happen unless parts were copied in: keep the first
+                frame = frame[~frame["run_id"].isin(self.done)]
+                ids -= self.done
+            self.frames.append(frame)
+            self.done |= ids
 
     def begin(self) -> None:
         """Record what this folder holds before the first chunk is written."""
@@ -270,7 +326,8 @@ class _Store:
             "runs": spec.n_runs,
         }
         _atomic_write(self.out / STATE_FILE, json_text(state).encode())
-        _atomic_write(self.out / "spec.toml", spec.path.read_bytes())
+        if (self.out / "spec.toml").resolve() != spec.path.resolve():
+            _atomic_write(self.out / "spec.toml", spec.text)
         _atomic_write(self.out / "scenario.resolved.toml", dumps(spec.resolved, header).encode())
 
     def add(self, rows: list[dict[str, Any]]) -> None:
@@ -280,19 +337,26 @@ class _Store:
         frame = _frame(self.spec, rows)
         first = int(frame["run_id"].iloc[0])
         _atomic_write(self.parts / f"part-{first:010d}-{len(rows)}.parquet", _parquet_bytes(frame))
-        for row in frame.to_dict("records"):
-            self.rows.setdefault(int(row["run_id"]), row)
-        if time.monotonic() - self.last_write > _REWRITE_EVERY:
+        self.frames.append(frame)
+        self.done |= set(int(i) for i in frame["run_id"])
+        # rebuild at most every 2 s, and spend at most a tenth of the time on it
+        if time.monotonic() - self.last_write > max(_REWRITE_EVERY, 10.0 * self.write_cost):
             self.write_table()
 
     def table(self) -> pd.DataFrame:
         """Every finished run, sorted."""
-        return _frame(self.spec, [self.rows[k] for k in sorted(self.rows)])
+        import pandas as pd
+
+        if not self.frames:
+            return _frame(self.spec, [])
+        return _typed(self.spec, pd.concat(self.frames, ignore_index=True))
 
     def write_table(self) -> None:
         """Rebuild ``runs.parquet`` from every finished run."""
+        started = time.monotonic()
         _atomic_write(self.out / RUNS_FILE, _parquet_bytes(self.table()))
         self.last_write = time.monotonic()
+        self.write_cost = self.last_write - started
 
 
 def run_sweep(
@@ -318,14 +382,14 @@ def run_sweep(
     """
     client = _connect(scheduler) if scheduler else None  # refuse a bad address before writing
     store = _Store(out, spec, fresh)
-    done = set(store.rows)
+    done = set(store.done)
     resumed = len(done)
     todo = list(spec.runs(skip=done))
     store.begin()
     total = spec.n_runs
     started = time.perf_counter()
     if progress:
-        progress(len(store.rows), total)
+        progress(len(store.done), total)
     work = list(chunks(todo, spec.chunk))
     try:
         if client is not None:
@@ -362,7 +426,7 @@ def _run_local(
             for fut in finished:
                 store.add(fut.result())
                 if progress:
-                    progress(len(store.rows), total)
+                    progress(len(store.done), total)
                 nxt = next(queue, None)
                 if nxt is not None:
                     pending.add(pool.submit(run_chunk, spec, nxt))
@@ -405,4 +469,4 @@ def _run_dask(
     for fut in as_completed(futures):
         store.add(fut.result())
         if progress:
-            progress(len(store.rows), total)
+            progress(len(store.done), total)

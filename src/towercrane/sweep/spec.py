@@ -8,14 +8,19 @@
     seed = 1
     chunk = 16                             # runs per task (optional)
 
+    [set]                                  # fixed changes to the base (optional)
+    "nominal.m" = 1.0
+
     [vary]
     "plant.m" = { uniform = [0.2, 3.0] }
     "reference.l.target" = { uniform = [0.6, 1.4] }
 
-A controller is a kind, or a table ``{ name = "...", kind = "...", <options> }``.  Runs are
-ordered grid point, then sample, then controller; every controller sees the same draws.
-Sample ``s`` draws from ``SeedSequence(seed, spawn_key=(s,))`` and its scenario ``seed`` is
-spawned from the same sequence, so a run can be re-created alone from its row.
+A controller is a kind, or a table ``{ name = "...", kind = "...", <options> }``; ``[vary]``
+may vary its options (``controller.mu``) but not its kind, which ``controllers`` sets.  Runs
+are ordered grid point, then sample, then controller; every controller sees the same
+draws.  Sample ``s`` has the sequence ``SeedSequence(seed, spawn_key=(s,))``; its two
+spawned children seed the draws and the scenario's ``seed`` (sensor noise, gusts), so a run
+can be re-created alone from its row.  Grid points share the draws of a sample.
 """
 
 from __future__ import annotations
@@ -34,10 +39,26 @@ import numpy as np
 from ..controllers import REGISTRY
 from ..errors import InputError
 from ..scenario import build, read_toml
+from ..scenario.load import parse_override, set_path
 from ..scenario.vary import Vary
 
 MAX_RUNS = 10_000_000
-_TOP_KEYS = {"scenario", "controllers", "samples", "seed", "chunk", "vary", "description"}
+_TOP_KEYS = {"scenario", "controllers", "samples", "seed", "chunk", "vary", "set", "description"}
+FIXED_COLUMNS = (
+    "run_id",
+    "point",
+    "sample",
+    "controller",
+    "seed",
+    "status",
+    "reached",
+    "message",
+    "t_end",
+    "events",
+    "warnings",
+    "set",
+)
+"""Columns of ``runs.parquet`` besides the varied values and the metrics."""
 
 
 @dataclass(frozen=True)
@@ -79,6 +100,12 @@ class SweepSpec:
         The base scenario as written (a dict), ``resolved`` with every default filled in.
     controllers, samples, seed, vary, chunk
         As in the file.
+    resolved_by_controller
+        The resolved base with each controller (what ``scale = true`` multiplies).
+    text
+        The spec file's bytes, as read.
+    inputs_digest
+        Hash of the files the runs read besides the scenario (a replay CSV).
     """
 
     path: Path
@@ -91,6 +118,10 @@ class SweepSpec:
     vary: Vary
     chunk: int
     raw: dict[str, Any]
+    resolved_by_controller: dict[str, dict[str, Any]] = field(default_factory=dict)
+    text: bytes = b""
+    inputs_digest: str = ""
+    fixed: dict[str, Any] = field(default_factory=dict)
 
     @property
     def n_points(self) -> int:
@@ -103,8 +134,22 @@ class SweepSpec:
         return self.n_points * len(self.controllers)
 
     def digest(self) -> str:
-        """Hash of what determines the results: the spec and the base scenario's content."""
-        doc = {"spec": self.raw, "base": self.base}
+        """Hash of what determines the results.
+
+        The spec (but ``chunk`` and ``description``), the base scenario's content, the
+        files the runs read, the package version and the hash of its source.
+        """
+        from .. import __version__
+        from .._jit import source_hash
+
+        spec = {k: v for k, v in self.raw.items() if k not in ("chunk", "description")}
+        doc = {
+            "spec": spec,
+            "base": self.base,
+            "inputs": self.inputs_digest,
+            "version": __version__,
+            "source": source_hash(),
+        }
         text = json.dumps(doc, sort_keys=True, default=str)
         return hashlib.sha256(text.encode()).hexdigest()[:16]
 
@@ -126,18 +171,18 @@ class SweepSpec:
 
     def draw(self, sample: int) -> tuple[dict[str, Any], int]:
         """The random values and the scenario seed of sample ``sample``."""
-        seq = np.random.SeedSequence(self.seed, spawn_key=(sample,))
-        run_seed = int(seq.generate_state(1)[0])
-        rng = np.random.default_rng(seq)
-        return self.vary.draw(rng), run_seed
+        draws, scenario = np.random.SeedSequence(self.seed, spawn_key=(sample,)).spawn(2)
+        run_seed = int(scenario.generate_state(1)[0])
+        return self.vary.draw(np.random.default_rng(draws)), run_seed
 
     def document(self, run: RunSpec) -> dict[str, Any]:
         """The scenario document of ``run`` (the base as written, with its values set)."""
         ctrl = self.controller(run.controller)
-        doc = self.vary.apply(self.base, run.values, self.resolved)
+        doc = copy.deepcopy(self.base)
         doc["seed"] = run.seed
-        doc["controller"] = ctrl.table()
-        return doc
+        doc["controller"] = ctrl.table()  # before [vary], which may change its options
+        resolved = self.resolved_by_controller.get(run.controller, self.resolved)
+        return self.vary.apply(doc, run.values, resolved)
 
     def controller(self, name: str) -> ControllerChoice:
         """The controller choice called ``name``."""
@@ -150,10 +195,13 @@ class SweepSpec:
         """``--set`` arguments that re-create ``run`` from the base scenario file."""
         doc = self.document(run)
         out = [f"seed={run.seed}"]
+        out += [f"{key}={_toml_inline(value)}" for key, value in self.fixed.items()]
         ctrl = self.controller(run.controller)
         out.append(f"controller={_toml_inline(ctrl.table())}")
-        for key in run.values:
-            out.append(f"{key}={_toml_inline(_lookup(doc, key))}")
+        by_name = {d.key: d for d in self.vary.distributions}
+        for name in run.values:
+            for key in by_name[name].keys:
+                out.append(f"{key}={_toml_inline(_lookup(doc, key))}")
         return out
 
 
@@ -200,7 +248,7 @@ def _controllers(raw: Any) -> tuple[ControllerChoice, ...]:
         if not isinstance(item, dict) or "kind" not in item:
             raise InputError(key, 'must be a kind or a table { name = "...", kind = "..." }')
         kind = item["kind"]
-        if kind not in REGISTRY:
+        if not isinstance(kind, str) or kind not in REGISTRY:
             listed = ", ".join(f'"{k}"' for k in REGISTRY)
             raise InputError(f"{key}.kind", f"must be one of {listed}, got {kind!r}")
         name = item.get("name", kind)
@@ -215,7 +263,11 @@ def _controllers(raw: Any) -> tuple[ControllerChoice, ...]:
 
 
 def load_spec(path: str | Path) -> SweepSpec:
-    """Read and validate a sweep spec; every problem is one :class:`InputError`."""
+    """Read and validate a sweep spec; every problem is one :class:`InputError`.
+
+    Everything that can be checked before a run starts is: the keys, the base scenario
+    with each controller, and every sample's draws.
+    """
     p = Path(path)
     src = str(p)
     raw = read_toml(p)
@@ -223,11 +275,13 @@ def load_spec(path: str | Path) -> SweepSpec:
         unknown = sorted(set(raw) - _TOP_KEYS)
         if unknown:
             raise InputError(unknown[0], f"unknown key; allowed: {', '.join(sorted(_TOP_KEYS))}")
-        if "scenario" not in raw or not isinstance(raw["scenario"], str):
+        if "scenario" not in raw or not isinstance(raw["scenario"], str) or not raw["scenario"]:
             raise InputError("scenario", "must name the base scenario file (relative to SPEC)")
         scen = (p.resolve().parent / raw["scenario"]).resolve()
         controllers = _controllers(raw.get("controllers", ["rasmc"]))
         vary = Vary.from_table(raw.get("vary"))
+        _check_vary_names(vary)
+        fixed = _fixed(raw.get("set"))
         # without random keys, samples are replicates that differ in their seed (sensor noise,
         # gusts): a Monte Carlo over the scenario's own randomness
         samples = _int("samples", raw.get("samples", 1 if not vary.random else 100), 1, MAX_RUNS)
@@ -241,23 +295,123 @@ def load_spec(path: str | Path) -> SweepSpec:
         raise err.with_source(src) from None
     base = read_toml(scen)
     base.pop("vary", None)
+    for key, value in fixed.items():
+        path_, _ = parse_override(f"{key}=0")
+        set_path(base, path_, copy.deepcopy(value), src)
     scenario = build(base, str(scen), scen.parent)
-    spec = SweepSpec(p, scen, base, scenario.resolved, controllers, samples, seed, vary, chunk, raw)
-    _check_first_runs(spec)
+    if scenario.options.method != "rk4":
+        raise InputError(
+            "method",
+            f'a sweep runs the "rk4" method; the base scenario sets {scenario.options.method!r}',
+            str(scen),
+        )
+    by_controller = {}
+    for ctrl in controllers:
+        doc = copy.deepcopy(base)
+        doc["controller"] = ctrl.table()
+        try:
+            by_controller[ctrl.name] = build(doc, str(scen), scen.parent).resolved
+        except InputError as err:
+            raise InputError(
+                err.key, f"{err.allowed} (with controller {ctrl.name!r})", src
+            ) from None
+    spec = SweepSpec(
+        p,
+        scen,
+        base,
+        scenario.resolved,
+        controllers,
+        samples,
+        seed,
+        vary,
+        chunk,
+        raw,
+        by_controller,
+        p.read_bytes(),
+        _inputs_digest(by_controller),
+        fixed,
+    )
+    _check_draws(spec)
     return spec
 
 
-def _check_first_runs(spec: SweepSpec) -> None:
-    """Build the first sample's scenario with every controller: catch a bad key up front."""
-    first = []
-    for run in spec.runs():
-        if run.point or run.sample:
-            break
-        first.append(run)
-    for run in first:
+def _fixed(table: Any) -> dict[str, Any]:
+    """The ``[set]`` table: dotted keys and values applied to the base scenario."""
+    if table is None:
+        return {}
+    if not isinstance(table, dict):
+        raise InputError("set", 'must be a table of "dotted.key" = value')
+    out: dict[str, Any] = {}
+    for k, v in _flatten(table, ""):
+        if k == "seed" or k == "controller" or k.startswith("controller."):
+            raise InputError(f"set.{k}", "seed and controller are set by the sweep itself")
+        parse_override(f"{k}=0")
+        out[k] = v
+    return out
+
+
+def _flatten(table: dict[str, Any], prefix: str) -> Iterator[tuple[str, Any]]:
+    for k, v in table.items():
+        if isinstance(v, dict) and v:
+            yield from _flatten(v, f"{prefix}{k}.")
+        else:
+            yield f"{prefix}{k}", v
+
+
+def _check_vary_names(vary: Vary) -> None:
+    from ..analysis.metrics import METRIC_NAMES
+
+    reserved = set(FIXED_COLUMNS) | set(METRIC_NAMES)
+    for d in vary.distributions:
+        if d.key in reserved:
+            raise InputError(f"vary.{d.key}", "is the name of a column of runs.parquet; rename it")
+        for k in d.keys:
+            if k == "seed":
+                raise InputError(f"vary.{d.key}", "seed is set per sample from the sweep's seed")
+            if k == "controller" or k == "controller.kind":
+                raise InputError(
+                    f"vary.{d.key}", "the controllers are listed in `controllers`, not varied"
+                )
+
+
+def _inputs_digest(by_controller: dict[str, dict[str, Any]]) -> str:
+    """Hash of the files the controllers read (a replay table), so an edit is noticed."""
+    digest = hashlib.sha256()
+    for name in sorted(by_controller):
+        file = by_controller[name].get("controller", {}).get("file")
+        if isinstance(file, str):
+            try:
+                digest.update(Path(file).read_bytes())
+            except OSError:
+                digest.update(b"unreadable")
+    return digest.hexdigest()[:16]
+
+
+def _check_draws(spec: SweepSpec) -> None:
+    """Build one run per controller with central values, and draw every sample once.
+
+    Central values (the midpoint of a uniform, the mean of a normal, the first of a choice
+    or grid) check the keys without depending on a lucky draw; a value a draw makes
+    invalid later is a row with status ``invalid_input``, not an error.
+    """
+    central: dict[str, Any] = {}
+    for d in spec.vary.distributions:
+        if d.kind == "uniform":
+            central[d.key] = 0.5 * (d.args[0] + d.args[1])
+        elif d.kind == "normal":
+            central[d.key] = min(max(d.args[0], d.low), d.high)
+        else:
+            central[d.key] = copy.deepcopy(d.args[0])
+    for ctrl in spec.controllers:
+        run = RunSpec(0, 0, 0, ctrl.name, 0, central)
         try:
             build(spec.document(run), str(spec.scenario_path), spec.scenario_path.parent)
         except InputError as err:
             raise InputError(
-                err.key, f"{err.allowed} (in run {run.run_id}, {run.controller})", str(spec.path)
+                err.key, f"{err.allowed} (with controller {ctrl.name!r})", str(spec.path)
             ) from None
+    try:
+        for s in range(spec.samples):
+            spec.draw(s)
+    except InputError as err:
+        raise err.with_source(str(spec.path)) from None
