@@ -260,7 +260,11 @@ def _get(doc: dict[str, Any], key: str) -> Any:
         elif isinstance(node, dict) and part in node:
             node = node[part]
         else:
-            raise InputError(f"vary.{key}", "scale = true needs the key in the base scenario")
+            raise InputError(
+                f"vary.{key}",
+                "scale = true needs the key in the resolved base scenario "
+                "(`towercrane defaults` lists them; a reference target is moves.0.target)",
+            )
     return node
 
 
