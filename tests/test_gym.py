@@ -330,3 +330,26 @@ def test_sampled_scenario_steps_at_its_control_dt():
             break
     assert env.control_dt == 0.005 and n == 20
     assert math.isclose(env.scenario.options.duration, 0.1)
+
+
+@pytest.mark.parametrize(
+    ("vary", "needle"),
+    [
+        ({"controller.kind": {"choice": ["pd", "lqr"]}}, "cannot vary controller.kind"),
+        ({"seed": {"grid": [1, 2]}}, "cannot vary seed"),
+        ({"dt": {"choice": [0.001, 0.002]}}, "cannot vary dt"),
+        ({"plant.zzz": {"uniform": [1.0, 2.0]}}, "plant.zzz"),
+    ],
+)
+def test_bad_vary_is_refused_when_the_env_is_made(vary, needle):
+    with pytest.raises(InputError, match=needle) as err:
+        TowerCraneEnv(None, vary=vary)
+    assert err.value.source == "vary="
+
+
+@pytest.mark.parametrize("action", [[math.nan, 0.0, 0.0], [1.0, 2.0, 3.0, 4.0], 5.0])
+def test_bad_actions_are_refused_not_clipped(action):
+    env = TowerCraneEnv(None)
+    env.reset(seed=0)
+    with pytest.raises(InputError, match="action: must be 3 finite numbers"):
+        env.step(np.asarray(action))

@@ -89,8 +89,11 @@ def test_operating_point_defaults_to_target_and_takes_overrides():
     lin = linearize_scenario(sc)
     assert np.allclose(lin.x_op[:5], [math.radians(30.0), 0.8, 0.8, 0.0, 0.0])
     assert lin.u_op[2] == pytest.approx(-9.8)  # holding the 1 kg payload
-    lin = linearize_scenario(sc, {"x": 0.5, "theta1": 2.0})
-    assert np.allclose(lin.x_op[:5], [math.radians(30.0), 0.5, 0.8, math.radians(2.0), 0.0])
+    lin = linearize_scenario(sc, {"x": 0.5, "alpha": 10.0})
+    assert np.allclose(lin.x_op[:5], [math.radians(10.0), 0.5, 0.8, 0.0, 0.0])
+    # a swung payload is not at rest: f(x_op, u_op) would not vanish there
+    with pytest.raises(InputError, match=r"point.theta1: must be 0"):
+        linearize_scenario(sc, {"theta1": 2.0})
     with pytest.raises(InputError, match=r"point.speed"):
         linearize_scenario(sc, {"speed": 1.0})
     with pytest.raises(InputError, match=r"point.l"):
@@ -143,6 +146,7 @@ def test_cli_writes_no_gain_without_weights(tmp_path, linearize_cli):
         (["--at", "x"], "--at: use --at KEY=VALUE"),
         (["--set", "plant.m=-1"], "plant.m"),
         (["--order", "sideways"], "invalid choice"),
+        (["--at", "theta2=5"], "theta2: must be 0"),
     ],
 )
 def test_cli_bad_input_is_one_line_and_exit_2(tmp_path, linearize_cli, capsys, extra, needle):

@@ -181,6 +181,8 @@ def test_payload_positions_match_the_compiled_kernel():
         ("t,alpha,x,l,theta1,theta2,T,Fx,Fl\n", "no data rows"),
         ("t,alpha,x,l,theta1,theta2,T,Fx,Fl\n0,a,0,1,0,0,0,0,0\n", "not a trajectory"),
         ("t,alpha,x,l,theta1,theta2,T,Fx,Fl\n1,0,0,1,0,0,0,0,0\n0,0,0,1,0,0,0,0,0\n", "times"),
+        ("t,alpha,x,l,theta1,theta2,T,Fx,Fl\n0,0,0,1,0,0,0,0,0\n1,0,inf,1,0,0,0,0,0\n", "x: must"),
+        ("t,alpha,x,l,theta1,theta2,T,Fx,Fl\n0,0,0,1,0,0,0,0,0\n1,0,0,1,0,0,0,nan,0\n", "Fx: must"),
     ],
 )
 def test_malformed_folders_are_one_input_error(tmp_path, capsys, content, message):

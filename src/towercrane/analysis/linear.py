@@ -115,8 +115,15 @@ def operating_point(scenario: Scenario, point: Mapping[str, Any] | None = None) 
         q[POINT_KEYS.index(key)] = math.radians(v) if key in ANGLE_KEYS else v
     if not q[2] > 0:
         raise InputError("point.l", f"rope length must be > 0 m, got {q[2]:g}")
-    if not abs(q[4]) < math.radians(89.0):
-        raise InputError("point.theta2", "must be within (-89, 89) deg (the model's domain)")
+    for i, key in ((3, "theta1"), (4, "theta2")):
+        # only the hanging payload is at rest: anywhere else f(x_op, u_op) != 0, and
+        # A (x - x_op) + B (u - u_op) would leave out the drift
+        if q[i] != 0.0:
+            raise InputError(
+                f"point.{key}",
+                "must be 0: the crane is at rest (an operating point) only with the payload "
+                "hanging straight down",
+            )
     return q
 
 

@@ -154,6 +154,8 @@ def cmd_linearize(args: argparse.Namespace) -> int:
     info["scenario"] = scenario.resolved
     files["linearization.json"] = json_text(info)
     write_files(out, files)
+    if lin.K is None:  # a gain from an earlier call would look like this point's
+        (out / "K.csv").unlink(missing_ok=True)
     if not args.quiet:
         stable = bool(np.all(lin.eigenvalues.real < 0))
         print(

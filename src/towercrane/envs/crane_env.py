@@ -206,6 +206,23 @@ class TowerCraneEnv(gymnasium.Env[np.ndarray, np.ndarray]):
 
         base = build(doc, source, base_dir)  # refuse a bad scenario now, not at reset
         self._resolved = base.resolved
+        vary_source = "vary=" if vary is not None else source
+        self._vary.refuse(
+            {
+                "controller": "the controller is base_controller's",
+                "seed": "reset(seed=...) seeds every episode",
+                "method": "the environment steps the compiled RK4 engine",
+                "mode": "the environment sets how the controller is sampled",
+                "dt": "the step is fixed for the environment's life",
+                "control_dt": "the environment's step is fixed for its life",
+            },
+            vary_source,
+        )
+        if self._vary.distributions:  # every key must exist: check now, not at the first reset
+            try:
+                build(self._vary.apply(doc, self._vary.central(), self._resolved), source, base_dir)
+            except InputError as err:
+                raise InputError(err.key, err.allowed, vary_source) from None
         if base.options.method != "rk4":
             raise InputError(
                 "method", 'the environment steps the compiled engine: use "rk4"', source
@@ -227,11 +244,15 @@ class TowerCraneEnv(gymnasium.Env[np.ndarray, np.ndarray]):
                         source,
                     )
         else:
-            if len(action_limit) != 3:
+            if not isinstance(action_limit, Sequence | np.ndarray) or len(action_limit) != 3:
                 raise InputError("action_limit", "needs 3 entries [T, Fx, Fl]")
             limit = tuple(positive(f"action_limit[{i}]", v) for i, v in enumerate(action_limit))
         self._u_scale = np.array(limit, dtype=np.float64)
-        self._normalize = bool(normalize_actions)
+        if not isinstance(normalize_actions, bool):
+            raise InputError(
+                "normalize_actions", f"must be True or False, got {normalize_actions!r}"
+            )
+        self._normalize = normalize_actions
         bound = np.ones(3) if self._normalize else self._u_scale
         self.action_space = spaces.Box(-bound, bound, shape=(3,), dtype=np.float64)
         self._low = self.action_space.low.copy()
@@ -335,7 +356,11 @@ class TowerCraneEnv(gymnasium.Env[np.ndarray, np.ndarray]):
         """Hold ``action`` for ``control_dt`` (or until the run stops)."""
         if self._done:
             raise gymnasium.error.ResetNeeded("the episode has ended: call reset()")
-        u = np.minimum(np.maximum(np.asarray(action, dtype=np.float64), self._low), self._high)
+        a = np.asarray(action, dtype=np.float64)
+        if a.shape != (3,) or not np.all(np.isfinite(a)):
+            # clipping would pass NaN through, and broadcasting would accept a scalar
+            raise InputError("action", f"must be 3 finite numbers [T, Fx, Fl], got {action!r}")
+        u = np.minimum(np.maximum(a, self._low), self._high)
         if self._normalize:
             u = u * self._u_scale
         self._cp[-3:] = u

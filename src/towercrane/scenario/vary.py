@@ -218,6 +218,29 @@ class Vary:
                 out[d.key] = d.draw(rng)
         return out
 
+    def central(self) -> dict[str, Any]:
+        """A value per key that does not depend on a draw: the midpoint of a uniform, the
+        (clipped) mean of a normal, the first entry of a choice or grid.  For checking a
+        table's keys up front."""
+        out: dict[str, Any] = {}
+        for d in self.distributions:
+            if d.kind == "uniform":
+                out[d.key] = 0.5 * (d.args[0] + d.args[1])
+            elif d.kind == "normal":
+                out[d.key] = min(max(d.args[0], d.low), d.high)
+            else:
+                out[d.key] = copy.deepcopy(d.args[0])
+        return out
+
+    def refuse(self, forbidden: Mapping[str, str], source: str | None = None) -> None:
+        """Raise :class:`InputError` if a key is, or lies under, one of ``forbidden``
+        (key -> the reason, e.g. ``{"seed": "the sweep sets it"}``)."""
+        for d in self.distributions:
+            for k in d.keys:
+                for bad, why in forbidden.items():
+                    if k == bad or k.startswith(bad + "."):
+                        raise InputError(f"vary.{d.key}", f"cannot vary {k}: {why}", source)
+
     def apply(
         self,
         base: dict[str, Any],

@@ -365,13 +365,15 @@ def _check_vary_names(vary: Vary) -> None:
     for d in vary.distributions:
         if d.key in reserved:
             raise InputError(f"vary.{d.key}", "is the name of a column of runs.parquet; rename it")
-        for k in d.keys:
-            if k == "seed":
-                raise InputError(f"vary.{d.key}", "seed is set per sample from the sweep's seed")
-            if k == "controller" or k == "controller.kind":
-                raise InputError(
-                    f"vary.{d.key}", "the controllers are listed in `controllers`, not varied"
-                )
+    vary.refuse(
+        {
+            "seed": "it is set per sample from the sweep's seed",
+            "controller.kind": "the controllers are listed in `controllers`",
+        }
+    )
+    for d in vary.distributions:
+        if "controller" in d.keys:
+            raise InputError(f"vary.{d.key}", "vary the controller's options, not its table")
 
 
 def _inputs_digest(by_controller: dict[str, dict[str, Any]]) -> str:
@@ -394,14 +396,7 @@ def _check_draws(spec: SweepSpec) -> None:
     or grid) check the keys without depending on a lucky draw; a value a draw makes
     invalid later is a row with status ``invalid_input``, not an error.
     """
-    central: dict[str, Any] = {}
-    for d in spec.vary.distributions:
-        if d.kind == "uniform":
-            central[d.key] = 0.5 * (d.args[0] + d.args[1])
-        elif d.kind == "normal":
-            central[d.key] = min(max(d.args[0], d.low), d.high)
-        else:
-            central[d.key] = copy.deepcopy(d.args[0])
+    central = spec.vary.central()
     for ctrl in spec.controllers:
         run = RunSpec(0, 0, 0, ctrl.name, 0, central)
         try:

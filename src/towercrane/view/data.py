@@ -307,4 +307,9 @@ def _read_trajectory(path: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     u = table[:, [col[c] for c in U_NAMES]]
     if not (np.all(np.isfinite(t)) and np.all(np.diff(t) > 0)):
         raise InputError("t", "times must be finite and increasing", src)
+    for names, block in ((Q_NAMES, q), (U_NAMES, u)):
+        bad = ~np.isfinite(block)
+        if bad.any():  # the engine never writes these; a hand-edited file might
+            row, c = (int(i) for i in np.argwhere(bad)[0])
+            raise InputError(names[c], f"must be finite; row {row + 1} has {block[row, c]!r}", src)
     return t, q, u
