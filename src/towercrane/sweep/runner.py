@@ -31,7 +31,7 @@ from ..output import COMPLETE_MARKER, check_out_dir, json_text
 from ..scenario import build, dumps
 from .batch import run_many
 from .report import INVALID
-from .spec import RunSpec, SweepSpec
+from .spec import ID_COLUMNS, OUTCOME_COLUMNS, RunSpec, SweepSpec
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -78,22 +78,7 @@ def value_columns(spec: SweepSpec) -> list[str]:
 
 def columns(spec: SweepSpec) -> list[str]:
     """The columns of ``runs.parquet``, in order."""
-    return [
-        "run_id",
-        "point",
-        "sample",
-        "controller",
-        "seed",
-        *value_columns(spec),
-        "status",
-        "reached",
-        "message",
-        "t_end",
-        "events",
-        "warnings",
-        *METRIC_NAMES,
-        "set",
-    ]
+    return [*ID_COLUMNS, *value_columns(spec), *OUTCOME_COLUMNS, *METRIC_NAMES, "set"]
 
 
 def column_kinds(spec: SweepSpec) -> dict[str, str]:

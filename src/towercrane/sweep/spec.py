@@ -44,20 +44,9 @@ from ..scenario.vary import Vary
 
 MAX_RUNS = 10_000_000
 _TOP_KEYS = {"scenario", "controllers", "samples", "seed", "chunk", "vary", "set", "description"}
-FIXED_COLUMNS = (
-    "run_id",
-    "point",
-    "sample",
-    "controller",
-    "seed",
-    "status",
-    "reached",
-    "message",
-    "t_end",
-    "events",
-    "warnings",
-    "set",
-)
+ID_COLUMNS = ("run_id", "point", "sample", "controller", "seed")
+OUTCOME_COLUMNS = ("status", "reached", "message", "t_end", "events", "warnings")
+FIXED_COLUMNS = (*ID_COLUMNS, *OUTCOME_COLUMNS, "set")
 """Columns of ``runs.parquet`` besides the varied values and the metrics."""
 
 
