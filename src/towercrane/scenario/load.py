@@ -542,6 +542,19 @@ def apply_overrides(data: dict[str, Any], overrides: Iterable[str]) -> dict[str,
     return out
 
 
+def get_path(data: dict[str, Any], key: str) -> Any:
+    """``data`` at the dotted ``key`` (array elements by index); KeyError if it is not there."""
+    node: Any = data
+    for part in key.split("."):
+        if isinstance(node, list) and part.isdigit() and int(part) < len(node):
+            node = node[int(part)]
+        elif isinstance(node, dict) and part in node:
+            node = node[part]
+        else:
+            raise KeyError(key)
+    return node
+
+
 def set_path(data: dict[str, Any], path: list[str | int], value: Any, source: str) -> None:
     """Set ``data[path] = value`` in place, creating tables as ``--set`` does."""
     node: Any = data

@@ -31,6 +31,13 @@ def _key(k: str) -> str:
     return _string(k)
 
 
+def toml_value(v: Any, allow_nan: bool = False) -> str:
+    """``v`` as an inline TOML value (what ``--set KEY=VALUE`` takes as VALUE)."""
+    if allow_nan and isinstance(v, float) and math.isnan(v):
+        return "nan"
+    return _value(v)
+
+
 def _value(v: Any) -> str:
     if isinstance(v, bool):
         return "true" if v else "false"

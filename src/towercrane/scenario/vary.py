@@ -32,7 +32,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import InputError
-from .load import parse_override, set_path
+from .load import get_path, parse_override, set_path
 
 KINDS = ("uniform", "normal", "choice", "grid")
 _OPTIONS = {"min", "max", "scale", "keys"}
@@ -276,19 +276,14 @@ def _leaves(table: Mapping[str, Any], prefix: str) -> Iterator[tuple[str, Any]]:
 
 
 def _get(doc: dict[str, Any], key: str) -> Any:
-    node: Any = doc
-    for part in key.split("."):
-        if isinstance(node, list) and part.isdigit() and int(part) < len(node):
-            node = node[int(part)]
-        elif isinstance(node, dict) and part in node:
-            node = node[part]
-        else:
-            raise InputError(
-                f"vary.{key}",
-                "scale = true needs the key in the resolved base scenario "
-                "(`towercrane defaults` lists them; a reference target is moves.0.target)",
-            )
-    return node
+    try:
+        return get_path(doc, key)
+    except KeyError:
+        raise InputError(
+            f"vary.{key}",
+            "scale = true needs the key in the resolved base scenario "
+            "(`towercrane defaults` lists them; a reference target is moves.0.target)",
+        ) from None
 
 
 def _scaled(doc: dict[str, Any], key: str, factor: Any) -> Any:

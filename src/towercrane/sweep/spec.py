@@ -28,7 +28,6 @@ from __future__ import annotations
 import copy
 import hashlib
 import json
-import math
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -39,7 +38,8 @@ import numpy as np
 from ..controllers import REGISTRY
 from ..errors import InputError
 from ..scenario import build, read_toml
-from ..scenario.load import parse_override, set_path
+from ..scenario.load import get_path, parse_override, set_path
+from ..scenario.toml_out import toml_value
 from ..scenario.vary import Vary
 
 MAX_RUNS = 10_000_000
@@ -184,37 +184,14 @@ class SweepSpec:
         """``--set`` arguments that re-create ``run`` from the base scenario file."""
         doc = self.document(run)
         out = [f"seed={run.seed}"]
-        out += [f"{key}={_toml_inline(value)}" for key, value in self.fixed.items()]
+        out += [f"{key}={toml_value(value, allow_nan=True)}" for key, value in self.fixed.items()]
         ctrl = self.controller(run.controller)
-        out.append(f"controller={_toml_inline(ctrl.table())}")
+        out.append(f"controller={toml_value(ctrl.table(), allow_nan=True)}")
         by_name = {d.key: d for d in self.vary.distributions}
         for name in run.values:
             for key in by_name[name].keys:
-                out.append(f"{key}={_toml_inline(_lookup(doc, key))}")
+                out.append(f"{key}={toml_value(get_path(doc, key), allow_nan=True)}")
         return out
-
-
-def _lookup(doc: dict[str, Any], key: str) -> Any:
-    node: Any = doc
-    for part in key.split("."):
-        node = node[int(part)] if isinstance(node, list) else node[part]
-    return node
-
-
-def _toml_inline(value: Any) -> str:
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, int | float):
-        if isinstance(value, float) and not math.isfinite(value):
-            return "inf" if value > 0 else ("-inf" if value < 0 else "nan")
-        return repr(value)
-    if isinstance(value, str):
-        return json.dumps(value)
-    if isinstance(value, list):
-        return "[" + ", ".join(_toml_inline(v) for v in value) + "]"
-    if isinstance(value, dict):
-        return "{" + ", ".join(f"{k} = {_toml_inline(v)}" for k, v in value.items()) + "}"
-    raise TypeError(f"cannot write {value!r} as TOML")
 
 
 def _int(key: str, x: Any, low: int, high: int) -> int:
