@@ -216,7 +216,8 @@ def _compare(scs: list) -> list:
 
 @pytest.mark.parametrize("kind", ["rasmc", "pd"])
 def test_lanes_agree_with_the_single_run_path(kind: str) -> None:
-    scs = _draws(kind, 11, seed=7 if kind == "rasmc" else 8)  # 11: one full block, one padded
+    # one full block and one padded
+    scs = _draws(kind, lanes.LANES + 3, seed=7 if kind == "rasmc" else 8)
     out = _compare(scs)
     assert all(o.status.value == "completed" for o in out)
 

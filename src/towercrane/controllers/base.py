@@ -36,6 +36,7 @@ reference counting, and the dispatch over controller kinds is such a branch.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import typing
 from abc import ABC, abstractmethod
@@ -213,7 +214,7 @@ class Controller(ABC):
         ``target`` is the final ``[alpha, x, l]`` of the scenario's reference (SI), for
         controllers designed at or regulating to the target.
         """
-        hints = typing.get_type_hints(cls)
+        hints = _type_hints(cls)
         names = [f.name for f in dataclasses.fields(cls) if f.name != "nominal"]
         kwargs: dict[str, Any] = {}
         for key, value in options.items():
@@ -250,3 +251,10 @@ class Controller(ABC):
         if cls.at_target is not None and cls.at_target not in kwargs and target is not None:
             kwargs = {**kwargs, cls.at_target: tuple(float(v) for v in target)}
         return cls(nominal=nominal, **kwargs)
+
+
+@functools.cache
+def _type_hints(cls: type) -> dict[str, Any]:
+    """``typing.get_type_hints`` of a controller class, resolved once per class (it evaluates
+    every annotation's string: a third of the cost of building a scenario)."""
+    return typing.get_type_hints(cls)

@@ -138,14 +138,24 @@ def gib(n: float) -> str:
     return f"{n / 2**20:.0f} MiB"
 
 
-def check_fits(needed: int, what: str, key: str = "duration", source: str | None = None) -> None:
-    """Refuse, before anything is allocated, a run that needs more memory than it may use."""
-    room, why = available()
-    if needed + FIXED_BYTES > room:
+def check_fits(
+    needed: int,
+    what: str,
+    key: str = "duration",
+    source: str | None = None,
+    room: tuple[int, str] | None = None,
+) -> None:
+    """Refuse, before anything is allocated, a run that needs more memory than it may use.
+
+    ``room``: :func:`available`, when the caller read it already (a sweep reads it once
+    per chunk, not once per run).
+    """
+    space, why = room or available()
+    if needed + FIXED_BYTES > space:
         raise InputError(
             key,
             f"{what} would need about {gib(needed + FIXED_BYTES)} of memory, and "
-            f"{gib(room)} is {why}; shorten the run or make dt larger",
+            f"{gib(space)} is {why}; shorten the run or make dt larger",
             source,
         )
 
@@ -188,13 +198,14 @@ def check_run(
     copies: int = 1,
     streamed: bool = False,
     kept_rows: int = 0,
+    room: tuple[int, str] | None = None,
 ) -> None:
     """Refuse a run (``copies`` of it at once) that would not fit; see :func:`check_fits`.
 
-    ``streamed`` and ``kept_rows``: see :func:`run_bytes`.
+    ``streamed`` and ``kept_rows``: see :func:`run_bytes`; ``room``: see :func:`check_fits`.
     """
     what = f"a run of {options.n_steps + 1:,} samples"
     if copies > 1:
         what = f"{copies} runs of {options.n_steps + 1:,} samples at once"
     need = copies * run_bytes(system, options, files, streamed, kept_rows)
-    check_fits(need, what, "duration", source)
+    check_fits(need, what, "duration", source, room)

@@ -15,8 +15,8 @@ libm, the source of most C libraries' sin and tanh), without its branches:
     the reduction loses bits.
 ``vexpm1(x)``, ``vexp(x)``
     ``x = k ln2 + r``, ``|r| <= ln2/2``, a degree-13 Taylor polynomial for ``expm1(r)``
-    (truncation below 2e-17 relative), then ``2^k`` built from the bits of ``k`` by
-    exact multiplications.  Valid range ``-700 <= x <= 700``; ``vexp`` returns 0 below
+    (truncation below 2e-17 relative), then ``2^k`` with ``k`` put in the exponent
+    field.  Valid range ``-700 <= x <= 700``; ``vexp`` returns 0 below
     -708 (where exp underflows to subnormals).
 ``vtanh(x)``
     fdlibm's formulas, picked by a select: ``-t / (t + 2)`` with ``t = expm1(-2|x|)`` for
@@ -31,6 +31,11 @@ are faithfully rounded).  NaN gives NaN, +-inf gives NaN for sin and cos and +-1
 from __future__ import annotations
 
 import math
+from typing import Any
+
+from llvmlite import ir
+from numba import types
+from numba.extending import intrinsic
 
 from .._jit import kernel
 
@@ -132,31 +137,23 @@ def vcos(x: float) -> float:
     return vsincos(x)[1]
 
 
+@intrinsic
+def _int_bits_as_float(typingctx: Any, bits: Any) -> Any:
+    """The float64 whose IEEE 754 bits are the int64 ``bits`` (an LLVM bitcast: one
+    register move, which the vectorizer keeps in vector registers)."""
+
+    def codegen(context: Any, builder: Any, signature: Any, args: Any) -> Any:
+        return builder.bitcast(args[0], ir.DoubleType())
+
+    return types.float64(types.int64), codegen
+
+
 @kernel(force_inline=True)
 def _pow2(k: int) -> float:
-    """``2^k`` for ``|k| <= 1023`` by exact multiplications, selected bit by bit."""
-    nk = -k
-    up = k >= 0
-    a = k if up else nk
-    v = 1.0
-    v *= _bit(a, 1, up, 2.0, 0.5)
-    v *= _bit(a, 2, up, 4.0, 0.25)
-    v *= _bit(a, 4, up, 16.0, 0.0625)
-    v *= _bit(a, 8, up, 256.0, 0.00390625)
-    v *= _bit(a, 16, up, 65536.0, 1.52587890625e-05)
-    v *= _bit(a, 32, up, 4294967296.0, 2.3283064365386963e-10)
-    v *= _bit(a, 64, up, 1.8446744073709552e19, 5.421010862427522e-20)
-    v *= _bit(a, 128, up, 3.402823669209385e38, 2.938735877055719e-39)
-    v *= _bit(a, 256, up, 1.157920892373162e77, 8.636168555094445e-78)
-    v *= _bit(a, 512, up, 1.3407807929942597e154, 7.458340731200207e-155)
-    return v
-
-
-@kernel(force_inline=True)
-def _bit(a: int, bit: int, up: bool, big: float, small: float) -> float:
-    """The factor of ``2^k`` for one bit of ``|k|``: ``big`` or ``small`` if set, else 1."""
-    f = big if up else small
-    return f if (a & bit) != 0 else 1.0
+    """``2^k`` for ``-1022 <= k <= 1023``, exact: the biased exponent ``k + 1023`` in the
+    exponent field (a multiplication by ``2^52``, which LLVM emits as a shift)."""
+    bits = (k + 1023) * 4503599627370496
+    return _int_bits_as_float(bits)  # type: ignore[call-arg]  # numba supplies typingctx
 
 
 @kernel(force_inline=True)
@@ -245,10 +242,12 @@ def vtanh(x: float) -> float:
     neg = -2.0 * ac
     pos = 2.0 * ac
     th, tl = _expm1_dd(neg if small else pos)
-    big = 1.0 - 2.0 / (th + 2.0)
     d = th + 2.0
+    # both formulas divide by d: one division, its numerator selected (the same bits)
+    q = (-th if small else 2.0) / d
+    big = 1.0 - q
     dl = ((2.0 - d) + th) + tl
-    z0 = -th / d
+    z0 = q
     pr, pe = _two_prod(z0, d)
     num = ((-th - pr) - pe) - tl - z0 * dl
     fine = z0 + num / d

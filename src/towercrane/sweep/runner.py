@@ -26,7 +26,8 @@ from typing import TYPE_CHECKING, Any
 
 from .. import __version__
 from ..analysis.metrics_kernel import METRIC_NAMES
-from ..engine.memory import check_fits, check_run, run_bytes
+from ..engine.lanes import workspace_bytes
+from ..engine.memory import available, check_fits, check_run, run_bytes
 from ..engine.result import Status
 from ..errors import InputError
 from ..output import COMPLETE_MARKER, check_out_dir, json_text
@@ -123,6 +124,10 @@ def run_chunk(spec: SweepSpec, runs: Sequence[RunSpec]) -> list[dict[str, Any]]:
     """
     rows: list[dict[str, Any] | None] = [None] * len(runs)
     systems, options, where = [], [], []
+    try:
+        room: tuple[int, str] | None = available()  # once per chunk: /proc reads per run add up
+    except InputError:
+        room = None  # a bad memory limit setting: each run's check reports it
     for j, run in enumerate(runs):
         try:
             sc = build(spec.document(run), str(spec.scenario_path), spec.scenario_path.parent)
@@ -138,7 +143,8 @@ def run_chunk(spec: SweepSpec, runs: Sequence[RunSpec]) -> list[dict[str, Any]]:
             rows[j] = _row(spec, run, INVALID, False, text, math.nan, (), (), {})
             continue
         try:  # a drawn duration or dt that would not fit in memory is this run's status
-            check_run(sc.system, sc.options, copies=2 if sc.system.sensor.noisy else 1)
+            copies = 2 if sc.system.sensor.noisy else 1
+            check_run(sc.system, sc.options, copies=copies, room=room)
         except InputError as err:
             rows[j] = _row(spec, run, INVALID, False, err.line(), math.nan, (), (), {})
             continue
@@ -446,8 +452,10 @@ def _check_memory(spec: SweepSpec, workers: int) -> None:
         noisy = sc.system.sensor.noisy
         # per thread: one set of engine buffers, and each run's noise table twice
         copies = workers * (1 + (2 * min(spec.chunk, spec.n_runs) if noisy else 0))
+        # the lane engine holds LANES trajectories per thread (engine/lanes.py)
+        per_thread = max(run_bytes(sc.system, sc.options), workspace_bytes(sc.options.n_steps))
         check_fits(
-            copies * run_bytes(sc.system, sc.options),
+            copies * per_thread,
             f"{workers} threads of runs of {sc.options.n_steps + 1:,} samples",
             "duration",
             str(spec.scenario_path),
