@@ -29,6 +29,19 @@ META: dict[str, dict] = json.loads(bytes(STORE["__meta__"]).decode())
 # case name -> (relative tolerance, why the arithmetic changed); empty: everything exact
 TOLERANT: dict[str, tuple[float, str]] = {}
 
+# Not the engine's arithmetic but the machine's: these cases' numbers go through LAPACK
+# (scipy.linalg's Riccati solver for the LQR and LQI gains, the MPC's prediction matrices)
+# or numpy's vectorized loops (the error norms of scipy's DOP853), whose OpenBLAS and SIMD
+# kernels are picked per CPU.  On the AMD Zen 5 this project's machines became in 2026-12,
+# the gains differ from the recording machine's in the last bits, and the closed loop
+# carries that on: measured, at most 7e-15 (lqr), 3e-9 (lqi, with delay), 9e-11 (mpc)
+# and 2e-13 (dop853) in |got - record| / (1 + |record|).  The tolerances keep 30x or more.
+_PLATFORM = {"lqr": 1e-12, "lqi": 1e-7, "mpc": 1e-8, "rasmc-dop853": 1e-11}
+for _name in META:
+    _case = _name.rsplit("/", 1)[1]
+    if _case in _PLATFORM:
+        TOLERANT[_name] = (_PLATFORM[_case], "LAPACK and numpy's SIMD kernels differ per CPU")
+
 
 def test_the_record_covers_every_shipped_scenario():
     recorded = {m["path"] for m in META.values()}
