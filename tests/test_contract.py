@@ -38,7 +38,7 @@ MAX_PARAMETERS = 12
 
 GENERATED = {  # not written by hand
     "model/_generated.py",  # by model/derive.py
-    "engine/_lane_terms.py",  # by engine/_lane_codegen.py, from the former
+    "model/_terms.py",  # by model/_terms_codegen.py, from the former
 }
 EXEMPT = {
     # the FMU's plant: its source is copied into the FMU's slave (interop/codegen.py
@@ -82,8 +82,7 @@ def test_the_exemptions_are_still_needed():
 CONTRACT_USERS = ["engine", "sweep/batch.py", "envs"]
 
 
-# the lane engine's generator reads the generated model's source to write its own
-ALLOWED_PRIVATE = {"engine/_lane_codegen.py: model._generated"}
+ALLOWED_PRIVATE: set[str] = set()  # none needed (the terms' generator moved to model/)
 
 
 def test_the_engines_users_import_no_private_helpers_of_other_modules():

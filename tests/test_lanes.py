@@ -132,9 +132,9 @@ def test_tanh_exp_hypothesis(x: float) -> None:
 from pathlib import Path  # noqa: E402
 
 from towercrane.engine import lanes  # noqa: E402
-from towercrane.engine._lane_codegen import TARGET, source  # noqa: E402
 from towercrane.engine.contract import make_model  # noqa: E402
 from towercrane.engine.simulate import simulate  # noqa: E402
+from towercrane.model._terms_codegen import TARGET, source  # noqa: E402
 from towercrane.scenario import load  # noqa: E402
 from towercrane.sweep import batch  # noqa: E402
 

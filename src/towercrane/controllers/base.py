@@ -12,8 +12,9 @@ Kernel convention (one ``@kernel`` function per kind, its id in
 
     eval(cp, io) -> None            # or eval(cp, io, cm) for the kinds that need matrices
 
-``cp`` is the controller's float parameter vector, ``cm`` (2, 5, 5) matrix scratch (a
-view of ``io`` reshaped on every call cost a runtime call), and ``io`` one float array
+``cp`` is the controller's float parameter vector, ``cm`` (3, 5, 5) matrix scratch (a
+view of ``io`` reshaped on every call cost a runtime call; ``cm[2]`` is the table of
+values shared with the plant, :data:`towercrane.model.kernels.SHARED`), and ``io`` one float array
 laid out as
 
 ======================  =====================================================
@@ -47,6 +48,7 @@ from typing import Any, ClassVar, NamedTuple
 import numpy as np
 
 from ..errors import InputError
+from ..model.kernels import matrix_scratch
 from ..model.params import PlantParams
 
 IO_T = 0
@@ -163,7 +165,7 @@ class Controller(ABC):
         io[IO_Y : IO_Y + 10] = np.asarray(y, dtype=np.float64)[:10]
         io[IO_REF : IO_REF + 9] = ref
         io[IO_Z : IO_Z + nz] = state
-        controller_eval(self.kind_id, self.params_array(), io, np.empty((2, 5, 5)))
+        controller_eval(self.kind_id, self.params_array(), io, matrix_scratch())
         return ControlOutput(
             io[IO_U : IO_U + 3].copy(),
             io[IO_Z + nz : IO_Z + 2 * nz].copy(),

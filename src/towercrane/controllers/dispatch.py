@@ -32,12 +32,13 @@ from .smc import smc_eval
 @kernel
 def controller_eval(kind: int, cp: np.ndarray, io: np.ndarray, cm: np.ndarray) -> None:
     """Evaluate controller ``kind`` (:mod:`towercrane.controllers.kinds`) on its ``io`` array
-    (see :mod:`towercrane.controllers.base`); ``cm`` is (2, 5, 5) matrix scratch."""
+    (see :mod:`towercrane.controllers.base`); ``cm`` is (3, 5, 5) matrix scratch
+    (:func:`~towercrane.model.kernels.matrix_scratch`)."""
     base = kind - RESIDUAL_OFFSET if kind >= RESIDUAL_OFFSET else kind
     if base == kinds.REPLAY:
         replay_eval(cp, io)
     elif base == kinds.PD:
-        pd_eval(cp, io)
+        pd_eval(cp, io, cm)
     elif base == kinds.RASMC:
         if cp[P_VARIANT] == 0.0:
             rasmc_eval(cp, io, cm)

@@ -87,6 +87,7 @@ from .._jit import kernel
 from .._validate import choice, entries, positive
 from ..errors import InputError
 from ..model.affine import affine_terms
+from ..model.kernels import SHARED
 from ..model.linearize import linearize
 from . import kinds
 from .base import IO_U, IO_Y, IO_Z, Controller
@@ -300,7 +301,7 @@ class HSMC(Controller):
 
 @kernel
 def hsmc_eval(cp: np.ndarray, io: np.ndarray, cm: np.ndarray) -> None:
-    """Evaluate on ``io``; ``cm`` (2, 5, 5) is matrix scratch (no reshape of ``io`` per call)."""
+    """Evaluate on ``io``; ``cm`` (3, 5, 5) is matrix scratch (no reshape of ``io`` per call)."""
     sc = io[SCR : SCR + N_SCRATCH]
     M = cm[0]
     Minv = sc[SC_MINV : SC_MINV + 25]
@@ -318,6 +319,7 @@ def hsmc_eval(cp: np.ndarray, io: np.ndarray, cm: np.ndarray) -> None:
         sc[SC_H : SC_H + 5],
         gam,
         sc[SC_CS : SC_CS + 2],
+        cm[SHARED],
     )
     if cp[P_TILT] != 0.0:
         # (H7) the swing measured from its quasi-steady tilt along the reference: with

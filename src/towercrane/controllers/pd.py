@@ -7,7 +7,6 @@ the nominal mass).  It does nothing about swing.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -15,6 +14,7 @@ import numpy as np
 from .._jit import kernel
 from .._validate import boolean, nonnegative
 from ..errors import InputError
+from ..model.kernels import SHARED, shared_sincos
 from . import kinds
 from .base import IO_REF, IO_U, IO_Y, IO_Z, Controller, pd_pole_rate
 from .layout import NOMINAL, P_NOM, ParamLayout
@@ -81,10 +81,7 @@ class PDController(Controller):
 
 
 @kernel
-def pd_eval(
-    cp: np.ndarray,
-    io: np.ndarray,
-) -> None:
+def pd_eval(cp: np.ndarray, io: np.ndarray, cm: np.ndarray) -> None:
     for i in range(3):
         e = io[IO_Y + i] - io[IO_REF + i]
         ed = io[IO_Y + 5 + i] - io[IO_REF + 3 + i]
@@ -92,4 +89,7 @@ def pd_eval(
         io[SIG + i] = e
     if cp[P_GRAVITY] != 0.0:  # m g C1 C2 with the nominal m (P_NOM) and g (P_NOM + 3)
         m_g = cp[P_NOM] * cp[P_NOM + 3]
-        io[IO_U + 2] -= m_g * math.cos(io[IO_Y + 3]) * math.cos(io[IO_Y + 4])
+        table = cm[SHARED]  # the plant's cosines of the same angles (model/kernels.py)
+        c1 = shared_sincos(io[IO_Y + 3], table, 0)[1]
+        c2 = shared_sincos(io[IO_Y + 4], table, 1)[1]
+        io[IO_U + 2] -= m_g * c1 * c2

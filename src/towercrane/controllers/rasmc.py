@@ -22,7 +22,6 @@ documented on :class:`RASMC`.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -31,6 +30,7 @@ from .._jit import kernel
 from .._validate import boolean, choice, nonnegative, positive
 from ..errors import InputError
 from ..model.affine import affine_terms
+from ..model.kernels import SHARED, shared_tanh
 from . import kinds
 from .base import IO_U, IO_Y, IO_Z, Controller
 from .layout import NOMINAL, P_NOM, ParamLayout
@@ -261,7 +261,7 @@ class RASMC(Controller):
 
 @kernel
 def rasmc_eval(cp: np.ndarray, io: np.ndarray, cm: np.ndarray) -> None:
-    """Evaluate on ``io``; ``cm`` (2, 5, 5) is matrix scratch (no reshape of ``io`` per call)."""
+    """Evaluate on ``io``; ``cm`` (3, 5, 5) is matrix scratch (no reshape of ``io`` per call)."""
     sc = io[SCR : SCR + N_SCRATCH]
     M = cm[0]
     Minv = sc[SC_MINV : SC_MINV + 25]
@@ -280,7 +280,8 @@ def rasmc_eval(cp: np.ndarray, io: np.ndarray, cm: np.ndarray) -> None:
     eps = cp[P_EPS]
     tracking_errors(io, e, ed, rdd)
     cs = sc[SC_CS : SC_CS + 2]
-    affine_terms(q, qd, cp[P_NOM : P_NOM + 4], M, Minv, h, gam, cs)
+    table = cm[SHARED]
+    affine_terms(q, qd, cp[P_NOM : P_NOM + 4], M, Minv, h, gam, cs, table)
     for i in range(5):
         k = cp[P_K + i]
         lam = io[Z_LAM + i]
@@ -302,7 +303,7 @@ def rasmc_eval(cp: np.ndarray, io: np.ndarray, cm: np.ndarray) -> None:
     g = cp[P_NOM + 3]
     epsf = cp[P_EPSF]
     for j in range(3):
-        v1 = math.tanh(qd[j] / epsf)  # (23) v_1(qd)
+        v1 = shared_tanh(qd[j] / epsf, table, j)  # (23) v_1(qd)
         v2 = abs(qd[j]) * qd[j]  # (23) v_2(qd)
         u = x[j] + v1 * io[Z_F1 + j] + v2 * io[Z_F2 + j]  # (28) friction compensation
         if j == 2:

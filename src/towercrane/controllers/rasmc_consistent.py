@@ -32,13 +32,11 @@ to a vector (:func:`~towercrane.controllers.sliding.pinv_apply`), and
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from .._jit import kernel
 from ..model.affine import affine_terms
-from ..model.kernels import coriolis_matrix
+from ..model.kernels import SHARED, coriolis_matrix, shared_tanh
 from .base import IO_U, IO_Y, IO_Z
 from .layout import P_NOM
 from .rasmc import (
@@ -128,7 +126,7 @@ def mdot_apply(C: np.ndarray, x: np.ndarray, out: np.ndarray) -> None:
 
 @kernel
 def rasmc_consistent_eval(cp: np.ndarray, io: np.ndarray, cm: np.ndarray) -> None:
-    """Evaluate on ``io``; ``cm`` (2, 5, 5) is matrix scratch (no reshape of ``io`` per call)."""
+    """Evaluate on ``io``; ``cm`` (3, 5, 5) is matrix scratch (no reshape of ``io`` per call)."""
     sc = io[SCR : SCR + N_SCRATCH_CONSISTENT]
     M = cm[0]
     Minv = sc[SC_MINV : SC_MINV + 25]
@@ -155,7 +153,8 @@ def rasmc_consistent_eval(cp: np.ndarray, io: np.ndarray, cm: np.ndarray) -> Non
     eps = cp[P_EPS]
     tracking_errors(io, e, ed, rdd)
     cs = sc[SC_CS : SC_CS + 2]
-    affine_terms(q, qd, nom, M, Minv, h, gam, cs)
+    table = cm[SHARED]
+    affine_terms(q, qd, nom, M, Minv, h, gam, cs, table)
     coriolis_matrix(q, qd, nom, C)
     for i in range(5):
         k = cp[P_K + i]
@@ -199,7 +198,7 @@ def rasmc_consistent_eval(cp: np.ndarray, io: np.ndarray, cm: np.ndarray) -> Non
     for j in range(3):
         sw = switch(sig[j], sign)
         vdot -= cp[P_MU + j] * sig[j] * sig[j] + cp[P_GAM + j] * sig[j] * sw
-        v1 = math.tanh(qd[j] / epsf)  # (23) v_1(qd)
+        v1 = shared_tanh(qd[j] / epsf, table, j)  # (23) v_1(qd)
         v2 = abs(qd[j]) * qd[j]  # (23) v_2(qd)
         # (C1): reaching law on sigma, friction compensation
         u = x[j] - cp[P_MU + j] * sig[j] - cp[P_GAM + j] * sw

@@ -16,6 +16,7 @@ from .._jit import kernel
 from .._validate import positive
 from ..errors import InputError
 from ..model.affine import affine_terms
+from ..model.kernels import SHARED
 from . import kinds
 from .base import IO_U, IO_Y, IO_Z, Controller
 from .layout import NOMINAL, P_NOM, ParamLayout
@@ -91,7 +92,7 @@ class SMC(Controller):
 
 @kernel
 def smc_eval(cp: np.ndarray, io: np.ndarray, cm: np.ndarray) -> None:
-    """Evaluate on ``io``; ``cm`` (2, 5, 5) is matrix scratch (no reshape of ``io`` per call)."""
+    """Evaluate on ``io``; ``cm`` (3, 5, 5) is matrix scratch (no reshape of ``io`` per call)."""
     sc = io[SCR : SCR + N_SCRATCH]
     M = cm[0]
     Minv = sc[SC_MINV : SC_MINV + 25]
@@ -112,6 +113,7 @@ def smc_eval(cp: np.ndarray, io: np.ndarray, cm: np.ndarray) -> None:
         sc[SC_H : SC_H + 5],
         gam,
         sc[SC_CS : SC_CS + 2],
+        cm[SHARED],
     )
     for i in range(5):
         zeta = cp[P_ZETA + i]

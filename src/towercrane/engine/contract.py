@@ -27,6 +27,7 @@ from typing import NamedTuple
 import numpy as np
 
 from .._jit import kernel
+from ..model.kernels import matrix_scratch
 from .result import SimulationResult, Status
 from .status import status_message
 from .system import CraneSystem, SimulationOptions
@@ -93,7 +94,7 @@ class Workspace(NamedTuple):
     buf9: np.ndarray  # (9)
     buf5: np.ndarray  # (5)
     J: np.ndarray  # payload Jacobian (3, 5)
-    cm: np.ndarray  # the controllers' matrix scratch (2, 5, 5)
+    cm: np.ndarray  # the controllers' matrix scratch and the shared table (3, 5, 5)
 
 
 class CraneData(NamedTuple):
@@ -171,7 +172,7 @@ def make_workspace(nz: int, nio: int) -> Workspace:
         buf9=np.empty(9),
         buf5=np.empty(5),
         J=np.empty((3, 5)),
-        cm=np.empty((2, 5, 5)),
+        cm=matrix_scratch(),
     )
 
 

@@ -19,7 +19,7 @@ scalar check (:func:`_event_flags`), and the new state is checked and taken by s
 (:func:`_advance`).
 
 The arithmetic is the scalar kernel's, written out in the same order (the mass matrix and
-bias come from the same generated expressions, :mod:`towercrane.engine._lane_terms`), so a
+bias come from the same generated expressions, :mod:`towercrane.model._terms`), so a
 lane differs from :func:`towercrane.engine.simulate` only where vmath's sin, cos and tanh
 differ from the C library's (at most 1 ulp, on about one value in ten).  With ``exact =
 True`` the lanes call the C library too and agree with the scalar kernel to the bit (a
@@ -66,10 +66,10 @@ from ..controllers.rasmc import (
     P_SIGN,
     P_VARIANT,
 )
+from ..model._terms import mass_and_bias
 from ..model.disturbance import disturbance_eval
 from ..model.reference import reference_eval
 from ..model.vmath import vexp, vsincos, vtanh
-from ._lane_terms import mass_and_bias
 from .status import (
     STATUS_EVENT,
     STATUS_NONFINITE,

@@ -27,7 +27,7 @@ from .._jit import kernel
 from ..controllers.base import IO_REF, IO_T, IO_TS, IO_U, IO_Y, IO_Z
 from ..controllers.dispatch import controller_eval
 from ..model.disturbance import disturbance_eval
-from ..model.kernels import accelerations, friction, payload_jacobian
+from ..model.kernels import SHARED, accelerations_shared, friction_shared, payload_jacobian
 from ..model.reference import reference_eval
 from ..model.turbulence import add_drag, wind_velocity
 from .contract import C_SIG, C_TPREV, C_UCMD, C_UHOLD, C_UPREV, CraneData, CraneModel, Workspace
@@ -132,7 +132,8 @@ def plant_derivative(m: CraneModel, w: Workspace, X: np.ndarray, r: int, dX: np.
     for i in range(5):
         q[i] = X[i]
         qd[i] = X[5 + i]
-    friction(qd, m.fr, fric)
+    shared = w.cm[SHARED]  # what the controller computed of this state (model/kernels.py)
+    friction_shared(qd, m.fr, shared, fric)
     for i in range(3):
         tau[i] = w.u_app[i] - fric[i] + dists[r, i]
     tau[3] = dists[r, 3]
@@ -144,7 +145,7 @@ def plant_derivative(m: CraneModel, w: Workspace, X: np.ndarray, r: int, dX: np.
             tau[i] += wf * (J[0, i] * wdir[0] + J[1, i] * wdir[1] + J[2, i] * wdir[2])
     if wtab[1, 0] != 0.0 or wtab[1, 1] != 0.0:
         add_drag(q, qd, dists[r, 6], dists[r, 7], dists[r, 8], wtab, J, tau)
-    ok = accelerations(q, qd, tau, m.p, w.M, w.M, w.rhs, w.qdd)
+    ok = accelerations_shared(q, qd, tau, m.p, shared, w.M, w.rhs, w.qdd)
     for i in range(5):
         dX[i] = qd[i]
         dX[5 + i] = w.qdd[i]
@@ -449,7 +450,7 @@ def _final_events(t: float, m: CraneModel, d: CraneData) -> int:
     w = d.ws
     for i in range(5):
         w.qd[i] = w.X[5 + i]
-    friction(w.qd, m.fr, w.fric)
+    friction_shared(w.qd, m.fr, w.cm[SHARED], w.fric)
     disturbance_eval(t, m.dparts, m.dcomp, w.buf5, False)
     for i in range(5):
         w.dists[0, i] = w.buf5[i]

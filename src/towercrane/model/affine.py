@@ -12,12 +12,10 @@ consistent definition above.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from .._jit import kernel
-from .kernels import crane_inverse, mass_and_bias
+from .kernels import SHARED, crane_inverse, mass_and_bias_shared, matrix_scratch, shared_sincos
 from .params import PlantParams
 
 
@@ -31,18 +29,21 @@ def affine_terms(
     h: np.ndarray,
     gamma: np.ndarray,
     cs: np.ndarray,
+    table: np.ndarray,
 ) -> bool:
     """Fill ``M`` (5, 5), flat ``Minv`` (25,) and ``gamma`` (5,) at ``(q, qd)``; ``cs`` (2,)
     receives ``[cos theta1, cos theta2]``, for the caller's ``G_c`` terms (computed once).
 
     ``Minv[5 i + j]`` is entry ``(i, j)`` of ``M^-1``; ``Phi`` is its first three columns.
     Flat, because a (5, 5) view of the controllers' 1-D scratch costs a runtime reshape on
-    every evaluation.  ``h`` is (5,) scratch.  Returns False if M is not positive definite.
+    every evaluation.  ``h`` is (5,) scratch.  ``table`` is the stage's shared values
+    (:data:`towercrane.model.kernels.SHARED`: the sines and cosines the plant takes too).
+    Returns False if M is not positive definite.
     """
-    mass_and_bias(q, qd, p, M, h)
+    mass_and_bias_shared(q, qd, p, table, M, h)
     # (11): take the hoist's gravity -m g C1 C2 out of the bias; it is G_c, compensated apart
-    c1 = math.cos(q[3])
-    c2 = math.cos(q[4])
+    c1 = shared_sincos(q[3], table, 0)[1]
+    c2 = shared_sincos(q[4], table, 1)[1]
     cs[0] = c1
     cs[1] = c2
     h[2] += p[0] * p[3] * c1 * c2
@@ -65,6 +66,7 @@ def affine_form(
     gamma = np.empty(5)
     q = np.ascontiguousarray(q, dtype=np.float64)
     qd = np.ascontiguousarray(qd, dtype=np.float64)
-    if not affine_terms(q, qd, params.to_array(), M, Minv, np.empty(5), gamma, np.empty(2)):
+    table = matrix_scratch()[SHARED]
+    if not affine_terms(q, qd, params.to_array(), M, Minv, np.empty(5), gamma, np.empty(2), table):
         raise ValueError("mass matrix not positive definite at this state")
     return gamma, Minv.reshape(5, 5)[:, :3].copy()

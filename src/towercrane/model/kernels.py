@@ -12,6 +12,7 @@ import numpy as np
 
 from .._jit import kernel
 from . import _generated
+from ._terms import mass_and_bias as mass_and_bias_terms
 
 mass_matrix = kernel(_generated.mass_matrix)
 coriolis_matrix = kernel(_generated.coriolis_matrix)
@@ -203,3 +204,120 @@ def accelerations(
     for i in range(N_DOF):
         rhs[i] = tau[i] - rhs[i]
     return crane_solve(M, rhs, out)
+
+
+# --------------------------------------------------------------------------------------
+# values the plant and the controller share within a stage
+#
+# In continuous mode without sensor effects the controller measures exactly the stage
+# state, so both take the sines and cosines of the same swing angles, and a controller's
+# tanh(qd_j / epsilon) often has the plant friction's argument (both default to 0.01).
+# A small table keyed by the argument's bits hands the second caller the first one's
+# value: the same function of the same argument, so the numbers do not change by one bit,
+# and a stage calls the C library half as often.  The table is ``cm[SHARED]`` of the
+# controllers' matrix scratch (engine/contract.py Workspace.cm), so the controllers reach
+# it through the argument they already take; it starts as NaN, which matches no argument.
+
+SHARED = 2  # cm[SHARED] (5, 5): rows 0, 1 [theta, sin, cos]; rows 2..4 [arg, tanh(arg)]
+ROW_TANH = 2  # the first tanh row (one per actuated axis)
+
+
+def matrix_scratch() -> np.ndarray:
+    """The controllers' matrix scratch ``cm`` (3, 5, 5): two matrices and the shared table."""
+    cm = np.zeros((3, 5, 5))
+    cm[SHARED] = math.nan
+    return cm
+
+
+@kernel(inline=True)
+def _same(key: float, x: float) -> bool:
+    """Whether ``x`` has the bits of ``key`` (``==`` alone takes -0.0 for 0.0)."""
+    return key == x and math.copysign(1.0, key) == math.copysign(1.0, x)
+
+
+@kernel(inline=True)
+def shared_sincos(x: float, table: np.ndarray, row: int) -> tuple[float, float]:
+    """``(sin x, cos x)``, from row ``row`` of the shared table when it holds ``x``."""
+    if not _same(table[row, 0], x):
+        table[row, 0] = x
+        table[row, 1] = math.sin(x)
+        table[row, 2] = math.cos(x)
+    return table[row, 1], table[row, 2]
+
+
+@kernel(inline=True)
+def shared_tanh(x: float, table: np.ndarray, axis: int) -> float:
+    """``tanh x``, from the shared table's row of ``axis`` when it holds ``x``."""
+    row = ROW_TANH + axis
+    if not _same(table[row, 0], x):
+        table[row, 0] = x
+        table[row, 1] = math.tanh(x)
+    return table[row, 1]
+
+
+@kernel(inline=True)
+def mass_and_bias_shared(
+    q: np.ndarray, qd: np.ndarray, p: np.ndarray, table: np.ndarray, M: np.ndarray, h: np.ndarray
+) -> None:
+    """:func:`towercrane.model._generated.mass_and_bias` with the swing angles' sines and
+    cosines from the shared table (the same expressions, :mod:`towercrane.model._terms`)."""
+    s1, c1 = shared_sincos(q[3], table, 0)
+    s2, c2 = shared_sincos(q[4], table, 1)
+    M00, M01, M02, M03, M04, M11, M12, M13, M14, M22, M33, M44, h0, h1, h2, h3, h4 = (
+        mass_and_bias_terms(
+            q[1], q[2], s1, c1, s2, c2, qd[0], qd[1], qd[2], qd[3], qd[4], p[0], p[1], p[2], p[3]
+        )
+    )
+    M[0, 0] = M00
+    M[0, 1] = M01
+    M[0, 2] = M02
+    M[0, 3] = M03
+    M[0, 4] = M04
+    M[1, 1] = M11
+    M[1, 2] = M12
+    M[1, 3] = M13
+    M[1, 4] = M14
+    M[2, 2] = M22
+    M[3, 3] = M33
+    M[4, 4] = M44
+    M[2, 3] = 0.0
+    M[2, 4] = 0.0
+    M[3, 4] = 0.0
+    for i in range(5):
+        for j in range(i):
+            M[i, j] = M[j, i]
+    h[0] = h0
+    h[1] = h1
+    h[2] = h2
+    h[3] = h3
+    h[4] = h4
+
+
+@kernel(inline=True)
+def accelerations_shared(
+    q: np.ndarray,
+    qd: np.ndarray,
+    tau: np.ndarray,
+    p: np.ndarray,
+    table: np.ndarray,
+    M: np.ndarray,
+    rhs: np.ndarray,
+    out: np.ndarray,
+) -> bool:
+    """:func:`accelerations` with the sines and cosines from the shared table."""
+    mass_and_bias_shared(q, qd, p, table, M, rhs)
+    for i in range(N_DOF):
+        rhs[i] = tau[i] - rhs[i]
+    return crane_solve(M, rhs, out)
+
+
+@kernel(inline=True)
+def friction_shared(qd: np.ndarray, fr: np.ndarray, table: np.ndarray, out: np.ndarray) -> None:
+    """:func:`friction` with its tanh from the shared table."""
+    for i in range(N_ACTUATED):
+        v = qd[i]
+        level = fr[i]
+        if fr[9 + i] != fr[i]:
+            w = v / fr[12 + i]
+            level += (fr[9 + i] - fr[i]) * math.exp(-w * w)
+        out[i] = level * shared_tanh(v / fr[6 + i], table, i) + fr[3 + i] * abs(v) * v

@@ -1,12 +1,14 @@
-"""Writes :mod:`towercrane.engine._lane_terms` from the generated model, for the lane engine.
+"""Writes :mod:`towercrane.model._terms` from the generated model.
 
 The lane engine needs :func:`towercrane.model._generated.mass_and_bias` as a function of
 scalars that returns scalars (a lane cannot index arrays of its own), with the sines and
 cosines of the swing angles passed in, since it computes them once per stage with
-:mod:`towercrane.model.vmath`.  This rewrites the generated source mechanically: the same
-expressions in the same order, so with the same sines and cosines the numbers are the
-same to the bit.  ``python -m towercrane.engine._lane_codegen`` rewrites the file; a test
-checks it is up to date.
+:mod:`towercrane.model.vmath`; the scalar engine uses it to share one set of sines and
+cosines between the plant and the controller
+(:func:`towercrane.model.kernels.shared_sincos`).  This rewrites the generated source
+mechanically: the same expressions in the same order, so with the same sines and cosines
+the numbers are the same to the bit.  ``python -m towercrane.model._terms_codegen``
+rewrites the file; a test checks it is up to date.
 """
 
 from __future__ import annotations
@@ -15,15 +17,15 @@ import inspect
 import re
 from pathlib import Path
 
-from ..model import _generated
+from . import _generated
 
-TARGET = Path(__file__).with_name("_lane_terms.py")
+TARGET = Path(__file__).with_name("_terms.py")
 ARGS = "x, l, s1, c1, s2, c2, alpha_dot, x_dot, l_dot, theta1_dot, theta2_dot, m, Mt, J0, g"
 OUTS = ("M00", "M01", "M02", "M03", "M04", "M11", "M12", "M13", "M14", "M22", "M33", "M44")
 
 
 def source() -> str:
-    """The text of ``_lane_terms.py``."""
+    """The text of ``_terms.py``."""
     src = inspect.getsource(_generated.mass_and_bias)
     body = []
     kept: dict[str, str] = {}
@@ -48,7 +50,7 @@ def source() -> str:
         body.append("    " + s)
     outs = (*OUTS, *(f"h{i}" for i in range(5)))
     lines = [
-        '"""Written by towercrane.engine._lane_codegen from model/_generated.py. Do not edit."""',
+        '"""Written by towercrane.model._terms_codegen from model/_generated.py. Do not edit."""',
         "",
         "# fmt: off",
         "# ruff: noqa",

@@ -1,4 +1,4 @@
-"""Written by towercrane.engine._lane_codegen from model/_generated.py. Do not edit."""
+"""Written by towercrane.model._terms_codegen from model/_generated.py. Do not edit."""
 
 # fmt: off
 # ruff: noqa
