@@ -32,6 +32,7 @@ from towercrane.engine.events import (
     EV_TROLLEY_RANGE,
     EVENTS,
 )
+from towercrane.model.kernels import matrix_scratch
 
 PACKAGE = Path(towercrane.__file__).resolve().parent
 MAX_PARAMETERS = 12
@@ -172,12 +173,10 @@ def test_the_dispatch_runs_each_kinds_own_kernel(kind):
     cp = ctrl.params_array()
     own = getattr(dispatch, f"{kind}_eval")
     direct = io.copy()
-    args = (
-        (cp, direct, np.zeros((2, 5, 5))) if own.py_func.__code__.co_argcount == 3 else (cp, direct)
-    )
+    args = (cp, direct, matrix_scratch()) if own.py_func.__code__.co_argcount == 3 else (cp, direct)
     own(*args)
     via = io.copy()
-    dispatch.controller_eval(ctrl.kind_id, cp, via, np.zeros((2, 5, 5)))
+    dispatch.controller_eval(ctrl.kind_id, cp, via, matrix_scratch())
     assert np.any(via[IO_U : IO_U + 3] != 0.0)
     np.testing.assert_array_equal(
         via[: IO_Z + 2 * ctrl.n_states], direct[: IO_Z + 2 * ctrl.n_states]

@@ -14,6 +14,7 @@ from towercrane.cli import main
 from towercrane.controllers import ASRC, LQR, RASMC, SMC
 from towercrane.engine import CraneSystem, SimulationOptions, simulate
 from towercrane.errors import InputError
+from towercrane.model.kernels import matrix_scratch
 from towercrane.scenario import build
 
 
@@ -183,7 +184,7 @@ def test_kernels_stay_inside_their_arrays(ctrl):
         io[IO_REF : IO_REF + 9] = rng.uniform(0.1, 0.9, 9)
         io[IO_Z : IO_Z + ctrl.n_states] = ctrl.init()
         if checked.py_func.__code__.co_argcount == 3:  # the kernels that need matrix scratch
-            checked(cp, io, np.zeros((2, 5, 5)))
+            checked(cp, io, matrix_scratch())
         else:
             checked(cp, io)
         assert np.all(np.isfinite(io))

@@ -85,3 +85,16 @@ def test_mass_bias_and_friction_from_the_table_are_the_generated_ones(q, qd) -> 
         np.testing.assert_array_equal(M.view(np.int64), M_ref.view(np.int64))
         np.testing.assert_array_equal(h.view(np.int64), h_ref.view(np.int64))
         np.testing.assert_array_equal(f.view(np.int64), f_ref.view(np.int64))
+
+
+def test_a_short_matrix_scratch_is_refused_not_written_past() -> None:
+    import pytest
+
+    from towercrane.controllers import RASMC
+    from towercrane.controllers.dispatch import controller_eval
+
+    ctrl = RASMC()
+    io = np.zeros(ctrl.io_length)
+    with pytest.raises(ValueError, match="matrix_scratch"):
+        controller_eval(ctrl.kind_id, ctrl.params_array(), io, np.zeros((2, 5, 5)))
+    controller_eval(ctrl.kind_id, ctrl.params_array(), io, matrix_scratch())  # the right one

@@ -13,6 +13,7 @@ from __future__ import annotations
 import numpy as np
 
 from .._jit import kernel
+from ..model.kernels import SHARED
 from . import kinds
 from .asrc import asrc_eval
 from .base import IO_U
@@ -34,6 +35,9 @@ def controller_eval(kind: int, cp: np.ndarray, io: np.ndarray, cm: np.ndarray) -
     """Evaluate controller ``kind`` (:mod:`towercrane.controllers.kinds`) on its ``io`` array
     (see :mod:`towercrane.controllers.base`); ``cm`` is (3, 5, 5) matrix scratch
     (:func:`~towercrane.model.kernels.matrix_scratch`)."""
+    if cm.shape[0] <= SHARED or cm.shape[1] < 5 or cm.shape[2] < 5:
+        # the kernels index cm without bounds checks: a short one would be written past
+        raise ValueError("cm must be matrix_scratch(): (3, 5, 5)")
     base = kind - RESIDUAL_OFFSET if kind >= RESIDUAL_OFFSET else kind
     if base == kinds.REPLAY:
         replay_eval(cp, io)
