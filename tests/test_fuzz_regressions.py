@@ -109,3 +109,35 @@ def test_record_refuses_a_seed_out_of_range(seed, tmp_path, capsys):
     assert code == 2
     assert err.startswith("towercrane: error: --seed") and err.count("\n") == 1, err
     assert not out.exists()
+
+
+def test_a_scheduler_lost_while_waiting_is_one_line(tmp_path, monkeypatch):
+    """When the client lost its scheduler while it waited, ``distributed.wait`` raised
+    ``FuturesCancelledError``, which left the sweep as a traceback (exit 1)."""
+    distributed = pytest.importorskip("distributed")
+    from towercrane.errors import InputError
+    from towercrane.sweep import runner
+    from towercrane.sweep.spec import load_spec
+
+    (tmp_path / "base.toml").write_text("duration = 0.1\n")
+    (tmp_path / "spec.toml").write_text('scenario="base.toml"\ncontrollers=["pd"]\nsamples=4\n')
+    spec = load_spec(tmp_path / "spec.toml")
+    store = runner._Store(tmp_path / "sw", spec, fresh=True)
+    store.begin()
+
+    class Client:  # what _run_dask uses of distributed.Client
+        status = "running"
+        scheduler = type("Scheduler", (), {"address": "tcp://127.0.0.1:8786"})()
+
+        def submit(self, *args, **kwargs):
+            return object()
+
+    def lost(*args, **kwargs):
+        group = distributed.client.CancelledFuturesGroup([], "scheduler-connection-lost")
+        raise distributed.client.FuturesCancelledError([group])
+
+    monkeypatch.setattr(distributed, "wait", lost)
+    with pytest.raises(InputError) as info:
+        runner._run_dask(spec, [list(spec.runs())], Client(), store, spec.n_runs, None)
+    line = info.value.line()
+    assert "--scheduler" in line and "stopped answering" in line and "\n" not in line

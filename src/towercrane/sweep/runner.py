@@ -19,7 +19,7 @@ import shlex
 import shutil
 import time
 from collections.abc import Callable, Iterator, Sequence
-from concurrent.futures import FIRST_COMPLETED, Future, ThreadPoolExecutor, wait
+from concurrent.futures import FIRST_COMPLETED, CancelledError, Future, ThreadPoolExecutor, wait
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -668,6 +668,10 @@ def _run_dask(
             done, pending = dask_wait(pending, timeout=1.0, return_when="FIRST_COMPLETED")
         except TimeoutError:
             done = set()
+        except CancelledError:  # distributed's FuturesCancelledError: the scheduler is gone
+            raise _lost(client, store, total, None) from None
+        except Exception as exc:
+            raise _lost(client, store, total, exc) from None
         for fut in done:
             try:
                 rows = fut.result(timeout=LOST_AFTER)
