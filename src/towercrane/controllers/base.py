@@ -14,7 +14,7 @@ Kernel convention (one ``@kernel`` function per kind, its id in
 
 ``cp`` is the controller's float parameter vector, ``cm`` (3, 5, 5) matrix scratch (a
 view of ``io`` reshaped on every call cost a runtime call; ``cm[2]`` is the table of
-values shared with the plant, :data:`towercrane.model.kernels.SHARED`), and ``io`` one float array
+values shared with the plant, ``towercrane.model.kernels.SHARED``), and ``io`` one float array
 laid out as
 
 ======================  =====================================================

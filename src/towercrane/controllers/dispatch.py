@@ -34,7 +34,7 @@ from .smc import smc_eval
 def controller_eval(kind: int, cp: np.ndarray, io: np.ndarray, cm: np.ndarray) -> None:
     """Evaluate controller ``kind`` (:mod:`towercrane.controllers.kinds`) on its ``io`` array
     (see :mod:`towercrane.controllers.base`); ``cm`` is (3, 5, 5) matrix scratch
-    (:func:`~towercrane.model.kernels.matrix_scratch`)."""
+    (``towercrane.model.kernels.matrix_scratch``)."""
     if cm.shape[0] <= SHARED or cm.shape[1] < 5 or cm.shape[2] < 5:
         # the kernels index cm without bounds checks: a short one would be written past
         raise ValueError("cm must be matrix_scratch(): (3, 5, 5)")
