@@ -295,6 +295,13 @@ def run_rk4(k_begin: int, k_end: int, m: CraneModel, d: CraneData) -> tuple[int,
         quantized = quantized or quant[i] > 0.0
     exact = continuous and m.delay == 0 and noise.shape[0] <= 1 and not quantized
     control_dt = dt * control_every
+    # with no parts the evaluations give exact zeros: skip the nine calls a step
+    dist_parts = m.dparts.shape[0] > 0
+    wind_parts = m.wparts.shape[0] > 0
+    gusty = int(m.wtab[0, 1]) != 0
+    for r in range(3):
+        for i in range(9):
+            dists[r, i] = 0.0
     for k in range(k_begin, k_end):
         t = k * dt
         t_next = (k + 1) * dt
@@ -308,14 +315,17 @@ def run_rk4(k_begin: int, k_end: int, m: CraneModel, d: CraneData) -> tuple[int,
                 for i in range(9):
                     refs[r, i] = buf9[i]
             # the end of a step sees D(t-): a jump on the boundary belongs to the next step
-            disturbance_eval(tr, m.dparts, m.dcomp, buf5, r == 2)
-            for i in range(5):
-                dists[r, i] = buf5[i]
-            disturbance_eval(tr, m.wparts, m.wcomps, buf5, r == 2)
-            dists[r, 5] = buf5[0]
-            wind_velocity(tr, m.wtab, r == 2, buf5)
-            for i in range(3):
-                dists[r, 6 + i] = buf5[i]
+            if dist_parts:
+                disturbance_eval(tr, m.dparts, m.dcomp, buf5, r == 2)
+                for i in range(5):
+                    dists[r, i] = buf5[i]
+            if wind_parts:
+                disturbance_eval(tr, m.wparts, m.wcomps, buf5, r == 2)
+                dists[r, 5] = buf5[0]
+            if gusty:
+                wind_velocity(tr, m.wtab, r == 2, buf5)
+                for i in range(3):
+                    dists[r, 6 + i] = buf5[i]
         t_cached = t_next
         for i in range(10):
             X[i] = out_x[k, i]
