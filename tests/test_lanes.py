@@ -142,8 +142,9 @@ FIG2 = Path(__file__).resolve().parents[1] / "scenarios" / "paper" / "fig2.toml"
 REL = 1e-9  # every metric, lane path against the single-run path
 
 
-def _draws(kind: str, count: int, seed: int) -> list:
-    """``count`` varied runs of ``kind``: friction, masses, rope, references, disturbances."""
+def _draws(kind: str, count: int, seed: int, stribeck: bool = True) -> list:
+    """``count`` varied runs of ``kind``: friction, masses, rope, references, disturbances
+    (and with ``stribeck`` a Stribeck peak in every third)."""
     rng = np.random.default_rng(seed)
     out = []
     for i in range(count):
@@ -159,7 +160,7 @@ def _draws(kind: str, count: int, seed: int) -> list:
             f"reference.x.target={rng.uniform(0.5, 1.0)}",
             f"reference.alpha.t_d={rng.uniform(3.0, 5.0)}",
         ]
-        if i % 3 == 1:  # a Stribeck peak on the trolley
+        if stribeck and i % 3 == 1:  # a Stribeck peak on the trolley
             sets.append(f"friction.x.fs={rng.uniform(5.0, 8.0)}")
         if i % 2 == 1:  # disturbances: a sine on the slew, a step on theta1, noise on x
             sets.append(
@@ -237,10 +238,12 @@ def test_failing_lanes_stop_as_single_runs_do(kind: str) -> None:
     assert all(o.t_end < 4.0 for o in out[:3])
 
 
-def test_exact_lanes_are_the_scalar_kernel_to_the_bit() -> None:
+def check_exact_lanes_are_the_scalar_kernel_to_the_bit() -> None:
     """With the C library's sin, cos, tanh and exp the lanes repeat the scalar arithmetic:
     every state and input sample equals simulate's.  What the lane engine changes is
-    vmath's rounding, nothing else."""
+    vmath's rounding, nothing else.  The plain draws run the lean stages, the shaped ones
+    (a Stribeck peak) the full ones."""
+    assert lanes._lean([make_model(s.system, s.options) for s in _draws("rasmc", 1, 11)], True)
     plain_r, shaped_r = _draws("rasmc", 2, seed=11)  # the second: disturbances, Stribeck
     plain_p, shaped_p = _draws("pd", 2, seed=12)
     for group in ([plain_r], [shaped_r], [plain_p], [shaped_p]):
@@ -257,7 +260,6 @@ def test_exact_lanes_are_the_scalar_kernel_to_the_bit() -> None:
             group[0].options.dt,
             group[0].options.theta2_limit,
             keep,
-            exact=True,
         )
         for r, sc in enumerate(group):
             res = simulate(sc.system, sc.options)
@@ -280,7 +282,7 @@ def test_lane_terms_are_generated_from_the_model() -> None:
     assert TARGET.read_text() == source()
 
 
-def test_exact_failing_lanes_stop_as_the_scalar_kernel() -> None:
+def check_exact_failing_lanes_stop_as_the_scalar_kernel() -> None:
     """The failing runs, with the C library in the lanes: the same status, stop time,
     failure record and limits as the single-run path, to the bit."""
     from towercrane.engine.events import collect
@@ -298,7 +300,6 @@ def test_exact_failing_lanes_stop_as_the_scalar_kernel() -> None:
                 opt.dt,
                 opt.theta2_limit,
                 lambda *_: None,
-                exact=True,
             )
             for j, sc in enumerate(scs):
                 res = simulate(sc.system, sc.options)
@@ -312,3 +313,40 @@ def test_exact_failing_lanes_stop_as_the_scalar_kernel() -> None:
                 assert [(e.name, e.time, e.value, e.steps) for e in got] == [
                     (e.name, e.time, e.value, e.steps) for e in res.events
                 ]
+
+
+def test_lanes_built_with_the_c_library_are_the_scalar_kernel_to_the_bit() -> None:
+    """The two checks above, in a process whose lanes call the C library (lanes.EXACT,
+    a compile-time constant: this builds the lane engine once more, in its own cache)."""
+    import os
+    import subprocess
+    import sys
+
+    script = Path(__file__).with_name("lanes_exact.py")
+    env = {**os.environ, "TOWERCRANE_LANES_EXACT": "1"}
+    done = subprocess.run(
+        [sys.executable, str(script)], env=env, capture_output=True, text=True, timeout=900
+    )
+    assert done.returncode == 0, done.stderr[-3000:]
+    assert done.stdout.split() == ["exact-bits", "ok", "exact-failing", "ok"]
+
+
+def test_lean_groups_are_the_ones_with_nothing_to_skip_wrongly() -> None:
+    plain = [make_model(s.system, s.options) for s in _draws("rasmc", 1, 5)]
+    assert lanes._lean(plain, True) and lanes._lean(plain, False)
+    peak = load(FIG2, ["friction.x.fs=7.0"])
+    assert not lanes._lean([*plain, make_model(peak.system, peak.options)], False)
+    eps = load(FIG2, ["controller.friction_epsilon=0.02"])
+    eps_model = make_model(eps.system, eps.options)
+    assert not lanes._lean([*plain, eps_model], True)
+    assert lanes._lean([*plain, eps_model], False)  # pd reads no friction_epsilon
+
+
+@pytest.mark.parametrize("kind", ["rasmc", "pd"])
+def test_lean_lanes_agree_with_the_single_run_path(kind: str) -> None:
+    """Groups without a Stribeck peak run the lean stages; they agree like the others."""
+    scs = _draws(kind, lanes.LANES + 3, seed=21, stribeck=False)  # a full and a padded block
+    models = [make_model(s.system, s.options) for s in scs]
+    assert lanes._lean(models, kind == "rasmc")
+    out = _compare(scs)
+    assert all(o.status.value == "completed" for o in out)

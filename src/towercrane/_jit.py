@@ -52,7 +52,9 @@ def cache_dir() -> str:
     """
     base = os.environ.get("NUMBA_CACHE_DIR")
     root = Path(base) / "towercrane" if base else _user_cache() / "numba"
-    return str(root / f"{numba.__version__}-{source_hash()}")
+    # the lanes built with the C library (engine/lanes.py EXACT) are other kernels
+    exact = "-exact" if os.environ.get("TOWERCRANE_LANES_EXACT") == "1" else ""
+    return str(root / f"{numba.__version__}-{source_hash()}{exact}")
 
 
 def _user_cache() -> Path:

@@ -21,9 +21,10 @@ scalar check (:func:`_event_flags`), and the new state is checked and taken by s
 The arithmetic is the scalar kernel's, written out in the same order (the mass matrix and
 bias come from the same generated expressions, :mod:`towercrane.model._terms`), so a
 lane differs from :func:`towercrane.engine.simulate` only where vmath's sin, cos and tanh
-differ from the C library's (at most 1 ulp, on about one value in ten).  With ``exact =
-True`` the lanes call the C library too and agree with the scalar kernel to the bit (a
-test checks it): what remains between the two paths is then only vmath's rounding.
+differ from the C library's (at most 1 ulp, on about one value in ten).  Built with
+``TOWERCRANE_LANES_EXACT=1`` (:data:`EXACT`) the lanes call the C library too and agree
+with the scalar kernel to the bit (a test checks it in a process of its own): what remains
+between the two paths is then only vmath's rounding.
 
 What is covered (:func:`eligible`): continuous mode, the RK4 method, the controllers ``pd``
 and ``rasmc`` (published variant, either law and switching, any adaptation flags),
@@ -42,6 +43,7 @@ functions of time or of one lane, evaluated per lane by the scalar kernels thems
 from __future__ import annotations
 
 import math
+import os
 from collections.abc import Callable, Sequence
 from typing import Any, NamedTuple
 
@@ -79,6 +81,11 @@ from .status import (
     STATUS_SWING,
 )
 
+EXACT = os.environ.get("TOWERCRANE_LANES_EXACT") == "1"
+"""Compile the lanes with the C library's sin, cos, tanh and exp instead of vmath, read at
+import (a compile-time constant, so that the usual build has one variant fewer): for the
+test that the lane arithmetic is the scalar kernel's to the bit (tests/lanes_exact.py).
+:mod:`towercrane._jit` keeps such kernels in a cache folder of their own."""
 LANES = 16  # float64 lanes per block: two AVX-512 registers (lscpu: avx512f) per quantity
 KIND_PD = kinds.PD
 KIND_RASMC = kinds.RASMC
@@ -117,22 +124,22 @@ N_EVENTS = 5  # rows of the limits table the vector check knows (engine/events.p
 
 
 @kernel(force_inline=True)
-def _sc(x: float, exact: bool) -> tuple[float, float]:
-    if exact:
+def _sc(x: float) -> tuple[float, float]:
+    if EXACT:
         return math.sin(x), math.cos(x)
     return vsincos(x)
 
 
 @kernel(force_inline=True)
-def _th(x: float, exact: bool) -> float:
-    if exact:
+def _th(x: float) -> float:
+    if EXACT:
         return math.tanh(x)
     return vtanh(x)
 
 
 @kernel(force_inline=True)
-def _ex(x: float, exact: bool) -> float:
-    if exact:
+def _ex(x: float) -> float:
+    if EXACT:
         return math.exp(x)
     return vexp(x)
 
@@ -191,21 +198,28 @@ def _get(w: np.ndarray, slot: int, lane: int) -> float:
 
 
 @kernel(force_inline=True)
-def _friction_axis(w: np.ndarray, lane: int, i: int, v: float, exact: bool) -> float:
-    """:func:`towercrane.model.kernels.friction` of axis ``i`` at speed ``v``, one lane."""
-    fr = S_FR
-    level = _get(w, fr + i, lane)
-    fs = _get(w, fr + 9 + i, lane)
-    wv = v / _get(w, fr + 12 + i, lane)
-    peak = level + (fs - level) * _ex(-wv * wv, exact)
-    level = peak if fs != level else level
-    return (
-        level * _th(v / _get(w, fr + 6 + i, lane), exact) + _get(w, fr + 3 + i, lane) * abs(v) * v
-    )
+def _friction_tanh(w: np.ndarray, lane: int, i: int, v: float) -> float:
+    """``tanh(v / epsilon_i)`` of axis ``i``'s friction (9), one lane."""
+    return _th(v / _get(w, S_FR + 6 + i, lane))
 
 
 @kernel(force_inline=True)
-def _reaching(w: np.ndarray, lane: int, i: int, z0: int, exact: bool) -> None:
+def _friction_axis(w: np.ndarray, lane: int, i: int, v: float, t: float, lean: bool) -> float:
+    """:func:`towercrane.model.kernels.friction` of axis ``i`` at speed ``v``, one lane,
+    with ``t`` from :func:`_friction_tanh`.  ``lean``: no lane has a Stribeck peak, whose
+    bracket is then exactly ``f_i1``, so its exp is not computed."""
+    fr = S_FR
+    level = _get(w, fr + i, lane)
+    if not lean:
+        fs = _get(w, fr + 9 + i, lane)
+        wv = v / _get(w, fr + 12 + i, lane)
+        peak = level + (fs - level) * _ex(-wv * wv)
+        level = peak if fs != level else level
+    return level * t + _get(w, fr + 3 + i, lane) * abs(v) * v
+
+
+@kernel(force_inline=True)
+def _reaching(w: np.ndarray, lane: int, i: int, z0: int) -> None:
     """(28) ``v_i``: the reaching law minus the disturbance estimate, (24) with the full law."""
     cp = S_CP
     SS = S_V
@@ -224,7 +238,7 @@ def _reaching(w: np.ndarray, lane: int, i: int, z0: int, exact: bool) -> None:
     sgn = 1.0 if S_i > 0.0 else -1.0
     sgn = sgn if S_i != 0.0 else 0.0
     sgn = sgn if S_i == S_i else 0.0
-    smooth = _th(S_i, exact)
+    smooth = _th(S_i)
     sw = sgn if sign else smooth  # switch(): sgn (16) or tanh (28)
     v = -_get(w, cp + P_MU + i, lane) * S_i - _get(w, cp + P_GAM + i, lane) * sw - md  # (28)
     k = _get(w, cp + P_K + i, lane)
@@ -238,8 +252,13 @@ def _reaching(w: np.ndarray, lane: int, i: int, z0: int, exact: bool) -> None:
 
 
 @kernel(force_inline=True)
-def _rasmc_axis(w: np.ndarray, lane: int, j: int, z0: int, c12: float, exact: bool) -> float:
-    """(28) input ``j`` with the friction compensation, and the laws (29), (30), (32)."""
+def _rasmc_axis(
+    w: np.ndarray, lane: int, j: int, z0: int, c12: float, t_fric: float, lean: bool
+) -> float:
+    """(28) input ``j`` with the friction compensation, and the laws (29), (30), (32).
+
+    ``lean``: every lane's ``friction_epsilon`` is the plant's epsilon of this axis, so
+    ``v_1`` is the plant friction's tanh ``t_fric`` (the same argument, the same bits)."""
     cp = S_CP
     SS = S_V
     MI = S_MINV
@@ -247,7 +266,7 @@ def _rasmc_axis(w: np.ndarray, lane: int, j: int, z0: int, c12: float, exact: bo
     epsf = _get(w, cp + P_EPSF, lane)
     adapt_f = _get(w, cp + P_ADAPT + 1, lane) != 0.0
     qdj = _get(w, S_Y + 5 + j, lane)
-    v1 = _th(qdj / epsf, exact)  # (23) v_1(qd)
+    v1 = t_fric if lean else _th(qdj / epsf)  # (23) v_1(qd)
     v2 = abs(qdj) * qdj  # (23) v_2(qd)
     u = (
         _get(w, S_PX + j, lane)
@@ -279,7 +298,8 @@ def _rasmc_control(
     c1: float,
     s2: float,
     c2: float,
-    exact: bool,
+    t_fric: tuple[float, float, float],
+    lean: bool,
 ) -> tuple[float, float, float]:
     """:func:`towercrane.controllers.rasmc.rasmc_eval` in one lane: the command; the state
     derivative goes to ``K``'s controller slots at ``z0`` (dz at ``z0 + 10 ..``)."""
@@ -389,11 +409,11 @@ def _rasmc_control(
             / ((e_i * e_i + eps) * k)
         )  # (26)
         _put(w, z0 + i, lane, lam_dot if _get(w, cp + P_ADAPT, lane) != 0.0 else 0.0)
-    _reaching(w, lane, 0, z0, exact)
-    _reaching(w, lane, 1, z0, exact)
-    _reaching(w, lane, 2, z0, exact)
-    _reaching(w, lane, 3, z0, exact)
-    _reaching(w, lane, 4, z0, exact)
+    _reaching(w, lane, 0, z0)
+    _reaching(w, lane, 1, z0)
+    _reaching(w, lane, 2, z0)
+    _reaching(w, lane, 3, z0)
+    _reaching(w, lane, 4, z0)
     # pinv_apply: (Phi^T Phi)^-1 Phi^T v, kept when Phi^T Phi is not positive definite
     b0 = 0.0
     b1 = 0.0
@@ -437,9 +457,9 @@ def _rasmc_control(
     _keep(w, S_PX + 1, lane, x1, pinv_ok)
     _keep(w, S_PX + 2, lane, x2, pinv_ok)
     c12 = c1 * c2
-    u0 = _rasmc_axis(w, lane, 0, z0, c12, exact)
-    u1 = _rasmc_axis(w, lane, 1, z0, c12, exact)
-    u2 = _rasmc_axis(w, lane, 2, z0, c12, exact)
+    u0 = _rasmc_axis(w, lane, 0, z0, c12, t_fric[0], lean)
+    u1 = _rasmc_axis(w, lane, 1, z0, c12, t_fric[1], lean)
+    u2 = _rasmc_axis(w, lane, 2, z0, c12, t_fric[2], lean)
     adapt_d = _get(w, cp + P_ADAPT + 2, lane) != 0.0
     for i in range(5):
         ms = 0.0
@@ -451,7 +471,7 @@ def _rasmc_control(
 
 
 @kernel(force_inline=True)
-def _lane_stage(w: np.ndarray, lane: int, s: int, rasmc: bool, exact: bool) -> None:
+def _lane_stage(w: np.ndarray, lane: int, s: int, rasmc: bool, lean: bool) -> None:
     """Stage ``s`` of RK4 in one lane: ``KD = f(Y)`` for the stage state ``Y`` and its
     reference and disturbance (:func:`_prepare`), the stage-0 input and friction, and the
     lane's positive-definiteness flag.  Every load and store is at a fixed slot, so that
@@ -467,15 +487,18 @@ def _lane_stage(w: np.ndarray, lane: int, s: int, rasmc: bool, exact: bool) -> N
     y7 = _get(w, S_Y + 7, lane)
     y8 = _get(w, S_Y + 8, lane)
     y9 = _get(w, S_Y + 9, lane)
-    s1, c1 = _sc(y3, exact)
-    s2, c2 = _sc(y4, exact)
+    s1, c1 = _sc(y3)
+    s2, c2 = _sc(y4)
+    t0 = _friction_tanh(w, lane, 0, y5)
+    t1 = _friction_tanh(w, lane, 1, y6)
+    t2 = _friction_tanh(w, lane, 2, y7)
     ref0 = S_RS
     kcur = S_KD
     if rasmc:
         # the stage's controller state z (17) next to q, qd, as the scalar kernel's Xs
         # the controller reads its stage state (q, qd, z) from the slots S_Y: a tuple indexed
         # in a loop costs a switch per access, which keeps LLVM from unrolling the loop
-        c0, c1u, c2u = _rasmc_control(w, lane, kcur + 10, ref0, s1, c1, s2, c2, exact)
+        c0, c1u, c2u = _rasmc_control(w, lane, kcur + 10, ref0, s1, c1, s2, c2, (t0, t1, t2), lean)
     else:
         # pd_eval: u_i = -kp_i e_i - kd_i e_i_dot, gravity compensation on the hoist
         cp = S_CP
@@ -501,9 +524,9 @@ def _lane_stage(w: np.ndarray, lane: int, s: int, rasmc: bool, exact: bool) -> N
     ua2 = min(max(c2u, -lim2), lim2)
     # friction (9) with the optional Stribeck peak, axis by axis (no loop: a loop whose
     # body holds exp and tanh is not unrolled, and the lane loop around it not vectorized)
-    f0 = _friction_axis(w, lane, 0, y5, exact)
-    f1 = _friction_axis(w, lane, 1, y6, exact)
-    f2 = _friction_axis(w, lane, 2, y7, exact)
+    f0 = _friction_axis(w, lane, 0, y5, t0, lean)
+    f1 = _friction_axis(w, lane, 1, y6, t1, lean)
+    f2 = _friction_axis(w, lane, 2, y7, t2, lean)
     dd = S_DS
     tau0 = ua0 - f0 + _get(w, dd + 0, lane)
     tau1 = ua1 - f1 + _get(w, dd + 1, lane)
@@ -556,7 +579,7 @@ def _lane_stage(w: np.ndarray, lane: int, s: int, rasmc: bool, exact: bool) -> N
 
 
 @kernel
-def _stages(w: np.ndarray, nl: int, s: int, h: float, rasmc: bool, exact: bool) -> None:
+def _stages(w: np.ndarray, nl: int, s: int, h: float, rasmc: bool, lean: bool) -> None:
     """RK4 stage ``s`` (step ``h`` from X) in lanes ``0 .. nl - 1``.
 
     ``nl`` is :data:`LANES`, passed at run time on purpose: a loop of a known small count is
@@ -577,13 +600,13 @@ def _stages(w: np.ndarray, nl: int, s: int, h: float, rasmc: bool, exact: bool) 
         for lane in range(nl):
             _put(w, S_DS + i, lane, _get(w, S_DIST + 5 * r + i, lane))
     if rasmc:
-        if exact:
+        if lean:
             for lane in range(nl):
                 _lane_stage(w, lane, s, True, True)
         else:
             for lane in range(nl):
                 _lane_stage(w, lane, s, True, False)
-    elif exact:
+    elif lean:
         for lane in range(nl):
             _lane_stage(w, lane, s, False, True)
     else:
@@ -765,7 +788,7 @@ def run_lanes(
     dt: float,
     theta2_max: float,
     rasmc: bool,
-    exact: bool,
+    lean: bool,
     runs: np.ndarray,
     inp: LaneInputs,
     buf: LaneBuffers,
@@ -861,7 +884,7 @@ def run_lanes(
                 disturbance_eval(tr, dparts[runs[lane]], dcomp[runs[lane]], buf5, rr == 2)
                 for i in range(5):
                     _put(w, S_DIST + 5 * rr + i, lane, buf5[i])
-        _stages(w, nl, 0, 0.0, rasmc, exact)
+        _stages(w, nl, 0, 0.0, rasmc, lean)
         if precheck:
             _event_flags(w, nl)
         for lane in range(LANES):
@@ -893,9 +916,9 @@ def run_lanes(
                 active -= 1
         if final or active == 0:
             break
-        _stages(w, nl, 1, 0.5 * dt, rasmc, exact)
-        _stages(w, nl, 2, 0.5 * dt, rasmc, exact)
-        _stages(w, nl, 3, dt, rasmc, exact)
+        _stages(w, nl, 1, 0.5 * dt, rasmc, lean)
+        _stages(w, nl, 2, 0.5 * dt, rasmc, lean)
+        _stages(w, nl, 3, dt, rasmc, lean)
         _update(w, nl, dt / 6.0)
         _advance(w, nl, theta2_max)
         for lane in range(LANES):
@@ -977,6 +1000,19 @@ def eligible(system: Any, options: Any, arrays: Any) -> bool:
     return not (arrays.noise.shape[0] > 1 or arrays.delay > 0 or quantized or rate_limited or windy)
 
 
+def _lean(arrays: Sequence[Any], rasmc: bool) -> bool:
+    """Whether a group can skip what gives a known value: the Stribeck exp when no run has a
+    peak (``fs == f1`` on every axis: the bracket is ``f1`` exactly), and RASMC's ``v_1``
+    tanh when every run's ``friction_epsilon`` is the plant's epsilon on every axis (its
+    argument is then the plant friction's, bit for bit)."""
+    for a in arrays:
+        if not np.array_equal(a.fr[9:12], a.fr[0:3]):
+            return False
+        if rasmc and not bool(np.all(a.fr[6:9] == a.cp[P_EPSF])):
+            return False
+    return True
+
+
 TABLE_BYTES = 64 * 2**20
 """Largest shared reference table (:func:`reference_table`) a group builds; longer runs
 evaluate the reference per step (an hour at 1 ms would take 0.5 GB)."""
@@ -1010,15 +1046,14 @@ def run_group(
     dt: float,
     theta2_max: float,
     finish: Finish,
-    exact: bool = False,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Simulate runs of one shape (all :func:`eligible`, one kind) in blocks of ``LANES``.
 
     ``arrays[i]`` are run ``i``'s kernel arrays and ``ev_def[i]`` its limits table.  Returns
     ``(status, last, fail, ev_rec)`` as :func:`towercrane.sweep.batch.run_batch` fills
-    them, and hands each run's samples to ``finish`` (for its metrics).  ``exact=True``
-    uses the C library's sin, cos, tanh and exp instead of vmath (slower; for the test
-    that the lane arithmetic is the scalar kernel's to the bit).
+    them, and hands each run's samples to ``finish`` (for its metrics).  A group whose runs
+    have no Stribeck peak (and, for RASMC, a ``friction_epsilon`` equal to the plant's on
+    every axis) runs the lean stages (:func:`_lean`), with the same numbers.
     """
     count = len(arrays)
 
@@ -1051,12 +1086,13 @@ def run_group(
     fail = np.zeros((count, 3))
     ev_rec = np.zeros((count, ev_def.shape[1], 3))
     w, out_x, out_u, buf9, buf5 = workspace(n)
+    lean = _lean(arrays, kind == KIND_RASMC)
     for b in range(0, count, LANES):
         block = list(range(b, min(b + LANES, count)))
         block += [block[-1]] * (LANES - len(block))  # padding repeats the last run
         runs = np.array(block, dtype=np.int64)
         buffers = LaneBuffers(w, out_x, out_u, buf9, buf5, status, last, fail, ev_rec)
-        run_lanes(n, dt, theta2_max, kind == KIND_RASMC, exact, runs, inputs, buffers)
+        run_lanes(n, dt, theta2_max, kind == KIND_RASMC, lean, runs, inputs, buffers)
         for lane, r in enumerate(block[: min(LANES, count - b)]):
             m = int(last[r]) + 1
             finish(r, int(last[r]), out_x[lane, :m], out_u[lane, :m])
