@@ -213,18 +213,22 @@ def vexp(x: float) -> float:
     return v if inside else low
 
 
+@intrinsic
+def _fma(typingctx: Any, a: Any, b: Any, c: Any) -> Any:
+    """``a * b + c`` with one rounding (LLVM's ``llvm.fma``: one instruction with FMA)."""
+
+    def codegen(context: Any, builder: Any, signature: Any, args: Any) -> Any:
+        return builder.fma(args[0], args[1], args[2])
+
+    return types.float64(types.float64, types.float64, types.float64), codegen
+
+
 @kernel(force_inline=True)
 def _two_prod(a: float, b: float) -> tuple[float, float]:
-    """Dekker's exact product ``a b = p + e`` (no FMA needed)."""
+    """The exact product ``a b = p + e``: ``e = fma(a, b, -p)`` is exact, the same value as
+    Dekker's splitting gives in seventeen operations."""
     p = a * b
-    t = 134217729.0 * a
-    ah = t - (t - a)
-    al = a - ah
-    t = 134217729.0 * b
-    bh = t - (t - b)
-    bl = b - bh
-    e = ((ah * bh - p) + ah * bl + al * bh) + al * bl
-    return p, e
+    return p, _fma(a, b, -p)  # type: ignore[call-arg]  # numba supplies typingctx
 
 
 @kernel(force_inline=True)
