@@ -177,11 +177,17 @@ def friction(qd: np.ndarray, fr: np.ndarray, out: np.ndarray) -> None:
     """
     for i in range(N_ACTUATED):
         v = qd[i]
-        level = fr[i]
-        if fr[9 + i] != fr[i]:
-            w = v / fr[12 + i]
-            level += (fr[9 + i] - fr[i]) * math.exp(-w * w)
-        out[i] = level * math.tanh(v / fr[6 + i]) + fr[3 + i] * abs(v) * v
+        out[i] = _friction_of(v, fr, i, math.tanh(v / fr[6 + i]))
+
+
+@kernel(inline=True)
+def _friction_of(v: float, fr: np.ndarray, i: int, t: float) -> float:
+    """Axis ``i``'s friction at speed ``v``, given ``t = tanh(v / eps_i)``."""
+    level = fr[i]
+    if fr[9 + i] != fr[i]:
+        w = v / fr[12 + i]
+        level += (fr[9 + i] - fr[i]) * math.exp(-w * w)
+    return level * t + fr[3 + i] * abs(v) * v
 
 
 @kernel(inline=True)
@@ -316,8 +322,4 @@ def friction_shared(qd: np.ndarray, fr: np.ndarray, table: np.ndarray, out: np.n
     """:func:`friction` with its tanh from the shared table."""
     for i in range(N_ACTUATED):
         v = qd[i]
-        level = fr[i]
-        if fr[9 + i] != fr[i]:
-            w = v / fr[12 + i]
-            level += (fr[9 + i] - fr[i]) * math.exp(-w * w)
-        out[i] = level * shared_tanh(v / fr[6 + i], table, i) + fr[3 + i] * abs(v) * v
+        out[i] = _friction_of(v, fr, i, shared_tanh(v / fr[6 + i], table, i))
