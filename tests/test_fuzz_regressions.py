@@ -141,3 +141,19 @@ def test_a_scheduler_lost_while_waiting_is_one_line(tmp_path, monkeypatch):
         runner._run_dask(spec, [list(spec.runs())], Client(), store, spec.n_runs, None)
     line = info.value.line()
     assert "--scheduler" in line and "stopped answering" in line and "\n" not in line
+
+
+def test_a_reader_that_goes_away_is_no_error():
+    """``towercrane scenarios | head`` printed "towercrane: error: Broken pipe" (exit 2)."""
+    import os
+    import subprocess
+    import sys
+
+    read, write = os.pipe()
+    child = subprocess.Popen(
+        [sys.executable, "-m", "towercrane.cli", "scenarios"], stdout=write, stderr=subprocess.PIPE
+    )
+    os.close(write)
+    os.close(read)  # before the child has imported anything: its first write fails
+    _, err = child.communicate(timeout=120)
+    assert err.decode() == "" and child.returncode == 141

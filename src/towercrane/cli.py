@@ -11,6 +11,7 @@ import argparse
 import contextlib
 import importlib
 import math
+import os
 import signal
 import sys
 import time
@@ -31,6 +32,7 @@ if TYPE_CHECKING:
 
 EXIT_OK = 0
 EXIT_BAD_INPUT = 2
+EXIT_BROKEN_PIPE = 141  # 128 + SIGPIPE, what a shell reports for a tool the pipe ended
 VIEW_FILE = "view.html"
 MAX_SHORT_DURATION = 60.0  # [s] --duration of reproduce/robustness only shortens runs
 
@@ -625,6 +627,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     except InputError as err:
         sys.stderr.write(f"towercrane: error: {err.line()}\n")
         return EXIT_BAD_INPUT
+    except BrokenPipeError:  # the reader went away (`towercrane scenarios | head`): no error
+        with contextlib.suppress(OSError):  # and none from the flush at exit either
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return EXIT_BROKEN_PIPE
     except OSError as err:  # the file system refused: say so in one line
         where = f"{err.filename}: " if err.filename else ""
         sys.stderr.write(f"towercrane: error: {where}{err.strerror or err}\n")
