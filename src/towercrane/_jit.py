@@ -53,8 +53,15 @@ def cache_dir() -> str:
     base = os.environ.get("NUMBA_CACHE_DIR")
     root = Path(base) / "towercrane" if base else _user_cache() / "numba"
     # the lanes built with the C library (engine/lanes.py EXACT) are other kernels
-    exact = "-exact" if os.environ.get("TOWERCRANE_LANES_EXACT") == "1" else ""
+    exact = "-exact" if lanes_exact() else ""
     return str(root / f"{numba.__version__}-{source_hash()}{exact}")
+
+
+def lanes_exact() -> bool:
+    """Whether ``TOWERCRANE_LANES_EXACT=1`` asks for the lane engine built with the C
+    library's functions (:data:`towercrane.engine.lanes.EXACT`); its kernels get a cache
+    folder of their own."""
+    return os.environ.get("TOWERCRANE_LANES_EXACT") == "1"
 
 
 def _user_cache() -> Path:

@@ -43,13 +43,12 @@ functions of time or of one lane, evaluated per lane by the scalar kernels thems
 from __future__ import annotations
 
 import math
-import os
 from collections.abc import Callable, Sequence
 from typing import Any, NamedTuple
 
 import numpy as np
 
-from .._jit import kernel
+from .._jit import kernel, lanes_exact
 from ..controllers import kinds
 from ..controllers.layout import P_NOM
 from ..controllers.pd import P_GRAVITY, P_KD, P_KP
@@ -81,7 +80,7 @@ from .status import (
     STATUS_SWING,
 )
 
-EXACT = os.environ.get("TOWERCRANE_LANES_EXACT") == "1"
+EXACT = lanes_exact()
 """Compile the lanes with the C library's sin, cos, tanh and exp instead of vmath, read at
 import (a compile-time constant, so that the usual build has one variant fewer): for the
 test that the lane arithmetic is the scalar kernel's to the bit (tests/lanes_exact.py).
@@ -631,24 +630,27 @@ def _update(w: np.ndarray, nl: int, h6: float) -> None:
 
 
 @kernel(force_inline=True)
+def _event_values(w: np.ndarray, lane: int) -> tuple[float, float, float, float, float]:
+    """What the limits of :data:`towercrane.engine.events.EVENTS` bound, in their order, at
+    the start of a step in one lane: what the hoist pushes (minus the rope tension), the
+    rope length, the trolley position, the larger swing angle and the largest speed."""
+    v0 = -(_get(w, S_U + 2, lane) - _get(w, S_FRIC + 2, lane) + _get(w, S_DIST + 2, lane))
+    v3 = max(abs(_get(w, S_X + 3, lane)), abs(_get(w, S_X + 4, lane)))
+    v4 = 0.0
+    for i in range(5, 10):
+        v4 = max(v4, abs(_get(w, S_X + i, lane)))
+    return v0, _get(w, S_X + 2, lane), _get(w, S_X + 1, lane), v3, v4
+
+
+@kernel(force_inline=True)
 def _events(w: np.ndarray, lane: int, t: float, ev_def: np.ndarray, ev_out: np.ndarray) -> int:
     """:func:`towercrane.engine.rk4.check_events` at the start of a step, in one lane."""
     stop = -1
+    v0, v1, v2, v3, v4 = _event_values(w, lane)
     for e in range(ev_def.shape[0]):
         if ev_def[e, 0] == 0.0:
             continue
-        if e == 0:
-            v = -(_get(w, S_U + 2, lane) - _get(w, S_FRIC + 2, lane) + _get(w, S_DIST + 2, lane))
-        elif e == 1:
-            v = _get(w, S_X + 2, lane)
-        elif e == 2:
-            v = _get(w, S_X + 1, lane)
-        elif e == 3:
-            v = max(abs(_get(w, S_X + 3, lane)), abs(_get(w, S_X + 4, lane)))
-        else:
-            v = 0.0
-            for i in range(5, 10):
-                v = max(v, abs(_get(w, S_X + i, lane)))
+        v = v0 if e == 0 else (v1 if e == 1 else (v2 if e == 2 else (v3 if e == 3 else v4)))
         if v < ev_def[e, 1] or v > ev_def[e, 2]:
             if ev_out[e, 2] == 0.0:
                 ev_out[e, 0] = t
@@ -689,13 +691,9 @@ def _event_flags(w: np.ndarray, nl: int) -> None:
     once (its five quantities and bounds, branch-free).  A superset of the lanes it would
     record, so that only those lanes pay for the scalar check."""
     for lane in range(nl):
-        v0 = -(_get(w, S_U + 2, lane) - _get(w, S_FRIC + 2, lane) + _get(w, S_DIST + 2, lane))
-        v3 = max(abs(_get(w, S_X + 3, lane)), abs(_get(w, S_X + 4, lane)))
-        v4 = 0.0
-        for i in range(5, 10):
-            v4 = max(v4, abs(_get(w, S_X + i, lane)))
-        hit = _outside(w, lane, 0, v0) | _outside(w, lane, 1, _get(w, S_X + 2, lane))
-        hit = hit | _outside(w, lane, 2, _get(w, S_X + 1, lane)) | _outside(w, lane, 3, v3)
+        v0, v1, v2, v3, v4 = _event_values(w, lane)
+        hit = _outside(w, lane, 0, v0) | _outside(w, lane, 1, v1)
+        hit = hit | _outside(w, lane, 2, v2) | _outside(w, lane, 3, v3)
         hit = hit | _outside(w, lane, 4, v4)
         _put(w, S_HIT, lane, 1.0 if hit else 0.0)
 
