@@ -1,7 +1,7 @@
 # The API reference: `mkdocs build` (strict: any warning fails the build).
 # pip install ".[docs]" && mkdocs build   ->   site/index.html
-site_name: towercrane API reference
-site_description: The Python API of towercrane, from its docstrings
+site_name: jibsway API reference
+site_description: The Python API of jibsway, from its docstrings
 docs_dir: docs/api
 site_dir: site
 strict: true

@@ -1,4 +1,4 @@
-"""Benchmark of towercrane's compiled RK4 engine against a plain numpy + scipy baseline.
+"""Benchmark of jibsway's compiled RK4 engine against a plain numpy + scipy baseline.
 
 Run from the repository root::
 
@@ -8,16 +8,16 @@ Run from the repository root::
 
 What is measured (all medians over repeats, wall time with ``time.perf_counter``):
 
-1. ``towercrane.engine.simulate`` of the default system (the paper's positioning task,
+1. ``jibsway.engine.simulate`` of the default system (the paper's positioning task,
    default friction, PD controller): 15 s at dt = 1 ms, continuous mode and sampled mode
    (control_dt = 10 ms), after a warm-up call that compiles or loads the compile cache.
 2. The usual way the same model is written: a plain-numpy right-hand side (M(q) and
-   h(q, qd) = C(q, qd) qd + G(q) lambdified once from ``towercrane.model.derive.derive()``,
+   h(q, qd) = C(q, qd) qd + G(q) lambdified once from ``jibsway.model.derive.derive()``,
    ``np.linalg.solve`` per call) integrated by ``scipy.integrate.solve_ivp`` (RK45,
    rtol = 1e-6, atol = 1e-9) over the same 15 s closed loop: plant + friction + PD +
-   cycloidal reference.  Its final state is compared with towercrane's.
-3. The ratio baseline / towercrane.
-4. A fresh ``towercrane simulate examples/quickstart.toml`` process, compile cache warm.
+   cycloidal reference.  Its final state is compared with jibsway's.
+3. The ratio baseline / jibsway.
+4. A fresh ``jibsway simulate examples/quickstart.toml`` process, compile cache warm.
 5. The engine's cost per RK4 stage.
 """
 
@@ -74,13 +74,13 @@ def summary(times: list[float]) -> dict[str, Any]:
 
 
 # --------------------------------------------------------------------------------------
-# 1. towercrane's compiled engine
+# 1. jibsway's compiled engine
 
 
 def bench_rasmc(repeats: int) -> dict[str, Any]:
     """The paper's RASMC (17 adaptive states, five linear solves per evaluation), fig2 task."""
-    from towercrane.controllers import RASMC
-    from towercrane.engine import CraneSystem, SimulationOptions, simulate
+    from jibsway.controllers import RASMC
+    from jibsway.engine import CraneSystem, SimulationOptions, simulate
 
     system = CraneSystem(controller=RASMC())
     options = SimulationOptions(duration=DURATION, dt=DT)
@@ -90,8 +90,8 @@ def bench_rasmc(repeats: int) -> dict[str, Any]:
 
 
 def bench_reproduce(repeats: int) -> dict[str, Any]:
-    """A fresh `towercrane reproduce` process (21 runs, report, figures), cache warm."""
-    exe = str(Path(sys.executable).parent / "towercrane")
+    """A fresh `jibsway reproduce` process (21 runs, report, figures), cache warm."""
+    exe = str(Path(sys.executable).parent / "jibsway")
     with tempfile.TemporaryDirectory() as tmp:
         subprocess.run([exe, "reproduce", "--out", f"{tmp}/warm", "-q"], check=True)
         times = []
@@ -102,9 +102,9 @@ def bench_reproduce(repeats: int) -> dict[str, Any]:
     return summary(times)
 
 
-def bench_towercrane(repeats: int) -> tuple[dict[str, Any], dict[str, Any], Any]:
+def bench_jibsway(repeats: int) -> tuple[dict[str, Any], dict[str, Any], Any]:
     """Continuous and sampled runs of the default system; also the continuous result."""
-    from towercrane.engine import CraneSystem, SimulationOptions, simulate
+    from jibsway.engine import CraneSystem, SimulationOptions, simulate
 
     system = CraneSystem()
     continuous = SimulationOptions(duration=DURATION, dt=DT)
@@ -114,9 +114,9 @@ def bench_towercrane(repeats: int) -> tuple[dict[str, Any], dict[str, Any], Any]
     result = simulate(system, continuous)  # warm-up: compiles or loads the compile cache
     warmup_s = time.perf_counter() - t0
     if not result.ok:
-        raise RuntimeError(f"towercrane run failed: {result.message}")
+        raise RuntimeError(f"jibsway run failed: {result.message}")
     if abs(result.t[-1] - DURATION) > 1e-9:
-        raise RuntimeError(f"towercrane run ended at t = {result.t[-1]}")
+        raise RuntimeError(f"jibsway run ended at t = {result.t[-1]}")
     simulate(system, sampled)
 
     cont = summary(time_repeats(lambda: simulate(system, continuous), repeats))
@@ -149,7 +149,7 @@ def lambdify_model() -> tuple[Callable[..., Any], Callable[..., Any]]:
     """``M(q, qd, params)`` and ``h(q, qd, params)`` as numpy functions, from the derivation."""
     import sympy as sp
 
-    from towercrane.model.derive import derive
+    from jibsway.model.derive import derive
 
     d = derive()
     args = (d["q"], d["qd"], d["params"])
@@ -226,16 +226,16 @@ def bench_baseline(repeats: int) -> tuple[dict[str, Any], np.ndarray, Any]:
 
 
 # --------------------------------------------------------------------------------------
-# 4. a fresh `towercrane simulate` process
+# 4. a fresh `jibsway simulate` process
 
 
 def bench_cli(repeats: int) -> dict[str, Any]:
-    """Wall time of ``towercrane simulate quickstart.toml -q`` with the compile cache warm."""
-    exe = Path(sys.executable).parent / "towercrane"
+    """Wall time of ``jibsway simulate quickstart.toml -q`` with the compile cache warm."""
+    exe = Path(sys.executable).parent / "jibsway"
     if not exe.exists():
         raise FileNotFoundError(f"console script not found: {exe}")
     times = []
-    with tempfile.TemporaryDirectory(prefix="towercrane-bench-") as tmp:
+    with tempfile.TemporaryDirectory(prefix="jibsway-bench-") as tmp:
         for i in range(repeats + 1):  # the first run warms the cache and the OS file cache
             out = Path(tmp) / f"run{i}"
             cmd = [str(exe), "simulate", str(QUICKSTART), "--out", str(out), "-q"]
@@ -272,16 +272,16 @@ def main(argv: list[str] | None = None) -> int:
     import scipy
     import sympy
 
-    import towercrane
+    import jibsway
 
     load_start = os.getloadavg()[0]
-    print("towercrane engine ...", file=sys.stderr, flush=True)
-    cont, samp, res_tc = bench_towercrane(n_engine)
+    print("jibsway engine ...", file=sys.stderr, flush=True)
+    cont, samp, res_tc = bench_jibsway(n_engine)
     print("numpy + solve_ivp baseline ...", file=sys.stderr, flush=True)
     base, x_base, traj = bench_baseline(n_base)
-    print("towercrane simulate (fresh process) ...", file=sys.stderr, flush=True)
+    print("jibsway simulate (fresh process) ...", file=sys.stderr, flush=True)
     cli = bench_cli(n_cli)
-    print("rasmc run and towercrane reproduce ...", file=sys.stderr, flush=True)
+    print("rasmc run and jibsway reproduce ...", file=sys.stderr, flush=True)
     rasmc = bench_rasmc(n_engine)
     repro = bench_reproduce(1 if args.quick else 3)
 
@@ -311,30 +311,30 @@ def main(argv: list[str] | None = None) -> int:
         ("ratio baseline / continuous", f"{ratio:7.0f}x", ""),
         ("ratio baseline / sampled", f"{ratio_sampled:7.0f}x", ""),
         (
-            "max |x_final baseline - towercrane|",
+            "max |x_final baseline - jibsway|",
             f"{diff:9.1e}",
             "(10 states at t = 15 s)",
         ),
         (
-            "max |x(t) baseline - towercrane|",
+            "max |x(t) baseline - jibsway|",
             f"{diff_traj:9.1e}",
             "(10 states, every 10 ms over 0..15 s)",
         ),
         (
-            "`towercrane simulate quickstart -q`",
+            "`jibsway simulate quickstart -q`",
             fmt_time(cli["median_s"]),
             f"(n={cli['n']}, fresh process, cache warm)",
         ),
         ("per RK4 stage (continuous)", f"{stage_ns:6.0f} ns", f"({n_stages} stages)"),
         ("RASMC, continuous RK4, 15 s @ 1 ms", fmt_time(rasmc["median_s"]), f"(n={rasmc['n']})"),
         (
-            "`towercrane reproduce` (fresh process)",
+            "`jibsway reproduce` (fresh process)",
             fmt_time(repro["median_s"]),
             f"(n={repro['n']}, cache warm)",
         ),
     ]
     print(
-        f"towercrane benchmark (this machine: {os.cpu_count()} cores, python {py}, "
+        f"jibsway benchmark (this machine: {os.cpu_count()} cores, python {py}, "
         f"numba {numba.__version__}, numpy {np.__version__}, scipy {scipy.__version__}; "
         f"1-min load {load_start:.2f} -> {load_end:.2f})"
     )
@@ -359,19 +359,19 @@ def main(argv: list[str] | None = None) -> int:
                 "numpy": np.__version__,
                 "scipy": scipy.__version__,
                 "sympy": sympy.__version__,
-                "towercrane": towercrane.__version__,
+                "jibsway": jibsway.__version__,
             },
             "load_average_1min": [load_start, load_end],
             "quick": args.quick,
             "problem": {"duration_s": DURATION, "dt_s": DT, "control_dt_s": CONTROL_DT},
-            "towercrane_continuous": cont,
-            "towercrane_sampled": samp,
+            "jibsway_continuous": cont,
+            "jibsway_sampled": samp,
             "baseline_solve_ivp_rk45": {**base, "rtol": RTOL, "atol": ATOL},
             "ratio_baseline_over_continuous": ratio,
             "ratio_baseline_over_sampled": ratio_sampled,
             "final_state_max_abs_diff": diff,
             "trajectory_max_abs_diff": diff_traj,
-            "final_state_towercrane": x_tc.tolist(),
+            "final_state_jibsway": x_tc.tolist(),
             "final_state_baseline": x_base.tolist(),
             "cli_simulate_quickstart": cli,
             "per_stage_ns": stage_ns,

@@ -1,4 +1,4 @@
-"""Benchmark: environment steps per second of towercrane/TowerCrane-v0 against CartPole-v1.
+"""Benchmark: environment steps per second of jibsway/TowerCrane-v0 against CartPole-v1.
 
 Run from the repository root::
 
@@ -10,7 +10,7 @@ each carries gymnasium's default wrappers: order enforcing, the passive checker 
 CartPole, the time limit), reset with a seed, then stepped ``--steps`` times with actions
 drawn beforehand, resetting whenever an episode ends (resets are counted in the time).
 The figure is steps / wall time, the median over ``--repeats`` repeats after a warm-up
-repeat that compiles (or loads) towercrane's kernels.
+repeat that compiles (or loads) jibsway's kernels.
 
 * TowerCrane-v0, pure action: the packaged scenario (the paper's task, continuous RK4 at
   dt = 1 ms), control_dt = 10 ms, so one step is ten RK4 steps of the compiled engine;
@@ -33,7 +33,7 @@ from typing import Any
 import gymnasium
 import numpy as np
 
-import towercrane.envs  # noqa: F401  (registers towercrane/TowerCrane-v0)
+import jibsway.envs  # noqa: F401  (registers jibsway/TowerCrane-v0)
 
 CONTROL_DT = 0.01
 
@@ -85,12 +85,12 @@ def main() -> None:
     crane_actions = rng.uniform(-1.0, 1.0, (steps, 3)) * [1.0, 1.0, 1.0] + [0.0, 0.0, -9.8]
     cases: dict[str, tuple[Callable[[], gymnasium.Env], np.ndarray]] = {
         "TowerCrane-v0, action = [T, Fx, Fl]": (
-            lambda: gymnasium.make("towercrane/TowerCrane-v0", control_dt=CONTROL_DT),
+            lambda: gymnasium.make("jibsway/TowerCrane-v0", control_dt=CONTROL_DT),
             crane_actions,
         ),
         "TowerCrane-v0, residual on rasmc": (
             lambda: gymnasium.make(
-                "towercrane/TowerCrane-v0", base_controller="rasmc", control_dt=CONTROL_DT
+                "jibsway/TowerCrane-v0", base_controller="rasmc", control_dt=CONTROL_DT
             ),
             np.zeros((steps, 3)),
         ),

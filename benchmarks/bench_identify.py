@@ -1,4 +1,4 @@
-"""Benchmark of ``towercrane identify`` on the shipped example (issue 12's target).
+"""Benchmark of ``jibsway identify`` on the shipped example (issue 12's target).
 
 The task: fit the Coulomb friction of the three drives and the payload mass to
 ``examples/identify/record.csv`` (8 s at 100 Hz, noise 2e-4 on the positions and angles).
@@ -28,8 +28,8 @@ from pathlib import Path
 import numpy as np
 from scipy.optimize import least_squares
 
-from towercrane.identify.fit import _Problem, fit
-from towercrane.identify.spec import load_spec
+from jibsway.identify.fit import _Problem, fit
+from jibsway.identify.spec import load_spec
 
 ROOT = Path(__file__).resolve().parents[1]
 SPEC = ROOT / "examples" / "identify" / "friction_mass.toml"

@@ -1,13 +1,13 @@
-"""Benchmark: what the gymnasium registration costs `import towercrane`, and a render frame.
+"""Benchmark: what the gymnasium registration costs `import jibsway`, and a render frame.
 
 Medians over fresh processes (imports) and over frames (render), each beside the usual
 way of doing the job in the same run:
 
-- ``import towercrane`` (with the registration hook) against ``import gymnasium``, what an
-  eager registration in ``towercrane/__init__.py`` would add to every import;
+- ``import jibsway`` (with the registration hook) against ``import gymnasium``, what an
+  eager registration in ``jibsway/__init__.py`` would add to every import;
 - the hook module's own import time (``python -X importtime``);
 - one ``render_mode="rgb_array"`` frame of the environment (a full redraw of the figure)
-  against one frame of ``towercrane animate`` (only what moves is redrawn).
+  against one frame of ``jibsway animate`` (only what moves is redrawn).
 
 Run: ``python benchmarks/bench_import_render.py`` (add ``--quick`` for fewer repeats).
 """
@@ -36,28 +36,28 @@ def timed_import(module: str) -> float:
 
 
 def hook_self_time() -> float:
-    """Microseconds of ``towercrane._gym_hook`` itself, from ``-X importtime``."""
+    """Microseconds of ``jibsway._gym_hook`` itself, from ``-X importtime``."""
     proc = subprocess.run(
-        [sys.executable, "-X", "importtime", "-c", "import towercrane"],
+        [sys.executable, "-X", "importtime", "-c", "import jibsway"],
         capture_output=True,
         text=True,
         check=True,
     )
     for line in proc.stderr.splitlines():
-        if line.rstrip().endswith("towercrane._gym_hook"):
+        if line.rstrip().endswith("jibsway._gym_hook"):
             return float(line.split("|")[1])
-    raise RuntimeError("towercrane._gym_hook not in the import log")
+    raise RuntimeError("jibsway._gym_hook not in the import log")
 
 
 def render_frames() -> tuple[float, float]:
     import gymnasium
     import numpy as np
 
-    import towercrane  # noqa: F401  (registers the id)
-    from towercrane.view.animate import CraneFigure
-    from towercrane.view.data import ViewRun
+    import jibsway  # noqa: F401  (registers the id)
+    from jibsway.view.animate import CraneFigure
+    from jibsway.view.data import ViewRun
 
-    env = gymnasium.make("towercrane/TowerCrane-v0", base_controller="pd", render_mode="rgb_array")
+    env = gymnasium.make("jibsway/TowerCrane-v0", base_controller="pd", render_mode="rgb_array")
     env.reset(seed=0)
     env.render()  # the figure is made once per environment
     times = []
@@ -82,15 +82,15 @@ def render_frames() -> tuple[float, float]:
 
 
 def main() -> None:
-    tc = statistics.median(timed_import("towercrane") for _ in range(N_IMPORT))
+    tc = statistics.median(timed_import("jibsway") for _ in range(N_IMPORT))
     gym = statistics.median(timed_import("gymnasium") for _ in range(N_IMPORT))
     hook = statistics.median(hook_self_time() for _ in range(N_IMPORT))
     frame, blit = render_frames()
-    print(f"import towercrane (with the hook), median of {N_IMPORT}: {tc * 1e3:.1f} ms")
+    print(f"import jibsway (with the hook), median of {N_IMPORT}: {tc * 1e3:.1f} ms")
     print(f"import gymnasium (an eager registration would add it): {gym * 1e3:.1f} ms")
     print(f"the hook module's own import: {hook:.0f} us")
     print(f"env.render() rgb_array frame, median of {N_FRAMES}: {frame * 1e3:.1f} ms")
-    print(f"towercrane animate frame (blitted), median of {N_FRAMES}: {blit * 1e3:.1f} ms")
+    print(f"jibsway animate frame (blitted), median of {N_FRAMES}: {blit * 1e3:.1f} ms")
 
 
 if __name__ == "__main__":

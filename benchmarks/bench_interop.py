@@ -10,7 +10,7 @@ One process, medians over repeats after a warm-up, wall time with ``time.perf_co
 The task: 3 s of the tests' plant (Stribeck friction, sine disturbances, a gusty wind)
 driven by a replay of commands held for 50 ms each, at dt = 1 ms:
 
-1. ``towercrane simulate`` of the replay (the compiled RK4; the usual way in towercrane);
+1. ``jibsway simulate`` of the replay (the compiled RK4; the usual way in jibsway);
 2. the exported FMU through ``fmpy.simulate_fmu``, one communication step per replay row
    (the same RK4, in plain Python inside the FMU); export time measured apart;
 3. ``plant_iosystem`` through ``control.input_output_response`` per replay row with
@@ -58,11 +58,11 @@ def main() -> int:
     import control
     import fmpy
 
-    from towercrane.engine import simulate
-    from towercrane.interop.control import initial_state, plant_iosystem
-    from towercrane.interop.fmu import export_fmu
-    from towercrane.model.devices import STATE_NAMES
-    from towercrane.scenario import load
+    from jibsway.engine import simulate
+    from jibsway.interop.control import initial_state, plant_iosystem
+    from jibsway.interop.fmu import export_fmu
+    from jibsway.model.devices import STATE_NAMES
+    from jibsway.scenario import load
 
     duration = 3.0
     with tempfile.TemporaryDirectory() as tmp:

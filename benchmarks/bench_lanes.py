@@ -8,11 +8,11 @@ Run from the repository root::
 The workload is the issue's: the paper's fig2 task with RASMC (15 s, dt = 1 ms, continuous
 mode).  Measured after a warm-up that loads the compile cache:
 
-1. per-run time on one thread of the batched engine (:func:`towercrane.sweep.batch.run_many`)
+1. per-run time on one thread of the batched engine (:func:`jibsway.sweep.batch.run_many`)
    with the lane engine, and with it switched off (``batch.USE_LANES = False``: the scalar
    ``run_rk4`` one run at a time), each the median of ``--repeats`` chunks of 16 runs;
 2. with ``--sweep N``: the wall time of an N-run sweep through
-   :func:`towercrane.sweep.runner.run_sweep` on every core (threads), parts and
+   :func:`jibsway.sweep.runner.run_sweep` on every core (threads), parts and
    ``runs.parquet`` written as in real use.
 """
 
@@ -33,8 +33,8 @@ FIG2 = ROOT / "scenarios" / "paper" / "fig2.toml"
 
 
 def _chunk_ms(lanes_on: bool, chunk: int, repeats: int) -> list[float]:
-    from towercrane.scenario import load
-    from towercrane.sweep import batch
+    from jibsway.scenario import load
+    from jibsway.sweep import batch
 
     scs = [load(FIG2) for _ in range(chunk)]
     systems = [s.system for s in scs]
@@ -56,8 +56,8 @@ def _chunk_ms(lanes_on: bool, chunk: int, repeats: int) -> list[float]:
 
 
 def bench_sweep(runs: int) -> dict[str, Any]:
-    from towercrane.sweep.runner import run_sweep
-    from towercrane.sweep.spec import load_spec
+    from jibsway.sweep.runner import run_sweep
+    from jibsway.sweep.spec import load_spec
 
     cores = os.cpu_count() or 1
     with tempfile.TemporaryDirectory() as tmp:

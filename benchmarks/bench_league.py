@@ -8,11 +8,11 @@ Run from the repository root::
 
 Measured in one process, medians over repeats, on the same synthetic paired data:
 
-1. :func:`towercrane.analysis.stats.paired_bootstrap` (percentile interval of the median
+1. :func:`jibsway.analysis.stats.paired_bootstrap` (percentile interval of the median
    difference and the Wilcoxon p);
 2. the usual way: ``scipy.stats.bootstrap((d,), np.median, method="percentile",
    vectorized=True)`` on the same differences plus ``scipy.stats.wilcoxon``;
-3. the whole league's statistics, :func:`towercrane.league.compute.compute_league`, on a
+3. the whole league's statistics, :func:`jibsway.league.compute.compute_league`, on a
    synthetic table the size of the shipped league (6 controllers, 9 metrics).
 
 The two intervals use different random streams, so they agree only to the bootstrap's
@@ -48,7 +48,7 @@ def bench_pair(n: int, n_boot: int, repeats: int) -> dict[str, Any]:
     """One paired comparison, ours against scipy's bootstrap + wilcoxon."""
     from scipy import stats
 
-    from towercrane.analysis.stats import paired_bootstrap
+    from jibsway.analysis.stats import paired_bootstrap
 
     rng = np.random.default_rng(0)
     a = rng.lognormal(size=n)
@@ -100,9 +100,9 @@ def bench_league(n: int, n_boot: int, repeats: int) -> dict[str, Any]:
     sys.path.insert(0, str(ROOT / "tests"))
     from test_league import _fake_table
 
-    from towercrane.analysis.metrics import METRIC_NAMES
-    from towercrane.league.compute import compute_league
-    from towercrane.league.spec import load_league
+    from jibsway.analysis.metrics import METRIC_NAMES
+    from jibsway.league.compute import compute_league
+    from jibsway.league.spec import load_league
 
     with tempfile.TemporaryDirectory() as tmp:
         (Path(tmp) / "base.toml").write_text("duration = 15.0\n")
@@ -129,7 +129,7 @@ def main() -> None:
     league = bench_league(n, n_boot, 3)
     print(
         f"one paired comparison, n = {n}, {n_boot} resamples (median of {repeats}):\n"
-        f"  towercrane paired_bootstrap       {1e3 * pair['ours_s']:8.1f} ms  "
+        f"  jibsway paired_bootstrap       {1e3 * pair['ours_s']:8.1f} ms  "
         f"CI [{pair['ours_ci'][0]:.4f}, {pair['ours_ci'][1]:.4f}]\n"
         f"  scipy bootstrap + wilcoxon        {1e3 * pair['scipy_s']:8.1f} ms  "
         f"CI [{pair['scipy_ci'][0]:.4f}, {pair['scipy_ci'][1]:.4f}]\n"

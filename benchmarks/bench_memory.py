@@ -1,4 +1,4 @@
-"""Memory of ``towercrane simulate``: the measured peak against the estimate that caps it.
+"""Memory of ``jibsway simulate``: the measured peak against the estimate that caps it.
 
 Run from the repository root::
 
@@ -9,7 +9,7 @@ What is measured, each in a fresh process (median over ``--repeats``):
 
 1. The peak resident memory a ``simulate`` run kept whole adds (Linux ``VmHWM`` after
    resetting it through ``/proc/self/clear_refs``, minus the resident memory before the
-   run; kernels loaded first), against :func:`towercrane.engine.memory.run_bytes`
+   run; kernels loaded first), against :func:`jibsway.engine.memory.run_bytes`
    (``files=True``), the estimate the command refuses with.  The estimate must bound the
    peak.  (Runs this long stream since issue 13; the child keeps them whole, and
    ``tests/test_stream.py`` checks the streamed estimate; ``bench_stream.py`` compares.)
@@ -31,9 +31,9 @@ from pathlib import Path
 RUN = r"""
 import json, sys, time
 from pathlib import Path
-from towercrane.cli import main
-from towercrane.engine.memory import run_bytes
-from towercrane.scenario import load
+from jibsway.cli import main
+from jibsway.engine.memory import run_bytes
+from jibsway.scenario import load
 
 def status(key):
     for line in Path("/proc/self/status").read_text().splitlines():
@@ -43,7 +43,7 @@ def status(key):
 scen, out, duration = sys.argv[1], sys.argv[2], sys.argv[3]
 streamed = len(sys.argv) > 4 and sys.argv[4] == "streamed"
 if not streamed:  # the run kept whole, however long (what this benchmark measured first)
-    import towercrane.trajectory as tj
+    import jibsway.trajectory as tj
     tj.LONG_RUN_SAMPLES = 10**12
 args = ["simulate", scen, "--out", out, "-q", "--no-view", "--set", f"duration={duration}"]
 assert main(args[:-1] + ["duration=0.1"]) == 0
@@ -53,7 +53,7 @@ t = time.perf_counter()
 assert main(args) == 0
 wall = time.perf_counter() - t
 sc = load(scen, [f"duration={duration}"])
-kept = min(sc.options.n_steps + 1, 30_000)  # the preview (towercrane.trajectory.PREVIEW_ROWS)
+kept = min(sc.options.n_steps + 1, 30_000)  # the preview (jibsway.trajectory.PREVIEW_ROWS)
 print(json.dumps({"peak": status("VmHWM") - base, "wall": wall,
                   "estimate": run_bytes(sc.system, sc.options, files=True, streamed=streamed,
                                         kept_rows=kept if streamed else 0)}))
@@ -63,7 +63,7 @@ CSV = r"""
 import json, sys, time
 from pathlib import Path
 import numpy as np
-from towercrane.output import csv_text
+from jibsway.output import csv_text
 
 def status(key):
     for line in Path("/proc/self/status").read_text().splitlines():

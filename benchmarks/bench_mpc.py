@@ -52,9 +52,9 @@ def median_ms(values: list[float]) -> float:
 
 def run_mpc(repeats: int, sets: list[str]) -> dict[str, Any]:
     """``simulate`` of fig2 with ``mpc``: wall times and the per-sample statistics."""
-    from towercrane.controllers import mpc
-    from towercrane.engine import simulate
-    from towercrane.scenario import load
+    from jibsway.controllers import mpc
+    from jibsway.engine import simulate
+    from jibsway.scenario import load
 
     sc = load(FIG2, ['controller.kind="mpc"', *sets])
     walls, hosts = [], []
@@ -89,9 +89,9 @@ def run_mpc(repeats: int, sets: list[str]) -> dict[str, Any]:
 
 def run_host_overhead(repeats: int) -> dict[str, Any]:
     """The compiled sampled LQR against its kernel run from Python every 40 ms."""
-    from towercrane.controllers import LQR, HostController, HostRun
-    from towercrane.engine import simulate
-    from towercrane.scenario import load
+    from jibsway.controllers import LQR, HostController, HostRun
+    from jibsway.engine import simulate
+    from jibsway.scenario import load
 
     class Stepper:
         def __init__(self, inner: Any) -> None:
@@ -137,8 +137,8 @@ def run_host_overhead(repeats: int) -> dict[str, Any]:
 
 
 def run_lqi(repeats: int) -> dict[str, Any]:
-    from towercrane.engine import simulate
-    from towercrane.scenario import load
+    from jibsway.engine import simulate
+    from jibsway.scenario import load
 
     sc = load(FIG2, ['controller.kind="lqi"'])
     simulate(sc.system, sc.options)
@@ -154,9 +154,9 @@ def run_usual_way(repeats: int) -> dict[str, Any]:
     """The MPC stepper in a Python loop over samples, the plant by solve_ivp in between."""
     from scipy.integrate import solve_ivp
 
-    from towercrane.controllers import HostRun
-    from towercrane.model import kernels
-    from towercrane.scenario import load
+    from jibsway.controllers import HostRun
+    from jibsway.model import kernels
+    from jibsway.scenario import load
 
     sc = load(FIG2, ['controller.kind="mpc"'])
     ctrl = sc.system.controller
@@ -182,7 +182,7 @@ def run_usual_way(repeats: int) -> dict[str, Any]:
         kernels.accelerations(q, qd, tau, p, M, L, rhs_buf, qdd)
         return np.concatenate([qd, qdd])
 
-    from towercrane.controllers import mpc
+    from jibsway.controllers import mpc
 
     def once() -> tuple[float, int, np.ndarray]:
         mpc._stage_model.cache_clear()  # as in run_mpc: the reset linearizes
@@ -220,8 +220,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--json", help="write the numbers to this file")
     args = parser.parse_args(argv)
     repeats = 2 if args.quick else 5
-    from towercrane.engine import simulate
-    from towercrane.scenario import load
+    from jibsway.engine import simulate
+    from jibsway.scenario import load
 
     sc = load(FIG2, ['controller.kind="mpc"', "duration=0.2"])
     simulate(sc.system, sc.options)  # warm-up: the compile cache

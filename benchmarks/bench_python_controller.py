@@ -94,15 +94,15 @@ def main() -> int:
     args = parser.parse_args()
     repeats = 2 if args.quick else 5
 
-    import towercrane
+    import jibsway
 
     folder = Path(tempfile.mkdtemp(prefix="tc-bench-py-"))
     (folder / "law.py").write_text(LAW)
     sys.path.insert(0, str(folder))
     import law  # type: ignore[import-not-found]
 
-    base = towercrane.load("paper/fig2", overrides=SAMPLED)
-    numba_sc = towercrane.load(
+    base = jibsway.load("paper/fig2", overrides=SAMPLED)
+    numba_sc = jibsway.load(
         "paper/fig2",
         overrides={
             **SAMPLED,
@@ -116,12 +116,12 @@ def main() -> int:
     )
     n_calls = round(15.0 / 0.001) + 1
 
-    pd_walls, pd_run = timed(lambda: towercrane.simulate(base), repeats)
-    hold_walls, hold_run = timed(lambda: towercrane.simulate(base, controller=law.Hold()), repeats)
+    pd_walls, pd_run = timed(lambda: jibsway.simulate(base), repeats)
+    hold_walls, hold_run = timed(lambda: jibsway.simulate(base, controller=law.Hold()), repeats)
     law_walls, law_run = timed(
-        lambda: towercrane.simulate(base, controller=law.PIPython(GAINS, [0.0])), repeats
+        lambda: jibsway.simulate(base, controller=law.PIPython(GAINS, [0.0])), repeats
     )
-    nb_walls, nb_run = timed(lambda: towercrane.simulate(numba_sc), repeats)
+    nb_walls, nb_run = timed(lambda: jibsway.simulate(numba_sc), repeats)
     same = bool(np.array_equal(nb_run.x, law_run.x) and np.array_equal(nb_run.u, law_run.u))
 
     pd_ms = 1e3 * statistics.median(pd_walls)

@@ -15,7 +15,7 @@ warm-up call that compiles or loads the compile cache:
    pseudo-inverse products per evaluation.
 2. One controller evaluation through ``Controller.evaluate`` (Python entry, includes the
    call overhead) at a fixed state, for both.
-3. A fresh ``towercrane reproduce`` process (compile cache warm), which now also runs the
+3. A fresh ``jibsway reproduce`` process (compile cache warm), which now also runs the
    variant on fig2/fig6/fig7 and two 40 s runs.
 """
 
@@ -34,9 +34,9 @@ from typing import Any
 
 import numpy as np
 
-from towercrane.engine import simulate
-from towercrane.reproduce import scenario_dir
-from towercrane.scenario import load
+from jibsway.engine import simulate
+from jibsway.reproduce import scenario_dir
+from jibsway.scenario import load
 
 
 def median_time(fn: Callable[[], Any], repeats: int) -> float:
@@ -80,7 +80,7 @@ def main() -> None:
     if not args.no_reproduce:
         reps = 1 if args.quick else 3
         with tempfile.TemporaryDirectory() as tmp:
-            cmd = [sys.executable, "-m", "towercrane.cli", "reproduce", "-q", "--out"]
+            cmd = [sys.executable, "-m", "jibsway.cli", "reproduce", "-q", "--out"]
 
             count = iter(range(1000))
 
@@ -89,7 +89,7 @@ def main() -> None:
 
             wall = median_time(one, reps)
         out["reproduce_process_s"] = wall
-        print(f"fresh `towercrane reproduce` process (n = {reps}): {wall:.2f} s")
+        print(f"fresh `jibsway reproduce` process (n = {reps}): {wall:.2f} s")
     if args.json:
         args.json.write_text(json.dumps(out, indent=2))
 

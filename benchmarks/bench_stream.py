@@ -1,4 +1,4 @@
-"""Long runs through ``towercrane simulate``: peak memory and wall time, streamed and kept whole.
+"""Long runs through ``jibsway simulate``: peak memory and wall time, streamed and kept whole.
 
 Run from the repository root::
 
@@ -6,7 +6,7 @@ Run from the repository root::
     python benchmarks/bench_stream.py --durations 600 --repeats 3
 
 Each measurement is one fresh process running the command as a user would (``python -m
-towercrane.cli simulate scenarios/paper/fig2.toml --out DIR --set duration=D``, with its
+jibsway.cli simulate scenarios/paper/fig2.toml --out DIR --set duration=D``, with its
 default outputs: the trajectory, metrics, resolved scenario and ``view.html``).  Reported:
 the process's peak resident memory (``ru_maxrss`` of the child, from ``os.wait4``: imports,
 kernels and all) and its wall time, medians over ``--repeats``.  Two ways:
@@ -37,10 +37,10 @@ ROOT = Path(__file__).resolve().parents[1]
 SCENARIO = ROOT / "scenarios" / "paper" / "fig2.toml"
 CHILD = r"""
 import sys
-import towercrane.trajectory as tj
+import jibsway.trajectory as tj
 if sys.argv[1] == "memory":
     tj.LONG_RUN_SAMPLES = 10**12
-from towercrane.cli import main
+from jibsway.cli import main
 raise SystemExit(main(sys.argv[2:]))
 """
 

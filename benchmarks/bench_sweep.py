@@ -1,4 +1,4 @@
-"""Benchmark of ``towercrane sweep``'s batched engine against the usual loop of single runs.
+"""Benchmark of ``jibsway sweep``'s batched engine against the usual loop of single runs.
 
 Run from the repository root::
 
@@ -10,7 +10,7 @@ The workload is the issue's: the paper's fig2 task with RASMC (15 s, dt = 1 ms, 
 mode), repeated as a sweep of replicates (every run its own seed).  Measured, in one process
 and after a warm-up that loads the compile cache:
 
-1. the whole sweep through :func:`towercrane.sweep.runner.run_sweep` on every core (local
+1. the whole sweep through :func:`jibsway.sweep.runner.run_sweep` on every core (local
    threads), parts and ``runs.parquet`` written as in real use; wall time, runs per
    second, and runs per second per core;
 2. the same batched engine on one thread (median ms per run over chunks);
@@ -53,8 +53,8 @@ def _spec(folder: Path, runs: int, chunk: int = 16) -> Path:
 
 def bench_sweep(runs: int) -> dict[str, Any]:
     """Wall time of a whole sweep on every core."""
-    from towercrane.sweep.runner import run_sweep
-    from towercrane.sweep.spec import load_spec
+    from jibsway.sweep.runner import run_sweep
+    from jibsway.sweep.spec import load_spec
 
     cores = os.cpu_count() or 1
     with tempfile.TemporaryDirectory() as tmp:
@@ -76,8 +76,8 @@ def bench_sweep(runs: int) -> dict[str, Any]:
 
 def bench_batch_one_thread(chunks: int) -> dict[str, Any]:
     """The batched engine on one thread, chunks of 16 runs (load included)."""
-    from towercrane.sweep.runner import run_chunk
-    from towercrane.sweep.spec import load_spec
+    from jibsway.sweep.runner import run_chunk
+    from jibsway.sweep.spec import load_spec
 
     with tempfile.TemporaryDirectory() as tmp:
         spec = load_spec(_spec(Path(tmp), 16 * chunks))
@@ -94,9 +94,9 @@ def bench_batch_one_thread(chunks: int) -> dict[str, Any]:
 
 def bench_loop(repeats: int) -> dict[str, Any]:
     """The usual way: one scenario at a time through simulate() and the numpy metrics."""
-    from towercrane.analysis.metrics import table2_row
-    from towercrane.engine import simulate
-    from towercrane.scenario import load
+    from jibsway.analysis.metrics import table2_row
+    from jibsway.engine import simulate
+    from jibsway.scenario import load
 
     def once(seed: int) -> None:
         sc = load(FIG2, [f"seed={seed}"])
@@ -171,8 +171,8 @@ def _count(fn: Any) -> tuple[float, float]:
 
 def floor_estimate() -> dict[str, Any]:
     """Flops per RK4 stage of the plant and RASMC, and the time they need at peak."""
-    from towercrane.controllers import rasmc, sliding
-    from towercrane.model import _generated, affine, kernels
+    from jibsway.controllers import rasmc, sliding
+    from jibsway.model import _generated, affine, kernels
 
     parts = {
         "mass_and_bias (plant)": _generated.mass_and_bias,
@@ -226,7 +226,7 @@ def main(argv: list[str] | None = None) -> int:
     sweep = bench_sweep(runs)
     floor = floor_estimate()
     out = {"sweep": sweep, "batch_one_thread": one, "loop": loop, "floor": floor}
-    print(f"towercrane sweep benchmark: fig2 RASMC, 15 s at 1 ms, continuous ({sys.platform})")
+    print(f"jibsway sweep benchmark: fig2 RASMC, 15 s at 1 ms, continuous ({sys.platform})")
     print(
         f"  sweep of {runs} runs on {sweep['cores']} cores: {sweep['wall_s']:.1f} s wall, "
         f"{sweep['runs_per_s']:.1f} runs/s, {sweep['runs_per_s_per_core']:.1f} runs/s/core "

@@ -34,7 +34,7 @@ from typing import Any
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
-SCEN = ROOT / "src" / "towercrane" / "scenarios"
+SCEN = ROOT / "src" / "jibsway" / "scenarios"
 
 
 def median_ms(fn: Callable[[], Any], repeats: int) -> dict[str, float]:
@@ -48,8 +48,8 @@ def median_ms(fn: Callable[[], Any], repeats: int) -> dict[str, float]:
 
 
 def runner(path: Path, *sets: str) -> Callable[[], Any]:
-    from towercrane.engine import simulate
-    from towercrane.scenario import load
+    from jibsway.engine import simulate
+    from jibsway.scenario import load
 
     sc = load(path, ['controller.kind="pd"', *sets])
 
@@ -63,8 +63,8 @@ def runner(path: Path, *sets: str) -> Callable[[], Any]:
 
 def sum_of_sinusoids(repeats: int) -> tuple[dict[str, float], float]:
     """The usual way: the record's Fourier series summed directly at the stage times."""
-    from towercrane.model.turbulence import record_grid, spectra, synthesize
-    from towercrane.scenario import load
+    from jibsway.model.turbulence import record_grid, spectra, synthesize
+    from jibsway.scenario import load
 
     wind = load(SCEN / "effects" / "turbulence.toml").system.wind
     n, dt = record_grid(15.0, wind.f_max)
@@ -110,7 +110,7 @@ def main() -> int:
     out["fig2 pd, force wind"] = median_ms(runner(SCEN / "effects" / "wind.toml"), reps)
     out["fig2 pd, turbulent wind"] = median_ms(runner(SCEN / "effects" / "turbulence.toml"), reps)
 
-    from towercrane.scenario import load
+    from jibsway.scenario import load
 
     wind = load(SCEN / "effects" / "turbulence.toml").system.wind
     out["turbulent table, FFT + spline (10 min record)"] = median_ms(lambda: wind.table(15.0), reps)

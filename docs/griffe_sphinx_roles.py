@@ -1,7 +1,7 @@
 """A griffe extension for the API site: Sphinx roles in docstrings become checked links.
 
-towercrane's docstrings are numpydoc with reStructuredText roles (``:func:`simulate```,
-``:class:`~towercrane.errors.InputError```).  mkdocstrings renders Markdown, so each role
+jibsway's docstrings are numpydoc with reStructuredText roles (``:func:`simulate```,
+``:class:`~jibsway.errors.InputError```).  mkdocstrings renders Markdown, so each role
 is rewritten once the package is loaded:
 
 * a target that exists in the package (resolved in the docstring's own scope, as Sphinx
@@ -20,7 +20,7 @@ from typing import Any
 
 import griffe
 
-PACKAGE = "towercrane"
+PACKAGE = "jibsway"
 ROLE = re.compile(r"(?::py)?:(?:func|class|meth|mod|attr|data|obj|exc|const):`(~?)([^`<>]+)`")
 
 

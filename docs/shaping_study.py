@@ -26,11 +26,11 @@ import math
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from towercrane.engine import simulate
-from towercrane.model.friction import Friction
-from towercrane.model.linearize import linearize
-from towercrane.reproduce import scenario_dir
-from towercrane.scenario import load
+from jibsway.engine import simulate
+from jibsway.model.friction import Friction
+from jibsway.model.linearize import linearize
+from jibsway.reproduce import scenario_dir
+from jibsway.scenario import load
 
 G = 9.8
 LENGTHS = (0.5, 0.6, 0.7, 0.8, 0.9, 1.0, 1.2)

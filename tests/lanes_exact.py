@@ -1,4 +1,4 @@
-"""Run with ``TOWERCRANE_LANES_EXACT=1``: the lane engine built with the C library's sin,
+"""Run with ``JIBSWAY_LANES_EXACT=1``: the lane engine built with the C library's sin,
 cos, tanh and exp repeats the scalar kernel's arithmetic to the bit.
 
 tests/test_lanes.py starts this in a process of its own (the flag is read when the lanes
@@ -12,10 +12,10 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from towercrane.engine import lanes
+from jibsway.engine import lanes
 
 if not lanes.EXACT:
-    raise SystemExit("set TOWERCRANE_LANES_EXACT=1")
+    raise SystemExit("set JIBSWAY_LANES_EXACT=1")
 
 import test_lanes
 

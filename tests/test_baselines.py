@@ -17,16 +17,16 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from towercrane.analysis.metrics import table2_row
-from towercrane.controllers import HSMC, LQI, LQR
-from towercrane.controllers.hsmc import pairing
-from towercrane.engine import CraneSystem, SimulationOptions, simulate
-from towercrane.errors import InputError
-from towercrane.model import kernels
-from towercrane.model.disturbance import Disturbance, DisturbancePart
-from towercrane.model.linearize import linearize
-from towercrane.model.params import PlantParams
-from towercrane.scenario import build
+from jibsway.analysis.metrics import table2_row
+from jibsway.controllers import HSMC, LQI, LQR
+from jibsway.controllers.hsmc import pairing
+from jibsway.engine import CraneSystem, SimulationOptions, simulate
+from jibsway.errors import InputError
+from jibsway.model import kernels
+from jibsway.model.disturbance import Disturbance, DisturbancePart
+from jibsway.model.linearize import linearize
+from jibsway.model.params import PlantParams
+from jibsway.scenario import build
 
 TARGET = (math.radians(45.0), 0.8, 1.0)
 CUSTOM_NOMINAL = PlantParams(m=1.3, Mt=4.1, J0=5.2, g=9.81)
@@ -358,8 +358,8 @@ def test_baseline_bad_keys_are_refused_in_one_line():
 @pytest.mark.parametrize("kind", ["hsmc", "lqi"])
 @pytest.mark.parametrize("fig", ["fig2", "fig6", "fig7"])
 def test_baseline_completes_the_papers_figures(kind, fig):
-    from towercrane.reproduce import scenario_dir
-    from towercrane.scenario import load
+    from jibsway.reproduce import scenario_dir
+    from jibsway.scenario import load
 
     sc = load(scenario_dir() / f"{fig}.toml", [f'controller.kind="{kind}"'])
     r = simulate(sc.system, sc.options)

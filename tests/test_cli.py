@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from towercrane.cli import main
+from jibsway.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLES = ROOT / "examples"
@@ -21,7 +21,7 @@ COLUMNS = "t,alpha,x,l,theta1,theta2,alpha_dot,x_dot,l_dot,theta1_dot,theta2_dot
 def run_cli(*args: str) -> subprocess.CompletedProcess[str]:
     """The real console entry point in a fresh process, as a user would run it."""
     return subprocess.run(
-        [sys.executable, "-m", "towercrane.cli", *args],
+        [sys.executable, "-m", "jibsway.cli", *args],
         capture_output=True,
         text=True,
         timeout=300,
@@ -45,7 +45,7 @@ def test_simulate_writes_the_run_folder(tmp_path):
     assert data.shape == (15001, len(header.split(",")))
     assert data[0, 1] == pytest.approx(np.radians(15.0))  # radians in the CSV
     metrics = json.loads((out / "metrics.json").read_text())
-    assert metrics["status"] == "completed" and metrics["towercrane_version"]
+    assert metrics["status"] == "completed" and metrics["jibsway_version"]
     ctrl = json.loads((out / "controller.json").read_text())
     assert ctrl["kind"] == "pd" and ctrl["nominal"]["m"] == 1.0
 
@@ -198,7 +198,7 @@ def test_fresh_process_refuses_bad_input_without_traceback(tmp_path):
     scen = write(tmp_path / "bad.toml", "[plant]\nm = -3\n")
     proc = run_cli("simulate", str(scen), "--out", str(tmp_path / "o"))
     assert proc.returncode == 2
-    assert proc.stderr.strip() == f"towercrane: error: {scen}: plant.m: must be > 0, got -3"
+    assert proc.stderr.strip() == f"jibsway: error: {scen}: plant.m: must be > 0, got -3"
 
 
 def test_every_example_loads_and_runs(tmp_path):
@@ -231,7 +231,7 @@ def test_plot_draws_three_pngs(tmp_path):
 
 def test_import_is_light():
     heavy = "('matplotlib', 'numba', 'scipy', 'pandas', 'sympy')"
-    code = f"import sys, towercrane; print(sorted(m for m in {heavy} if m in sys.modules))"
+    code = f"import sys, jibsway; print(sorted(m for m in {heavy} if m in sys.modules))"
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert proc.stdout.strip() == "[]"
 
@@ -330,11 +330,11 @@ def test_resolved_file_survives_control_characters_in_paths(tmp_path):
 def test_a_finished_folder_carries_its_marker_and_loading_runs_no_code(tmp_path):
     import importlib
 
-    from towercrane.output import COMPLETE_MARKER
+    from jibsway.output import COMPLETE_MARKER
 
-    # the loader is split into modules (towercrane.scenario.load is the function)
+    # the loader is split into modules (jibsway.scenario.load is the function)
     parts = ("loader", "read", "keys", "table", "sections", "shipped")
-    modules = [importlib.import_module(f"towercrane.scenario.{m}") for m in parts]
+    modules = [importlib.import_module(f"jibsway.scenario.{m}") for m in parts]
     out = tmp_path / "run"
     assert (
         main(

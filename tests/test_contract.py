@@ -11,11 +11,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import towercrane
-from towercrane.controllers import REGISTRY, kinds
-from towercrane.controllers.base import IO_REF, IO_U, IO_Y, IO_Z
-from towercrane.engine import CraneSystem, SimulationOptions, simulate
-from towercrane.engine.contract import (
+import jibsway
+from jibsway.controllers import REGISTRY, kinds
+from jibsway.controllers.base import IO_REF, IO_U, IO_Y, IO_Z
+from jibsway.engine import CraneSystem, SimulationOptions, simulate
+from jibsway.engine.contract import (
     CraneData,
     CraneModel,
     Workspace,
@@ -24,7 +24,7 @@ from towercrane.engine.contract import (
     model_row,
     stack_models,
 )
-from towercrane.engine.events import (
+from jibsway.engine.events import (
     EV_DIVERGED,
     EV_ROPE_LENGTH,
     EV_SLACK_ROPE,
@@ -32,9 +32,9 @@ from towercrane.engine.events import (
     EV_TROLLEY_RANGE,
     EVENTS,
 )
-from towercrane.model.kernels import matrix_scratch
+from jibsway.model.kernels import matrix_scratch
 
-PACKAGE = Path(towercrane.__file__).resolve().parent
+PACKAGE = Path(jibsway.__file__).resolve().parent
 MAX_PARAMETERS = 12
 
 GENERATED = {  # not written by hand
@@ -104,9 +104,9 @@ def test_the_engines_users_import_no_private_helpers_of_other_modules():
 
 def test_the_run_kernels_take_the_contract():
     """run_rk4, log_final and run_batch take (model, data) and a few scalars, not tables."""
-    from towercrane.engine import rk4
-    from towercrane.envs import _kernels
-    from towercrane.sweep import batch
+    from jibsway.engine import rk4
+    from jibsway.envs import _kernels
+    from jibsway.sweep import batch
 
     for fn in (rk4.run_rk4, rk4.log_final, batch.run_batch, _kernels.observe):
         tree = ast.parse(Path(fn.py_func.__code__.co_filename).read_text())
@@ -159,8 +159,8 @@ def test_the_dispatch_branches_on_the_named_kinds():
 )
 def test_the_dispatch_runs_each_kinds_own_kernel(kind):
     """controller_eval(kind_id) gives what the kind's own kernel gives on the same io."""
-    from towercrane.controllers import dispatch
-    from towercrane.controllers.hosted import is_host
+    from jibsway.controllers import dispatch
+    from jibsway.controllers.hosted import is_host
 
     ctrl = REGISTRY[kind]()
     if is_host(ctrl):
@@ -210,7 +210,7 @@ def test_the_event_rows_are_named_in_event_order():
 
 
 def test_make_model_and_make_data_give_a_run_its_records():
-    from towercrane.controllers import RASMC
+    from jibsway.controllers import RASMC
 
     system = CraneSystem(controller=RASMC())
     options = SimulationOptions(duration=0.05)
@@ -233,9 +233,9 @@ def test_make_model_and_make_data_give_a_run_its_records():
 def test_a_batch_row_is_the_runs_own_model():
     """model_row(stack_models(models), r) reads run r's tables (checked in compiled code:
     arrays handed back to Python without numba's runtime box as their parent)."""
-    from towercrane.controllers import PDController
-    from towercrane.model.devices import Sensor
-    from towercrane.model.params import PlantParams
+    from jibsway.controllers import PDController
+    from jibsway.model.devices import Sensor
+    from jibsway.model.params import PlantParams
 
     options = SimulationOptions(duration=0.02)
     models = [
@@ -256,7 +256,7 @@ def test_a_batch_row_is_the_runs_own_model():
 
 
 def _row_probe(batch: CraneModel, r: int) -> tuple[float, int, int, int]:
-    from towercrane._jit import kernel
+    from jibsway._jit import kernel
 
     @kernel
     def probe(b: CraneModel, i: int) -> tuple[float, int, int, int]:
@@ -268,8 +268,8 @@ def _row_probe(batch: CraneModel, r: int) -> tuple[float, int, int, int]:
 
 def test_simulate_in_chunks_equals_one_call():
     """The contract keeps nothing between run_rk4 calls but the data record."""
-    from towercrane.controllers import RASMC
-    from towercrane.engine.rk4 import log_final, run_rk4
+    from jibsway.controllers import RASMC
+    from jibsway.engine.rk4 import log_final, run_rk4
 
     system = CraneSystem(controller=RASMC())
     options = SimulationOptions(duration=0.3)
@@ -295,8 +295,8 @@ MODEL_BASED = ("pd", "rasmc", "smc", "lqr", "asrc", "hsmc", "lqi")
 def test_each_layout_packs_its_controller_with_the_nominal_model_first(kind):
     import importlib
 
-    from towercrane.controllers.layout import P_NOM
-    from towercrane.model.params import PlantParams
+    from jibsway.controllers.layout import P_NOM
+    from jibsway.model.params import PlantParams
 
     cls = REGISTRY[kind]
     module = importlib.import_module(cls.__module__)
@@ -314,7 +314,7 @@ def test_each_layout_packs_its_controller_with_the_nominal_model_first(kind):
 
 
 def test_a_layout_refuses_a_missing_unknown_or_missized_block():
-    from towercrane.controllers.layout import NOMINAL, ParamLayout
+    from jibsway.controllers.layout import NOMINAL, ParamLayout
 
     layout = ParamLayout(NOMINAL, ("k", 2))
     np.testing.assert_array_equal(layout.pack(nominal=[1, 2, 3, 4], k=[5, 6]), [1, 2, 3, 4, 5, 6])
@@ -329,7 +329,7 @@ def test_a_layout_refuses_a_missing_unknown_or_missized_block():
 
 
 def test_the_disturbance_kinds_are_named_in_kind_order():
-    from towercrane.model import disturbance as d
+    from jibsway.model import disturbance as d
 
     named = (d.D_CONSTANT, d.D_STEP, d.D_SINE, d.D_PULSE, d.D_NOISE)
     assert [d.KINDS[i] for i in named] == ["constant", "step", "sine", "pulse", "noise"]

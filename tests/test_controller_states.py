@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from towercrane.controllers import RASMC
-from towercrane.engine import CraneSystem, SimulationOptions, simulate
+from jibsway.controllers import RASMC
+from jibsway.engine import CraneSystem, SimulationOptions, simulate
 
 
 @pytest.fixture(scope="module")

@@ -33,9 +33,9 @@ import math
 import numpy as np
 import pytest
 
-from towercrane.controllers import ASRC, LQR, RASMC, SMC
-from towercrane.model import kernels
-from towercrane.model.params import PlantParams
+from jibsway.controllers import ASRC, LQR, RASMC, SMC
+from jibsway.model import kernels
+from jibsway.model.params import PlantParams
 
 N_CASES = 30
 RTOL = 1e-9

@@ -41,15 +41,15 @@ def build(tmp_path: Path, src: Path) -> subprocess.CompletedProcess[str]:
 @pytest.mark.slow
 def test_strict_build_fails_on_a_broken_docstring_reference(tmp_path):
     src = tmp_path / "src"
-    shutil.copytree(ROOT / "src" / "towercrane", src / "towercrane")
+    shutil.copytree(ROOT / "src" / "jibsway", src / "jibsway")
     ok = build(tmp_path / "ok", src)
     assert ok.returncode == 0, ok.stderr[-2000:]
     assert (tmp_path / "ok" / "site" / "interop" / "index.html").is_file()
     # a role whose target resolves becomes a link on the page it points to
     page = (tmp_path / "ok" / "site" / "interop" / "index.html").read_text()
-    assert 'href="#towercrane.interop.control.plant_iosystem"' in page
+    assert 'href="#jibsway.interop.control.plant_iosystem"' in page
     # one reference to nothing, in a docstring the site renders
-    target = src / "towercrane" / "interop" / "control.py"
+    target = src / "jibsway" / "interop" / "control.py"
     text = target.read_text()
     assert "python-control is imported only here" in text
     target.write_text(

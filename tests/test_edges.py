@@ -20,10 +20,10 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from towercrane.cli import main, make_parser
+from jibsway.cli import main, make_parser
 
 ROOT = Path(__file__).resolve().parents[1]
-SRC = ROOT / "src" / "towercrane"
+SRC = ROOT / "src" / "jibsway"
 SCEN = ROOT / "scenarios"
 QUICK = ROOT / "examples" / "quickstart.toml"
 
@@ -35,7 +35,7 @@ def write(path: Path, text: str) -> Path:
 
 def run_cli(*args: str, **env: str) -> subprocess.CompletedProcess[str]:
     return subprocess.run(
-        [sys.executable, "-m", "towercrane.cli", *args],
+        [sys.executable, "-m", "jibsway.cli", *args],
         capture_output=True,
         text=True,
         timeout=300,
@@ -55,7 +55,7 @@ def _subparsers() -> dict:
 def test_top_level_help_is_plain_text_with_examples():
     text = make_parser().format_help()
     assert "``" not in text and ":class:" not in text and ":func:" not in text
-    assert "examples:" in text and "towercrane SUBCOMMAND --help" in text
+    assert "examples:" in text and "jibsway SUBCOMMAND --help" in text
     assert "Exit status" in text
 
 
@@ -66,9 +66,9 @@ def test_every_subcommand_has_a_description_and_examples():
         assert parser.description and len(parser.description) > 20, name
         assert (parser.epilog or "").startswith("examples:"), name
         help_text = parser.format_help()
-        # the examples are printed as written, each a towercrane command of this subcommand
+        # the examples are printed as written, each a jibsway command of this subcommand
         lines = [ln.strip() for ln in help_text.split("examples:")[1].splitlines() if ln.strip()]
-        assert lines and all(ln.startswith(f"towercrane {name} ") for ln in lines), (name, lines)
+        assert lines and all(ln.startswith(f"jibsway {name} ") for ln in lines), (name, lines)
         assert "``" not in help_text, name
 
 
@@ -78,17 +78,17 @@ def test_subcommand_errors_point_at_the_subcommands_help(capsys):
             main(argv)
         assert stop.value.code == 2
         err = capsys.readouterr().err
-        assert err.count("\n") == 1 and f"(see towercrane {name} --help)" in err, err
+        assert err.count("\n") == 1 and f"(see jibsway {name} --help)" in err, err
     with pytest.raises(SystemExit):
         main(["nonsense"])
-    assert "(see towercrane --help)" in capsys.readouterr().err
+    assert "(see jibsway --help)" in capsys.readouterr().err
 
 
 # ----------------------------------------------------------------------------- warnings
 
 
 def test_warnings_have_one_spelling_in_the_source():
-    """Every warning line is written ``towercrane: warning: ...``; no ``warn:`` anywhere."""
+    """Every warning line is written ``jibsway: warning: ...``; no ``warn:`` anywhere."""
     bad = []
     for path in SRC.rglob("*.py"):
         for i, line in enumerate(path.read_text().splitlines(), 1):
@@ -97,7 +97,7 @@ def test_warnings_have_one_spelling_in_the_source():
                 bad.append(f"{path.name}:{i}: {line.strip()}")
             # a warning written to stderr by hand must carry the one prefix
             for m in re.finditer(r"""stderr\.write\(\s*f?["']([^"']*)""", code):
-                if "warning" in m.group(1) and not m.group(1).startswith("towercrane: warning: "):
+                if "warning" in m.group(1) and not m.group(1).startswith("jibsway: warning: "):
                     bad.append(f"{path.name}:{i}: {line.strip()}")
     assert not bad, bad
 
@@ -118,7 +118,7 @@ def test_a_crossed_limit_is_a_warning_line(tmp_path):
     assert proc.returncode == 0, proc.stderr
     lines = [ln for ln in proc.stderr.splitlines() if "trolley_range" in ln]
     assert len(lines) == 1, proc.stderr
-    assert lines[0].startswith("towercrane: warning: limit 'trolley_range' crossed at t = ")
+    assert lines[0].startswith("jibsway: warning: limit 'trolley_range' crossed at t = ")
     assert "the run went on" in lines[0]
     assert "warn:" not in proc.stderr
 
@@ -147,7 +147,7 @@ def test_plot_figures_are_listed_in_the_summary_and_the_marker(tmp_path):
     out = tmp_path / "run"
     proc = run_cli("simulate", str(QUICK), "--out", str(out), "--plot", "--set", "duration=2.0")
     assert proc.returncode == 0, proc.stderr
-    marker = json.loads((out / "towercrane-complete.json").read_text())
+    marker = json.loads((out / "jibsway-complete.json").read_text())
     for name in ("states.png", "swing.png", "inputs.png"):
         assert name in marker["files"] and name in proc.stdout
         assert (out / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
@@ -155,9 +155,9 @@ def test_plot_figures_are_listed_in_the_summary_and_the_marker(tmp_path):
 
 
 def test_metrics_json_has_settling_time_and_overshoot_as_reproduce_computes(tmp_path):
-    from towercrane.analysis.metrics import table2_row
-    from towercrane.engine import simulate
-    from towercrane.scenario import load
+    from jibsway.analysis.metrics import table2_row
+    from jibsway.engine import simulate
+    from jibsway.scenario import load
 
     fig2 = SCEN / "paper" / "fig2.toml"
     out = tmp_path / "smc"
@@ -367,7 +367,7 @@ def test_mp4_without_a_system_ffmpeg(two_runs, tmp_path, monkeypatch, capsys):
     monkeypatch.setitem(sys.modules, "imageio_ffmpeg", None)
     assert main(["animate", str(two_runs / "pd"), "--out", str(tmp_path / "b.mp4")]) == 2
     err = capsys.readouterr().err
-    assert err.count("\n") == 1 and "pip install 'towercrane[view]'" in err
+    assert err.count("\n") == 1 and 'pip install "imageio-ffmpeg>=0.5"' in err
     assert "apt install ffmpeg" in err and not (tmp_path / "b.mp4").exists()
 
 
@@ -384,7 +384,7 @@ class _Stream(io.StringIO):
 
 
 def test_progress_is_plain_lines_every_few_seconds_off_a_terminal(monkeypatch):
-    from towercrane import progress
+    from jibsway import progress
 
     clock = [0.0]
     monkeypatch.setattr(progress.time, "perf_counter", lambda: clock[0])
@@ -401,7 +401,7 @@ def test_progress_is_plain_lines_every_few_seconds_off_a_terminal(monkeypatch):
 
 
 def test_progress_on_a_terminal_is_a_tqdm_bar():
-    from towercrane import progress
+    from jibsway import progress
 
     stream = _Stream(tty=True)
     show = progress.simulation_progress("quick.toml", stream)
@@ -414,7 +414,7 @@ def test_progress_on_a_terminal_is_a_tqdm_bar():
 
 def test_tqdm_is_imported_only_for_a_bar():
     code = (
-        "import sys, io, towercrane.progress as p\n"
+        "import sys, io, jibsway.progress as p\n"
         "p.runs_progress('sweep', io.StringIO())(1, 2)\n"
         "print('tqdm' in sys.modules)"
     )
@@ -428,7 +428,7 @@ def test_tqdm_is_imported_only_for_a_bar():
 def _cache_dir(env: dict[str, str | None]) -> str:
     full = {k: v for k, v in os.environ.items() if k not in env}
     full.update({k: v for k, v in env.items() if v is not None})
-    code = "from towercrane._jit import cache_dir, source_hash; print(cache_dir())"
+    code = "from jibsway._jit import cache_dir, source_hash; print(cache_dir())"
     proc = subprocess.run(
         [sys.executable, "-c", code], capture_output=True, text=True, env=full, check=True
     )
@@ -438,28 +438,28 @@ def _cache_dir(env: dict[str, str | None]) -> str:
 def test_cache_folder_is_the_platforms_user_cache_with_the_source_hash(tmp_path):
     import numba
 
-    from towercrane._jit import source_hash
+    from jibsway._jit import source_hash
 
     leaf = f"{numba.__version__}-{source_hash()}"
     xdg = tmp_path / "xdg"
     got = _cache_dir({"NUMBA_CACHE_DIR": None, "XDG_CACHE_HOME": str(xdg)})
-    assert got == str(xdg / "towercrane" / "numba" / leaf)
+    assert got == str(xdg / "jibsway" / "numba" / leaf)
     got = _cache_dir({"NUMBA_CACHE_DIR": str(tmp_path / "nb"), "XDG_CACHE_HOME": str(xdg)})
-    assert got == str(tmp_path / "nb" / "towercrane" / leaf)
+    assert got == str(tmp_path / "nb" / "jibsway" / leaf)
     home = tmp_path / "home"
     got = _cache_dir({"NUMBA_CACHE_DIR": None, "XDG_CACHE_HOME": None, "HOME": str(home)})
-    assert got == str(home / ".cache" / "towercrane" / "numba" / leaf)
+    assert got == str(home / ".cache" / "jibsway" / "numba" / leaf)
 
 
 # ----------------------------------------------------------------------------- figures
 
 
 def test_display_names_cover_every_key_the_shipped_specs_vary():
-    from towercrane.analysis.metrics import METRIC_NAMES
-    from towercrane.labels import key_label, metric_label
-    from towercrane.league.spec import DEFAULT_METRICS
-    from towercrane.sweep.figures import axis_label
-    from towercrane.sweep.spec import load_spec
+    from jibsway.analysis.metrics import METRIC_NAMES
+    from jibsway.labels import key_label, metric_label
+    from jibsway.league.spec import DEFAULT_METRICS
+    from jibsway.sweep.figures import axis_label
+    from jibsway.sweep.spec import load_spec
 
     seen = 0
     for path in (*SCEN.glob("sweeps/*.toml"), SCEN / "league" / "paper.toml"):
@@ -485,7 +485,7 @@ def test_curves_on_top_of_each_other_are_drawn_once_with_both_names():
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from towercrane.plotting import _plot_merged
+    from jibsway.plotting import _plot_merged
 
     t = np.linspace(0, 1, 50)
     fig, ax = plt.subplots()
@@ -505,7 +505,7 @@ def test_curves_on_top_of_each_other_are_drawn_once_with_both_names():
 
 
 def test_heat_map_bins_follow_the_data():
-    from towercrane.sweep.figures import _binned_median, _quantile_edges
+    from jibsway.sweep.figures import _binned_median, _quantile_edges
 
     rng = np.random.default_rng(3)
     # crowded near 0, a few far out: the usual shape of a log-spread parameter
@@ -521,8 +521,8 @@ def test_heat_map_bins_follow_the_data():
 
 
 def test_sweep_figures_say_which_controllers_never_reached(tmp_path, monkeypatch):
-    from towercrane.sweep import figures
-    from towercrane.sweep.spec import load_spec
+    from jibsway.sweep import figures
+    from jibsway.sweep.spec import load_spec
 
     base = _small_base(tmp_path)
     spec_path = _spec(tmp_path, base.name)
@@ -570,7 +570,7 @@ def test_robustness_marks_stopped_runs_and_draws_its_table(tmp_path):
 
 
 def test_league_figures_say_when_a_median_is_a_censored_one(tmp_path, monkeypatch):
-    from towercrane.league import figures
+    from jibsway.league import figures
 
     _small_base(tmp_path)
     spec = _spec(tmp_path, "base.toml")  # 1 s of a 5 s move: no run settles

@@ -1,4 +1,4 @@
-"""Each shipped real-equipment effect acts, and `towercrane robustness` tabulates them."""
+"""Each shipped real-equipment effect acts, and `jibsway robustness` tabulates them."""
 
 from __future__ import annotations
 
@@ -7,12 +7,12 @@ import math
 import numpy as np
 import pytest
 
-from towercrane.analysis.metrics import table2_row
-from towercrane.analysis.robustness import effects_dir
-from towercrane.cli import main
-from towercrane.engine import simulate
-from towercrane.reproduce import scenario_dir
-from towercrane.scenario import load
+from jibsway.analysis.metrics import table2_row
+from jibsway.analysis.robustness import effects_dir
+from jibsway.cli import main
+from jibsway.engine import simulate
+from jibsway.reproduce import scenario_dir
+from jibsway.scenario import load
 
 EFFECTS = (
     "delay",

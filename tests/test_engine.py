@@ -8,12 +8,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from towercrane.controllers import PDController, ReplayController
-from towercrane.engine import CraneSystem, SimulationOptions, Status, simulate
-from towercrane.model.devices import Actuator, Sensor
-from towercrane.model.disturbance import Disturbance, DisturbancePart
-from towercrane.model.friction import Friction
-from towercrane.model.state import CraneState
+from jibsway.controllers import PDController, ReplayController
+from jibsway.engine import CraneSystem, SimulationOptions, Status, simulate
+from jibsway.model.devices import Actuator, Sensor
+from jibsway.model.disturbance import Disturbance, DisturbancePart
+from jibsway.model.friction import Friction
+from jibsway.model.state import CraneState
 
 
 def write_replay(path: Path, rows: list[tuple[float, float, float, float]]) -> Path:
@@ -142,7 +142,7 @@ def test_rope_length_leaving_the_domain_stops_the_run(tmp_path):
 
 
 def test_swing_reaching_89_deg_stops_the_run():
-    from towercrane.engine.events import Limits
+    from jibsway.engine.events import Limits
 
     dist = Disturbance((DisturbancePart(dof="theta2", kind="constant", value=30.0),))
     quiet = Limits(actions=("off",) * 5)  # the model's own domain, not a configured limit
@@ -174,8 +174,8 @@ def test_dop853_stops_on_the_same_events(tmp_path):
 
 def test_disturbance_edge_at_a_decimal_time_acts_from_that_sample_on():
     """9 * 0.001 is 0.009000000000000001: the edge must still be on the grid, not an ulp off."""
-    from towercrane.controllers import NoController
-    from towercrane.model.disturbance import disturbance_eval
+    from jibsway.controllers import NoController
+    from jibsway.model.disturbance import disturbance_eval
 
     step = DisturbancePart(dof="x", kind="step", amplitude=10.0, start=0.009)
     system = CraneSystem(

@@ -8,11 +8,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from towercrane.controllers import NoController, ReplayController
-from towercrane.engine import CraneSystem, SimulationOptions, Status, simulate
-from towercrane.engine.events import Limits
-from towercrane.model.disturbance import Disturbance, DisturbancePart
-from towercrane.model.friction import Friction
+from jibsway.controllers import NoController, ReplayController
+from jibsway.engine import CraneSystem, SimulationOptions, Status, simulate
+from jibsway.engine.events import Limits
+from jibsway.model.disturbance import Disturbance, DisturbancePart
+from jibsway.model.friction import Friction
 
 WARN = ("warn",) * 5
 
@@ -99,8 +99,8 @@ def test_reference_solver_reports_the_same_events():
 
 
 def test_limits_are_validated():
-    from towercrane.errors import InputError
-    from towercrane.scenario import build
+    from jibsway.errors import InputError
+    from jibsway.scenario import build
 
     with pytest.raises(InputError, match=r"limits\.l_max: must be > l_min"):
         build({"limits": {"l_min": 1.0, "l_max": 0.5}}, "s.toml")
@@ -120,7 +120,7 @@ def test_limits_are_validated():
 
 
 def test_step_check_warns_when_the_step_cannot_follow_the_fastest_dynamics():
-    from towercrane.controllers import RASMC
+    from jibsway.controllers import RASMC
 
     assert simulate(CraneSystem(), SimulationOptions(duration=0.1)).warnings == ()
     coarse = simulate(CraneSystem(), SimulationOptions(duration=0.1, dt=0.01))

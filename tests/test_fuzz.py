@@ -16,12 +16,12 @@ import pytest
 from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 
-from towercrane.cli import main
-from towercrane.output import COMPLETE_MARKER, RUN_FILES
-from towercrane.scenario.toml_out import _value as toml_inline
-from towercrane.scenario.toml_out import dumps
+from jibsway.cli import main
+from jibsway.output import COMPLETE_MARKER, RUN_FILES
+from jibsway.scenario.toml_out import _value as toml_inline
+from jibsway.scenario.toml_out import dumps
 
-CASES = int(os.environ.get("TOWERCRANE_FUZZ_CASES", "300"))
+CASES = int(os.environ.get("JIBSWAY_FUZZ_CASES", "300"))
 
 # Every example must finish well within this: a hang fails the case instead of the CI job.
 pytestmark = [pytest.mark.filterwarnings("error"), pytest.mark.timeout(900)]
@@ -36,7 +36,7 @@ def _compiled() -> None:
                 "simulate",
                 "/dev/null",
                 "--out",
-                "/tmp/towercrane-fuzz-warm",
+                "/tmp/jibsway-fuzz-warm",
                 "-q",
                 "--set",
                 "duration=0.01",
@@ -147,7 +147,7 @@ def check(capsys: pytest.CaptureFixture[str], out: Path, code: int, source: Path
     event(f"exit status {code}")  # the split shows in --hypothesis-show-statistics
     assert "Traceback" not in err and "Warning" not in err, err
     if code == 2:
-        lines = [ln for ln in err.splitlines() if ln.startswith("towercrane: error:")]
+        lines = [ln for ln in err.splitlines() if ln.startswith("jibsway: error:")]
         assert len(lines) == 1 and len(err.splitlines()) == 1, err
         # the line names where the input came from, then the key
         assert f"error: {source}: " in err or "error: --set: " in err, err
@@ -158,7 +158,7 @@ def check(capsys: pytest.CaptureFixture[str], out: Path, code: int, source: Path
         for name in RUN_FILES:
             assert (out / name).is_file(), name
         assert (out / COMPLETE_MARKER).is_file()
-        assert not list(out.glob(".towercrane-*")), "temporary folder left behind"
+        assert not list(out.glob(".jibsway-*")), "temporary folder left behind"
 
 
 @FUZZ

@@ -5,7 +5,7 @@ that draws a :class:`Case` (files to lay in a sandbox, and the argument list) an
 completed case leaves under ``--out``.  Every case, whatever the command, must:
 
 * exit 0 (completed: the expected outputs, the completion marker where the command writes a
-  folder, no temporary folder left) or 2 (refused: exactly one line ``towercrane: error:``),
+  folder, no temporary folder left) or 2 (refused: exactly one line ``jibsway: error:``),
   never a traceback, another status, or a hang past :data:`BOUND` seconds;
 * write nothing outside ``--out``: the sandbox holds the same paths as before, apart from
   ``--out`` (which sits at ``SANDBOX/a/b/out``, so an escape by ``../`` lands where the check
@@ -35,11 +35,11 @@ from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 from hypothesis.control import currently_in_test_context
 
-from towercrane.cli import main
-from towercrane.errors import InputError, TowerCraneWarning
-from towercrane.output import COMPLETE_MARKER, LOCK_FILE, STAGE_TAG
+from jibsway.cli import main
+from jibsway.errors import InputError, JibswayWarning
+from jibsway.output import COMPLETE_MARKER, LOCK_FILE, STAGE_TAG
 
-SCALE = int(os.environ.get("TOWERCRANE_FUZZ_CASES", "300")) / 300
+SCALE = int(os.environ.get("JIBSWAY_FUZZ_CASES", "300")) / 300
 BOUND = 20.0
 """Seconds a case may take: more is a hang."""
 OUT = "a/b/out"
@@ -84,7 +84,7 @@ class Command:
     outputs
         Paths under ``--out`` that a completed case has.
     examples
-        Cases per CI run (at ``TOWERCRANE_FUZZ_CASES=300``).
+        Cases per CI run (at ``JIBSWAY_FUZZ_CASES=300``).
     out
         ``"dir"`` (a folder the command owns: marker expected), ``"file"`` (``--out`` names
         one file), ``"annotate"`` (files added to a folder) or ``"none"``.
@@ -157,7 +157,7 @@ def check(cmd: Command, case: Case, sandbox: Path) -> None:
         warnings.simplefilter("always")
         code, err = (cmd.call or run_cli)(case, sandbox)
     took = time.monotonic() - started
-    foreign = [w for w in seen if not issubclass(w.category, TowerCraneWarning)]
+    foreign = [w for w in seen if not issubclass(w.category, JibswayWarning)]
     assert not foreign, [str(w.message) for w in foreign]
     if currently_in_test_context():
         event(f"{cmd.name}: exit {code}")
@@ -169,11 +169,11 @@ def check(cmd: Command, case: Case, sandbox: Path) -> None:
     assert "Traceback" not in err, err
     lines = err.strip().splitlines()
     if code == 2:
-        assert len(lines) == 1 and lines[0].startswith("towercrane: error: "), err
+        assert len(lines) == 1 and lines[0].startswith("jibsway: error: "), err
     else:
         assert code == 0, (code, err)
-        assert all(ln.startswith("towercrane: ") for ln in lines), err
-        assert not any(ln.startswith("towercrane: error") for ln in lines), err
+        assert all(ln.startswith("jibsway: ") for ln in lines), err
+        assert not any(ln.startswith("jibsway: error") for ln in lines), err
     out = _out_path(case, sandbox)
     rel = os.path.relpath(out, sandbox)
     after = snapshot(sandbox)
@@ -181,7 +181,7 @@ def check(cmd: Command, case: Case, sandbox: Path) -> None:
     new = {p for p in after - before if not (p == rel or p.startswith(rel + "/"))}
     new -= ancestors  # the folders that hold --out
     assert not new, f"written outside --out: {sorted(new)[:5]}"
-    assert not [p for p in after if STAGE_TAG in p or "/.towercrane-" in p], "temporary left"
+    assert not [p for p in after if STAGE_TAG in p or "/.jibsway-" in p], "temporary left"
     if code == 0 and cmd.out in ("dir", "annotate"):
         for name in cmd.outputs:
             assert (out / name).exists(), name
@@ -397,7 +397,7 @@ _RUN: dict[str, bytes] = {}
 def base_run() -> dict[str, bytes]:
     """The files of one real run folder (simulated once per session)."""
     if not _RUN:
-        tmp = Path(os.environ.get("TMPDIR", "/tmp")) / f"towercrane-fuzz-run-{os.getpid()}"
+        tmp = Path(os.environ.get("TMPDIR", "/tmp")) / f"jibsway-fuzz-run-{os.getpid()}"
         scen = tmp / "s.toml"
         scen.parent.mkdir(parents=True, exist_ok=True)
         scen.write_text("duration = 0.3\n")
@@ -548,7 +548,7 @@ def gym_case(draw: st.DrawFn) -> Case:
 def run_gym(case: Case, sandbox: Path) -> tuple[int, str]:
     import numpy as np
 
-    from towercrane.envs.crane_env import TowerCraneEnv
+    from jibsway.envs.crane_env import TowerCraneEnv
 
     kw = dict(case.kwargs)
     if isinstance(kw.get("scenario"), str):
@@ -559,7 +559,7 @@ def run_gym(case: Case, sandbox: Path) -> tuple[int, str]:
         env.step(np.zeros(3))
     except InputError as err:
         assert "\n" not in err.line()
-        return 2, f"towercrane: error: {err.line()}\n"
+        return 2, f"jibsway: error: {err.line()}\n"
     return 0, ""
 
 
@@ -919,7 +919,7 @@ _RECORD: dict[str, bytes] = {}
 def base_record() -> bytes:
     """A real record of :data:`RECORD_SCENARIO` (recorded once per session)."""
     if not _RECORD:
-        tmp = Path(os.environ.get("TMPDIR", "/tmp")) / f"towercrane-fuzz-rec-{os.getpid()}"
+        tmp = Path(os.environ.get("TMPDIR", "/tmp")) / f"jibsway-fuzz-rec-{os.getpid()}"
         tmp.mkdir(parents=True, exist_ok=True)
         (tmp / "s.toml").write_text(RECORD_SCENARIO)
         assert main(["record", str(tmp / "s.toml"), "--out", str(tmp / "r.csv"), "-q"]) == 0
@@ -1314,7 +1314,7 @@ def test_every_case_is_refused_in_one_line_or_completes(cmd, tmp_path_factory):
 
 def test_every_subcommand_has_an_entry():
     """A subcommand added to the parser without a fuzz entry fails here."""
-    from towercrane.cli import make_parser
+    from jibsway.cli import make_parser
 
     parser = make_parser()
     sub = next(a for a in parser._actions if a.__class__.__name__ == "_SubParsersAction")

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import pytest
 
-from towercrane.cli import main
+from jibsway.cli import main
 
 
 def run(argv: list[str], capsys: pytest.CaptureFixture[str]) -> tuple[int, str]:
@@ -24,10 +24,10 @@ def test_a_nan_given_by_set_is_refused_by_its_key(command, tmp_path, capsys):
     argv = [command, str(tmp_path / "spec.toml"), "--out", str(tmp_path / "out"), "-q"]
     code, err = run([*argv, "--set", "plant.m=nan"], capsys)
     assert code == 2
-    assert err.startswith("towercrane: error: ") and err.count("\n") == 1, err
+    assert err.startswith("jibsway: error: ") and err.count("\n") == 1, err
     assert "plant.m" in err and "NaN" in err
     assert not (tmp_path / "out").exists() or not any(
-        p.name not in ("parts", ".towercrane.lock") for p in (tmp_path / "out").iterdir()
+        p.name not in ("parts", ".jibsway.lock") for p in (tmp_path / "out").iterdir()
     )
 
 
@@ -62,7 +62,7 @@ def test_a_hostile_study_db_is_refused(kind, tmp_path, capsys):
         db.symlink_to(tmp_path / "elsewhere.db")
     code, err = run(["tune", str(tmp_path / "spec.toml"), "--out", str(out), "-q"], capsys)
     assert code == 2
-    assert err.startswith("towercrane: error: ") and err.count("\n") == 1, err
+    assert err.startswith("jibsway: error: ") and err.count("\n") == 1, err
     assert "study.db" in err
     assert not (tmp_path / "elsewhere.db").exists()
 
@@ -79,7 +79,7 @@ def test_a_nul_in_the_spec_scenario_path_is_refused(command, tmp_path, capsys):
     argv = [command, str(tmp_path / "spec.toml"), "--out", str(tmp_path / "out"), "-q"]
     code, err = run(argv, capsys)
     assert code == 2
-    assert err.startswith("towercrane: error: ") and err.count("\n") == 1, err
+    assert err.startswith("jibsway: error: ") and err.count("\n") == 1, err
     assert "scenario" in err and "NUL" in err
 
 
@@ -94,7 +94,7 @@ def test_record_refuses_a_sample_period_that_is_not_finite(every, tmp_path, caps
         ["record", str(tmp_path / "s.toml"), "--out", str(out), f"--every={every}"], capsys
     )
     assert code == 2
-    assert err.startswith("towercrane: error: --every") and err.count("\n") == 1, err
+    assert err.startswith("jibsway: error: --every") and err.count("\n") == 1, err
     assert not out.exists() and list(tmp_path.iterdir()) == [tmp_path / "s.toml"]
 
 
@@ -107,7 +107,7 @@ def test_record_refuses_a_seed_out_of_range(seed, tmp_path, capsys):
         ["record", str(tmp_path / "s.toml"), "--out", str(out), f"--seed={seed}"], capsys
     )
     assert code == 2
-    assert err.startswith("towercrane: error: --seed") and err.count("\n") == 1, err
+    assert err.startswith("jibsway: error: --seed") and err.count("\n") == 1, err
     assert not out.exists()
 
 
@@ -115,9 +115,9 @@ def test_a_scheduler_lost_while_waiting_is_one_line(tmp_path, monkeypatch):
     """When the client lost its scheduler while it waited, ``distributed.wait`` raised
     ``FuturesCancelledError``, which left the sweep as a traceback (exit 1)."""
     distributed = pytest.importorskip("distributed")
-    from towercrane.errors import InputError
-    from towercrane.sweep import runner
-    from towercrane.sweep.spec import load_spec
+    from jibsway.errors import InputError
+    from jibsway.sweep import runner
+    from jibsway.sweep.spec import load_spec
 
     (tmp_path / "base.toml").write_text("duration = 0.1\n")
     (tmp_path / "spec.toml").write_text('scenario="base.toml"\ncontrollers=["pd"]\nsamples=4\n')
@@ -144,14 +144,14 @@ def test_a_scheduler_lost_while_waiting_is_one_line(tmp_path, monkeypatch):
 
 
 def test_a_reader_that_goes_away_is_no_error():
-    """``towercrane scenarios | head`` printed "towercrane: error: Broken pipe" (exit 2)."""
+    """``jibsway scenarios | head`` printed "jibsway: error: Broken pipe" (exit 2)."""
     import os
     import subprocess
     import sys
 
     read, write = os.pipe()
     child = subprocess.Popen(
-        [sys.executable, "-m", "towercrane.cli", "scenarios"], stdout=write, stderr=subprocess.PIPE
+        [sys.executable, "-m", "jibsway.cli", "scenarios"], stdout=write, stderr=subprocess.PIPE
     )
     os.close(write)
     os.close(read)  # before the child has imported anything: its first write fails

@@ -13,11 +13,11 @@ import pytest
 from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 
-from towercrane.cli import main
-from towercrane.output import COMPLETE_MARKER, RUN_FILES
-from towercrane.scenario.toml_out import toml_value
+from jibsway.cli import main
+from jibsway.output import COMPLETE_MARKER, RUN_FILES
+from jibsway.scenario.toml_out import toml_value
 
-CASES = int(os.environ.get("TOWERCRANE_FUZZ_CASES", "300"))
+CASES = int(os.environ.get("JIBSWAY_FUZZ_CASES", "300"))
 pytestmark = [pytest.mark.filterwarnings("error"), pytest.mark.timeout(900)]
 
 FUZZ = settings(
@@ -84,7 +84,7 @@ def check(capsys: pytest.CaptureFixture[str], out: Path, code: int, source: Path
     event(f"exit status {code}")
     assert "Traceback" not in err and "Warning" not in err, err
     if code == 2:
-        assert len(err.splitlines()) == 1 and err.startswith("towercrane: error:"), err
+        assert len(err.splitlines()) == 1 and err.startswith("jibsway: error:"), err
         assert f"error: {source}: " in err or "error: --set: " in err, err
         assert not any((out / n).exists() for n in RUN_FILES)
     else:

@@ -18,11 +18,11 @@ gymnasium = pytest.importorskip("gymnasium")
 
 from gymnasium.utils.env_checker import check_env  # noqa: E402
 
-from towercrane.engine import simulate  # noqa: E402
-from towercrane.envs import ENV_ID  # noqa: E402
-from towercrane.envs.crane_env import DEFAULT_SCENARIO, TowerCraneEnv  # noqa: E402
-from towercrane.errors import InputError  # noqa: E402
-from towercrane.scenario import build, read_toml  # noqa: E402
+from jibsway.engine import simulate  # noqa: E402
+from jibsway.envs import ENV_ID  # noqa: E402
+from jibsway.envs.crane_env import DEFAULT_SCENARIO, TowerCraneEnv  # noqa: E402
+from jibsway.errors import InputError  # noqa: E402
+from jibsway.scenario import build, read_toml  # noqa: E402
 
 LIMITS = {"T_max": 10.0, "Fx_max": 15.0, "Fl_max": 30.0}
 
@@ -54,7 +54,7 @@ def rollout(env, seed: int, n: int | None = None) -> tuple[np.ndarray, np.ndarra
 # ----------------------------------------------------------------------------- registration
 
 
-def test_entry_point_registers_without_importing_towercrane():
+def test_entry_point_registers_without_importing_jibsway():
     # what gymnasium 0.26-0.29 do on import: call every "gymnasium.envs" entry point in the
     # namespace of its name; gymnasium 1.x no longer does, see the next test
     proc = run_fresh(
@@ -63,11 +63,11 @@ def test_entry_point_registers_without_importing_towercrane():
         from importlib.metadata import entry_points
         import gymnasium
         from gymnasium.envs.registration import namespace
-        assert not any(m.startswith("towercrane") for m in sys.modules)
-        (ep,) = [e for e in entry_points(group="gymnasium.envs") if e.name == "towercrane"]
+        assert not any(m.startswith("jibsway") for m in sys.modules)
+        (ep,) = [e for e in entry_points(group="gymnasium.envs") if e.name == "jibsway"]
         with namespace(ep.name):
             ep.load()()
-        env = gymnasium.make("towercrane/TowerCrane-v0")
+        env = gymnasium.make("jibsway/TowerCrane-v0")
         obs, _ = env.reset(seed=0)
         obs, r, term, trunc, info = env.step(env.action_space.sample())
         print(type(env.unwrapped).__name__, obs.shape)
@@ -82,9 +82,9 @@ def test_make_with_module_prefix_in_a_fresh_process():
         """
         import sys
         import gymnasium
-        assert not any(m.startswith("towercrane") for m in sys.modules)
+        assert not any(m.startswith("jibsway") for m in sys.modules)
         env = gymnasium.make(
-            "towercrane.envs:towercrane/TowerCrane-v0", base_controller="pd", control_dt=0.02
+            "jibsway.envs:jibsway/TowerCrane-v0", base_controller="pd", control_dt=0.02
         )
         obs, _ = env.reset(seed=3)
         env.step(env.action_space.sample())
@@ -99,8 +99,8 @@ def test_core_does_not_import_gymnasium_or_control():
     proc = run_fresh(
         """
         import sys
-        import towercrane, towercrane.engine, towercrane.scenario, towercrane.controllers
-        import towercrane.analysis.linear, towercrane.analysis.linear_cli
+        import jibsway, jibsway.engine, jibsway.scenario, jibsway.controllers
+        import jibsway.analysis.linear, jibsway.analysis.linear_cli
         print(sorted(m for m in ("gymnasium", "control") if m in sys.modules))
         """
     )
@@ -143,17 +143,17 @@ def test_the_registered_id_normalizes_actions_so_check_env_is_silent():
 # ----------------------------------------------------------------------------- the id
 
 
-def test_make_after_import_towercrane_in_a_fresh_process():
-    # gymnasium 1.x has no plugins: `import towercrane` must be enough, in either order,
+def test_make_after_import_jibsway_in_a_fresh_process():
+    # gymnasium 1.x has no plugins: `import jibsway` must be enough, in either order,
     # without importing gymnasium itself
     proc = run_fresh(
         """
         import sys, importlib.util
-        import towercrane
+        import jibsway
         assert "gymnasium" not in sys.modules
         assert importlib.util.find_spec("gymnasium") is not None  # a probe does not spend it
         import gymnasium
-        env = gymnasium.make("towercrane/TowerCrane-v0")
+        env = gymnasium.make("jibsway/TowerCrane-v0")
         env.reset(seed=0)
         env.step(env.action_space.sample())
         print(type(env.unwrapped).__name__, env.spec.max_episode_steps)
@@ -164,14 +164,14 @@ def test_make_after_import_towercrane_in_a_fresh_process():
     proc = run_fresh(
         """
         import gymnasium
-        import towercrane
-        print(type(gymnasium.make("towercrane/TowerCrane-v0").unwrapped).__name__)
+        import jibsway
+        print(type(gymnasium.make("jibsway/TowerCrane-v0").unwrapped).__name__)
         """
     )
     assert proc.returncode == 0 and proc.stdout.strip() == "TowerCraneEnv", proc.stderr
 
 
-def test_import_towercrane_where_gymnasium_is_not_installed():
+def test_import_jibsway_where_gymnasium_is_not_installed():
     proc = run_fresh(
         """
         import sys, importlib.abc
@@ -180,8 +180,8 @@ def test_import_towercrane_where_gymnasium_is_not_installed():
                 if name == "gymnasium" or name.startswith("gymnasium."):
                     raise ModuleNotFoundError(f"No module named {name!r}")
         sys.meta_path.insert(0, NoGym())
-        import towercrane
-        from towercrane.scenario import load
+        import jibsway
+        from jibsway.scenario import load
         try:
             import gymnasium
         except ModuleNotFoundError as exc:
@@ -191,15 +191,15 @@ def test_import_towercrane_where_gymnasium_is_not_installed():
     )
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout.splitlines()[-1] == "False"
-    assert "TowerCraneWarning" not in proc.stderr and "Traceback" not in proc.stderr
+    assert "JibswayWarning" not in proc.stderr and "Traceback" not in proc.stderr
 
 
-def test_import_towercrane_stays_light():
+def test_import_jibsway_stays_light():
     proc = run_fresh(
         """
         import sys, time
         t = time.perf_counter()
-        import towercrane
+        import jibsway
         heavy = ("gymnasium", "matplotlib", "numba", "tqdm", "platformdirs")
         print(time.perf_counter() - t, sorted(m for m in sys.modules if m.startswith(heavy)))
         """

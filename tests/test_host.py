@@ -18,15 +18,15 @@ from typing import Any
 import numpy as np
 import pytest
 
-from towercrane.analysis.metrics import table2_row
-from towercrane.cli import main
-from towercrane.controllers import LQR, RASMC, Controller, HostController, HostRun
-from towercrane.controllers.hosted import HostControlError
-from towercrane.controllers.residual import ResidualController
-from towercrane.engine import Status, simulate
-from towercrane.errors import InputError
-from towercrane.scenario import build
-from towercrane.sweep.batch import run_many
+from jibsway.analysis.metrics import table2_row
+from jibsway.cli import main
+from jibsway.controllers import LQR, RASMC, Controller, HostController, HostRun
+from jibsway.controllers.hosted import HostControlError
+from jibsway.controllers.residual import ResidualController
+from jibsway.engine import Status, simulate
+from jibsway.errors import InputError
+from jibsway.scenario import build
+from jibsway.sweep.batch import run_many
 
 DEVICES = {
     "mode": "sampled",

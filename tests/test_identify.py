@@ -1,4 +1,4 @@
-"""towercrane identify: recovery of known parameters from noisy synthetic records, flags for
+"""jibsway identify: recovery of known parameters from noisy synthetic records, flags for
 what a record cannot determine, targets, failed runs inside a fit, and bad input refused
 before anything runs."""
 
@@ -12,16 +12,16 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from towercrane.analysis.metrics import table2_row
-from towercrane.cli import main
-from towercrane.engine import simulate
-from towercrane.errors import InputError
-from towercrane.identify.data import estimate_noise, read_record
-from towercrane.identify.fit import _Problem, fit, sampled, simulate_record
-from towercrane.identify.record import synthetic_record
-from towercrane.identify.spec import load_spec
-from towercrane.output import csv_text
-from towercrane.scenario import apply_overrides, build, load
+from jibsway.analysis.metrics import table2_row
+from jibsway.cli import main
+from jibsway.engine import simulate
+from jibsway.errors import InputError
+from jibsway.identify.data import estimate_noise, read_record
+from jibsway.identify.fit import _Problem, fit, sampled, simulate_record
+from jibsway.identify.record import synthetic_record
+from jibsway.identify.spec import load_spec
+from jibsway.output import csv_text
+from jibsway.scenario import apply_overrides, build, load
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -417,8 +417,8 @@ def test_shipped_example_spec_loads(tmp_path):
 
 
 def test_the_calibration_spec_targets_are_the_papers_numbers():
-    from towercrane.identify.calibration import spec_path
-    from towercrane.reproduce.claims import (
+    from jibsway.identify.calibration import spec_path
+    from jibsway.reproduce.claims import (
         PAPER_TH1_REDUCTION,
         PAPER_TH2_REDUCTION,
         PAPER_TR_MAX,
@@ -441,7 +441,7 @@ def test_the_calibration_spec_targets_are_the_papers_numbers():
 
 @pytest.mark.slow
 def test_the_shipped_calibration_equals_a_fresh_fit():
-    from towercrane.identify.calibration import fit_paper_baselines, shipped
+    from jibsway.identify.calibration import fit_paper_baselines, shipped
 
     cal = shipped()
     result = fit_paper_baselines(workers=2)
@@ -458,9 +458,9 @@ FRICTION_KEYS = tuple(f"friction.{a}.{c}" for c in ("f1", "f2") for a in ("alpha
 
 @pytest.mark.slow
 def test_the_calibrated_section_of_the_report_is_computed_from_runs():
-    from towercrane.identify.calibration import shipped
-    from towercrane.reproduce import evaluate_claims, report_md, run_all, scenario_dir
-    from towercrane.reproduce.runs import CALIBRATION_PLANTS
+    from jibsway.identify.calibration import shipped
+    from jibsway.reproduce import evaluate_claims, report_md, run_all, scenario_dir
+    from jibsway.reproduce.runs import CALIBRATION_PLANTS
 
     rep = run_all(duration=3.0)
     c = rep.calibrated

@@ -1,6 +1,6 @@
 """The package's equations of motion against an independent formulation written here.
 
-Nothing below uses sympy, ``towercrane.model.derive`` or the generated code except through
+Nothing below uses sympy, ``jibsway.model.derive`` or the generated code except through
 the compiled kernels under test.  Two references are built from the world-frame positions
 of the paper's notes, q = [alpha, x, l, theta1, theta2]:
 
@@ -26,7 +26,7 @@ from collections.abc import Callable
 import numpy as np
 import pytest
 
-from towercrane.model import kernels
+from jibsway.model import kernels
 
 N = 5
 N_STATES = 50

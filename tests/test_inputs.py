@@ -7,11 +7,11 @@ import math
 import numpy as np
 import pytest
 
-from towercrane.errors import InputError
-from towercrane.model.disturbance import Disturbance, DisturbancePart
-from towercrane.model.linearize import holding_input, linearize, lqr
-from towercrane.model.params import PlantParams
-from towercrane.model.reference import AxisReference, Move, Reference
+from jibsway.errors import InputError
+from jibsway.model.disturbance import Disturbance, DisturbancePart
+from jibsway.model.linearize import holding_input, linearize, lqr
+from jibsway.model.params import PlantParams
+from jibsway.model.reference import AxisReference, Move, Reference
 
 
 def single(start: float, target: float, t_d: float, t_start: float = 0.0) -> Reference:

@@ -13,19 +13,19 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from towercrane.analysis.linear import linearize_scenario
-from towercrane.cli import main
-from towercrane.engine import simulate
-from towercrane.errors import InputError
-from towercrane.scenario import build, load
+from jibsway.analysis.linear import linearize_scenario
+from jibsway.cli import main
+from jibsway.engine import simulate
+from jibsway.errors import InputError
+from jibsway.scenario import build, load
 
 control = pytest.importorskip("control")
 
 from interop_cases import FORCE_WIND, SATURATION, SCENARIO, TURBULENT_WIND, write_replay  # noqa: E402
 
-from towercrane.interop.control import initial_state, plant_iosystem  # noqa: E402
+from jibsway.interop.control import initial_state, plant_iosystem  # noqa: E402
 
-PAPER = Path(__file__).resolve().parents[1] / "src" / "towercrane" / "scenarios" / "paper"
+PAPER = Path(__file__).resolve().parents[1] / "src" / "jibsway" / "scenarios" / "paper"
 
 
 def response(sys, table: np.ndarray, x0: np.ndarray, t_end: float, **kw) -> np.ndarray:

@@ -1,6 +1,6 @@
-"""``towercrane export-fmu``: the FMU through fmpy against ``towercrane simulate`` of a
+"""``jibsway export-fmu``: the FMU through fmpy against ``jibsway simulate`` of a
 replay of the same commands, fmpy's validation, the generated plant against the package's,
-the FMU without towercrane or numba, its refusals, and bad input."""
+the FMU without jibsway or numba, its refusals, and bad input."""
 
 from __future__ import annotations
 
@@ -12,10 +12,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from towercrane.cli import main
-from towercrane.engine import simulate
-from towercrane.model.devices import STATE_NAMES
-from towercrane.scenario import load
+from jibsway.cli import main
+from jibsway.engine import simulate
+from jibsway.model.devices import STATE_NAMES
+from jibsway.scenario import load
 
 pytest.importorskip("pythonfmu")
 fmpy = pytest.importorskip("fmpy")
@@ -29,7 +29,7 @@ from interop_cases import (  # noqa: E402
     write_replay,
 )
 
-from towercrane.interop.plant import ARRAY_NAMES, PlantArrays, plant_derivative, workspace  # noqa: E402
+from jibsway.interop.plant import ARRAY_NAMES, PlantArrays, plant_derivative, workspace  # noqa: E402
 
 PULSE = """
 [[disturbance.parts]]
@@ -107,16 +107,16 @@ def test_fmu_parameters_reach_the_plant(tmp_path):
 
 def fmu_script_of(fmu: Path) -> str:
     with zipfile.ZipFile(fmu) as z:
-        return z.read("resources/TowerCrane.py").decode()
+        return z.read("resources/JibswayCrane.py").decode()
 
 
 def test_the_fmus_plant_is_the_packages(tmp_path):
     scen, fmu = export(tmp_path, FORCE_WIND + PULSE, 2.0)
     text = fmu_script_of(fmu)
-    assert "import towercrane" not in text and "from towercrane" not in text
+    assert "import jibsway" not in text and "from jibsway" not in text
     assert "numba" not in text
     ns: dict = {}
-    exec(compile(text, "TowerCrane.py", "exec"), ns)
+    exec(compile(text, "JibswayCrane.py", "exec"), ns)
     assert ns["ARRAYS"] == ARRAY_NAMES[1:-1]
     sc = load(scen)
     args = PlantArrays.from_system(sc.system, 2.0, saturation=True).arguments()
@@ -133,11 +133,11 @@ def test_the_fmus_plant_is_the_packages(tmp_path):
         np.testing.assert_allclose(a, b, rtol=1e-13, atol=1e-13)
 
 
-def test_the_fmu_runs_without_towercrane_or_numba(tmp_path):
+def test_the_fmu_runs_without_jibsway_or_numba(tmp_path):
     _, fmu = export(tmp_path, FORCE_WIND, 0.5)
     code = f"""
 import sys
-sys.modules["towercrane"] = None  # any import of them fails
+sys.modules["jibsway"] = None  # any import of them fails
 sys.modules["numba"] = None
 import fmpy
 res = fmpy.simulate_fmu({str(fmu)!r}, output=["l"])  # the default experiment: 0.5 s
@@ -211,7 +211,7 @@ def test_unrepresentable_and_bad_scenarios_are_refused_in_one_line(tmp_path, cap
     assert main(args) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and message in err, err
-    assert not fmu.exists() and not list(tmp_path.glob(".towercrane-fmu-*"))
+    assert not fmu.exists() and not list(tmp_path.glob(".jibsway-fmu-*"))
 
 
 def test_bad_out_paths_and_dropped_parts(tmp_path, capsys):
@@ -228,7 +228,7 @@ def test_bad_out_paths_and_dropped_parts(tmp_path, capsys):
     sets = ["--set", "events.swing=stop", "--set", "method=dop853"]
     assert main(["export-fmu", str(scen), "--out", str(out), *sets]) == 0
     cap = capsys.readouterr()
-    assert cap.err.count("towercrane: warning:") == 2
+    assert cap.err.count("jibsway: warning:") == 2
     assert "[limits]/[events] are not in the FMU" in cap.err and "steps with RK4" in cap.err
     assert "controller ignored" in cap.out and out.is_file()
     with zipfile.ZipFile(out) as z:

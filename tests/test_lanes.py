@@ -10,7 +10,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from towercrane.model import vmath
+from jibsway.model import vmath
 
 # ---------------------------------------------------------------------------------------
 # vmath: at most 2 ulp against the C library over the documented ranges
@@ -131,12 +131,12 @@ def test_tanh_exp_hypothesis(x: float) -> None:
 
 from pathlib import Path  # noqa: E402
 
-from towercrane.engine import lanes  # noqa: E402
-from towercrane.engine.contract import make_model  # noqa: E402
-from towercrane.engine.simulate import simulate  # noqa: E402
-from towercrane.model._terms_codegen import TARGET, source  # noqa: E402
-from towercrane.scenario import load  # noqa: E402
-from towercrane.sweep import batch  # noqa: E402
+from jibsway.engine import lanes  # noqa: E402
+from jibsway.engine.contract import make_model  # noqa: E402
+from jibsway.engine.simulate import simulate  # noqa: E402
+from jibsway.model._terms_codegen import TARGET, source  # noqa: E402
+from jibsway.scenario import load  # noqa: E402
+from jibsway.sweep import batch  # noqa: E402
 
 FIG2 = Path(__file__).resolve().parents[1] / "scenarios" / "paper" / "fig2.toml"
 REL = 1e-9  # every metric, lane path against the single-run path
@@ -285,8 +285,8 @@ def test_lane_terms_are_generated_from_the_model() -> None:
 def check_exact_failing_lanes_stop_as_the_scalar_kernel() -> None:
     """The failing runs, with the C library in the lanes: the same status, stop time,
     failure record and limits as the single-run path, to the bit."""
-    from towercrane.engine.events import collect
-    from towercrane.engine.status import STATUS_OF_CODE, status_message
+    from jibsway.engine.events import collect
+    from jibsway.engine.status import STATUS_OF_CODE, status_message
 
     for kind in ("rasmc", "pd"):
         fails = _failing(kind)
@@ -323,7 +323,7 @@ def test_lanes_built_with_the_c_library_are_the_scalar_kernel_to_the_bit() -> No
     import sys
 
     script = Path(__file__).with_name("lanes_exact.py")
-    env = {**os.environ, "TOWERCRANE_LANES_EXACT": "1"}
+    env = {**os.environ, "JIBSWAY_LANES_EXACT": "1"}
     done = subprocess.run(
         [sys.executable, str(script)], env=env, capture_output=True, text=True, timeout=900
     )

@@ -1,4 +1,4 @@
-"""`towercrane league`: shared draws, the composite ranking, the files, resume, bad input."""
+"""`jibsway league`: shared draws, the composite ranking, the files, resume, bad input."""
 
 from __future__ import annotations
 
@@ -13,10 +13,10 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from towercrane.analysis.metrics import METRIC_NAMES
-from towercrane.cli import main
-from towercrane.league import figures
-from towercrane.league.compute import (
+from jibsway.analysis.metrics import METRIC_NAMES
+from jibsway.cli import main
+from jibsway.league import figures
+from jibsway.league.compute import (
     LEAGUE_COLUMNS,
     PAIR_COLUMNS,
     UnpairedError,
@@ -24,10 +24,10 @@ from towercrane.league.compute import (
     compute_league,
     rank,
 )
-from towercrane.league.spec import load_league
-from towercrane.scenario import build
-from towercrane.sweep import cli as sweep_cli
-from towercrane.sweep.runner import columns
+from jibsway.league.spec import load_league
+from jibsway.scenario import build
+from jibsway.sweep import cli as sweep_cli
+from jibsway.sweep.runner import columns
 
 ROOT = Path(__file__).resolve().parents[1]
 SCEN = ROOT / "scenarios"
@@ -84,7 +84,7 @@ def test_league_end_to_end_on_shared_draws(tmp_path):
         assert (out / name).is_file(), name
     assert (out / "figures" / "league.png").stat().st_size > 10_000
     assert (out / "figures" / "pairs.png").stat().st_size > 10_000
-    assert (out / "towercrane-complete.json").is_file()
+    assert (out / "jibsway-complete.json").is_file()
 
     runs = pd.read_parquet(out / "runs.parquet")
     names = ["pd", "lqr", "pd-sampled"]
@@ -127,7 +127,7 @@ def test_league_end_to_end_on_shared_draws(tmp_path):
     md = (out / "league.md").read_text()
     assert "## Ranking" in md and "composite cost" in md and "Wilcoxon" in md
     record = json.loads((out / "league.json").read_text())
-    assert record["towercrane_version"]
+    assert record["jibsway_version"]
     assert record["controllers"][2]["set"] == {"mode": "sampled", "control_dt": 0.01}
     assert record["bootstrap"] == {"resamples": 200, "level": 0.95, "seed": 3}
     assert (out / "spec.toml").read_bytes() == spec.read_bytes()
@@ -165,7 +165,7 @@ def test_an_interrupted_league_resumes_to_the_same_league(
     assert "league interrupted" in capsys.readouterr().err
     done = pd.read_parquet(cut / "runs.parquet")
     assert 0 < len(done) < 12
-    assert not (cut / "league.csv").exists() and not (cut / "towercrane-complete.json").exists()
+    assert not (cut / "league.csv").exists() and not (cut / "jibsway-complete.json").exists()
     assert main(["league", str(spec), "--out", str(cut), "-q"]) == 0
     for name in ("league.csv", "pairs.csv", "league.md"):
         assert (cut / name).read_bytes() == (ref / name).read_bytes(), name
@@ -208,7 +208,7 @@ def test_a_recomputed_league_never_shows_stale_statistics(tmp_path, monkeypatch,
 
     monkeypatch.setattr(sweep_cli, "ProgressLine", lambda: interrupt)
     assert main(["league", str(spec), "--out", str(out)]) == 130
-    assert not (out / "league.csv").exists() and not (out / "towercrane-complete.json").exists()
+    assert not (out / "league.csv").exists() and not (out / "jibsway-complete.json").exists()
     assert (out / "runs.parquet").read_bytes() == runs
     assert main(["league", str(spec), "--out", str(out), "-q"]) == 0
     assert json.loads((out / "league.json").read_text())["cost"]["cap"] == 3.0

@@ -1,4 +1,4 @@
-"""Linearization of a scenario and ``towercrane linearize``: the gain against
+"""Linearization of a scenario and ``jibsway linearize``: the gain against
 python-control's own LQR, the paper's printed gains through the command line, the
 eigenvalues against numpy, bad input, and the StateSpace object."""
 
@@ -11,13 +11,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from towercrane import cli
-from towercrane.analysis.linear import linearize_scenario
-from towercrane.errors import InputError
-from towercrane.output import LOCK_FILE
-from towercrane.scenario import build, load
+from jibsway import cli
+from jibsway.analysis.linear import linearize_scenario
+from jibsway.errors import InputError
+from jibsway.output import LOCK_FILE
+from jibsway.scenario import build, load
 
-PAPER = Path(__file__).resolve().parents[1] / "src" / "towercrane" / "scenarios" / "paper"
+PAPER = Path(__file__).resolve().parents[1] / "src" / "jibsway" / "scenarios" / "paper"
 PAPER_Q = "1000,1,1000,1,500,1,5,1,5,1"
 # the paper's (50), as printed: k11..k32 (state order e_a, de_a, e_x, de_x, e_l, de_l,
 # th1, dth1, th2, dth2)
@@ -39,8 +39,8 @@ PRINTED = {
 def linearize_cli(monkeypatch):
     # until cli.py lists the module in _COMMAND_MODULES, add it for the test
     modules = cli._COMMAND_MODULES
-    if "towercrane.analysis.linear_cli" not in modules:
-        monkeypatch.setattr(cli, "_COMMAND_MODULES", (*modules, "towercrane.analysis.linear_cli"))
+    if "jibsway.analysis.linear_cli" not in modules:
+        monkeypatch.setattr(cli, "_COMMAND_MODULES", (*modules, "jibsway.analysis.linear_cli"))
     return cli.main
 
 
@@ -129,7 +129,7 @@ def test_cli_writes_no_gain_without_weights(tmp_path, linearize_cli):
         "B.csv",
         "eigenvalues.csv",
         "linearization.json",
-        "towercrane-complete.json",
+        "jibsway-complete.json",
     ]
     rows, cols, B = read_matrix(out / "B.csv")
     assert rows[:3] == ["alpha", "x", "l"] and cols == ["T", "Fx", "Fl"]

@@ -10,10 +10,10 @@ from pathlib import Path
 
 import pytest
 
-from towercrane.cli import main
-from towercrane.engine.memory import LIMIT_ENV, run_bytes
-from towercrane.errors import InputError
-from towercrane.scenario import build
+from jibsway.cli import main
+from jibsway.engine.memory import LIMIT_ENV, run_bytes
+from jibsway.errors import InputError
+from jibsway.scenario import build
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -53,8 +53,8 @@ def test_a_run_that_would_not_fit_is_refused_in_one_line(tmp_path, capsys, monke
     assert "would need about" in err and f"200 MiB is allowed by {LIMIT_ENV}" in err, err
     assert not out.exists()
     # the engine's own check (arrays only) and the gym environment say the same
-    from towercrane.engine import simulate
-    from towercrane.envs.crane_env import TowerCraneEnv
+    from jibsway.engine import simulate
+    from jibsway.envs.crane_env import TowerCraneEnv
 
     sc = build({"duration": 3600.0})
     with pytest.raises(InputError, match="would need about"):
@@ -83,7 +83,7 @@ def test_the_documented_maximum_is_refused_on_this_machine_unless_it_fits():
 
 
 def test_the_limit_variable_reads_sizes():
-    from towercrane.engine.memory import _parse_size
+    from jibsway.engine.memory import _parse_size
 
     assert _parse_size("8G") == 8 * 2**30
     assert _parse_size("500M") == 500 * 2**20

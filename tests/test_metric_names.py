@@ -10,13 +10,13 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from towercrane.analysis.derived import DERIVED_METRICS, TIME_NAMES
-from towercrane.analysis.metrics import METRIC_NAMES, basic_metrics, table2_row
-from towercrane.analysis.metrics_kernel import N_METRICS, table2_metrics, to_row
-from towercrane.cli import main
-from towercrane.engine import simulate
-from towercrane.output import json_text
-from towercrane.scenario import build
+from jibsway.analysis.derived import DERIVED_METRICS, TIME_NAMES
+from jibsway.analysis.metrics import METRIC_NAMES, basic_metrics, table2_row
+from jibsway.analysis.metrics_kernel import N_METRICS, table2_metrics, to_row
+from jibsway.cli import main
+from jibsway.engine import simulate
+from jibsway.output import json_text
+from jibsway.scenario import build
 
 # PD on the paper's task, stopped at 2 s: the moves take t_d = 5 s, so no axis can settle
 UNSETTLED = {"duration": 2.0, "controller": {"kind": "pd"}}
@@ -81,8 +81,8 @@ def test_a_time_never_reached_is_nan_everywhere_in_numbers(unsettled):
 
 
 def test_the_report_says_never_where_the_numbers_say_nan(unsettled):
-    from towercrane.reproduce import Reproduction, Run, table2_csv, table2_md
-    from towercrane.reproduce.text import NEVER, fmt_time, max_tr
+    from jibsway.reproduce import Reproduction, Run, table2_csv, table2_md
+    from jibsway.reproduce.text import NEVER, fmt_time, max_tr
 
     sc, result = unsettled
     done_sc, done = _run(SETTLING)
@@ -112,6 +112,6 @@ def test_a_sweep_row_that_never_settles_is_nan_in_parquet(tmp_path):
     table = pd.read_parquet(out / "runs.parquet")
     assert set(METRIC_NAMES) <= set(table.columns)
     assert table["t_r_alpha"].isna().all() and not np.isinf(table["t_r_alpha"]).any()
-    from towercrane.sweep.report import derived
+    from jibsway.sweep.report import derived
 
     assert derived(table)["reaching_time_s"].isna().all()

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from towercrane.analysis.metrics import (
+from jibsway.analysis.metrics import (
     effort,
     input_settling_times,
     overshoot,
@@ -17,7 +17,7 @@ from towercrane.analysis.metrics import (
     settling_time,
     total_variation,
 )
-from towercrane.model.reference import AxisReference, Move, Reference
+from jibsway.model.reference import AxisReference, Move, Reference
 
 t = np.linspace(0.0, 10.0, 10001)
 
@@ -86,7 +86,7 @@ def test_rms_effort_and_total_variation():
 
 
 def test_final_errors_and_largest_swing():
-    from towercrane.analysis.metrics import final_errors, max_swing_deg
+    from jibsway.analysis.metrics import final_errors, max_swing_deg
 
     x = np.zeros((t.size, 10))
     x[:, 0] = np.radians(45.0) - 0.001 * np.exp(-t)
@@ -123,7 +123,7 @@ def _settled_case() -> tuple[Reference, np.ndarray]:
 
 
 def test_settled_means_steady_over_the_last_second_not_at_the_target():
-    from towercrane.analysis.metrics import settled
+    from jibsway.analysis.metrics import settled
 
     ref, x = _settled_case()
     np.testing.assert_array_equal(settled(t, x, ref), [True, False, True])
@@ -157,7 +157,7 @@ def test_settled_means_steady_over_the_last_second_not_at_the_target():
 
 
 def test_settled_flags_are_the_same_in_the_compiled_metrics():
-    from towercrane.analysis.metrics_kernel import N_METRICS, table2_metrics, to_row
+    from jibsway.analysis.metrics_kernel import N_METRICS, table2_metrics, to_row
 
     ref, x = _settled_case()
     u = np.zeros((t.size, 3))
@@ -166,7 +166,7 @@ def test_settled_flags_are_the_same_in_the_compiled_metrics():
     table2_metrics(dt, t.size, x, u, ref.targets(), ref.starts(), ref.end_time, row)
     got = to_row(row)
     assert [got["settled_alpha"], got["settled_x"], got["settled_l"]] == [1.0, 0.0, 1.0]
-    from towercrane.analysis.metrics import settled
+    from jibsway.analysis.metrics import settled
 
     for n in (1000, 1001, 2000):  # 0.999 s is shorter than HOLD; 1 s and 2 s are not
         row[:] = 0.0

@@ -7,8 +7,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from towercrane.model import kernels
-from towercrane.model.params import PlantParams
+from jibsway.model import kernels
+from jibsway.model.params import PlantParams
 
 rng = np.random.default_rng(20261213)
 
@@ -202,6 +202,6 @@ def test_plant_params_validated_and_frozen():
 
 @pytest.mark.slow
 def test_generated_module_is_what_the_derivation_produces():
-    from towercrane.model import derive
+    from jibsway.model import derive
 
     assert derive.GENERATED_PATH.read_text() == derive.generate()

@@ -15,16 +15,16 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from towercrane.analysis.metrics import table2_row
-from towercrane.cli import main
-from towercrane.controllers import MPC, HostRun
-from towercrane.engine import SimulationOptions, Status, simulate
-from towercrane.engine.system import paper_reference
-from towercrane.errors import InputError
-from towercrane.model.linearize import linearize
-from towercrane.model.params import PlantParams
-from towercrane.model.reference import AxisReference, Reference
-from towercrane.scenario import build
+from jibsway.analysis.metrics import table2_row
+from jibsway.cli import main
+from jibsway.controllers import MPC, HostRun
+from jibsway.engine import SimulationOptions, Status, simulate
+from jibsway.engine.system import paper_reference
+from jibsway.errors import InputError
+from jibsway.model.linearize import linearize
+from jibsway.model.params import PlantParams
+from jibsway.model.reference import AxisReference, Reference
+from jibsway.scenario import build
 
 pytest.importorskip("clarabel")
 scipy_linalg = pytest.importorskip("scipy.linalg")
@@ -206,8 +206,8 @@ def test_constrained_first_move_equals_an_independent_solve_and_respects_its_bou
 
 @pytest.mark.slow
 def test_mpc_completes_the_papers_figures_within_its_bounds():
-    from towercrane.reproduce import scenario_dir
-    from towercrane.scenario import load
+    from jibsway.reproduce import scenario_dir
+    from jibsway.scenario import load
 
     for fig in ("fig2", "fig6", "fig7"):
         sc = load(scenario_dir() / f"{fig}.toml", ['controller.kind="mpc"'])

@@ -1,4 +1,4 @@
-"""The paper's four controllers on the paper's task, and `towercrane reproduce` end to end."""
+"""The paper's four controllers on the paper's task, and `jibsway reproduce` end to end."""
 
 from __future__ import annotations
 
@@ -9,13 +9,13 @@ import math
 import numpy as np
 import pytest
 
-from towercrane.analysis.metrics import table2_row
-from towercrane.cli import main
-from towercrane.controllers import ASRC, LQR, RASMC, SMC
-from towercrane.engine import CraneSystem, SimulationOptions, simulate
-from towercrane.errors import InputError
-from towercrane.model.kernels import matrix_scratch
-from towercrane.scenario import build
+from jibsway.analysis.metrics import table2_row
+from jibsway.cli import main
+from jibsway.controllers import ASRC, LQR, RASMC, SMC
+from jibsway.engine import CraneSystem, SimulationOptions, simulate
+from jibsway.errors import InputError
+from jibsway.model.kernels import matrix_scratch
+from jibsway.scenario import build
 
 
 def run(ctrl, **kw):
@@ -169,8 +169,8 @@ def test_kernels_stay_inside_their_arrays(ctrl):
     exactly-sized arrays, so a read past the end of cp or io raises instead of reading junk."""
     import numba
 
-    from towercrane.controllers import dispatch
-    from towercrane.controllers.base import IO_REF, IO_Y, IO_Z
+    from jibsway.controllers import dispatch
+    from jibsway.controllers.base import IO_REF, IO_Y, IO_Z
 
     kernel = {3: "rasmc_eval", 4: "smc_eval", 5: "lqr_eval", 6: "asrc_eval"}[ctrl.kind_id]
     if isinstance(ctrl, RASMC) and ctrl.variant == "consistent":

@@ -7,14 +7,14 @@ import math
 import numpy as np
 import pytest
 
-from towercrane.controllers import NoController, PDController
-from towercrane.engine import CraneSystem, SimulationOptions, simulate
-from towercrane.model import kernels
-from towercrane.model.disturbance import Disturbance, DisturbancePart
-from towercrane.model.friction import Friction
-from towercrane.model.params import PlantParams
-from towercrane.model.reference import AxisReference, Reference
-from towercrane.model.state import CraneState
+from jibsway.controllers import NoController, PDController
+from jibsway.engine import CraneSystem, SimulationOptions, simulate
+from jibsway.model import kernels
+from jibsway.model.disturbance import Disturbance, DisturbancePart
+from jibsway.model.friction import Friction
+from jibsway.model.params import PlantParams
+from jibsway.model.reference import AxisReference, Reference
+from jibsway.model.state import CraneState
 
 NO_FRICTION = Friction(enabled=False)
 
@@ -162,7 +162,7 @@ def test_dop853_and_rk4_agree_on_the_paper_task():
 
 def test_steady_wind_tilts_the_payload_by_atan_F_over_m_g():
     """A constant horizontal force F on a pendulum: it swings about tan(theta) = F / (m g)."""
-    from towercrane.model.wind import Wind
+    from jibsway.model.wind import Wind
 
     big = 1e9
     plant = PlantParams(Mt=big, J0=big)

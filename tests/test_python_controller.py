@@ -1,5 +1,5 @@
 """Your own controller: ``kind = "python"`` (a Python object on the host path), the API's
-``towercrane.simulate(scenario, controller=obj)``, and ``kind = "numba"`` (an ``@njit``
+``jibsway.simulate(scenario, controller=obj)``, and ``kind = "numba"`` (an ``@njit``
 function compiled into the loop).
 
 The references are independent of the code under test: a constant command must give the
@@ -19,10 +19,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from towercrane.cli import main
-from towercrane.engine import Status, simulate
-from towercrane.errors import InputError
-from towercrane.scenario import build, load
+from jibsway.cli import main
+from jibsway.engine import Status, simulate
+from jibsway.errors import InputError
+from jibsway.scenario import build, load
 
 CONST = (3.5, 5.0, -9.0)  # above the static friction of the slew and trolley
 
@@ -214,7 +214,7 @@ def test_a_controller_that_cannot_work_is_refused_before_the_run(
     assert main(["simulate", str(src), "--out", str(out), "-q", "--no-view"]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "Traceback" not in err, err
-    assert err.startswith(f"towercrane: error: {src}: {key}: "), err
+    assert err.startswith(f"jibsway: error: {src}: {key}: "), err
     assert text in err, err
     assert not out.exists()
 
@@ -284,69 +284,66 @@ def test_python_controllers_refuse_dop853_and_api_objects_without_step(tmp_path)
     src = python_scenario(tmp_path)
     with pytest.raises(InputError, match="dop853"):
         load(src, ["method=dop853"])
-    from towercrane.controllers.python import PythonController
+    from jibsway.controllers.python import PythonController
 
     with pytest.raises(InputError, match="has no step"):
         PythonController.wrap(object())
 
 
 # ----------------------------------------------------------------------------------------
-# the API: towercrane.load, towercrane.simulate
+# the API: jibsway.load, jibsway.simulate
 
 
-def test_towercrane_load_takes_shipped_names_and_overrides_either_way():
-    import towercrane
-    from towercrane.scenario.shipped import root
+def test_jibsway_load_takes_shipped_names_and_overrides_either_way():
+    import jibsway
+    from jibsway.scenario.shipped import root
 
     SHIPPED = root()
 
-    by_name = towercrane.load("paper/fig2", overrides={"plant.m": 0.8, "initial.alpha": 20.0})
+    by_name = jibsway.load("paper/fig2", overrides={"plant.m": 0.8, "initial.alpha": 20.0})
     by_set = load(SHIPPED / "paper" / "fig2.toml", ["plant.m=0.8", "initial.alpha=20.0"])
     assert by_name.resolved == by_set.resolved and by_name.source == by_set.source
     assert by_name.system.plant.m == 0.8
     assert by_name.system.initial.alpha == pytest.approx(math.radians(20.0))
     with pytest.raises(InputError, match="nor a shipped scenario"):
-        towercrane.load("paper/fig99")
+        jibsway.load("paper/fig99")
     with pytest.raises(InputError, match="nor a shipped scenario"):
-        towercrane.load("../paper/fig2")
+        jibsway.load("../paper/fig2")
 
 
 def test_simulate_with_an_object_equals_the_scenario_that_names_it(tmp_path):
-    import towercrane
+    import jibsway
 
-    sc = towercrane.load(python_scenario(tmp_path, DEVICES, duration=1.0))
-    own = towercrane.simulate(sc)
+    sc = jibsway.load(python_scenario(tmp_path, DEVICES, duration=1.0))
+    own = jibsway.simulate(sc)
     namespace: dict[str, object] = {}
     exec(HOLD, namespace)  # the same class, not the loaded module's
     obj = namespace["Hold"](*CONST)  # type: ignore[operator]
-    given = towercrane.simulate(sc, controller=obj)
-    assert (
-        isinstance(given, towercrane.SimulationResult)
-        and given.status is towercrane.Status.COMPLETED
-    )
+    given = jibsway.simulate(sc, controller=obj)
+    assert isinstance(given, jibsway.SimulationResult) and given.status is jibsway.Status.COMPLETED
     assert_same_run(own, given)
     assert len(obj.calls) == 101  # every 10 ms over 1 s, both ends
     # a built-in controller object replaces the scenario's too
-    from towercrane.controllers import LQR
+    from jibsway.controllers import LQR
 
-    lqr = towercrane.simulate(sc, controller=LQR())
+    lqr = jibsway.simulate(sc, controller=LQR())
     assert lqr.ok and not np.array_equal(lqr.x, own.x)
     with pytest.raises(InputError, match="has no step"):
-        towercrane.simulate(sc, controller=object())
+        jibsway.simulate(sc, controller=object())
 
 
-def test_import_towercrane_stays_light_and_exports_the_api():
+def test_import_jibsway_stays_light_and_exports_the_api():
     import subprocess
 
     code = (
-        "import sys, towercrane\n"
-        "heavy = [m for m in ('numba', 'numpy', 'scipy', 'pandas', 'towercrane.engine') "
+        "import sys, jibsway\n"
+        "heavy = [m for m in ('numba', 'numpy', 'scipy', 'pandas', 'jibsway.engine') "
         "if m in sys.modules]\n"
         "assert not heavy, heavy\n"
-        "assert callable(towercrane.load) and callable(towercrane.simulate)\n"
-        "assert towercrane.Status.COMPLETED.value == 'completed'\n"
+        "assert callable(jibsway.load) and callable(jibsway.simulate)\n"
+        "assert jibsway.Status.COMPLETED.value == 'completed'\n"
         "api = {'load', 'simulate', 'SimulationResult', 'Status', 'Scenario'}\n"
-        "assert api <= set(dir(towercrane)) and api <= set(towercrane.__all__)\n"
+        "assert api <= set(dir(jibsway)) and api <= set(jibsway.__all__)\n"
     )
     env = {k: v for k, v in __import__("os").environ.items() if k != "I14_PIN_HASH"}
     subprocess.run([sys.executable, "-c", code], check=True, env=env)
@@ -380,7 +377,7 @@ def test_a_python_controller_runs_in_a_sweep_as_it_runs_alone(tmp_path):
     assert len(table) == 4 and set(table["status"]) == {"completed"}
     mine = table[table["controller"] == "mine"]
     assert mine["plant.m"].nunique() == 2
-    from towercrane.analysis.metrics import table2_row
+    from jibsway.analysis.metrics import table2_row
 
     for _, row in mine.iterrows():
         sc = load(
@@ -429,7 +426,7 @@ def test_a_python_controller_sweep_on_a_dask_cluster_equals_the_local_one(tmp_pa
 
 def test_a_python_controller_is_the_gym_environments_base_controller(tmp_path):
     pytest.importorskip("gymnasium")
-    from towercrane.envs.crane_env import TowerCraneEnv
+    from jibsway.envs.crane_env import TowerCraneEnv
 
     extra = (
         'mode = "sampled"\ncontrol_dt = 0.01\n[actuator]\nT_max = 5.0\nFx_max = 10.0\nFl_max = 20.0'
@@ -509,23 +506,23 @@ def numba_scenario(tmp: Path, extra: str = "", duration: float = 2.0) -> Path:
 
 
 def test_the_numba_path_equals_the_python_path_bit_for_bit(tmp_path):
-    import towercrane
+    import jibsway
 
-    sc = towercrane.load(numba_scenario(tmp_path, DEVICES))
-    compiled = towercrane.simulate(sc)
+    sc = jibsway.load(numba_scenario(tmp_path, DEVICES))
+    compiled = jibsway.simulate(sc)
     assert compiled.ok, compiled.message
     namespace: dict[str, object] = {}
     exec(LAW, namespace)
-    hosted = towercrane.simulate(sc, controller=namespace["PIPython"](GAINS, [0.5]))
+    hosted = jibsway.simulate(sc, controller=namespace["PIPython"](GAINS, [0.5]))
     assert_same_run(compiled, hosted)
     assert compiled.host == {} and hosted.host["samples"] == 201  # no Python per sample
     # the state integrates: without it the trolley ends elsewhere
-    no_state = towercrane.simulate(sc, controller=namespace["PIPython"]([*GAINS[:6], 0.0], [0.5]))
+    no_state = jibsway.simulate(sc, controller=namespace["PIPython"]([*GAINS[:6], 0.0], [0.5]))
     assert abs(no_state.x[-1, 1] - compiled.x[-1, 1]) > 1e-4
     # continuous mode is run sampled every control_dt, as kind python is
-    cont = towercrane.load(numba_scenario(tmp_path, "control_dt = 0.01"))
-    samp = towercrane.load(numba_scenario(tmp_path, 'control_dt = 0.01\nmode = "sampled"'))
-    assert_same_run(towercrane.simulate(cont), towercrane.simulate(samp))
+    cont = jibsway.load(numba_scenario(tmp_path, "control_dt = 0.01"))
+    samp = jibsway.load(numba_scenario(tmp_path, 'control_dt = 0.01\nmode = "sampled"'))
+    assert_same_run(jibsway.simulate(cont), jibsway.simulate(samp))
 
 
 @pytest.mark.parametrize(
@@ -554,7 +551,7 @@ def test_a_numba_function_that_cannot_work_is_refused_before_the_run(
     out = tmp_path / "run"
     assert main(["simulate", str(src), "--out", str(out), "-q", "--no-view"]) == 2
     err = capsys.readouterr().err
-    assert err.count("\n") == 1 and err.startswith(f"towercrane: error: {src}: controller.entry: ")
+    assert err.count("\n") == 1 and err.startswith(f"jibsway: error: {src}: controller.entry: ")
     assert text in err, err
     assert not out.exists()
 
@@ -563,7 +560,7 @@ def test_numba_controllers_refuse_dop853_and_the_gym_base(tmp_path):
     src = numba_scenario(tmp_path)
     with pytest.raises(InputError, match='does not run kind "numba"'):
         load(src, ["method=dop853"])
-    from towercrane.controllers.residual import ResidualController
+    from jibsway.controllers.residual import ResidualController
 
     with pytest.raises(InputError, match='kind "numba" cannot be a residual'):
         ResidualController(base=load(src).controller)
@@ -589,7 +586,7 @@ def test_a_numba_controller_runs_in_a_sweep_as_it_runs_alone(tmp_path):
     assert main(["sweep", str(spec), "--out", str(out), "-q", "--workers", "2"]) == 0
     table = pd.read_parquet(out / "runs.parquet")
     assert len(table) == 2 and set(table["status"]) == {"completed"}
-    from towercrane.analysis.metrics import table2_row
+    from jibsway.analysis.metrics import table2_row
 
     for _, row in table.iterrows():
         sc = load(
@@ -628,5 +625,5 @@ def test_the_readmes_example_runs_and_its_error_line_is_what_the_command_prints(
     # the error line: the same class without its step method
     write(tmp_path / "mycontrol.py", module.split("    def step")[0])
     assert main(["simulate", "crane.toml", "--out", "o", "-q"]) == 2
-    (line,) = re.findall(r"```text\n(towercrane: error: .*?)\n```", section)
+    (line,) = re.findall(r"```text\n(jibsway: error: .*?)\n```", section)
     assert capsys.readouterr().err.strip() == line

@@ -27,15 +27,15 @@ from test_controllers_independent import (
 )
 from test_independent_dynamics import complex_step, mass_matrix_a
 
-from towercrane.analysis.metrics import table2_row
-from towercrane.cli import main
-from towercrane.controllers import RASMC
-from towercrane.engine import simulate
-from towercrane.errors import InputError
-from towercrane.model import kernels
-from towercrane.model.params import PlantParams
-from towercrane.reproduce import scenario_dir
-from towercrane.scenario import build, load
+from jibsway.analysis.metrics import table2_row
+from jibsway.cli import main
+from jibsway.controllers import RASMC
+from jibsway.engine import simulate
+from jibsway.errors import InputError
+from jibsway.model import kernels
+from jibsway.model.params import PlantParams
+from jibsway.reproduce import scenario_dir
+from jibsway.scenario import build, load
 
 Array = np.ndarray
 SIGNALS = (
@@ -337,7 +337,7 @@ def test_consistent_variant_meets_the_fig2_targets():
 def test_closed_loop_poles_show_the_reaching_law_and_the_rope_on_its_surface():
     """Known by hand at rest at the target: sigma decays at mu_j + gamma_j (tanh'(0) = 1),
     and the rope, uncoupled from the swing at theta = 0, slides on S_l = 0 at k_3 lambda_3."""
-    from towercrane.reproduce.probes import closed_loop_poles
+    from jibsway.reproduce.probes import closed_loop_poles
 
     mu = (100.0, 150.0, 210.0, 1.0, 1.0)
     gamma = (20.0, 40.0, 60.0, 1.0, 1.0)

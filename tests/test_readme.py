@@ -6,7 +6,7 @@ import re
 import tomllib
 from pathlib import Path
 
-from towercrane.scenario import build
+from jibsway.scenario import build
 
 ROOT = Path(__file__).resolve().parents[1]
 README = (ROOT / "README.md").read_text()
@@ -22,10 +22,10 @@ def quick_start_commands() -> list[str]:
 def test_quick_start_has_exactly_two_commands_and_ci_runs_the_test_one():
     commands = quick_start_commands()
     assert len(commands) == 2
-    assert "towercrane reproduce --out" in commands[0]
+    assert "jibsway reproduce --out" in commands[0]
     assert "pytest" in commands[1]
     assert commands[1] in (ROOT / ".ci" / "run").read_text()
-    example = README.split("To run a single scenario instead, use\n`towercrane simulate ", 1)[1]
+    example = README.split("To run a single scenario instead, use\n`jibsway simulate ", 1)[1]
     assert (ROOT / example.split()[0]).is_file()
 
 
@@ -87,14 +87,14 @@ def test_documented_defaults_match_the_code():
 def test_the_readmes_error_lines_are_what_the_loader_prints():
     import pytest
 
-    from towercrane.errors import InputError
+    from jibsway.errors import InputError
 
     cases = {
         "plant.m": {"plant": {"m": -3}},
         "friction.x.epsilon": {"friction": {"x": {"epsilon": 0}}},
         "control_dt": {"control_dt": 0.0015},
     }
-    lines = re.findall(r"towercrane: error: (s\.toml: .*)", README)
+    lines = re.findall(r"jibsway: error: (s\.toml: .*)", README)
     assert len(lines) == len(cases)
     for line in lines:
         key = line.split(": ")[1]

@@ -20,9 +20,9 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from towercrane.cli import main
-from towercrane.errors import InputError
-from towercrane.output import (
+from jibsway.cli import main
+from jibsway.errors import InputError
+from jibsway.output import (
     COMPLETE_MARKER,
     LOCK_FILE,
     RUN_FILES,
@@ -45,7 +45,7 @@ def write(path: Path, text: str) -> Path:
 
 def one_error_line(err: str) -> str:
     lines = err.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith("towercrane: error:"), err
+    assert len(lines) == 1 and lines[0].startswith("jibsway: error:"), err
     assert "Traceback" not in err
     return lines[0]
 
@@ -57,7 +57,7 @@ def tree(root: Path) -> set[str]:
 
 def spawn(*args: str, env: dict[str, str] | None = None) -> subprocess.Popen[str]:
     return subprocess.Popen(
-        [sys.executable, "-m", "towercrane.cli", *args],
+        [sys.executable, "-m", "jibsway.cli", *args],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
@@ -173,17 +173,17 @@ def test_a_folder_of_another_command_is_refused(tmp_path, capsys):
     assert main(["sweep", str(spec), "--out", str(sw), "-q", "--no-view"]) == 0
     sim = ["simulate", str(tmp_path / "base.toml"), "-q", "--no-view"]
     assert main([*sim, "--out", str(sw)]) == 2
-    assert "holds the output of `towercrane sweep`" in one_error_line(capsys.readouterr().err)
+    assert "holds the output of `jibsway sweep`" in one_error_line(capsys.readouterr().err)
     assert main([*sim, "--out", str(run)]) == 0
     assert main(["sweep", str(spec), "--out", str(run), "-q"]) == 2
-    assert "holds the output of `towercrane simulate`" in one_error_line(capsys.readouterr().err)
+    assert "holds the output of `jibsway simulate`" in one_error_line(capsys.readouterr().err)
     lin = ["linearize", str(tmp_path / "base.toml"), "-q", "--out", str(run)]
     assert main(lin) == 2
     capsys.readouterr()
     # a folder inside another command's output, and a file that is part of it
     assert main([*sim, "--out", str(sw / "kept")]) == 0  # kept/ was not written (--no-view)
     assert main([*sim, "--out", str(sw / "figures")]) == 2
-    assert "part of the output of `towercrane sweep`" in capsys.readouterr().err
+    assert "part of the output of `jibsway sweep`" in capsys.readouterr().err
     assert main(["view", str(run), "--out", str(tmp_path / "v.html"), "-q"]) == 0
     write(run / "x", "")
     assert main(["view", str(run), "--out", str(run / "view.html"), "-q"]) == 0  # --no-view
@@ -195,11 +195,11 @@ def test_a_locked_folder_is_refused_in_one_line(tmp_path, capsys):
     with output_folder(out, "simulate"):
         args = ["simulate", QUICK, "--out", str(out), "-q", "--set", "duration=0.1"]
         proc = subprocess.run(
-            [sys.executable, "-m", "towercrane.cli", *args], capture_output=True, text=True
+            [sys.executable, "-m", "jibsway.cli", *args], capture_output=True, text=True
         )
     assert proc.returncode == 2
     line = one_error_line(proc.stderr)
-    assert "being written by another towercrane command (`towercrane simulate`" in line
+    assert "being written by another jibsway command (`jibsway simulate`" in line
 
 
 def test_a_refused_run_leaves_no_folder(tmp_path, capsys):
@@ -216,7 +216,7 @@ def test_a_refused_run_leaves_no_folder(tmp_path, capsys):
 def test_two_simulate_processes_never_mix_their_files(tmp_path):
     """Slowed writes: the second process is refused while the first holds the folder."""
     out = tmp_path / "run"
-    slow = {"TOWERCRANE_TEST_WRITE_DELAY": "0.4"}
+    slow = {"JIBSWAY_TEST_WRITE_DELAY": "0.4"}
     a = spawn("simulate", QUICK, "--out", str(out), "-q", "--set", "plant.m=1.0", env=slow)
     while not (out / LOCK_FILE).exists():
         time.sleep(0.01)
@@ -235,7 +235,7 @@ def test_two_simulate_processes_never_mix_their_files(tmp_path):
 
 
 def _kill_mid_write(args: list[str], out: Path, how: signal.Signals, delay: str) -> None:
-    proc = spawn(*args, env={"TOWERCRANE_TEST_WRITE_DELAY": delay})
+    proc = spawn(*args, env={"JIBSWAY_TEST_WRITE_DELAY": delay})
     stages = f".{out.name}{STAGE_TAG}*"
     deadline = time.monotonic() + 300
     while not any(p.is_dir() and any(p.iterdir()) for p in out.parent.glob(stages)):
@@ -248,7 +248,7 @@ def _kill_mid_write(args: list[str], out: Path, how: signal.Signals, delay: str)
     if how == signal.SIGKILL:
         assert proc.returncode == -signal.SIGKILL
     else:
-        assert proc.returncode == 143 and err.strip().splitlines()[-1] == "towercrane: terminated"
+        assert proc.returncode == 143 and err.strip().splitlines()[-1] == "jibsway: terminated"
 
 
 def _snapshot(out: Path) -> dict[str, bytes]:
@@ -495,13 +495,13 @@ def test_a_scheduler_that_dies_mid_sweep_is_one_line_and_keeps_the_parts(tmp_pat
 CACHE_SCRIPT = """
 import warnings, sys
 warnings.simplefilter("always")
-from towercrane._jit import kernel, cache_dir
+from jibsway._jit import kernel, cache_dir
 sys.path.insert(0, sys.argv[1])
 import tiny
 print(tiny.twice(21.0), cache_dir(), flush=True)
 """
 TINY = """
-from towercrane._jit import kernel
+from jibsway._jit import kernel
 
 @kernel
 def twice(x: float) -> float:
@@ -523,7 +523,7 @@ def _run_tiny(tmp: Path, cache: Path) -> subprocess.CompletedProcess[str]:
 def _one_cache_warning(proc: subprocess.CompletedProcess[str], cache: Path) -> None:
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout.split()[0] == "42.0"
-    warned = [ln for ln in proc.stderr.splitlines() if "TowerCraneWarning" in ln]
+    warned = [ln for ln in proc.stderr.splitlines() if "JibswayWarning" in ln]
     assert len(warned) == 1 and f"compile cache {cache}" in warned[0], proc.stderr
     assert "Traceback" not in proc.stderr
 
@@ -573,7 +573,7 @@ def test_a_full_or_read_only_cache_does_not_stop_a_run(tmp_path, options):
             (mnt / "filler").write_bytes(b"x" * 12000)  # nearly full: the data file cannot fit
         proc = _run_tiny(tmp_path, mnt / "c" if options != "ro" else mnt)
         assert proc.returncode == 0 and proc.stdout.split()[0] == "42.0", proc.stderr
-        warned = [ln for ln in proc.stderr.splitlines() if "TowerCraneWarning" in ln]
+        warned = [ln for ln in proc.stderr.splitlines() if "JibswayWarning" in ln]
         assert len(warned) == 1 and "compile cache" in warned[0], proc.stderr
         assert "Traceback" not in proc.stderr
     finally:
@@ -585,7 +585,7 @@ def test_a_failing_cache_write_or_read_is_a_warning(monkeypatch):
     import errno
     import warnings
 
-    from towercrane import _jit
+    from jibsway import _jit
 
     class Broken:
         cache_path = "/x"
@@ -613,7 +613,7 @@ def test_the_command_line_says_a_broken_cache_in_one_line(tmp_path):
     blocker.write_text("")
     args = ["simulate", QUICK, "--out", str(tmp_path / "o"), "-q", "--set", "duration=0.05"]
     proc = subprocess.run(
-        [sys.executable, "-m", "towercrane.cli", *args],
+        [sys.executable, "-m", "jibsway.cli", *args],
         capture_output=True,
         text=True,
         timeout=600,
@@ -621,7 +621,7 @@ def test_the_command_line_says_a_broken_cache_in_one_line(tmp_path):
     )
     assert proc.returncode == 0, proc.stderr
     lines = proc.stderr.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith("towercrane: warning: compile cache"), lines
+    assert len(lines) == 1 and lines[0].startswith("jibsway: warning: compile cache"), lines
     assert str(blocker) in lines[0]
 
 
@@ -654,7 +654,7 @@ def test_out_of_range_arguments_are_one_line(tmp_path, capsys, args):
 )
 @given(text=st.text(st.characters(blacklist_characters="\x00"), max_size=30))
 def test_memory_limit_variable_is_validated(text):
-    from towercrane.engine.memory import LIMIT_ENV, available
+    from jibsway.engine.memory import LIMIT_ENV, available
 
     os.environ[LIMIT_ENV] = text
     try:
@@ -671,7 +671,7 @@ def test_without_the_exchange_files_move_one_by_one(tmp_path, monkeypatch, how):
     temporary one: the same result as the exchange, by renames inside the folder."""
     import errno
 
-    from towercrane import output
+    from jibsway import output
 
     if how == "no-exchange":
 
@@ -690,4 +690,4 @@ def test_without_the_exchange_files_move_one_by_one(tmp_path, monkeypatch, how):
     assert (out / "mine.txt").read_text() == "kept" and not (out / "old.txt").exists()
     marker = json.loads((out / COMPLETE_MARKER).read_text())
     assert marker == {**marker, "command": "test", "files": ["a.txt", "sub/b.txt"]}
-    assert not list(tmp_path.glob(f".o{STAGE_TAG}*")) and not list(out.glob(".towercrane-*"))
+    assert not list(tmp_path.glob(f".o{STAGE_TAG}*")) and not list(out.glob(".jibsway-*"))

@@ -6,10 +6,10 @@ import math
 
 import pytest
 
-from towercrane.reproduce import CLAIMS, Reproduction, evaluate_claims, scenario_dir
-from towercrane.reproduce.claims import PAPER_GAINS
-from towercrane.reproduce.runs import CONTROLLERS, run_one
-from towercrane.reproduce.text import NEVER, max_tr
+from jibsway.reproduce import CLAIMS, Reproduction, evaluate_claims, scenario_dir
+from jibsway.reproduce.claims import PAPER_GAINS
+from jibsway.reproduce.runs import CONTROLLERS, run_one
+from jibsway.reproduce.text import NEVER, max_tr
 
 SHORT = "duration=2.0"  # the moves take 5 s: no axis reaches, every time is "never"
 

@@ -1,4 +1,4 @@
-"""The dotted-key parser of --set and the specs' key tables (towercrane.scenario.keys)."""
+"""The dotted-key parser of --set and the specs' key tables (jibsway.scenario.keys)."""
 
 from __future__ import annotations
 
@@ -9,10 +9,10 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from towercrane.cli import main
-from towercrane.errors import InputError
-from towercrane.scenario import apply_overrides, build, get_path, parse_key, parse_override
-from towercrane.scenario.keys import dotted
+from jibsway.cli import main
+from jibsway.errors import InputError
+from jibsway.scenario import apply_overrides, build, get_path, parse_key, parse_override
+from jibsway.scenario.keys import dotted
 
 
 @pytest.mark.parametrize(
@@ -88,19 +88,19 @@ def test_command_line_errors_name_the_key(tmp_path, capsys):
                  "--set", "plant..m=1"])  # fmt: skip
     err = capsys.readouterr().err
     assert code == 2 and err.count("\n") == 1
-    assert err.startswith("towercrane: error: --set: plant..m: a part of the key is empty")
+    assert err.startswith("jibsway: error: --set: plant..m: a part of the key is empty")
     spec = tmp_path / "spec.toml"
     spec.write_text('scenario = "s.toml"\ncontrollers = ["pd"]\n[set]\n"plant..m" = 1.0\n')
     assert main(["sweep", str(spec), "--out", str(tmp_path / "sw"), "-q"]) == 2
     err = capsys.readouterr().err
-    assert err.startswith(f"towercrane: error: {spec}: set.plant..m: a part of the key")
+    assert err.startswith(f"jibsway: error: {spec}: set.plant..m: a part of the key")
 
 
 def test_the_module_is_a_module_and_load_is_the_function():
-    import towercrane.scenario as scenario
+    import jibsway.scenario as scenario
 
-    loader = importlib.import_module("towercrane.scenario.loader")
+    loader = importlib.import_module("jibsway.scenario.loader")
     assert isinstance(loader, types.ModuleType) and loader.load is scenario.load
     assert callable(scenario.load) and not isinstance(scenario.load, types.ModuleType)
     with pytest.raises(ModuleNotFoundError):
-        importlib.import_module("towercrane.scenario.load")  # no module of that name
+        importlib.import_module("jibsway.scenario.load")  # no module of that name

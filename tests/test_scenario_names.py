@@ -1,5 +1,5 @@
-"""Shipped scenarios by name: ``towercrane simulate paper/fig2`` from any folder, and
-``towercrane scenarios``."""
+"""Shipped scenarios by name: ``jibsway simulate paper/fig2`` from any folder, and
+``jibsway scenarios``."""
 
 from __future__ import annotations
 
@@ -9,14 +9,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import towercrane
-from towercrane.cli import main
-from towercrane.errors import InputError
-from towercrane.scenario.shipped import locate, names
+import jibsway
+from jibsway.cli import main
+from jibsway.errors import InputError
+from jibsway.scenario.shipped import locate, names
 
 # the scenarios of the package that runs (the clone's src/ when installed in editable mode,
 # site-packages in CI)
-PACKAGE_SCENARIOS = Path(towercrane.__file__).resolve().parent / "scenarios"
+PACKAGE_SCENARIOS = Path(jibsway.__file__).resolve().parent / "scenarios"
 
 
 def test_the_names_are_every_shipped_toml_file():
@@ -52,7 +52,7 @@ def test_an_unknown_name_lists_the_names_in_one_line(tmp_path, monkeypatch, caps
     monkeypatch.chdir(tmp_path)
     assert main(["simulate", "paper/fig9", "--out", "run"]) == 2
     err = capsys.readouterr().err
-    assert err.count("\n") == 1 and err.startswith("towercrane: error: paper/fig9: ")
+    assert err.count("\n") == 1 and err.startswith("jibsway: error: paper/fig9: ")
     assert "paper/fig2" in err and "sweeps/payload_rope" in err
     assert not (tmp_path / "run").exists()
     with pytest.raises(InputError, match="shipped"):
@@ -61,8 +61,8 @@ def test_an_unknown_name_lists_the_names_in_one_line(tmp_path, monkeypatch, caps
 
 
 def test_specs_are_named_too(tmp_path, monkeypatch):
-    from towercrane.league.spec import load_league
-    from towercrane.sweep.spec import CommandLine, load_spec
+    from jibsway.league.spec import load_league
+    from jibsway.sweep.spec import CommandLine, load_spec
 
     monkeypatch.chdir(tmp_path)
     spec = load_spec("sweeps/payload_rope", command_line=CommandLine(samples=1))

@@ -8,13 +8,13 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from towercrane.cli import main
-from towercrane.engine import simulate
-from towercrane.errors import InputError
-from towercrane.model.reference import AxisReference, Move, Reference
-from towercrane.model.shaper import Shaper
-from towercrane.reproduce import scenario_dir
-from towercrane.scenario import build, load
+from jibsway.cli import main
+from jibsway.engine import simulate
+from jibsway.errors import InputError
+from jibsway.model.reference import AxisReference, Move, Reference
+from jibsway.model.shaper import Shaper
+from jibsway.reproduce import scenario_dir
+from jibsway.scenario import build, load
 
 G = 9.8
 
@@ -312,7 +312,7 @@ def test_shaper_refuses_what_it_cannot_design():
 
 
 def test_the_view_draws_the_shaped_reference():
-    from towercrane.view.data import ViewRun
+    from jibsway.view.data import ViewRun
 
     scen, result = fig2_pd('reference.shaper="zvd"', "duration=8.0")
     run = ViewRun.from_result("zvd", result, scen.resolved)

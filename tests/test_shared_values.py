@@ -15,8 +15,8 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from towercrane.model import kernels
-from towercrane.model.kernels import SHARED, matrix_scratch
+from jibsway.model import kernels
+from jibsway.model.kernels import SHARED, matrix_scratch
 
 finite = st.floats(-50.0, 50.0, allow_nan=False)
 
@@ -90,8 +90,8 @@ def test_mass_bias_and_friction_from_the_table_are_the_generated_ones(q, qd) -> 
 def test_a_short_matrix_scratch_is_refused_not_written_past() -> None:
     import pytest
 
-    from towercrane.controllers import RASMC
-    from towercrane.controllers.dispatch import controller_eval
+    from jibsway.controllers import RASMC
+    from jibsway.controllers.dispatch import controller_eval
 
     ctrl = RASMC()
     io = np.zeros(ctrl.io_length)

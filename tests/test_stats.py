@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from towercrane.analysis.stats import (
+from jibsway.analysis.stats import (
     bootstrap_ci,
     bootstrap_median_ci,
     bootstrap_stats,

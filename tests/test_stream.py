@@ -16,16 +16,16 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from towercrane import trajectory as tj
-from towercrane.analysis.metrics import basic_metrics
-from towercrane.analysis.streaming import RunningMetrics
-from towercrane.cli import main
-from towercrane.engine import simulate, stream
-from towercrane.engine.memory import LIMIT_ENV, check_run
-from towercrane.engine.stream import Collect, NoiseRows, Tee
-from towercrane.errors import InputError
-from towercrane.output import COMPLETE_MARKER
-from towercrane.scenario import build, load
+from jibsway import trajectory as tj
+from jibsway.analysis.metrics import basic_metrics
+from jibsway.analysis.streaming import RunningMetrics
+from jibsway.cli import main
+from jibsway.engine import simulate, stream
+from jibsway.engine.memory import LIMIT_ENV, check_run
+from jibsway.engine.stream import Collect, NoiseRows, Tee
+from jibsway.errors import InputError
+from jibsway.output import COMPLETE_MARKER
+from jibsway.scenario import build, load
 
 ROOT = Path(__file__).resolve().parents[1]
 DEVICES = ROOT / "examples" / "sampled_with_devices.toml"  # sampled, limits, delay, noise
@@ -225,7 +225,7 @@ def _head(r, m):
 
 
 def simulate_last(full):
-    from towercrane.engine.simulate import _last_only
+    from jibsway.engine.simulate import _last_only
 
     return _last_only(full)
 
@@ -308,7 +308,7 @@ def test_long_runs_stream_to_parquet_and_give_the_same_files(tmp_path, monkeypat
     assert sorted(p.name for p in long.iterdir() if not p.name.startswith(".")) == sorted(
         [*files, COMPLETE_MARKER]
     )
-    assert not list(long.glob(".towercrane-*"))  # the scratch folder went with the command
+    assert not list(long.glob(".jibsway-*"))  # the scratch folder went with the command
     header, table = tj.read_table(long / "trajectory.parquet")
     h2, t2 = tj.read_table(short / "trajectory.csv")
     assert header == h2 and np.array_equal(table, t2)
@@ -329,12 +329,12 @@ def test_the_preview_of_a_long_run_is_thinned_and_drawn(tmp_path, monkeypatch):
     monkeypatch.setattr(tj, "PREVIEW_ROWS", 300)
     code, out = _run(tmp_path, "p", "--plot")
     assert code == 0 and (out / "inputs.png").is_file()
-    from towercrane.view import load_view_run
+    from jibsway.view import load_view_run
 
     run = load_view_run(out)  # from the Parquet file: every sample
     assert run.t.size == 2001
     page = (out / "view.html").read_text()
-    assert "towercrane" in page
+    assert "jibsway" in page
 
 
 def test_log_dt_thins_the_file_and_not_the_metrics(tmp_path):
@@ -401,7 +401,7 @@ def test_a_run_killed_mid_stream_leaves_no_output(tmp_path, monkeypatch):
     code, _ = _run(tmp_path, "kept", "--no-view")
     assert code == 130
     assert (out / "trajectory.csv").read_bytes() == before
-    assert not (out / "trajectory.parquet").exists() and not list(out.glob(".towercrane-*"))
+    assert not (out / "trajectory.parquet").exists() and not list(out.glob(".jibsway-*"))
 
 
 # ------------------------------------------------------------------ loaders
@@ -419,8 +419,8 @@ def folders(tmp_path_factory):
 
 
 def test_view_plot_and_animate_read_every_format_alike(folders, tmp_path):
-    from towercrane.plotting import read_trajectory
-    from towercrane.view import load_view_run
+    from jibsway.plotting import read_trajectory
+    from jibsway.view import load_view_run
 
     ref = load_view_run(folders["csv"])
     cols = read_trajectory(folders["csv"])
@@ -447,7 +447,7 @@ def test_a_malformed_parquet_or_mat_file_is_one_input_error(tmp_path, capsys):
         folder.mkdir()
         (folder / name).write_bytes(b"not a table")
         with pytest.raises(InputError, match="not a trajectory written by simulate"):
-            from towercrane.view import load_view_run
+            from jibsway.view import load_view_run
 
             load_view_run(folder)
         assert main(["plot", str(folder), "--out", str(tmp_path / "p"), "-q"]) == 2

@@ -20,16 +20,16 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from towercrane.analysis.metrics import METRIC_NAMES, table2_row
-from towercrane.cli import main
-from towercrane.engine import simulate
-from towercrane.errors import InputError
-from towercrane.scenario import build, load, read_toml
-from towercrane.scenario.vary import Vary
-from towercrane.sweep.batch import run_many
-from towercrane.sweep.report import derived
-from towercrane.sweep.runner import run_sweep
-from towercrane.sweep.spec import load_spec
+from jibsway.analysis.metrics import METRIC_NAMES, table2_row
+from jibsway.cli import main
+from jibsway.engine import simulate
+from jibsway.errors import InputError
+from jibsway.scenario import build, load, read_toml
+from jibsway.scenario.vary import Vary
+from jibsway.sweep.batch import run_many
+from jibsway.sweep.report import derived
+from jibsway.sweep.runner import run_sweep
+from jibsway.sweep.spec import load_spec
 
 ROOT = Path(__file__).resolve().parents[1]
 SCEN = ROOT / "scenarios"
@@ -147,7 +147,7 @@ def _scenarios() -> list:
 
 def test_batched_runs_equal_single_runs_bit_for_bit(monkeypatch):
     # the single-run loop of the batched engine; the lane engine has tests/test_lanes.py
-    from towercrane.sweep import batch
+    from jibsway.sweep import batch
 
     monkeypatch.setattr(batch, "USE_LANES", False)
     scs = _scenarios()
@@ -199,7 +199,7 @@ def test_sweep_writes_every_run_once_and_is_reproducible(tmp_path):
     assert set(ta["reference.l.target"]) == {0.7, 1.2}
     for name in ("summary.md", "sweep.json", "spec.toml", "scenario.resolved.toml"):
         assert (a / name).is_file()
-    assert json.loads((a / "towercrane-complete.json").read_text())["towercrane_version"]
+    assert json.loads((a / "jibsway-complete.json").read_text())["jibsway_version"]
     # the largest-swing run of each controller is kept, simulated again from its row
     kept = sorted(p.name for p in (a / "kept").iterdir() if p.is_dir())
     assert len(kept) == 3 and (a / "kept" / "view.html").is_file()
@@ -306,7 +306,7 @@ def test_another_sweep_in_the_folder_is_refused_unless_fresh(tmp_path, capsys):
 
 def _spawn_sweep(spec: Path, out: Path, *extra: str) -> subprocess.Popen[str]:
     return subprocess.Popen(
-        [sys.executable, "-m", "towercrane.cli", "sweep", str(spec), "--out", str(out), *extra],
+        [sys.executable, "-m", "jibsway.cli", "sweep", str(spec), "--out", str(out), *extra],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
@@ -340,13 +340,13 @@ def test_an_interrupted_sweep_completes_only_the_missing_runs(tmp_path, how):
     assert code == (-signal.SIGKILL if how == "kill9" else 130)
     done = len(pd.read_parquet(out / "runs.parquet")) if (out / "runs.parquet").exists() else 0
     assert done < len(expected), "the sweep finished before the interruption"
-    assert not (out / "towercrane-complete.json").exists()
+    assert not (out / "jibsway-complete.json").exists()
     again = _spawn_sweep(spec, out, "-q")
     _, err = again.communicate(timeout=300)
     assert again.returncode == 0, err
     got = pd.read_parquet(out / "runs.parquet")
     pd.testing.assert_frame_equal(got, expected)
-    assert (out / "towercrane-complete.json").exists()
+    assert (out / "jibsway-complete.json").exists()
 
 
 # ----------------------------------------------------------------------------------------

@@ -10,9 +10,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from towercrane.scenario import build, dumps, load
-from towercrane.scenario.shipped import COMMANDS, listing
-from towercrane.scenario.toml_out import NAN_REFUSED, toml_value
+from jibsway.scenario import build, dumps, load
+from jibsway.scenario.shipped import COMMANDS, listing
+from jibsway.scenario.toml_out import NAN_REFUSED, toml_value
 
 SCENARIOS = [s for s in listing() if s.command == "simulate"]
 EXTRA = {  # keys the shipped files leave at their defaults: arrays of tables, moves, noise

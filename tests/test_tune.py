@@ -1,4 +1,4 @@
-"""towercrane tune: a problem with a known optimum, resume after kill -9 (a real process), the
+"""jibsway tune: a problem with a known optimum, resume after kill -9 (a real process), the
 study opened with optuna's own API, disjoint held-out draws, penalties, and bad input."""
 
 from __future__ import annotations
@@ -19,13 +19,13 @@ import pytest
 
 optuna = pytest.importorskip("optuna")
 
-from towercrane.analysis.metrics import table2_row  # noqa: E402
-from towercrane.cli import main  # noqa: E402
-from towercrane.engine import simulate  # noqa: E402
-from towercrane.scenario import build  # noqa: E402
-from towercrane.sweep.spec import load_spec as load_sweep  # noqa: E402
-from towercrane.tune.spec import load_spec  # noqa: E402
-from towercrane.tune.study import Evaluator, run_tune  # noqa: E402
+from jibsway.analysis.metrics import table2_row  # noqa: E402
+from jibsway.cli import main  # noqa: E402
+from jibsway.engine import simulate  # noqa: E402
+from jibsway.scenario import build  # noqa: E402
+from jibsway.sweep.spec import load_spec as load_sweep  # noqa: E402
+from jibsway.tune.spec import load_spec  # noqa: E402
+from jibsway.tune.study import Evaluator, run_tune  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -105,7 +105,7 @@ def test_tpe_finds_a_known_optimum(tmp_path):
     assert len(doc["trials"]) == 30 and all(t["state"] == "complete" for t in doc["trials"])
     for name in ("tuned.toml", "summary.md", "history.png", "study.db"):
         assert (out / name).stat().st_size > 0
-    from towercrane.scenario import load
+    from jibsway.scenario import load
 
     assert load(out / "tuned.toml").controller.kd[1] == got
     # the storage opens with optuna's own API, and says the same
@@ -147,7 +147,7 @@ metrics = { Fx_effort = 1.0, T_effort = 1.0 }
 
 def _spawn(spec: Path, out: Path) -> subprocess.Popen[str]:
     return subprocess.Popen(
-        [sys.executable, "-m", "towercrane.cli", "tune", str(spec), "--out", str(out), "-q"],
+        [sys.executable, "-m", "jibsway.cli", "tune", str(spec), "--out", str(out), "-q"],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
@@ -406,7 +406,7 @@ def test_a_trial_killed_inside_ask_is_failed_and_drawn_again(tmp_path):
 def test_the_default_trial_killed_inside_ask_is_enqueued_again(tmp_path):
     from optuna.trial import TrialState
 
-    from towercrane.tune.study import open_study
+    from jibsway.tune.study import open_study
 
     spec = spec_file(tmp_path, KILL, trials=3, samples=2)
     out = tmp_path / "out"

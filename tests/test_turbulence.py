@@ -10,19 +10,19 @@ import pytest
 from scipy.optimize import brentq
 from scipy.signal import welch
 
-from towercrane.analysis.robustness import effects_dir
-from towercrane.cli import main
-from towercrane.controllers import PDController
-from towercrane.engine import CraneSystem, SimulationOptions, simulate
-from towercrane.engine.contract import make_model
-from towercrane.model import kernels
-from towercrane.model.friction import Friction
-from towercrane.model.params import PlantParams
-from towercrane.model.reference import AxisReference, Reference
-from towercrane.model.state import CraneState
-from towercrane.model.turbulence import add_drag, record_grid, spectra, synthesize, wind_velocity
-from towercrane.model.wind import Wind
-from towercrane.scenario import load
+from jibsway.analysis.robustness import effects_dir
+from jibsway.cli import main
+from jibsway.controllers import PDController
+from jibsway.engine import CraneSystem, SimulationOptions, simulate
+from jibsway.engine.contract import make_model
+from jibsway.model import kernels
+from jibsway.model.friction import Friction
+from jibsway.model.params import PlantParams
+from jibsway.model.reference import AxisReference, Reference
+from jibsway.model.state import CraneState
+from jibsway.model.turbulence import add_drag, record_grid, spectra, synthesize, wind_velocity
+from jibsway.model.wind import Wind
+from jibsway.scenario import load
 
 TURBULENCE = effects_dir() / "turbulence.toml"
 U, SIGMA, SCALE = 9.0, 1.8, 11.3  # the shipped scenario's wind
@@ -124,7 +124,7 @@ def test_the_plant_sees_the_record_the_mean_wind_and_the_iec_ratios():
 def test_the_spline_is_scipys_periodic_cubic_spline():
     from scipy.interpolate import CubicSpline
 
-    from towercrane.model.turbulence import periodic_spline
+    from jibsway.model.turbulence import periodic_spline
 
     y = np.random.default_rng(1).normal(size=(500, 3))
     dt = 0.05
@@ -339,7 +339,7 @@ def test_turbulence_needs_a_mean_speed_and_the_force_model_keeps_its_keys(tmp_pa
 
 
 def test_the_resolved_scenario_rebuilds_the_same_wind():
-    from towercrane.scenario import build
+    from jibsway.scenario import build
 
     sc = load(TURBULENCE, ["seed=9"])
     again = build(sc.resolved)

@@ -1,6 +1,6 @@
 """The 3-D browser view and the animations: the page's content, the loader, and a real browser.
 
-Run folders come from real ``towercrane simulate`` runs.  The browser tests drive Debian's
+Run folders come from real ``jibsway simulate`` runs.  The browser tests drive Debian's
 Chromium with Playwright (never a downloaded browser): without it they are skipped on a
 workstation and fail in CI (the environment variable CI set).
 """
@@ -20,9 +20,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from towercrane import cli
-from towercrane.errors import InputError
-from towercrane.view import ViewRun, load_view_run, payload_positions, view_html
+from jibsway import cli
+from jibsway.errors import InputError
+from jibsway.view import ViewRun, load_view_run, payload_positions, view_html
 
 ROOT = Path(__file__).resolve().parents[1]
 QUICKSTART = ROOT / "examples" / "quickstart.toml"
@@ -42,10 +42,10 @@ CHROMIUM_ARGS = [
 
 
 def tc(*argv: str) -> int:
-    """``towercrane ARGV`` through the real entry point, with the view's subcommands."""
+    """``jibsway ARGV`` through the real entry point, with the view's subcommands."""
     modules = cli._COMMAND_MODULES
-    if "towercrane.view.cli" not in modules:
-        modules = (*modules, "towercrane.view.cli")
+    if "jibsway.view.cli" not in modules:
+        modules = (*modules, "jibsway.view.cli")
     saved = cli._COMMAND_MODULES
     cli._COMMAND_MODULES = modules
     try:
@@ -90,9 +90,7 @@ def expected_payload(cols: dict[str, np.ndarray], t: float) -> np.ndarray:
 
 def page_data(page: str) -> dict:
     """The JSON the page embeds."""
-    m = re.search(
-        r'<script type="application/json" id="towercrane-data">(.*?)</script>', page, re.S
-    )
+    m = re.search(r'<script type="application/json" id="jibsway-data">(.*?)</script>', page, re.S)
     assert m
     return json.loads(m.group(1))
 
@@ -141,8 +139,8 @@ def test_frames_are_rows_of_the_trajectory(runs_dir):
 
 
 def test_from_result_equals_the_folder(runs_dir):
-    from towercrane.engine import simulate
-    from towercrane.scenario import load
+    from jibsway.engine import simulate
+    from jibsway.scenario import load
 
     scenario = load(QUICKSTART, ["duration=3"])
     result = simulate(scenario.system, scenario.options)
@@ -155,7 +153,7 @@ def test_from_result_equals_the_folder(runs_dir):
 
 
 def test_payload_positions_match_the_compiled_kernel():
-    from towercrane.model.kernels import payload_position
+    from jibsway.model.kernels import payload_position
 
     rng = np.random.default_rng(1)
     q = np.column_stack(
@@ -301,10 +299,8 @@ def test_view_in_chromium(browser, runs_dir, tmp_path):
 
     page.route("**/*", only_the_file)
     page.goto(out.as_uri())
-    page.wait_for_function(
-        "() => window.towercraneView && window.towercraneView.ready", timeout=60_000
-    )
-    view = "window.towercraneView"
+    page.wait_for_function("() => window.jibswayView && window.jibswayView.ready", timeout=60_000)
+    view = "window.jibswayView"
     assert page.evaluate(f"{view}.runs") == ["pd", "soft"]
 
     # scrubbing: the drawn payload is where the trajectory says, and moves between times

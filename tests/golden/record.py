@@ -41,8 +41,8 @@ CONTROLLERS = {
 def cases() -> list[tuple[str, str, list[str]]]:
     """``(name, scenario path relative to the repository, overrides)`` of every case."""
     out: list[tuple[str, str, list[str]]] = []
-    files = sorted((ROOT / "src/towercrane/scenarios/paper").glob("*.toml"))
-    files += sorted((ROOT / "src/towercrane/scenarios/effects").glob("*.toml"))
+    files = sorted((ROOT / "src/jibsway/scenarios/paper").glob("*.toml"))
+    files += sorted((ROOT / "src/jibsway/scenarios/effects").glob("*.toml"))
     for f in files:
         rel = str(f.relative_to(ROOT))
         for name, extra in CONTROLLERS.items():
@@ -52,24 +52,24 @@ def cases() -> list[tuple[str, str, list[str]]]:
             )
     for f in sorted((ROOT / "examples").glob("*.toml")):
         out.append((f"examples/{f.stem}", str(f.relative_to(ROOT)), []))
-    fig2 = "src/towercrane/scenarios/paper/fig2.toml"
+    fig2 = "src/jibsway/scenarios/paper/fig2.toml"
     for fig in ("fig2", "fig6", "fig7"):  # must equal the default's record, made before variants
         sets = ['controller.kind="rasmc"', 'controller.variant="published"']
         out.append(
-            (f"paper/{fig}/rasmc-published", f"src/towercrane/scenarios/paper/{fig}.toml", sets)
+            (f"paper/{fig}/rasmc-published", f"src/jibsway/scenarios/paper/{fig}.toml", sets)
         )
     for fig in ("fig2", "fig6", "fig7"):  # the host path (a Python controller every 40 ms)
-        path = f"src/towercrane/scenarios/paper/{fig}.toml"
+        path = f"src/jibsway/scenarios/paper/{fig}.toml"
         out.append((f"paper/{fig}/mpc", path, ['controller.kind="mpc"']))
     for shaper in ("zv", "zvd", "ei"):
         sets = ['controller.kind="pd"', f'reference.shaper="{shaper}"']
         out.append((f"paper/fig2/pd-{shaper}", fig2, sets))
-    gym = ROOT / "src/towercrane/scenarios/gym/tower_crane_v0.toml"
+    gym = ROOT / "src/jibsway/scenarios/gym/tower_crane_v0.toml"
     out.append(("gym/tower_crane_v0", str(gym.relative_to(ROOT)), []))
     out.append(
         (
             "paper/fig2/rasmc-dop853",
-            "src/towercrane/scenarios/paper/fig2.toml",
+            "src/jibsway/scenarios/paper/fig2.toml",
             ['controller.kind="rasmc"', 'method="dop853"', "duration=1.0"],
         )
     )
@@ -95,8 +95,8 @@ def digest(result) -> str:
 
 
 def run(path: str, sets: list[str]):
-    from towercrane.engine import simulate
-    from towercrane.scenario import load
+    from jibsway.engine import simulate
+    from jibsway.scenario import load
 
     scenario = load(ROOT / path, sets)
     return simulate(scenario.system, scenario.options)

@@ -1,0 +1,270 @@
+"""Metrics of a trajectory, as pure functions of arrays.
+
+Conventions: ``t`` (N,), states ``x`` (N, 10) in SI with angles in rad, inputs ``u`` (N, 3).
+Angles are reported in degrees (a documented boundary: tables and reports).
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from collections.abc import Callable
+from typing import Any, ParamSpec, TypeVar
+
+import numpy as np
+
+from ..engine.result import SimulationResult
+from ..model.reference import Reference
+
+P = ParamSpec("P")
+R = TypeVar("R")
+AXES = ("alpha", "x", "l")
+INPUTS = ("T", "Fx", "Fl")
+
+
+def final_errors(x: np.ndarray, targets: np.ndarray) -> np.ndarray:
+    """Signed error ``q_i(t_end) - target_i`` of the three actuated axes (SI)."""
+    return x[-1, :3] - targets
+
+
+def max_swing_deg(x: np.ndarray) -> tuple[float, float]:
+    """Largest ``|theta1|`` and ``|theta2|`` over the run [deg]."""
+    return (
+        float(np.degrees(np.max(np.abs(x[:, 3])))),
+        float(np.degrees(np.max(np.abs(x[:, 4])))),
+    )
+
+
+def residual_swing_deg(t: np.ndarray, x: np.ndarray, after: float) -> tuple[float, float]:
+    """Largest ``|theta1|``, ``|theta2|`` for ``t >= after`` [deg] (NaN if no such sample)."""
+    mask = t >= after - 1e-12
+    if not np.any(mask):
+        return (math.nan, math.nan)
+    return (
+        float(np.degrees(np.max(np.abs(x[mask, 3])))),
+        float(np.degrees(np.max(np.abs(x[mask, 4])))),
+    )
+
+
+def rms(t: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Root mean square over time of each column of ``y`` (trapezoidal rule)."""
+    span = t[-1] - t[0]
+    if span <= 0:
+        return np.sqrt(np.mean(y**2, axis=0))
+    return np.sqrt(np.trapezoid(y**2, t, axis=0) / span)
+
+
+def total_variation(y: np.ndarray) -> np.ndarray:
+    """Sum of ``|y_{k+1} - y_k|`` of each column (a measure of chattering)."""
+    return np.sum(np.abs(np.diff(y, axis=0)), axis=0)
+
+
+def _quiet(fn: Callable[P, R]) -> Callable[P, R]:
+    """Metrics of a run that blew up are inf, not a RuntimeWarning on stderr."""
+
+    @functools.wraps(fn)
+    def wrapped(*args: P.args, **kwargs: P.kwargs) -> R:
+        with np.errstate(over="ignore", invalid="ignore"):
+            return fn(*args, **kwargs)
+
+    return wrapped
+
+
+@_quiet
+def basic_metrics(result: SimulationResult, reference: Reference) -> dict[str, Any]:
+    """What ``metrics.json`` holds: status, every :func:`table2_row` metric under its name,
+    the derived metrics of :mod:`~jibsway.analysis.derived`, and the signed final errors.
+
+    The names and values are those of ``table2_row`` (and of a sweep's ``runs.parquet``);
+    a time never reached within the run is NaN (``null`` in JSON), never inf.  The flags
+    ``settled_*`` are booleans here (1.0 and 0.0 in the numeric tables).
+    """
+    row = table2_row(result, reference)
+    return metrics_of_row(result, reference, row, final_errors(result.x, reference.targets()))
+
+
+def metrics_of_row(
+    result: SimulationResult, reference: Reference, row: dict[str, float], err: np.ndarray
+) -> dict[str, Any]:
+    """:func:`basic_metrics` from a run's :func:`table2_row` and signed final errors ``err``
+    (SI): the one place that orders ``metrics.json``'s keys, for runs kept whole and streamed
+    (:class:`~jibsway.analysis.streaming.RunningMetrics`) alike."""
+    from .derived import DERIVED_METRICS, metric
+
+    out: dict[str, Any] = {
+        **result.summary(),
+        **{k: (bool(v) if k.startswith("settled_") else v) for k, v in row.items()},
+        **{name: metric(row, name) for name in DERIVED_METRICS},
+        # signed (e_s_* are their magnitudes): the side of the target the axis stopped on
+        "final_error_alpha_deg": float(np.degrees(err[0])),
+        "final_error_x_m": float(err[1]),
+        "final_error_l_m": float(err[2]),
+        "reference_end_s": reference.end_time,
+    }
+    return out
+
+
+# the keys of table2_row, in order: Table 2's columns first, then the extra metrics
+METRIC_NAMES: tuple[str, ...] = (
+    "t_r_alpha",
+    "t_r_x",
+    "t_r_l",
+    "t_c_alpha",
+    "t_c_x",
+    "t_c_l",
+    "e_s_alpha_deg",
+    "e_s_x_m",
+    "e_s_l_m",
+    "theta1m_deg",
+    "theta2m_deg",
+    "theta1_residual_deg",
+    "theta2_residual_deg",
+    "overshoot_alpha_deg",
+    "overshoot_x_m",
+    "overshoot_l_m",
+    *(f"{u}_{m}" for u in ("T", "Fx", "Fl") for m in ("peak", "rms", "effort", "chattering")),
+    "settled_alpha",
+    "settled_x",
+    "settled_l",
+)
+
+SETTLING_BAND = 0.02  # 2 %: the usual settling criterion
+HOLD = 1.0  # an input must stay settled this long [s] before the end to count as settled
+SETTLED_SPEED = 0.1  # settled: at most a tenth of the band per second over the last HOLD
+
+
+def settling_time(t: np.ndarray, y: np.ndarray, final: float, band: float) -> float:
+    """First time after which ``|y - final| <= band`` holds to the end (NaN if it never does).
+
+    Returns ``t[0]`` if it holds throughout, and NaN if it does not hold at the last sample.
+    """
+    outside = np.abs(y - final) > band
+    if not np.any(outside):
+        return float(t[0])
+    last = int(np.flatnonzero(outside)[-1])
+    if last + 1 >= t.size:
+        return math.nan
+    return float(t[last + 1])
+
+
+def reaching_times(t: np.ndarray, x: np.ndarray, reference: Reference) -> np.ndarray:
+    """Table 2's ``t_r`` per actuated axis: settling into 2 % of the move around the target.
+
+    The paper does not define it; 2 % of ``|q_d - q_0|`` is the usual settling band, and with
+    it the paper's RASMC value (5.07 s, just after t_d = 5 s) is a plausible reading.  NaN
+    where the axis never settles within the run.
+    """
+    targets = reference.targets()
+    band = axis_bands(reference)
+    out = np.empty(3)
+    for i in range(3):
+        out[i] = settling_time(t, x[:, i], targets[i], float(band[i]))
+    return out
+
+
+def axis_bands(reference: Reference) -> np.ndarray:
+    """The 2 % settling band of each actuated axis: of ``|q_d - q_0|``, or 0.02 (SI) if no move."""
+    moves = np.abs(reference.targets() - reference.starts())
+    return np.where(moves > 0, SETTLING_BAND * moves, SETTLING_BAND)
+
+
+def settled(t: np.ndarray, x: np.ndarray, reference: Reference) -> np.ndarray:
+    """Per actuated axis: has the run settled, so that its final error is a steady-state error?
+
+    The rule: over the last ``HOLD`` (1 s) of the run, the axis stays within its 2 % band
+    (the band of :func:`reaching_times`) of its final value, and its speed stays below
+    ``SETTLED_SPEED`` (a tenth) of that band per second, so that it would need at least ten
+    seconds to drift across the band.  The target does not enter: an axis that has stalled
+    away from its target has settled, and its final error is a steady-state error (whether
+    it is inside the band of the target is what ``t_r`` says).  An axis still sweeping
+    towards its target, or through it, has not settled, and its final error is a snapshot.
+    A run shorter than ``HOLD`` has not settled.
+    """
+    out = np.zeros(3, dtype=bool)
+    if t.size == 0 or t[-1] - t[0] < HOLD - 1e-12:
+        return out
+    window = t >= t[-1] - HOLD - 1e-12
+    band = axis_bands(reference)
+    for i in range(3):
+        steady = np.all(np.abs(x[window, i] - x[-1, i]) <= band[i])
+        slow = np.all(np.abs(x[window, 5 + i]) <= SETTLED_SPEED * band[i])
+        out[i] = bool(steady and slow)
+    return out
+
+
+def input_settling_times(t: np.ndarray, u: np.ndarray) -> np.ndarray:
+    """Our reading of the paper's undefined "computational time" ``t_c``, per input.
+
+    The time after which each input stays within 2 % of its largest magnitude around its
+    final value: when the controller has finished working on that axis.  The paper reports
+    ``t_c`` as a time that RASMC shortens by 31-62 %, so it is a convergence time, not CPU
+    time (the most complex law would not be the fastest to compute); C6's "outputs not near
+    zero until about 15 s" is the same idea.  The final value is the last sample's, so an
+    input counts as settled only if it then stays in the band for ``HOLD`` seconds before
+    the run ends (NaN otherwise): a still-drifting input is not settled just before the end.
+    """
+    out = np.empty(3)
+    for i in range(3):
+        peak = float(np.max(np.abs(u[:, i])))
+        ts = settling_time(t, u[:, i], float(u[-1, i]), SETTLING_BAND * max(peak, 1e-12))
+        out[i] = ts if ts <= t[-1] - HOLD else math.nan
+    return out
+
+
+def overshoot(x: np.ndarray, reference: Reference) -> np.ndarray:
+    """Largest excursion beyond the target in the direction of the move, per axis (SI, >= 0)."""
+    targets = reference.targets()
+    direction = np.sign(targets - reference.starts())
+    out = np.empty(3)
+    for i in range(3):
+        d = direction[i] if direction[i] != 0 else 1.0
+        out[i] = max(0.0, float(np.max(d * (x[:, i] - targets[i]))))
+    return out
+
+
+def effort(t: np.ndarray, u: np.ndarray) -> np.ndarray:
+    """Control effort ``integral of u_i^2 dt`` per input."""
+    return np.trapezoid(u**2, t, axis=0)
+
+
+@_quiet
+def table2_row(result: SimulationResult, reference: Reference) -> dict[str, float]:
+    """The paper's Table 2 columns for one run, then the extra metrics (see docs)."""
+    t, x, u = result.t, result.x, result.u
+    tr = reaching_times(t, x, reference)
+    tc = input_settling_times(t, u)
+    es = np.abs(final_errors(x, reference.targets()))
+    th1, th2 = max_swing_deg(x)
+    r1, r2 = residual_swing_deg(t, x, reference.end_time)
+    ov = overshoot(x, reference)
+    peak = np.max(np.abs(u), axis=0)
+    root = rms(t, u)
+    eff = effort(t, u)
+    tv = total_variation(u)
+    done = settled(t, x, reference)
+    row = {
+        "t_r_alpha": tr[0],
+        "t_r_x": tr[1],
+        "t_r_l": tr[2],
+        "t_c_alpha": tc[0],
+        "t_c_x": tc[1],
+        "t_c_l": tc[2],
+        "e_s_alpha_deg": float(np.degrees(es[0])),
+        "e_s_x_m": es[1],
+        "e_s_l_m": es[2],
+        "theta1m_deg": th1,
+        "theta2m_deg": th2,
+        "theta1_residual_deg": r1,
+        "theta2_residual_deg": r2,
+        "overshoot_alpha_deg": float(np.degrees(ov[0])),
+        "overshoot_x_m": ov[1],
+        "overshoot_l_m": ov[2],
+    }
+    for i, name in enumerate(INPUTS):
+        row[f"{name}_peak"] = float(peak[i])
+        row[f"{name}_rms"] = float(root[i])
+        row[f"{name}_effort"] = float(eff[i])
+        row[f"{name}_chattering"] = float(tv[i])
+    for i, name in enumerate(AXES):
+        row[f"settled_{name}"] = float(done[i])  # 1.0: settled (rule: :func:`settled`)
+    return {k: float(v) for k, v in row.items()}

@@ -1,0 +1,68 @@
+"""Compiled dispatch from a controller's ``kind_id`` to its kernel.
+
+The engine calls only :func:`controller_eval`; a new controller adds its kernel here and
+its class to :data:`jibsway.controllers.REGISTRY`.
+
+A ``kind`` of ``RESIDUAL_OFFSET + k`` evaluates kind ``k`` and adds the last three entries
+of ``cp`` to its output (:mod:`jibsway.controllers.residual`): one branch after the
+base kernels rather than a second copy of each, so the engine compiles no more kernels.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .._jit import kernel
+from ..model.kernels import SHARED
+from . import kinds
+from .asrc import asrc_eval
+from .base import IO_U
+from .hosted import host_eval
+from .hsmc import hsmc_eval
+from .kinds import RESIDUAL_OFFSET
+from .lqi import lqi_eval
+from .lqr import lqr_eval
+from .none import none_eval
+from .pd import pd_eval
+from .rasmc import P_VARIANT, rasmc_eval
+from .rasmc_consistent import rasmc_consistent_eval
+from .replay import replay_eval
+from .smc import smc_eval
+
+
+@kernel
+def controller_eval(kind: int, cp: np.ndarray, io: np.ndarray, cm: np.ndarray) -> None:
+    """Evaluate controller ``kind`` (:mod:`jibsway.controllers.kinds`) on its ``io`` array
+    (see :mod:`jibsway.controllers.base`); ``cm`` is (3, 5, 5) matrix scratch
+    (``jibsway.model.kernels.matrix_scratch``)."""
+    if cm.shape[0] <= SHARED or cm.shape[1] < 5 or cm.shape[2] < 5:
+        # the kernels index cm without bounds checks: a short one would be written past
+        raise ValueError("cm must be matrix_scratch(): (3, 5, 5)")
+    base = kind - RESIDUAL_OFFSET if kind >= RESIDUAL_OFFSET else kind
+    if base == kinds.REPLAY:
+        replay_eval(cp, io)
+    elif base == kinds.PD:
+        pd_eval(cp, io, cm)
+    elif base == kinds.RASMC:
+        if cp[P_VARIANT] == 0.0:
+            rasmc_eval(cp, io, cm)
+        else:
+            rasmc_consistent_eval(cp, io, cm)
+    elif base == kinds.SMC:
+        smc_eval(cp, io, cm)
+    elif base == kinds.LQR:
+        lqr_eval(cp, io)
+    elif base == kinds.ASRC:
+        asrc_eval(cp, io)
+    elif base == kinds.HSMC:
+        hsmc_eval(cp, io, cm)
+    elif base == kinds.LQI:
+        lqi_eval(cp, io)
+    elif base == kinds.MPC or base == kinds.PYTHON:  # host controllers: the command is in cp
+        host_eval(cp, io)
+    else:
+        none_eval(cp, io)
+    if kind >= RESIDUAL_OFFSET:
+        n = cp.shape[0]
+        for i in range(3):
+            io[IO_U + i] += cp[n - 3 + i]

@@ -1,0 +1,256 @@
+"""``numba``: your own controller as an ``@njit`` function, compiled into the engine's loop.
+
+::
+
+    [controller]
+    kind = "numba"
+    entry = "mylaw:pd_law"          # module:function, looked up as for kind = "python"
+    params = [8.0, 4.0, 20.0, 6.0]  # p, a float array handed to every call (default [])
+    state = [0.0, 0.0]              # s at the start of each run; its length = the states
+
+The function (decorated with ``numba.njit``; a plain function is compiled with it) has
+the signature
+
+``step(t, y, ref, p, s, u) -> None``
+    ``t`` the sample time [s]; ``y`` (10) the measured state and ``ref`` (9) the
+    reference at ``t``, laid out as for ``kind = "python"``
+    (:mod:`jibsway.controllers.python`); ``p`` the ``params``; ``s`` the controller's
+    state, which keeps what the function writes into it from one call to the next (set to
+    ``state`` at the start of each run); ``u`` (3) the output, which the function fills
+    with ``[T, Fx, Fl]``.  All are float64 arrays (C-contiguous views into the engine's
+    buffers): write only ``s`` and ``u``; the function cannot allocate arrays (the engine
+    runs without numba's reference-counted runtime).
+
+It is called where ``python`` calls ``step``: every ``control_dt`` (default ``dt``), at
+``t = k control_dt`` and at the final sample when it falls on one; the command is held
+in between, and ``mode = "continuous"`` is treated as ``"sampled"`` (see
+:func:`sampled_options`).  So the same law written as a ``python`` class gives the same run,
+bit for bit (a test checks it), but ``numba`` is a direct call inside the compiled loop
+(:mod:`jibsway.engine.userloop`): no Python per sample.  The price is compile time: the
+loop is compiled again for each function, once per process (in memory; about as long as
+the engine's own first compile).
+
+Loading refuses, in one line naming ``controller.entry``, an entry that cannot be imported
+or is not a function, and a function numba cannot compile for this signature (the first
+line of numba's message).  A command that is not finite stops the run (status
+``nonfinite``).  Not supported: ``method = "dop853"``, the batched sweep engine (a sweep
+runs each such run through :func:`jibsway.engine.simulate`), and the gym env's base
+controller.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .._validate import real
+from ..errors import InputError
+from ..model.params import PlantParams
+from . import kinds
+from .base import IO_REF, IO_TS, IO_U, IO_Y, IO_Z, Controller
+from .python import ENTRY_KEY, load_entry
+
+NUMBA_KIND_ID = kinds.NUMBA
+MAX_VALUES = 100_000
+
+
+def _floats(key: str, raw: Any) -> tuple[float, ...]:
+    if not isinstance(raw, list | tuple | np.ndarray):
+        raise InputError(key, f"must be an array of numbers, got {type(raw).__name__}")
+    if len(raw) > MAX_VALUES:
+        raise InputError(key, f"at most {MAX_VALUES} values, got {len(raw)}")
+    return tuple(real(f"{key}[{i}]", v) for i, v in enumerate(raw))
+
+
+def signature() -> tuple[Any, ...]:
+    """The numba argument types of ``step(t, y, ref, p, s, u)``."""
+    from numba import types
+
+    arr = types.float64[::1]
+    return (types.float64, arr, arr, arr, arr, arr)
+
+
+def as_njit(fn: Any, entry: str) -> Any:
+    """``fn`` as a numba dispatcher compiled for :func:`signature`; refuses it in one line."""
+    import numba
+    from numba.core.registry import CPUDispatcher
+
+    if not isinstance(fn, CPUDispatcher):
+        if not callable(fn) or not hasattr(fn, "__code__"):
+            raise InputError(
+                ENTRY_KEY,
+                f"{entry!r} names a {type(fn).__name__}; kind numba needs a function "
+                "step(t, y, ref, p, s, u), decorated with numba.njit",
+            )
+        fn = numba.njit(fn)
+    try:
+        fn.compile(signature())
+    except Exception as exc:
+        lines = [s.strip() for s in str(exc).splitlines() if s.strip()]
+        text = next((s for s in lines if not s.startswith("Failed in")), type(exc).__name__)
+        raise InputError(
+            ENTRY_KEY,
+            f"{entry} cannot be compiled as step(t, y, ref, p, s, u) of float64 arrays: "
+            f"{text[:300]}",
+        ) from None
+    return fn
+
+
+@dataclass(frozen=True)
+class NumbaController(Controller):
+    """A user's ``@njit`` function as the controller (see the module docstring).
+
+    Parameters
+    ----------
+    entry
+        ``"module:function"`` (resolved as for ``kind = "python"``).
+    params
+        ``p``, handed to every call.
+    state
+        The initial value of ``s``; its length is the number of states.
+    fn
+        The numba dispatcher (made from ``entry`` when the scenario is loaded).
+    """
+
+    kind = "numba"
+    kind_id = NUMBA_KIND_ID
+    entry: str = ""
+    params: tuple[float, ...] = ()
+    state: tuple[float, ...] = ()
+    fn: Any = field(default=None, repr=False)
+    module_file: str = ""
+
+    def __post_init__(self) -> None:
+        if self.fn is None:
+            raise InputError("entry", 'a function "module:step" is required')
+
+    @classmethod
+    def wrap(
+        cls,
+        fn: Any,
+        params: Any = (),
+        state: Any = (),
+        nominal: PlantParams | None = None,
+    ) -> NumbaController:
+        """A function ``step(t, y, ref, p, s, u)`` (njit or plain) as a controller."""
+        name = f"{getattr(fn, '__module__', '?')}:{getattr(fn, '__qualname__', repr(fn))}"
+        return cls(
+            nominal=nominal or PlantParams(),
+            entry=name,
+            params=_floats("controller.params", list(params)),
+            state=_floats("controller.state", list(state)),
+            fn=as_njit(fn, name),
+        )
+
+    @classmethod
+    def _build(
+        cls,
+        kwargs: dict[str, Any],
+        nominal: PlantParams,
+        base_dir: Path | None,
+        target: np.ndarray | None,
+    ) -> Controller:
+        for key in ("fn", "module_file"):
+            if key in kwargs:
+                raise InputError(
+                    key, 'unknown key for kind "numba"; allowed: kind, entry, params, state'
+                )
+        if "entry" not in kwargs:
+            raise InputError("entry", 'is required: "module:function" (an @njit function)')
+        params = _floats("params", kwargs.get("params", []))
+        state = _floats("state", kwargs.get("state", []))
+        fn, resolved, file = load_entry(kwargs["entry"], base_dir)
+        fn = as_njit(fn, str(kwargs["entry"]))
+        return cls(
+            nominal=nominal, entry=resolved, params=params, state=state, fn=fn, module_file=file
+        )
+
+    @property
+    def n_scratch(self) -> int:
+        return 1 + len(self.state)  # a started flag, then s
+
+    def params_array(self) -> np.ndarray:
+        return np.array(
+            [float(len(self.params)), float(len(self.state)), *self.params, *self.state]
+        )
+
+    def check_run(self, dt: float, duration: float, control_dt: float) -> None:
+        pass
+
+    def options(self) -> dict[str, Any]:
+        return {"entry": self.entry, "params": list(self.params), "state": list(self.state)}
+
+    def describe(self) -> dict[str, Any]:
+        return {
+            "kind": self.kind,
+            "entry": self.entry,
+            "params": list(self.params),
+            "state": list(self.state),
+            "module_file": self.module_file,
+            "sampled": "every control_dt (compiled into the loop)",
+            "states": [],
+            "signals": [],
+        }
+
+    def evaluate(
+        self,
+        t: float,
+        y: np.ndarray,
+        ref: np.ndarray,
+        state: np.ndarray,
+        t_sample: float | None = None,
+    ) -> Any:
+        """The function's command at ``t`` from the initial ``state`` (its ``s`` is not kept)."""
+        from .base import ControlOutput
+
+        u = np.zeros(3)
+        s = np.array(self.state, dtype=np.float64)
+        p = np.array(self.params, dtype=np.float64)
+        yy = np.ascontiguousarray(np.asarray(y, dtype=np.float64)[:10])
+        rr = np.ascontiguousarray(ref, dtype=np.float64)
+        self.fn(float(t if t_sample is None else t_sample), yy, rr, p, s, u)
+        return ControlOutput(u, np.zeros(0), np.zeros(0))
+
+
+def user_eval_factory(fn: Any) -> Any:
+    """The kernel ``eval(cp, io)`` of kind id 11 that calls ``fn`` (compiled like the others).
+
+    ``cp = [n_p, n_s, p (n_p), s0 (n_s)]``; the scratch at ``io[IO_Z:]`` (no engine states
+    or signals) is ``[started, s (n_s)]``: the workspace is zeroed for each run, so the
+    first call copies ``s0`` into ``s``, and later calls find what the last one left.
+    """
+    import numba
+
+    from .dispatch import controller_eval
+
+    options = {k: v for k, v in controller_eval.targetoptions.items() if k != "nopython"}
+    options["inline"] = "never"
+
+    def user_eval(cp: np.ndarray, io: np.ndarray) -> None:
+        n_p = int(cp[0])
+        n_s = int(cp[1])
+        s0 = IO_Z + 1
+        if io[IO_Z] == 0.0:
+            for i in range(n_s):
+                io[s0 + i] = cp[2 + n_p + i]
+            io[IO_Z] = 1.0
+        fn(
+            io[IO_TS],
+            io[IO_Y : IO_Y + 10],
+            io[IO_REF : IO_REF + 9],
+            cp[2 : 2 + n_p],
+            io[s0 : s0 + n_s],
+            io[IO_U : IO_U + 3],
+        )
+
+    return numba.njit(**options)(user_eval)
+
+
+def sampled_options(options: Any) -> Any:
+    """``options`` in sampled mode: ``numba`` runs sampled every ``control_dt``, as ``python``."""
+    from dataclasses import replace
+
+    return options if options.mode == "sampled" else replace(options, mode="sampled")

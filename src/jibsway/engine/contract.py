@@ -1,0 +1,319 @@
+"""The one compiled-run contract: a run's constants and its mutable data, as two records.
+
+In the spirit of MuJoCo's ``mjModel`` / ``mjData``:
+
+:class:`CraneModel`
+    Everything constant over a run, as arrays and scalars: the step, the mode, the plant,
+    friction, disturbance, wind and reference tables, the controller's kind and parameters,
+    the drives, the sensor, the limits and the events table.
+:class:`CraneData`
+    Everything the kernels write: the carry between steps, a workspace of named scratch
+    arrays (:class:`Workspace`), the output arrays, the failure record and the events record.
+
+Both are ``NamedTuple`` s of arrays and scalars, which numba takes as kernel arguments, so the
+kernels (:func:`jibsway.engine.rk4.run_rk4`, :func:`~jibsway.engine.rk4.log_final`,
+the batched engine, the environment's kernels) take ``(model, data)`` and a few scalars.
+They are made once per run by :func:`make_model` and :func:`make_data`; every path that
+runs the kernels (``simulate``, the batched engine, the gym environment, the host and
+DOP853 paths) goes through these two functions.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from typing import NamedTuple
+
+import numpy as np
+
+from .._jit import kernel
+from ..model.kernels import matrix_scratch
+from .result import SimulationResult, Status
+from .status import status_message
+from .system import CraneSystem, SimulationOptions
+
+# carry layout: u_prev (3), t_prev, u_hold (3), u_cmd held (3), then the held signals
+C_UPREV = 0
+C_TPREV = 3
+C_UHOLD = 4
+C_UCMD = 7
+C_SIG = 10
+
+
+class CraneModel(NamedTuple):
+    """The constants of one run (see the module).  Arrays are float64 and C-contiguous."""
+
+    dt: float  # step [s]
+    sampled: bool  # sampled mode (else continuous)
+    control_every: int  # steps per control sample (sampled mode)
+    theta2_max: float  # the model's swing limit |theta2| < theta2_max [rad]
+    x0: np.ndarray  # initial state [q (5), qd (5)]
+    z0: np.ndarray  # initial controller state (nz)
+    p: np.ndarray  # plant parameters (PlantParams.to_array)
+    fr: np.ndarray  # friction (Friction.to_array)
+    dparts: np.ndarray  # disturbance parts and components (Disturbance.tables)
+    dcomp: np.ndarray
+    wparts: np.ndarray  # wind-force magnitude parts and components
+    wcomps: np.ndarray
+    wdir: np.ndarray  # unit wind direction (3)
+    wtab: np.ndarray  # turbulent wind and drag table (Wind.table)
+    rmoves: np.ndarray  # reference moves, counts and starts (Reference.tables, starts)
+    rcount: np.ndarray
+    rstart: np.ndarray
+    kind: int  # controller kind id (jibsway.controllers.kinds)
+    cp: np.ndarray  # controller parameters (Controller.params_array)
+    act: np.ndarray  # drives: [max_abs, max_rate] per input (3, 2)
+    noise: np.ndarray  # sensor noise per sample (n + 1, 10), or (1, 10) for none
+    delay: int  # sensor delay [steps]
+    quant: np.ndarray  # sensor resolution (10), 0: none
+    ev_def: np.ndarray  # events table (Limits.table)
+    nsig: int  # logged controller signals
+    nio: int  # length of the controller's io array
+
+
+class Workspace(NamedTuple):
+    """Scratch arrays of the kernels, allocated once per run (the kernels cannot allocate:
+    they are compiled without numba's reference-counted runtime, see :mod:`jibsway._jit`)."""
+
+    X: np.ndarray  # state [q, qd, z] (nx)
+    Xs: np.ndarray  # stage state (nx)
+    kd: np.ndarray  # stage derivative (nx)
+    K: np.ndarray  # the four stage derivatives (4, nx)
+    y: np.ndarray  # measured state (10)
+    u_app: np.ndarray  # applied input (3)
+    io: np.ndarray  # controller input/output and scratch (nio)
+    q: np.ndarray  # (5)
+    qd: np.ndarray  # (5)
+    fric: np.ndarray  # friction force (3)
+    tau: np.ndarray  # generalized force (5)
+    rhs: np.ndarray  # (5)
+    qdd: np.ndarray  # (5)
+    M: np.ndarray  # mass matrix (5, 5)
+    refs: np.ndarray  # references at t, t + dt/2, t + dt (3, 9)
+    dists: np.ndarray  # disturbances (5), wind force, air velocity (3) at the three (3, 9)
+    buf9: np.ndarray  # (9)
+    buf5: np.ndarray  # (5)
+    J: np.ndarray  # payload Jacobian (3, 5)
+    cm: np.ndarray  # the controllers' matrix scratch and the shared table (3, 5, 5)
+
+
+class CraneData(NamedTuple):
+    """What the kernels write during one run."""
+
+    carry: np.ndarray  # held inputs and signals between steps (C_* layout)
+    out_x: np.ndarray  # logged state (n + 1, 10)
+    out_z: np.ndarray  # logged controller state (n + 1, nz)
+    out_u: np.ndarray  # applied input (n + 1, 3)
+    out_ucmd: np.ndarray  # commanded input (n + 1, 3)
+    out_sig: np.ndarray  # controller signals (n + 1, nsig)
+    fail: np.ndarray  # failure record [t, quantity index, value]
+    ev_out: np.ndarray  # per event: [first time, value there, count]
+    ws: Workspace
+
+
+def make_model(system: CraneSystem, options: SimulationOptions, noise: bool = True) -> CraneModel:
+    """The :class:`CraneModel` of ``system`` run with ``options``; without ``noise`` the
+    sensor's noise table is left out (a streamed run draws it a chunk at a time)."""
+    ctrl = system.controller
+    dparts, dcomp = system.disturbance.tables()
+    wparts, wcomps = system.wind.magnitude().tables()
+    rmoves, rcount = system.reference.tables()
+    c = np.ascontiguousarray  # one array layout for every run: one compiled specialization
+    return CraneModel(
+        dt=float(options.dt),
+        sampled=options.mode == "sampled",
+        control_every=int(options.control_every),
+        theta2_max=float(options.theta2_limit),
+        x0=c(system.initial.to_array()),
+        z0=np.asarray(ctrl.init(), dtype=np.float64).copy(),
+        p=c(system.plant.to_array()),
+        fr=c(system.friction.to_array()),
+        dparts=c(dparts),
+        dcomp=c(dcomp),
+        wparts=c(wparts),
+        wcomps=c(wcomps),
+        wdir=c(system.wind.unit()),
+        wtab=c(system.wind.table(options.duration)),
+        rmoves=c(rmoves),
+        rcount=c(rcount),
+        rstart=c(system.reference.starts()),
+        kind=int(ctrl.kind_id),
+        cp=np.ascontiguousarray(ctrl.params_array(), dtype=np.float64),
+        act=c(system.actuator.to_array()),
+        noise=c(system.sensor.noise_table(options.n_steps + 1)) if noise else np.zeros((1, 10)),
+        delay=int(system.sensor.delay_steps),
+        quant=np.asarray(system.sensor.quantization, dtype=np.float64),
+        ev_def=c(system.limits.table()),
+        nsig=len(ctrl.signal_names),
+        nio=int(ctrl.io_length),
+    )
+
+
+def make_workspace(nz: int, nio: int) -> Workspace:
+    """A fresh :class:`Workspace` for a controller with ``nz`` states and ``nio`` io entries."""
+    nx = 10 + nz
+    return Workspace(
+        X=np.empty(nx),
+        Xs=np.empty(nx),
+        kd=np.empty(nx),
+        K=np.empty((4, nx)),
+        y=np.empty(10),
+        u_app=np.empty(3),
+        io=np.zeros(nio),
+        q=np.empty(5),
+        qd=np.empty(5),
+        fric=np.empty(3),
+        tau=np.empty(5),
+        rhs=np.empty(5),
+        qdd=np.empty(5),
+        M=np.empty((5, 5)),
+        refs=np.empty((3, 9)),
+        dists=np.empty((3, 9)),
+        buf9=np.empty(9),
+        buf5=np.empty(5),
+        J=np.empty((3, 5)),
+        cm=matrix_scratch(),
+    )
+
+
+def _one_block(rows: int, widths: Sequence[int]) -> list[np.ndarray]:
+    """Zeroed ``(rows, w)`` arrays for each of ``widths``, as views of one allocation.
+
+    Measured for a 15 s run at 1 ms: five separate arrays cost 2.3 ms to allocate and
+    touch (each is mapped fresh and faulted in 4 KiB pages, a sixth of a RASMC run), one
+    block of the same 6.6 MB 0.14 ms (numpy asks the kernel for huge pages from 4 MiB on).
+    """
+    block = np.zeros(rows * sum(widths))
+    out, start = [], 0
+    for w in widths:
+        out.append(block[start : start + rows * w].reshape(rows, w))
+        start += rows * w
+    return out
+
+
+def make_data(model: CraneModel, n_samples: int) -> CraneData:
+    """A fresh :class:`CraneData` for ``n_samples`` samples (``n_steps + 1``), the first
+    sample holding the model's initial state."""
+    nz = model.z0.shape[-1]
+    out_x, out_z, out_u, out_ucmd, out_sig = _one_block(n_samples, (10, nz, 3, 3, model.nsig))
+    if model.x0.ndim == 1:  # a batch's first sample is set per run (reset_data)
+        out_x[0] = model.x0
+        out_z[0] = model.z0
+    carry = np.zeros(C_SIG + model.nsig)
+    carry[C_TPREV] = -math.inf
+    return CraneData(
+        carry=carry,
+        out_x=out_x,
+        out_z=out_z,
+        out_u=out_u,
+        out_ucmd=out_ucmd,
+        out_sig=out_sig,
+        fail=np.zeros(3),
+        ev_out=np.zeros((model.ev_def.shape[-2], 3)),
+        ws=make_workspace(nz, model.nio),
+    )
+
+
+# ---------------------------------------------------------------------------------------
+# batches: one model whose per-run fields have a leading run axis
+
+_SHARED = ("dt", "sampled", "control_every", "theta2_max", "kind", "nsig", "nio")
+"""The fields that all runs of a batch share (the batch's shape); the others are stacked."""
+
+
+def stack_models(models: Sequence[CraneModel]) -> CraneModel:
+    """One batch model of ``models`` (which share :data:`_SHARED` and their array shapes):
+    the per-run fields stacked along a leading axis (``delay`` as an int64 array)."""
+    first = models[0]
+    fields: dict[str, object] = {}
+    for name in CraneModel._fields:
+        if name in _SHARED:
+            fields[name] = getattr(first, name)
+        elif name == "delay":
+            fields[name] = np.array([m.delay for m in models], dtype=np.int64)
+        else:
+            fields[name] = np.ascontiguousarray(np.stack([getattr(m, name) for m in models]))
+    return CraneModel(**fields)  # type: ignore[arg-type]
+
+
+@kernel(inline=True)
+def model_row(b: CraneModel, r: int) -> CraneModel:
+    """Run ``r`` of the batch model ``b`` (:func:`stack_models`), as a single-run model."""
+    return CraneModel(
+        b.dt,
+        b.sampled,
+        b.control_every,
+        b.theta2_max,
+        b.x0[r],
+        b.z0[r],
+        b.p[r],
+        b.fr[r],
+        b.dparts[r],
+        b.dcomp[r],
+        b.wparts[r],
+        b.wcomps[r],
+        b.wdir[r],
+        b.wtab[r],
+        b.rmoves[r],
+        b.rcount[r],
+        b.rstart[r],
+        b.kind,
+        b.cp[r],
+        b.act[r],
+        b.noise[r],
+        b.delay[r],  # type: ignore[index]  # a batch holds one delay per run
+        b.quant[r],
+        b.ev_def[r],
+        b.nsig,
+        b.nio,
+    )
+
+
+@kernel(inline=True)
+def reset_data(m: CraneModel, d: CraneData) -> None:
+    """Put ``d`` back as :func:`make_data` leaves it for ``m`` (the batched engine reuses one
+    data record for all its runs; the scratch arrays need no reset)."""
+    for i in range(d.carry.shape[0]):
+        d.carry[i] = 0.0
+    d.carry[C_TPREV] = -math.inf
+    io = d.ws.io
+    for i in range(io.shape[0]):
+        io[i] = 0.0
+    for i in range(3):
+        d.fail[i] = 0.0
+    for e in range(d.ev_out.shape[0]):
+        for j in range(3):
+            d.ev_out[e, j] = 0.0
+    for i in range(10):
+        d.out_x[0, i] = m.x0[i]
+    for i in range(m.z0.shape[0]):
+        d.out_z[0, i] = m.z0[i]
+
+
+def make_result(
+    system: CraneSystem,
+    model: CraneModel,
+    data: CraneData,
+    m: int,
+    status: Status,
+    first: int = 0,
+) -> SimulationResult:
+    """The result of the first ``m`` samples of ``data`` (any method), whose failure record
+    ``data.fail`` gives the message; they are samples ``first ..`` of the run."""
+    ctrl = system.controller
+    fail = data.fail
+    message = status_message(status, float(fail[0]), int(fail[1]), float(fail[2]), ctrl.state_names)
+    return SimulationResult(
+        t=np.arange(first, first + m) * model.dt,
+        x=data.out_x[:m],
+        u=data.out_u[:m],
+        u_cmd=data.out_ucmd[:m],
+        z=data.out_z[:m],
+        signals=data.out_sig[:m],
+        signal_names=ctrl.signal_names,
+        state_names=ctrl.state_names,
+        status=status,
+        message=message,
+        include_commanded=system.actuator.enabled,
+        first=first,
+    )

@@ -1,0 +1,1097 @@
+"""The lane engine: ``LANES`` runs of one shape advance together, one SIMD lane each.
+
+:func:`jibsway.engine.rk4.run_rk4` advances one run; its per-stage work is a few hundred
+float operations and about ten calls into the C library (sin, cos, tanh), which a CPU
+executes one value at a time.  Here every quantity of a stage is stored for ``LANES`` runs
+side by side (structure of arrays: slot ``i`` of lane ``l`` is ``w[i * LANES + l]``, the
+offsets compile-time constants) and a stage is one loop over the lanes whose body is
+straight-line arithmetic with selects, and the branch-free functions of
+:mod:`jibsway.model.vmath` in place of the C library: LLVM turns that loop into SIMD
+instructions.  ``LANES = 16`` float64, two AVX-512 registers (four AVX2 ones) per
+quantity: a stage is one long chain of dependent operations, and two independent vectors
+keep the core busy while each waits on the other (measured on this project's machine, a
+15 s RASMC run: 4.8 ms per run with 8 lanes, 4.1 with 16, 4.2 with 32).
+
+Each step, what is not a stage is done for all lanes at once too: the reference comes
+from a table built once per group when every run shares it (:func:`reference_table`),
+the limits are checked branch-free and only a lane that may have crossed one runs the
+scalar check (:func:`_event_flags`), and the new state is checked and taken by selects
+(:func:`_advance`).
+
+The arithmetic is the scalar kernel's, written out in the same order (the mass matrix and
+bias come from the same generated expressions, :mod:`jibsway.model._terms`), so a
+lane differs from :func:`jibsway.engine.simulate` only where vmath's sin, cos and tanh
+differ from the C library's (at most 1 ulp, on about one value in ten).  Built with
+``JIBSWAY_LANES_EXACT=1`` (:data:`EXACT`) the lanes call the C library too and agree
+with the scalar kernel to the bit (a test checks it in a process of its own): what remains
+between the two paths is then only vmath's rounding.
+
+What is covered (:func:`eligible`): continuous mode, the RK4 method, the controllers ``pd``
+and ``rasmc`` (published variant, either law and switching, any adaptation flags),
+friction with or without a Stribeck peak, any disturbance, saturation, the limits
+(events), and no sensor noise, delay or quantization, no rate limit and no wind.
+Everything else runs through the single-run kernel.
+
+Per lane, the status handling is the scalar kernel's: a lane that fails (non-finite
+state, rope length, swing limit, singular mass matrix, a limit set to stop) is frozen at
+its last valid sample and its metrics are computed from the samples up to it, as the
+single-run path does for a stopped run.  The references, disturbances and events are
+functions of time or of one lane, evaluated per lane by the scalar kernels themselves
+(a reference shared by every lane of a block is evaluated once).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from typing import Any, NamedTuple
+
+import numpy as np
+
+from .._jit import kernel, lanes_exact
+from ..controllers import kinds
+from ..controllers.layout import P_NOM
+from ..controllers.pd import P_GRAVITY, P_KD, P_KP
+from ..controllers.rasmc import (
+    P_ADAPT,
+    P_EPS,
+    P_EPSF,
+    P_FULL,
+    P_GAM,
+    P_K,
+    P_MU,
+    P_PHI1,
+    P_PHI2,
+    P_PHID,
+    P_PHIM,
+    P_SIGN,
+    P_VARIANT,
+)
+from ..model._terms import mass_and_bias
+from ..model.disturbance import disturbance_eval
+from ..model.reference import reference_eval
+from ..model.vmath import vexp, vsincos, vtanh
+from .status import (
+    STATUS_EVENT,
+    STATUS_NONFINITE,
+    STATUS_OK,
+    STATUS_ROPE,
+    STATUS_SINGULAR,
+    STATUS_SWING,
+)
+
+EXACT = lanes_exact()
+"""Compile the lanes with the C library's sin, cos, tanh and exp instead of vmath, read at
+import (a compile-time constant, so that the usual build has one variant fewer): for the
+test that the lane arithmetic is the scalar kernel's to the bit (tests/lanes_exact.py).
+:mod:`jibsway._jit` keeps such kernels in a cache folder of their own."""
+LANES = 16  # float64 lanes per block: two AVX-512 registers (lscpu: avx512f) per quantity
+KIND_PD = kinds.PD
+KIND_RASMC = kinds.RASMC
+NZ_MAX = 17  # rasmc's 17 states; pd has none
+NX = 10 + NZ_MAX
+NCP = 48  # controller parameter slots (rasmc uses 40)
+
+# slots of the lane workspace (each LANES floats)
+S_P = 0  # plant m, Mt, J0, g
+S_FR = 4  # friction (15)
+S_LIM = 19  # saturation (3)
+S_CP = 22  # controller parameters (NCP)
+S_X = S_CP + NCP  # state at the start of the step (NX)
+S_K = S_X + NX  # the four stage derivatives (4 NX)
+S_REF = S_K + 4 * NX  # references at t, t + dt/2, t + dt (3 x 9)
+S_DIST = S_REF + 27  # disturbances at t, t + dt/2, t + dt (3 x 5)
+S_U = S_DIST + 15  # applied input of stage 0 (3)
+S_FRIC = S_U + 3  # friction of stage 0 (3)
+S_OK = S_FRIC + 3  # 1.0 while every stage's mass matrix was positive definite
+S_XN = S_OK + 1  # the new state (NX)
+S_QDD = S_XN + NX  # accelerations of the last solve that succeeded (5)
+S_MINV = S_QDD + 5  # controller's M^-1, kept when an inversion fails (25)
+S_PX = S_MINV + 25  # controller's pseudo-inverse solution, kept likewise (3)
+S_V = S_PX + 3  # controller scratch: S (5), e (5), ed (5), rdd (5), gamma (5), h (5), v (5)
+S_Y = S_V + 35  # the stage state X + h K[s-1] (NX)
+S_KD = S_Y + NX  # the stage derivative (NX)
+S_RS = S_KD + NX  # the stage's reference (9)
+S_DS = S_RS + 9  # the stage's disturbance (5)
+S_EVD = S_DS + 5  # the limits table, [action, low, high] for each of the 5 events (15)
+S_LIVE = S_EVD + 15  # 1.0 while the lane runs (0: finished, or a padding copy)
+S_HIT = S_LIVE + 1  # 1.0 when a limit may be crossed at the start of this step
+S_ACC = S_HIT + 1  # sum of x - x over the new state: 0 when every entry is finite
+S_FAIL = S_ACC + 1  # 1.0 when the new state fails a check (the lane stops)
+N_SLOTS = S_FAIL + 1
+N_EVENTS = 5  # rows of the limits table the vector check knows (engine/events.py EVENTS)
+
+
+@kernel(force_inline=True)
+def _sc(x: float) -> tuple[float, float]:
+    if EXACT:
+        return math.sin(x), math.cos(x)
+    return vsincos(x)
+
+
+@kernel(force_inline=True)
+def _th(x: float) -> float:
+    if EXACT:
+        return math.tanh(x)
+    return vtanh(x)
+
+
+@kernel(force_inline=True)
+def _ex(x: float) -> float:
+    if EXACT:
+        return math.exp(x)
+    return vexp(x)
+
+
+@kernel(force_inline=True)
+def _crane_solve(
+    M: tuple[float, float, float, float, float, float, float, float, float],
+    d: tuple[float, float, float],
+    b: tuple[float, float, float, float, float],
+) -> tuple[bool, float, float, float, float, float]:
+    """:func:`jibsway.model.kernels.crane_solve` on scalars, branch-free: ``M`` holds
+    ``M00 M01 M02 M03 M04 M11 M12 M13 M14``, ``d`` the diagonal ``d2 d3 d4`` and ``b`` the
+    right-hand side (tuples of scalars, which LLVM takes apart once inlined)."""
+    M00, M01, M02, M03, M04, M11, M12, M13, M14 = M
+    d2, d3, d4 = d
+    b0, b1, b2, b3, b4 = b
+    i2 = 1.0 / d2
+    i3 = 1.0 / d3
+    i4 = 1.0 / d4
+    s00 = M00 - M02 * M02 * i2 - M03 * M03 * i3 - M04 * M04 * i4
+    s01 = M01 - M02 * M12 * i2 - M03 * M13 * i3 - M04 * M14 * i4
+    s11 = M11 - M12 * M12 * i2 - M13 * M13 * i3 - M14 * M14 * i4
+    ok = (d2 > 0.0) & (d3 > 0.0) & (d4 > 0.0) & (s00 > 0.0) & (s00 * s11 - s01 * s01 > 0.0)
+    w2 = b2 * i2
+    w3 = b3 * i3
+    w4 = b4 * i4
+    r0 = b0 - M02 * w2 - M03 * w3 - M04 * w4
+    r1 = b1 - M12 * w2 - M13 * w3 - M14 * w4
+    idet = 1.0 / (s00 * s11 - s01 * s01)
+    a0 = (s11 * r0 - s01 * r1) * idet
+    a1 = (s00 * r1 - s01 * r0) * idet
+    o2 = w2 - (M02 * a0 + M12 * a1) * i2
+    o3 = w3 - (M03 * a0 + M13 * a1) * i3
+    o4 = w4 - (M04 * a0 + M14 * a1) * i4
+    return ok, a0, a1, o2, o3, o4
+
+
+@kernel(force_inline=True)
+def _put(w: np.ndarray, slot: int, lane: int, value: float) -> None:
+    # an unsigned index: numba adds no wraparound select, which LLVM's dependence analysis
+    # cannot see through ("unsafe indirect dependence": the loop stays scalar)
+    w[np.uint64(slot * LANES + lane)] = value
+
+
+@kernel(force_inline=True)
+def _keep(w: np.ndarray, slot: int, lane: int, value: float, new: bool) -> None:
+    """Store ``value`` if ``new``, else keep the slot (a select, not a branch)."""
+    i = np.uint64(slot * LANES + lane)
+    old = w[i]
+    w[i] = value if new else old
+
+
+@kernel(force_inline=True)
+def _get(w: np.ndarray, slot: int, lane: int) -> float:
+    return w[np.uint64(slot * LANES + lane)]
+
+
+@kernel(force_inline=True)
+def _friction_tanh(w: np.ndarray, lane: int, i: int, v: float) -> float:
+    """``tanh(v / epsilon_i)`` of axis ``i``'s friction (9), one lane."""
+    return _th(v / _get(w, S_FR + 6 + i, lane))
+
+
+@kernel(force_inline=True)
+def _friction_axis(w: np.ndarray, lane: int, i: int, v: float, t: float, lean: bool) -> float:
+    """:func:`jibsway.model.kernels.friction` of axis ``i`` at speed ``v``, one lane,
+    with ``t`` from :func:`_friction_tanh`.  ``lean``: no lane has a Stribeck peak, whose
+    bracket is then exactly ``f_i1``, so its exp is not computed."""
+    fr = S_FR
+    level = _get(w, fr + i, lane)
+    if not lean:
+        fs = _get(w, fr + 9 + i, lane)
+        wv = v / _get(w, fr + 12 + i, lane)
+        peak = level + (fs - level) * _ex(-wv * wv)
+        level = peak if fs != level else level
+    return level * t + _get(w, fr + 3 + i, lane) * abs(v) * v
+
+
+@kernel(force_inline=True)
+def _reaching(w: np.ndarray, lane: int, i: int, z0: int) -> None:
+    """(28) ``v_i``: the reaching law minus the disturbance estimate, (24) with the full law."""
+    cp = S_CP
+    SS = S_V
+    SE = S_V + 5
+    SED = S_V + 10
+    SRDD = S_V + 15
+    SGAM = S_V + 20
+    SVV = S_V + 30
+    MI = S_MINV
+    sign = _get(w, cp + P_SIGN, lane) != 0.0
+    full = _get(w, cp + P_FULL, lane) != 0.0
+    md = 0.0  # (M^-1 D_hat)_i
+    for j in range(5):
+        md += _get(w, MI + 5 * i + j, lane) * _get(w, S_Y + 10 + 11 + j, lane)
+    S_i = _get(w, SS + i, lane)
+    sgn = 1.0 if S_i > 0.0 else -1.0
+    sgn = sgn if S_i != 0.0 else 0.0
+    sgn = sgn if S_i == S_i else 0.0
+    smooth = _th(S_i)
+    sw = sgn if sign else smooth  # switch(): sgn (16) or tanh (28)
+    v = -_get(w, cp + P_MU + i, lane) * S_i - _get(w, cp + P_GAM + i, lane) * sw - md  # (28)
+    k = _get(w, cp + P_K + i, lane)
+    vf = v + (
+        -_get(w, SGAM + i, lane)
+        + _get(w, SRDD + i, lane)
+        - k * _get(w, z0 + i, lane) * _get(w, SE + i, lane)
+        - k * _get(w, S_Y + 10 + i, lane) * _get(w, SED + i, lane)
+    )  # (24)
+    _put(w, SVV + i, lane, vf if full else v)
+
+
+@kernel(force_inline=True)
+def _rasmc_axis(
+    w: np.ndarray, lane: int, j: int, z0: int, c12: float, t_fric: float, lean: bool
+) -> float:
+    """(28) input ``j`` with the friction compensation, and the laws (29), (30), (32).
+
+    ``lean``: every lane's ``friction_epsilon`` is the plant's epsilon of this axis, so
+    ``v_1`` is the plant friction's tanh ``t_fric`` (the same argument, the same bits)."""
+    cp = S_CP
+    SS = S_V
+    MI = S_MINV
+    g = _get(w, cp + 3, lane)
+    epsf = _get(w, cp + P_EPSF, lane)
+    adapt_f = _get(w, cp + P_ADAPT + 1, lane) != 0.0
+    qdj = _get(w, S_Y + 5 + j, lane)
+    v1 = t_fric if lean else _th(qdj / epsf)  # (23) v_1(qd)
+    v2 = abs(qdj) * qdj  # (23) v_2(qd)
+    u = (
+        _get(w, S_PX + j, lane)
+        + v1 * _get(w, S_Y + 10 + 5 + j, lane)
+        + v2 * _get(w, S_Y + 10 + 8 + j, lane)
+    )  # (28)
+    if j == 2:
+        u += _get(w, S_Y + 10 + 16, lane) * (-c12 * g)  # (28) m_hat G_c*
+    phis = 0.0  # (Phi^T S)_j
+    for i in range(5):
+        phis += _get(w, MI + 5 * i + j, lane) * _get(w, SS + i, lane)
+    d1 = -v1 * phis / _get(w, cp + P_PHI1 + j, lane)  # (29)
+    d2 = -v2 * phis / _get(w, cp + P_PHI2 + j, lane)  # (30)
+    _put(w, z0 + 5 + j, lane, d1 if adapt_f else 0.0)
+    _put(w, z0 + 8 + j, lane, d2 if adapt_f else 0.0)
+    if j == 2:
+        mdot = phis * c12 * g / _get(w, cp + P_PHIM, lane)  # (32)
+        _put(w, z0 + 16, lane, mdot if _get(w, cp + P_ADAPT + 3, lane) != 0.0 else 0.0)
+    return u
+
+
+@kernel(force_inline=True)
+def _rasmc_control(
+    w: np.ndarray,
+    lane: int,
+    z0: int,
+    ref0: int,
+    s1: float,
+    c1: float,
+    s2: float,
+    c2: float,
+    t_fric: tuple[float, float, float],
+    lean: bool,
+) -> tuple[float, float, float]:
+    """:func:`jibsway.controllers.rasmc.rasmc_eval` in one lane: the command; the state
+    derivative goes to ``K``'s controller slots at ``z0`` (dz at ``z0 + 10 ..``)."""
+    cp = S_CP
+    SS = S_V
+    SE = S_V + 5
+    SED = S_V + 10
+    SRDD = S_V + 15
+    SGAM = S_V + 20
+    SH = S_V + 25
+    SVV = S_V + 30
+    for i in range(3):
+        _put(w, SE + i, lane, _get(w, S_Y + i, lane) - _get(w, ref0 + i, lane))
+        _put(w, SED + i, lane, _get(w, S_Y + 5 + i, lane) - _get(w, ref0 + 3 + i, lane))
+        _put(w, SRDD + i, lane, _get(w, ref0 + 6 + i, lane))
+    for i in range(3, 5):
+        _put(w, SE + i, lane, _get(w, S_Y + i, lane))
+        _put(w, SED + i, lane, _get(w, S_Y + 5 + i, lane))
+        _put(w, SRDD + i, lane, 0.0)
+    # affine_terms with the nominal model cp[0:4]
+    m = _get(w, cp + 0, lane)
+    Mt = _get(w, cp + 1, lane)
+    J0 = _get(w, cp + 2, lane)
+    g = _get(w, cp + 3, lane)
+    M00, M01, M02, M03, M04, M11, M12, M13, M14, d2, d3, d4, h0, h1, h2, h3, h4 = mass_and_bias(
+        _get(w, S_Y + 1, lane),
+        _get(w, S_Y + 2, lane),
+        s1,
+        c1,
+        s2,
+        c2,
+        _get(w, S_Y + 5, lane),
+        _get(w, S_Y + 6, lane),
+        _get(w, S_Y + 7, lane),
+        _get(w, S_Y + 8, lane),
+        _get(w, S_Y + 9, lane),
+        m,
+        Mt,
+        J0,
+        g,
+    )
+    h2 += m * g * c1 * c2
+    _put(w, SH + 0, lane, h0)
+    _put(w, SH + 1, lane, h1)
+    _put(w, SH + 2, lane, h2)
+    _put(w, SH + 3, lane, h3)
+    _put(w, SH + 4, lane, h4)
+    # crane_inverse, kept when M is not positive definite (the scalar kernel leaves it)
+    i2 = 1.0 / d2
+    i3 = 1.0 / d3
+    i4 = 1.0 / d4
+    s00 = M00 - M02 * M02 * i2 - M03 * M03 * i3 - M04 * M04 * i4
+    s01 = M01 - M02 * M12 * i2 - M03 * M13 * i3 - M04 * M14 * i4
+    s11 = M11 - M12 * M12 * i2 - M13 * M13 * i3 - M14 * M14 * i4
+    inv_ok = (d2 > 0.0) & (d3 > 0.0) & (d4 > 0.0) & (s00 > 0.0) & (s00 * s11 - s01 * s01 > 0.0)
+    idet = 1.0 / (s00 * s11 - s01 * s01)
+    t00 = s11 * idet
+    t01 = -s01 * idet
+    t11 = s00 * idet
+    MI = S_MINV
+    _keep(w, MI + 0, lane, t00, inv_ok)
+    _keep(w, MI + 1, lane, t01, inv_ok)
+    _keep(w, MI + 5, lane, t01, inv_ok)
+    _keep(w, MI + 6, lane, t11, inv_ok)
+    w00 = M02 * i2
+    w01 = M03 * i3
+    w02 = M04 * i4
+    w10 = M12 * i2
+    w11 = M13 * i3
+    w12 = M14 * i4
+    for c in range(3):
+        wa = w00 if c == 0 else (w01 if c == 1 else w02)
+        wb = w10 if c == 0 else (w11 if c == 1 else w12)
+        u0 = -(t00 * wa + t01 * wb)
+        u1 = -(t01 * wa + t11 * wb)
+        _keep(w, MI + 2 + c, lane, u0, inv_ok)
+        _keep(w, MI + 7 + c, lane, u1, inv_ok)
+        _keep(w, MI + 5 * (2 + c), lane, u0, inv_ok)
+        _keep(w, MI + 5 * (2 + c) + 1, lane, u1, inv_ok)
+    for c in range(3):
+        wa = w00 if c == 0 else (w01 if c == 1 else w02)
+        wb = w10 if c == 0 else (w11 if c == 1 else w12)
+        for e in range(3):  # e >= c: a loop of fixed count, which LLVM unrolls
+            xa = w00 if e == 0 else (w01 if e == 1 else w02)
+            xb = w10 if e == 0 else (w11 if e == 1 else w12)
+            v = wa * (t00 * xa + t01 * xb) + wb * (t01 * xa + t11 * xb)
+            if e == c:
+                v += i2 if c == 0 else (i3 if c == 1 else i4)
+            if e >= c:
+                _keep(w, MI + 5 * (2 + c) + 2 + e, lane, v, inv_ok)
+                _keep(w, MI + 5 * (2 + e) + 2 + c, lane, v, inv_ok)
+    for i in range(5):
+        s = 0.0
+        for j in range(5):
+            s += _get(w, MI + 5 * i + j, lane) * _get(w, SH + j, lane)
+        _put(w, SGAM + i, lane, -s)
+    eps = _get(w, cp + P_EPS, lane)
+    for i in range(5):
+        k = _get(w, cp + P_K + i, lane)
+        lam = _get(w, S_Y + 10 + i, lane)
+        e_i = _get(w, SE + i, lane)
+        ed_i = _get(w, SED + i, lane)
+        _put(w, SS + i, lane, ed_i + k * lam * e_i)  # (15)
+        lam_dot = (
+            e_i
+            * (_get(w, SRDD + i, lane) - _get(w, SGAM + i, lane) - k * lam * ed_i)
+            / ((e_i * e_i + eps) * k)
+        )  # (26)
+        _put(w, z0 + i, lane, lam_dot if _get(w, cp + P_ADAPT, lane) != 0.0 else 0.0)
+    _reaching(w, lane, 0, z0)
+    _reaching(w, lane, 1, z0)
+    _reaching(w, lane, 2, z0)
+    _reaching(w, lane, 3, z0)
+    _reaching(w, lane, 4, z0)
+    # pinv_apply: (Phi^T Phi)^-1 Phi^T v, kept when Phi^T Phi is not positive definite
+    b0 = 0.0
+    b1 = 0.0
+    b2 = 0.0
+    a00 = 0.0
+    a01 = 0.0
+    a02 = 0.0
+    a11 = 0.0
+    a12 = 0.0
+    a22 = 0.0
+    for i in range(5):
+        p0 = _get(w, MI + 5 * i, lane)
+        p1 = _get(w, MI + 5 * i + 1, lane)
+        p2 = _get(w, MI + 5 * i + 2, lane)
+        vi = _get(w, SVV + i, lane)
+        b0 += p0 * vi
+        b1 += p1 * vi
+        b2 += p2 * vi
+        a00 += p0 * p0
+        a01 += p0 * p1
+        a02 += p0 * p2
+        a11 += p1 * p1
+        a12 += p1 * p2
+        a22 += p2 * p2
+    l00 = math.sqrt(a00)
+    l10 = a01 / l00
+    l20 = a02 / l00
+    dd1 = a11 - l10 * l10
+    l11 = math.sqrt(dd1)
+    l21 = (a12 - l20 * l10) / l11
+    dd2 = a22 - l20 * l20 - l21 * l21
+    l22 = math.sqrt(dd2)
+    yy0 = b0 / l00
+    yy1 = (b1 - l10 * yy0) / l11
+    yy2 = (b2 - l20 * yy0 - l21 * yy1) / l22
+    x2 = yy2 / l22
+    x1 = (yy1 - l21 * x2) / l11
+    x0 = (yy0 - l10 * x1 - l20 * x2) / l00
+    pinv_ok = (a00 > 0.0) & (dd1 > 0.0) & (dd2 > 0.0)
+    _keep(w, S_PX + 0, lane, x0, pinv_ok)
+    _keep(w, S_PX + 1, lane, x1, pinv_ok)
+    _keep(w, S_PX + 2, lane, x2, pinv_ok)
+    c12 = c1 * c2
+    u0 = _rasmc_axis(w, lane, 0, z0, c12, t_fric[0], lean)
+    u1 = _rasmc_axis(w, lane, 1, z0, c12, t_fric[1], lean)
+    u2 = _rasmc_axis(w, lane, 2, z0, c12, t_fric[2], lean)
+    adapt_d = _get(w, cp + P_ADAPT + 2, lane) != 0.0
+    for i in range(5):
+        ms = 0.0
+        for j in range(5):
+            ms += _get(w, MI + 5 * j + i, lane) * _get(w, SS + j, lane)
+        dd = ms / _get(w, cp + P_PHID + i, lane)  # (31)
+        _put(w, z0 + 11 + i, lane, dd if adapt_d else 0.0)
+    return u0, u1, u2
+
+
+@kernel(force_inline=True)
+def _lane_stage(w: np.ndarray, lane: int, s: int, rasmc: bool, lean: bool) -> None:
+    """Stage ``s`` of RK4 in one lane: ``KD = f(Y)`` for the stage state ``Y`` and its
+    reference and disturbance (:func:`_prepare`), the stage-0 input and friction, and the
+    lane's positive-definiteness flag.  Every load and store is at a fixed slot, so that
+    LLVM sees the lanes' accesses do not overlap and vectorizes the loop over them."""
+    first = s == 0
+    y0 = _get(w, S_Y + 0, lane)
+    y1 = _get(w, S_Y + 1, lane)
+    y2 = _get(w, S_Y + 2, lane)
+    y3 = _get(w, S_Y + 3, lane)
+    y4 = _get(w, S_Y + 4, lane)
+    y5 = _get(w, S_Y + 5, lane)
+    y6 = _get(w, S_Y + 6, lane)
+    y7 = _get(w, S_Y + 7, lane)
+    y8 = _get(w, S_Y + 8, lane)
+    y9 = _get(w, S_Y + 9, lane)
+    s1, c1 = _sc(y3)
+    s2, c2 = _sc(y4)
+    t0 = _friction_tanh(w, lane, 0, y5)
+    t1 = _friction_tanh(w, lane, 1, y6)
+    t2 = _friction_tanh(w, lane, 2, y7)
+    ref0 = S_RS
+    kcur = S_KD
+    if rasmc:
+        # the stage's controller state z (17) next to q, qd, as the scalar kernel's Xs
+        # the controller reads its stage state (q, qd, z) from the slots S_Y: a tuple indexed
+        # in a loop costs a switch per access, which keeps LLVM from unrolling the loop
+        c0, c1u, c2u = _rasmc_control(w, lane, kcur + 10, ref0, s1, c1, s2, c2, (t0, t1, t2), lean)
+    else:
+        # pd_eval: u_i = -kp_i e_i - kd_i e_i_dot, gravity compensation on the hoist
+        cp = S_CP
+        kp, kd = cp + P_KP, cp + P_KD  # pd's layout (controllers/pd.py)
+        c0 = -_get(w, kp + 0, lane) * (y0 - _get(w, ref0 + 0, lane)) - _get(w, kd + 0, lane) * (
+            y5 - _get(w, ref0 + 3, lane)
+        )
+        c1u = -_get(w, kp + 1, lane) * (y1 - _get(w, ref0 + 1, lane)) - _get(w, kd + 1, lane) * (
+            y6 - _get(w, ref0 + 4, lane)
+        )
+        c2u = -_get(w, kp + 2, lane) * (y2 - _get(w, ref0 + 2, lane)) - _get(w, kd + 2, lane) * (
+            y7 - _get(w, ref0 + 5, lane)
+        )
+        m_nom, g_nom = _get(w, cp + P_NOM + 0, lane), _get(w, cp + P_NOM + 3, lane)
+        gc = c2u - m_nom * g_nom * c1 * c2
+        c2u = gc if _get(w, cp + P_GRAVITY, lane) != 0.0 else c2u
+    # actuate: saturation (no rate limit in lanes)
+    lim0 = _get(w, S_LIM + 0, lane)
+    lim1 = _get(w, S_LIM + 1, lane)
+    lim2 = _get(w, S_LIM + 2, lane)
+    ua0 = min(max(c0, -lim0), lim0)
+    ua1 = min(max(c1u, -lim1), lim1)
+    ua2 = min(max(c2u, -lim2), lim2)
+    # friction (9) with the optional Stribeck peak, axis by axis (no loop: a loop whose
+    # body holds exp and tanh is not unrolled, and the lane loop around it not vectorized)
+    f0 = _friction_axis(w, lane, 0, y5, t0, lean)
+    f1 = _friction_axis(w, lane, 1, y6, t1, lean)
+    f2 = _friction_axis(w, lane, 2, y7, t2, lean)
+    dd = S_DS
+    tau0 = ua0 - f0 + _get(w, dd + 0, lane)
+    tau1 = ua1 - f1 + _get(w, dd + 1, lane)
+    tau2 = ua2 - f2 + _get(w, dd + 2, lane)
+    tau3 = _get(w, dd + 3, lane)
+    tau4 = _get(w, dd + 4, lane)
+    _keep(w, S_U + 0, lane, ua0, first)
+    _keep(w, S_U + 1, lane, ua1, first)
+    _keep(w, S_U + 2, lane, ua2, first)
+    _keep(w, S_FRIC + 0, lane, f0, first)
+    _keep(w, S_FRIC + 1, lane, f1, first)
+    _keep(w, S_FRIC + 2, lane, f2, first)
+    M00, M01, M02, M03, M04, M11, M12, M13, M14, d2, d3, d4, h0, h1, h2, h3, h4 = mass_and_bias(
+        y1,
+        y2,
+        s1,
+        c1,
+        s2,
+        c2,
+        y5,
+        y6,
+        y7,
+        y8,
+        y9,
+        _get(w, S_P + 0, lane),
+        _get(w, S_P + 1, lane),
+        _get(w, S_P + 2, lane),
+        _get(w, S_P + 3, lane),
+    )
+    ok, a0, a1, a2, a3, a4 = _crane_solve(
+        (M00, M01, M02, M03, M04, M11, M12, M13, M14),
+        (d2, d3, d4),
+        (tau0 - h0, tau1 - h1, tau2 - h2, tau3 - h3, tau4 - h4),
+    )
+    # a failed solve leaves the scalar kernel's accelerations as the last solve left them
+    _keep(w, S_QDD + 0, lane, a0, ok)
+    _keep(w, S_QDD + 1, lane, a1, ok)
+    _keep(w, S_QDD + 2, lane, a2, ok)
+    _keep(w, S_QDD + 3, lane, a3, ok)
+    _keep(w, S_QDD + 4, lane, a4, ok)
+    _put(w, kcur + 0, lane, y5)
+    _put(w, kcur + 1, lane, y6)
+    _put(w, kcur + 2, lane, y7)
+    _put(w, kcur + 3, lane, y8)
+    _put(w, kcur + 4, lane, y9)
+    for i in range(5):
+        _put(w, kcur + 5 + i, lane, _get(w, S_QDD + i, lane))
+    okv = _get(w, S_OK, lane)
+    _put(w, S_OK, lane, okv if ok else 0.0)
+
+
+@kernel
+def _stages(w: np.ndarray, nl: int, s: int, h: float, rasmc: bool, lean: bool) -> None:
+    """RK4 stage ``s`` (step ``h`` from X) in lanes ``0 .. nl - 1``.
+
+    ``nl`` is :data:`LANES`, passed at run time on purpose: a loop of a known small count is
+    unrolled by LLVM before its vectorizer sees it, and then stays scalar.  The branches on
+    the flags, the same in every lane, are outside the loops.
+    """
+    r = 0 if s == 0 else (2 if s == 3 else 1)
+    kprev = S_K + ((s + 3) % 4) * NX
+    for i in range(NX):
+        for lane in range(nl):
+            x = _get(w, S_X + i, lane)
+            y = x + h * _get(w, kprev + i, lane)
+            _put(w, S_Y + i, lane, x if s == 0 else y)
+    for i in range(9):
+        for lane in range(nl):
+            _put(w, S_RS + i, lane, _get(w, S_REF + 9 * r + i, lane))
+    for i in range(5):
+        for lane in range(nl):
+            _put(w, S_DS + i, lane, _get(w, S_DIST + 5 * r + i, lane))
+    if rasmc:
+        if lean:
+            for lane in range(nl):
+                _lane_stage(w, lane, s, True, True)
+        else:
+            for lane in range(nl):
+                _lane_stage(w, lane, s, True, False)
+    elif lean:
+        for lane in range(nl):
+            _lane_stage(w, lane, s, False, True)
+    else:
+        for lane in range(nl):
+            _lane_stage(w, lane, s, False, False)
+    kcur = S_K + s * NX
+    for i in range(NX):
+        for lane in range(nl):
+            _put(w, kcur + i, lane, _get(w, S_KD + i, lane))
+
+
+@kernel
+def _update(w: np.ndarray, nl: int, h6: float) -> None:
+    """``XN = X + dt/6 (K0 + 2 K1 + 2 K2 + K3)`` in lanes ``0 .. nl - 1``."""
+    for i in range(NX):
+        for lane in range(nl):
+            k0 = _get(w, S_K + i, lane)
+            k1 = _get(w, S_K + NX + i, lane)
+            k2 = _get(w, S_K + 2 * NX + i, lane)
+            k3 = _get(w, S_K + 3 * NX + i, lane)
+            _put(w, S_XN + i, lane, _get(w, S_X + i, lane) + h6 * (k0 + 2.0 * k1 + 2.0 * k2 + k3))
+
+
+@kernel(force_inline=True)
+def _event_values(w: np.ndarray, lane: int) -> tuple[float, float, float, float, float]:
+    """What the limits of :data:`jibsway.engine.events.EVENTS` bound, in their order, at
+    the start of a step in one lane: what the hoist pushes (minus the rope tension), the
+    rope length, the trolley position, the larger swing angle and the largest speed."""
+    v0 = -(_get(w, S_U + 2, lane) - _get(w, S_FRIC + 2, lane) + _get(w, S_DIST + 2, lane))
+    v3 = max(abs(_get(w, S_X + 3, lane)), abs(_get(w, S_X + 4, lane)))
+    v4 = 0.0
+    for i in range(5, 10):
+        v4 = max(v4, abs(_get(w, S_X + i, lane)))
+    return v0, _get(w, S_X + 2, lane), _get(w, S_X + 1, lane), v3, v4
+
+
+@kernel(force_inline=True)
+def _events(w: np.ndarray, lane: int, t: float, ev_def: np.ndarray, ev_out: np.ndarray) -> int:
+    """:func:`jibsway.engine.rk4.check_events` at the start of a step, in one lane."""
+    stop = -1
+    v0, v1, v2, v3, v4 = _event_values(w, lane)
+    for e in range(ev_def.shape[0]):
+        if ev_def[e, 0] == 0.0:
+            continue
+        v = v0 if e == 0 else (v1 if e == 1 else (v2 if e == 2 else (v3 if e == 3 else v4)))
+        if v < ev_def[e, 1] or v > ev_def[e, 2]:
+            if ev_out[e, 2] == 0.0:
+                ev_out[e, 0] = t
+                ev_out[e, 1] = v
+            ev_out[e, 2] += 1.0
+            if ev_def[e, 0] == 2.0 and stop < 0:
+                stop = e
+    return stop
+
+
+@kernel(force_inline=True)
+def _same_reference(
+    rmoves: np.ndarray, rcount: np.ndarray, rstart: np.ndarray, a: int, b: int
+) -> bool:
+    """Whether runs ``a`` and ``b`` have the same reference tables."""
+    for i in range(3):
+        if rcount[a, i] != rcount[b, i] or rstart[a, i] != rstart[b, i]:
+            return False
+        for j in range(rmoves.shape[2]):
+            for c in range(6):
+                if rmoves[a, i, j, c] != rmoves[b, i, j, c]:
+                    return False
+    return True
+
+
+@kernel(force_inline=True)
+def _outside(w: np.ndarray, lane: int, e: int, v: float) -> bool:
+    """Whether event ``e`` is on and ``v`` not inside its bounds (NaN: outside, so that
+    :func:`_events` decides)."""
+    on = _get(w, S_EVD + 3 * e, lane) != 0.0
+    inside = (v >= _get(w, S_EVD + 3 * e + 1, lane)) & (v <= _get(w, S_EVD + 3 * e + 2, lane))
+    return on & (not inside)
+
+
+@kernel
+def _event_flags(w: np.ndarray, nl: int) -> None:
+    """``S_HIT``: whether :func:`_events` may record anything this step, for all lanes at
+    once (its five quantities and bounds, branch-free).  A superset of the lanes it would
+    record, so that only those lanes pay for the scalar check."""
+    for lane in range(nl):
+        v0, v1, v2, v3, v4 = _event_values(w, lane)
+        hit = _outside(w, lane, 0, v0) | _outside(w, lane, 1, v1)
+        hit = hit | _outside(w, lane, 2, v2) | _outside(w, lane, 3, v3)
+        hit = hit | _outside(w, lane, 4, v4)
+        _put(w, S_HIT, lane, 1.0 if hit else 0.0)
+
+
+@kernel
+def _advance(w: np.ndarray, nl: int, theta2_max: float) -> None:
+    """The checks of the new state for all lanes at once: ``S_FAIL`` for a live lane whose
+    state is not finite, whose mass matrix was singular, or past the rope or swing limit;
+    every other live lane takes the new state (a select per slot, no branch)."""
+    for lane in range(nl):
+        _put(w, S_ACC, lane, 0.0)
+    for i in range(NX):
+        for lane in range(nl):
+            v = _get(w, S_XN + i, lane)
+            _put(w, S_ACC, lane, _get(w, S_ACC, lane) + (v - v))  # NaN for inf or NaN
+    for lane in range(nl):
+        finite = _get(w, S_ACC, lane) == 0.0
+        ok = (_get(w, S_OK, lane) != 0.0) & (_get(w, S_XN + 2, lane) > 0.0)
+        ok = ok & (abs(_get(w, S_XN + 4, lane)) < theta2_max) & finite
+        live = _get(w, S_LIVE, lane) != 0.0
+        _put(w, S_FAIL, lane, 1.0 if live & (not ok) else 0.0)
+        _put(w, S_ACC, lane, 1.0 if live & ok else 0.0)  # reused: the lane advances
+    for i in range(NX):
+        for lane in range(nl):
+            new = _get(w, S_ACC, lane) != 0.0
+            _keep(w, S_X + i, lane, _get(w, S_XN + i, lane), new)
+
+
+@kernel
+def reference_table(
+    n: int,
+    dt: float,
+    rmoves: np.ndarray,
+    rcount: np.ndarray,
+    rstart: np.ndarray,
+    buf9: np.ndarray,
+    out: np.ndarray,
+) -> None:
+    """The reference of a block whose lanes share it, at every time :func:`run_lanes`
+    asks for: row ``2 k`` at ``t = k dt``, row ``2 k + 1`` at ``t + dt/2`` (``out`` has
+    ``2 n + 1`` rows of 9).  The same calls of the same kernel as per step, done once for
+    every block of a group."""
+    for k in range(n + 1):
+        t = 0.0 + k * dt
+        reference_eval(t, rmoves, rcount, rstart, buf9)
+        for i in range(9):
+            out[2 * k, i] = buf9[i]
+        if k < n:
+            reference_eval(t + 0.5 * dt, rmoves, rcount, rstart, buf9)
+            for i in range(9):
+                out[2 * k + 1, i] = buf9[i]
+
+
+class LaneInputs(NamedTuple):
+    """The stacked inputs of a group (leading axis: the run)."""
+
+    x0: np.ndarray
+    z0: np.ndarray
+    p: np.ndarray
+    fr: np.ndarray
+    lim: np.ndarray  # saturation limits (runs, 3)
+    cp: np.ndarray
+    dparts: np.ndarray
+    dcomp: np.ndarray
+    rmoves: np.ndarray
+    rcount: np.ndarray
+    rstart: np.ndarray
+    ev_def: np.ndarray
+    rtab: np.ndarray  # the shared reference (reference_table), or (0, 9): per lane
+
+
+class LaneBuffers(NamedTuple):
+    """What :func:`run_lanes` works in and writes: the lane workspace ``w``, each lane's
+    samples, scratch, and the per-run outcome records."""
+
+    w: np.ndarray
+    out_x: np.ndarray
+    out_u: np.ndarray
+    buf9: np.ndarray
+    buf5: np.ndarray
+    status_out: np.ndarray
+    last_out: np.ndarray
+    fail_out: np.ndarray
+    ev_rec: np.ndarray
+
+
+@kernel
+def run_lanes(
+    n: int,
+    dt: float,
+    theta2_max: float,
+    rasmc: bool,
+    lean: bool,
+    runs: np.ndarray,
+    inp: LaneInputs,
+    buf: LaneBuffers,
+) -> None:
+    """Simulate the runs ``runs`` (indices into the stacked inputs, ``LANES`` of them; a
+    repeated index pads a short block) together, and record each one's outcome.
+
+    Per run ``r``: ``status_out[r]``, ``last_out[r]``, ``fail_out[r]`` (``[t, quantity,
+    value]``) and ``ev_rec[r]``, as :func:`jibsway.sweep.batch.run_batch` records them.
+    ``w`` has :data:`N_SLOTS` ``* LANES`` floats; ``out_x`` (LANES, n + 1, 10) and ``out_u``
+    (LANES, n + 1, 3) receive each lane's state and applied input up to its last sample.
+
+    What every lane does each step (references from the shared table, the limit checks,
+    the checks of the new state) is done for all lanes at once; a lane pays for the scalar
+    code only on the step where a limit may be crossed or its run ends.
+    """
+    x0, z0, p, fr, lim, cp, dparts, dcomp, rmoves, rcount, rstart, ev_def, rtab = inp
+    w, out_x, out_u, buf9, buf5, status_out, last_out, fail_out, ev_rec = buf
+    nz = z0.shape[1]
+    # LANES, read from an array so that LLVM does not know it: with a known count it
+    # inlines the stages here and unrolls their lane loops into scalar code (4x slower)
+    nl = runs.shape[0]
+    shared_tab = rtab.shape[0] > 0
+    disturbed = dparts.shape[1] > 0  # else the disturbance slots stay 0
+    precheck = ev_def.shape[1] == N_EVENTS
+    for i in range(w.shape[0]):
+        w[i] = 0.0
+    for lane in range(LANES):
+        r = runs[lane]
+        for i in range(4):
+            _put(w, S_P + i, lane, p[r, i])
+        for i in range(15):
+            _put(w, S_FR + i, lane, fr[r, i])
+        for i in range(3):
+            _put(w, S_LIM + i, lane, lim[r, i])
+        for i in range(cp.shape[1]):
+            _put(w, S_CP + i, lane, cp[r, i])
+        for i in range(10):
+            _put(w, S_X + i, lane, x0[r, i])
+            out_x[lane, 0, i] = x0[r, i]
+        for i in range(nz):
+            _put(w, S_X + 10 + i, lane, z0[r, i])
+        _put(w, S_OK, lane, 1.0)
+        if precheck:
+            for e in range(N_EVENTS):
+                for j in range(3):
+                    _put(w, S_EVD + 3 * e + j, lane, ev_def[r, e, j])
+        pad = lane > 0 and runs[lane - 1] == r
+        _put(w, S_LIVE, lane, 0.0 if pad else 1.0)
+        _put(w, S_HIT, lane, 1.0)  # every lane checked until _event_flags says otherwise
+    shared_ref = True
+    for lane in range(1, LANES):
+        a = runs[0]
+        b = runs[lane]
+        shared_ref = shared_ref and _same_reference(rmoves, rcount, rstart, a, b)
+    active = LANES
+    for lane in range(LANES):
+        r = runs[lane]
+        status_out[r] = -1  # running
+        for e in range(ev_rec.shape[1]):
+            for j in range(3):
+                ev_rec[r, e, j] = 0.0
+        for j in range(3):
+            fail_out[r, j] = 0.0
+        if _get(w, S_LIVE, lane) == 0.0:
+            active -= 1
+    for k in range(n + 1):
+        t = 0.0 + k * dt
+        t_next = 0.0 + (k + 1) * dt
+        final = k == n  # only the last sample's input and limits (log_final)
+        nr = 1 if final else 3
+        if shared_tab:
+            for rr in range(nr):
+                for i in range(9):
+                    v = rtab[2 * k + rr, i]
+                    for lane in range(nl):
+                        _put(w, S_REF + 9 * rr + i, lane, v)
+        for rr in range(0 if shared_tab else nr):
+            tr = t if rr == 0 else (t + 0.5 * dt if rr == 1 else t_next)
+            for lane in range(LANES):
+                r = runs[lane]
+                if lane == 0 or not shared_ref:
+                    if rr == 0 and k > 0:
+                        for i in range(9):
+                            buf9[i] = _get(w, S_REF + 18 + i, lane)
+                    else:
+                        reference_eval(tr, rmoves[r], rcount[r], rstart[r], buf9)
+                for i in range(9):
+                    _put(w, S_REF + 9 * rr + i, lane, buf9[i])
+        for rr in range(nr if disturbed else 0):
+            tr = t if rr == 0 else (t + 0.5 * dt if rr == 1 else t_next)
+            for lane in range(LANES):
+                disturbance_eval(tr, dparts[runs[lane]], dcomp[runs[lane]], buf5, rr == 2)
+                for i in range(5):
+                    _put(w, S_DIST + 5 * rr + i, lane, buf5[i])
+        _stages(w, nl, 0, 0.0, rasmc, lean)
+        if precheck:
+            _event_flags(w, nl)
+        for lane in range(LANES):
+            if _get(w, S_LIVE, lane) == 0.0:
+                continue  # finished, or a padding copy of the previous lane
+            r = runs[lane]
+            for i in range(3):
+                out_u[lane, k, i] = _get(w, S_U + i, lane)
+            hit = -1
+            if _get(w, S_HIT, lane) != 0.0:
+                hit = _events(w, lane, t, ev_def[r], ev_rec[r])
+            if final:
+                st = STATUS_OK
+                if hit >= 0:
+                    st = STATUS_EVENT
+                    fail_out[r, 0] = k * dt
+                    fail_out[r, 1] = float(hit)
+                    fail_out[r, 2] = ev_rec[r, hit, 1]
+                status_out[r] = st
+                last_out[r] = k
+            elif hit >= 0:
+                fail_out[r, 0] = t
+                fail_out[r, 1] = float(hit)
+                fail_out[r, 2] = ev_rec[r, hit, 1]
+                _events(w, lane, t, ev_def[r], ev_rec[r])  # log_final checks again
+                status_out[r] = STATUS_EVENT
+                last_out[r] = k
+                _put(w, S_LIVE, lane, 0.0)
+                active -= 1
+        if final or active == 0:
+            break
+        _stages(w, nl, 1, 0.5 * dt, rasmc, lean)
+        _stages(w, nl, 2, 0.5 * dt, rasmc, lean)
+        _stages(w, nl, 3, dt, rasmc, lean)
+        _update(w, nl, dt / 6.0)
+        _advance(w, nl, theta2_max)
+        for lane in range(LANES):
+            if _get(w, S_LIVE, lane) == 0.0:
+                continue
+            r = runs[lane]
+            if _get(w, S_FAIL, lane) != 0.0:  # the scalar kernel's checks, in its order
+                st = STATUS_OK
+                for i in range(10 + nz):
+                    v = _get(w, S_XN + i, lane)
+                    if not math.isfinite(v):
+                        st = STATUS_NONFINITE
+                        fail_out[r, 1] = float(i)
+                        fail_out[r, 2] = v
+                        break
+                x2 = _get(w, S_XN + 2, lane)
+                x4 = _get(w, S_XN + 4, lane)
+                if st == STATUS_OK and _get(w, S_OK, lane) == 0.0:
+                    st = STATUS_SINGULAR
+                    fail_out[r, 1] = 4.0
+                    fail_out[r, 2] = x4
+                if st == STATUS_OK and not x2 > 0.0:
+                    st = STATUS_ROPE
+                    fail_out[r, 1] = 2.0
+                    fail_out[r, 2] = x2
+                if st == STATUS_OK and not abs(x4) < theta2_max:
+                    st = STATUS_SWING
+                    fail_out[r, 1] = 4.0
+                    fail_out[r, 2] = x4
+                fail_out[r, 0] = t_next
+                _events(w, lane, t, ev_def[r], ev_rec[r])  # log_final at the last sample
+                status_out[r] = st
+                last_out[r] = k
+                _put(w, S_LIVE, lane, 0.0)
+                active -= 1
+                continue  # frozen: its state stays the last valid one (_advance kept it)
+            for i in range(10):
+                out_x[lane, k + 1, i] = _get(w, S_X + i, lane)
+        if active == 0:
+            break
+
+
+def workspace_bytes(n: int) -> int:
+    """Memory of :func:`workspace` and the shared reference table for runs of ``n`` steps:
+    a thread of the lane engine holds ``LANES`` trajectories at once."""
+    table = min((2 * n + 1) * 9 * 8, TABLE_BYTES)
+    return (N_SLOTS + LANES * (n + 1) * 13) * 8 + table
+
+
+def workspace(n: int) -> tuple[np.ndarray, ...]:
+    """Buffers of :func:`run_lanes` for runs of ``n`` steps: ``(w, out_x, out_u, buf9, buf5)``."""
+    return (
+        np.zeros(N_SLOTS * LANES),
+        np.zeros((LANES, n + 1, 10)),
+        np.zeros((LANES, n + 1, 3)),
+        np.zeros(9),
+        np.zeros(5),
+    )
+
+
+def eligible(system: Any, options: Any, arrays: Any) -> bool:
+    """Whether a run can go through the lanes (see the module docstring for the list).
+
+    ``arrays`` is the run's :class:`~jibsway.engine.contract.CraneModel`.
+    """
+    if options.method != "rk4" or options.mode != "continuous":
+        return False
+    kind = arrays.kind
+    if kind == KIND_RASMC:
+        if arrays.cp.size > NCP or arrays.cp[P_VARIANT] != 0.0:
+            return False
+    elif kind != KIND_PD:
+        return False
+    if arrays.z0.size != (NZ_MAX if kind == KIND_RASMC else 0):
+        return False
+    quantized = bool(np.any(np.asarray(arrays.quant) > 0.0))
+    rate_limited = bool(np.any(np.isfinite(arrays.act[:, 1])))
+    windy = arrays.wparts.shape[0] > 0 or bool(np.any(arrays.wtab[1, :2] != 0.0))
+    return not (arrays.noise.shape[0] > 1 or arrays.delay > 0 or quantized or rate_limited or windy)
+
+
+def _lean(arrays: Sequence[Any], rasmc: bool) -> bool:
+    """Whether a group can skip what gives a known value: the Stribeck exp when no run has a
+    peak (``fs == f1`` on every axis: the bracket is ``f1`` exactly), and RASMC's ``v_1``
+    tanh when every run's ``friction_epsilon`` is the plant's epsilon on every axis (its
+    argument is then the plant friction's, bit for bit)."""
+    for a in arrays:
+        if not np.array_equal(a.fr[9:12], a.fr[0:3]):
+            return False
+        if rasmc and not bool(np.all(a.fr[6:9] == a.cp[P_EPSF])):
+            return False
+    return True
+
+
+TABLE_BYTES = 64 * 2**20
+"""Largest shared reference table (:func:`reference_table`) a group builds; longer runs
+evaluate the reference per step (an hour at 1 ms would take 0.5 GB)."""
+
+
+def _shared_table(arrays: Sequence[Any], n: int, dt: float) -> np.ndarray:
+    """The reference table of a group whose runs all have one reference, or (0, 9)."""
+    first = arrays[0]
+    same = all(
+        np.array_equal(a.rmoves, first.rmoves)
+        and np.array_equal(a.rcount, first.rcount)
+        and np.array_equal(a.rstart, first.rstart)
+        for a in arrays[1:]
+    )
+    if not same or (2 * n + 1) * 9 * 8 > TABLE_BYTES:
+        return np.zeros((0, 9))
+    out = np.zeros((2 * n + 1, 9))
+    reference_table(n, dt, first.rmoves, first.rcount, first.rstart, np.zeros(9), out)
+    return out
+
+
+Finish = Callable[[int, int, np.ndarray, np.ndarray], None]
+"""Called as ``finish(run, last, x, u)`` once a run is done, with its state and applied
+input samples ``0 .. last`` (views into buffers reused by the next block)."""
+
+
+def run_group(
+    arrays: Sequence[Any],
+    ev_def: np.ndarray,
+    n: int,
+    dt: float,
+    theta2_max: float,
+    finish: Finish,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Simulate runs of one shape (all :func:`eligible`, one kind) in blocks of ``LANES``.
+
+    ``arrays[i]`` are run ``i``'s kernel arrays and ``ev_def[i]`` its limits table.  Returns
+    ``(status, last, fail, ev_rec)`` as :func:`jibsway.sweep.batch.run_batch` fills
+    them, and hands each run's samples to ``finish`` (for its metrics).  A group whose runs
+    have no Stribeck peak (and, for RASMC, a ``friction_epsilon`` equal to the plant's on
+    every axis) runs the lean stages (:func:`_lean`), with the same numbers.
+    """
+    count = len(arrays)
+
+    def stack(name: str) -> np.ndarray:
+        return np.ascontiguousarray(np.stack([getattr(a, name) for a in arrays]))
+
+    kind = arrays[0].kind
+    ncp = arrays[0].cp.size
+    cp = np.zeros((count, ncp))
+    for i, a in enumerate(arrays):
+        cp[i] = a.cp
+    lim = np.ascontiguousarray(stack("act")[:, :, 0])
+    inputs = LaneInputs(
+        stack("x0"),
+        stack("z0").reshape(count, -1),
+        stack("p"),
+        stack("fr"),
+        lim,
+        cp,
+        stack("dparts"),
+        stack("dcomp"),
+        stack("rmoves"),
+        stack("rcount"),
+        stack("rstart"),
+        np.ascontiguousarray(ev_def),
+        _shared_table(arrays, n, dt),
+    )
+    status = np.zeros(count, dtype=np.int64)
+    last = np.zeros(count, dtype=np.int64)
+    fail = np.zeros((count, 3))
+    ev_rec = np.zeros((count, ev_def.shape[1], 3))
+    w, out_x, out_u, buf9, buf5 = workspace(n)
+    lean = _lean(arrays, kind == KIND_RASMC)
+    for b in range(0, count, LANES):
+        block = list(range(b, min(b + LANES, count)))
+        block += [block[-1]] * (LANES - len(block))  # padding repeats the last run
+        runs = np.array(block, dtype=np.int64)
+        buffers = LaneBuffers(w, out_x, out_u, buf9, buf5, status, last, fail, ev_rec)
+        run_lanes(n, dt, theta2_max, kind == KIND_RASMC, lean, runs, inputs, buffers)
+        for lane, r in enumerate(block[: min(LANES, count - b)]):
+            m = int(last[r]) + 1
+            finish(r, int(last[r]), out_x[lane, :m], out_u[lane, :m])
+    return status, last, fail, ev_rec

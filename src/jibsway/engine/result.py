@@ -1,0 +1,115 @@
+"""The outcome of a run: the trajectory, a status and a message (never an exception halfway)."""
+
+from __future__ import annotations
+
+import enum
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from ..model.devices import INPUT_NAMES, STATE_NAMES
+from .events import Event
+
+if TYPE_CHECKING:
+    import pandas as pd
+
+
+class Status(enum.Enum):
+    """How a run ended."""
+
+    COMPLETED = "completed"
+    NONFINITE = "nonfinite"
+    ROPE_LENGTH = "rope_length"
+    SWING_LIMIT = "swing_limit"
+    SINGULAR = "singular_mass_matrix"
+    SOLVER_FAILED = "solver_failed"
+    EVENT_STOP = "stopped_by_event"
+    CONTROLLER_FAILED = "controller_failed"  # a host (Python) controller gave no command
+
+
+@dataclass(frozen=True)
+class SimulationResult:
+    """Trajectory of a run on the output grid, up to the last valid sample.
+
+    Attributes
+    ----------
+    t
+        Times [s], shape (N,).
+    x
+        States ``[q, qd]`` (SI, rad), shape (N, 10).
+    u
+        Applied inputs ``[T, Fx, Fl]``, shape (N, 3).
+    u_cmd
+        Commanded inputs (equal to ``u`` without actuator limits), shape (N, 3).
+    z
+        Controller internal states, shape (N, nz).
+    signals
+        Controller signals, shape (N, nsig), named by ``signal_names``.
+    status, message
+        How the run ended, and a sentence naming the time and quantity when it stopped.
+    host
+        For a host (Python) controller: its control period, the number of samples and the
+        wall time of its ``step`` calls (see :mod:`jibsway.engine.host`); else empty.
+    first
+        Index of the first sample held: 0, except for a streamed run
+        (:mod:`jibsway.engine.stream`), whose result holds its last sample only.
+    """
+
+    t: np.ndarray
+    x: np.ndarray
+    u: np.ndarray
+    u_cmd: np.ndarray
+    z: np.ndarray
+    signals: np.ndarray
+    signal_names: tuple[str, ...]
+    state_names: tuple[str, ...]
+    status: Status
+    message: str
+    include_commanded: bool = False
+    events: tuple[Event, ...] = ()
+    warnings: tuple[str, ...] = ()
+    host: dict[str, float] = field(default_factory=dict)
+    first: int = 0
+
+    @property
+    def ok(self) -> bool:
+        """True when the run reached its end time."""
+        return self.status is Status.COMPLETED
+
+    def columns(self) -> list[str]:
+        """Column names of :meth:`table`."""
+        cols = ["t", *STATE_NAMES, *INPUT_NAMES]
+        if self.include_commanded:
+            cols += [f"{n}_cmd" for n in INPUT_NAMES]
+        return cols + list(self.signal_names)
+
+    def table(self) -> np.ndarray:
+        """All columns side by side, shape (N, len(columns()))."""
+        parts: list[np.ndarray] = [self.t[:, None], self.x, self.u]
+        if self.include_commanded:
+            parts.append(self.u_cmd)
+        parts.append(self.signals)
+        return np.hstack(parts)
+
+    def to_pandas(self) -> pd.DataFrame:
+        """The trajectory as a DataFrame indexed by nothing, one column per quantity."""
+        import pandas as pd
+
+        return pd.DataFrame(self.table(), columns=self.columns())
+
+    def column(self, name: str) -> np.ndarray:
+        """One column of :meth:`table` by name."""
+        return self.table()[:, self.columns().index(name)]
+
+    def summary(self) -> dict[str, Any]:
+        """Status, message and the final state, for reports."""
+        return {
+            "status": self.status.value,
+            "message": self.message,
+            "t_end": float(self.t[-1]),
+            "samples": self.first + int(self.t.size),
+            "events": [e.to_dict() for e in self.events],
+            "warnings": list(self.warnings),
+            **({"host_controller": dict(self.host)} if self.host else {}),
+        }

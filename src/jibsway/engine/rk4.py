@@ -1,0 +1,467 @@
+"""Compiled fixed-step RK4 (Simulink's ode4) with the controller in the loop.
+
+Modes
+-----
+continuous (``sampled = False``)
+    The controller is evaluated at every RK4 stage and its internal states are integrated
+    together with the plant, as a continuous-time Simulink controller.
+sampled (``sampled = True``)
+    Every ``control_every`` steps the controller sees the measured state, its input is
+    held (zero-order hold) until the next sample, and its states advance once per sample
+    by ``control_dt * state_dot``.
+
+The kernels take the run contract of :mod:`jibsway.engine.contract`:
+``run_rk4(k_begin, k_end, model, data)`` works on a range of steps and keeps what it needs
+between calls in ``data.carry``, so the Python driver can report progress on long runs;
+calling it once over all steps or in chunks gives identical numbers.
+``log_final(k, model, data)`` logs the last sample.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .._jit import kernel
+from ..controllers.base import IO_REF, IO_T, IO_TS, IO_U, IO_Y, IO_Z
+from ..controllers.dispatch import controller_eval
+from ..model.disturbance import disturbance_eval
+from ..model.kernels import SHARED, accelerations_shared, friction_shared, payload_jacobian
+from ..model.reference import reference_eval
+from ..model.turbulence import add_drag, wind_velocity
+from .contract import C_SIG, C_TPREV, C_UCMD, C_UHOLD, C_UPREV, CraneData, CraneModel, Workspace
+from .events import (
+    ACTION_STOP,
+    EV_DIVERGED,
+    EV_ROPE_LENGTH,
+    EV_SLACK_ROPE,
+    EV_SWING,
+    EV_TROLLEY_RANGE,
+)
+from .status import (
+    STATUS_EVENT,
+    STATUS_NONFINITE,
+    STATUS_OK,
+    STATUS_ROPE,
+    STATUS_SINGULAR,
+    STATUS_SWING,
+)
+
+__all__ = [
+    "C_SIG",
+    "C_TPREV",
+    "C_UCMD",
+    "C_UHOLD",
+    "C_UPREV",
+    "STATUS_EVENT",
+    "STATUS_NONFINITE",
+    "STATUS_OK",
+    "STATUS_ROPE",
+    "STATUS_SINGULAR",
+    "STATUS_SWING",
+    "actuate",
+    "check_events",
+    "control",
+    "log_final",
+    "measure",
+    "plant_derivative",
+    "run_rk4",
+    "stage_input",
+]
+
+
+@kernel(inline=True)
+def actuate(
+    io: np.ndarray,
+    carry: np.ndarray,
+    elapsed: float,
+    act: np.ndarray,
+    out: np.ndarray,
+) -> None:
+    """Applied input from the command ``io[IO_U:]``: rate limit relative to the previous
+    applied input (kept in ``carry``) over ``elapsed`` seconds, then saturation."""
+    for i in range(3):
+        v = io[IO_U + i]
+        rate = act[i, 1]
+        if rate < math.inf and elapsed < math.inf:
+            dmax = rate * elapsed
+            prev = carry[C_UPREV + i]
+            v = min(max(v, prev - dmax), prev + dmax)
+        lim = act[i, 0]
+        out[i] = min(max(v, -lim), lim)
+
+
+@kernel(inline=True)
+def control(m: CraneModel, w: Workspace, t: float, t_sample: float, r: int, X: np.ndarray) -> None:
+    """Fill ``w.io`` with time, measurement ``w.y``, reference ``w.refs[r]`` and the controller
+    state ``X[10:]``; evaluate the controller."""
+    io = w.io
+    nz = X.shape[0] - 10
+    io[IO_T] = t
+    io[IO_TS] = t_sample
+    for i in range(10):
+        io[IO_Y + i] = w.y[i]
+    for i in range(9):
+        io[IO_REF + i] = w.refs[r, i]
+    for i in range(nz):
+        io[IO_Z + i] = X[10 + i]
+    controller_eval(m.kind, m.cp, io, w.cm)
+
+
+@kernel(inline=True)
+def plant_derivative(m: CraneModel, w: Workspace, X: np.ndarray, r: int, dX: np.ndarray) -> bool:
+    """Plant part of dX: ``[qd, qdd]`` under the applied input ``w.u_app`` and the
+    disturbance ``w.dists[r]``.
+
+    ``dists[r, 5]`` is the wind force on the payload along the world direction ``m.wdir``;
+    it enters as ``J_p(q)^T F``.  ``dists[r, 6:9]`` is the air velocity of the turbulent
+    wind, whose drag ``m.wtab`` describes (none in still air).  Rows are addressed by index,
+    not sliced: in the innermost loop every view, and every array handed across a branch,
+    costs reference counting (measured: a third of the step).  Returns False when M is not
+    positive definite.
+    """
+    q = w.q
+    qd = w.qd
+    fric = w.fric
+    tau = w.tau
+    dists = w.dists
+    J = w.J
+    wdir = m.wdir
+    wtab = m.wtab
+    for i in range(5):
+        q[i] = X[i]
+        qd[i] = X[5 + i]
+    shared = w.cm[SHARED]  # what the controller computed of this state (model/kernels.py)
+    friction_shared(qd, m.fr, shared, fric)
+    for i in range(3):
+        tau[i] = w.u_app[i] - fric[i] + dists[r, i]
+    tau[3] = dists[r, 3]
+    tau[4] = dists[r, 4]
+    wf = dists[r, 5]
+    if wf != 0.0:
+        payload_jacobian(q, J)
+        for i in range(5):
+            tau[i] += wf * (J[0, i] * wdir[0] + J[1, i] * wdir[1] + J[2, i] * wdir[2])
+    if wtab[1, 0] != 0.0 or wtab[1, 1] != 0.0:
+        add_drag(q, qd, dists[r, 6], dists[r, 7], dists[r, 8], wtab, J, tau)
+    ok = accelerations_shared(q, qd, tau, m.p, shared, w.M, w.rhs, w.qdd)
+    for i in range(5):
+        dX[i] = qd[i]
+        dX[5 + i] = w.qdd[i]
+    return ok
+
+
+@kernel(inline=True)
+def stage_input(
+    m: CraneModel,
+    d: CraneData,
+    t: float,
+    t_sample: float,
+    r: int,
+    X: np.ndarray,
+    dX: np.ndarray,
+) -> None:
+    """Applied input ``d.ws.u_app`` of one stage at state ``X`` and the controller's part of dX.
+
+    Continuous: evaluate the controller (on ``d.ws.y``) and integrate its state.  Sampled:
+    hold the input of the last sample, and the controller state does not move between samples.
+    """
+    w = d.ws
+    carry = d.carry
+    nz = X.shape[0] - 10
+    if not m.sampled:
+        control(m, w, t, t_sample, r, X)
+        actuate(w.io, carry, t - carry[C_TPREV], m.act, w.u_app)
+        for i in range(nz):
+            dX[10 + i] = w.io[IO_Z + nz + i]
+    else:
+        for i in range(3):
+            w.u_app[i] = carry[C_UHOLD + i]
+        for i in range(nz):
+            dX[10 + i] = 0.0
+
+
+@kernel(inline=True)
+def check_events(
+    t: float,
+    X: np.ndarray,
+    u_app: np.ndarray,
+    fric: np.ndarray,
+    dists: np.ndarray,
+    ev_def: np.ndarray,
+    ev_out: np.ndarray,
+) -> int:
+    """Record the limits crossed at the start of a step; the index of one that stops, or -1.
+
+    ``ev_def`` rows are the events of :data:`~jibsway.engine.events.EVENTS` (``EV_*``):
+    ``[action, low, high]``.
+    """
+    stop = -1
+    for e in range(ev_def.shape[0]):
+        if ev_def[e, 0] == 0.0:
+            continue
+        if e == EV_SLACK_ROPE:
+            v = -(u_app[2] - fric[2] + dists[0, 2])  # rope tension: what the hoist pulls
+        elif e == EV_ROPE_LENGTH:
+            v = X[2]
+        elif e == EV_TROLLEY_RANGE:
+            v = X[1]
+        elif e == EV_SWING:
+            v = max(abs(X[3]), abs(X[4]))
+        elif e == EV_DIVERGED:
+            v = 0.0
+            for i in range(5, 10):
+                v = max(v, abs(X[i]))
+        else:
+            continue
+        if v < ev_def[e, 1] or v > ev_def[e, 2]:
+            if ev_out[e, 2] == 0.0:
+                ev_out[e, 0] = t
+                ev_out[e, 1] = v
+            ev_out[e, 2] += 1.0
+            if ev_def[e, 0] == ACTION_STOP and stop < 0:
+                stop = e
+    return stop
+
+
+@kernel(inline=True)
+def measure(
+    k: int,
+    X: np.ndarray,
+    out_x: np.ndarray,
+    noise: np.ndarray,
+    delay: int,
+    quant: np.ndarray,
+    y: np.ndarray,
+) -> None:
+    """Measured state at step ``k``: delayed (from the logged trajectory), plus noise, then
+    quantized to the resolution ``quant`` (0: none) as an encoder would."""
+    if delay > 0:
+        j = max(k - delay, 0)
+        for i in range(10):
+            y[i] = out_x[j, i]
+    else:
+        for i in range(10):
+            y[i] = X[i]
+    if noise.shape[0] > 1:
+        for i in range(10):
+            y[i] += noise[k, i]
+    for i in range(10):
+        # past 2^52 counts a float64 already has the resolution; floor would overflow int64
+        if quant[i] > 0.0 and abs(y[i]) < quant[i] * 4.5e15:
+            y[i] = quant[i] * math.floor(y[i] / quant[i] + 0.5)
+
+
+@kernel
+def run_rk4(k_begin: int, k_end: int, m: CraneModel, d: CraneData) -> tuple[int, int]:
+    """Advance steps ``k_begin .. k_end - 1`` from sample ``k_begin`` (already logged).
+
+    Writes samples ``k_begin + 1 .. k_end`` of the state and the inputs and signals of
+    samples ``k_begin .. k_end - 1`` into ``d`` (the caller logs the last one with
+    :func:`log_final`).  Returns ``(status, last_valid_sample)``; on failure ``d.fail``
+    receives ``[t, quantity index, value]``.
+    """
+    w = d.ws
+    carry = d.carry
+    out_x = d.out_x
+    out_z = d.out_z
+    out_sig = d.out_sig
+    fail = d.fail
+    dt = m.dt
+    noise = m.noise
+    quant = m.quant
+    nz = out_z.shape[1]
+    nx = 10 + nz
+    nsig = out_sig.shape[1]
+    sig0 = IO_Z + 2 * nz
+    X = w.X
+    Xs = w.Xs
+    kd = w.kd
+    K = w.K
+    y = w.y
+    u_app = w.u_app
+    io = w.io
+    refs = w.refs
+    dists = w.dists
+    buf9 = w.buf9
+    buf5 = w.buf5
+    t_cached = math.nan
+    sampled = m.sampled
+    continuous = not sampled
+    control_every = m.control_every
+    quantized = False
+    for i in range(10):
+        quantized = quantized or quant[i] > 0.0
+    exact = continuous and m.delay == 0 and noise.shape[0] <= 1 and not quantized
+    control_dt = dt * control_every
+    # with no parts the evaluations give exact zeros: skip the nine calls a step
+    dist_parts = m.dparts.shape[0] > 0
+    wind_parts = m.wparts.shape[0] > 0
+    gusty = int(m.wtab[0, 1]) != 0
+    for r in range(3):
+        for i in range(9):
+            dists[r, i] = 0.0
+    for k in range(k_begin, k_end):
+        t = k * dt
+        t_next = (k + 1) * dt
+        for r in range(3):
+            tr = t if r == 0 else (t + 0.5 * dt if r == 1 else t_next)
+            if r == 0 and t == t_cached:
+                for i in range(9):
+                    refs[0, i] = refs[2, i]
+            else:
+                reference_eval(tr, m.rmoves, m.rcount, m.rstart, buf9)
+                for i in range(9):
+                    refs[r, i] = buf9[i]
+            # the end of a step sees D(t-): a jump on the boundary belongs to the next step
+            if dist_parts:
+                disturbance_eval(tr, m.dparts, m.dcomp, buf5, r == 2)
+                for i in range(5):
+                    dists[r, i] = buf5[i]
+            if wind_parts:
+                disturbance_eval(tr, m.wparts, m.wcomps, buf5, r == 2)
+                dists[r, 5] = buf5[0]
+            if gusty:
+                wind_velocity(tr, m.wtab, r == 2, buf5)
+                for i in range(3):
+                    dists[r, 6 + i] = buf5[i]
+        t_cached = t_next
+        for i in range(10):
+            X[i] = out_x[k, i]
+        for i in range(nz):
+            X[10 + i] = out_z[k, i]
+        measure(k, X, out_x, noise, m.delay, quant, y)
+        if sampled and k % control_every == 0:
+            control(m, w, t, t, 0, X)
+            actuate(io, carry, t - carry[C_TPREV], m.act, u_app)
+            for i in range(3):
+                carry[C_UHOLD + i] = u_app[i]
+                carry[C_UPREV + i] = u_app[i]
+                carry[C_UCMD + i] = io[IO_U + i]
+            carry[C_TPREV] = t
+            for i in range(nsig):
+                carry[C_SIG + i] = io[sig0 + i]
+            for i in range(nz):
+                X[10 + i] += control_dt * io[IO_Z + nz + i]
+        # classic RK4 (ode4): c = (0, 1/2, 1/2, 1), a = diag(1/2, 1/2, 1), b = (1, 2, 2, 1)/6
+        ok = True
+        for s in range(4):
+            h = 0.0 if s == 0 else (dt if s == 3 else 0.5 * dt)
+            ts = t + h
+            if s == 3:
+                ts = t_next
+            r = 0 if s == 0 else (2 if s == 3 else 1)
+            for i in range(nx):
+                Xs[i] = X[i] + h * K[s - 1, i] if s > 0 else X[i]
+            if exact and s > 0:
+                for i in range(10):
+                    y[i] = Xs[i]
+            stage_input(m, d, ts, t, r, Xs, kd)
+            if s == 0:
+                if continuous:
+                    for i in range(3):
+                        carry[C_UPREV + i] = u_app[i]
+                        carry[C_UCMD + i] = io[IO_U + i]
+                    carry[C_TPREV] = t
+                    for i in range(nsig):
+                        carry[C_SIG + i] = io[sig0 + i]
+                for i in range(3):
+                    d.out_u[k, i] = u_app[i]
+                    d.out_ucmd[k, i] = carry[C_UCMD + i]
+                for i in range(nsig):
+                    out_sig[k, i] = carry[C_SIG + i]
+            ok = plant_derivative(m, w, Xs, r, kd) and ok
+            for i in range(nx):
+                K[s, i] = kd[i]
+            if s == 0:
+                hit = check_events(t, X, u_app, w.fric, dists, m.ev_def, d.ev_out)
+                if hit >= 0:
+                    fail[0] = t
+                    fail[1] = float(hit)
+                    fail[2] = d.ev_out[hit, 1]
+                    return STATUS_EVENT, k
+        h6 = dt / 6.0
+        for i in range(nx):
+            X[i] = X[i] + h6 * (K[0, i] + 2.0 * K[1, i] + 2.0 * K[2, i] + K[3, i])
+        status = STATUS_OK
+        for i in range(nx):
+            if not math.isfinite(X[i]):
+                status = STATUS_NONFINITE
+                fail[1] = float(i)
+                fail[2] = X[i]
+                break
+        if status == STATUS_OK and not ok:
+            status = STATUS_SINGULAR
+            fail[1] = 4.0
+            fail[2] = X[4]
+        if status == STATUS_OK and not X[2] > 0.0:
+            status = STATUS_ROPE
+            fail[1] = 2.0
+            fail[2] = X[2]
+        if status == STATUS_OK and not abs(X[4]) < m.theta2_max:
+            status = STATUS_SWING
+            fail[1] = 4.0
+            fail[2] = X[4]
+        if status != STATUS_OK:
+            fail[0] = t_next
+            return status, k
+        for i in range(10):
+            out_x[k + 1, i] = X[i]
+        for i in range(nz):
+            out_z[k + 1, i] = X[10 + i]
+    return STATUS_OK, k_end
+
+
+@kernel
+def log_final(k: int, m: CraneModel, d: CraneData) -> int:
+    """Log the inputs and signals of the last valid sample ``k`` (no state update), and
+    check the limits there as at every step.  Returns the index of a stopping event, or -1.
+    """
+    w = d.ws
+    carry = d.carry
+    X = w.X
+    u_app = w.u_app
+    io = w.io
+    nz = d.out_z.shape[1]
+    nsig = d.out_sig.shape[1]
+    t = k * m.dt
+    if m.sampled and k % m.control_every != 0:
+        for i in range(3):
+            d.out_u[k, i] = carry[C_UHOLD + i]
+            d.out_ucmd[k, i] = carry[C_UCMD + i]
+            u_app[i] = d.out_u[k, i]
+        for i in range(nsig):
+            d.out_sig[k, i] = carry[C_SIG + i]
+        for i in range(10):
+            X[i] = d.out_x[k, i]
+        return _final_events(t, m, d)
+    for i in range(10):
+        X[i] = d.out_x[k, i]
+    for i in range(nz):
+        X[10 + i] = d.out_z[k, i]
+    measure(k, X, d.out_x, m.noise, m.delay, m.quant, w.y)
+    reference_eval(t, m.rmoves, m.rcount, m.rstart, w.buf9)
+    for i in range(9):
+        w.refs[0, i] = w.buf9[i]
+    control(m, w, t, t, 0, X)
+    actuate(io, carry, t - carry[C_TPREV], m.act, u_app)
+    for i in range(3):
+        d.out_u[k, i] = u_app[i]
+        d.out_ucmd[k, i] = io[IO_U + i]
+    for i in range(nsig):
+        d.out_sig[k, i] = io[IO_Z + 2 * nz + i]
+    return _final_events(t, m, d)
+
+
+@kernel(inline=True)
+def _final_events(t: float, m: CraneModel, d: CraneData) -> int:
+    """The limits at the final sample (state ``d.ws.X``, input ``d.ws.u_app``)."""
+    w = d.ws
+    for i in range(5):
+        w.qd[i] = w.X[5 + i]
+    friction_shared(w.qd, m.fr, w.cm[SHARED], w.fric)
+    disturbance_eval(t, m.dparts, m.dcomp, w.buf5, False)
+    for i in range(5):
+        w.dists[0, i] = w.buf5[i]
+    return check_events(t, w.X, w.u_app, w.fric, w.dists, m.ev_def, d.ev_out)

@@ -1,0 +1,58 @@
+"""The compiled engine's status codes, and the sentence a result carries for each.
+
+Public so that every path that runs the kernels (:func:`~jibsway.engine.simulate`, the
+batched engine, the gym environment, the host and DOP853 paths) maps codes the same way.
+"""
+
+from __future__ import annotations
+
+import math
+
+from ..model.devices import STATE_NAMES
+from .events import EVENTS
+from .result import Status
+
+STATUS_OK = 0
+STATUS_NONFINITE = 1
+STATUS_ROPE = 2
+STATUS_SWING = 3
+STATUS_SINGULAR = 4
+STATUS_EVENT = 5  # a limit configured to stop the run (see events.py)
+
+STATUS_OF_CODE: dict[int, Status] = {
+    STATUS_OK: Status.COMPLETED,
+    STATUS_NONFINITE: Status.NONFINITE,
+    STATUS_ROPE: Status.ROPE_LENGTH,
+    STATUS_SWING: Status.SWING_LIMIT,
+    STATUS_SINGULAR: Status.SINGULAR,
+    STATUS_EVENT: Status.EVENT_STOP,
+}
+"""The :class:`~jibsway.engine.result.Status` of each kernel status code."""
+
+
+def status_message(
+    status: Status, t: float, qty: int, value: float, state_names: tuple[str, ...]
+) -> str:
+    """The result's message for a run that ended with ``status``.
+
+    ``t, qty, value`` are the kernels' failure record ``[t, quantity index, value]``;
+    ``state_names`` name the controller's states (quantities past the plant's ten).
+    """
+    if status is Status.COMPLETED:
+        return "completed"
+    names = (*STATE_NAMES, *(f"controller state {n}" for n in state_names))
+    name = names[qty] if 0 <= qty < len(names) else f"quantity {qty}"
+    where = f"stopped at t = {t:.4f} s: "
+    if status is Status.NONFINITE:
+        return where + f"{name} became {value} (non-finite)"
+    if status is Status.ROPE_LENGTH:
+        return where + f"rope length l = {value:.6g} m left the model's domain l > 0"
+    if status is Status.SWING_LIMIT:
+        return (
+            where + f"theta2 = {math.degrees(value):.3f} deg reached the swing limit of the model"
+        )
+    if status is Status.EVENT_STOP:
+        return where + f"limit '{EVENTS[qty]}' crossed (value {value:.6g}), configured to stop"
+    if status is Status.SINGULAR:
+        return where + f"mass matrix not positive definite (theta2 = {math.degrees(value):.3f} deg)"
+    return where + "solver failed"

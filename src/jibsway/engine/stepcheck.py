@@ -1,0 +1,61 @@
+"""Is the step small enough to be trusted?  Estimates of the fastest dynamics of a run.
+
+RK4 is stable for ``|lambda dt| < 2.8`` on the real axis and accurate to about ``(lambda dt)^4``;
+past ``lambda dt = 0.5`` its error is no longer small.  The rates estimated here are:
+
+* the pendulum, ``sqrt(g / l (1 + m / Mt))`` at the shortest rope the run plans;
+* friction near standstill, ``(peak level / epsilon) / inertia`` per axis: tanh's slope is
+  a viscous damping ``f / epsilon`` on the axis's inertia;
+* the controller's own fastest rate (:meth:`Controller.fastest_rate`), checked against
+  ``dt`` in continuous mode, against ``control_dt`` in sampled mode, and against a host
+  controller's own period (:mod:`jibsway.engine.host`).
+"""
+
+from __future__ import annotations
+
+import math
+
+from ..controllers.hosted import is_host
+from .system import CraneSystem, SimulationOptions
+
+TRUSTED = 0.5  # largest rate * step still called accurate
+
+
+def fastest_rates(system: CraneSystem) -> dict[str, float]:
+    """Named rates [1/s] of the fastest dynamics the run can excite."""
+    p = system.plant
+    ref = system.reference
+    l_short = min(system.initial.l, ref.l.start, *(m.target for m in ref.l.moves))
+    rates = {"pendulum": math.sqrt(p.g / l_short * (1.0 + p.m / p.Mt))}
+    if system.friction.enabled:
+        inertia = {"alpha": p.J0, "x": p.Mt + p.m, "l": p.m}
+        for axis in ("alpha", "x", "l"):
+            f = getattr(system.friction, axis)
+            level = max(f.f1, f.fs if f.fs is not None else f.f1)
+            rates[f"friction {axis}"] = level / f.epsilon / inertia[axis]
+    rates["controller"] = system.controller.fastest_rate()
+    return rates
+
+
+def step_warnings(system: CraneSystem, options: SimulationOptions) -> list[str]:
+    """Sentences for every rate the step cannot follow accurately."""
+    out = []
+    dt = options.dt
+    for name, rate in fastest_rates(system).items():
+        step = dt
+        which = "dt"
+        if name == "controller" and is_host(system.controller):  # sampled at its own period
+            assert options.control_dt is not None
+            step = system.controller.control_period(options.control_dt)  # type: ignore[attr-defined]
+            which = system.controller.period_key  # type: ignore[attr-defined]
+        elif name == "controller" and options.mode == "sampled":
+            assert options.control_dt is not None
+            step = options.control_dt
+            which = "control_dt"
+        if rate * step > TRUSTED:
+            out.append(
+                f"{which} = {step:g} s is too large to be trusted for the {name} "
+                f"(rate {rate:.3g} 1/s, rate * step = {rate * step:.3g} > {TRUSTED}); "
+                f"use {which} <= {TRUSTED / rate:.2g} s"
+            )
+    return out

@@ -1,0 +1,210 @@
+"""The plant of a scenario as an FMI 2.0 co-simulation FMU (``jibsway export-fmu``).
+
+The FMU has inputs ``T, Fx, Fl`` [N m, N, N], outputs the ten states of ``trajectory.csv``
+(``alpha, x, l, theta1, theta2`` and their rates, SI and rad), and parameters ``m, Mt, J0,
+g`` (the scenario's plant) and ``dt``.  Inside, classic RK4 at the scenario's ``dt``
+advances each communication step with the inputs held, exactly as ``jibsway simulate``
+integrates a replay of the same commands; a communication step that is not a whole
+multiple of ``dt`` is refused (the step returns an error and says why in the FMU's log).
+
+What the FMU carries, and what it cannot:
+
+* carried: the plant's parameters and initial state, friction (9) with the Stribeck
+  terms, every disturbance part, the wind (force and turbulent; the turbulent record
+  repeats after the scenario's duration), the drive saturation, and the model's domain
+  (it stops with an error when ``l <= 0``, ``|theta2| >= 89 deg``, a state is not finite or
+  M is singular, as ``simulate`` does);
+* ignored, because the FMU is the plant: the controller, the reference, ``mode``,
+  ``control_dt`` and ``duration`` (the importer chooses the stop time);
+* refused (exit 2), because the FMU's outputs are the true states and it has no
+  controller side: sensor noise, quantization and delay, and drive rate limits;
+* dropped with a warning: ``[limits]``/``[events]`` other than the defaults (the importer
+  sees the states and can watch them itself), and ``method = "dop853"`` (the FMU steps
+  with RK4 at ``dt``).
+
+Self-contained: the FMU's script is generated at export time from the package's own
+source (:mod:`jibsway.interop.codegen`: the equations generated from the Lagrangian,
+the friction, disturbance and wind kernels, and :func:`~jibsway.interop.plant.plant_derivative`)
+and runs on Python and numpy alone, without jibsway or numba.  Building needs pythonfmu
+(the ``fmu`` extra).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import shutil
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from .. import __version__
+from ..engine.events import Limits
+from ..errors import InputError, install_hint
+from ..model.devices import STATE_NAMES
+from ..scenario import Scenario
+from ..scenario.toml_out import dumps
+from .codegen import closure_source
+from .plant import ARRAY_NAMES, PlantArrays, plant_derivative, workspace
+
+MODEL_NAME = "JibswayCrane"
+SLAVE_MARKER = "# --- FMU script ---"
+STATES = STATE_NAMES
+"""The FMU's outputs, in the state order."""
+ARRAYS = ARRAY_NAMES[1:-1]
+"""The plant's arrays in :func:`~jibsway.interop.plant.plant_derivative`'s order after
+``p`` (the FMU reads ``p`` into its parameters and ``x0`` into its outputs' start)."""
+
+
+def check_representable(scenario: Scenario) -> list[str]:
+    """Refuse what the FMU cannot represent (:class:`InputError`); warnings for what it drops."""
+    system = scenario.system
+    source = scenario.source
+    sensor = system.sensor
+    why = "the FMU is the plant and outputs the true states"
+    for key, levels, what in (
+        ("noise", sensor.noise_std, "sensor noise"),
+        ("quantization", sensor.quantization, "quantization"),
+    ):
+        if any(v > 0 for v in levels):
+            i = next(i for i, v in enumerate(levels) if v > 0)
+            raise InputError(
+                f"sensor.{key}.{STATE_NAMES[i]}",
+                f"{what} is not part of the plant ({why}); set it to 0 to export",
+                source,
+            )
+    if sensor.delay_steps:
+        raise InputError(
+            "sensor.delay",
+            f"a measurement delay is not part of the plant ({why}); set it to 0",
+            source,
+        )
+    for axis, rate in zip(("T", "Fx", "Fl"), system.actuator.max_rate, strict=True):
+        if math.isfinite(rate):
+            raise InputError(
+                f"actuator.{axis}_rate",
+                "a rate limit is a state of the drive that depends on how the importer "
+                "samples its commands; the FMU carries saturation only (remove the rate limit)",
+                source,
+            )
+    warnings = []
+    if system.limits != Limits():
+        warnings.append(
+            f"{source}: [limits]/[events] are not in the FMU: it stops only outside the "
+            "model's domain (l <= 0, |theta2| >= 89 deg, non-finite states)"
+        )
+    if scenario.options.method != "rk4":
+        warnings.append(
+            f"{source}: method = {scenario.options.method!r} is not in the FMU: it steps "
+            f"with RK4 at dt = {scenario.options.dt:g} s"
+        )
+    return warnings
+
+
+def fmu_script() -> str:
+    """The FMU's Python script: the generated plant, then the slave class."""
+    slave = (Path(__file__).with_name("_fmu_slave.py")).read_text(encoding="utf-8")
+    _, sep, tail = slave.partition("\n" + SLAVE_MARKER + "\n")
+    if not sep:
+        raise RuntimeError(f"_fmu_slave.py lacks the line {SLAVE_MARKER!r}")
+    header = (
+        f'"""jibsway {__version__}: the tower crane plant as an FMI 2.0 co-simulation '
+        "slave.\n\nGenerated by `jibsway export-fmu` from the package's source; do not "
+        'edit.\nNeeds Python 3.10+ and numpy.\n"""\n\n'
+    )
+    plant = closure_source([plant_derivative, workspace])
+    constants = f"STATES = {STATES!r}\nARRAYS = {ARRAYS!r}\n"
+    return header + plant + "\n" + constants + "\n\n" + tail.lstrip("\n")
+
+
+def plant_files(scenario: Scenario) -> dict[str, bytes]:
+    """The FMU's resources besides the script: ``plant.npz`` and ``plant.json``."""
+    import io
+
+    arrays = PlantArrays.from_system(scenario.system, scenario.options.duration, saturation=True)
+    buf = io.BytesIO()
+    np.savez(buf, **{name: getattr(arrays, name) for name in ARRAY_NAMES})
+    info = {
+        "jibsway_version": __version__,
+        "source": scenario.source,
+        "dt": scenario.options.dt,
+        "duration": scenario.options.duration,
+        "theta2_limit": scenario.options.theta2_limit,
+        "arrays": list(ARRAY_NAMES),
+    }
+    return {
+        "plant.npz": buf.getvalue(),
+        "plant.json": (json.dumps(info, indent=2) + "\n").encode(),
+    }
+
+
+def export_fmu(scenario: Scenario, out: str | Path) -> list[str]:
+    """Write the scenario's plant as an FMU to ``out`` (a ``.fmu`` file); return warnings.
+
+    The FMU is built in a temporary folder and moved into place, so ``out`` is either the
+    complete new FMU or untouched.
+
+    Raises
+    ------
+    InputError
+        When the scenario holds something the FMU cannot represent, ``out`` is not a
+        ``.fmu`` path, or pythonfmu is not installed.
+    """
+    out = Path(out)
+    if out.suffix != ".fmu":
+        raise InputError("--out", f"must be a file name ending in .fmu, got {out}", "command line")
+    if out.is_dir():
+        raise InputError("--out", f"{out} is a folder; give a .fmu file name", "command line")
+    warnings = check_representable(scenario)
+    try:
+        from pythonfmu import FmuBuilder
+    except ImportError:
+        raise InputError(
+            "export-fmu", "needs pythonfmu: " + install_hint("fmu"), "command line"
+        ) from None
+    out.parent.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(prefix=".jibsway-fmu-", dir=out.parent) as tmp:
+        work = Path(tmp)
+        src = work / "src"
+        docs = work / "documentation"
+        src.mkdir()
+        docs.mkdir()
+        script = src / f"{MODEL_NAME}.py"
+        script.write_text(fmu_script(), encoding="utf-8")
+        project = []
+        for name, data in plant_files(scenario).items():
+            (src / name).write_bytes(data)
+            project.append(src / name)
+        header = f"Resolved by jibsway {__version__} from {scenario.source} (export-fmu)"
+        (docs / "scenario.resolved.toml").write_text(dumps(scenario.resolved, header=header))
+        (docs / "index.html").write_text(_documentation(scenario), encoding="utf-8")
+        built = work / "out.fmu"
+        # pythonfmu imports the script by its name and leaves its folder on sys.path:
+        # keep neither, so a second export in this process builds from its own script
+        path, module = list(sys.path), sys.modules.pop(MODEL_NAME, None)
+        try:
+            FmuBuilder.build_FMU(
+                script, dest=built, project_files=project, documentation_folder=docs
+            )
+        finally:
+            sys.path[:] = path
+            sys.modules.pop(MODEL_NAME, None)
+            if module is not None:
+                sys.modules[MODEL_NAME] = module
+        os.replace(built, out)
+        shutil.rmtree(src, ignore_errors=True)
+    return warnings
+
+
+def _documentation(scenario: Scenario) -> str:
+    import html
+
+    text = html.escape(__doc__ or "")
+    return (
+        "<!doctype html><meta charset='utf-8'><title>jibsway FMU</title>"
+        f"<h1>jibsway {__version__}: {html.escape(scenario.source)}</h1>"
+        f"<pre>{text}</pre><p>The resolved scenario: scenario.resolved.toml</p>\n"
+    )

@@ -1,0 +1,360 @@
+"""The league's statistics, from a sweep's table: paired by draw, reproducible bit for bit.
+
+**Draws.**  A draw is one (grid point, sample) of the sweep; every controller ran on it
+(:func:`paired_units` checks that the table really is paired: one run per controller per
+draw, the same seed and the same drawn values).  A draw that the scenario refused for any
+controller (status ``invalid_input``) is left out for every controller and counted.
+
+**Failed runs** are the runs that did not complete (a stop event, a model-domain failure):
+their metrics describe a truncated run, so they are left out of every metric's statistics
+(``n_excluded`` in ``league.csv``, ``n_failed`` counts them), and enter the composite cost
+with the penalty ``[cost] failed``.
+
+**Runs that did not settle.**  A settling time (``t_r_*``, ``t_c_*``, ``reaching_time_s``)
+is NaN in a completed run that never settled; it enters as the run's length, a censored
+value ("at least the whole run"), counted in ``n_censored``.  A median at the run's length
+therefore means at least half the runs did not settle.  Any other metric that is not a
+number in a completed run is left out (``n_excluded``).
+
+**Composite cost**, per run::
+
+    cost = sum_m w_m min(x_m / s_m, cap) / sum_m w_m          (a completed run)
+    cost = failed                                               (a failed run)
+
+over the metrics with a weight ``w_m > 0``; ``s_m`` is ``[cost.scale]``'s value or else
+the pooled median of ``x_m`` over every completed run of every controller (the pooled mean
+if that median is 0, and 1 if both are).  Each term is at most ``cap`` (an infinite value
+is ``cap``), so no metric can outweigh the others by more than its weight times ``cap``,
+and a failure (``failed``, default ``cap``) costs as much as a completed run that is
+``cap`` times worse than the scale on every metric.  A weighted metric that is not defined
+in a completed run (the residual swing of a run that ends before the reference does) is
+left out of that run's sums; a run with none defined has no cost.
+The ranking is by the mean cost over the draws (bounded terms keep the mean robust, and it
+counts failures at their rate), ties broken by the median cost and then the name.
+
+**Bootstrap seeds.**  Every interval has its own stream,
+``SeedSequence(bootstrap.seed, spawn_key=words(sha256(tag)))`` with the tag naming the
+controller(s) and the metric, so a controller's interval does not change when another
+controller joins the league.  The statistics are those of :mod:`jibsway.analysis.stats`.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from ..analysis.stats import bootstrap_ci, bootstrap_median_ci, holm, paired_bootstrap
+from ..engine.result import Status
+from ..sweep.report import INVALID, derived
+from .spec import COST, LeagueSpec, is_settling_time
+
+if TYPE_CHECKING:
+    import pandas as pd
+
+LEAGUE_COLUMNS = (
+    "controller",
+    "metric",
+    "median",
+    "ci_low",
+    "ci_high",
+    "n",
+    "n_excluded",
+    "n_failed",
+    "n_censored",
+)
+PAIR_COLUMNS = (
+    "controller_a",
+    "controller_b",
+    "metric",
+    "median_diff",
+    "ci_low",
+    "ci_high",
+    "p_value",
+    "p_holm",
+    "n_pairs",
+    "n_zero",
+)
+RANK_COLUMNS = (
+    "rank",
+    "controller",
+    "mean_cost",
+    "mean_ci_low",
+    "mean_ci_high",
+    "median_cost",
+    "runs",
+    "failed",
+    "reached",
+)
+
+
+class UnpairedError(ValueError):
+    """The table is not one run per controller on shared draws (a bug or a tampered folder)."""
+
+
+def stream(seed: int, *tag: str) -> np.random.SeedSequence:
+    """The bootstrap stream of one interval, named by ``tag`` (controllers and metric)."""
+    digest = hashlib.sha256("\0".join(tag).encode()).digest()
+    words = tuple(int.from_bytes(digest[i : i + 4], "little") for i in range(0, 16, 4))
+    return np.random.SeedSequence(seed, spawn_key=words)
+
+
+def paired_units(spec: LeagueSpec, table: pd.DataFrame) -> pd.DataFrame:
+    """``table`` in draw-major order, checked to be paired; raise :class:`UnpairedError`.
+
+    Paired means: every run of the sweep is there once, in the order (grid point, sample,
+    controller); the controllers of a draw agree on the grid point, the sample, the seed
+    and every drawn value (bit for bit).
+    """
+    names = spec.names
+    k = len(names)
+    t = table.sort_values("run_id", kind="stable").reset_index(drop=True)
+    n_runs = spec.sweep.n_runs
+    if len(t) != n_runs or not np.array_equal(t["run_id"].to_numpy(), np.arange(n_runs)):
+        raise UnpairedError(f"the table has {len(t)} runs; the league has {n_runs}, once each")
+    expected = np.tile(np.array(names, dtype=object), n_runs // k)
+    if not np.array_equal(t["controller"].to_numpy(dtype=object), expected):
+        raise UnpairedError("the runs are not ordered draw by draw, one per controller")
+    for col in ("point", "sample", "seed", *spec.sweep.vary.keys):
+        values = t[col].to_numpy().reshape(-1, k)
+        first = values[:, :1]
+        same = values == first
+        if values.dtype.kind == "f":
+            same |= np.isnan(values) & np.isnan(first)
+        if not np.all(same):
+            draw = int(np.flatnonzero(~np.all(same, axis=1))[0])
+            raise UnpairedError(f"draw {draw}: the controllers differ in {col!r}")
+    return t
+
+
+@dataclass(frozen=True)
+class League:
+    """The statistics of a league.
+
+    Attributes
+    ----------
+    spec
+        The league spec.
+    draws, dropped
+        Draws in the statistics, and draws left out (invalid input for some controller).
+    values
+        Per reported metric, a ``(controllers, draws)`` array: censored settling times
+        filled in, NaN where the run is left out.
+    failed, reached, censored
+        ``(controllers, draws)`` masks (``censored`` per settling-time metric).
+    cost
+        ``(controllers, draws)``: the composite cost, NaN where it is not defined.
+    scales
+        Per reported metric: ``(scale, "given" | "pooled median" | ...)``.
+    table, pairs, ranking
+        ``league.csv``, ``pairs.csv`` and the ranking, as frames.
+    """
+
+    spec: LeagueSpec
+    draws: int
+    dropped: int
+    values: dict[str, np.ndarray]
+    failed: np.ndarray
+    reached: np.ndarray
+    censored: dict[str, np.ndarray]
+    cost: np.ndarray
+    scales: dict[str, tuple[float, str]]
+    table: pd.DataFrame
+    pairs: pd.DataFrame
+    ranking: pd.DataFrame
+
+
+def _scale(pooled: np.ndarray) -> tuple[float, str]:
+    v = pooled[np.isfinite(pooled)]
+    if v.size:
+        med = float(np.median(v))
+        if med > 0:
+            return med, "pooled median"
+        mean = float(np.mean(v))
+        if mean > 0:
+            return mean, "pooled mean (the median is 0)"
+    return 1.0, "1 (every value is 0)"
+
+
+def composite_cost(
+    values: dict[str, np.ndarray],
+    failed: np.ndarray,
+    weights: dict[str, float],
+    scales: dict[str, float],
+    cap: float,
+    penalty: float,
+) -> np.ndarray:
+    """The composite cost of each run (see the module docstring); arrays of equal shape."""
+    acc = np.zeros(failed.shape)
+    total = np.zeros(failed.shape)
+    for m, w in weights.items():
+        if w <= 0:
+            continue
+        with np.errstate(invalid="ignore"):
+            term = np.minimum(values[m] / scales[m], cap)
+        defined = ~np.isnan(term)
+        acc += np.where(defined, w * term, 0.0)
+        total += np.where(defined, w, 0.0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        cost = np.where(total > 0, acc / total, np.nan)
+    return np.where(failed, penalty, cost)
+
+
+def rank(names: tuple[str, ...], cost: np.ndarray) -> list[int]:
+    """Indices of ``names`` from best to worst: mean cost, then median cost, then name.
+
+    ``cost`` is ``(controllers, draws)``; NaN entries are left out of a controller's mean.
+    """
+
+    def key(i: int) -> tuple[float, float, str]:
+        v = cost[i][np.isfinite(cost[i])]
+        if v.size == 0:
+            return (math.inf, math.inf, names[i])
+        return (float(np.mean(v)), float(np.median(v)), names[i])
+
+    return sorted(range(len(names)), key=key)
+
+
+def compute_league(spec: LeagueSpec, table: pd.DataFrame) -> League:
+    """Every statistic of the league from the sweep's ``table`` (see the module docstring)."""
+    import pandas as pd
+
+    t = derived(paired_units(spec, table))
+    names = spec.names
+    k = len(names)
+
+    def grid(col: str) -> np.ndarray:
+        return t[col].to_numpy().reshape(-1, k).T  # (controllers, draws)
+
+    status = grid("status")
+    keep = ~np.any(status == INVALID, axis=0)
+    status = status[:, keep]
+    completed = status == Status.COMPLETED.value
+    failed = ~completed
+    reached = grid("reached")[:, keep].astype(bool)
+    t_end = grid("t_end")[:, keep].astype(np.float64)
+    values: dict[str, np.ndarray] = {}
+    for_cost: dict[str, np.ndarray] = {}  # as values, but an infinite value stays
+    censored: dict[str, np.ndarray] = {}
+    for m in spec.metrics:
+        v = grid(m)[:, keep].astype(np.float64)
+        if is_settling_time(m):
+            cens = completed & np.isnan(v)
+            v = np.where(cens, t_end, v)
+            censored[m] = cens
+        for_cost[m] = np.where(completed, v, np.nan)
+        values[m] = np.where(completed & np.isfinite(v), v, np.nan)
+    scales = {
+        m: (spec.scales[m], "given") if m in spec.scales else _scale(values[m].ravel())
+        for m in spec.metrics
+    }
+    cost = composite_cost(
+        for_cost,
+        failed,
+        spec.weights,
+        {m: s for m, (s, _) in scales.items()},
+        spec.cap,
+        spec.failed,
+    )
+    rows: list[dict[str, Any]] = []
+    for i, name in enumerate(names):
+        for m in (*spec.metrics, COST):
+            v = cost[i] if m == COST else values[m][i]
+            ci = bootstrap_median_ci(
+                v[np.isfinite(v)],
+                n_boot=spec.resamples,
+                level=spec.level,
+                seed=stream(spec.boot_seed, name, m),
+            )
+            cens = censored.get(m)
+            rows.append(
+                {
+                    "controller": name,
+                    "metric": m,
+                    "median": ci.estimate,
+                    "ci_low": ci.low,
+                    "ci_high": ci.high,
+                    "n": ci.n,
+                    "n_excluded": int(v.size - ci.n),
+                    "n_failed": int(failed[i].sum()),
+                    "n_censored": int(cens[i].sum()) if cens is not None else 0,
+                }
+            )
+    pair_rows: list[dict[str, Any]] = []
+    for m in (*spec.metrics, COST):
+        family: list[dict[str, Any]] = []
+        for i in range(k):
+            for j in range(i + 1, k):
+                a = cost[i] if m == COST else values[m][i]
+                b = cost[j] if m == COST else values[m][j]
+                both = np.isfinite(a) & np.isfinite(b)
+                res = paired_bootstrap(
+                    a[both],
+                    b[both],
+                    n_boot=spec.resamples,
+                    level=spec.level,
+                    seed=stream(spec.boot_seed, names[i], names[j], m),
+                )
+                family.append(
+                    {
+                        "controller_a": names[i],
+                        "controller_b": names[j],
+                        "metric": m,
+                        "median_diff": res.median_diff,
+                        "ci_low": res.low,
+                        "ci_high": res.high,
+                        "p_value": res.p_value,
+                        "n_pairs": res.n,
+                        "n_zero": res.n_zero,
+                    }
+                )
+        adjusted = holm([r["p_value"] for r in family])
+        for r, p in zip(family, adjusted, strict=True):
+            r["p_holm"] = float(p)
+        pair_rows += family
+    order = rank(names, cost)
+    rank_rows = []
+    for place, i in enumerate(order, start=1):
+        v = cost[i][np.isfinite(cost[i])]
+        mean = bootstrap_ci(
+            v,
+            statistic="mean",
+            n_boot=spec.resamples,
+            level=spec.level,
+            seed=stream(spec.boot_seed, names[i]),
+        )
+        rank_rows.append(
+            {
+                "rank": place,
+                "controller": names[i],
+                "mean_cost": mean.estimate,
+                "mean_ci_low": mean.low,
+                "mean_ci_high": mean.high,
+                "median_cost": float(np.median(v)) if v.size else math.nan,
+                "runs": int(failed.shape[1]),
+                "failed": int(failed[i].sum()),
+                "reached": int(reached[i].sum()),
+            }
+        )
+    return League(
+        spec=spec,
+        draws=int(keep.sum()),
+        dropped=int((~keep).sum()),
+        values=values,
+        failed=failed,
+        reached=reached,
+        censored=censored,
+        cost=cost,
+        scales=scales,
+        table=pd.DataFrame(rows, columns=list(LEAGUE_COLUMNS)),
+        pairs=pd.DataFrame(pair_rows, columns=list(PAIR_COLUMNS)),
+        ranking=pd.DataFrame(rank_rows, columns=list(RANK_COLUMNS)),
+    )
+
+
+def csv_bytes(frame: pd.DataFrame) -> bytes:
+    """A frame as CSV; floats as ``repr`` (they read back bit for bit), NaN as empty."""
+    return frame.to_csv(index=False, lineterminator="\n").encode()

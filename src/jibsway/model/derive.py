@@ -1,0 +1,287 @@
+"""Symbolic derivation of the tower crane model and generation of its numeric kernels.
+
+The equations of motion (8) are derived once from the Lagrangian of the kinematics in
+the paper's Fig. 1 and written to ``_generated.py`` as plain-``math`` Python that numba
+compiles.  Run ``python -m jibsway.model.derive`` to regenerate it; a test checks that
+the file in the repository is exactly what this module produces.
+
+The kinematics (jib slewed by ``alpha`` about the vertical)::
+
+    trolley  = Rz(alpha) [x, 0, 0]
+    payload  = Rz(alpha) [x + l S1 C2,  l S2,  -l C1 C2]
+    V        = -m g l C1 C2
+
+with ``S1 = sin(theta1)``, ``C2 = cos(theta2)`` and so on.  ``M`` is the Hessian of the
+kinetic energy in the velocities, ``C`` follows from the Christoffel symbols of ``M`` (so
+``Mdot - 2C`` is skew-symmetric by construction) and ``G`` is the gradient of ``V``.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+from typing import Any
+
+GENERATED_PATH = Path(__file__).with_name("_generated.py")
+
+COORDINATES = ("alpha", "x", "l", "theta1", "theta2")
+PARAMETERS = ("m", "Mt", "J0", "g")
+
+
+def _reduce_trig(expr: Any, angles: tuple[Any, ...]) -> Any:
+    """Canonical form of a polynomial in sin/cos of ``angles``: cos^2 = 1 - sin^2 applied fully.
+
+    Division by the ideal {c_i^2 + s_i^2 - 1} leaves a remainder of degree <= 1 in each
+    cosine, so identical functions get identical expressions and CSE sees through them.
+    """
+    import sympy as sp
+
+    s = sp.symbols(f"s0:{len(angles)}")
+    c = sp.symbols(f"c0:{len(angles)}")
+    to_poly = {}
+    for a, si, ci in zip(angles, s, c, strict=True):
+        to_poly[sp.sin(a)] = si
+        to_poly[sp.cos(a)] = ci
+    back = {v: k for k, v in to_poly.items()}
+    e = sp.expand(sp.expand(expr).xreplace(to_poly))
+    if e == 0:
+        return sp.Integer(0)
+    ideal = [ci**2 + si**2 - 1 for si, ci in zip(s, c, strict=True)]
+    _, rem = sp.reduced(e, ideal, *c, *s, order="lex")
+    return sp.expand(rem.xreplace(back))
+
+
+def derive() -> dict[str, Any]:
+    """Derive M, C, G, the bias vector and the energies symbolically.
+
+    Returns
+    -------
+    dict
+        Keys ``q``, ``qd``, ``params`` (sympy symbols) and ``M``, ``C``, ``G``, ``h``
+        (``C qd + G``), ``T`` (kinetic energy), ``V`` (potential energy), ``payload``
+        (world position of the payload).
+    """
+    import sympy as sp
+
+    q = sp.symbols("alpha x l theta1 theta2", real=True)
+    qd = sp.symbols("alpha_dot x_dot l_dot theta1_dot theta2_dot", real=True)
+    m, Mt, J0, g = sp.symbols("m Mt J0 g", positive=True)
+    alpha, x, l, th1, th2 = q
+    t = sp.Symbol("t")
+
+    # Differentiate positions along a path q(t), then replace q(t) by symbols.
+    qt = [sp.Function(f"{name}_t")(t) for name in COORDINATES]
+    sub_path = dict(zip(q, qt, strict=True))
+    sub_back = {}
+    for qi_t, qi, qdi in zip(qt, q, qd, strict=True):
+        sub_back[sp.Derivative(qi_t, t)] = qdi
+        sub_back[qi_t] = qi
+
+    # Velocities in the jib frame: v = d/dt p_local + omega x p_local, omega = [0, 0, alpha_dot];
+    # the rotation Rz(alpha) preserves |v|, so alpha drops out of the energy as it should.
+    trolley = sp.Matrix([x, 0, 0])
+    payload = sp.Matrix(
+        [
+            x + l * sp.sin(th1) * sp.cos(th2),
+            l * sp.sin(th2),
+            -l * sp.cos(th1) * sp.cos(th2),
+        ]
+    )
+    omega = sp.Matrix([0, 0, qd[0]])
+
+    def velocity(p: Any) -> Any:
+        return p.subs(sub_path).diff(t).subs(sub_back) + omega.cross(p)
+
+    v_trolley = velocity(trolley)
+    v_payload = velocity(payload)
+    rz = sp.Matrix(
+        [
+            [sp.cos(alpha), -sp.sin(alpha), 0],
+            [sp.sin(alpha), sp.cos(alpha), 0],
+            [0, 0, 1],
+        ]
+    )
+    kinetic = (
+        sp.Rational(1, 2) * J0 * qd[0] ** 2
+        + sp.Rational(1, 2) * Mt * (v_trolley.T * v_trolley)[0]
+        + sp.Rational(1, 2) * m * (v_payload.T * v_payload)[0]
+    )
+    potential = -m * g * l * sp.cos(th1) * sp.cos(th2)
+
+    def reduce(e: Any) -> Any:
+        return _reduce_trig(e, (th1, th2))
+
+    n = len(q)
+    M = sp.zeros(n, n)
+    for i in range(n):
+        for j in range(i, n):
+            entry = reduce(sp.diff(kinetic, qd[i], qd[j]))
+            M[i, j] = entry
+            M[j, i] = entry
+
+    # Christoffel symbols of the first kind: C_kj = sum_i c_ijk qd_i.
+    C = sp.zeros(n, n)
+    for k in range(n):
+        for j in range(n):
+            C[k, j] = reduce(
+                sum(
+                    sp.Rational(1, 2)
+                    * (sp.diff(M[k, j], q[i]) + sp.diff(M[k, i], q[j]) - sp.diff(M[i, j], q[k]))
+                    * qd[i]
+                    for i in range(n)
+                )
+            )
+    G = sp.Matrix([reduce(sp.diff(potential, qi)) for qi in q])
+    h = (C * sp.Matrix(qd) + G).applyfunc(reduce)
+    kinetic_quadratic = reduce(sp.Rational(1, 2) * (sp.Matrix(qd).T * M * sp.Matrix(qd))[0])
+    return {
+        "q": q,
+        "qd": qd,
+        "params": (m, Mt, J0, g),
+        "M": M,
+        "C": C,
+        "G": G,
+        "h": h,
+        "T": kinetic_quadratic,
+        "V": potential,
+        "payload": (rz * payload).applyfunc(sp.expand),
+    }
+
+
+def _emit_function(
+    name: str,
+    doc: str,
+    args: list[str],
+    unpack: list[str],
+    outputs: list[tuple[str, Any]],
+    returns: str | None = None,
+) -> str:
+    import sympy as sp
+    from sympy.printing.pycode import PythonCodePrinter
+
+    printer = PythonCodePrinter({"fully_qualified_modules": True, "standard": "python3"})
+    exprs = [expr for _, expr in outputs]
+    replacements, reduced = sp.cse(exprs, symbols=sp.numbered_symbols("t"), optimizations="basic")
+    lines = [f"def {name}({', '.join(args)}):", f'    """{doc}"""']
+    lines += [f"    {u}" for u in unpack]
+    for sym, expr in replacements:
+        lines.append(f"    {sym} = {printer.doprint(expr)}")
+    for (target, _), expr in zip(outputs, reduced, strict=True):
+        lines.append(f"    {target} = {printer.doprint(expr)}")
+    if returns is not None:
+        lines.append(f"    return {returns}")
+    return "\n".join(lines) + "\n"
+
+
+def generate() -> str:
+    """Return the source text of ``_generated.py``."""
+    import sympy as sp
+
+    d = derive()
+    q_unpack = [f"{name} = q[{i}]" for i, name in enumerate(COORDINATES)]
+    qd_unpack = [f"{name}_dot = qd[{i}]" for i, name in enumerate(COORDINATES)]
+    p_unpack = [f"{name} = p[{i}]" for i, name in enumerate(PARAMETERS)]
+
+    def used(exprs: list[Any], lines: list[str]) -> list[str]:
+        names = {str(s) for e in exprs for s in sp.sympify(e).free_symbols}
+        return [ln for ln in lines if ln.split(" = ")[0] in names]
+
+    n = len(COORDINATES)
+    M, C, G, h = d["M"], d["C"], d["G"], d["h"]
+    m_out = [(f"out[{i}, {j}]", M[i, j]) for i in range(n) for j in range(n)]
+    c_out = [(f"out[{i}, {j}]", C[i, j]) for i in range(n) for j in range(n)]
+    g_out = [(f"out[{i}]", G[i]) for i in range(n)]
+    h_out = [(f"out[{i}]", h[i]) for i in range(n)]
+    pay_out = [(f"out[{i}]", d["payload"][i]) for i in range(3)]
+    jac = d["payload"].jacobian(sp.Matrix(d["q"]))
+    jac_out = [(f"out[{i}, {j}]", jac[i, j]) for i in range(3) for j in range(n)]
+
+    def all_unpack(exprs: list[Any]) -> list[str]:
+        return used(exprs, q_unpack + qd_unpack + p_unpack)
+
+    funcs = [
+        _emit_function(
+            "mass_matrix",
+            "(8) inertia matrix M(q), written into out (5, 5).",
+            ["q", "p", "out"],
+            all_unpack(list(M)),
+            m_out,
+        ),
+        _emit_function(
+            "coriolis_matrix",
+            "(8) Coriolis/centripetal matrix C(q, qd) from Christoffel symbols, into out (5, 5).",
+            ["q", "qd", "p", "out"],
+            all_unpack(list(C)),
+            c_out,
+        ),
+        _emit_function(
+            "gravity",
+            "(8) gravity vector G(q), into out (5,).",
+            ["q", "p", "out"],
+            all_unpack(list(G)),
+            g_out,
+        ),
+        _emit_function(
+            "bias",
+            "C(q, qd) qd + G(q), into out (5,).",
+            ["q", "qd", "p", "out"],
+            all_unpack(list(h)),
+            h_out,
+        ),
+        _emit_function(
+            "mass_and_bias",
+            "M(q) into M (5, 5) and C(q, qd) qd + G(q) into h (5,), sharing subexpressions.",
+            ["q", "qd", "p", "M", "h"],
+            all_unpack(list(M) + list(h)),
+            [(t.replace("out", "M"), e) for t, e in m_out]
+            + [(t.replace("out", "h"), e) for t, e in h_out],
+        ),
+        _emit_function(
+            "energy",
+            "Total mechanical energy T + V.",
+            ["q", "qd", "p"],
+            all_unpack([d["T"], d["V"]]),
+            [("kinetic", d["T"]), ("potential", d["V"])],
+            returns="kinetic + potential",
+        ),
+        _emit_function(
+            "payload_position",
+            "World position of the payload relative to the slew axis at jib height, into out (3,).",
+            ["q", "out"],
+            used(list(d["payload"]), q_unpack),
+            pay_out,
+        ),
+        _emit_function(
+            "payload_jacobian",
+            "d(payload position)/dq (3, 5): maps a force on the payload to generalized forces.",
+            ["q", "out"],
+            used(list(jac), q_unpack),
+            jac_out,
+        ),
+    ]
+    header = (
+        '"""Generated by jibsway.model.derive from the Lagrangian. Do not edit.\n\n'
+        "Parameter vector p = [m, Mt, J0, g]; q = [alpha, x, l, theta1, theta2].\n"
+        '"""\n\n'
+        "# fmt: off\n"
+        "# ruff: noqa\n"
+        "import math\n\n\n"
+    )
+    return header + "\n\n".join(funcs)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Write ``_generated.py`` (or compare with ``--check``)."""
+    argv = sys.argv[1:] if argv is None else argv
+    text = generate()
+    if "--check" in argv:
+        same = GENERATED_PATH.read_text() == text
+        print("up to date" if same else f"{GENERATED_PATH} is out of date")
+        return 0 if same else 1
+    GENERATED_PATH.write_text(text)
+    print(f"wrote {GENERATED_PATH}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,224 @@
+"""Reference trajectories: the cycloid (7) per actuated axis, and sequences of moves.
+
+A move goes from ``start`` to ``target`` in ``t_d`` seconds beginning at ``t_start``::
+
+    r(t) = (target - start) (tau / t_d - sin(2 pi tau / t_d) / (2 pi)) + start,  tau = t - t_start
+
+It satisfies (4)-(6): zero velocity and acceleration at both ends.  A sequence of moves
+(Remark 2, continuous positioning tasks) chains moves, each starting where the previous
+one ended, no earlier than the previous one finished.
+
+An axis may carry an input shaper (:mod:`jibsway.model.shaper`): its reference is then
+``sum_i A_i r(t - t_i)``, the convolution of the sequence above with the impulse train,
+and so are its velocity and acceleration.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .._jit import kernel
+from .._validate import nonnegative, positive, real
+from ..errors import InputError
+
+AXES = ("alpha", "x", "l")
+
+
+@dataclass(frozen=True)
+class Move:
+    """One cycloidal move (7) of one axis.
+
+    Parameters
+    ----------
+    target
+        Final value (rad for alpha, m for x and l).
+    t_d
+        Duration of the move [s], > 0.
+    t_start
+        Time the move begins [s], >= 0.
+    """
+
+    target: float
+    t_d: float = 5.0
+    t_start: float = 0.0
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "target", real("target", self.target))
+        object.__setattr__(self, "t_d", positive("t_d", self.t_d))
+        object.__setattr__(self, "t_start", nonnegative("t_start", self.t_start))
+
+
+UNSHAPED = ((0.0, 1.0),)
+
+
+@dataclass(frozen=True)
+class AxisReference:
+    """Reference of one actuated axis: a start value and zero or more moves in time order.
+
+    ``impulses`` is the input shaper's impulse train ``((t_i, A_i), ...)`` (times from 0 in
+    increasing order, positive amplitudes summing to 1); the default single unit impulse
+    leaves the reference as it is.
+    """
+
+    start: float
+    moves: tuple[Move, ...] = field(default_factory=tuple)
+    impulses: tuple[tuple[float, float], ...] = UNSHAPED
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "start", real("start", self.start))
+        object.__setattr__(self, "moves", tuple(self.moves))
+        imp = tuple((float(t), float(a)) for t, a in self.impulses)
+        object.__setattr__(self, "impulses", imp)
+        times = [t for t, _ in imp]
+        if not imp or times[0] != 0.0 or any(b <= a for a, b in itertools.pairwise(times)):
+            raise InputError("impulses", "times must start at 0 and increase")
+        amps_ok = all(a > 0 and math.isfinite(t) for t, a in imp)
+        if not amps_ok or abs(sum(a for _, a in imp) - 1.0) > 1e-9:
+            raise InputError("impulses", "amplitudes must be positive and sum to 1")
+        end = 0.0
+        for i, mv in enumerate(self.moves):
+            if mv.t_start < end - 1e-12:
+                raise InputError(
+                    f"moves[{i}].t_start",
+                    f"must be >= {end:g} s, the end of the previous move, got {mv.t_start:g}",
+                )
+            end = mv.t_start + mv.t_d
+
+    def table(self) -> np.ndarray:
+        """Rows ``[t_start, t_d, from, to]`` for the kernel."""
+        rows = []
+        prev = self.start
+        for mv in self.moves:
+            rows.append((mv.t_start, mv.t_d, prev, mv.target))
+            prev = mv.target
+        return np.array(rows, dtype=np.float64).reshape(-1, 4)
+
+    @property
+    def final(self) -> float:
+        """Value after the last move."""
+        return self.moves[-1].target if self.moves else self.start
+
+    @property
+    def end_time(self) -> float:
+        """Time the last move ends, the shaper's duration included (0 without moves)."""
+        if not self.moves:
+            return 0.0
+        return self.moves[-1].t_start + self.moves[-1].t_d + self.impulses[-1][0]
+
+
+@dataclass(frozen=True)
+class Reference:
+    """References of the three actuated axes (alpha, x, l), SI units."""
+
+    alpha: AxisReference
+    x: AxisReference
+    l: AxisReference
+
+    def tables(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(moves (3, K, 6), counts (3,))`` for :func:`reference_eval`.
+
+        Row ``k`` of axis ``a`` holds move ``k`` (``[t_start, t_d, from, to]``, the first
+        ``counts[a]`` rows) and, in columns 4-5, impulse ``k`` of the axis's shaper
+        (``[t_k, A_k]``; ``A = 0`` past the last impulse).
+        """
+        axes = (self.alpha, self.x, self.l)
+        tabs = [ax.table() for ax in axes]
+        k = max(1, *(t.shape[0] for t in tabs), *(len(ax.impulses) for ax in axes))
+        moves = np.zeros((3, k, 6), dtype=np.float64)
+        counts = np.zeros(3, dtype=np.int64)
+        for i, (t, ax) in enumerate(zip(tabs, axes, strict=True)):
+            moves[i, : t.shape[0], :4] = t
+            counts[i] = t.shape[0]
+            moves[i, : len(ax.impulses), 4:] = ax.impulses
+        return moves, counts
+
+    def starts(self) -> np.ndarray:
+        """Start values of the three axes."""
+        return np.array([self.alpha.start, self.x.start, self.l.start], dtype=np.float64)
+
+    def targets(self) -> np.ndarray:
+        """Final values of the three axes."""
+        return np.array([self.alpha.final, self.x.final, self.l.final], dtype=np.float64)
+
+    @property
+    def end_time(self) -> float:
+        """Time the last move of any axis ends."""
+        return max(self.alpha.end_time, self.x.end_time, self.l.end_time)
+
+    def evaluate(self, t: np.ndarray | float) -> np.ndarray:
+        """Reference, velocity and acceleration at times ``t``: shape (len(t), 9)."""
+        ts = np.atleast_1d(np.asarray(t, dtype=np.float64))
+        moves, counts = self.tables()
+        starts = self.starts()
+        out = np.empty((ts.size, 9))
+        buf = np.empty(9)
+        for i, ti in enumerate(ts):
+            reference_eval(ti, moves, counts, starts, buf)
+            out[i] = buf
+        return out
+
+
+@kernel(inline=True)
+def reference_eval(
+    t: float, moves: np.ndarray, counts: np.ndarray, starts: np.ndarray, out: np.ndarray
+) -> None:
+    """(7) ``out = [r (3), r_dot (3), r_ddot (3)]`` at time ``t``, shaped where an axis
+    has a shaper: ``sum_k A_k r(t - t_k)`` over the impulses of :meth:`Reference.tables`.
+
+    An unshaped axis has the one impulse ``(0, 1)``, and ``1.0 * r(t - 0.0)`` is ``r(t)``
+    to the bit.
+    """
+    for a in range(3):
+        r = 0.0
+        rd = 0.0
+        rdd = 0.0
+        for k in range(moves.shape[1]):
+            amp = moves[a, k, 5]
+            if amp == 0.0:
+                break
+            rk, rdk, rddk = _cycloids(t - moves[a, k, 4], moves, counts[a], starts[a], a)
+            if k == 0:  # assigned, not added to 0.0, which would turn -0.0 into 0.0
+                r = amp * rk
+                rd = amp * rdk
+                rdd = amp * rddk
+            else:
+                r += amp * rk
+                rd += amp * rdk
+                rdd += amp * rddk
+        out[a] = r
+        out[3 + a] = rd
+        out[6 + a] = rdd
+
+
+@kernel(inline=True)
+def _cycloids(
+    t: float, moves: np.ndarray, count: int, start: float, a: int
+) -> tuple[float, float, float]:
+    """(7) The sequence of moves of axis ``a``: ``(r, r_dot, r_ddot)`` at time ``t``."""
+    two_pi = 2.0 * math.pi
+    r = start
+    rd = 0.0
+    rdd = 0.0
+    for k in range(count):
+        t0 = moves[a, k, 0]
+        if t < t0:
+            break
+        td = moves[a, k, 1]
+        q0 = moves[a, k, 2]
+        q1 = moves[a, k, 3]
+        tau = t - t0
+        if tau >= td:
+            r = q1
+            rd = 0.0
+            rdd = 0.0
+        else:
+            dq = q1 - q0
+            w = two_pi * tau / td
+            r = dq * (tau / td - math.sin(w) / two_pi) + q0
+            rd = dq * (1.0 - math.cos(w)) / td
+            rdd = dq * two_pi * math.sin(w) / (td * td)
+    return r, rd, rdd

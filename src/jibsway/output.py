@@ -1,0 +1,742 @@
+"""Output folders: every path stays inside ``--out``, one command at a time, swapped in whole.
+
+Three rules, one mechanism for every command:
+
+* **Containment.** Every path a command writes is a relative name joined under the output
+  folder by :func:`inside`, which refuses ``..``, absolute paths, separators, NUL and
+  control characters, names a file system or another OS reserves, and symbolic links on the
+  way (they could lead out of the folder).  Names from files (a sweep's controller names)
+  are checked by :func:`check_name` when the file is read.
+* **One command per folder.** :class:`OutputFolder` takes an exclusive ``flock`` on
+  ``.jibsway.lock`` in the folder for the whole command and records which command owns
+  the folder; a second command into a locked folder, or a command into a folder (or part of
+  a folder) that holds another command's output, is refused in one line.
+* **Whole outputs.** :meth:`OutputFolder.write` assembles the new output in a temporary
+  folder beside ``--out`` (with hard links to the files it does not replace, so nothing
+  else in the folder is touched) and exchanges the two folders in one ``renameat2``
+  call: a reader, a crash or ``kill -9`` sees the old complete output or the new one, never a
+  mix.  Where the exchange is not available (another OS, a file system without it, a
+  folder that is a mount point), files are moved one by one with termination signals held,
+  the completion marker removed first and written last.  A temporary folder left by a
+  killed command is removed by the next command into the same folder.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import ctypes
+import errno
+import json
+import os
+import shutil
+import signal
+import sys
+import tempfile
+import time
+from collections.abc import Iterable, Iterator, Mapping
+from pathlib import Path
+from types import TracebackType
+from typing import Any
+
+import numpy as np
+
+from . import __version__
+from .engine.memory import CSV_BLOCK_ROWS
+from .engine.result import SimulationResult
+from .errors import InputError
+
+COMPLETE_MARKER = "jibsway-complete.json"
+LOCK_FILE = ".jibsway.lock"
+STAGE_TAG = ".jibsway-new-"
+"""Temporary folders are ``.<out name>.jibsway-new-*`` beside the output folder."""
+_INNER_TMP = ".jibsway-"
+MAX_NAME_BYTES = 255
+_RESERVED = {"con", "prn", "aux", "nul", *(f"com{i}" for i in range(10))}
+_RESERVED |= {f"lpt{i}" for i in range(10)}
+_FORBIDDEN = set('/\\:*?"<>|')
+_DELAY_ENV = "JIBSWAY_TEST_WRITE_DELAY"  # seconds per staged file: only tests set it
+# A folder written before commands recorded their name is recognised by one of its files.
+_LEGACY_SIGNS = (
+    ("sweep.json", "sweep"),
+    ("trajectory.csv", "simulate"),
+    ("table2.csv", "reproduce"),
+    ("robustness.csv", "robustness"),
+    ("linearization.json", "linearize"),
+)
+
+
+# ------------------------------------------------------------------ containment
+
+
+def check_name(name: object, key: str = "name", source: str | None = None) -> str:
+    """``name`` if it is one safe path component; an InputError saying why not otherwise.
+
+    Refused: empty, ``.``/``..`` or any leading dot (hidden and temporary names are
+    jibsway's), separators and the characters Windows forbids (``\\ / : * ? " < > |``),
+    NUL and control characters, trailing dots or spaces, names Windows reserves (``CON``,
+    ``NUL``, ``COM1``, ...), and more than 255 bytes.
+    """
+    if not isinstance(name, str) or not name:
+        raise InputError(key, "must be a non-empty name", source)
+    why = ""
+    if name.startswith("."):
+        why = "must not start with '.'"
+    elif any(c in _FORBIDDEN for c in name):
+        bad = next(c for c in name if c in _FORBIDDEN)
+        why = f"must not contain {bad!r} (it would name a path, not a file)"
+    elif any(ord(c) < 32 or ord(c) == 127 for c in name):
+        why = "must not contain control characters"
+    elif name.endswith((" ", ".")):
+        why = "must not end in a space or a dot"
+    elif name.split(".")[0].strip().lower() in _RESERVED:
+        why = "is a name Windows reserves for a device"
+    else:
+        try:
+            size = len(name.encode("utf-8"))
+        except UnicodeEncodeError:
+            why = "must be valid Unicode text"
+        else:
+            if size > MAX_NAME_BYTES:
+                why = f"is {size} bytes; a file name has at most {MAX_NAME_BYTES}"
+    if why:
+        raise InputError(key, f"{name!r} {why}; it names files in the output folder", source)
+    return name
+
+
+def inside(out: Path, relative: str, key: str = "(output file)", source: str | None = None) -> Path:
+    """``out / relative``, refused unless every component is a safe name and no link is crossed.
+
+    ``relative`` uses ``/`` between folders (``"kept/pd-run3/metrics.json"``).
+    """
+    parts = relative.split("/")
+    for part in parts:
+        check_name(part, key, source)
+    path = out
+    for part in parts:
+        path = path / part
+        if path.is_symlink():
+            raise InputError(
+                key,
+                f"{path} is a symbolic link; jibsway writes only into real folders inside --out",
+                source,
+            )
+    return path
+
+
+# ------------------------------------------------------------------ text formats
+
+
+def csv_text(columns: list[str], table: np.ndarray) -> str:
+    """CSV with a header; floats with 17 significant digits, so they read back bit for bit.
+
+    Formatted a block of rows at a time: the text is the only copy of the table that grows
+    with it (see :mod:`jibsway.engine.memory` for what a run needs).
+    """
+    parts = [",".join(columns) + "\n"]
+    fmt = ",".join(["%.17g"] * table.shape[1])
+    block = CSV_BLOCK_ROWS
+    for start in range(0, table.shape[0], block):
+        rows = table[start : start + block].tolist()
+        parts.append("\n".join(fmt % tuple(row) for row in rows) + "\n")
+    return "".join(parts)
+
+
+def json_text(data: Any) -> str:
+    """JSON that turns NaN and infinities into null/strings rather than invalid JSON."""
+
+    def clean(x: Any) -> Any:
+        if isinstance(x, float):
+            if x != x:
+                return None
+            if x in (float("inf"), float("-inf")):
+                return "inf" if x > 0 else "-inf"
+            return x
+        if isinstance(x, dict):
+            return {k: clean(v) for k, v in x.items()}
+        if isinstance(x, list | tuple):
+            return [clean(v) for v in x]
+        if isinstance(x, np.generic):
+            return clean(x.item())
+        return x
+
+    return json.dumps(clean(data), indent=2) + "\n"
+
+
+# ------------------------------------------------------------------ checks before a run
+
+
+def check_out_dir(out: Path, names: Iterable[str] = (), folders: Iterable[str] = ()) -> None:
+    """Refuse, before anything runs, an output folder that could not receive the output.
+
+    ``names`` are files the command writes (a folder in their place is refused), ``folders``
+    the folders it writes into (a file in their place is refused).
+    """
+    if not str(out).strip():
+        raise InputError("--out", "must name a folder", "command line")
+    if out.is_symlink() and not out.exists():
+        raise InputError("--out", f"{out} is a broken symbolic link or a link loop", "command line")
+    if out.exists() and not out.is_dir():
+        raise InputError("--out", f"{out} exists and is not a folder", "command line")
+    ancestor = out
+    while not ancestor.exists() and ancestor != ancestor.parent:
+        if ancestor.is_symlink():
+            raise InputError("--out", f"{ancestor} is a broken symbolic link", "command line")
+        ancestor = ancestor.parent
+    if not ancestor.is_dir():
+        raise InputError(
+            "--out", f"{ancestor} is a file, so {out} cannot be created", "command line"
+        )
+    if not os.access(ancestor, os.W_OK):
+        raise InputError("--out", f"{ancestor} is not writable", "command line")
+    for name in names:
+        if (out / name).is_dir():
+            raise InputError(
+                "--out", f"{out / name} is a folder; cannot write {name}", "command line"
+            )
+    for name in folders:
+        path = out / name
+        if path.is_symlink() or (path.exists() and not path.is_dir()):
+            raise InputError(
+                "--out", f"{path} is not a folder; cannot write {name}/ into it", "command line"
+            )
+
+
+# ------------------------------------------------------------------ the folder lock
+
+
+def _read_json(path: Path) -> dict[str, Any]:
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return {}
+    return data if isinstance(data, dict) else {}
+
+
+def owner_of(folder: Path) -> str | None:
+    """The command whose output ``folder`` holds, or None (empty, or not jibsway's)."""
+    for path in (folder / LOCK_FILE, folder / COMPLETE_MARKER):
+        command = _read_json(path).get("command")
+        if isinstance(command, str) and command:
+            return command
+    if (folder / COMPLETE_MARKER).is_file() or (folder / "sweep.json").is_file():
+        for sign, command in _LEGACY_SIGNS:
+            if (folder / sign).exists():
+                return command
+    return None
+
+
+def _enclosing_output(path: Path, exact: bool = False) -> tuple[Path, str] | None:
+    """A folder above ``path`` whose completed output has ``path`` in it, and its command.
+
+    With ``exact``, ``path`` is a file that must be listed itself; otherwise a folder that
+    must hold a listed file.
+    """
+    for parent in path.parents:
+        marker = _read_json(parent / COMPLETE_MARKER)
+        files = marker.get("files")
+        if not isinstance(files, list):
+            continue
+        rel = path.relative_to(parent).as_posix()
+        if exact:
+            hit = rel in files
+        else:
+            hit = any(isinstance(f, str) and f.startswith(rel + "/") for f in files)
+        if hit:
+            return parent, str(marker.get("command") or owner_of(parent) or "jibsway")
+    return None
+
+
+_HELD: dict[Path, OutputFolder] = {}
+
+
+class Staged:
+    """A file of the output written already, as the command went (a streamed trajectory).
+
+    It sits in the folder's scratch folder (:meth:`OutputFolder.scratch`) until
+    :meth:`OutputFolder.write` puts it in the new output with the other files, whole.
+    """
+
+    def __init__(self, path: Path) -> None:
+        self.path = Path(path)
+
+
+Content = str | bytes | Staged
+
+
+class OutputFolder:
+    """The output folder of one command, locked for as long as the command runs.
+
+    Use as a context manager, after the input is validated and before the work starts::
+
+        with OutputFolder(out, "simulate", files=RUN_FILES) as folder:
+            ...  # compute
+            folder.write(files)
+
+    Parameters
+    ----------
+    out
+        The folder (created if missing; removed again if the command writes nothing).
+    command
+        The subcommand's name, recorded in the folder.
+    files, folders
+        What the command writes, checked by :func:`check_out_dir`.
+    owner
+        ``True`` for commands whose output is the folder (``simulate``, ``sweep``, ...);
+        ``False`` for commands that add single files to a folder (``plot``, ``view``,
+        ``animate``): they take the lock but do not claim the folder, and are refused only
+        a file that is part of another command's output.
+    """
+
+    def __init__(
+        self,
+        out: Path,
+        command: str,
+        files: Iterable[str] = (),
+        folders: Iterable[str] = (),
+        owner: bool = True,
+    ) -> None:
+        self.out = Path(out)
+        self.command = command
+        self.files = tuple(files)
+        self.folders = tuple(folders)
+        self.owner = owner
+        self._fd: int | None = None
+        self._scratch: Path | None = None
+        self._new_lock = False
+        self._created: Path | None = None
+        self._real = self.out
+
+    # -- entering and leaving
+
+    def __enter__(self) -> OutputFolder:
+        check_out_dir(self.out, self.files, self.folders)
+        real = _real_path(self.out)
+        if real in _HELD:  # this process holds it already (a command calling another)
+            raise InputError("--out", f"{self.out} is already being written", "command line")
+        enclosing = _enclosing_output(real) if self.owner else None
+        if enclosing is not None:
+            where, command = enclosing
+            raise InputError(
+                "--out",
+                f"{self.out} is part of the output of `jibsway {command}` in {where}; "
+                "give a folder of its own",
+                "command line",
+            )
+        if not real.exists():
+            top = real
+            while not top.parent.exists():
+                top = top.parent
+            real.mkdir(parents=True, exist_ok=True)
+            self._created = top
+        self._real = real
+        try:
+            self._lock()
+            if self.owner:
+                self._claim()
+            self._remove_stale()
+        except BaseException:
+            self._release()
+            raise
+        _HELD[real] = self
+        return self
+
+    def __exit__(
+        self,
+        kind: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
+        _HELD.pop(self._real, None)
+        if self._scratch is not None:  # written or not, a streamed file goes with the command
+            shutil.rmtree(self._scratch, ignore_errors=True)
+            self._scratch = None
+        self._release()
+
+    def _lock(self) -> None:
+        import fcntl
+
+        path = self._real / LOCK_FILE
+        self._new_lock = not os.path.lexists(path)
+        try:
+            fd = os.open(path, os.O_RDWR | os.O_CREAT | getattr(os, "O_CLOEXEC", 0), 0o666)
+        except OSError as exc:
+            raise InputError(
+                "--out", f"cannot lock {path}: {exc.strerror or exc}", "command line"
+            ) from None
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError as exc:
+            os.close(fd)
+            if exc.errno not in (errno.EWOULDBLOCK, errno.EAGAIN, errno.EACCES):
+                raise InputError(
+                    "--out", f"cannot lock {path}: {exc.strerror or exc}", "command line"
+                ) from None
+            holder = _read_json(path)
+            who = f"`jibsway {holder['command']}`" if holder.get("command") else "a command"
+            pid = f", process {holder['pid']}" if holder.get("pid") else ""
+            raise InputError(
+                "--out",
+                f"{self.out} is being written by another jibsway command ({who}{pid}); "
+                "wait for it to finish, or give another folder",
+                "command line",
+            ) from None
+        self._fd = fd
+
+    def _claim(self) -> None:
+        """Refuse a folder that holds another command's output; record ours."""
+        assert self._fd is not None
+        found = owner_of(self._real)
+        if found is not None and found != self.command:
+            raise InputError(
+                "--out",
+                f"{self.out} holds the output of `jibsway {found}`; give another folder "
+                f"for `jibsway {self.command}`",
+                "command line",
+            )
+        record = json_text(
+            {"command": self.command, "pid": os.getpid(), "jibsway_version": __version__}
+        ).encode()
+        os.ftruncate(self._fd, 0)
+        os.pwrite(self._fd, record, 0)
+
+    def _remove_stale(self) -> None:
+        """Temporary folders of commands that were killed while writing here."""
+        parent = self._real.parent
+        with contextlib.suppress(OSError):
+            for stale in parent.glob(f".{self._real.name}{STAGE_TAG}*"):
+                shutil.rmtree(stale, ignore_errors=True)
+        with contextlib.suppress(OSError):
+            for stale in self._real.glob(f"{_INNER_TMP}*"):
+                if stale.is_dir() and not stale.is_symlink():
+                    shutil.rmtree(stale, ignore_errors=True)
+
+    def _release(self) -> None:
+        if self._fd is not None:
+            if not self.owner and self._new_lock:  # a file writer leaves no lock file behind
+                (self._real / LOCK_FILE).unlink(missing_ok=True)
+            os.close(self._fd)  # closing the descriptor releases the flock
+            self._fd = None
+        if self._created is not None:  # nothing was written: leave no empty folder behind
+            with contextlib.suppress(OSError):
+                entries = {p.name for p in self._real.iterdir()}
+                if entries <= {LOCK_FILE}:
+                    (self._real / LOCK_FILE).unlink(missing_ok=True)
+                    path = self._real
+                    while True:
+                        path.rmdir()
+                        if path == self._created:
+                            break
+                        path = path.parent
+
+    # -- writing
+
+    def scratch(self) -> Path:
+        """A private folder, inside the output folder, for files written as the command
+        goes (:class:`Staged`); removed when the command ends, and by the next command if
+        this one was killed.  Its files never show in the output until :meth:`write`."""
+        if self._scratch is None:
+            self._scratch = Path(tempfile.mkdtemp(prefix=_INNER_TMP + "stream-", dir=self._real))
+        return self._scratch
+
+    def write(self, files: Mapping[str, Content], drop: Iterable[str] = ()) -> None:
+        """Replace this command's output by ``files`` (relative name -> content), whole.
+
+        The folder's marker ``jibsway-complete.json`` lists them and names the command.
+        ``drop`` names earlier output files that the new output no longer has (they go with
+        the swap, so the folder never shows them beside the new files).
+        """
+        targets = {name: inside(self._real, name) for name in files}
+        drop = tuple(n for n in drop if n not in files)
+        for name in drop:
+            inside(self._real, name)
+        for name, target in targets.items():  # never replace or hide what is not a file
+            if target.is_dir():
+                raise InputError(
+                    "--out", f"{target} is a folder; cannot write {name}", "command line"
+                )
+            for parent in target.parents:
+                if parent == self._real:
+                    break
+                if parent.exists() and not parent.is_dir():
+                    raise InputError(
+                        "--out", f"{parent} is not a folder; cannot write {name}", "command line"
+                    )
+        self._created = None  # from now on the folder is the command's output
+        marker = json_text(
+            {"jibsway_version": __version__, "command": self.command, "files": sorted(files)}
+        )
+        stage = self._new_stage()
+        if stage is not None:
+            try:
+                _write_tree(stage, files)
+                known: set[str] = set()
+                _link_others(self._real, stage, {*files, *drop}, known)
+                _put(stage / COMPLETE_MARKER, marker)
+                _exchange(stage, self._real)
+            except OSError as exc:
+                if exc.errno not in _NO_EXCHANGE:
+                    shutil.rmtree(stage, ignore_errors=True)
+                    raise
+                shutil.rmtree(stage, ignore_errors=True)
+            else:
+                _adopt_late_entries(stage, self._real, known)
+                shutil.rmtree(stage, ignore_errors=True)
+                return
+            finally:
+                if stage.exists():
+                    shutil.rmtree(stage, ignore_errors=True)
+        self._write_in_place(files, targets, marker, drop)
+
+    def add(self, files: dict[str, str | bytes]) -> None:
+        """Add or replace single files (figures of ``plot``), each by an atomic rename.
+
+        Refused for a file that is part of another command's output.
+        """
+        for name in files:
+            target = inside(self._real, name)
+            if target.is_dir():
+                raise InputError("--out", f"{target} is a folder; give a file name", "command line")
+            found = _enclosing_output(target, exact=True)
+            if found is not None and found[1] != self.command:
+                raise InputError(
+                    "--out",
+                    f"{self.out / name} is part of the output of `jibsway {found[1]}` in "
+                    f"{found[0]}; give another name",
+                    "command line",
+                )
+        for name, content in files.items():
+            target = inside(self._real, name)
+            target.parent.mkdir(parents=True, exist_ok=True)
+            fd, tmp = tempfile.mkstemp(prefix=f".{target.name}-", suffix=".tmp", dir=target.parent)
+            try:
+                with os.fdopen(fd, "wb") as fh:
+                    _write_content(fh, content)
+                os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes it private; a result is not
+                os.replace(tmp, target)
+            finally:
+                Path(tmp).unlink(missing_ok=True)
+
+    def _new_stage(self) -> Path | None:
+        """A temporary folder beside the output folder, on its file system; None if not."""
+        real = self._real
+        if real.parent == real or os.path.ismount(real):
+            return None
+        try:
+            stage = Path(tempfile.mkdtemp(prefix=f".{real.name}{STAGE_TAG}", dir=real.parent))
+        except OSError:
+            return None
+        if os.stat(stage).st_dev != os.stat(real).st_dev:
+            shutil.rmtree(stage, ignore_errors=True)
+            return None
+        os.chmod(stage, os.stat(real).st_mode & 0o7777)
+        return stage
+
+    def _write_in_place(
+        self,
+        files: Mapping[str, Content],
+        targets: dict[str, Path],
+        marker: str,
+        drop: tuple[str, ...],
+    ) -> None:
+        tmp = Path(tempfile.mkdtemp(prefix=_INNER_TMP, dir=self._real))
+        try:
+            _write_tree(tmp, files)
+            with _signals_held():
+                (self._real / COMPLETE_MARKER).unlink(missing_ok=True)
+                for name in drop:
+                    (self._real / name).unlink(missing_ok=True)
+                for name, dest in targets.items():
+                    dest.parent.mkdir(parents=True, exist_ok=True)
+                    os.replace(tmp / name, dest)
+                _put(tmp / COMPLETE_MARKER, marker)
+                os.replace(tmp / COMPLETE_MARKER, self._real / COMPLETE_MARKER)
+        finally:
+            shutil.rmtree(tmp, ignore_errors=True)
+
+
+_COMMAND = ["jibsway"]
+
+
+def set_command(name: str) -> None:
+    """Name the running subcommand (``cli.main`` does): the owner :func:`write_files` records."""
+    _COMMAND[0] = name
+
+
+def output_folder(
+    out: Path,
+    command: str | None = None,
+    files: Iterable[str] = (),
+    folders: Iterable[str] = (),
+    owner: bool = True,
+) -> contextlib.AbstractContextManager[OutputFolder]:
+    """The :class:`OutputFolder` of ``out`` as a context manager.
+
+    If this process holds ``out`` already (a command that locked it calls code that writes
+    there), that one is given back and stays held.  ``command`` defaults to the running
+    subcommand (:func:`set_command`).
+    """
+    held = _HELD.get(_real_path(Path(out)))
+    if held is not None:
+        return contextlib.nullcontext(held)
+    return OutputFolder(Path(out), command or _COMMAND[0], files, folders, owner)
+
+
+def write_files(out: Path, files: Mapping[str, Content], command: str | None = None) -> None:
+    """Write ``files`` (relative name -> content) as the whole output of a command in ``out``.
+
+    Within ``with output_folder(out, ...)`` this is that folder's :meth:`OutputFolder.write`;
+    otherwise the folder is locked and claimed for the write alone.
+    """
+    with output_folder(Path(out), command) as folder:
+        folder.write(files)
+
+
+# ------------------------------------------------------------------ helpers
+
+# errno values that mean "this file system or OS cannot exchange (or link) here"
+_NO_EXCHANGE = {errno.EINVAL, errno.ENOSYS, errno.EXDEV, errno.EPERM, errno.EMLINK}
+if hasattr(errno, "ENOTSUP"):
+    _NO_EXCHANGE.add(errno.ENOTSUP)
+_RENAME_EXCHANGE = 2
+_renameat2: Any = None
+
+
+def _exchange(a: Path, b: Path) -> None:
+    """Swap the folders ``a`` and ``b`` in one system call (Linux ``renameat2``)."""
+    global _renameat2
+    if _renameat2 is None:
+        if not sys.platform.startswith("linux"):
+            raise OSError(errno.ENOSYS, "no renameat2 on this OS")
+        try:
+            fn = ctypes.CDLL(None, use_errno=True).renameat2
+        except (OSError, AttributeError):
+            raise OSError(errno.ENOSYS, "no renameat2 in this C library") from None
+        fn.argtypes = [ctypes.c_int, ctypes.c_char_p, ctypes.c_int, ctypes.c_char_p, ctypes.c_uint]
+        fn.restype = ctypes.c_int
+        _renameat2 = fn
+    at_cwd = -100
+    if _renameat2(at_cwd, os.fsencode(a), at_cwd, os.fsencode(b), _RENAME_EXCHANGE) != 0:
+        code = ctypes.get_errno()
+        raise OSError(code, os.strerror(code), str(b))
+
+
+def _real_path(out: Path) -> Path:
+    from ._io import resolve
+
+    return resolve(Path(out), "--out", "command line")
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+def _write_content(fh: Any, content: str | bytes) -> None:
+    if isinstance(content, bytes):
+        fh.write(content)
+        return
+    step = 2**24  # encode a slice at a time: no second full-size copy of a large text
+    for i in range(0, len(content), step):
+        fh.write(content[i : i + step].encode("utf-8"))
+
+
+def _put(path: Path, content: str | bytes) -> None:
+    with open(path, "wb") as fh:
+        _write_content(fh, content)
+
+
+def _write_tree(root: Path, files: Mapping[str, Content]) -> None:
+    delay = float(os.environ.get(_DELAY_ENV, "0") or 0)
+    for name, content in files.items():
+        target = root / name
+        target.parent.mkdir(parents=True, exist_ok=True)
+        if isinstance(content, Staged):  # linked, not moved: a fallback may need it again
+            try:
+                os.link(content.path, target)
+            except OSError:
+                shutil.copyfile(content.path, target)
+        else:
+            _put(target, content)
+        if delay > 0:
+            time.sleep(delay)
+
+
+def _link_others(
+    src: Path, dst: Path, produced: set[str], known: set[str], prefix: str = ""
+) -> None:
+    """Hard-link into ``dst`` every entry of ``src`` that the new output does not replace.
+
+    ``known`` collects every entry seen (relative path), so entries that appear later can
+    be told apart.
+    """
+    skip = {COMPLETE_MARKER} if not prefix else set()
+    for entry in os.scandir(src):
+        rel = prefix + entry.name
+        known.add(rel)
+        if rel in produced or entry.name in skip:
+            continue
+        if not prefix and entry.name.startswith(_INNER_TMP) and entry.is_dir():
+            continue  # a temporary folder of an interrupted in-place write
+        target = dst / entry.name
+        if entry.is_dir(follow_symlinks=False):
+            target.mkdir(exist_ok=True)
+            os.chmod(target, entry.stat(follow_symlinks=False).st_mode & 0o7777)
+            _link_others(Path(entry.path), target, produced, known, rel + "/")
+        elif not os.path.lexists(target):
+            os.link(entry.path, target, follow_symlinks=False)
+
+
+def _adopt_late_entries(old: Path, new: Path, known: set[str], prefix: str = "") -> None:
+    """Move into ``new`` what another program put into ``old`` while ``new`` was assembled."""
+    for entry in os.scandir(old):
+        rel = prefix + entry.name
+        target = new / entry.name
+        if rel not in known and not os.path.lexists(target):
+            with contextlib.suppress(OSError):
+                os.rename(entry.path, target)
+        elif entry.is_dir(follow_symlinks=False) and target.is_dir() and not target.is_symlink():
+            _adopt_late_entries(Path(entry.path), target, known, rel + "/")
+
+
+@contextlib.contextmanager
+def _signals_held() -> Iterator[None]:
+    """Hold SIGTERM, SIGINT and SIGHUP while the files of an in-place write move."""
+    sigs = {signal.SIGTERM, signal.SIGINT, signal.SIGHUP}
+    if not hasattr(signal, "pthread_sigmask"):
+        yield
+        return
+    old = signal.pthread_sigmask(signal.SIG_BLOCK, sigs)
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, old)
+
+
+# ------------------------------------------------------------------ run folders
+
+RUN_FILES = ("trajectory.csv", "scenario.resolved.toml", "controller.json", "metrics.json")
+
+
+def run_files(
+    result: SimulationResult,
+    resolved_toml: str,
+    controller: dict[str, Any],
+    metrics: dict[str, Any],
+    fmt: str = "csv",
+    trajectory: bool = True,
+) -> dict[str, str | bytes]:
+    """The files of one ``simulate`` run folder, the trajectory in format ``fmt``
+    (:mod:`jibsway.trajectory`); without ``trajectory`` (streamed to a file already)."""
+    from .trajectory import file_name, table_bytes
+
+    files: dict[str, str | bytes] = {}
+    if trajectory:
+        if fmt == "csv":
+            files[file_name(fmt)] = csv_text(result.columns(), result.table())
+        else:
+            files[file_name(fmt)] = table_bytes(fmt, result.columns(), result.table())
+    files["scenario.resolved.toml"] = resolved_toml
+    files["controller.json"] = json_text({"jibsway_version": __version__, **controller})
+    files["metrics.json"] = json_text({"jibsway_version": __version__, **metrics})
+    return files

@@ -1,0 +1,63 @@
+"""Scenario files: one TOML file describes a run completely; every key has a default.
+
+Loading validates every key before anything runs and raises :class:`InputError` naming
+the file, the key and what is allowed.  The loader also produces the *resolved*
+scenario: the same document with every default filled in, in file units, which loads
+back to bit-identical numbers.  Angles (states, references, sensor noise, phases) are in
+degrees in files; everything else is SI.  Loading never executes code.
+
+The functions are :func:`jibsway.scenario.load` and :func:`jibsway.scenario.build`;
+this module is ``jibsway.scenario.loader`` (``jibsway.scenario.load`` is the
+function, so the module has another name).  The work is done by
+:mod:`~jibsway.scenario.read` (files), :mod:`~jibsway.scenario.keys` (``--set``),
+:mod:`~jibsway.scenario.table` (the table reader) and
+:mod:`~jibsway.scenario.sections` (one builder per section).
+"""
+
+from __future__ import annotations
+
+import copy
+from collections.abc import Iterable
+from pathlib import Path
+from typing import Any
+
+from .._io import resolve
+from ..errors import InputError
+from .keys import apply_overrides
+from .read import read_toml
+from .sections import Scenario, build_document
+from .shipped import locate
+
+__all__ = ["Scenario", "build", "load"]
+
+
+def build(data: dict[str, Any], source: str = "<dict>", base_dir: Path | None = None) -> Scenario:
+    """Validate a scenario document and build the run it describes.
+
+    ``data`` is not changed.  Relative paths inside it (a replay CSV) are resolved
+    against ``base_dir``.
+
+    Raises
+    ------
+    InputError
+        For any unknown key, wrong type or out-of-range value, naming ``source``.
+    """
+    try:
+        return build_document(copy.deepcopy(data), base_dir, source)
+    except InputError as err:
+        raise err.with_source(source) from None
+
+
+def load(path: str | Path, overrides: Iterable[str] = ()) -> Scenario:
+    """Load and validate a scenario file, with ``--set`` style overrides applied.
+
+    Relative paths inside the file (the replay CSV) are resolved against the file's folder.
+    ``path`` may name a shipped scenario instead (``"paper/fig2"``, see
+    :mod:`jibsway.scenario.shipped`); an existing file of that name wins.
+    """
+    p = locate(path)
+    data = read_toml(p)
+    overrides = list(overrides)
+    if overrides:
+        data = apply_overrides(data, overrides)
+    return build(data, str(p), resolve(p, "(file)", str(p)).parent)

@@ -1,0 +1,349 @@
+"""A run folder's trajectory file: ``trajectory.csv``, ``trajectory.parquet`` or ``.mat``.
+
+Every format holds the columns of ``trajectory.csv`` (``t``, the ten states, the applied
+inputs, the commanded inputs when an actuator model is on, the controller's signals), one
+row per logged sample, in SI units with angles in rad:
+
+``csv``
+    Text with a header; floats with 17 significant digits, so they read back bit for bit.
+``parquet``
+    One float64 column per name (Apache Parquet, zstd-compressed, written a row group at a
+    time as the run goes): the format of long runs.
+``mat``
+    A MATLAB file (``scipy.io.savemat``, format 5): a struct ``trajectory`` with one column
+    vector per column, named by :func:`matlab_names`, and the cell arrays ``columns`` (the
+    names of ``trajectory.csv``, in order) and ``fields`` (the struct's field of each).
+
+:class:`TrajectoryWriter` writes any of them from the blocks of a run as it goes (it is a
+sink of :func:`jibsway.engine.simulate`); :func:`read_table` reads any of them back.
+"""
+
+from __future__ import annotations
+
+import keyword
+import re
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from ._io import check_readable
+from .engine.stream import Block
+from .errors import InputError
+
+if TYPE_CHECKING:
+    from .engine.system import CraneSystem
+
+FORMATS = ("csv", "parquet", "mat")
+FILE_NAMES = {fmt: f"trajectory.{fmt}" for fmt in FORMATS}
+TRAJECTORY_NAMES = tuple(FILE_NAMES.values())
+"""The trajectory file of a run folder: one of these (``simulate`` writes exactly one)."""
+LONG_RUN_SAMPLES = 100_000
+"""A run of more samples than this (100 s at dt = 1 ms) streams, and writes
+``trajectory.parquet`` unless ``--format`` says otherwise; a shorter run is kept in memory
+and writes ``trajectory.csv``, as it always did."""
+PREVIEW_ROWS = 30_000
+"""Rows of a streamed run kept in memory for ``view.html`` and the ``--plot`` figures (every
+n-th sample, evenly spaced; the trajectory file has every logged sample)."""
+MATLAB_NAME_MAX = 63  # namelengthmax
+_PARQUET: dict[str, Any] = {"compression": "zstd", "use_dictionary": False}
+"""Floats of a trajectory rarely repeat: dictionary pages cost memory and bytes for nothing."""
+_CSV_BLOCK_ROWS = 8192  # as jibsway.output.csv_text: the same bytes, a block at a time
+
+
+def is_long(samples: int) -> bool:
+    """Whether a run of ``samples`` samples is long (streams; Parquet by default)."""
+    return samples > LONG_RUN_SAMPLES
+
+
+def default_format(samples: int) -> str:
+    """``"parquet"`` for a long run, ``"csv"`` otherwise."""
+    return "parquet" if is_long(samples) else "csv"
+
+
+def columns_of(system: CraneSystem) -> list[str]:
+    """The columns of ``system``'s trajectory (:meth:`SimulationResult.columns`), before a run."""
+    from .model.devices import INPUT_NAMES, STATE_NAMES
+
+    cols = ["t", *STATE_NAMES, *INPUT_NAMES]
+    if system.actuator.enabled:
+        cols += [f"{n}_cmd" for n in INPUT_NAMES]
+    return cols + list(system.controller.signal_names)
+
+
+def file_name(fmt: str) -> str:
+    """The trajectory file's name for format ``fmt`` (``trajectory.<fmt>``)."""
+    if fmt not in FILE_NAMES:
+        raise InputError("--format", f"must be one of {', '.join(FORMATS)}, got {fmt!r}")
+    return FILE_NAMES[fmt]
+
+
+def matlab_names(columns: list[str]) -> list[str]:
+    """Valid MATLAB identifiers for ``columns``, one each, all different.
+
+    The names of ``trajectory.csv`` are kept when they are identifiers already (every
+    built-in column and signal is).  Otherwise every character that is not a letter, digit
+    or ``_`` becomes ``_``; a name that does not start with a letter gets the prefix ``x``;
+    names are cut to 63 characters; a name met before gets ``_2``, ``_3``, ... .
+    """
+    out: list[str] = []
+    seen: set[str] = set()
+    for name in columns:
+        ident = re.sub(r"[^A-Za-z0-9_]", "_", name)
+        if not re.match(r"[A-Za-z]", ident):
+            ident = "x" + ident
+        ident = ident[:MATLAB_NAME_MAX]
+        if keyword.iskeyword(ident) or ident in _MATLAB_KEYWORDS:
+            ident = (ident + "_")[:MATLAB_NAME_MAX]
+        base, i = ident, 1
+        while ident in seen:
+            i += 1
+            tail = f"_{i}"
+            ident = base[: MATLAB_NAME_MAX - len(tail)] + tail
+        seen.add(ident)
+        out.append(ident)
+    return out
+
+
+_MATLAB_KEYWORDS = {
+    "break", "case", "catch", "classdef", "continue", "else", "elseif", "end", "for",
+    "function", "global", "if", "otherwise", "parfor", "persistent", "return", "spmd",
+    "switch", "try", "while",
+}  # fmt: skip
+
+
+def csv_block(table: np.ndarray) -> str:
+    """Rows of ``trajectory.csv`` (no header), each ending in a newline."""
+    if table.shape[0] == 0:
+        return ""
+    fmt = ",".join(["%.17g"] * table.shape[1])
+    parts = []
+    for start in range(0, table.shape[0], _CSV_BLOCK_ROWS):
+        rows = table[start : start + _CSV_BLOCK_ROWS].tolist()
+        parts.append("\n".join(fmt % tuple(row) for row in rows) + "\n")
+    return "".join(parts)
+
+
+def _arrow_table(columns: list[str], table: np.ndarray) -> Any:
+    import pyarrow as pa
+
+    return pa.table({name: table[:, i] for i, name in enumerate(columns)})
+
+
+def _mat_dict(columns: list[str], table: np.ndarray) -> dict[str, Any]:
+    fields = matlab_names(columns)
+    struct = {f: np.ascontiguousarray(table[:, i]) for i, f in enumerate(fields)}
+    cells = np.empty((1, len(columns)), dtype=object)
+    names = np.empty((1, len(columns)), dtype=object)
+    for i, (c, f) in enumerate(zip(columns, fields, strict=True)):
+        cells[0, i] = c
+        names[0, i] = f
+    return {"trajectory": struct, "columns": cells, "fields": names}
+
+
+def table_bytes(fmt: str, columns: list[str], table: np.ndarray) -> str | bytes:
+    """The whole trajectory file of format ``fmt`` for an in-memory table."""
+    if fmt == "csv":
+        from .output import csv_text
+
+        return csv_text(columns, table)
+    import io
+
+    buf = io.BytesIO()
+    if fmt == "parquet":
+        import pyarrow.parquet as pq
+
+        pq.write_table(_arrow_table(columns, table), buf, **_PARQUET)
+    elif fmt == "mat":
+        import scipy.io
+
+        scipy.io.savemat(buf, _mat_dict(columns, table), oned_as="column")
+    else:
+        file_name(fmt)  # says what is allowed
+    return buf.getvalue()
+
+
+class TrajectoryWriter:
+    """A sink that writes a run's samples to a trajectory file as the run goes.
+
+    Parameters
+    ----------
+    path
+        The file (a temporary one: the output folder moves it in whole).
+    fmt
+        ``"csv"``, ``"parquet"`` or ``"mat"``.  CSV and Parquet are written a block at a
+        time; a MATLAB file cannot grow, so its rows are kept and written at :meth:`close`.
+    columns
+        The names of :meth:`jibsway.engine.result.SimulationResult.columns`.
+    dt
+        The integration step [s]: sample ``k`` is at ``t = k * dt``.
+    stride
+        Log every ``stride``-th sample (``log_dt / dt``); the run's last sample is always
+        logged, so the file ends where the run did.
+    commanded
+        Whether the commanded inputs are columns (an actuator model is on).
+    """
+
+    def __init__(
+        self,
+        path: Path,
+        fmt: str,
+        columns: list[str],
+        dt: float,
+        stride: int = 1,
+        commanded: bool = False,
+    ) -> None:
+        file_name(fmt)
+        self.path = Path(path)
+        self.fmt = fmt
+        self.columns = list(columns)
+        self.dt = dt
+        self.stride = max(1, int(stride))
+        self.commanded = commanded
+        self.rows = 0
+        self._last: np.ndarray | None = None  # the newest sample seen, if not logged
+        self._kept: list[np.ndarray] = []
+        self._fh: Any = None
+        self._pq: Any = None
+        if fmt == "csv":
+            self._fh = open(self.path, "w", encoding="utf-8", newline="")  # noqa: SIM115
+            self._fh.write(",".join(self.columns) + "\n")
+
+    def _table(self, ks: np.ndarray, block: Block) -> np.ndarray:
+        """The rows of samples ``ks`` (their states etc. in ``block``)."""
+        t = ks * self.dt
+        parts: list[np.ndarray] = [t[:, None], block.x, block.u]
+        if self.commanded:
+            parts.append(block.u_cmd)
+        parts.append(block.signals)
+        return np.hstack(parts)
+
+    def write(self, k0: int, block: Block) -> None:
+        """Log samples ``k0, k0 + 1, ...`` of ``block`` that fall on the logging grid."""
+        m = block.x.shape[0]
+        if m == 0:
+            return
+        first = (-k0) % self.stride
+        if self.stride == 1:
+            table = self._table(np.arange(k0, k0 + m), block)
+        else:
+            ks = np.arange(k0 + first, k0 + m, self.stride)
+            table = self._table(ks, Block(*(a[first :: self.stride] for a in block)))
+        if self.stride > 1 and (k0 + m - 1) % self.stride != 0:
+            end = np.arange(k0 + m - 1, k0 + m)
+            self._last = self._table(end, Block(*(a[m - 1 :] for a in block)))
+        else:
+            self._last = None
+        self._emit(table)
+
+    def _emit(self, table: np.ndarray) -> None:
+        if table.shape[0] == 0:
+            return
+        self.rows += table.shape[0]
+        if self.fmt == "csv":
+            self._fh.write(csv_block(table))
+        elif self.fmt == "parquet":
+            import pyarrow.parquet as pq
+
+            part = _arrow_table(self.columns, table)
+            if self._pq is None:
+                self._pq = pq.ParquetWriter(self.path, part.schema, **_PARQUET)
+            self._pq.write_table(part)
+        else:
+            self._kept.append(table.copy())
+
+    def close(self) -> None:
+        """Log the run's last sample if it was off the grid, and finish the file."""
+        if self._last is not None:
+            self._emit(self._last)
+            self._last = None
+        if self.fmt == "csv" and self._fh is not None:
+            self._fh.close()
+            self._fh = None
+        elif self.fmt == "parquet":
+            if self._pq is None:  # no rows: still a file with the columns
+                import pyarrow.parquet as pq
+
+                empty = np.zeros((0, len(self.columns)))
+                pq.write_table(_arrow_table(self.columns, empty), self.path, **_PARQUET)
+            else:
+                self._pq.close()
+                self._pq = None
+        elif self.fmt == "mat":
+            import scipy.io
+
+            table = np.concatenate(self._kept) if self._kept else np.zeros((0, len(self.columns)))
+            self._kept = []
+            with open(self.path, "wb") as fh:
+                scipy.io.savemat(fh, _mat_dict(self.columns, table), oned_as="column")
+
+    def abort(self) -> None:
+        """Close the file without finishing it (the run failed; the file is thrown away)."""
+        if self._fh is not None:
+            self._fh.close()
+            self._fh = None
+        if self._pq is not None:
+            self._pq.close()
+            self._pq = None
+        self._kept = []
+
+
+def read_table(path: Path, wanted: tuple[str, ...] = ()) -> tuple[list[str], np.ndarray]:
+    """The header and the rows of a trajectory file of any format (by its suffix).
+
+    ``wanted`` limits the columns read from a Parquet or MATLAB file to these (and those of
+    them it has), in the file's order; a CSV file is read whole.
+
+    Raises
+    ------
+    InputError
+        For a file that is not a trajectory (unreadable, malformed, not a table of floats).
+    """
+    src = str(path)
+    check_readable(path)
+    suffix = Path(path).suffix.lower()
+    try:
+        if suffix == ".parquet":
+            import pyarrow.parquet as pq
+
+            names = pq.read_schema(path).names
+            use = [c for c in names if not wanted or c in wanted]
+            tab = pq.read_table(path, columns=use)
+            data = (
+                np.column_stack(
+                    [tab.column(c).to_numpy().astype(np.float64, copy=False) for c in use]
+                )
+                if use
+                else np.zeros((0, 0))
+            )
+            return use, data.reshape(tab.num_rows, len(use))
+        if suffix == ".mat":
+            return _read_mat(path, wanted)
+        if suffix == ".csv":
+            import warnings
+
+            with open(path, encoding="utf-8", newline="") as fh:
+                header = fh.readline(2**20).strip().split(",")
+                with warnings.catch_warnings():
+                    warnings.simplefilter("ignore", UserWarning)
+                    table = np.loadtxt(fh, delimiter=",", dtype=np.float64, ndmin=2)
+            return header, table
+    except InputError:
+        raise
+    except Exception as exc:  # pyarrow and scipy raise their own kinds for a bad file
+        raise InputError("(file)", f"not a trajectory written by simulate: {exc}", src) from None
+    raise InputError("(file)", f"not a trajectory file ({', '.join(TRAJECTORY_NAMES)})", src)
+
+
+def _read_mat(path: Path, wanted: tuple[str, ...]) -> tuple[list[str], np.ndarray]:
+    import scipy.io
+
+    data = scipy.io.loadmat(path, squeeze_me=False, struct_as_record=True)
+    struct = data["trajectory"]
+    columns = [str(np.asarray(c).ravel()[0]) for c in np.asarray(data["columns"]).ravel()]
+    fields = [str(np.asarray(c).ravel()[0]) for c in np.asarray(data["fields"]).ravel()]
+    use = [(c, f) for c, f in zip(columns, fields, strict=True) if not wanted or c in wanted]
+    cols = [np.asarray(struct[f][0, 0], dtype=np.float64).ravel() for _, f in use]
+    rows = cols[0].size if cols else 0
+    table = np.column_stack(cols) if cols else np.zeros((rows, 0))
+    return [c for c, _ in use], table.reshape(rows, len(use))

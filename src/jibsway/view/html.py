@@ -1,0 +1,446 @@
+"""The 3-D browser view: one self-contained HTML file (plotly.js inlined, no network).
+
+The page holds a plotly figure, a 3-D scene with one crane per run and time plots of the
+swing angles and inputs, and the frames of every run as JSON.  A few lines of script move
+the cranes and the time cursor with ``Plotly.update``; plotly does all the drawing.
+"""
+
+from __future__ import annotations
+
+import html
+import json
+import math
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from ..errors import InputError
+from .data import COLORS, COUNTER_JIB, DEFAULT_FPS, TOWER_TOP, ViewRun, scene_geometry
+
+# Rows of the time plots: (label, column of q or u, scale).  Swing angles in degrees.
+PLOTS: tuple[tuple[str, str, int, float], ...] = (
+    ("θ1 [deg]", "q", 3, 180.0 / math.pi),
+    ("θ2 [deg]", "q", 4, 180.0 / math.pi),
+    ("T [N m]", "u", 0, 1.0),
+    ("Fx [N]", "u", 1, 1.0),
+    ("Fl [N]", "u", 2, 1.0),
+)
+
+
+def _nums(a: np.ndarray, digits: int = 6) -> list[float | None]:
+    """Rounded floats for JSON (micrometres are plenty), NaN and infinities as null."""
+    r = np.round(np.asarray(a, dtype=np.float64), digits)
+    return [float(v) if math.isfinite(v) else None for v in r.tolist()]
+
+
+def _frames(run: ViewRun, jib: float) -> dict[str, Any]:
+    """Everything the script needs to draw one run at each frame (no maths in the page)."""
+    a = run.q[:, 0]
+    ca, sa = np.cos(a), np.sin(a)
+    trolley = run.trolley()
+    p = run.payload()
+    return {
+        "name": run.name,
+        "t": _nums(run.t),
+        "jx": _nums(jib * ca),
+        "jy": _nums(jib * sa),
+        "cx": _nums(-COUNTER_JIB * jib * ca),
+        "cy": _nums(-COUNTER_JIB * jib * sa),
+        "tx": _nums(trolley[:, 0]),
+        "ty": _nums(trolley[:, 1]),
+        "px": _nums(p[:, 0]),
+        "py": _nums(p[:, 1]),
+        "pz": _nums(p[:, 2]),
+    }
+
+
+def _figure(runs: Sequence[ViewRun], geo: dict[str, float]) -> tuple[Any, list[dict[str, int]]]:
+    """The plotly figure at t = 0, and per run the indices of the traces that move."""
+    import plotly.graph_objects as go
+    from plotly.subplots import make_subplots
+
+    rows = len(PLOTS)
+    specs: list[list[dict[str, Any] | None]] = [[{"type": "scene", "rowspan": rows}, {}]]
+    specs += [[None, {}] for _ in range(rows - 1)]
+    fig = make_subplots(
+        rows=rows,
+        cols=2,
+        specs=specs,
+        column_widths=[0.6, 0.4],
+        shared_xaxes=True,
+        vertical_spacing=0.025,
+        horizontal_spacing=0.07,
+    )
+    depth, top = geo["depth"], TOWER_TOP
+    # the tower: a mast from the ground to the top, shared by every run (all slew about z)
+    fig.add_trace(
+        go.Scatter3d(
+            x=[0, 0],
+            y=[0, 0],
+            z=[-depth, top],
+            mode="lines",
+            line={"color": "#555555", "width": 9},
+            name="mast",
+            showlegend=False,
+            hoverinfo="skip",
+        ),
+        row=1,
+        col=1,
+    )
+    targets: list[np.ndarray] = []
+    for run in runs:
+        tp = run.target_position()
+        if tp is not None and not any(np.allclose(tp, o, atol=1e-6) for o in targets):
+            targets.append(tp)
+    for i, tp in enumerate(targets):
+        fig.add_trace(
+            go.Scatter3d(
+                x=[tp[0]],
+                y=[tp[1]],
+                z=[tp[2]],
+                mode="markers",
+                marker={"symbol": "diamond-open", "size": 9, "color": "#000000"},
+                name="target",
+                legendgroup="target",
+                showlegend=i == 0,
+                hovertemplate="target<extra></extra>",
+            ),
+            row=1,
+            col=1,
+        )
+    moving: list[dict[str, int]] = []
+    for k, run in enumerate(runs):
+        color = COLORS[k % len(COLORS)]
+        group = f"run{k}"
+        idx: dict[str, int] = {}
+        p = run.payload()
+        idx["trail"] = len(fig.data)
+        fig.add_trace(
+            go.Scatter3d(
+                x=p[:1, 0],
+                y=p[:1, 1],
+                z=p[:1, 2],
+                mode="lines",
+                line={"color": color, "width": 2, "dash": "dot"},
+                opacity=0.7,
+                name=f"{run.name} payload path",
+                legendgroup=group,
+                showlegend=False,
+                hoverinfo="skip",
+            ),
+            row=1,
+            col=1,
+        )
+        idx["jib"] = len(fig.data)
+        # counter-jib end -> jib tip -> tower top -> counter-jib end: the jib and its ties
+        fig.add_trace(
+            go.Scatter3d(
+                x=[0.0] * 4,
+                y=[0.0] * 4,
+                z=[0.0, 0.0, top, 0.0],
+                mode="lines",
+                line={"color": color, "width": 5},
+                name=f"{run.name} jib",
+                legendgroup=group,
+                showlegend=False,
+                hoverinfo="skip",
+            ),
+            row=1,
+            col=1,
+        )
+        idx["rope"] = len(fig.data)
+        # trolley (small square) -> payload (big ball), joined by the hoisting rope
+        fig.add_trace(
+            go.Scatter3d(
+                x=[0.0, p[0, 0]],
+                y=[0.0, p[0, 1]],
+                z=[0.0, p[0, 2]],
+                mode="lines+markers",
+                line={"color": "#333333", "width": 3},
+                marker={"size": [5, 11], "color": color, "symbol": ["square", "circle"]},
+                name=run.name,
+                legendgroup=group,
+                showlegend=True,
+                hoverinfo="skip",
+            ),
+            row=1,
+            col=1,
+        )
+        for row, (label, which, col, scale) in enumerate(PLOTS, start=1):
+            series = (run.q if which == "q" else run.u)[:, col] * scale
+            fig.add_trace(
+                go.Scatter(
+                    x=np.round(run.t, 6),
+                    y=np.round(series, 6),
+                    mode="lines",
+                    line={"color": color, "width": 1.5},
+                    name=run.name,
+                    legendgroup=group,
+                    showlegend=False,
+                    hovertemplate=f"{html.escape(run.name)}: %{{y:.4g}} at t = %{{x:.2f}} s"
+                    "<extra></extra>",
+                ),
+                row=row,
+                col=2,
+            )
+            fig.update_yaxes(title_text=label, row=row, col=2)
+        moving.append(idx)
+    duration = max(r.duration for r in runs)
+    t0 = min(float(r.t[0]) for r in runs)
+    fig.update_xaxes(range=[t0, duration], col=2)
+    fig.update_xaxes(title_text="time t [s]", row=rows, col=2)
+    span = {k: geo[f"{k}1"] - geo[f"{k}0"] for k in "xyz"}
+    big = max(span.values())
+    mid = 0.5 * (geo["x0"] + geo["x1"]), 0.5 * (geo["y0"] + geo["y1"])
+    view = math.atan2(mid[1], mid[0]) if math.hypot(*mid) > 1e-9 else 0.0
+    # look from a quarter turn behind the jib's mean direction, from above, so slew is sideways
+    eye_dir = view - 1.1
+    axis = {"showspikes": False, "gridcolor": "#dddddd", "zerolinecolor": "#bbbbbb"}
+    fig.update_layout(
+        scene={
+            "xaxis": {**axis, "title": {"text": "x [m]"}, "range": [geo["x0"], geo["x1"]]},
+            "yaxis": {**axis, "title": {"text": "y [m]"}, "range": [geo["y0"], geo["y1"]]},
+            "zaxis": {
+                **axis,
+                "title": {"text": "z [m] (0 at the jib)"},
+                "range": [geo["z0"], geo["z1"]],
+                "showbackground": True,
+                "backgroundcolor": "#eef3e8",
+            },
+            "aspectmode": "manual",
+            "aspectratio": {k: span[k] / big for k in "xyz"},
+            "camera": {
+                "eye": {"x": 1.9 * math.cos(eye_dir), "y": 1.9 * math.sin(eye_dir), "z": 0.6},
+                "center": {"x": 0, "y": 0, "z": -0.12},
+            },
+            "uirevision": "keep",
+        },
+        legend={"x": 0.01, "y": 0.99, "bgcolor": "rgba(255,255,255,0.7)"},
+        margin={"l": 10, "r": 20, "t": 10, "b": 45},
+        paper_bgcolor="white",
+        plot_bgcolor="white",
+        uirevision="keep",
+        hovermode="closest",
+    )
+    return fig, moving
+
+
+def _cursor_axes(fig: Any) -> dict[str, str]:
+    """Layout names of the time plots' axes that bound the time cursor."""
+    top = fig.get_subplot(row=1, col=2)
+    bottom = fig.get_subplot(row=len(PLOTS), col=2)
+    return {
+        "x": top.xaxis.plotly_name,
+        "top": top.yaxis.plotly_name,
+        "bottom": bottom.yaxis.plotly_name,
+    }
+
+
+_STYLE = """
+html, body { margin: 0; height: 100%; font-family: system-ui, sans-serif; color: #222; }
+body { display: flex; flex-direction: column; }
+header { display: flex; flex-wrap: wrap; align-items: center; gap: 0.6em 1.2em;
+         padding: 0.5em 1em; border-bottom: 1px solid #ddd; background: #fafafa; }
+h1 { font-size: 1.05em; margin: 0; font-weight: 600; }
+#controls { display: flex; align-items: center; gap: 0.6em; flex: 1; min-width: 320px; }
+#time { flex: 1; min-width: 160px; }
+#readout { font-variant-numeric: tabular-nums; min-width: 10em; }
+button { min-width: 5.5em; padding: 0.25em 0.8em; font-size: 0.95em; }
+#stage { flex: 1; min-height: 520px; position: relative; }
+#plot { position: absolute; inset: 0; }
+#cursor { position: absolute; width: 0; border-left: 2px solid #c00000; pointer-events: none;
+          display: none; }
+"""
+
+_SCRIPT = r"""
+(function () {
+  "use strict";
+  const D = JSON.parse(document.getElementById("jibsway-data").textContent);
+  const gd = document.getElementById("plot");
+  const slider = document.getElementById("time");
+  const readout = document.getElementById("readout");
+  const playButton = document.getElementById("play");
+  const speedSelect = document.getElementById("speed");
+  const cursor = document.getElementById("cursor");
+  let time = D.t0, playing = false, speed = 1, lastWall = null, drawn = null;
+
+  function frameIndex(t, time) {  // the frame nearest to time, clamped to the run
+    const n = t.length;
+    if (time <= t[0]) return 0;
+    if (time >= t[n - 1]) return n - 1;
+    let lo = 0, hi = n - 1;
+    while (hi - lo > 1) { const mid = (lo + hi) >> 1; if (t[mid] <= time) lo = mid; else hi = mid; }
+    return (time - t[lo] <= t[hi] - time) ? lo : hi;
+  }
+
+  // The time cursor is a line over the time plots, not a plotly shape: moving a shape makes
+  // plotly recompute every trace, which costs more than drawing the 3-D scene.
+  let cursorAt = null;
+  function placeCursor() {
+    const L = gd._fullLayout;
+    if (!L || !L._size || !L[D.axes.x]) return;
+    const s = L._size, ax = L[D.axes.x], r = ax.range;
+    const top = L[D.axes.top].domain[1], bottom = L[D.axes.bottom].domain[0];
+    const f = (time - r[0]) / (r[1] - r[0]);
+    cursor.style.left = (s.l + (ax.domain[0] + f * (ax.domain[1] - ax.domain[0])) * s.w) + "px";
+    cursor.style.top = (s.t + (1 - top) * s.h) + "px";
+    cursor.style.height = ((top - bottom) * s.h) + "px";
+    cursor.style.display = (f < 0 || f > 1) ? "none" : "block";
+    cursorAt = time;
+  }
+
+  function draw() {
+    const upd = {x: [], y: [], z: []}, traces = [];
+    D.runs.forEach(function (r, k) {
+      const i = frameIndex(r.t, time), m = D.moving[k];
+      traces.push(m.trail, m.jib, m.rope);
+      upd.x.push(r.px.slice(0, i + 1), [r.cx[i], r.jx[i], 0, r.cx[i]], [r.tx[i], r.px[i]]);
+      upd.y.push(r.py.slice(0, i + 1), [r.cy[i], r.jy[i], 0, r.cy[i]], [r.ty[i], r.py[i]]);
+      upd.z.push(r.pz.slice(0, i + 1), [0, 0, D.top, 0], [0, r.pz[i]]);
+    });
+    slider.value = time;
+    readout.textContent = "t = " + time.toFixed(2) + " s / " + D.duration.toFixed(2) + " s";
+    drawn = time;
+    placeCursor();
+    return Plotly.restyle(gd, upd, traces);
+  }
+
+  function setTime(t) {
+    time = Math.min(Math.max(Number(t), D.t0), D.duration);
+    return draw();
+  }
+
+  function tick(now) {
+    if (playing) {
+      if (lastWall !== null) time += (now - lastWall) / 1000 * speed;
+      lastWall = now;
+      if (time >= D.duration) { time = D.duration; pause(); }
+      if (time !== drawn) draw();
+    }
+    window.requestAnimationFrame(tick);
+  }
+
+  function play() {
+    if (time >= D.duration) time = D.t0;  // play at the end starts again
+    playing = true; lastWall = null; playButton.textContent = "Pause";
+  }
+  function pause() { playing = false; lastWall = null; playButton.textContent = "Play"; }
+  function setSpeed(s) { speed = Number(s); speedSelect.value = String(speed); }
+
+  playButton.addEventListener("click", function () { if (playing) pause(); else play(); });
+  slider.addEventListener("input", function () { setTime(slider.value); });
+  speedSelect.addEventListener("change", function () { speed = Number(speedSelect.value); });
+  document.addEventListener("keydown", function (e) {
+    if (e.key === " " && e.target.tagName !== "SELECT") {
+      e.preventDefault(); if (playing) pause(); else play();
+    }
+  });
+
+  // For tests and scripts: the state of the page and the payload positions as drawn.
+  window.jibswayView = {
+    setTime: setTime,
+    time: function () { return time; },
+    duration: D.duration,
+    runs: D.runs.map(function (r) { return r.name; }),
+    payload: function (k) {
+      const tr = gd.data[D.moving[k].rope];
+      return [tr.x[1], tr.y[1], tr.z[1]];
+    },
+    play: play, pause: pause, playing: function () { return playing; },
+    setSpeed: setSpeed, speed: function () { return speed; },
+    cursor: function () {  // the time the cursor shows, and where it is [px]
+      return {time: cursorAt, left: parseFloat(cursor.style.left), shown: cursor.style.display};
+    },
+    ready: false
+  };
+  Plotly.newPlot(gd, D.figure.data, D.figure.layout,
+                 {responsive: true, displaylogo: false, scrollZoom: true})
+    .then(draw)
+    .then(function () {
+      gd.on("plotly_afterplot", placeCursor);  // after zooms and resizes
+      gd.on("plotly_relayout", placeCursor);
+      window.jibswayView.ready = true;
+      window.requestAnimationFrame(tick);
+    });
+})();
+"""
+
+SPEEDS = (0.1, 0.25, 0.5, 1.0, 2.0, 4.0)
+
+
+def view_html(
+    runs: Sequence[ViewRun], title: str = "jibsway view", fps: float = DEFAULT_FPS
+) -> str:
+    """The page showing ``runs`` overlaid in one scene, as one self-contained HTML string.
+
+    Parameters
+    ----------
+    runs
+        The runs to draw, each downsampled to ``fps`` frames per second of simulated time.
+    title
+        Shown in the page's header and tab.
+    fps
+        Frames per second of simulated time kept from each trajectory.
+
+    Returns
+    -------
+    str
+        HTML with plotly.js and the data inlined: it opens offline, from a file.
+
+    Raises
+    ------
+    InputError
+        Without runs.
+    """
+    import plotly.offline
+
+    if not runs:
+        raise InputError("runs", "give at least one run to view")
+    small = [r.downsample(fps) for r in runs]
+    geo = scene_geometry(small)
+    fig, moving = _figure(small, geo)
+    t0 = min(float(r.t[0]) for r in small)
+    duration = max(r.duration for r in small)
+    data = (
+        '{"figure":'
+        + fig.to_json()
+        + ',"runs":'
+        + json.dumps([_frames(r, geo["jib"]) for r in small], allow_nan=False)
+        + f',"moving":{json.dumps(moving)},"axes":{json.dumps(_cursor_axes(fig))},'
+        + f'"top":{TOWER_TOP},"t0":{t0!r},'
+        + f'"duration":{duration!r}}}'
+    )
+    # "</" inside a script element would end it; "<\/" is the same JSON string
+    data = data.replace("</", "<\\/")
+    step = 1.0 / fps
+    options = "".join(
+        f'<option value="{s:g}"{" selected" if s == 1.0 else ""}>{s:g}×</option>' for s in SPEEDS
+    )
+    safe_title = html.escape(title)
+    return f"""<!DOCTYPE html>
+<html lang="en">
+<head>
+<meta charset="utf-8">
+<meta name="viewport" content="width=device-width, initial-scale=1">
+<title>{safe_title}</title>
+<style>{_STYLE}</style>
+<script>{plotly.offline.get_plotlyjs()}</script>
+</head>
+<body>
+<header>
+<h1>{safe_title}</h1>
+<div id="controls">
+<button id="play" type="button" title="play / pause (space)">Play</button>
+<input id="time" type="range" min="{t0!r}" max="{duration!r}" step="{step!r}" value="{t0!r}"
+ aria-label="time">
+<span id="readout">t = {t0:.2f} s</span>
+<label>speed <select id="speed">{options}</select></label>
+</div>
+</header>
+<div id="stage"><div id="plot"></div><div id="cursor"></div></div>
+<script type="application/json" id="jibsway-data">{data}</script>
+<script>{_SCRIPT}</script>
+</body>
+</html>
+"""
