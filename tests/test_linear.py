@@ -14,7 +14,7 @@ import pytest
 from jibsway import cli
 from jibsway.analysis.linear import linearize_scenario
 from jibsway.errors import InputError
-from jibsway.output import LOCK_FILE
+from jibsway.output import COMPLETE_MARKER, LOCK_FILE
 from jibsway.scenario import build, load
 
 PAPER = Path(__file__).resolve().parents[1] / "src" / "jibsway" / "scenarios" / "paper"
@@ -124,13 +124,9 @@ def test_paper_gains_through_the_cli(tmp_path, linearize_cli):
 def test_cli_writes_no_gain_without_weights(tmp_path, linearize_cli):
     out = tmp_path / "lin"
     assert linearize_cli(["linearize", str(PAPER / "fig2.toml"), "--out", str(out), "-q"]) == 0
-    assert sorted(p.name for p in out.iterdir() if p.name != LOCK_FILE) == [
-        "A.csv",
-        "B.csv",
-        "eigenvalues.csv",
-        "linearization.json",
-        "jibsway-complete.json",
-    ]
+    assert sorted(p.name for p in out.iterdir() if p.name != LOCK_FILE) == sorted(
+        ["A.csv", "B.csv", "eigenvalues.csv", "linearization.json", COMPLETE_MARKER]
+    )
     rows, cols, B = read_matrix(out / "B.csv")
     assert rows[:3] == ["alpha", "x", "l"] and cols == ["T", "Fx", "Fl"]
     # the hoist force accelerates the rope length by 1/m at the straight-down point
