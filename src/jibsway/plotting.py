@@ -68,13 +68,16 @@ def read_trajectory(run_dir: Path) -> dict[str, np.ndarray]:
 
 
 def _reference(run_dir: Path, t: np.ndarray) -> np.ndarray | None:
-    """Reference (len(t), 9) from the resolved scenario, evaluated (not simulated)."""
+    """Reference (len(t), 9) from the resolved scenario, evaluated (not simulated).
+
+    Read as data only: a received run folder never imports the controller it names.
+    """
     path = run_dir / "scenario.resolved.toml"
     if not path.is_file():
         return None
     from .scenario import load
 
-    return load(path).system.reference.evaluate(t)
+    return load(path, data_only=True).system.reference.evaluate(t)
 
 
 @dataclass(frozen=True)

@@ -4,7 +4,14 @@ Loading validates every key before anything runs and raises :class:`InputError` 
 the file, the key and what is allowed.  The loader also produces the *resolved*
 scenario: the same document with every default filled in, in file units, which loads
 back to bit-identical numbers.  Angles (states, references, sensor noise, phases) are in
-degrees in files; everything else is SI.  Loading never executes code.
+degrees in files; everything else is SI.
+
+Loading executes no code but the module that a ``kind = "python"`` or ``kind = "numba"``
+controller names (next to the scenario file, then on ``sys.path``): that is for the
+commands that run the scenario.  With ``data_only=True`` it executes none: those two kinds
+are checked in form and built as :mod:`~jibsway.scenario.unloaded` controllers, which
+keep their options but refuse to run.  The commands that read output folders (``plot``,
+``view``, ``animate``) read a run's ``scenario.resolved.toml`` that way.
 
 The functions are :func:`jibsway.scenario.load` and :func:`jibsway.scenario.build`;
 this module is ``jibsway.scenario.loader`` (``jibsway.scenario.load`` is the
@@ -27,15 +34,24 @@ from .keys import apply_overrides
 from .read import read_toml
 from .sections import Scenario, build_document
 from .shipped import locate
+from .unloaded import make_data_only
 
 __all__ = ["Scenario", "build", "load"]
 
 
-def build(data: dict[str, Any], source: str = "<dict>", base_dir: Path | None = None) -> Scenario:
+def build(
+    data: dict[str, Any],
+    source: str = "<dict>",
+    base_dir: Path | None = None,
+    *,
+    data_only: bool = False,
+) -> Scenario:
     """Validate a scenario document and build the run it describes.
 
-    ``data`` is not changed.  Relative paths inside it (a replay CSV) are resolved
-    against ``base_dir``.
+    ``data`` is not changed.  Relative paths inside it (a replay CSV, a controller's
+    module) are resolved against ``base_dir``.  With ``data_only`` no code is imported:
+    a ``python`` or ``numba`` controller is checked in form only and cannot be run (see
+    the module docstring); everything else is built and validated as usual.
 
     Raises
     ------
@@ -43,21 +59,25 @@ def build(data: dict[str, Any], source: str = "<dict>", base_dir: Path | None = 
         For any unknown key, wrong type or out-of-range value, naming ``source``.
     """
     try:
+        if data_only:
+            return build_document(copy.deepcopy(data), base_dir, source, make_data_only)
         return build_document(copy.deepcopy(data), base_dir, source)
     except InputError as err:
         raise err.with_source(source) from None
 
 
-def load(path: str | Path, overrides: Iterable[str] = ()) -> Scenario:
+def load(path: str | Path, overrides: Iterable[str] = (), *, data_only: bool = False) -> Scenario:
     """Load and validate a scenario file, with ``--set`` style overrides applied.
 
     Relative paths inside the file (the replay CSV) are resolved against the file's folder.
     ``path`` may name a shipped scenario instead (``"paper/fig2"``, see
-    :mod:`jibsway.scenario.shipped`); an existing file of that name wins.
+    :mod:`jibsway.scenario.shipped`); an existing file of that name wins.  ``data_only``
+    imports no code (see :func:`build`): for reading a file that came with an output.
     """
     p = locate(path)
     data = read_toml(p)
     overrides = list(overrides)
     if overrides:
         data = apply_overrides(data, overrides)
-    return build(data, str(p), resolve(p, "(file)", str(p)).parent)
+    base_dir = resolve(p, "(file)", str(p)).parent
+    return build(data, str(p), base_dir, data_only=data_only)

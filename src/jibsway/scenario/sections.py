@@ -5,8 +5,10 @@
 :class:`~jibsway.scenario.table.Table` (validated, with its default recorded for the
 resolved file) and returns the model object of that section.  Angles (states,
 references, sensor noise, phases) are in degrees in files; everything else is SI.
-Loading executes no code but the module that a ``kind = "python"`` controller names
-(:mod:`jibsway.controllers.python`).
+Building executes no code but the module that a ``kind = "python"`` or ``"numba"``
+controller names (:mod:`jibsway.controllers.python`), and that only through the controller
+factory it is given: the data-only reading of :mod:`~jibsway.scenario.loader` gives one
+that imports nothing.
 """
 
 from __future__ import annotations
@@ -134,8 +136,24 @@ class Scenario:
         return self.system.controller
 
 
-def build_document(data: dict[str, Any], base_dir: Path | None, source: str) -> Scenario:
-    """The :class:`Scenario` of a document (changed in place; errors without the source)."""
+ControllerFactory = Callable[
+    [str, dict[str, Any], PlantParams, Path | None, np.ndarray], Controller
+]
+"""``(kind, options, nominal, base_dir, target) -> Controller``, as :func:`make_controller`."""
+
+
+def build_document(
+    data: dict[str, Any],
+    base_dir: Path | None,
+    source: str,
+    make: ControllerFactory = make_controller,
+) -> Scenario:
+    """The :class:`Scenario` of a document (changed in place; errors without the source).
+
+    ``make`` builds the ``[controller]``: :func:`~jibsway.controllers.make_controller`
+    imports what a ``python`` or ``numba`` kind names; the loader's data-only reading
+    passes one that does not.
+    """
     top = Table(data, "")
     duration = top.get("duration", 15.0, pos)
     dt = top.get("dt", 1e-3, pos)
@@ -167,7 +185,7 @@ def build_document(data: dict[str, Any], base_dir: Path | None, source: str) -> 
     friction = _friction(top.table("friction"))
     disturbance = _disturbance(top.table("disturbance"), seed, duration)
     reference = _reference(top.table("reference"), init_file, nominal.g, duration)
-    controller = _controller(top.table("controller"), nominal, base_dir, reference.targets())
+    controller = _controller(top.table("controller"), nominal, base_dir, reference.targets(), make)
     actuator = _actuator(top.table("actuator"))
     sensor = _sensor(top.table("sensor"), dt, duration, seed)
     limits = _limits(top.table("limits"), top.table("events"))
@@ -404,11 +422,15 @@ def _shaped(
 
 
 def _controller(
-    t: Table, nominal: PlantParams, base_dir: Path | None, target: np.ndarray
+    t: Table,
+    nominal: PlantParams,
+    base_dir: Path | None,
+    target: np.ndarray,
+    make: ControllerFactory,
 ) -> Controller:
     kind = t.get("kind", "pd", str_choice(REGISTRY))
     options = {k: x for k, x in t.data.items() if k != "kind"}
-    ctrl = make_controller(kind, options, nominal, base_dir, target)
+    ctrl = make(kind, options, nominal, base_dir, target)
     # a replay file is written with its absolute path, so the resolved scenario runs anywhere
     t.out.update(ctrl.options())
     return ctrl

@@ -226,7 +226,8 @@ def _with_scenario(run: ViewRun, resolved: Mapping[str, Any] | None, source: str
     if any(isinstance(t, Mapping) and t.get("shaper", "none") != "none" for t in tables):
         from ..scenario import build  # the loader designs the shaper: build it as it does
 
-        reference = build(dict(resolved), source).system.reference
+        # as data only: a received run folder never imports the controller it names
+        reference = build(dict(resolved), source, data_only=True).system.reference
     limits = resolved.get("limits")
     x_max = None
     if isinstance(limits, Mapping) and isinstance(limits.get("x_max"), int | float):
