@@ -5,8 +5,10 @@ are :mod:`~jibsway.scenario.loader` (load, build), :mod:`~jibsway.scenario.read`
 (files), :mod:`~jibsway.scenario.keys` (dotted keys, ``--set``),
 :mod:`~jibsway.scenario.table` (the table reader), :mod:`~jibsway.scenario.sections`
 (one builder per section), :mod:`~jibsway.scenario.shipped` (the shipped scenarios by
-name), :mod:`~jibsway.scenario.vary` (``[vary]``) and
-:mod:`~jibsway.scenario.toml_out` (writing TOML).
+name), :mod:`~jibsway.scenario.vary` (``[vary]``),
+:mod:`~jibsway.scenario.toml_out` (writing TOML) and
+:mod:`~jibsway.scenario.unloaded` (the controllers of the data-only reading, which imports
+no code: ``load(path, data_only=True)``).
 """
 
 from .keys import apply_overrides, get_path, parse_key, parse_override, set_path
