@@ -62,7 +62,7 @@ def cmd_identify(args: argparse.Namespace) -> int:
     import tempfile
 
     from .. import __version__
-    from ..output import check_out_dir, csv_text, json_text, write_files
+    from ..output import check_out_dir, csv_text, json_text, output_folder
     from ..scenario import build, dumps
     from .figures import plot_fit
     from .fit import fit
@@ -73,27 +73,39 @@ def cmd_identify(args: argparse.Namespace) -> int:
     out = Path(args.out)
     check_out_dir(out, IDENTIFY_FILES)
     spec = load_spec(args.spec, args.scenario)
-    result = fit(spec, args.workers)
-    doc = result.document()
-    scenario = build(doc, str(spec.scenario_path), spec.scenario_path.parent)
-    header = (
-        f"Identified by jibsway {__version__} from {spec.path} (base {spec.scenario_path})\n"
-        "The base scenario with the fitted values; `jibsway simulate` runs it."
+    names = (
+        *IDENTIFY_FILES,
+        *(f"simulated_{rec.path.stem}.csv" for rec in spec.records),
+        *(
+            (f"fit_{rec.path.stem}.png" for rec in spec.records)
+            if spec.kind == "data"
+            else ("fit_targets.png",)
+        ),
     )
-    files: dict[str, str | bytes] = {
-        "identify.json": json_text({"jibsway_version": __version__, **result.to_json()}),
-        "identified.toml": dumps(scenario.resolved, header=header),
-    }
-    for curves in result.curves:
-        import numpy as np
+    # held from before the fit to the last file: no other command can take the folder
+    # meanwhile, and a folder that cannot be ours is refused before any run
+    with output_folder(out, "identify", names) as folder:
+        result = fit(spec, args.workers)
+        doc = result.document()
+        scenario = build(doc, str(spec.scenario_path), spec.scenario_path.parent)
+        header = (
+            f"Identified by jibsway {__version__} from {spec.path} (base {spec.scenario_path})\n"
+            "The base scenario with the fitted values; `jibsway simulate` runs it."
+        )
+        files: dict[str, str | bytes] = {
+            "identify.json": json_text({"jibsway_version": __version__, **result.to_json()}),
+            "identified.toml": dumps(scenario.resolved, header=header),
+        }
+        for curves in result.curves:
+            import numpy as np
 
-        rec = curves.record
-        table = np.column_stack([rec.t, curves.fitted])
-        files[f"simulated_{rec.path.stem}.csv"] = csv_text(["t", *rec.signals], table)
-    with tempfile.TemporaryDirectory() as tmp:
-        for path in plot_fit(result, Path(tmp)):
-            files[path.name] = path.read_bytes()
-    write_files(out, files)
+            rec = curves.record
+            table = np.column_stack([rec.t, curves.fitted])
+            files[f"simulated_{rec.path.stem}.csv"] = csv_text(["t", *rec.signals], table)
+        with tempfile.TemporaryDirectory() as tmp:
+            for path in plot_fit(result, Path(tmp)):
+                files[path.name] = path.read_bytes()
+        folder.write(files)
     if not args.quiet:
         sys.stdout.write(summary_text(result))
         print(f"wrote {out}/identify.json, identified.toml and {len(files) - 2} more file(s)")
@@ -106,9 +118,18 @@ def summary_text(result: Any) -> str:
         f"identify: {result.status}, cost {result.cost:.6g} over {result.n_residuals} residuals, "
         f"{result.runs} runs in {result.wall:.1f} s (CPU {result.cpu:.1f} s)"
     ]
+    check = result.fit
+    if check.adequate is not None:
+        verdict = "adequate" if check.adequate else "NOT ADEQUATE"
+        lines.append(
+            f"  fit {verdict}: chi2_reduced {check.chi2_reduced:.4g}, p = {check.p_value:.3g}"
+            + ("" if check.adequate else f"; misfit: {', '.join(check.misfits)}")
+        )
     for e in result.estimates:
         se = "inf" if math.isinf(e.stderr) else f"{e.stderr:.3g}"
         flags = []
+        if not e.reliable:
+            flags.append("standard error of an inadequate fit")
         if e.at_bound:
             flags.append("at a bound")
         if not e.identifiable:
@@ -118,6 +139,11 @@ def summary_text(result: Any) -> str:
     for d in result.unidentifiable:
         lines.append(
             f"  unidentifiable: {d.text} (standard error {d.relative_stderr:.3g} of the values)"
+        )
+    if check.adequate is False:
+        lines.append(
+            "  the standard errors are those of a model that does not explain the data; "
+            + (f"fit some of {', '.join(check.fixed)}" if check.fixed else "")
         )
     return "\n".join(lines) + "\n"
 

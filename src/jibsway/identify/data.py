@@ -20,6 +20,8 @@ from __future__ import annotations
 
 import csv
 import math
+from array import array
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -32,6 +34,12 @@ COMMANDS = ("T", "Fx", "Fl")
 REQUIRED = ("t", *COMMANDS)
 NOISE_FLOOR = 1e-9  # relative to the signal's range: a noise-free record still has weights
 MISSING = ("", "nan", "NaN", "NAN")
+MAX_RECORD_BYTES = 256 * 2**20
+"""The largest record file read, in bytes (256 MiB: about 800,000 rows of t, the commands
+and every state column at 17 digits).  A record is read a row at a time, into less memory
+than its size."""
+MAX_FIELD_CHARS = 1000
+"""The longest cell of a record (a number needs at most 25 characters)."""
 
 
 @dataclass(frozen=True)
@@ -89,16 +97,7 @@ def read_record(
         Given noise levels per signal; the others are estimated.
     """
     src = str(path)
-    if not path.is_file():
-        raise InputError("(file)", "no such file" if not path.exists() else "is not a file", src)
-    try:
-        with path.open(newline="", encoding="utf-8") as fh:
-            rows = [r for r in csv.reader(fh) if any(c.strip() for c in r)]
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputError("(file)", f"cannot be read: {exc}", src) from None
-    if not rows:
-        raise InputError("(header)", "the file is empty; it needs a header line", src)
-    header = [c.strip() for c in rows[0]]
+    header, rows = _read_rows(path, src)
     for name in REQUIRED:
         if name not in header:
             raise InputError(name, f"missing column; a record needs {', '.join(REQUIRED)}", src)
@@ -118,24 +117,27 @@ def read_record(
         for s in signals:
             if s not in header:
                 raise InputError(s, "missing column (named in data.signals)", src)
-    if len(rows) < 3:
-        raise InputError("(rows)", "needs at least 3 data rows", src)
     col = {name: header.index(name) for name in header}
-    n = len(rows) - 1
-    t = np.empty(n)
-    commands = np.empty((n, 3))
-    values = np.full((n, len(signals)), np.nan)
-    for i, row in enumerate(rows[1:]):
-        line = i + 2
+    # one row's numbers at a time: the file's text is never held whole (see MAX_RECORD_BYTES)
+    fixed = array("d")
+    measured = array("d")
+    for line, row in rows:
         if len(row) != len(header):
             raise InputError(
                 "(rows)", f"line {line}: {len(row)} values for {len(header)} columns", src
             )
-        t[i] = _cell(row[col["t"]], "t", line, src, missing_ok=False)
-        for j, name in enumerate(COMMANDS):
-            commands[i, j] = _cell(row[col[name]], name, line, src, missing_ok=False)
-        for j, name in enumerate(signals):
-            values[i, j] = _cell(row[col[name]], name, line, src, missing_ok=True)
+        fixed.append(_cell(row[col["t"]], "t", line, src, missing_ok=False))
+        for name in COMMANDS:
+            fixed.append(_cell(row[col[name]], name, line, src, missing_ok=False))
+        for name in signals:
+            measured.append(_cell(row[col[name]], name, line, src, missing_ok=True))
+    n = len(fixed) // 4
+    if n < 3:
+        raise InputError("(rows)", "needs at least 3 data rows", src)
+    head = np.frombuffer(fixed, dtype=float).reshape(n, 4)
+    t = head[:, 0].copy()
+    commands = head[:, 1:].copy()
+    values = np.frombuffer(measured, dtype=float).reshape(n, len(signals)).copy()
     if t[0] < 0:
         raise InputError("t", "line 2: times must be >= 0 (the scenario starts at t = 0)", src)
     steps = np.diff(t)
@@ -159,6 +161,97 @@ def read_record(
             sigma[j] = estimate_noise(values[:, j])
             estimated.append(True)
     return Record(path, t, commands, tuple(signals), values, sigma, tuple(estimated))
+
+
+def _read_rows(path: Path, src: str) -> tuple[list[str], Iterator[tuple[int, list[str]]]]:
+    """The header and an iterator of ``(line number, cells)`` of the non-blank data rows.
+
+    Refused in one line: a file over :data:`MAX_RECORD_BYTES` (by its size before reading,
+    and by the bytes read), a field over :data:`MAX_FIELD_CHARS`, text that is not UTF-8
+    (a UTF-8 byte-order mark is skipped) and malformed CSV.
+    """
+    if not path.is_file():
+        raise InputError("(file)", "no such file" if not path.exists() else "is not a file", src)
+    try:
+        size = path.stat().st_size
+        fh = path.open("rb")
+    except OSError as exc:
+        raise InputError("(file)", f"cannot be read: {exc.strerror or exc}", src) from None
+    if size > MAX_RECORD_BYTES:
+        fh.close()
+        raise InputError(
+            "(file)", f"is {size:,} bytes; a record may have at most {MAX_RECORD_BYTES:,}", src
+        )
+    with fh:
+        start = fh.read(4)
+        fh.seek(0)
+    wide = _wide_encoding(start)
+    if wide:
+        raise InputError("(file)", f"is {wide} text; records are UTF-8 (save it as UTF-8)", src)
+    where = [0]  # the physical line the reader is on
+    reader = csv.reader(_text_lines(path, src, where))
+    rows = _data_rows(reader, where, src)
+    for _, row in rows:
+        return [c.strip() for c in row], rows
+    raise InputError("(header)", "the file is empty; it needs a header line", src)
+
+
+def _wide_encoding(start: bytes) -> str:
+    """``UTF-16`` or ``UTF-32`` if the file's first bytes are a mark or NUL-padded text."""
+    if start[:4] in (b"\xff\xfe\x00\x00", b"\x00\x00\xfe\xff"):
+        return "UTF-32"
+    if start[:2] in (b"\xff\xfe", b"\xfe\xff"):
+        return "UTF-16"
+    if len(start) >= 2 and b"\x00" in start:
+        return "UTF-16 or UTF-32 (NUL bytes)"
+    return ""
+
+
+def _text_lines(path: Path, src: str, where: list[int]) -> Iterator[str]:
+    total = 0
+    with path.open("rb") as fh:
+        for number, raw in enumerate(fh, start=1):
+            where[0] = number
+            total += len(raw)
+            if total > MAX_RECORD_BYTES:  # the file grew after its size was checked
+                raise InputError(
+                    "(file)", f"is over {MAX_RECORD_BYTES:,} bytes, the most a record may have", src
+                )
+            if number == 1 and raw.startswith(b"\xef\xbb\xbf"):
+                raw = raw[3:]  # the UTF-8 byte-order mark some spreadsheets write
+            try:
+                text = raw.decode("utf-8")
+            except UnicodeDecodeError as exc:
+                raise InputError(
+                    "(file)",
+                    f"line {number}: byte 0x{raw[exc.start]:02x} is not UTF-8 text; records are "
+                    "UTF-8 (a Latin-1 or other 8-bit file: save it as UTF-8)",
+                    src,
+                ) from None
+            if "\x00" in text:
+                raise InputError("(file)", f"line {number}: a NUL byte; records are text", src)
+            yield text
+
+
+def _data_rows(
+    reader: Iterator[list[str]], where: list[int], src: str
+) -> Iterator[tuple[int, list[str]]]:
+    too_long = f"a field longer than {MAX_FIELD_CHARS} characters; no cell may be longer"
+    while True:
+        try:
+            row = next(reader)
+        except StopIteration:
+            return
+        except csv.Error as exc:
+            if "field limit" in str(exc):  # csv's own bound, above ours
+                raise InputError("(rows)", f"line {where[0]}: {too_long}", src) from None
+            raise InputError("(rows)", f"line {where[0]}: not valid CSV ({exc})", src) from None
+        if not any(c.strip() for c in row):
+            continue
+        for cell in row:
+            if len(cell) > MAX_FIELD_CHARS:
+                raise InputError("(rows)", f"line {where[0]}: {too_long}", src)
+        yield where[0], row
 
 
 def _cell(text: str, name: str, line: int, src: str, missing_ok: bool) -> float:

@@ -99,7 +99,10 @@ def plot_fit(result: FitResult, out_dir: Path) -> list[Path]:
             ax.set_ylabel(f"{_NAMES.get(name, name)} [{_UNITS[name]}]")
             for what, sim in (("start", curves.start[:, j]), ("fit", curves.fitted[:, j])):
                 _note_stop(ax, rec.t, sim, what)
-        axes[0, 0].set_title(f"{rec.path.name}: measured against simulated")
+        title = f"{rec.path.name}: measured against simulated"
+        if result.fit.adequate is False:
+            title += " (the fitted model does not explain the data)"
+        axes[0, 0].set_title(title)
         axes[-1, 0].set_xlabel("time $t$ [s]")
         legend_outside(fig)
         written.append(_save(fig, out_dir / f"fit_{rec.path.stem}.png", plt))

@@ -55,6 +55,7 @@ import math
 import os
 import threading
 import time
+import warnings
 from collections.abc import Mapping, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field, replace
@@ -66,10 +67,11 @@ from ..analysis.derived import score
 from ..controllers.replay import ReplayController
 from ..engine import SimulationResult, simulate
 from ..engine.result import Status
-from ..engine.system import SimulationOptions
-from ..errors import InputError
+from ..engine.system import CraneSystem, SimulationOptions
+from ..errors import InputError, JibswayWarning
 from ..model.devices import STATE_NAMES
 from ..scenario import build
+from .adequacy import FitCheck, check_fit, held_fixed
 from .data import Record
 from .spec import IdentifySpec, Parameter, Target
 
@@ -107,6 +109,7 @@ class Estimate:
     high: float
     at_bound: bool
     identifiable: bool
+    reliable: bool = True  # False when the model does not explain the data (FitCheck)
 
     @property
     def relative_stderr(self) -> float:
@@ -198,6 +201,12 @@ class FitResult:
     signals: tuple[SignalFit, ...] = ()
     targets: tuple[TargetFit, ...] = ()
     curves: tuple[Curves, ...] = field(default=(), repr=False)
+    check: FitCheck = field(default_factory=lambda: FitCheck(adequate=None))
+
+    @property
+    def fit(self) -> FitCheck:
+        """Whether the model explains the data (:mod:`jibsway.identify.adequacy`)."""
+        return self.check
 
     @property
     def status(self) -> str:
@@ -231,9 +240,11 @@ class FitResult:
                     "bounds": [e.low, e.high],
                     "at_bound": e.at_bound,
                     "identifiable": e.identifiable,
+                    "stderr_reliable": e.reliable,
                 }
                 for e in self.estimates
             },
+            "fit": self.check.to_json(),
             "cost": self.cost,
             "n_residuals": self.n_residuals,
             "residual_variance": self.residual_variance,
@@ -294,6 +305,12 @@ def simulate_record(
 
     Raises :class:`InputError` if the scenario refuses the values.
     """
+    return simulate(*_replay(spec, x, record, until))
+
+
+def _replay(
+    spec: IdentifySpec, x: Sequence[float] | np.ndarray, record: Record, until: float | None
+) -> tuple[CraneSystem, SimulationOptions]:
     doc = spec.document(x)
     doc["controller"] = {"kind": "none"}
     sc = build(doc, str(spec.scenario_path), spec.scenario_path.parent)
@@ -305,7 +322,27 @@ def simulate_record(
     end = record.t[-1] if until is None else min(until, record.t[-1])
     steps = max(1, math.ceil(end / dt - 1e-9))
     options = SimulationOptions(duration=steps * dt, dt=dt, mode="continuous", method="rk4")
-    return simulate(system, options)
+    return system, options
+
+
+def check_replays(spec: IdentifySpec) -> None:
+    """Refuse, before any run, a record whose replay cannot run at all (its size: the
+    memory a run of its duration needs); one :class:`InputError` naming the record."""
+    from ..engine.memory import check_run
+
+    x0 = [p.start for p in spec.parameters]
+    for rec in spec.records:
+        try:
+            system, options = _replay(spec, x0, rec, None)
+            check_run(system, options)
+            system.controller.check_run(options.dt, options.duration, options.dt)
+        except InputError as err:
+            raise InputError(
+                "data.files",
+                f"{rec.path.name} cannot be replayed to its last sample at t = {rec.t[-1]:g} s "
+                f"({err.key}: {err.allowed})",
+                str(spec.path),
+            ) from None
 
 
 def sampled(result: SimulationResult, record: Record, rows: int | None = None) -> np.ndarray:
@@ -519,6 +556,8 @@ def fit(spec: IdentifySpec, workers: int | None = None) -> FitResult:
     from scipy.optimize import least_squares
 
     started, cpu0 = time.perf_counter(), time.process_time()
+    if spec.kind == "data":
+        check_replays(spec)
     problem = _Problem(spec, workers or os.cpu_count() or 1)
     params = spec.parameters
     low = np.array([p.low for p in params])
@@ -557,7 +596,7 @@ def fit(spec: IdentifySpec, workers: int | None = None) -> FitResult:
         r = problem(x)
         J = problem.jacobian(x, central=True)
         analysis = _uncertainty(J, r, params, scale_of(params, x), spec.kind == "data")
-        signals, targets, curves = _details(problem, x, np.array([p.start for p in params]))
+        signals, targets, curves, check = _details(problem, x, np.array([p.start for p in params]))
     finally:
         problem.close()
     cov, corr, sv, directions, s2, flagged = analysis
@@ -571,9 +610,12 @@ def fit(spec: IdentifySpec, workers: int | None = None) -> FitResult:
             high=p.high,
             at_bound=bool(min(x[j] - p.low, p.high - x[j]) <= _BOUND_TOL * (p.high - p.low)),
             identifiable=j not in flagged,
+            reliable=check.adequate is not False,
         )
         for j, p in enumerate(params)
     )
+    if check.warning:
+        warnings.warn(check.warning, JibswayWarning, stacklevel=2)
     return FitResult(
         spec=spec,
         x=x,
@@ -593,6 +635,7 @@ def fit(spec: IdentifySpec, workers: int | None = None) -> FitResult:
         signals=signals,
         targets=targets,
         curves=curves,
+        check=check,
     )
 
 
@@ -653,7 +696,7 @@ def _uncertainty(
 
 def _details(
     problem: _Problem, x: np.ndarray, x0: np.ndarray
-) -> tuple[tuple[SignalFit, ...], tuple[TargetFit, ...], tuple[Curves, ...]]:
+) -> tuple[tuple[SignalFit, ...], tuple[TargetFit, ...], tuple[Curves, ...], FitCheck]:
     spec = problem.spec
     if spec.kind == "targets":
         at_fit = problem.target_values(x)
@@ -672,17 +715,20 @@ def _details(
             )
             for t in spec.targets
         )
-        return (), targets, ()
+        return (), targets, (), FitCheck(adequate=None)
     signals = []
     curves = []
+    names, weighted, noise, estimated = [], [], [], []
+    several = len(spec.records) > 1
     for rec in spec.records:
-        fitted = _curve(spec, x, rec)
+        fitted = _fitted_curve(spec, x, rec)
         start = _curve(spec, x0, rec)
         problem._count(2)
         curves.append(Curves(rec, fitted, start))
         for j, name in enumerate(rec.signals):
             mask = np.isfinite(rec.values[:, j])
-            w = (fitted[mask, j] - rec.values[mask, j]) / rec.noise[j]
+            r = (fitted[:, j] - rec.values[:, j]) / rec.noise[j]
+            w = r[mask]
             signals.append(
                 SignalFit(
                     record=str(rec.path),
@@ -693,7 +739,35 @@ def _details(
                     rms_residual=float(np.sqrt(np.nanmean(w**2))) if w.size else math.nan,
                 )
             )
-    return tuple(signals), (), tuple(curves)
+            names.append(f"{rec.path.stem}:{name}" if several else name)
+            weighted.append(r)
+            noise.append(float(rec.noise[j]))
+            estimated.append(rec.estimated[j])
+    check = check_fit(
+        names, weighted, noise, estimated, len(spec.parameters), held_fixed(spec.keys)
+    )
+    return tuple(signals), (), tuple(curves), check
+
+
+def _fitted_curve(spec: IdentifySpec, x: np.ndarray, rec: Record) -> np.ndarray:
+    """The replay at the best fit, which must reach the record's end: a fit whose replay
+    fails has no result (one :class:`InputError` naming the record and why)."""
+    where = f"the replay of {rec.path.name} at the fitted values"
+    try:
+        result = simulate_record(spec, x, rec)
+    except InputError as err:
+        raise InputError(
+            "(fit)", f"{where} was refused: {err.key}: {err.allowed}", str(spec.path)
+        ) from None
+    if not result.ok or result.t[-1] < rec.t[-1] - 1e-9:
+        raise InputError(
+            "(fit)",
+            f"{where} stopped at t = {result.t[-1]:.4g} s of {rec.t[-1]:.4g} s "
+            f"({result.status.value}: {result.message}); the fit found no values within the "
+            "bounds whose replay runs to the record's end",
+            str(spec.path),
+        )
+    return sampled(result, rec)
 
 
 def _curve(spec: IdentifySpec, x: np.ndarray, rec: Record) -> np.ndarray:
