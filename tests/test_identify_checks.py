@@ -93,6 +93,20 @@ def test_the_folder_is_locked_while_the_fit_runs(tmp_path, capsys, monkeypatch):
     assert (out / "identify.json").is_file() and not (out / "trajectory.csv").exists()
 
 
+def test_a_record_name_that_makes_a_bad_file_name_is_refused_before_the_fit(
+    tmp_path, capsys, monkeypatch
+):
+    record = write(tmp_path / "run:1.csv", GOOD)
+    spec = spec_for(tmp_path, record, FIT_M, 1.0)
+
+    def no_fit(*args, **kwargs):
+        raise AssertionError("the fit ran before the name was refused")
+
+    monkeypatch.setattr(fit_module, "fit", no_fit)
+    line = refused(tmp_path, capsys, spec)
+    assert "data.files:" in line and "simulated_run:1.csv" in line and "':'" in line
+
+
 # --------------------------------------------------------------------------- record files
 
 
@@ -221,21 +235,31 @@ def test_the_noise_estimates_scatter_is_the_one_the_chi_square_test_allows_for()
 
 def test_check_fit_calls_white_noise_of_the_right_size_adequate_and_other_residuals_not():
     rng = np.random.default_rng(2)
-    names, noise = ("alpha", "x"), (2e-4, 2e-4)
+    names, sd = ("alpha", "x"), 2e-4
+    slow = np.sin(np.arange(800) / 80)
 
-    def calls(scale: float, est: bool, trend: float = 0.0) -> list[bool]:
-        out = []
+    def share_adequate(scale: float, est: bool, trend: float = 0.0) -> float:
+        """Of 200 fits: the residuals are the noise (times ``scale``) plus a slow error of
+        ``trend`` noise levels, weighted by the true noise or by its estimate from the
+        noisy samples, as a fit weights them."""
+        calls = []
         for _ in range(200):
-            r = [scale * rng.normal(size=800) + trend * np.sin(np.arange(800) / 80) for _ in names]
-            out.append(bool(check_fit(names, r, noise, (est, est), 2).adequate))
-        return out
+            residuals, levels = [], []
+            for _ in names:
+                e = rng.normal(0.0, sd, 800)
+                level = estimate_noise(e) if est else sd
+                residuals.append((scale * e + trend * sd * slow) / level)
+                levels.append(level)
+            calls.append(bool(check_fit(names, residuals, levels, (est, est), 2).adequate))
+        return float(np.mean(calls))
 
-    # a right model: at most about 2 % of fits are called inadequate (200 fits)
-    assert np.mean(calls(1.0, False)) >= 0.95
-    assert np.mean(calls(1.0, True)) >= 0.95
-    # residuals 20 % larger than the given noise, or a slow error of half a noise level
-    assert np.mean(calls(1.2, False)) == 0.0
-    assert np.mean(calls(1.0, True, trend=0.5)) == 0.0
+    # a right model: at most about 2 % of fits are called inadequate
+    assert share_adequate(1.0, False) >= 0.95
+    assert share_adequate(1.0, True) >= 0.95
+    # residuals 20 % larger than the given noise; a slow error of half a noise level
+    assert share_adequate(1.2, False) == 0.0
+    assert share_adequate(1.0, True, trend=0.5) == 0.0
+    assert share_adequate(1.0, False, trend=0.5) == 0.0
 
 
 # --------------------------------------------------------------------------- records

@@ -62,7 +62,7 @@ def cmd_identify(args: argparse.Namespace) -> int:
     import tempfile
 
     from .. import __version__
-    from ..output import check_out_dir, csv_text, json_text, output_folder
+    from ..output import check_name, check_out_dir, csv_text, json_text, output_folder
     from ..scenario import build, dumps
     from .figures import plot_fit
     from .fit import fit
@@ -82,6 +82,8 @@ def cmd_identify(args: argparse.Namespace) -> int:
             else ("fit_targets.png",)
         ),
     )
+    for name in names:  # a record's name makes file names: refused now, not after the fit
+        check_name(name, "data.files", str(spec.path))
     # held from before the fit to the last file: no other command can take the folder
     # meanwhile, and a folder that cannot be ours is refused before any run
     with output_folder(out, "identify", names) as folder:
@@ -142,8 +144,8 @@ def summary_text(result: Any) -> str:
         )
     if check.adequate is False:
         lines.append(
-            "  the standard errors are those of a model that does not explain the data; "
-            + (f"fit some of {', '.join(check.fixed)}" if check.fixed else "")
+            "  the standard errors are those of a model that does not explain the data"
+            + (f"; fit some of {', '.join(check.fixed)}" if check.fixed else "")
         )
     return "\n".join(lines) + "\n"
 
