@@ -30,9 +30,9 @@ signal with fewer than :data:`MIN_WHITENESS_SAMPLES` measured samples is not tes
 
 The fit is **adequate** unless the chi-square p-value is below :data:`LEVEL` or some
 signal's whiteness p-value is below ``LEVEL / (number of signals)`` (Bonferroni: the
-chance that a right model is called inadequate is about ``2 LEVEL``; for 5 signals of 801
-white samples, 0.9 % by the chi-square and 1.35 % by the whiteness test, whose chi-square
-approximation is a little liberal so far in its tail).  A signal
+chance that a right model is called inadequate is about ``2 LEVEL``: for 5 signals of 801
+white samples, 2.6 % with given noise levels, 1.3 % with estimated ones; the whiteness
+test's chi-square approximation is a little liberal so far in its tail).  A signal
 **misfits** when its own chi-square or its whiteness test is below ``LEVEL / (number of
 signals)``.
 """

@@ -174,8 +174,11 @@ def cmd_record(args: argparse.Namespace) -> int:
         seed=args.seed,
     )
     tmp = out.with_name(f".tmp-{os.getpid()}-{out.name}")
-    tmp.write_text(csv_text(columns, table), encoding="utf-8")
-    os.replace(tmp, out)
+    try:  # the whole file or none: a failed or interrupted write leaves no part behind
+        tmp.write_text(csv_text(columns, table), encoding="utf-8")
+        os.replace(tmp, out)
+    finally:
+        tmp.unlink(missing_ok=True)
     if not result.ok:
         sys.stderr.write(f"jibsway: run {result.status.value}: {result.message}\n")
     if not args.quiet:
