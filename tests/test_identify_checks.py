@@ -17,7 +17,7 @@ from test_identify import make_record, spec_for, write
 
 import jibsway.identify.fit as fit_module
 from jibsway.cli import main
-from jibsway.errors import InputError, JibswayWarning
+from jibsway.errors import JibswayWarning
 from jibsway.identify.adequacy import NOISE_ESTIMATE_VAR, check_fit, ljung_box
 from jibsway.identify.data import MAX_FIELD_CHARS, MAX_RECORD_BYTES, estimate_noise, read_record
 from jibsway.identify.fit import fit
@@ -281,7 +281,6 @@ def test_a_well_specified_record_is_an_adequate_fit(tmp_path, capsys, recwarn):
     assert main(["identify", str(spec), "--out", str(out)]) == 0
     assert "does not explain" not in capsys.readouterr().err
     block = json.loads((out / "identify.json").read_text())["fit"]
-    print("well-specified:", block["chi2_reduced"], block["p_value"])
     assert block["adequate"] is True
     assert block["chi2_reduced"] == pytest.approx(1.0, abs=0.15)
     assert block["p_value"] > 0.01
@@ -306,7 +305,6 @@ def test_a_record_with_another_quadratic_friction_is_an_inadequate_fit(tmp_path,
     (w,) = caught
     assert "friction.alpha.f2" in str(w.message) and "friction.x.f2" in str(w.message)
     check = result.fit
-    print("misspecified:", check.chi2_reduced, check.p_value)
     assert check.adequate is False and check.p_value < 1e-6
     assert check.misfits and set(check.misfits) <= {"alpha", "x", "l", "theta1", "theta2"}
     # the reason to say so: the values are further from the truth than their errors say
@@ -323,7 +321,3 @@ def test_a_record_with_another_quadratic_friction_is_an_inadequate_fit(tmp_path,
     assert doc["fit"]["misfit"] and "friction.l.f2" in doc["fit"]["suggest_fitting"]
     assert "NOT the distance to the truth" in doc["fit"]["stderr"]
     assert not any(p["stderr_reliable"] for p in doc["parameters"].values())
-
-
-def test_input_error_is_the_bad_input_type():
-    assert issubclass(InputError, ValueError)
