@@ -426,3 +426,266 @@ def test_the_default_trial_killed_inside_ask_is_enqueued_again(tmp_path):
     fresh = tmp_path / "fresh"
     assert main(["tune", str(spec), "--out", str(fresh), "-q"]) == 0
     assert _complete_sequence(out) == _complete_sequence(fresh)
+
+
+# ---------------------------------------- what a folder holds is data, never code
+
+
+class _Planted:
+    """Unpickled, it creates the file ``path``: what a hostile study.db could carry."""
+
+    def __init__(self, path: Path) -> None:
+        self.path = path
+
+    def __reduce__(self):  # type: ignore[no-untyped-def]
+        return (open, (str(self.path), "w"))
+
+
+CMA1 = KD1.replace("[tune]", 'sampler = "cmaes"\n[tune]', 1)
+
+
+def _plant(db: Path, trial_number: int, key: str, value: object) -> None:
+    """Write a trial system attribute straight into the SQLite file, as an attacker could."""
+    con = sqlite3.connect(db)
+    try:
+        (trial_id,) = con.execute(
+            "select trial_id from trials where number = ?", (trial_number,)
+        ).fetchone()
+        con.execute(
+            "insert into trial_system_attributes (trial_id, key, value_json) values (?, ?, ?)",
+            (trial_id, key, json.dumps(value)),
+        )
+        con.commit()
+    finally:
+        con.close()
+
+
+def test_a_pickle_planted_in_the_cma_state_is_never_unpickled(tmp_path):
+    import pickle
+
+    spec = spec_file(tmp_path, CMA1, trials=3)
+    out = tmp_path / "out"
+    assert main(["tune", str(spec), "--out", str(out), "-q"]) == 0
+    con = sqlite3.connect(out / "study.db")
+    stored = con.execute("select key from trial_system_attributes").fetchall()
+    con.close()
+    assert not [k for (k,) in stored if "optimizer" in k]  # no state is stored to read back
+    pwned = tmp_path / "pwned"
+    # optuna's CmaEsSampler unpickles the hex chunks "cma:optimizer:<i>" of the latest
+    # complete trial that has them
+    _plant(out / "study.db", 2, "cma:optimizer:0", pickle.dumps(_Planted(pwned)).hex())
+    write(spec, spec.read_text().replace("trials = 3", "trials = 5"))
+    assert main(["tune", str(spec), "--out", str(out), "-q"]) == 0
+    assert not pwned.exists()
+    assert len(_trials(out)) == 5
+
+
+def test_cmaes_rebuilt_from_the_trials_equals_optunas_pickled_state():
+    """The replayed sampler against optuna's own, on an objective without simulations: the
+    same seeds give the same trials, bit for bit, across several CMA-ES generations."""
+    from jibsway.tune.study import CmaReplay, _replayed_cmaes
+
+    dists = {
+        f"x{i}": optuna.distributions.FloatDistribution(0.1, 10.0, log=i == 1) for i in range(3)
+    }
+
+    def objective(p: dict[str, float]) -> float:
+        return (p["x0"] - 3.0) ** 2 + (math.log(p["x1"]) - 0.5) ** 2 + p["x0"] * p["x2"] / 7
+
+    def run(make) -> list[tuple]:  # type: ignore[no-untyped-def]
+        study = optuna.create_study(direction="minimize")
+        study.enqueue_trial({"x0": 1.0, "x1": 1.0, "x2": 1.0})
+        for k in range(60):
+            study.sampler = make(int(np.random.SeedSequence([5, k]).generate_state(1)[0]))
+            trial = study.ask(dists)
+            study.tell(trial, objective(trial.params))
+        return [(t.params, t.value) for t in study.trials]
+
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    theirs = run(lambda s: optuna.samplers.CmaEsSampler(seed=s, warn_independent_sampling=False))
+    replay = CmaReplay()
+    ours = run(lambda s: _replayed_cmaes()(replay, seed=s, warn_independent_sampling=False))
+    assert ours == theirs
+    assert len(replay.told) >= 5  # the comparison spans that many generations told
+    cold = run(lambda s: _replayed_cmaes()(CmaReplay(), seed=s, warn_independent_sampling=False))
+    assert cold == theirs  # and without the shortcut
+
+
+@pytest.mark.slow
+def test_cmaes_resumed_equals_uninterrupted(tmp_path):
+    body = KILL.replace("[tune]", 'sampler = "cmaes"\n[tune]', 1)
+    spec = spec_file(tmp_path, body, trials=9, samples=2)
+    out = tmp_path / "resumed"
+    assert main(["tune", str(spec), "--out", str(out), "-q"]) == 0  # one generation told
+    write(spec, spec.read_text().replace("trials = 9", "trials = 22"))
+    assert main(["tune", str(spec), "--out", str(out), "-q"]) == 0
+    fresh = tmp_path / "fresh"
+    assert main(["tune", str(spec), "--out", str(fresh), "-q"]) == 0
+    assert _complete_sequence(out) == _complete_sequence(fresh)
+    assert len(_complete_sequence(out)) == 22
+
+
+def test_an_optuna_whose_cma_hooks_differ_is_refused(tmp_path, capsys, monkeypatch):
+    from jibsway.tune import study as study_module
+
+    monkeypatch.setattr(study_module, "_CMA_CLASS", [])
+    monkeypatch.setattr(
+        optuna.samplers.CmaEsSampler,
+        "_restore_optimizer",
+        lambda self, completed_trials, n_restarts: None,
+    )
+    spec = spec_file(tmp_path, CMA1, trials=2)
+    line = _bad(tmp_path, capsys, spec)
+    assert "sampler:" in line and "optuna 4.4" in line and str(spec) in line
+
+
+def test_a_study_with_planted_values_is_refused_in_one_line(tmp_path, capsys):
+    spec = spec_file(tmp_path, KD1, trials=2)
+    out = tmp_path / "out"
+    assert main(["tune", str(spec), "--out", str(out), "-q"]) == 0
+    before = _trials(out)
+    con = sqlite3.connect(out / "study.db")
+    con.execute(
+        "update trial_user_attributes set value_json = ? where key = 'train_values'",
+        (json.dumps("not numbers"),),
+    )
+    con.commit()
+    con.close()
+    write(spec, spec.read_text().replace("trials = 2", "trials = 3"))
+    assert main(["tune", str(spec), "--out", str(out), "-q"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "is not a study this spec wrote" in err[0], err
+    assert [t[:4] for t in _trials(out)] == [t[:4] for t in before]  # nothing was added
+
+
+# ---------------------------------------- one command per folder, refused before any trial
+
+
+def test_a_tune_into_another_commands_folder_is_refused_before_any_trial(tmp_path, capsys):
+    from jibsway.output import write_files
+
+    out = tmp_path / "sim"
+    write_files(out, {"trajectory.csv": "t\n0\n"}, command="simulate")
+    spec = spec_file(tmp_path, KD1, trials=2)
+    assert main(["tune", str(spec), "--out", str(out), "-q"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "holds the output of `jibsway simulate`" in err[0], err
+    assert not (out / "study.db").exists()
+
+
+HOLD = """
+import fcntl, json, os, sys, time
+fd = os.open(sys.argv[1], os.O_RDWR | os.O_CREAT)
+fcntl.flock(fd, fcntl.LOCK_EX)
+os.write(fd, json.dumps({"command": "simulate", "pid": os.getpid()}).encode())
+print("held", flush=True)
+time.sleep(120)
+"""
+
+
+def test_a_tune_into_a_locked_folder_is_refused_at_once(tmp_path, capsys):
+    from jibsway.output import LOCK_FILE
+
+    out = tmp_path / "busy"
+    out.mkdir()
+    holder = subprocess.Popen(
+        [sys.executable, "-c", HOLD, str(out / LOCK_FILE)], stdout=subprocess.PIPE, text=True
+    )
+    try:
+        assert holder.stdout is not None and holder.stdout.readline().strip() == "held"
+        spec = spec_file(tmp_path, KD1, trials=2)
+        assert main(["tune", str(spec), "--out", str(out), "-q"]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and "is being written by another jibsway command" in err[0], err
+        assert f"process {holder.pid}" in err[0]
+        assert not (out / "study.db").exists()
+    finally:
+        holder.kill()
+        holder.wait()
+
+
+@pytest.mark.slow
+def test_a_running_tune_holds_its_folder(tmp_path, capsys):
+    spec = spec_file(tmp_path, KD1, trials=400)
+    out = tmp_path / "out"
+    proc = _spawn(spec, out)
+    try:
+        deadline = time.monotonic() + 180
+        while _complete(out / "study.db") < 1:
+            assert proc.poll() is None, proc.stderr.read()  # type: ignore[union-attr]
+            assert time.monotonic() < deadline, "no trial finished within 180 s"
+            time.sleep(0.01)
+        code = main(["simulate", str(tmp_path / "base.toml"), "--out", str(out)])
+        err = capsys.readouterr().err.strip().splitlines()
+        assert code == 2 and len(err) == 1, err
+        assert "being written by another jibsway command (`jibsway tune`" in err[0]
+        assert not (out / "trajectory.csv").exists()
+    finally:
+        proc.kill()
+        proc.wait()
+
+
+# ---------------------------------------- a study of another spec
+
+
+@pytest.mark.parametrize(
+    ("old", "new"),
+    [
+        ("seed = 7", "seed = 8"),
+        ("max = 100.0", "max = 90.0"),
+        ("T_effort = 1.0", "T_effort = 2.0"),
+        ('statistic = "mean"', 'statistic = "median"'),
+        ("[tune]", 'sampler = "cmaes"\n[tune]'),
+        ("validation = 2", "validation = 3"),
+    ],
+)
+def test_a_study_of_another_spec_is_refused_by_digest(tmp_path, capsys, old, new):
+    spec = spec_file(tmp_path, KD1, trials=2)
+    out = tmp_path / "out"
+    assert main(["tune", str(spec), "--out", str(out), "-q"]) == 0
+    held = json.loads((out / "tune.json").read_text())
+    before = _trials(out)
+    text = spec.read_text()
+    assert old in text
+    write(spec, text.replace(old, new, 1))
+    assert main(["tune", str(spec), "--out", str(out), "-q"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "another spec" in err[0], err
+    mine = load_spec(spec).digest()
+    study = optuna.load_study(study_name="tune", storage=f"sqlite:///{out / 'study.db'}")
+    assert f"spec digest {study.user_attrs['digest']}" in err[0] and mine in err[0]
+    assert study.user_attrs["digest"] != mine
+    assert _trials(out) == before  # nothing merged
+    assert json.loads((out / "tune.json").read_text()) == held
+
+
+# ---------------------------------------- other inputs
+
+
+def test_numbers_beyond_the_float_range_and_deep_nesting_are_one_line(tmp_path, capsys):
+    huge = "1" + "0" * 400
+    dotted_a = ".".join(["a"] * 200) + " = 1\n"
+    dotted_b = ".".join(["b"] * 100) + " = { uniform = [0, 1] }\n"
+    fr, deep = "float range", "nested deeper"
+    cases = [
+        (KD1.replace("max = 100.0", f"max = {huge}"), "tune.controller.kd.1.max", fr),
+        (KD1.replace("T_effort = 1.0", f"T_effort = -{huge}"), "objective.metrics.T_effort", fr),
+        (KD1 + f'[set]\n"plant.m" = {huge}\n', "set.plant.m", fr),
+        (KD1.replace("max = 100.0", "max = " + "9" * 5000), "(syntax)", fr),
+        (KD1 + '[set]\n"x" = ' + "[" * 3000 + "]" * 3000 + "\n", "(syntax)", deep),
+        (KD1.replace("[objective]", dotted_a + "[objective]"), "tune.a.a", deep),
+        (KD1 + "[vary]\n" + dotted_b, "vary.b.b", deep),
+    ]
+    for body, key, words in cases:
+        line = _bad(tmp_path, capsys, spec_file(tmp_path, body))
+        assert f": {key}" in line and words in line, line
+
+
+def test_an_empty_out_is_refused_in_one_line(tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    spec = spec_file(tmp_path, KD1, trials=2)
+    for out in ("", "  "):
+        assert main(["tune", str(spec), "--out", out, "-q"]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and "--out: must name a folder" in err[0], err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["base.toml", "tune.toml"]

@@ -6,10 +6,14 @@ import argparse
 import sys
 import time
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from ..errors import InputError, install_hint
 from ..sweep.cli import add_spec_options, command_line
+
+if TYPE_CHECKING:
+    from ..output import OutputFolder
+    from .spec import TuneSpec
 
 TUNE_FILES = ("tune.json", "tuned.toml", "summary.md", "history.png")
 
@@ -42,24 +46,38 @@ def _optuna_or_refuse() -> None:
 
 def cmd_tune(args: argparse.Namespace) -> int:
     """Run (or resume) the study, then write the folder."""
+    from ..output import check_out_dir, output_folder
+    from .spec import load_spec
+    from .study import DB_FILE, check_sampler
+
+    if args.workers is not None and args.workers < 1:
+        raise InputError("--workers", f"must be >= 1, got {args.workers}", "command line")
+    if not args.out.strip():  # Path("") would be the working folder
+        raise InputError("--out", "must name a folder", "command line")
+    out = Path(args.out)
+    names = (*TUNE_FILES, DB_FILE)
+    check_out_dir(out, names)
+    spec = load_spec(args.spec, command_line(args))
+    _optuna_or_refuse()
+    check_sampler(spec)
+    with output_folder(out, "tune", names) as folder:  # held until the output is written
+        return _tune_into(folder, spec, args)
+
+
+def _tune_into(folder: OutputFolder, spec: TuneSpec, args: argparse.Namespace) -> int:
+    """The work of :func:`cmd_tune`, with ``folder`` held."""
     import copy
     import tempfile
     from dataclasses import replace
 
     from .. import __version__
-    from ..output import check_out_dir, json_text, write_files
+    from ..output import json_text
     from ..scenario import build, dumps
     from .figures import plot_history
     from .report import summary_md, tune_json
-    from .spec import load_spec
     from .study import DB_FILE, run_tune
 
-    if args.workers is not None and args.workers < 1:
-        raise InputError("--workers", f"must be >= 1, got {args.workers}", "command line")
-    out = Path(args.out)
-    check_out_dir(out, (*TUNE_FILES, DB_FILE))
-    spec = load_spec(args.spec, command_line(args))
-    _optuna_or_refuse()
+    out = folder.out
     started = time.perf_counter()
 
     def progress(done: int, total: int, value: float, best: float) -> None:
@@ -100,7 +118,7 @@ def cmd_tune(args: argparse.Namespace) -> int:
     with tempfile.TemporaryDirectory() as tmp:
         path = plot_history(spec, outcome, Path(tmp))
         files[path.name] = path.read_bytes()
-    write_files(out, files)
+    folder.write(files)
     if not args.quiet:
         again = f", {outcome.resumed} were already done" if outcome.resumed else ""
         print(

@@ -44,6 +44,7 @@ import copy
 import hashlib
 import json
 import re
+import sys
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -83,6 +84,8 @@ _RANGE_KEYS = {"min", "max", "log"}
 _OBJECTIVE_KEYS = {"statistic", "metrics", "penalty"}
 DEFAULT_PENALTY = 1000.0
 MAX_TRIALS = 100_000
+MAX_DEPTH = 32
+"""Tables and arrays nest at most this deep in a spec (a tuned list option is 5 levels)."""
 
 
 @dataclass(frozen=True)
@@ -182,9 +185,22 @@ def load_spec(path: str | Path, command_line: CommandLine | None = None) -> Tune
     """
     p = locate(path)  # a file, or a shipped spec's name ("tune/pd_payload_rope")
     src = str(p)
-    raw = read_toml(p)
+    try:
+        raw = read_toml(p)
+    except InputError:
+        raise
+    except RecursionError:  # the TOML reader recurses into nested arrays and inline tables
+        raise InputError("(syntax)", f"nested deeper than {MAX_DEPTH} levels", src) from None
+    except ValueError:  # an integer of more digits than Python converts (4300)
+        raise InputError(
+            "(syntax)",
+            "holds an integer of thousands of digits; numbers must be within the float range "
+            "(about 1.8e308)",
+            src,
+        ) from None
     if command_line:
         raw = command_line.apply(raw, src)
+    _check_tree(raw, src)
     try:
         unknown = sorted(set(raw) - _TOP_KEYS)
         if unknown:
@@ -345,9 +361,31 @@ def _ranges(
 def _leaves(table: dict[str, Any], prefix: str) -> Any:
     for k, v in table.items():
         if isinstance(v, dict) and v and not (set(v) & _RANGE_KEYS):
-            yield from _leaves(v, f"{prefix}{k}.")
+            yield from _leaves(v, f"{prefix}{k}.")  # as deep as _check_tree allows
         else:
             yield f"{prefix}{k}", v
+
+
+def _check_tree(raw: dict[str, Any], src: str) -> None:
+    """Refuse nesting deeper than :data:`MAX_DEPTH` and integers beyond the float range,
+    anywhere in the spec, before any part of it is read (without recursing itself)."""
+    stack: list[tuple[str, Any, int]] = [(str(k), v, 1) for k, v in raw.items()]
+    while stack:
+        key, value, depth = stack.pop()
+        if isinstance(value, dict | list) and depth >= MAX_DEPTH:
+            shown = key if len(key) <= 80 else key[:77] + "..."
+            raise InputError(shown, f"nested deeper than {MAX_DEPTH} levels", src)
+        if isinstance(value, dict):
+            stack += [(f"{key}.{k}", v, depth + 1) for k, v in value.items()]
+        elif isinstance(value, list):
+            stack += [(f"{key}[{i}]", v, depth + 1) for i, v in enumerate(value)]
+        elif isinstance(value, int) and abs(value) > sys.float_info.max:
+            raise InputError(
+                key,
+                "must be within the float range (about 1.8e308), got an integer of "
+                f"{value.bit_length()} bits",
+                src,
+            )
 
 
 def _check_bounds(spec: TuneSpec, src: str) -> None:

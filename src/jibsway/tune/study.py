@@ -12,7 +12,9 @@ same spec (a hash of everything but ``trials``; ``--fresh`` starts over), and co
 ``trials`` trials are complete: raising ``trials`` adds trials, and a finished trial is
 never run again.  A trial left running by a killed process already has its parameters in
 the study; it is evaluated and told under its own number before any new trial is asked.
-A lock file (``DIR/.tune.lock``) refuses a second process on the same folder.
+The folder is locked for the whole command (:func:`jibsway.output.output_folder`): a
+second command into it, or a tune into another command's folder, is refused before any
+trial runs.  A study of another spec is refused by the digests of the two specs.
 
 **Determinism.**  A trial's runs are deterministic (the engine is bit for bit).  The
 sampler is created afresh for every trial, seeded by ``SeedSequence([seed, k])`` where ``k``
@@ -27,6 +29,13 @@ default, is enqueued again); the next trial is then drawn as that one would have
 trial number later.  CMA-ES also mixes the trial number into its own seed, so after such a
 kill its later trials differ from an uninterrupted tune's.
 
+**Nothing from the folder is unpickled.**  optuna's CMA-ES stores its state as pickles in
+the trials' system attributes and unpickles them on the next trial, so a planted
+``study.db`` could run code.  Here CMA-ES stores no state: before each trial it rebuilds
+the state from the stored trials (their parameters, values and generation numbers), by
+the same updates, in the same order, as optuna's own sampler made them, so the trials are
+the same, bit for bit, as with optuna's persisted state.
+
 **The default.**  When the controller's own gains lie within the ``[tune]`` ranges they are
 trial 0 (enqueued), so the best trial is never worse on the training draws than the
 default.  The default's training and validation values are kept in the study's attributes.
@@ -35,13 +44,11 @@ default.  The default's training and validation values are kept in the study's a
 from __future__ import annotations
 
 import copy
-import fcntl
 import math
 import os
 import time
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor
-from contextlib import contextmanager
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
@@ -58,7 +65,6 @@ from .spec import TuneSpec
 
 STUDY_NAME = "tune"
 DB_FILE = "study.db"
-LOCK_FILE = ".tune.lock"
 
 Progress = Callable[[int, int, float, float], None]
 """Called after each trial as ``progress(complete, trials, value, best)``."""
@@ -150,14 +156,129 @@ class Evaluator:
         return np.array([run_value(self.spec, row) for row in rows])
 
 
-def make_sampler(spec: TuneSpec, k: int) -> Any:
-    """The sampler of the trial after ``k`` complete ones, seeded by ``SeedSequence([seed, k])``."""
+def make_sampler(spec: TuneSpec, k: int, replay: CmaReplay | None = None) -> Any:
+    """The sampler of the trial after ``k`` complete ones, seeded by ``SeedSequence([seed, k])``.
+
+    ``replay`` carries the rebuilt CMA-ES state from one trial's sampler to the next (only
+    a shortcut: without it each sampler rebuilds the state from the first trial).
+    """
     import optuna
 
     seed = int(np.random.SeedSequence([spec.seed, k]).generate_state(1)[0])
     if spec.sampler == "cmaes":
-        return optuna.samplers.CmaEsSampler(seed=seed, warn_independent_sampling=False)
+        cls = _replayed_cmaes()
+        return cls(replay or CmaReplay(), seed=seed, warn_independent_sampling=False)
     return optuna.samplers.TPESampler(seed=seed)
+
+
+class CmaReplay:
+    """The CMA-ES state after the generations told so far, and the trials told."""
+
+    def __init__(self) -> None:
+        self.told: list[tuple[Any, ...]] = []
+        self.optimizer: Any = None
+
+
+# optuna's CmaEsSampler methods that read and write its pickled state; the sampler below
+# replaces them, so an optuna whose methods differ is refused rather than left to unpickle
+_CMA_HOOKS = {
+    "_restore_optimizer": ["self", "completed_trials"],
+    "_split_optimizer_str": ["self", "optimizer_str"],
+    "_init_optimizer": ["self", "trans", "direction"],
+}
+_CMA_CLASS: list[type] = []
+
+
+def _replayed_cmaes() -> type:
+    """optuna's CmaEsSampler that neither stores nor unpickles its state (module docstring)."""
+    if _CMA_CLASS:
+        return _CMA_CLASS[0]
+    import inspect
+
+    import optuna
+    from optuna.study import StudyDirection
+
+    base = optuna.samplers.CmaEsSampler
+    for name, params in _CMA_HOOKS.items():
+        fn = getattr(base, name, None)
+        if fn is None or list(inspect.signature(fn).parameters) != params:
+            raise InputError(
+                "sampler",
+                f'"cmaes" needs optuna 4.4 or later (its CmaEsSampler.{name}); this is optuna '
+                f'{optuna.__version__}: upgrade it, or use "tpe"',
+            )
+    try:
+        from optuna._transform import _SearchSpaceTransform
+    except ImportError:
+        raise InputError(
+            "sampler", f'"cmaes" needs optuna 4.4 or later; this is optuna {optuna.__version__}'
+        ) from None
+
+    class ReplayedCmaEs(base):  # type: ignore[misc,valid-type]
+        def __init__(self, replay: CmaReplay, **kwargs: Any) -> None:
+            super().__init__(**kwargs)
+            self._replay = replay
+            self._space: tuple[dict[str, Any], Any] | None = None
+
+        def sample_relative(self, study: Any, trial: Any, search_space: dict[str, Any]) -> Any:
+            self._space = (search_space, study.direction)
+            return super().sample_relative(study, trial, search_space)
+
+        def _split_optimizer_str(self, optimizer_str: str) -> dict[str, str]:
+            return {}  # no chunk of the pickled state is stored
+
+        def _restore_optimizer(self, completed_trials: list[Any]) -> Any:
+            # optuna restores the state stored at the last tell: after as many tells as
+            # the highest generation of a complete trial (each tell starts a generation)
+            key = self._attr_key_generation
+            gens = [(_generation(t, key), t) for t in completed_trials]
+            told = max((g for g, _ in gens if g is not None), default=0)
+            if told == 0 or self._space is None:
+                return None  # optuna builds a new state (and draws its seed)
+            space, direction = self._space
+            trans = _SearchSpaceTransform(space, transform_step=True, transform_0_1=True)
+            rng = self._cma_rng.rng
+            state = rng.get_state()  # a restored state draws no seed: keep the stream
+            fresh = self._init_optimizer(trans, direction)
+            rng.set_state(state)
+            # a generation's solutions are its first population_size complete trials
+            batches = []
+            for g in range(told):
+                batch = [t for k, t in gens if k == g][: fresh.population_size]
+                if len(batch) < fresh.population_size:
+                    break
+                batches.append(batch)
+            tags = [tuple((t.number, t.value) for t in b) for b in batches]
+            replay = self._replay
+            if replay.optimizer is not None and tags[: len(replay.told)] == replay.told:
+                optimizer, start = copy.deepcopy(replay.optimizer), len(replay.told)
+            else:
+                optimizer, start = fresh, 0
+            sign = 1.0 if direction == StudyDirection.MINIMIZE else -1.0
+            for batch in batches[start:]:
+                optimizer.tell([(trans.transform(t.params), sign * t.value) for t in batch])
+                # optuna's state went through a pickle after each tell, which keeps the
+                # covariance's upper triangle; a copy does the same (the class's getstate)
+                optimizer = copy.deepcopy(optimizer)
+            replay.told, replay.optimizer = tags, copy.deepcopy(optimizer)
+            return optimizer
+
+    _CMA_CLASS.append(ReplayedCmaEs)
+    return ReplayedCmaEs
+
+
+def _generation(trial: Any, key: str) -> int | None:
+    g = trial.system_attrs.get(key)
+    return g if isinstance(g, int) and not isinstance(g, bool) and g >= 0 else None
+
+
+def check_sampler(spec: TuneSpec) -> None:
+    """Refuse, before any work, a sampler this optuna cannot give (see :func:`make_sampler`)."""
+    if spec.sampler == "cmaes":
+        try:
+            _replayed_cmaes()
+        except InputError as err:
+            raise err.with_source(str(spec.path)) from None
 
 
 def distributions(spec: TuneSpec) -> dict[str, Any]:
@@ -167,22 +288,6 @@ def distributions(spec: TuneSpec) -> dict[str, Any]:
     return {
         r.key: optuna.distributions.FloatDistribution(r.low, r.high, log=r.log) for r in spec.ranges
     }
-
-
-@contextmanager
-def _locked(out: Path) -> Iterator[None]:
-    out.mkdir(parents=True, exist_ok=True)
-    fh = (out / LOCK_FILE).open("a")
-    try:
-        try:
-            fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError:
-            raise InputError(
-                "--out", f"another jibsway tune is running in {out}", "command line"
-            ) from None
-        yield
-    finally:
-        fh.close()
 
 
 def open_study(spec: TuneSpec, out: Path, fresh: bool) -> tuple[Any, bool]:
@@ -205,12 +310,15 @@ def open_study(spec: TuneSpec, out: Path, fresh: bool) -> tuple[Any, bool]:
         )
     try:
         storage = optuna.storages.RDBStorage(storage_url(out))
-        names = [s.study_name for s in optuna.get_all_study_summaries(storage)]
-        if names and STUDY_NAME not in names:
+        summaries = {x.study_name: x for x in optuna.get_all_study_summaries(storage)}
+        if summaries and STUDY_NAME not in summaries:
+            other = next(iter(summaries))
             raise InputError(
-                "--out", f"{db} holds another optuna study ({names[0]!r})", "command line"
+                "--out", f"{db} holds another optuna study ({other!r})", "command line"
             )
-        new = STUDY_NAME not in names
+        ours = summaries.get(STUDY_NAME)
+        # a study a process killed before it took its digest (no trial yet) is new
+        new = ours is None or (ours.n_trials == 0 and "digest" not in ours.user_attrs)
         study = optuna.create_study(
             study_name=STUDY_NAME,
             storage=storage,
@@ -234,14 +342,62 @@ def open_study(spec: TuneSpec, out: Path, fresh: bool) -> tuple[Any, bool]:
         study.set_user_attr("digest", spec.digest())
         study.set_user_attr("spec", str(spec.path))
         study.set_user_attr("jibsway_version", __version__)
-    elif study.user_attrs.get("digest") != spec.digest():
+        return study, new
+    held = study.user_attrs.get("digest")
+    if held != spec.digest():
+        what = f"spec digest {held}" if isinstance(held, str) else "no spec digest"
         raise InputError(
             "--out",
-            f"{db} holds a tune of another spec, base scenario or jibsway; use --fresh to "
-            "start over, or another folder",
+            f"{db} holds a tune of another spec, base scenario or jibsway ({what}; this "
+            f"one's is {spec.digest()}); use --fresh to start over, or another folder",
             "command line",
         )
+    _check_stored(study, spec, db)
     return study, new
+
+
+def _check_stored(study: Any, spec: TuneSpec, db: Path) -> None:
+    """Refuse a study whose stored values no tune of ``spec`` wrote (its digest is not a
+    secret: a planted or damaged file can carry it), before any of them is used."""
+    dists = distributions(spec)
+    attrs = study.user_attrs
+    why = ""
+    for name, n in (("default_train", spec.samples), ("default_validation", spec.validation)):
+        if name in attrs and not _run_values(attrs[name], n):
+            why = f"its {name} is not {n} finite numbers"
+    for t in study.get_trials(deepcopy=False):
+        if why:
+            break
+        if set(t.distributions) - set(dists) or any(
+            t.distributions[k] != dists[k] for k in t.distributions
+        ):
+            why = f"trial {t.number} has other parameters or ranges"
+        elif t.state.name == "COMPLETE" and not (
+            isinstance(t.value, float)
+            and math.isfinite(t.value)
+            and set(t.params) == set(dists)
+            and _run_values(t.user_attrs.get("train_values"), spec.samples)
+        ):
+            why = f"trial {t.number} has no value of {spec.samples} training runs"
+    if why:
+        raise InputError(
+            "--out",
+            f"{db} is not a study this spec wrote ({why}); use --fresh to start over, or "
+            "another folder",
+            "command line",
+        )
+
+
+def _run_values(values: Any, n: int) -> bool:
+    """Whether ``values`` are ``n`` per-run objective values (finite numbers)."""
+    return (
+        isinstance(values, list)
+        and len(values) == n
+        and all(
+            isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
+            for v in values
+        )
+    )
 
 
 def run_tune(
@@ -256,17 +412,22 @@ def run_tune(
     """Run the tune of ``spec`` in ``out`` until ``spec.trials`` trials are complete."""
     from optuna.trial import TrialState
 
+    from ..output import output_folder
     from ..sweep.runner import _connect
+    from .cli import TUNE_FILES
 
-    client = _connect(scheduler) if scheduler else None
     started = time.perf_counter()
-    try:
-        with _locked(out):
+    client = None
+    # the folder is held from before the study is opened until the tune ends (the command
+    # holds it already, with its output files, and this gives that hold back)
+    with output_folder(out, "tune", (*TUNE_FILES, DB_FILE)):
+        try:
+            client = _connect(scheduler) if scheduler else None
             study, _ = open_study(spec, out, fresh)
             ev = Evaluator(spec, workers or os.cpu_count() or 1, client)
             default = spec.defaults
             attrs = study.user_attrs
-            if "default_train" not in attrs:
+            if "default_train" not in attrs or "default_validation" not in attrs:
                 study.set_user_attr("default_train", ev.values(default, "train").tolist())
                 study.set_user_attr("default_validation", ev.values(default, "validation").tolist())
                 attrs = study.user_attrs
@@ -284,7 +445,8 @@ def run_tune(
                 if set(t.params) != set(dists):  # killed inside ask
                     study._storage.set_trial_state_values(t._trial_id, TrialState.FAIL)
                     fixed = t.system_attrs.get("fixed_params")
-                    if fixed is not None:  # an enqueued trial (the default): enqueue it again
+                    if t.user_attrs.get("default") and fixed == default:
+                        # the enqueued default: enqueue it again
                         study.enqueue_trial(fixed, user_attrs=dict(t.user_attrs))
                     continue
                 _finish(study, spec, ev, t.number, t.params)
@@ -292,8 +454,9 @@ def run_tune(
                 _report(progress, study, spec)
             if not study.trials and all(r.inside for r in spec.ranges):
                 study.enqueue_trial(default, user_attrs={"default": True})
+            replay = CmaReplay()
             while _complete(study) < spec.trials:
-                study.sampler = make_sampler(spec, _complete(study))
+                study.sampler = make_sampler(spec, _complete(study), replay)
                 trial = study.ask(dists)
                 if trial.user_attrs.get("default"):  # the default's runs are known
                     trial.set_user_attr("train_values", default_train.tolist())
@@ -306,9 +469,9 @@ def run_tune(
             best_params = {k: float(v) for k, v in best.params.items()}
             best_train = np.array(best.user_attrs["train_values"])
             best_validation = ev.values(best_params, "validation")
-    finally:
-        if client is not None:
-            client.close()
+        finally:
+            if client is not None:
+                client.close()
     return TuneOutcome(
         study=study,
         default_params=default,
