@@ -452,6 +452,10 @@ def _plant(db: Path, trial_number: int, key: str, value: object) -> None:
             "select trial_id from trials where number = ?", (trial_number,)
         ).fetchone()
         con.execute(
+            "delete from trial_system_attributes where trial_id = ? and key like 'cma:%'",
+            (trial_id,),
+        )
+        con.execute(
             "insert into trial_system_attributes (trial_id, key, value_json) values (?, ?, ?)",
             (trial_id, key, json.dumps(value)),
         )
@@ -463,21 +467,23 @@ def _plant(db: Path, trial_number: int, key: str, value: object) -> None:
 def test_a_pickle_planted_in_the_cma_state_is_never_unpickled(tmp_path):
     import pickle
 
-    spec = spec_file(tmp_path, CMA1, trials=3)
+    # one gain: a CMA-ES generation is 4 trials (1-4, after the default), told at trial 5
+    spec = spec_file(tmp_path, CMA1, trials=6)
     out = tmp_path / "out"
     assert main(["tune", str(spec), "--out", str(out), "-q"]) == 0
     con = sqlite3.connect(out / "study.db")
     stored = con.execute("select key from trial_system_attributes").fetchall()
     con.close()
+    assert "cma:generation" in {k for (k,) in stored}
     assert not [k for (k,) in stored if "optimizer" in k]  # no state is stored to read back
     pwned = tmp_path / "pwned"
     # optuna's CmaEsSampler unpickles the hex chunks "cma:optimizer:<i>" of the latest
     # complete trial that has them
-    _plant(out / "study.db", 2, "cma:optimizer:0", pickle.dumps(_Planted(pwned)).hex())
-    write(spec, spec.read_text().replace("trials = 3", "trials = 5"))
+    _plant(out / "study.db", 5, "cma:optimizer:0", pickle.dumps(_Planted(pwned)).hex())
+    write(spec, spec.read_text().replace("trials = 6", "trials = 8"))
     assert main(["tune", str(spec), "--out", str(out), "-q"]) == 0
     assert not pwned.exists()
-    assert len(_trials(out)) == 5
+    assert len(_trials(out)) == 8
 
 
 def test_cmaes_rebuilt_from_the_trials_equals_optunas_pickled_state():
@@ -513,8 +519,7 @@ def test_cmaes_rebuilt_from_the_trials_equals_optunas_pickled_state():
 
 @pytest.mark.slow
 def test_cmaes_resumed_equals_uninterrupted(tmp_path):
-    body = KILL.replace("[tune]", 'sampler = "cmaes"\n[tune]', 1)
-    spec = spec_file(tmp_path, body, trials=9, samples=2)
+    spec = spec_file(tmp_path, KILL, trials=9, samples=2, sampler="cmaes")
     out = tmp_path / "resumed"
     assert main(["tune", str(spec), "--out", str(out), "-q"]) == 0  # one generation told
     write(spec, spec.read_text().replace("trials = 9", "trials = 22"))
