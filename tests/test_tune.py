@@ -228,7 +228,13 @@ def test_kill_9_then_the_same_command_loses_no_trial_and_runs_none_twice(tmp_pat
     assert _complete_sequence(out) == _complete_sequence(fresh)
     a = json.loads((out / "tune.json").read_text())
     b = json.loads((fresh / "tune.json").read_text())
-    assert a["best"] == b["best"] and a["default"] == b["default"]
+    # a trial the kill left half-asked keeps its number (marked failed), so the resumed
+    # study's later trials are numbered one higher than the fresh study's
+    failed = len(after) - len(done)
+    for key in ("best", "default"):
+        got, want = dict(a[key]), dict(b[key])
+        assert want["number"] <= got.pop("number") <= want.pop("number") + failed
+        assert got == want
 
 
 def test_raising_trials_adds_trials_and_never_starts_over(tmp_path):

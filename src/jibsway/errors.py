@@ -49,7 +49,7 @@ EXTRAS: dict[str, tuple[str, ...]] = {
     "control": ("control>=0.10",),
     "mpc": ("clarabel>=0.11",),
     "view": ("pillow>=10", "imageio-ffmpeg>=0.5"),
-    "tune": ("optuna>=3.4", "cmaes>=0.10"),
+    "tune": ("optuna>=4.4", "cmaes>=0.10"),
     "fmu": ("pythonfmu>=0.7",),
 }
 
@@ -60,7 +60,7 @@ def install_hint(extra: str) -> str:
     Examples
     --------
     >>> install_hint("tune")
-    'pip install "optuna>=3.4" "cmaes>=0.10" (or, in a clone of jibsway: pip install ".[tune]")'
+    'pip install "optuna>=4.4" "cmaes>=0.10" (or, in a clone of jibsway: pip install ".[tune]")'
     """
     packages = " ".join(f'"{p}"' for p in EXTRAS[extra])
     return f'pip install {packages} (or, in a clone of jibsway: pip install ".[{extra}]")'
