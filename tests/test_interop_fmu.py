@@ -233,3 +233,99 @@ def test_bad_out_paths_and_dropped_parts(tmp_path, capsys):
     assert "controller ignored" in cap.out and out.is_file()
     with zipfile.ZipFile(out) as z:
         assert "documentation/scenario.resolved.toml" in z.namelist()
+
+
+FMI_DISCARD = 2  # what pythonfmu makes of do_step returning False (an exception is Fatal)
+
+
+class Slave:
+    """One FMU instance driven call by call through fmpy, its log kept."""
+
+    def __init__(self, fmu: Path, start: dict[str, float] | None = None) -> None:
+        from fmpy import extract, instantiate_fmu, read_model_description
+
+        md = read_model_description(str(fmu))
+        self.vr = {v.name: v.valueReference for v in md.modelVariables}
+        self.logged: list[bytes] = []
+        self.fmu = instantiate_fmu(
+            extract(str(fmu)),
+            md,
+            "CoSimulation",
+            debug_logging=True,
+            logger=lambda *a: self.logged.append(a[-1]),
+        )
+        self.fmu.setupExperiment(startTime=0.0)
+        for name, value in (start or {}).items():
+            self.fmu.setReal([self.vr[name]], [value])
+        self.fmu.enterInitializationMode()
+        self.fmu.exitInitializationMode()
+
+    def step(self, t: float, h: float) -> int:
+        """The FMI status of ``doStep(t, h)``."""
+        from fmpy.fmi1 import FMICallException
+
+        try:
+            self.fmu.doStep(t, h)
+        except FMICallException as exc:
+            return exc.status
+        return 0
+
+    def get(self, name: str) -> float:
+        return self.fmu.getReal([self.vr[name]])[0]
+
+    def set(self, name: str, value: float) -> None:
+        self.fmu.setReal([self.vr[name]], [value])
+
+
+@pytest.fixture(scope="module")
+def crane_fmu(tmp_path_factory) -> Path:
+    _, fmu = export(tmp_path_factory.mktemp("fmu"), "", 1.0)
+    return fmu
+
+
+@pytest.mark.parametrize(
+    ("t", "h", "said"),
+    [
+        (0.001, float("nan"), b"communication step nan s must be a finite number > 0"),
+        (0.001, float("inf"), b"communication step inf s must be a finite number > 0"),
+        (0.001, 0.0, b"communication step 0.0 s must be a finite number > 0"),
+        (0.001, -0.001, b"communication step -0.001 s must be a finite number > 0"),
+        (float("nan"), 0.001, b"communication time nan s is not finite"),
+        (float("inf"), 0.001, b"communication time inf s is not finite"),
+        (1e300, 0.001, b"communication time 1e+300 s is beyond 2**52 steps"),
+        (0.001, 0.0015, b"0.0015 s is not a whole multiple of the internal step dt = 0.001"),
+        (0.0015, 0.001, b"communication time 0.0015 s is not on the dt grid"),
+        (0.001, 1e12, b"is 1e+15 internal steps of dt = 0.001 s; at most 100000"),
+    ],
+    ids=["nan-step", "inf-step", "zero-step", "negative-step", "nan-time", "inf-time",
+         "huge-time", "off-grid-step", "off-grid-time", "huge-step"],
+)  # fmt: skip
+def test_a_bad_step_is_refused_at_once_and_the_instance_goes_on(crane_fmu, t, h, said):
+    import time
+
+    good, bad = Slave(crane_fmu), Slave(crane_fmu)
+    assert good.step(0.0, 0.001) == 0 and bad.step(0.0, 0.001) == 0
+    began = time.perf_counter()
+    assert bad.step(t, h) == FMI_DISCARD
+    assert time.perf_counter() - began < 5.0  # refused, not attempted
+    assert any(said in m for m in bad.logged), bad.logged
+    assert bad.get("l") == good.get("l")  # nothing was integrated
+    # still usable: the next valid steps give what an instance never refused gives
+    for k in (1, 2):
+        assert bad.step(k * 0.001, 0.001) == 0 and good.step(k * 0.001, 0.001) == 0
+    assert [bad.get(n) for n in STATE_NAMES] == [good.get(n) for n in STATE_NAMES]
+    assert good.get("l") != 0.5  # the payload moved: the comparison means something
+
+
+def test_bad_parameters_and_inputs_are_refused_and_the_instance_goes_on(crane_fmu):
+    for name, value in (("dt", 0.0), ("dt", float("nan")), ("m", float("nan"))):
+        slave = Slave(crane_fmu, {name: value})
+        assert slave.step(0.0, 0.001) == FMI_DISCARD
+        assert any(f"parameter {name} = {value!r}".encode() in m for m in slave.logged)
+        assert slave.get("l") == 0.5
+    slave = Slave(crane_fmu)
+    slave.set("Fx", float("inf"))
+    assert slave.step(0.0, 0.001) == FMI_DISCARD
+    assert any(b"input Fx = inf is not finite" in m for m in slave.logged)
+    slave.set("Fx", 1.0)
+    assert slave.step(0.0, 0.001) == 0 and slave.get("x_dot") > 0.0

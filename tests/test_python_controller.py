@@ -250,6 +250,10 @@ class Bad:
             return [0.0, math.nan, -9.8]
         if self.how == "shape":
             return [1.0, 2.0]
+        if self.how == "exit":
+            raise SystemExit(0)
+        if self.how == "generator-exit":
+            raise GeneratorExit("closed")
         return "T"
 """
 
@@ -261,6 +265,8 @@ class Bad:
         ("nan", "it must return 3 finite numbers"),
         ("shape", "it must return 3 finite numbers"),
         ("text", "ValueError"),
+        ("exit", "SystemExit: 0"),
+        ("generator-exit", "GeneratorExit: closed"),
     ],
 )
 def test_a_controller_failing_during_the_run_stops_it_naming_the_time(tmp_path, how, text):
@@ -278,6 +284,80 @@ def test_a_controller_failing_during_the_run_stops_it_naming_the_time(tmp_path, 
     ), r.message
     assert text in r.message
     assert r.t[-1] == pytest.approx(0.5) and np.all(np.isfinite(r.x))
+
+
+EXITS = """
+import sys
+
+class Exits:
+    def __init__(self, where="step"):
+        if where == "init":
+            sys.exit(3)
+        self.where = where
+
+    def reset(self, run):
+        if self.where == "reset":
+            sys.exit(0)
+
+    def step(self, t, y, ref):
+        if t >= 0.25:
+            sys.exit(0)
+        return [0.0, 0.0, -9.8]
+"""
+
+
+@pytest.mark.parametrize(("where", "t_fail"), [("step", 0.25), ("reset", 0.0)])
+def test_sys_exit_in_a_controller_is_its_failure_not_the_commands_exit(
+    tmp_path, capsys, where, t_fail
+):
+    write(tmp_path / "exits.py", EXITS)
+    src = write(
+        tmp_path / "s.toml",
+        f'duration = 0.5\n[controller]\nkind = "python"\nentry = "exits:Exits"\n'
+        f'params = {{ where = "{where}" }}\n',
+    )
+    out = tmp_path / "run"
+    assert main(["simulate", str(src), "--out", str(out), "-q", "--no-view"]) == 0
+    err = capsys.readouterr().err
+    assert f"jibsway: run controller_failed: stopped at t = {t_fail:.4f} s: controller " in err
+    assert "SystemExit: 0" in err, err
+    assert (out / "trajectory.csv").is_file()
+
+
+def test_sys_exit_when_a_controller_is_made_is_refused_in_one_line(tmp_path, capsys):
+    write(tmp_path / "exits.py", EXITS)
+    src = write(
+        tmp_path / "s.toml",
+        '[controller]\nkind = "python"\nentry = "exits:Exits"\nparams = { where = "init" }\n',
+    )
+    assert main(["simulate", str(src), "--out", str(tmp_path / "run"), "-q"]) == 2
+    err = capsys.readouterr().err
+    said = "controller.params: exits:Exits(**params) raised SystemExit: 3"
+    assert err == f"jibsway: error: {src}: {said}\n"
+
+
+def test_a_sweep_goes_on_past_a_controller_that_calls_sys_exit(tmp_path):
+    import pandas as pd
+
+    write(tmp_path / "exits.py", EXITS)
+    write(tmp_path / "s.toml", 'duration = 0.5\n[controller]\nkind = "lqr"\n')
+    py = 'kind = "python", entry = "exits:Exits"'
+    spec = write(
+        tmp_path / "spec.toml",
+        f"""
+        scenario = "s.toml"
+        controllers = [{{ name = "exits", {py} }}, {{ name = "lqr", kind = "lqr" }}]
+        samples = 2
+        seed = 3
+        [vary]
+        "plant.m" = {{ uniform = [0.8, 1.2] }}
+        """,
+    )
+    out = tmp_path / "sweep"
+    assert main(["sweep", str(spec), "--out", str(out), "-q", "--workers", "1"]) == 0
+    table = pd.read_parquet(out / "runs.parquet")
+    statuses = table.groupby("controller")["status"].agg(set).to_dict()
+    assert statuses == {"exits": {"controller_failed"}, "lqr": {"completed"}}
 
 
 def test_python_controllers_refuse_dop853_and_api_objects_without_step(tmp_path):

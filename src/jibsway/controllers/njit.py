@@ -32,14 +32,26 @@ the engine's own first compile).
 
 Loading refuses, in one line naming ``controller.entry``, an entry that cannot be imported
 or is not a function, and a function numba cannot compile for this signature (the first
-line of numba's message).  A command that is not finite stops the run (status
-``nonfinite``).  Not supported: ``method = "dop853"``, the batched sweep engine (a sweep
-runs each such run through :func:`jibsway.engine.simulate`), and the gym env's base
-controller.
+line of numba's message).  It also makes one checked call (:func:`check_first_call`: at
+``t = 0`` with ``y = ref = 0``, the function compiled with bounds checks, every array
+inside a larger buffer of sentinels): a function that reads or writes past ``p`` or ``s``
+there is refused in one line naming ``controller.params`` or ``controller.state`` (and one
+that indexes past ``y``, ``ref`` or ``u``, naming ``controller.entry``), instead of
+corrupting memory during the run.
+
+During the run the function is that bounds-checked build, called once per sample (a
+second evaluation at the same sample, as at the final log, gets the same command).  A
+call that raises (any exception but ``KeyboardInterrupt``, an out-of-range index
+included) stops the run with status ``controller_failed`` and a message naming the time,
+the entry and the exception (:mod:`jibsway.engine.userloop`); a command that is not
+finite stops it with status ``nonfinite``.  Not supported: ``method = "dop853"``, the
+batched sweep engine (a sweep runs each such run through :func:`jibsway.engine.simulate`),
+and the gym env's base controller.
 """
 
 from __future__ import annotations
 
+import threading
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -55,6 +67,12 @@ from .python import ENTRY_KEY, load_entry
 
 NUMBA_KIND_ID = kinds.NUMBA
 MAX_VALUES = 100_000
+SCRATCH = 5
+"""Scratch floats before ``s``: ``[started, t of the last call, its command (3)]``."""
+_PAD = 64  # sentinel floats each side of every array in the checked first call
+_SENTINEL = np.array([0x7FF8_0BAD_CAFE_F00D], dtype=np.uint64).view(np.float64)[0]  # a quiet NaN
+_CHECKED: dict[int, tuple[Any, Any]] = {}
+_CHECKED_LOCK = threading.Lock()
 
 
 def _floats(key: str, raw: Any) -> tuple[float, ...]:
@@ -99,6 +117,103 @@ def as_njit(fn: Any, entry: str) -> Any:
     return fn
 
 
+def bounds_checked(fn: Any) -> Any:
+    """``fn`` (a dispatcher) compiled again with ``boundscheck=True`` for :func:`signature`:
+    an index out of range raises ``IndexError`` instead of reading or writing past the
+    array (the engine's buffers).  Built once per function."""
+    import numba
+
+    with _CHECKED_LOCK:
+        hit = _CHECKED.get(id(fn))
+        if hit is not None and hit[0] is fn:
+            return hit[1]
+        options = {k: v for k, v in fn.targetoptions.items() if k != "nopython"}
+        options.update(boundscheck=True, inline="never")  # inlined, the caller's flags rule
+        checked = numba.njit(**options)(fn.py_func)
+        checked.compile(signature())
+        _CHECKED[id(fn)] = (fn, checked)
+        return checked
+
+
+def _guarded(values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``values`` as a view into a buffer with :data:`_PAD` sentinels on each side."""
+    buf = np.full(values.size + 2 * _PAD, _SENTINEL)
+    view = buf[_PAD : _PAD + values.size]
+    view[:] = values
+    return buf, view
+
+
+def _pads_intact(buf: np.ndarray, n: int) -> bool:
+    bits = buf.view(np.uint64)
+    sentinel = np.float64(_SENTINEL).view(np.uint64)
+    return bool(np.all(bits[:_PAD] == sentinel) and np.all(bits[_PAD + n :] == sentinel))
+
+
+def _first_call_damage(checked: Any, n_p: int, n_s: int, p0: np.ndarray, s0: np.ndarray) -> bool:
+    """Whether the checked call with ``p`` and ``s`` of ``n_p``/``n_s`` values indexed past an
+    array (an ``IndexError``, or a sentinel overwritten by a function it calls)."""
+    arrays = [np.zeros(10), np.zeros(9), _pad_to(p0, n_p), _pad_to(s0, n_s), np.zeros(3)]
+    guarded = [_guarded(a) for a in arrays]
+    try:
+        checked(0.0, *(view for _, view in guarded))
+    except IndexError:
+        return True
+    except BaseException as exc:  # the run reports other failures; only the indexing counts
+        if isinstance(exc, KeyboardInterrupt):
+            raise
+    return not all(_pads_intact(buf, a.size) for (buf, _), a in zip(guarded, arrays, strict=True))
+
+
+def _pad_to(values: np.ndarray, n: int) -> np.ndarray:
+    out = np.zeros(n)
+    out[: values.size] = values
+    return out
+
+
+def check_first_call(
+    fn: Any, entry: str, params: tuple[float, ...], state: tuple[float, ...], keys: tuple[str, str]
+) -> None:
+    """Refuse (:class:`InputError` on ``keys = (params key, state key)``, or on the entry) a
+    function whose first call indexes past ``p``, ``s``, ``y``, ``ref`` or ``u``.
+
+    The call is ``fn(0, zeros(10), zeros(9), params, state, zeros(3))`` through
+    :func:`bounds_checked`, every array inside a buffer of sentinels (which catches a
+    helper function, compiled without bounds checks, that writes past them).  When it
+    indexes past an array, calls with ``p`` and ``s`` padded with 64 zeros tell which.
+    Other exceptions are left to the run, which reports them with their time.
+    """
+    checked = bounds_checked(fn)
+    p0, s0 = np.array(params, dtype=np.float64), np.array(state, dtype=np.float64)
+    n_p, n_s = p0.size, s0.size
+    if not _first_call_damage(checked, n_p, n_s, p0, s0):
+        return
+    short_p = not _first_call_damage(checked, n_p + _PAD, n_s, p0, s0)
+    short_s = not _first_call_damage(checked, n_p, n_s + _PAD, p0, s0)
+    if (
+        not short_p
+        and not short_s
+        and not _first_call_damage(checked, n_p + _PAD, n_s + _PAD, p0, s0)
+    ):
+        short_p = short_s = True
+    first = "on its first call (t = 0, y = ref = 0)"
+    if short_s:
+        raise InputError(
+            keys[1],
+            f"{entry} reads or writes s past its {n_s} values {first}; give state as many "
+            f"initial values as the function uses",
+        )
+    if short_p:
+        raise InputError(
+            keys[0],
+            f"{entry} reads past the {n_p} values of p {first}; give params as many values "
+            "as the function uses",
+        )
+    raise InputError(
+        ENTRY_KEY,
+        f"{entry} indexes past y (10 values), ref (9) or u (3) {first}",
+    )
+
+
 @dataclass(frozen=True)
 class NumbaController(Controller):
     """A user's ``@njit`` function as the controller (see the module docstring).
@@ -137,13 +252,11 @@ class NumbaController(Controller):
     ) -> NumbaController:
         """A function ``step(t, y, ref, p, s, u)`` (njit or plain) as a controller."""
         name = f"{getattr(fn, '__module__', '?')}:{getattr(fn, '__qualname__', repr(fn))}"
-        return cls(
-            nominal=nominal or PlantParams(),
-            entry=name,
-            params=_floats("controller.params", list(params)),
-            state=_floats("controller.state", list(state)),
-            fn=as_njit(fn, name),
-        )
+        p = _floats("controller.params", list(params))
+        s = _floats("controller.state", list(state))
+        fn = as_njit(fn, name)
+        check_first_call(fn, name, p, s, ("controller.params", "controller.state"))
+        return cls(nominal=nominal or PlantParams(), entry=name, params=p, state=s, fn=fn)
 
     @classmethod
     def _build(
@@ -164,13 +277,17 @@ class NumbaController(Controller):
         state = _floats("state", kwargs.get("state", []))
         fn, resolved, file = load_entry(kwargs["entry"], base_dir)
         fn = as_njit(fn, str(kwargs["entry"]))
+        check_first_call(fn, str(kwargs["entry"]), params, state, ("params", "state"))
         return cls(
             nominal=nominal, entry=resolved, params=params, state=state, fn=fn, module_file=file
         )
 
     @property
     def n_scratch(self) -> int:
-        return 1 + len(self.state)  # a started flag, then s
+        return SCRATCH + len(self.state)  # [started, t_last, u_last (3)], then s
+
+    def label(self) -> str:
+        return f"{self.kind!r} ({self.entry})"
 
     def params_array(self) -> np.ndarray:
         return np.array(
@@ -219,32 +336,44 @@ def user_eval_factory(fn: Any) -> Any:
     """The kernel ``eval(cp, io)`` of kind id 11 that calls ``fn`` (compiled like the others).
 
     ``cp = [n_p, n_s, p (n_p), s0 (n_s)]``; the scratch at ``io[IO_Z:]`` (no engine states
-    or signals) is ``[started, s (n_s)]``: the workspace is zeroed for each run, so the
-    first call copies ``s0`` into ``s``, and later calls find what the last one left.
+    or signals) is ``[started, t_last, u_last (3), s (n_s)]``: the workspace is zeroed for
+    each run, so the first call copies ``s0`` into ``s``, and later calls find what the
+    last one left.  ``fn`` runs as its :func:`bounds_checked` build, once per sample: an
+    evaluation at the time of the last call (the final log after a stop, or the sample
+    :mod:`jibsway.engine.userloop` evaluated ahead) gets that call's command again.
     """
     import numba
 
     from .dispatch import controller_eval
 
+    checked = bounds_checked(fn)
     options = {k: v for k, v in controller_eval.targetoptions.items() if k != "nopython"}
     options["inline"] = "never"
 
     def user_eval(cp: np.ndarray, io: np.ndarray) -> None:
         n_p = int(cp[0])
         n_s = int(cp[1])
-        s0 = IO_Z + 1
+        t = io[IO_TS]
+        s0 = IO_Z + SCRATCH
         if io[IO_Z] == 0.0:
             for i in range(n_s):
                 io[s0 + i] = cp[2 + n_p + i]
             io[IO_Z] = 1.0
-        fn(
-            io[IO_TS],
+        elif io[IO_Z + 1] == t:
+            for i in range(3):
+                io[IO_U + i] = io[IO_Z + 2 + i]
+            return
+        checked(
+            t,
             io[IO_Y : IO_Y + 10],
             io[IO_REF : IO_REF + 9],
             cp[2 : 2 + n_p],
             io[s0 : s0 + n_s],
             io[IO_U : IO_U + 3],
         )
+        io[IO_Z + 1] = t
+        for i in range(3):
+            io[IO_Z + 2 + i] = io[IO_U + i]
 
     return numba.njit(**options)(user_eval)
 

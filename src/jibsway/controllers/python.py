@@ -38,9 +38,13 @@ The controller always runs sampled, every ``control_dt`` (which defaults to ``dt
 line naming the file and ``controller.entry`` (or ``controller.params``), an entry that
 cannot be imported (missing module or name, a syntax error, an import that raises), a
 constructor that raises or does not take ``params``, and an object without callable
-``reset(run)`` and ``step(t, y, ref)``.  During a run, a ``step`` that raises or returns
-anything but three finite numbers stops it with status ``controller_failed`` and a message
-naming the time and the entry (:mod:`jibsway.engine.host`).
+``reset(run)`` and ``step(t, y, ref)``.  During a run, a ``reset`` or ``step`` that raises
+or returns anything but three finite numbers stops it with status ``controller_failed``
+and a message naming the time and the entry (:mod:`jibsway.engine.host`).  "Raises" means
+any exception but ``KeyboardInterrupt``: ``SystemExit`` (``sys.exit()`` in a controller),
+``GeneratorExit`` and the other ``BaseException`` classes are the controller's failure, not
+the command's exit; ``KeyboardInterrupt`` (Ctrl-C) still interrupts the command.  The same
+holds when loading: an import or constructor that raises any of them is refused in one line.
 
 From Python, :func:`jibsway.simulate` takes any such object (``controller=obj``)
 instead of the scenario's controller; :meth:`PythonController.wrap` does it by hand.
@@ -131,7 +135,7 @@ def _exec_file(path: Path, key: str) -> ModuleType:
             raise InputError(key, f"{path} line {exc.lineno}: syntax error: {exc.msg}") from None
         except BaseException as exc:
             sys.modules.pop(name, None)
-            if not isinstance(exc, Exception):
+            if isinstance(exc, KeyboardInterrupt):
                 raise
             raise InputError(key, f"importing {path} raised {_what(exc)}") from None
         _FILES[cache_key] = module
@@ -171,7 +175,9 @@ def load_entry(entry: Any, base_dir: Path | None, key: str = ENTRY_KEY) -> tuple
             raise InputError(
                 key, f"module {module_name!r} ({_file_of(module)}) has no {name!r}"
             ) from None
-        except Exception as exc:
+        except KeyboardInterrupt:
+            raise
+        except BaseException as exc:
             raise InputError(key, f"reading {name!r} raised {_what(exc)}") from None
     return obj, resolved, _file_of(module)
 
@@ -193,7 +199,9 @@ def _import(module_name: str, base_dir: Path | None, key: str) -> ModuleType:
             here = f"next to the scenario ({base_dir}) or " if base_dir is not None else ""
             raise InputError(key, f"no module named {module_name!r} {here}on sys.path") from None
         raise InputError(key, f"importing {module_name!r} raised {_what(exc)}") from None
-    except Exception as exc:
+    except KeyboardInterrupt:
+        raise
+    except BaseException as exc:  # SystemExit at import time is the module's failure
         raise InputError(key, f"importing {module_name!r} raised {_what(exc)}") from None
 
 
@@ -245,7 +253,9 @@ def instantiate(factory: Any, params: dict[str, Any], entry: str) -> Any:
         pass
     try:
         return factory(**params)
-    except Exception as exc:
+    except KeyboardInterrupt:
+        raise
+    except BaseException as exc:
         raise InputError(PARAMS_KEY, f"{entry}(**params) raised {_what(exc)}") from None
 
 

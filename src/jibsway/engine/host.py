@@ -18,7 +18,8 @@ trajectory are those of the compiled sampled mode, computed by the same kernels:
 controller that returns what a built-in kernel returns gives the compiled sampled run of
 that controller bit for bit (a test checks it).  The final sample is logged as the compiled
 path logs it (:func:`jibsway.engine.rk4.log_final`), with one more ``step`` call when it
-falls on a control sample.  A stepper that raises, or returns anything but three finite
+falls on a control sample.  A stepper that raises (any exception but
+``KeyboardInterrupt``, ``SystemExit`` included), or returns anything but three finite
 numbers, stops the run: status ``controller_failed``, and a message naming the time, the
 controller and what went wrong.  The trajectory is kept up to that sample, whose logged
 input is the previous command (the drives hold it).
@@ -26,7 +27,6 @@ input is the previous command (the drives hold it).
 
 from __future__ import annotations
 
-import contextlib
 import time
 from dataclasses import replace
 from typing import TYPE_CHECKING
@@ -79,7 +79,9 @@ def host_command(
         sig = np.zeros(0) if signals is None else np.asarray(signals(), dtype=np.float64)
     except HostControlError as exc:  # the controller's own account of what failed
         raise HostStepError(str(exc)) from None
-    except Exception as exc:  # a failing controller is a result, not a traceback
+    except KeyboardInterrupt:  # Ctrl-C still interrupts the command
+        raise
+    except BaseException as exc:  # a failing controller is a result, not a traceback or exit
         raise HostStepError(f"{type(exc).__name__}: {exc}") from None
     if u.shape != (3,) or not np.all(np.isfinite(u)):
         raise HostStepError(f"step returned {raw!r}; it must return 3 finite numbers [T, Fx, Fl]")
@@ -129,7 +131,9 @@ def simulate_host(
         stepper.reset(
             HostRun(dt=dt, period=every * dt, duration=n * dt, reference=system.reference)
         )
-    except Exception as exc:
+    except KeyboardInterrupt:
+        raise
+    except BaseException as exc:
         failure = (0.0, f"reset failed: {type(exc).__name__}: {exc}")
     reset_s = time.perf_counter() - began
     k = 0
@@ -185,7 +189,11 @@ def _stats(
         out["step_ms_total"] = float(np.sum(ms))
     extra = getattr(stepper, "stats", None)
     if callable(extra):
-        # statistics are a courtesy: never fail a finished run on them
-        with contextlib.suppress(Exception):
+        # statistics are a courtesy: never fail (or exit) a finished run on them
+        try:
             out.update({str(k): float(v) for k, v in extra().items()})
+        except KeyboardInterrupt:
+            raise
+        except BaseException:
+            pass
     return out

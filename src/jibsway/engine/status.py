@@ -6,7 +6,9 @@ batched engine, the gym environment, the host and DOP853 paths) maps codes the s
 
 from __future__ import annotations
 
+import itertools
 import math
+import threading
 
 from ..model.devices import STATE_NAMES
 from .events import EVENTS
@@ -18,6 +20,7 @@ STATUS_ROPE = 2
 STATUS_SWING = 3
 STATUS_SINGULAR = 4
 STATUS_EVENT = 5  # a limit configured to stop the run (see events.py)
+STATUS_CONTROLLER = 64  # set on the Python side (userloop.py), never by a kernel
 
 STATUS_OF_CODE: dict[int, Status] = {
     STATUS_OK: Status.COMPLETED,
@@ -26,8 +29,24 @@ STATUS_OF_CODE: dict[int, Status] = {
     STATUS_SWING: Status.SWING_LIMIT,
     STATUS_SINGULAR: Status.SINGULAR,
     STATUS_EVENT: Status.EVENT_STOP,
+    STATUS_CONTROLLER: Status.CONTROLLER_FAILED,
 }
 """The :class:`~jibsway.engine.result.Status` of each kernel status code."""
+
+
+_NOTES: dict[int, str] = {}
+_NOTES_LOCK = threading.Lock()
+_TICKETS = itertools.count(1)
+
+
+def note_controller_failure(text: str) -> int:
+    """Keep ``text`` (what failed) for the message of a run stopped with
+    :data:`STATUS_CONTROLLER`; the number returned goes into the failure record's
+    quantity slot, where :func:`status_message` finds the text (the record holds floats)."""
+    with _NOTES_LOCK:
+        ticket = next(_TICKETS)
+        _NOTES[ticket] = text
+    return ticket
 
 
 def status_message(
@@ -53,6 +72,9 @@ def status_message(
         )
     if status is Status.EVENT_STOP:
         return where + f"limit '{EVENTS[qty]}' crossed (value {value:.6g}), configured to stop"
+    if status is Status.CONTROLLER_FAILED:
+        with _NOTES_LOCK:
+            return where + _NOTES.pop(qty, "the controller failed")
     if status is Status.SINGULAR:
         return where + f"mass matrix not positive definite (theta2 = {math.degrees(value):.3f} deg)"
     return where + "solver failed"

@@ -15,6 +15,15 @@ dispatch by the global name ``controller_eval(kind, cp, io, cm)`` (directly or t
 each other), and the entry points are named ``run_rk4`` and ``log_final``; a kernel that
 reaches the dispatch from another module would need that module copied the same way.
 
+A call of the user's function that raises (any exception but ``KeyboardInterrupt``; an
+index out of range included, since the function runs bounds-checked) unwinds the compiled
+loop into :class:`GuardedLoop`, which turns it into the status ``controller_failed``: the
+run keeps its samples up to the failed call, whose logged input is the previous command
+(the drives hold it), as on the host path (:mod:`.host`).  A chunk that ends on a control
+sample evaluates the function there at once (the next chunk, or the final log, gets the
+same command back, see :func:`~jibsway.controllers.njit.user_eval_factory`): so a failure
+at the final sample, which only the final log would meet, is a status too.
+
 The copies are compiled once per function and cached on disk with the engine's kernels
 (:mod:`jibsway._jit`), each under its own name: the kernel's name plus a hash of the
 user's function (its bytecode, constants and module file).  So the first run of a new or
@@ -27,6 +36,7 @@ from __future__ import annotations
 import contextlib
 import hashlib
 import inspect
+import math
 import threading
 import types
 from pathlib import Path
@@ -35,9 +45,13 @@ from typing import Any
 import numba
 
 from .._jit import kernel
+from ..controllers.base import IO_REF, IO_T, IO_TS, IO_Y, IO_Z
 from ..controllers.dispatch import controller_eval
 from ..controllers.njit import NUMBA_KIND_ID, NumbaController, user_eval_factory
 from . import rk4
+from .contract import C_UCMD, CraneData, CraneModel
+from .host import host_sample
+from .status import STATUS_CONTROLLER, STATUS_OK, note_controller_failure
 
 _LOCK = threading.Lock()
 _COPIES: dict[int, tuple[Any, types.SimpleNamespace]] = {}
@@ -85,12 +99,68 @@ def _copy(dispatcher: Any, namespace: dict[str, Any], tag: str) -> Any:
     return kernel(fn, inline=dispatcher.targetoptions.get("inline") == "always")
 
 
+class GuardedLoop:
+    """``run_rk4`` and ``log_final`` of a copy, the user's exceptions made a status.
+
+    ``run_rk4`` returns ``(STATUS_CONTROLLER, k)`` when the call at sample ``k`` raised,
+    with ``d.fail = [t_k, ticket, nan]`` (the ticket finds the sentence, see
+    :func:`~jibsway.engine.status.note_controller_failure`).
+    """
+
+    def __init__(self, copies: types.SimpleNamespace, label: str) -> None:
+        self._copies = copies
+        self._label = label
+
+    def run_rk4(self, k_begin: int, k_end: int, m: CraneModel, d: CraneData) -> tuple[int, int]:
+        try:
+            status, last = self._copies.run_rk4(k_begin, k_end, m, d)
+            if status == STATUS_OK and k_end % m.control_every == 0:
+                self._sample(k_end, m, d)
+        except KeyboardInterrupt:
+            raise
+        except BaseException as exc:  # SystemExit from a user's function is its failure too
+            return self._failed(exc, m, d)
+        return status, last
+
+    def log_final(self, k: int, m: CraneModel, d: CraneData) -> int:
+        return int(self._copies.log_final(k, m, d))
+
+    def _sample(self, k: int, m: CraneModel, d: CraneData) -> None:
+        """Evaluate the function at sample ``k`` with the inputs :func:`.rk4.control` gives
+        it there (the next evaluation at ``k`` gets this command back)."""
+        t = k * m.dt
+        host_sample(k, t, m, d)
+        io = d.ws.io
+        io[IO_T] = t
+        io[IO_TS] = t
+        io[IO_Y : IO_Y + 10] = d.ws.y
+        io[IO_REF : IO_REF + 9] = d.ws.buf9
+        self._copies.user_eval(m.cp, io)
+
+    def _failed(self, exc: BaseException, m: CraneModel, d: CraneData) -> tuple[int, int]:
+        io = d.ws.io
+        t = float(io[IO_TS])  # the failed call's sample time, k dt
+        # the final log's evaluation at t gets the previous command: the drives hold it
+        io[IO_Z] = 1.0
+        io[IO_Z + 1] = t
+        io[IO_Z + 2 : IO_Z + 5] = d.carry[C_UCMD : C_UCMD + 3]
+        text = str(exc).splitlines()[0] if str(exc) else ""
+        what = f"{type(exc).__name__}: {text[:300]}" if text else type(exc).__name__
+        ticket = note_controller_failure(f"controller {self._label} failed: {what}")
+        d.fail[0], d.fail[1], d.fail[2] = t, float(ticket), math.nan
+        return STATUS_CONTROLLER, round(t / m.dt)
+
+
 def loop_kernels(controller: Any) -> Any:
     """``run_rk4`` and ``log_final`` for ``controller``: :mod:`.rk4` itself for every kind
-    but ``numba``, whose copies (see the module docstring) are built on first use."""
+    but ``numba``, whose copies (see the module docstring) are built on first use, in a
+    :class:`GuardedLoop`."""
     if not isinstance(controller, NumbaController):
         return rk4
-    fn = controller.fn
+    return GuardedLoop(_copies(controller.fn), controller.label())
+
+
+def _copies(fn: Any) -> types.SimpleNamespace:
     with _LOCK:
         hit = _COPIES.get(id(fn))
         if hit is not None and hit[0] is fn:
@@ -110,7 +180,7 @@ def loop_kernels(controller: Any) -> Any:
         for name in _reaching(rk4, "controller_eval"):
             namespace[name] = _copy(getattr(rk4, name), namespace, tag)
         copies = types.SimpleNamespace(
-            run_rk4=namespace["run_rk4"], log_final=namespace["log_final"]
+            run_rk4=namespace["run_rk4"], log_final=namespace["log_final"], user_eval=user_eval
         )
         _COPIES[id(fn)] = (fn, copies)
         return copies

@@ -36,6 +36,7 @@ PARAMETERS = (
     ("dt", "internal RK4 step [s]; communication steps must be whole multiples of it"),
 )
 GRID_TOL = 1e-9  # relative: a communication time or step this close to the grid is on it
+MAX_STEPS = 100_000  # internal steps in one do_step (100 s at dt = 1 ms): one call stays bounded
 
 
 class JibswayCrane(Fmi2Slave):
@@ -95,25 +96,68 @@ class JibswayCrane(Fmi2Slave):
                 )
             )
 
-    def _fail(self, message: str) -> bool:
-        self._failed = message
+    def _refuse(self, message: str) -> bool:
+        """Refuse a call that the plant cannot honour; the instance stays usable.
+
+        pythonfmu 0.7 maps ``do_step`` returning False to fmi2Discard (nothing computed:
+        the last successful time is the current one) and a raised exception to fmi2Fatal,
+        which would end every instance; so a refusal is a Discard with an error log line.
+        """
         self.log(message, Fmi2Status.error)
         return False
+
+    def _fail(self, message: str) -> bool:
+        """The plant left its domain: this and every later step is refused."""
+        self._failed = message
+        return self._refuse(message)
+
+    def _check_step(self, current_time: float, step_size: float) -> str:
+        """Why ``do_step(current_time, step_size)`` cannot be taken, or ``""``."""
+        dt = self.dt
+        if not (isinstance(dt, float) and math.isfinite(dt) and dt > 0.0):
+            return f"parameter dt = {dt!r} s must be a finite number > 0"
+        for name in ("m", "Mt", "J0"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0.0):
+                return f"parameter {name} = {value!r} must be a finite number > 0"
+        if not math.isfinite(self.g):
+            return f"parameter g = {self.g!r} must be finite"
+        for name, _ in INPUTS:
+            if not math.isfinite(getattr(self, name)):
+                return f"input {name} = {getattr(self, name)!r} is not finite"
+        if not math.isfinite(current_time):
+            return f"communication time {current_time!r} s is not finite"
+        if not (math.isfinite(step_size) and step_size > 0.0):
+            return f"communication step {step_size!r} s must be a finite number > 0"
+        n = step_size / dt
+        if n > MAX_STEPS + 0.5:
+            return (
+                f"communication step {step_size!r} s is {n:.4g} internal steps of dt = "
+                f"{dt!r} s; at most {MAX_STEPS} are taken in one step (split it)"
+            )
+        k = round(n)
+        if k < 1 or abs(step_size - k * dt) > GRID_TOL * step_size:
+            return (
+                f"communication step {step_size!r} s is not a whole multiple of the "
+                f"internal step dt = {dt!r} s"
+            )
+        k0 = current_time / dt
+        if abs(k0) > 2.0**52:  # past it the grid's times are not exact in float64
+            return f"communication time {current_time!r} s is beyond 2**52 steps of dt"
+        if abs(current_time - round(k0) * dt) > GRID_TOL * max(1.0, abs(current_time)):
+            return f"communication time {current_time!r} s is not on the dt grid"
+        return ""
 
     def do_step(self, current_time: float, step_size: float) -> bool:
         """Advance ``step_size`` seconds in RK4 steps of ``dt``, the inputs held."""
         if self._failed:
-            return self._fail(f"the plant left its domain earlier: {self._failed}")
+            return self._refuse(f"the plant left its domain earlier: {self._failed}")
+        why = self._check_step(current_time, step_size)
+        if why:
+            return self._refuse(why)
         dt = self.dt
         n = round(step_size / dt)
-        if n < 1 or abs(step_size - n * dt) > GRID_TOL * step_size:
-            return self._fail(
-                f"communication step {step_size!r} s is not a whole multiple of the "
-                f"internal step dt = {dt!r} s"
-            )
         k0 = round(current_time / dt)
-        if abs(current_time - k0 * dt) > GRID_TOL * max(1.0, abs(current_time)):
-            return self._fail(f"communication time {current_time!r} s is not on the dt grid")
         p = np.array([self.m, self.Mt, self.J0, self.g])
         u = np.array([self.T, self.Fx, self.Fl], dtype=np.float64)
         fr, dparts, dcomp, wparts, wcomps, wdir, wtab, umax = self._arrays

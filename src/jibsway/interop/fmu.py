@@ -4,8 +4,17 @@ The FMU has inputs ``T, Fx, Fl`` [N m, N, N], outputs the ten states of ``trajec
 (``alpha, x, l, theta1, theta2`` and their rates, SI and rad), and parameters ``m, Mt, J0,
 g`` (the scenario's plant) and ``dt``.  Inside, classic RK4 at the scenario's ``dt``
 advances each communication step with the inputs held, exactly as ``jibsway simulate``
-integrates a replay of the same commands; a communication step that is not a whole
-multiple of ``dt`` is refused (the step returns an error and says why in the FMU's log).
+integrates a replay of the same commands.
+
+A ``doStep`` the plant cannot honour is refused before anything is integrated: a time or
+step that is not finite, a step <= 0 or not a whole multiple of ``dt``, a time off the
+``dt`` grid, more than 100 000 internal steps in one call, a parameter
+``dt``, ``m``, ``Mt``, ``J0`` that is not finite and > 0 (``g`` not finite), or an input
+that is not finite.  The call returns fmi2Discard (the last successful time is the
+current one) with the reason as an error line in the FMU's log, and the instance goes on:
+the next valid step integrates from where it was.  (pythonfmu 0.7 cannot return
+fmi2Error from Python: a raised exception becomes fmi2Fatal, which ends every instance.)
+After the plant leaves its domain, every later step is refused the same way.
 
 What the FMU carries, and what it cannot:
 
