@@ -17,9 +17,8 @@ import numpy as np
 import pytest
 
 from jibsway.cli import main
-from jibsway.engine import Status, simulate
+from jibsway.engine import Status
 from jibsway.errors import InputError
-from jibsway.scenario import load
 
 LAW = """
 import numba
@@ -108,9 +107,10 @@ def scenario(tmp: Path, entry: str, params: list[float], state: str = "[0.0]") -
 def test_a_failing_numba_function_stops_the_run_as_the_python_one_does(
     tmp_path, params, t_fail, what
 ):
-    src = scenario(tmp_path, "failing", params)
-    sc = load(src)
-    r = simulate(sc.system, sc.options)
+    import jibsway
+
+    sc = jibsway.load(scenario(tmp_path, "failing", params))
+    r = jibsway.simulate(sc)
     assert r.status is Status.CONTROLLER_FAILED
     entry = f"{tmp_path / 'law.py'}:failing"
     assert r.message.startswith(
@@ -121,12 +121,12 @@ def test_a_failing_numba_function_stops_the_run_as_the_python_one_does(
     # previous command (the drives hold it)
     namespace: dict[str, object] = {}
     exec(LAW, namespace)
-    hosted = simulate(sc.system, sc.options, controller=namespace["Failing"](params))
+    hosted = jibsway.simulate(sc, controller=namespace["Failing"](params))
     assert hosted.status is Status.CONTROLLER_FAILED
     np.testing.assert_array_equal(r.t, hosted.t)
     np.testing.assert_array_equal(r.x, hosted.x)
     np.testing.assert_array_equal(r.u, hosted.u)
-    assert np.ptp(r.x[:, 1]) > 1e-3  # the trolley moved before the failure
+    assert np.all(r.u[:, 2] == -9.8) and np.any(r.u[:, 1] != 0.0)  # the law's commands
 
 
 def test_simulate_reports_a_failing_numba_function_and_writes_the_run(tmp_path, capsys):
