@@ -106,7 +106,8 @@ def _settled_case() -> tuple[Reference, np.ndarray]:
     """Three axes over 0-10 s whose settled flags are known by hand.
 
     Bands (2 % of each move): alpha 0.02 rad, x 0.01 m, l 0.01 m; the speed limit is a
-    tenth of the band per second: 0.002 rad/s, 0.001 m/s, 0.001 m/s.
+    tenth per second of the band (0.002 rad/s, 0.001 m/s, 0.001 m/s) and of the final error
+    (at least 1 % of the band: 2e-5 rad/s, 1e-5 m/s, 1e-5 m/s).
     """
     ref = Reference(
         AxisReference(0.0, (Move(1.0, 1.0),)),
@@ -114,8 +115,8 @@ def _settled_case() -> tuple[Reference, np.ndarray]:
         AxisReference(0.5, (Move(1.0, 1.0),)),
     )
     x = np.zeros((t.size, 10))
-    x[:, 0] = 1.0 - np.exp(-t)  # at 9 s: error 1.2e-4, speed 1.2e-4: settled
-    x[:, 5] = np.exp(-t)
+    x[:, 0] = 1.0 - np.exp(-2 * t)  # at 9 s: error 1.5e-8, speed 3e-8: settled
+    x[:, 5] = 2 * np.exp(-2 * t)
     x[:, 1] = 0.8 + 0.018 * (t - 9.5)  # sweeps through its band at 0.018 m/s: not settled
     x[:, 6] = 0.018
     x[:, 2] = 1.0 + 0.05  # stalled 5 band-widths off: settled, a steady-state error
@@ -127,12 +128,28 @@ def test_settled_means_steady_over_the_last_second_not_at_the_target():
 
     ref, x = _settled_case()
     np.testing.assert_array_equal(settled(t, x, ref), [True, False, True])
-    # the speed limit is a tenth of the band per second, inclusive
+    # far from the target the speed limit is a tenth of the band per second, inclusive
     for speed, expected in ((0.9e-3, True), (1.1e-3, False)):
         y = x.copy()
-        y[:, 1] = 0.8 + speed * (t - 9.5)
+        y[:, 1] = 0.85 + speed * (t - 9.5)
         y[:, 6] = speed
         assert settled(t, y, ref)[1] == expected, speed
+    # near it, a tenth of the final error per second: a trolley 3.06 mm off (a third of its
+    # band) still closing at 0.69 mm/s is a transient, not a steady-state error of 3.06 mm,
+    # although it moves slower than a tenth of the band per second
+    y = x.copy()
+    y[:, 1] = 0.8 + 0.00306 + 0.00069 * (10.0 - t)
+    y[:, 6] = -0.00069
+    assert not settled(t, y, ref)[1]
+    y[:, 1] = 0.8 + 0.00306 + 0.00029 * (10.0 - t)  # 0.29 mm/s: under a tenth of 3.06 mm
+    y[:, 6] = -0.00029
+    assert settled(t, y, ref)[1]
+    # an approach with a time constant of 1 s, 4.5e-5 rad off at the end (a fifth of 1 % of
+    # the band): its final error is no steady-state error either
+    y = x.copy()
+    y[:, 0] = 1.0 - np.exp(-t)
+    y[:, 5] = np.exp(-t)
+    assert not settled(t, y, ref)[0]
     # a slow creep far from the target, 0.5 mm/s: settled (its error is steady to 0.5 mm/s)
     y = x.copy()
     y[:, 2] = 1.05 - 0.0005 * t
@@ -173,3 +190,11 @@ def test_settled_flags_are_the_same_in_the_compiled_metrics():
         table2_metrics(dt, n, x, u, ref.targets(), ref.starts(), ref.end_time, row)
         flags = [to_row(row)[f"settled_{a}"] for a in ("alpha", "x", "l")]
         assert flags == [float(f) for f in settled(t[:n], x[:n], ref)], n
+    # the bound relative to the final error: a trolley closing at 0.69 or 0.29 mm/s, 3.06 mm off
+    for speed, expected in ((0.00069, 0.0), (0.00029, 1.0)):
+        y = x.copy()
+        y[:, 1] = 0.8 + 0.00306 + speed * (10.0 - t)
+        y[:, 6] = -speed
+        row[:] = 0.0
+        table2_metrics(dt, t.size, y, u, ref.targets(), ref.starts(), ref.end_time, row)
+        assert to_row(row)["settled_x"] == expected == float(settled(t, y, ref)[1]), speed

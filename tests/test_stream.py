@@ -32,7 +32,7 @@ DEVICES = ROOT / "examples" / "sampled_with_devices.toml"  # sampled, limits, de
 FIG2 = ROOT / "scenarios" / "paper" / "fig2.toml"  # RASMC, continuous
 
 CASES = {
-    "fig2-rasmc": (FIG2, ["duration=6.0"]),  # l settles
+    "fig2-rasmc": (FIG2, ["duration=8.0"]),  # l settles (by 6 s it is in its band, still moving)
     "sampled-devices": (DEVICES, ["duration=4.0"]),
     # continuous, the delay (35 steps) longer than the smallest chunk, noise, encoder counts
     "continuous-delay-noise": (

@@ -130,7 +130,10 @@ METRIC_NAMES: tuple[str, ...] = (
 
 SETTLING_BAND = 0.02  # 2 %: the usual settling criterion
 HOLD = 1.0  # an input must stay settled this long [s] before the end to count as settled
-SETTLED_SPEED = 0.1  # settled: at most a tenth of the band per second over the last HOLD
+SETTLED_SPEED = 0.1  # settled: at most a tenth of the band per second over the last HOLD,
+# and a tenth of the final error per second (an error below SETTLED_FLOOR of the band counts
+# as that much): the final error must be steady relative to itself, not only to the band
+SETTLED_FLOOR = 0.01
 
 
 def settling_time(t: np.ndarray, y: np.ndarray, final: float, band: float) -> float:
@@ -173,10 +176,15 @@ def settled(t: np.ndarray, x: np.ndarray, reference: Reference) -> np.ndarray:
 
     The rule: over the last ``HOLD`` (1 s) of the run, the axis stays within its 2 % band
     (the band of :func:`reaching_times`) of its final value, and its speed stays below
-    ``SETTLED_SPEED`` (a tenth) of that band per second, so that it would need at least ten
-    seconds to drift across the band.  The target does not enter: an axis that has stalled
-    away from its target has settled, and its final error is a steady-state error (whether
-    it is inside the band of the target is what ``t_r`` says).  An axis still sweeping
+    ``SETTLED_SPEED`` (a tenth) of that band per second *and* a tenth of its final error
+    per second (an error below ``SETTLED_FLOOR``, 1 %, of the band counts as 1 % of it): it
+    would need at least ten seconds to drift across the band, and at least ten seconds to
+    change its final error by that error's own size.  The second bound is why: a final error
+    a third of the band in size that still shrinks by a quarter of itself per second (a
+    trolley 3 mm off at 0.69 mm/s, its band 10 mm) is a snapshot of a transient, not a
+    steady state, although it moves slower than a tenth of the band per second.  A stall
+    far from the target has settled (its error is steady relative to itself); whether the
+    axis is inside the band of the target is what ``t_r`` says.  An axis still sweeping
     towards its target, or through it, has not settled, and its final error is a snapshot.
     A run shorter than ``HOLD`` has not settled.
     """
@@ -185,11 +193,19 @@ def settled(t: np.ndarray, x: np.ndarray, reference: Reference) -> np.ndarray:
         return out
     window = t >= t[-1] - HOLD - 1e-12
     band = axis_bands(reference)
+    err = np.abs(x[-1, :3] - reference.targets())
     for i in range(3):
         steady = np.all(np.abs(x[window, i] - x[-1, i]) <= band[i])
-        slow = np.all(np.abs(x[window, 5 + i]) <= SETTLED_SPEED * band[i])
+        limit = settled_speed(float(band[i]), float(err[i]))
+        slow = np.all(np.abs(x[window, 5 + i]) <= limit)
         out[i] = bool(steady and slow)
     return out
+
+
+def settled_speed(band: float, final_error: float) -> float:
+    """The largest speed of a settled axis (units of the axis per s): a tenth per second of
+    its band and of its final error (at least ``SETTLED_FLOOR`` of the band) [band units]."""
+    return SETTLED_SPEED * min(band, max(final_error, SETTLED_FLOOR * band))
 
 
 def input_settling_times(t: np.ndarray, u: np.ndarray) -> np.ndarray:

@@ -13,7 +13,7 @@ import math
 import numpy as np
 
 from .._jit import kernel
-from .metrics import HOLD, METRIC_NAMES, SETTLED_SPEED, SETTLING_BAND
+from .metrics import HOLD, METRIC_NAMES, SETTLED_FLOOR, SETTLED_SPEED, SETTLING_BAND
 
 N_METRICS = len(METRIC_NAMES)
 # the kernel leaves these in radians; to_row converts them with numpy, as metrics.py does
@@ -81,12 +81,13 @@ def table2_metrics(
             row[17 + 4 * i] = math.sqrt(u[0, i] * u[0, i])
         row[18 + 4 * i] = sq
         row[19 + 4 * i] = tv
-        # settled: the last HOLD seconds within the band of the final value, and slower
-        # than SETTLED_SPEED bands per second
+        # settled (metrics.settled): the last HOLD seconds within the band of the final
+        # value, and slower than SETTLED_SPEED of the band and of the final error per second
+        limit = SETTLED_SPEED * min(band, max(es, SETTLED_FLOOR * band))
         ok = t_end >= HOLD - 1e-12
         k = m - 1
         while ok and k >= 0 and k * dt >= t_end - HOLD - 1e-12:
-            if abs(x[k, i] - x[m - 1, i]) > band or abs(x[k, 5 + i]) > SETTLED_SPEED * band:
+            if abs(x[k, i] - x[m - 1, i]) > band or abs(x[k, 5 + i]) > limit:
                 ok = False
             k -= 1
         row[SETTLED + i] = 1.0 if ok else 0.0

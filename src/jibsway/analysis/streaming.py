@@ -35,10 +35,10 @@ from .metrics import (
     AXES,
     HOLD,
     INPUTS,
-    SETTLED_SPEED,
     SETTLING_BAND,
     axis_bands,
     metrics_of_row,
+    settled_speed,
 )
 
 
@@ -241,8 +241,10 @@ class RunningMetrics:
             return out
         window = t >= t[-1] - HOLD - 1e-12
         x = self.tail_x
+        err = np.abs(x[-1, :3] - self.targets)
         for i in range(3):
             steady = np.all(np.abs(x[window, i] - x[-1, i]) <= self.band[i])
-            slow = np.all(np.abs(x[window, 5 + i]) <= SETTLED_SPEED * self.band[i])
+            limit = settled_speed(float(self.band[i]), float(err[i]))
+            slow = np.all(np.abs(x[window, 5 + i]) <= limit)
             out[i] = bool(steady and slow)
         return out

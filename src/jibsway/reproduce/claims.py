@@ -58,6 +58,8 @@ PAPER_TH2_REDUCTION = (51.47, 69.72, 59.26)
 
 PAPER_TR_MAX = {"rasmc": 5.07, "smc": 6.01, "lqr": 16.31, "asrc": 5.98}
 
+ADAPTED = 0.05  # C8: an estimate has adapted when its range reaches 5 % of its initial guess
+
 
 @dataclass(frozen=True)
 class Claim:
@@ -85,19 +87,45 @@ def _ordering(
 
 
 def c1_reaching_time(rep: Reproduction, controller: str = "rasmc") -> Claim:
-    """C1: RASMC has the smallest largest reaching time (Section 5.2)."""
+    """C1: RASMC has the smallest largest reaching time (Section 5.2).
+
+    Three parts: RASMC reaches first; its time is within 20 % of 5.07 s; each rival's time
+    is within 20 % of the paper's (which checks the savings).  A rival that never reaches
+    within the run has no time to check, so the verdict is then at most "partly".
+    """
     rows = _rows(rep, controller)
     tr = {k: max_tr(rows[k]) for k in ("rasmc", *OTHERS)}
     sav = _ordering(rows, max_tr)
     best = all(s > 0 for s in sav)  # NaN (neither reaches) is not a saving
     close = math.isfinite(tr["rasmc"]) and abs(tr["rasmc"] - 5.07) / 5.07 < 0.2
+    never = [o.upper() for o in OTHERS if math.isnan(tr[o])]
+    rivals = not never and all(abs(tr[o] - PAPER_TR_MAX[o]) / PAPER_TR_MAX[o] < 0.2 for o in OTHERS)
+    if never:
+        why = (
+            f"Checkable: that RASMC reaches first ({'yes' if best else 'no'}) and its own time "
+            f"({'within' if close else 'not within'} 20 % of 5.07 s).  Not checkable: the "
+            f"times of {', '.join(never)} and the savings against them, because they never "
+            f"reach within the {fmt(rep.duration, 's')} run, so the verdict is at most "
+            "'partly'."
+        )
+        inside = [o for o in OTHERS if o.upper() in never and PAPER_TR_MAX[o] < rep.duration]
+        if inside:
+            why += "  The paper's " + ", ".join(
+                f"{o.upper()} {PAPER_TR_MAX[o]:g} s" for o in inside
+            )
+            why += " would have fallen within the run: here those rivals are slower than printed."
+    else:
+        why = f"The rivals' times are {'' if rivals else 'not '}within 20 % of the paper's."
     return Claim(
         "C1",
         "RASMC reaches the target fastest (largest reaching time over the three axes)",
         "RASMC 5.07 s; SMC 6.01, LQR 16.31, ASRC 5.98 s; savings 15.64 %, 68.91 %, 15.22 %",
         f"RASMC {fmt_time(tr['rasmc'])}; SMC {fmt_time(tr['smc'])}, "
         f"LQR {fmt_time(tr['lqr'])}, ASRC {fmt_time(tr['asrc'])}; savings {pcts(sav)}",
-        "reproduced" if best and close else ("partly" if best or close else "not reproduced"),
+        "reproduced"
+        if best and close and rivals
+        else ("partly" if best or close else "not reproduced"),
+        why,
     )
 
 
@@ -174,7 +202,16 @@ def c5_lqr(rep: Reproduction, controller: str = "rasmc") -> Claim:
     # "barely positions under friction": the jib and trolley, not the rope (C5's other half)
     tr_ax = metric(q, "positioning_time_s")  # NaN: never
     slow = never_or_above(tr_ax, 2 * t_d)  # "after very long time": more than twice the move
-    height = q["e_s_l_m"] > 0.1
+    big = q["e_s_l_m"] > 0.1
+    # "leaves the payload at the wrong height": a lasting error, so a settled one
+    height = big and not unsettled(q, "l")
+    why = ""
+    if big and not height:
+        why = (
+            f"LQR's payload is {fmt(q['e_s_l_m'], 'm')} off its height at the end of the run "
+            f"and {_trend(rep.fig2['lqr'], 2)}; the rope has not settled, so where the payload "
+            "is left is beyond the run, and that part of the claim is not judged reproduced."
+        )
     return Claim(
         "C5",
         "LQR barely positions under friction and leaves the payload at the wrong height",
@@ -183,6 +220,7 @@ def c5_lqr(rep: Reproduction, controller: str = "rasmc") -> Claim:
         f"{fmt_es(q, 'l', 'm')} "
         f"(alpha {fmt_es(q, 'alpha', 'deg')}, x {fmt_es(q, 'x', 'm')})",
         "reproduced" if slow and height else ("partly" if slow or height else "not reproduced"),
+        why,
     )
 
 
@@ -215,7 +253,12 @@ def c7_asrc(rep: Reproduction, controller: str = "rasmc") -> Claim:
     rows = _rows(rep, controller)
     r = rows["rasmc"]
     a = rows["asrc"]
-    l_err = a["e_s_l_m"] > max(0.01, 10 * r["e_s_l_m"])
+    # a steady-state error in l: ASRC's rope must have settled (a shrinking snapshot is none)
+    l_big = a["e_s_l_m"] > max(0.01, 10 * r["e_s_l_m"])
+    l_err = l_big and not unsettled(a, "l")
+    l_text = "yes" if l_err else "no"
+    if l_big and not l_err:
+        l_text = f"no: {_trend(rep.fig2['asrc'], 2)}"
     swing_a = _first_swing(rep.fig2["asrc"].result)
     swing_r = _first_swing(rep.fig2[controller].result)
     early = not math.isnan(swing_a) and (math.isnan(swing_r) or swing_a < swing_r)
@@ -230,7 +273,8 @@ def c7_asrc(rep: Reproduction, controller: str = "rasmc") -> Claim:
         "C7",
         "ASRC leaves an error in l, starts with a large force, swings early and underdamped",
         "steady-state error in l; large initial force; underdamped swing that starts early",
-        f"rope error {fmt_es(a, 'l', 'm')} ({'yes' if l_err else 'no'}); "
+        f"steady-state rope error: {fmt_es(a, 'l', 'm')} "
+        f"({l_text}); "
         "larger force in the "
         f"first 0.5 s: {'yes' if big else 'no'}; "
         f"swing > 0.1 deg earlier: {'yes' if early else 'no'}; "
@@ -322,6 +366,19 @@ def _c7_cause(rep: Reproduction, asrc: dict[str, float]) -> str:
     return text + "."
 
 
+def _trend(run: Run, axis: int) -> str:
+    """How the error of actuated ``axis`` (0 alpha, 1 x, 2 l) moves at the end of ``run``."""
+    r = run.result
+    e = r.x[-1, axis] - run.scenario.system.reference.targets()[axis]
+    v = r.x[-1, 5 + axis]
+    unit = "m/s"
+    speed = abs(v)
+    if axis == 0:
+        unit, speed = "deg/s", math.degrees(speed)
+    way = "moving away from its target" if e * v > 0 else "closing on its target"
+    return f"{way} at {fmt(speed, unit)}"
+
+
 def _first_swing(result: SimulationResult, threshold_deg: float = 0.1) -> float:
     sw = np.degrees(np.maximum(np.abs(result.x[:, 3]), np.abs(result.x[:, 4])))
     idx = np.flatnonzero(sw > threshold_deg)
@@ -345,10 +402,13 @@ def _estimates_claim(run: Run) -> Claim:
     m_true = run.scenario.system.plant.m
     m_ok = abs(m_hat[-1] - m_true) / m_true < 0.05
     drift = []
+    moved = []
     for name in ("f11_hat", "f21_hat", "f31_hat", "f12_hat", "f22_hat", "f32_hat"):
         f = _series(run, name)
         drift.append(float(np.ptp(f[last]) / max(np.ptp(f), 1e-12)))
-    f_ok = max(drift) < 0.05
+        # an estimate that never leaves its initial guess has not converged to anything
+        moved.append(bool(np.ptp(f) >= ADAPTED * max(abs(float(f[0])), 1e-12)))
+    f_ok = max(drift) < 0.05 and all(moved)
     corr = []
     for i in range(3):
         e = np.abs(run.result.x[:, i] - run.scenario.system.reference.evaluate(t)[:, i])
@@ -365,11 +425,18 @@ def _estimates_claim(run: Run) -> Claim:
         "friction (Fig. 3) and mass (Fig. 4) estimates converge; lambda_i as in Fig. 5",
         f"m_hat {fmt(float(m_hat[0]), 'kg')} -> {fmt(float(m_hat[-1]), 'kg')} "
         f"(true {m_true:g} kg); "
-        f"friction estimates' movement over the last 3 s, as a share of their whole range: "
-        f"up to {fmt(100 * max(drift), '%')}; correlation of |e_i| with lambda_i: "
-        f"{', '.join(fmt(c, '', 2) for c in corr)}",
+        f"friction estimates that move by at least {fmt(100 * ADAPTED, '%')} of their "
+        f"initial guess: {sum(moved)} of {len(moved)}; their movement over the last 3 s, as a "
+        f"share of their whole range: up to {fmt(100 * max(drift), '%')}; correlation of "
+        f"|e_i| with lambda_i: {', '.join(fmt(c, '', 2) for c in corr)}",
         "reproduced" if n == 3 else ("partly" if n >= 1 else "not reproduced"),
-        "The final friction estimates need not equal the plant's coefficients: only their "
+        (
+            "Friction estimates that stay at their initial guesses show no convergence, "
+            "whether or not they stop moving.  "
+            if not all(moved)
+            else ""
+        )
+        + "The final friction estimates need not equal the plant's coefficients: only their "
         "combination along the trajectory is identifiable."
         if not f_ok
         else "",

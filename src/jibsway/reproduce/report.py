@@ -8,12 +8,12 @@ import numpy as np
 
 from .. import __version__
 from ..analysis.derived import TIME_NAMES
-from ..analysis.metrics import HOLD, METRIC_NAMES, SETTLED_SPEED, SETTLING_BAND
+from ..analysis.metrics import HOLD, METRIC_NAMES, SETTLED_FLOOR, SETTLED_SPEED, SETTLING_BAND
 from ..controllers.rasmc import RASMC
 from ..identify.calibration import COMMAND
 from ..model.affine import affine_form
 from ..model.params import PlantParams
-from .claims import Claim, evaluate_claims
+from .claims import ADAPTED, Claim, evaluate_claims
 from .probes import at_time, closed_loop_poles, lyapunov, prefix_metrics, signal, slew_swing
 from .runs import ABLATIONS, CALIBRATION_PLANTS, VARIANTS, Reproduction, Run
 from .text import E_S_KEYS, fmt, fmt_es, fmt_time, max_tr, unsettled
@@ -22,7 +22,10 @@ NOT_SETTLED = " (not settled)"
 SETTLED_RULE = (
     f"an axis has settled when, over the last {HOLD:g} s of the run, it stays within its "
     f"{100 * SETTLING_BAND:g} % band (the band of t_r) of its final value and its speed stays "
-    f"below {SETTLED_SPEED:g} of that band per second; only then is its final error a "
+    f"below {SETTLED_SPEED:g} of that band per second and below {SETTLED_SPEED:g} of its final "
+    f"error per second (an error under {100 * SETTLED_FLOOR:g} % of the band counting as "
+    f"{100 * SETTLED_FLOOR:g} % of it), so that the error would take at least "
+    f"{1 / SETTLED_SPEED:g} s to change by its own size; only then is its final error a "
     "steady-state error, which may still lie outside the target's band (a stall)"
 )
 
@@ -456,7 +459,7 @@ def _consistent_text(rep: Reproduction) -> str:
     moved = max(abs(float(f[-1] - f[0])) / max(abs(float(f[0])), 1e-12) for f in f1)
     lines += [
         "",
-        f"Its friction estimates {'hardly move' if moved < 0.05 else 'move'} "
+        f"Its friction estimates {'hardly move' if moved < ADAPTED else 'move'} "
         f"(at most {fmt(100 * moved, '%')}): f_i1_hat go from "
         f"{_vec([float(f[0]) for f in f1])} to {_vec([float(f[-1]) for f in f1])} (the plant: "
         f"{_vec([fr.alpha.f1, fr.x.f1, fr.l.f1])}), because (C2) and (C3) are driven by sigma, "
@@ -464,9 +467,16 @@ def _consistent_text(rep: Reproduction) -> str:
         "sigma as a bounded disturbance, and (9) has no force at standstill.  The mass estimate "
         f"(C5) goes from {fmt(float(signal(run.result, 'm_hat')[0]), 'kg')} to "
         f"{fmt(float(signal(run.result, 'm_hat')[-1]), 'kg')} (the plant: "
-        f"{fmt(run.scenario.system.plant.m, 'kg')}).  C8's 'converge' holds for it in the "
-        "sense of its rule (the estimates stop moving), not in the sense of reaching the true "
-        "values, which V-dot <= 0 does not promise (docs/rasmc-consistent.md, section 4).",
+        f"{fmt(run.scenario.system.plant.m, 'kg')}).  "
+        + (
+            "Friction estimates that stay at their initial guesses have not converged to "
+            "anything, so C8's rule does not count them as converging; reaching the true values "
+            "is more than V-dot <= 0 promises anyway (docs/rasmc-consistent.md, section 4)."
+            if moved < ADAPTED
+            else "C8's 'converge' holds for them in the sense of its rule (they move, then "
+            "stop moving), not in the sense of reaching the true values, which V-dot <= 0 does "
+            "not promise (docs/rasmc-consistent.md, section 4)."
+        ),
         "",
         _zero_dynamics_text(rep),
     ]
@@ -757,7 +767,7 @@ def report_md(rep: Reproduction) -> str:
     for v, vclaims in variants.items():
         lines += [f"## Claim by claim ({v})", ""]
         for c in vclaims:
-            lines += [f"- {c.key} ({c.verdict}): {c.measured}"]
+            lines += [f"- {c.key} ({c.verdict}): {c.measured}" + (f".  {c.why}" if c.why else "")]
         lines.append("")
     lines += [
         _consistent_text(rep),
@@ -810,24 +820,32 @@ def report_md(rep: Reproduction) -> str:
         "numbers are close, 'partly' when only some of its parts hold, and 'not reproduced' "
         "when none do.  The rules, per claim:",
         "",
-        "- C1: RASMC's largest reaching time is below each other controller's, and within 20 % "
-        "of 5.07 s.  Savings are n/a where a controller never reaches.",
+        "- C1: RASMC's largest reaching time is below each other controller's, within 20 % "
+        "of 5.07 s, and each other controller's is within 20 % of the paper's (which checks "
+        "the savings).  Savings are n/a where a controller never reaches; a rival that never "
+        "reaches within the run leaves its time and saving unchecked, so the verdict is then "
+        "at most 'partly' (the claim's note says which parts were checkable).",
         "- C2: RASMC's largest input settling time is below each other controller's.  The "
         "verdict is at best 'partly', because t_c is undefined in the paper.",
         "- C3: RASMC's errors are at most 0.006 deg, 0.002 m and 0.002 m on axes that have "
         "settled, and each other controller's is at least 10x larger.",
+        "- No verdict takes a final error for a steady-state error unless its axis has "
+        f"settled: {SETTLED_RULE}.  C9 and C10 compare two runs at the same time, snapshots "
+        "with snapshots, which needs no steady state.",
         "- C4: all six reductions are positive, and each is within 20 points of the paper's.",
         "- C5: LQR's jib or trolley takes more than twice t_d to reach (or never does), and "
-        "its rope error exceeds 0.1 m.",
+        "its rope error exceeds 0.1 m on a rope that has settled ('leaves': a lasting error).",
         "- C6: SMC overshoots by more than 2 % of a move, and its inputs settle no earlier "
         "than 10 s (or not within the run).",
-        "- C7: ASRC's rope error exceeds 0.01 m and 10x RASMC's; its slew torque and trolley "
+        "- C7: ASRC's rope has settled, with an error above 0.01 m and 10x RASMC's (a "
+        "steady-state error: an error still shrinking is not one); its slew torque and trolley "
         "force in the first 0.5 s are both larger; its swing passes 0.1 deg earlier; and it "
         "has more residual swing after t_d.  All four give 'reproduced', two or three give "
         "'partly'.",
-        "- C8: m_hat ends within 5 % of m; the friction estimates move less than 5 % of their "
-        "range over the last 3 s; and |e_i| and lambda_i are negatively correlated on all "
-        "three axes.",
+        "- C8: m_hat ends within 5 % of m; every friction estimate moves by at least 5 % of "
+        "its initial guess (one that never leaves its guess has not converged to anything), "
+        "and less than 5 % of its range over the last 3 s; and |e_i| and lambda_i are "
+        "negatively correlated on all three axes.",
         "- C9, C10: the final errors stay within 2x (plus 0.01 deg or 0.002 m); the largest "
         "swing stays within 1.5x + 0.1 deg; and the reaching time stays finite and within "
         "1.2x + 0.2 s.  Positioning can only be 'unaffected' if it happens at all.",
