@@ -13,6 +13,7 @@ import re
 import shutil
 import subprocess
 import sys
+import time
 import tomllib
 from pathlib import Path
 
@@ -132,13 +133,17 @@ def _times(line: str) -> dict[str, float]:
 
 def test_simulate_reports_load_kernels_run_and_write_apart(tmp_path):
     out = tmp_path / "run"
+    started = time.monotonic()
     proc = run_cli("simulate", str(QUICK), "--out", str(out), "--no-view", "--set", "duration=1.0")
+    whole = time.monotonic() - started
     assert proc.returncode == 0, proc.stderr
     line = proc.stdout.strip().splitlines()[-1]
     times = _times(line)
     assert set(times) == {"load", "kernels", "run", "write"}, line
-    # a fresh process spends its time loading the compiled kernels, not running 1 s of crane
-    assert times["run"] < times["kernels"], line
+    # four disjoint parts of one process: none negative, together no longer than the process
+    # (which also starts the interpreter).  How the parts compare with each other depends on
+    # the machine's load and on whether the kernels are cached, so that is not asserted.
+    assert min(times.values()) >= 0 and sum(times.values()) <= whole, (line, whole)
     metrics = json.loads((out / "metrics.json").read_text())
     assert metrics["wall_time_s"] == pytest.approx(times["run"], abs=0.0015)
 

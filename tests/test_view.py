@@ -334,7 +334,8 @@ def test_view_in_chromium(browser, runs_dir, tmp_path):
     # force: a real click, without waiting for the animating page to look "stable"
     page.click("#play", force=True)
     assert page.evaluate(f"{view}.playing()") and page.inner_text("#play") == "Pause"
-    page.wait_for_timeout(300)
+    # until the clock has moved, however slowly this machine draws frames (a hang bound)
+    page.wait_for_function(f"{view}.time() > 0.05", timeout=60_000)
     page.click("#play", force=True)
     assert not page.evaluate(f"{view}.playing()") and page.inner_text("#play") == "Play"
     paused_at = page.evaluate(f"{view}.time()")
@@ -342,21 +343,34 @@ def test_view_in_chromium(browser, runs_dir, tmp_path):
     page.wait_for_timeout(300)
     assert page.evaluate(f"{view}.time()") == paused_at  # pause stops the clock
 
-    def rate(speed: str) -> float:
-        """Simulated seconds per wall second while playing at ``speed`` (set by its menu)."""
+    def frames(speed: str) -> np.ndarray:
+        """(frame time [ms], view time [s]) over six animation frames while playing at
+        ``speed`` (set by its menu).  The probe runs in each frame after the view's own
+        tick, with the same frame time, so it sees the clock as that frame left it: a check
+        of how the clock advances, not of how fast this machine draws frames."""
         page.select_option("#speed", speed)
         assert page.evaluate(f"{view}.speed()") == float(speed)
         page.evaluate(f"{view}.setTime(0); {view}.play()")
-        t_a, w_a = page.evaluate(f"[{view}.time(), performance.now()]")
-        page.wait_for_timeout(400)
-        t_b, w_b = page.evaluate(f"[{view}.time(), performance.now()]")
+        pairs = page.evaluate(
+            """() => new Promise(done => {
+                 const out = [];
+                 function probe(now) {
+                   out.push([now, window.jibswayView.time()]);
+                   if (out.length < 6) window.requestAnimationFrame(probe); else done(out);
+                 }
+                 window.requestAnimationFrame(probe);
+               })"""
+        )
         page.evaluate(f"{view}.pause()")
-        return (t_b - t_a) / ((w_b - w_a) / 1000.0)
+        return np.array(pairs)
 
-    slow = rate("1")
-    assert 0.5 < slow < 1.5
-    fast = rate("4")
-    assert fast > 2.5 * slow
+    for speed in ("1", "4"):
+        f = frames(speed)
+        wall, sim = np.diff(f[:, 0]) / 1000.0, np.diff(f[:, 1])
+        running = f[1:, 1] < 3.0  # not yet stopped at the end of the 3 s run
+        assert running.any() and np.all(wall > 0), f
+        # each frame advances the view by the speed times the wall time since the last one
+        np.testing.assert_allclose(sim[running], float(speed) * wall[running], rtol=1e-9)
     played = np.array(page.evaluate(f"{view}.payload(0)"))
     t_now = page.evaluate(f"{view}.time()")
     cols = read_csv(runs_dir / "pd" / "trajectory.csv")
