@@ -345,17 +345,20 @@ def test_view_in_chromium(browser, runs_dir, tmp_path):
 
     def frames(speed: str) -> np.ndarray:
         """(frame time [ms], view time [s]) over six animation frames while playing at
-        ``speed`` (set by its menu).  The probe runs in each frame after the view's own
-        tick, with the same frame time, so it sees the clock as that frame left it: a check
-        of how the clock advances, not of how fast this machine draws frames."""
+        ``speed`` (set by its menu), the view set back to 0 s after each record.  The probe
+        runs in each frame after the view's own tick, with the same frame time, so each
+        record is what that tick added since the last frame: a check of how the clock
+        advances, not of how fast this machine draws frames (on a loaded one a frame can
+        take half a second; the 3 s run would end within a few at a high speed)."""
         page.select_option("#speed", speed)
         assert page.evaluate(f"{view}.speed()") == float(speed)
         page.evaluate(f"{view}.setTime(0); {view}.play()")
         pairs = page.evaluate(
             """() => new Promise(done => {
-                 const out = [];
+                 const view = window.jibswayView, out = [];
                  function probe(now) {
-                   out.push([now, window.jibswayView.time()]);
+                   out.push([now, view.time()]);
+                   view.setTime(0);
                    if (out.length < 6) window.requestAnimationFrame(probe); else done(out);
                  }
                  window.requestAnimationFrame(probe);
@@ -364,13 +367,15 @@ def test_view_in_chromium(browser, runs_dir, tmp_path):
         page.evaluate(f"{view}.pause()")
         return np.array(pairs)
 
-    for speed in ("1", "4"):
+    for speed in ("0.25", "1"):
         f = frames(speed)
-        wall, sim = np.diff(f[:, 0]) / 1000.0, np.diff(f[:, 1])
-        running = f[1:, 1] < 3.0  # not yet stopped at the end of the 3 s run
-        assert running.any() and np.all(wall > 0), f
+        wall, sim = np.diff(f[:, 0]) / 1000.0, f[1:, 1]
+        assert np.all(wall > 0) and np.all(sim < 3.0), f  # a frame under 3 s / speed apart
         # each frame advances the view by the speed times the wall time since the last one
-        np.testing.assert_allclose(sim[running], float(speed) * wall[running], rtol=1e-9)
+        np.testing.assert_allclose(sim, float(speed) * wall, rtol=1e-9)
+    page.evaluate(f"{view}.setTime(0); {view}.play()")
+    page.wait_for_function(f"{view}.time() > 0.5", timeout=60_000)
+    page.evaluate(f"{view}.pause()")
     played = np.array(page.evaluate(f"{view}.payload(0)"))
     t_now = page.evaluate(f"{view}.time()")
     cols = read_csv(runs_dir / "pd" / "trajectory.csv")
