@@ -607,6 +607,81 @@ def test_a_failing_cache_write_or_read_is_a_warning(monkeypatch):
     assert not safe._writable
 
 
+def _run_tiny_env(tmp: Path, env: dict[str, str]) -> subprocess.CompletedProcess[str]:
+    write(tmp / "mod" / "tiny.py", TINY)
+    base = {k: v for k, v in os.environ.items() if k not in ("NUMBA_CACHE_DIR", "XDG_CACHE_HOME")}
+    return subprocess.run(
+        [sys.executable, "-c", CACHE_SCRIPT, str(tmp / "mod")],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        env={**base, **env},
+    )
+
+
+def _planted(where: Path, how: str) -> Path:
+    """A cache folder another user could have put files in: world-writable, or theirs."""
+    where.mkdir(parents=True)
+    if how == "world-writable":
+        os.chmod(where, 0o777)
+    else:
+        os.chown(where, 65534, 65534)
+    (where / "planted.nbi").write_bytes(b"not numba's")
+    return where
+
+
+@pytest.mark.parametrize("how", ["world-writable", "another owner"])
+def test_a_cache_folder_others_can_write_is_not_used(tmp_path, how):
+    if how == "another owner" and os.geteuid() != 0:
+        pytest.skip("giving a folder to another user needs root")
+    top = _planted(tmp_path / "base" / "jibsway", how)
+    proc = _run_tiny(tmp_path, tmp_path / "base")
+    _one_cache_warning(proc, tmp_path / "base")
+    assert "compiling in memory" in proc.stderr
+    assert sorted(p.name for p in top.iterdir()) == ["planted.nbi"]  # nothing written there
+    # the same for a folder above the cache that jibsway would otherwise use
+    tmp2 = tmp_path / "second"
+    top2 = _planted(tmp2 / "xdg" / "jibsway", how)
+    proc = _run_tiny_env(tmp2, {"XDG_CACHE_HOME": str(tmp2 / "xdg")})
+    assert proc.returncode == 0 and proc.stdout.split()[0] == "42.0", proc.stderr
+    warned = [ln for ln in proc.stderr.splitlines() if "JibswayWarning" in ln]
+    assert len(warned) == 1 and f"is inside {top2}" in warned[0], proc.stderr
+    assert sorted(p.name for p in top2.iterdir()) == ["planted.nbi"]
+
+
+def test_a_fresh_cache_folder_is_created_private(tmp_path):
+    proc = _run_tiny_env(tmp_path, {"XDG_CACHE_HOME": str(tmp_path / "xdg" / "new")})
+    assert proc.returncode == 0 and "Warning" not in proc.stderr, proc.stderr
+    leaf = Path(proc.stdout.split()[1])
+    made = [leaf, *(p for p in leaf.parents if tmp_path / "xdg" in p.parents)]
+    assert tmp_path / "xdg" / "new" in made and len(made) == 4  # new/jibsway/numba/<hash>
+    for folder in made:
+        st = os.stat(folder)
+        assert (st.st_mode & 0o777, st.st_uid) == (0o700, os.getuid()), folder
+    assert _entries(leaf, ".nbi")  # and it was used
+
+
+def test_without_a_home_the_cache_is_the_users_own_temporary_folder(tmp_path, monkeypatch):
+    from jibsway import _jit
+
+    monkeypatch.setenv("TMPDIR", str(tmp_path))
+    import tempfile
+
+    monkeypatch.setattr(tempfile, "tempdir", None)
+    monkeypatch.delenv("HOME", raising=False)
+    monkeypatch.delenv("XDG_CACHE_HOME", raising=False)
+    import platformdirs
+
+    monkeypatch.setattr(platformdirs, "user_cache_dir", lambda *a, **k: "~/.cache/jibsway")
+    folder = _jit._user_cache()
+    assert folder == tmp_path / f"jibsway-{os.getuid()}"
+    # a folder of that name planted by another user is refused, not used
+    _planted(folder, "world-writable")
+    why = _jit.cache_problem(folder / "numba" / "x", folder)
+    assert "is inside" in why and "writable by group or others" in why
+    assert sorted(p.name for p in folder.iterdir()) == ["planted.nbi"]
+
+
 @pytest.mark.slow
 def test_the_command_line_says_a_broken_cache_in_one_line(tmp_path):
     blocker = tmp_path / "blocker"

@@ -11,6 +11,7 @@ from __future__ import annotations
 import contextlib
 import hashlib
 import os
+import stat
 import tempfile
 import warnings
 from collections.abc import Callable
@@ -46,15 +47,29 @@ def cache_dir() -> str:
     ``$NUMBA_CACHE_DIR/jibsway`` when that is set; else ``numba`` in the user cache
     folder of the platform (platformdirs: ``$XDG_CACHE_HOME/jibsway`` or
     ``~/.cache/jibsway`` on Linux, ``~/Library/Caches/jibsway`` on macOS,
-    ``%LOCALAPPDATA%/jibsway/Cache`` on Windows); the system's temporary folder
-    when no home folder is known.  Always a subfolder named by numba's version and the
-    package's source hash.
+    ``%LOCALAPPDATA%/jibsway/Cache`` on Windows); ``jibsway-<uid>`` in the system's
+    temporary folder when no home folder is known.  Always a subfolder named by numba's
+    version and the package's source hash.  :func:`cache_problem` says whether it may be
+    used.
     """
+    return str(_cache_location()[0])
+
+
+@lru_cache(maxsize=1)
+def _cache_location() -> tuple[Path, Path]:
+    """The cache folder and its top: the first folder of the path that is jibsway's own
+    (``$NUMBA_CACHE_DIR/jibsway``, the user cache folder ``.../jibsway``, or
+    ``$TMPDIR/jibsway-<uid>``), from which down every folder must be the user's."""
     base = os.environ.get("NUMBA_CACHE_DIR")
-    root = Path(base) / "jibsway" if base else _user_cache() / "numba"
+    if base:
+        top = Path(base) / "jibsway"
+        root = top
+    else:
+        top = _user_cache()
+        root = top / "numba"
     # the lanes built with the C library (engine/lanes.py EXACT) are other kernels
     exact = "-exact" if lanes_exact() else ""
-    return str(root / f"{numba.__version__}-{source_hash()}{exact}")
+    return root / f"{numba.__version__}-{source_hash()}{exact}", top
 
 
 def lanes_exact() -> bool:
@@ -65,7 +80,7 @@ def lanes_exact() -> bool:
 
 
 def _user_cache() -> Path:
-    """platformdirs' user cache folder of jibsway, or one in the temporary folder."""
+    """platformdirs' user cache folder of jibsway, or one of this user in the temporary folder."""
     from platformdirs import user_cache_dir
 
     try:
@@ -75,8 +90,75 @@ def _user_cache() -> Path:
     # without HOME and a passwd entry, "~" stays unexpanded: a relative path, which would
     # put the cache wherever the command runs
     if not folder.is_absolute() or "~" in folder.parts:
-        folder = Path(tempfile.gettempdir()) / "jibsway"
+        uid = _uid()
+        folder = Path(tempfile.gettempdir()) / f"jibsway-{uid if uid is not None else 'user'}"
     return folder
+
+
+def _uid() -> int | None:
+    """The user's id; None where the OS has none (Windows: no ownership check there)."""
+    getuid = getattr(os, "getuid", None)
+    return int(getuid()) if getuid is not None else None
+
+
+def _unsafe(folder: Path, uid: int | None) -> str:
+    """Why another user could put files into ``folder`` ("" when no one else can).
+
+    numba unpickles its index files, so a cache another user can write runs their code.
+    A link is followed only if this user made it (a link planted in a shared folder is
+    someone else's); the folder itself must be this user's and not writable by group or
+    others.
+    """
+    if uid is None:
+        return ""
+    link = os.lstat(folder)
+    if stat.S_ISLNK(link.st_mode) and link.st_uid != uid:
+        return f"is a symbolic link of another user (uid {link.st_uid})"
+    st = os.stat(folder)
+    if not stat.S_ISDIR(st.st_mode):
+        return "is not a folder"
+    if st.st_uid != uid:
+        return f"is owned by another user (uid {st.st_uid}, not {uid})"
+    if st.st_mode & 0o022:
+        return f"is writable by group or others (mode {stat.S_IMODE(st.st_mode):04o})"
+    return ""
+
+
+def cache_problem(path: Path, top: Path) -> str:
+    """Why ``path`` cannot hold the cache ("" when it can); creates what is missing.
+
+    Every folder from ``top`` down that is missing is created with mode 0700; every one
+    from ``top`` down must be owned by the user and not writable by group or others
+    (:func:`_unsafe`), and the folder that holds ``top`` must not let others replace it
+    (writable by group or others only with the sticky bit, as ``/tmp`` is).
+    """
+    uid = _uid()
+    chain = [path, *path.parents][::-1]  # "/" first
+    try:
+        holder = top.parent
+        if uid is not None and holder.is_dir():
+            st = os.stat(holder)
+            if st.st_mode & 0o022 and not st.st_mode & stat.S_ISVTX:
+                return f"is in {holder}, which others may write without the sticky bit"
+        for folder in chain:
+            if not os.path.lexists(folder):  # one level at a time, each one 0700
+                try:
+                    os.mkdir(folder, 0o700)
+                except FileExistsError:  # made by another process meanwhile: checked below
+                    pass
+                except OSError as exc:
+                    return f"cannot be created ({exc.strerror or exc})"
+            if folder == top or top in folder.parents:  # checked before anything goes in
+                why = _unsafe(folder, uid)
+                if why:
+                    return why if folder == path else f"is inside {folder}, which {why}"
+    except OSError as exc:
+        return f"cannot be checked ({exc.strerror or exc})"
+    try:
+        tempfile.TemporaryFile(dir=path).close()
+    except OSError as exc:
+        return f"cannot be written ({exc.strerror or exc})"
+    return ""
 
 
 def kernel(fn: F | None = None, *, inline: bool = False, force_inline: bool = False) -> Any:
@@ -146,19 +228,11 @@ def _njit(fn: Callable[..., Any], options: dict[str, Any]) -> Any:
 
 @lru_cache(maxsize=8)
 def _folder_problem(path: str) -> str:
-    """Why ``path`` cannot hold the cache ("" when it can), checked once per process."""
-    folder = Path(path)
-    try:
-        folder.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        return f"cannot be created ({exc.strerror or exc})"
-    if not folder.is_dir():
-        return "is not a folder"
-    try:
-        tempfile.TemporaryFile(dir=folder).close()
-    except OSError as exc:
-        return f"cannot be written ({exc.strerror or exc})"
-    return ""
+    """:func:`cache_problem` of the cache folder, checked once per process."""
+    leaf, top = _cache_location()
+    if Path(path) != leaf:
+        top = Path(path)
+    return cache_problem(Path(path), top)
 
 
 _WARNED: set[str] = set()
@@ -176,7 +250,7 @@ def cache_trouble(path: str, what: str, exc: BaseException | None = None) -> Non
     warnings.warn(
         JibswayWarning(
             f"compile cache {path} {what}{reason}; compiling in memory instead (slower start; "
-            "set NUMBA_CACHE_DIR to a writable folder, or delete this one)"
+            "set NUMBA_CACHE_DIR to a writable folder of your own)"
         ),
         stacklevel=3,
     )
