@@ -34,6 +34,8 @@ EXIT_OK = 0
 EXIT_BAD_INPUT = 2
 EXIT_BROKEN_PIPE = 141  # 128 + SIGPIPE, what a shell reports for a tool the pipe ended
 VIEW_FILE = "view.html"
+FILE_OUT_COMMANDS = ("view", "animate", "record", "export-fmu")
+"""Subcommands whose ``--out`` is a file, not a folder: it must not be another's output."""
 MAX_SHORT_DURATION = 60.0  # [s] --duration of reproduce/robustness only shortens runs
 
 # Modules that add subcommands: each has ``register(subparsers)``, which adds its parsers
@@ -620,9 +622,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         parser = make_parser()  # the subcommands' modules may import kernels
         args = parser.parse_args(argv)
-        from .output import set_command
+        from .output import check_file_out, check_out_value, set_command
 
         set_command(args.command)
+        out = getattr(args, "out", None)
+        check_out_value(out)  # "" is the current folder to Path: never what was meant
+        if args.command in FILE_OUT_COMMANDS and out:
+            check_file_out(Path(out), args.command)
         return int(args.func(args))
     except InputError as err:
         sys.stderr.write(f"jibsway: error: {err.line()}\n")

@@ -30,6 +30,7 @@ import json
 import os
 import shutil
 import signal
+import stat
 import sys
 import tempfile
 import time
@@ -123,6 +124,76 @@ def inside(out: Path, relative: str, key: str = "(output file)", source: str | N
     return path
 
 
+_NOFOLLOW = getattr(os, "O_NOFOLLOW", 0)
+
+
+def open_inside(folder: Path, name: str, *, exclusive: bool = False, mode: int = 0o666) -> int:
+    """A descriptor (read and write) of the file ``name`` in ``folder``, created if missing,
+    never through a symbolic link.
+
+    Every file a command creates inside ``--out`` (lock files, temporary files) is opened
+    so: a link planted in the file's place would make the command write to the link's
+    target wherever it is (or create it, if it dangles).  With ``exclusive`` a file that
+    is there already is refused too (``O_EXCL``: the file is new, for temporary names).
+
+    Usage, e.g. for a lock::
+
+        fd = open_inside(out, ".tune.lock")
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            ...
+        finally:
+            os.close(fd)
+
+    Raises
+    ------
+    InputError
+        (key ``--out``) ``name`` is a symbolic link or not a regular file, or is not one
+        path component; or the file cannot be opened.
+    FileExistsError
+        With ``exclusive``, a regular file of that name is there already.
+    """
+    if not name or name in (".", "..") or "/" in name or os.sep in name or "\x00" in name:
+        raise InputError("--out", f"{name!r} is not one file name", "command line")
+    path = Path(folder) / name
+    if not _NOFOLLOW and os.path.islink(path):  # an OS without O_NOFOLLOW: check first
+        raise InputError("--out", f"{path} is a symbolic link; {_LINKS}", "command line")
+    flags = os.O_RDWR | os.O_CREAT | _NOFOLLOW | getattr(os, "O_CLOEXEC", 0)
+    flags |= getattr(os, "O_NONBLOCK", 0)  # a FIFO in the file's place must not block
+    if exclusive:
+        flags |= os.O_EXCL
+    try:
+        fd = os.open(path, flags, mode)
+    except FileExistsError:
+        if os.path.islink(path):
+            raise InputError(
+                "--out", f"{path} is a symbolic link; {_LINKS}", "command line"
+            ) from None
+        raise
+    except OSError as exc:
+        if exc.errno == errno.ELOOP or os.path.islink(path):
+            raise InputError(
+                "--out", f"{path} is a symbolic link; {_LINKS}", "command line"
+            ) from None
+        raise InputError(
+            "--out", f"cannot open {path}: {exc.strerror or exc}", "command line"
+        ) from None
+    try:
+        st = os.fstat(fd)
+        if not stat.S_ISREG(st.st_mode):
+            raise InputError("--out", f"{path} is not a regular file; {_LINKS}", "command line")
+        if hasattr(os, "set_blocking"):
+            os.set_blocking(fd, True)
+    except BaseException:
+        os.close(fd)
+        raise
+    return fd
+
+
+_CLI = "command line"
+_LINKS = "jibsway writes only real files and folders inside --out (move it away)"
+
+
 # ------------------------------------------------------------------ text formats
 
 
@@ -165,14 +236,20 @@ def json_text(data: Any) -> str:
 # ------------------------------------------------------------------ checks before a run
 
 
-def check_out_dir(out: Path, names: Iterable[str] = (), folders: Iterable[str] = ()) -> None:
+def check_out_dir(
+    out: Path, names: Iterable[str] = (), folders: Iterable[str] = (), whole: bool = True
+) -> None:
     """Refuse, before anything runs, an output folder that could not receive the output.
 
     ``names`` are files the command writes (a folder in their place is refused), ``folders``
-    the folders it writes into (a file in their place is refused).
+    the folders it writes into (a file in their place is refused).  ``whole``: the output is
+    the folder, which :meth:`OutputFolder.write` replaces whole, so it must not be the
+    current folder or hold it (a shell standing there would be left in a removed folder).
     """
     if not str(out).strip():
         raise InputError("--out", "must name a folder", "command line")
+    if whole:
+        check_not_current(out)
     if out.is_symlink() and not out.exists():
         raise InputError("--out", f"{out} is a broken symbolic link or a link loop", "command line")
     if out.exists() and not out.is_dir():
@@ -201,15 +278,68 @@ def check_out_dir(out: Path, names: Iterable[str] = (), folders: Iterable[str] =
             )
 
 
+def check_not_current(out: Path) -> None:
+    """Refuse an output folder that is the current folder or one of the folders above it."""
+    try:
+        here = Path.cwd().resolve()
+    except OSError:  # the current folder is gone already: nothing to protect
+        return
+    real = _real_path(Path(out))
+    if real == here or real in here.parents:
+        which = "the current folder" if real == here else f"above the current folder {here}"
+        raise InputError(
+            "--out",
+            f"{out} is {which}; an output folder is replaced whole when the command writes "
+            "it, which would leave this shell in a removed folder: give a folder of its own "
+            f"(e.g. {Path(out) / 'out'})",
+            "command line",
+        )
+
+
+def check_out_value(value: object) -> None:
+    """Refuse an empty ``--out`` (a path from an unset shell variable): ``Path("")`` is
+    the current folder, which no one means by it."""
+    if isinstance(value, str) and not value.strip():
+        raise InputError(
+            "--out",
+            "is empty (an unset shell variable?); give a folder or file name",
+            "command line",
+        )
+
+
+def check_file_out(out: Path, command: str) -> None:
+    """Refuse a file ``--out`` that is part of the completed output of another command."""
+    found = _enclosing_output(_real_path(Path(out)), exact=True)
+    if found is not None and found[1] != command:
+        raise InputError(
+            "--out",
+            f"{out} is part of the output of `jibsway {found[1]}` in {found[0]}; give another name",
+            "command line",
+        )
+
+
 # ------------------------------------------------------------------ the folder lock
 
 
+_MAX_RECORD_BYTES = 2**26  # a marker lists file names: 64 MiB is millions of them
+
+
 def _read_json(path: Path) -> dict[str, Any]:
+    """A record of jibsway's (a marker, a lock); {} for anything else, links included."""
     try:
+        st = os.lstat(path)
+        if not stat.S_ISREG(st.st_mode) or st.st_size > _MAX_RECORD_BYTES:
+            return {}
         data = json.loads(path.read_text(encoding="utf-8"))
     except (OSError, ValueError):
         return {}
     return data if isinstance(data, dict) else {}
+
+
+def listed_files(folder: Path) -> list[str]:
+    """The files that the marker of ``folder`` lists (relative names; [] without one)."""
+    files = _read_json(Path(folder) / COMPLETE_MARKER).get("files")
+    return [f for f in files if isinstance(f, str)] if isinstance(files, list) else []
 
 
 def owner_of(folder: Path) -> str | None:
@@ -305,11 +435,17 @@ class OutputFolder:
         self._new_lock = False
         self._created: Path | None = None
         self._real = self.out
+        # what the folder held when the command took it (see _claim): what it may replace
+        self._prior: str | None = None
+        self._listed: set[str] = set()
+        self._marked = False
+        self._fresh = True
+        self._wrote: set[str] = set()
 
     # -- entering and leaving
 
     def __enter__(self) -> OutputFolder:
-        check_out_dir(self.out, self.files, self.folders)
+        check_out_dir(self.out, self.files, self.folders, whole=self.owner)
         real = _real_path(self.out)
         if real in _HELD:  # this process holds it already (a command calling another)
             raise InputError("--out", f"{self.out} is already being written", "command line")
@@ -357,12 +493,7 @@ class OutputFolder:
 
         path = self._real / LOCK_FILE
         self._new_lock = not os.path.lexists(path)
-        try:
-            fd = os.open(path, os.O_RDWR | os.O_CREAT | getattr(os, "O_CLOEXEC", 0), 0o666)
-        except OSError as exc:
-            raise InputError(
-                "--out", f"cannot lock {path}: {exc.strerror or exc}", "command line"
-            ) from None
+        fd = open_inside(self._real, LOCK_FILE)
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except OSError as exc:
@@ -383,7 +514,8 @@ class OutputFolder:
         self._fd = fd
 
     def _claim(self) -> None:
-        """Refuse a folder that holds another command's output; record ours."""
+        """Refuse a folder that holds another command's output, or files of this command's
+        names that no jibsway command wrote; record ours."""
         assert self._fd is not None
         found = owner_of(self._real)
         if found is not None and found != self.command:
@@ -393,11 +525,47 @@ class OutputFolder:
                 f"for `jibsway {self.command}`",
                 "command line",
             )
+        self._prior = found
+        files = _read_json(self._real / COMPLETE_MARKER).get("files")
+        self._marked = isinstance(files, list)
+        self._listed = (
+            {f for f in files if isinstance(f, str)} if isinstance(files, list) else set()
+        )
+        entries = {p.name for p in self._real.iterdir()} - {LOCK_FILE}
+        self._fresh = not {e for e in entries if not e.startswith(_INNER_TMP)}
+        if found is None and not self._fresh:  # someone's own folder: never replace its files
+            for name in self.files:
+                if os.path.lexists(self._real / name):
+                    raise InputError(
+                        "--out", _not_ours(self.out / name, self.command), "command line"
+                    )
+            for name in self.folders:
+                path = self._real / name
+                if path.is_dir() and any(path.iterdir()):
+                    raise InputError(
+                        "--out",
+                        f"{self.out / name} holds files that no jibsway command wrote; "
+                        f"`jibsway {self.command}` writes there: move them away, or give "
+                        "another folder",
+                        "command line",
+                    )
         record = json_text(
             {"command": self.command, "pid": os.getpid(), "jibsway_version": __version__}
         ).encode()
         os.ftruncate(self._fd, 0)
         os.pwrite(self._fd, record, 0)
+
+    def wrote(self, names: Iterable[str]) -> None:
+        """Note files this command wrote into the folder itself (a sweep's table as its
+        chunks arrive): :meth:`write` may replace them."""
+        self._wrote.update(names)
+
+    def _may_replace(self, name: str) -> bool:
+        """Whether the file ``name`` that is in the folder is this command's to replace."""
+        if self._fresh or name in self._listed or name in self._wrote:
+            return True
+        # this command's own folder whose last write was interrupted (no marker)
+        return self._prior == self.command and not self._marked
 
     def _remove_stale(self) -> None:
         """Temporary folders of commands that were killed while writing here."""
@@ -446,20 +614,36 @@ class OutputFolder:
         the swap, so the folder never shows them beside the new files).
         """
         targets = {name: inside(self._real, name) for name in files}
+        _check_distinct(self.out, files)
         drop = tuple(n for n in drop if n not in files)
         for name in drop:
             inside(self._real, name)
+        # only what this command wrote goes: another file of such a name stays
+        drop = tuple(n for n in drop if self._may_replace(n))
+        owners: dict[Path, str | None] = {}
         for name, target in targets.items():  # never replace or hide what is not a file
             if target.is_dir():
                 raise InputError(
                     "--out", f"{target} is a folder; cannot write {name}", "command line"
                 )
+            if os.path.lexists(target) and not self._may_replace(name):
+                raise InputError("--out", _not_ours(self.out / name, self.command), "command line")
             for parent in target.parents:
                 if parent == self._real:
                     break
                 if parent.exists() and not parent.is_dir():
                     raise InputError(
                         "--out", f"{parent} is not a folder; cannot write {name}", "command line"
+                    )
+                if parent not in owners:
+                    owners[parent] = owner_of(parent) if parent.is_dir() else None
+                if owners[parent] is not None:
+                    raise InputError(
+                        "--out",
+                        f"{parent} holds the output of `jibsway {owners[parent]}`; "
+                        f"`jibsway {self.command}` would write {name} into it: move it away, "
+                        "or give another folder",
+                        "command line",
                     )
         self._created = None  # from now on the folder is the command's output
         marker = json_text(
@@ -479,7 +663,7 @@ class OutputFolder:
                     raise
                 shutil.rmtree(stage, ignore_errors=True)
             else:
-                _adopt_late_entries(stage, self._real, known)
+                _adopt_late_entries(stage, self._real, known, {*files, *drop})
                 shutil.rmtree(stage, ignore_errors=True)
                 return
             finally:
@@ -552,6 +736,39 @@ class OutputFolder:
                 os.replace(tmp / COMPLETE_MARKER, self._real / COMPLETE_MARKER)
         finally:
             shutil.rmtree(tmp, ignore_errors=True)
+
+
+def _not_ours(path: Path, command: str) -> str:
+    return (
+        f"{path} is there already and no earlier `jibsway {command}` wrote it (it is not in "
+        f"the folder's {COMPLETE_MARKER}); move it away, or give another folder"
+    )
+
+
+def _check_distinct(out: Path, files: Iterable[str]) -> None:
+    """Refuse two output names that a case-insensitive or normalizing file system (macOS,
+    Windows) takes for one file: the second would replace the first."""
+    import unicodedata
+
+    seen: dict[str, str] = {}
+    for name in files:
+        key = unicodedata.normalize("NFC", name).casefold()
+        if key in seen and seen[key] != name:
+            raise InputError(
+                "--out",
+                f"{out / seen[key]} and {out / name} would be one file on macOS or Windows; "
+                "give the inputs names that differ by more than case",
+                "command line",
+            )
+        seen[key] = name
+
+
+def mark_written(out: Path, names: Iterable[str]) -> None:
+    """Note, for the command holding ``out``, files it wrote there itself
+    (:meth:`OutputFolder.wrote`); nothing when no command of this process holds it."""
+    held = _HELD.get(_real_path(Path(out)))
+    if held is not None:
+        held.wrote(names)
 
 
 _COMMAND = ["jibsway"]
@@ -642,7 +859,9 @@ def _write_content(fh: Any, content: str | bytes) -> None:
 
 
 def _put(path: Path, content: str | bytes) -> None:
-    with open(path, "wb") as fh:
+    """Write a new file of a temporary folder (never through a link, never over a file)."""
+    flags = os.O_WRONLY | os.O_CREAT | os.O_EXCL | _NOFOLLOW | getattr(os, "O_CLOEXEC", 0)
+    with os.fdopen(os.open(path, flags, 0o666), "wb") as fh:
         _write_content(fh, content)
 
 
@@ -681,14 +900,19 @@ def _link_others(
         target = dst / entry.name
         if entry.is_dir(follow_symlinks=False):
             target.mkdir(exist_ok=True)
-            os.chmod(target, entry.stat(follow_symlinks=False).st_mode & 0o7777)
             _link_others(Path(entry.path), target, produced, known, rel + "/")
+            # after its entries: a read-only folder of the user's could not take them
+            os.chmod(target, entry.stat(follow_symlinks=False).st_mode & 0o7777)
         elif not os.path.lexists(target):
             os.link(entry.path, target, follow_symlinks=False)
 
 
-def _adopt_late_entries(old: Path, new: Path, known: set[str], prefix: str = "") -> None:
-    """Move into ``new`` what another program put into ``old`` while ``new`` was assembled."""
+def _adopt_late_entries(
+    old: Path, new: Path, known: set[str], produced: set[str], prefix: str = ""
+) -> None:
+    """Move into ``new`` what another program put into ``old`` while ``new`` was assembled:
+    new entries, and files it replaced by another (an editor saving a file renames a new
+    copy over it, so the hard link taken before holds the old text)."""
     for entry in os.scandir(old):
         rel = prefix + entry.name
         target = new / entry.name
@@ -696,7 +920,11 @@ def _adopt_late_entries(old: Path, new: Path, known: set[str], prefix: str = "")
             with contextlib.suppress(OSError):
                 os.rename(entry.path, target)
         elif entry.is_dir(follow_symlinks=False) and target.is_dir() and not target.is_symlink():
-            _adopt_late_entries(Path(entry.path), target, known, rel + "/")
+            _adopt_late_entries(Path(entry.path), target, known, produced, rel + "/")
+        elif rel not in produced and (prefix or entry.name != COMPLETE_MARKER):
+            with contextlib.suppress(OSError):
+                if os.lstat(target).st_ino != entry.inode():
+                    os.rename(entry.path, target)
 
 
 @contextlib.contextmanager

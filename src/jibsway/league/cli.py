@@ -96,6 +96,8 @@ def cmd_league(args: argparse.Namespace) -> int:
                 f"{out}/{RUNS_FILE}. Run the same command again to complete it.\n"
             )
             return 130
+        for note in outcome.notes:  # parts the resume set aside, as sweep says them
+            sys.stderr.write(f"jibsway: warning: {note}\n")
         if not outcome.complete:
             sys.stderr.write(
                 f"jibsway: league incomplete: {len(outcome.table)} of {outcome.total} runs in "

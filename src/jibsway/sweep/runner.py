@@ -16,7 +16,6 @@ import json
 import math
 import os
 import shlex
-import shutil
 import time
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, CancelledError, Future, ThreadPoolExecutor, wait
@@ -30,7 +29,15 @@ from ..engine.lanes import workspace_bytes
 from ..engine.memory import available, check_fits, check_run, run_bytes
 from ..engine.result import Status
 from ..errors import InputError, install_hint
-from ..output import COMPLETE_MARKER, check_out_dir, json_text
+from ..output import (
+    COMPLETE_MARKER,
+    check_out_dir,
+    inside,
+    json_text,
+    listed_files,
+    mark_written,
+    open_inside,
+)
 from ..scenario import build, dumps
 from .batch import run_many
 from .report import INVALID
@@ -40,6 +47,10 @@ if TYPE_CHECKING:
     import pandas as pd
 
 PARTS = "parts"
+SET_ASIDE = "set-aside"
+"""Parts a resume does not use (another sweep's, unreadable) go to ``parts/set-aside/``."""
+DIGEST_KEY = b"jibsway_digest"
+"""Each part records the :meth:`SweepSpec.digest` of its sweep in its parquet metadata."""
 STATE_FILE = "sweep.json"
 RUNS_FILE = "runs.parquet"
 SWEEP_FILES = (RUNS_FILE, STATE_FILE, "summary.md", "spec.toml", "scenario.resolved.toml")
@@ -238,10 +249,41 @@ def _parquet_bytes(frame: pd.DataFrame) -> bytes:
     return buf.getvalue()
 
 
+def _part_bytes(frame: pd.DataFrame, digest: str) -> bytes:
+    """A part file: the rows and, in its metadata, the digest of the sweep they belong to."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    table = pa.Table.from_pandas(frame, preserve_index=False)
+    table = table.replace_schema_metadata({**(table.schema.metadata or {}), DIGEST_KEY: digest})
+    buf = io.BytesIO()
+    pq.write_table(table, buf)
+    return buf.getvalue()
+
+
+def _part_digest(path: Path) -> str | None:
+    import pyarrow.parquet as pq
+
+    meta = pq.read_schema(path).metadata or {}
+    value = meta.get(DIGEST_KEY)
+    return value.decode("ascii", "replace") if value is not None else None
+
+
 def _atomic_write(path: Path, data: bytes) -> None:
-    tmp = path.with_name(f".tmp-{os.getpid()}-{path.name}")
-    tmp.write_bytes(data)
-    os.replace(tmp, path)
+    """``data`` as the file ``path``, whole: written under a new temporary name (never
+    through a link planted there), then renamed over it."""
+    name = f".tmp-{os.getpid()}-{path.name}"
+    tmp = path.with_name(name)
+    with contextlib.suppress(FileNotFoundError):  # one of a killed process of this id
+        os.unlink(tmp)
+    fd = open_inside(path.parent, name, exclusive=True)
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
+        os.replace(tmp, path)
+    finally:
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(tmp)
 
 
 def chunks(runs: Sequence[RunSpec], size: int) -> Iterator[list[RunSpec]]:
@@ -280,7 +322,9 @@ class _Store:
                     "or jibsway; use --fresh to start over, or another folder",
                     "command line",
                 )
-        if self.parts.exists() and any(self.parts.iterdir()) and not state.exists():
+        # only part files are read: a note of the user's or the parts set aside are no harm
+        foreign = self.parts.is_dir() and any(self.parts.glob("part-*.parquet"))
+        if foreign and not state.exists():
             raise InputError("--out", f"{self.parts} has files of unknown origin", "command line")
         self.parts.mkdir(parents=True, exist_ok=True)
         for stale in (*self.parts.glob(".tmp-*"), *out.glob(".tmp-*")):  # killed mid-write
@@ -292,29 +336,62 @@ class _Store:
         self.write_cost = 0.0
 
     def _clear(self) -> None:
+        """Forget the sweep of this folder (``--fresh``): remove its files, nothing else.
+
+        The parts, the sweep's files and what the folder's marker lists go; a file the user
+        put into ``figures/`` or ``kept/``, and parts set aside, stay.
+        """
         keep = {self.spec.path.resolve(), self.spec.scenario_path.resolve()}
-        shutil.rmtree(self.parts, ignore_errors=True)
-        for name in (*SWEEP_FILES, COMPLETE_MARKER):
-            path = self.out / name
-            if path.resolve() not in keep:
+        ours = [*SWEEP_FILES, COMPLETE_MARKER, *listed_files(self.out)]
+        for path in self.parts.glob("part-*.parquet"):
+            path.unlink(missing_ok=True)
+        for name in ours:
+            try:
+                path = inside(self.out, name)  # no link on the way: it could lead out
+            except InputError:
+                continue
+            if path.resolve() not in keep and (path.is_file() or path.is_symlink()):
                 path.unlink(missing_ok=True)
-        for folder in ("figures", "kept"):
-            shutil.rmtree(self.out / folder, ignore_errors=True)
+        for name in sorted({str(Path(n).parent) for n in ours}, key=len, reverse=True):
+            folder = self.out / name
+            while folder != self.out and folder.is_dir() and not folder.is_symlink():
+                with contextlib.suppress(OSError):  # not empty: someone else's files
+                    folder.rmdir()
+                folder = folder.parent
 
     def _read_parts(self) -> None:
         import pandas as pd
 
+        digest = self.spec.digest()
         for path in sorted(self.parts.glob("part-*.parquet")):
             try:
+                found = _part_digest(path)
+                if found != digest:  # same columns, another seed or spec: not these runs
+                    what = f"of sweep {found}" if found else "of no recorded sweep"
+                    raise ValueError(f"a part {what}, not of this one ({digest})")
                 frame = self._valid(pd.read_parquet(path, engine="pyarrow"))
             except Exception as exc:  # unreadable, or not this sweep's: its runs run again
-                path.unlink(missing_ok=True)
                 reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
-                self.notes.append(f"{path}: set aside ({reason[:200]}); its runs run again")
+                where = self._set_aside(path)
+                self.notes.append(
+                    f"{path}: set aside as {where} ({reason[:200]}); its runs run again"
+                )
                 continue
             frame = frame[~frame["run_id"].isin(self.done)]  # copied-in duplicates: keep first
             self.frames.append(frame)
             self.done |= set(int(i) for i in frame["run_id"])
+
+    def _set_aside(self, path: Path) -> Path:
+        """Move ``path`` out of the way of the resume, into ``parts/set-aside/``."""
+        aside = self.parts / SET_ASIDE
+        aside.mkdir(exist_ok=True)
+        target = aside / path.name
+        n = 1
+        while os.path.lexists(target):
+            target = aside / f"{path.stem}-{n}{path.suffix}"
+            n += 1
+        os.rename(path, target)
+        return target
 
     def _valid(self, frame: pd.DataFrame) -> pd.DataFrame:
         """The rows of a part that are runs of this sweep, with the table's types.
@@ -367,7 +444,8 @@ class _Store:
             return
         frame = _frame(self.spec, rows)
         first = int(frame["run_id"].iloc[0])
-        _atomic_write(self.parts / f"part-{first:010d}-{len(rows)}.parquet", _parquet_bytes(frame))
+        part = self.parts / f"part-{first:010d}-{len(rows)}.parquet"
+        _atomic_write(part, _part_bytes(frame, self.spec.digest()))
         self.frames.append(frame)
         self.done |= set(int(i) for i in frame["run_id"])
         # rebuild at most every 2 s, and spend at most a tenth of the time on it
@@ -386,6 +464,7 @@ class _Store:
         """Rebuild ``runs.parquet`` from every finished run."""
         started = time.monotonic()
         _atomic_write(self.out / RUNS_FILE, _parquet_bytes(self.table()))
+        mark_written(self.out, [RUNS_FILE])  # the command's final write may replace it
         self.last_write = time.monotonic()
         self.write_cost = self.last_write - started
 
