@@ -210,10 +210,11 @@ def test_simulate_into_the_current_folder_leaves_the_shell_in_place(tmp_path, ca
 def test_a_file_in_someone_s_folder_is_not_replaced(tmp_path, capsys):
     out = tmp_path / "mine"
     write(out / "metrics.json", '{"mine": true}')
-    assert main(["simulate", QUICK, "--out", str(out), *SHORT]) == 2
-    line = one_error_line(capsys.readouterr().err)
-    assert "metrics.json" in line and "no earlier `jibsway simulate` wrote it" in line
-    assert (out / "metrics.json").read_text() == '{"mine": true}'
+    for _ in range(2):  # and the refused attempt does not make the folder simulate's
+        assert main(["simulate", QUICK, "--out", str(out), *SHORT]) == 2
+        line = one_error_line(capsys.readouterr().err)
+        assert "metrics.json" in line and "no earlier `jibsway simulate` wrote it" in line
+        assert (out / "metrics.json").read_text() == '{"mine": true}'
     # files of other names are no obstacle, and stay
     write(tmp_path / "other" / "notes.txt", "notes")
     assert main(["simulate", QUICK, "--out", str(tmp_path / "other"), *SHORT]) == 0
@@ -237,6 +238,25 @@ def test_a_users_file_of_an_output_name_in_a_run_folder_stays(tmp_path, capsys):
     (out / "states.png").unlink()
     assert main([*args, "--plot"]) == 0
     assert main([*args, "--plot"]) == 0
+
+
+def test_a_sweep_does_not_write_over_files_of_its_names_in_someone_s_folder(tmp_path, capsys):
+    spec = sweep_spec(tmp_path)
+    out = tmp_path / "mine"
+    write(out / "scenario.resolved.toml", "# mine")
+    assert main(["sweep", str(spec), "--out", str(out), "-q", "--no-view"]) == 2
+    assert "scenario.resolved.toml" in one_error_line(capsys.readouterr().err)
+    assert (out / "scenario.resolved.toml").read_text() == "# mine"
+    assert not (out / "parts").exists() and not (out / "sweep.json").exists()
+
+
+def test_a_league_keeps_a_file_of_its_names_that_it_did_not_write(tmp_path, capsys):
+    spec = league_spec(tmp_path)
+    out = tmp_path / "mine"
+    write(out / "league.md", "# my notes")
+    assert main(["league", str(spec), "--out", str(out), "-q"]) == 2
+    assert "league.md" in one_error_line(capsys.readouterr().err)
+    assert (out / "league.md").read_text() == "# my notes"
 
 
 def test_sweep_fresh_removes_only_what_the_sweep_wrote(tmp_path):

@@ -440,6 +440,7 @@ class OutputFolder:
         self._listed: set[str] = set()
         self._marked = False
         self._fresh = True
+        self._interrupted = False
         self._wrote: set[str] = set()
 
     # -- entering and leaving
@@ -514,8 +515,8 @@ class OutputFolder:
         self._fd = fd
 
     def _claim(self) -> None:
-        """Refuse a folder that holds another command's output, or files of this command's
-        names that no jibsway command wrote; record ours."""
+        """Refuse a folder that holds another command's output; note what it holds (for
+        :meth:`_may_replace`); record ours."""
         assert self._fd is not None
         found = owner_of(self._real)
         if found is not None and found != self.command:
@@ -533,39 +534,44 @@ class OutputFolder:
         )
         entries = {p.name for p in self._real.iterdir()} - {LOCK_FILE}
         self._fresh = not {e for e in entries if not e.startswith(_INNER_TMP)}
-        if found is None and not self._fresh:  # someone's own folder: never replace its files
-            for name in self.files:
-                if os.path.lexists(self._real / name):
-                    raise InputError(
-                        "--out", _not_ours(self.out / name, self.command), "command line"
-                    )
-            for name in self.folders:
-                path = self._real / name
-                if path.is_dir() and any(path.iterdir()):
-                    raise InputError(
-                        "--out",
-                        f"{self.out / name} holds files that no jibsway command wrote; "
-                        f"`jibsway {self.command}` writes there: move them away, or give "
-                        "another folder",
-                        "command line",
-                    )
-        record = json_text(
-            {"command": self.command, "pid": os.getpid(), "jibsway_version": __version__}
-        ).encode()
+        self._interrupted = found == self.command and bool(
+            _read_json(self._real / LOCK_FILE).get("writing")
+        )
+        record = {"command": self.command, "pid": os.getpid(), "jibsway_version": __version__}
+        if self._interrupted:  # until this command writes, the earlier one's files stay its
+            record["writing"] = True
         os.ftruncate(self._fd, 0)
-        os.pwrite(self._fd, record, 0)
+        os.pwrite(self._fd, json_text(record).encode(), 0)
 
     def wrote(self, names: Iterable[str]) -> None:
         """Note files this command wrote into the folder itself (a sweep's table as its
         chunks arrive): :meth:`write` may replace them."""
         self._wrote.update(names)
+        self._writing()
+
+    def _writing(self) -> None:
+        """Record in the lock that this command has begun to write the folder: if it is
+        killed now, the files of its names there are its own (see :meth:`_may_replace`)."""
+        if self._fd is None or not self.owner:
+            return
+        record = json_text(
+            {
+                "command": self.command,
+                "pid": os.getpid(),
+                "jibsway_version": __version__,
+                "writing": True,
+            }
+        ).encode()
+        os.ftruncate(self._fd, 0)
+        os.pwrite(self._fd, record, 0)
 
     def _may_replace(self, name: str) -> bool:
-        """Whether the file ``name`` that is in the folder is this command's to replace."""
+        """Whether the file ``name`` that is in the folder is this command's to replace:
+        the folder was empty, the marker lists it, this command wrote it, or the last
+        command of this kind here was killed while writing (its lock says so, no marker)."""
         if self._fresh or name in self._listed or name in self._wrote:
             return True
-        # this command's own folder whose last write was interrupted (no marker)
-        return self._prior == self.command and not self._marked
+        return self._interrupted and not self._marked
 
     def _remove_stale(self) -> None:
         """Temporary folders of commands that were killed while writing here."""
@@ -646,6 +652,7 @@ class OutputFolder:
                         "command line",
                     )
         self._created = None  # from now on the folder is the command's output
+        self._writing()
         marker = json_text(
             {"jibsway_version": __version__, "command": self.command, "files": sorted(files)}
         )

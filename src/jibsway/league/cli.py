@@ -41,7 +41,8 @@ def register(sub: Any) -> None:
 
 
 class _ClearStale:
-    """Progress that first removes the league's own files and the completion marker.
+    """Progress that first removes the league's own files (those the marker lists) and the
+    completion marker.
 
     The sweep calls its progress once it has accepted the folder (its spec, digest and
     parts), before any run: only then may the statistics of an earlier league go, so that
@@ -56,9 +57,10 @@ class _ClearStale:
 
     def __call__(self, done: int, total: int) -> None:
         if not self.cleared:
-            from ..output import COMPLETE_MARKER
+            from ..output import COMPLETE_MARKER, listed_files
 
-            for name in (*LEAGUE_FILES, COMPLETE_MARKER):
+            listed = set(listed_files(self.out))  # only what an earlier league wrote goes
+            for name in (*(n for n in LEAGUE_FILES if n in listed), COMPLETE_MARKER):
                 (self.out / name).unlink(missing_ok=True)
             self.cleared = True
         if self.inner is not None:

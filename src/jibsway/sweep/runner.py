@@ -322,6 +322,18 @@ class _Store:
                     "or jibsway; use --fresh to start over, or another folder",
                     "command line",
                 )
+        if not state.exists():  # no sweep here yet: what it writes must not be there
+            for name in (*SWEEP_FILES, COMPLETE_MARKER):
+                path = out / name
+                if name == "spec.toml" and path.exists() and path.resolve() == spec.path.resolve():
+                    continue  # the spec itself, kept in its folder: never written over
+                if os.path.lexists(path):
+                    raise InputError(
+                        "--out",
+                        f"{path} is there already and no sweep wrote it (there is no "
+                        f"{STATE_FILE}); move it away, or give another folder",
+                        "command line",
+                    )
         # only part files are read: a note of the user's or the parts set aside are no harm
         foreign = self.parts.is_dir() and any(self.parts.glob("part-*.parquet"))
         if foreign and not state.exists():
