@@ -154,7 +154,7 @@ def cmd_record(args: argparse.Namespace) -> int:
     """Write a synthetic record."""
     import os
 
-    from ..output import csv_text
+    from ..output import csv_text, open_inside
     from ..scenario import load
     from .record import synthetic_record
 
@@ -174,8 +174,12 @@ def cmd_record(args: argparse.Namespace) -> int:
         seed=args.seed,
     )
     tmp = out.with_name(f".tmp-{os.getpid()}-{out.name}")
+    tmp.unlink(missing_ok=True)  # a name of this process's own: a planted link goes first
     try:  # the whole file or none: a failed or interrupted write leaves no part behind
-        tmp.write_text(csv_text(columns, table), encoding="utf-8")
+        # never through a link: one planted at the temporary name would write elsewhere
+        fd = open_inside(out.parent, tmp.name, exclusive=True)
+        with os.fdopen(fd, "w", encoding="utf-8", newline="") as f:
+            f.write(csv_text(columns, table))
         os.replace(tmp, out)
     finally:
         tmp.unlink(missing_ok=True)
