@@ -67,8 +67,10 @@ def test_rope_limit_warns_with_the_crossing_time_and_can_stop():
 
 
 def test_trolley_range_and_swing_and_divergence(tmp_path):
-    push = CraneSystem(
-        controller=replay(tmp_path, 0.0, 20.0, -9.8), friction=Friction(enabled=False)
+    push = CraneSystem(  # the swing passes 30 deg first: warn, to see the trolley leave
+        controller=replay(tmp_path, 0.0, 20.0, -9.8),
+        friction=Friction(enabled=False),
+        limits=Limits(actions=("stop", "warn", "warn", "warn", "stop")),
     )
     result = simulate(push, SimulationOptions(duration=2.0))
     assert "trolley_range" in names(result)

@@ -72,7 +72,8 @@ def _quiet(fn: Callable[P, R]) -> Callable[P, R]:
 
 @_quiet
 def basic_metrics(result: SimulationResult, reference: Reference) -> dict[str, Any]:
-    """What ``metrics.json`` holds: status, every :func:`table2_row` metric under its name,
+    """What ``metrics.json`` holds: status, ``reached`` and ``cause``
+    (:mod:`~jibsway.analysis.verdict`), every :func:`table2_row` metric under its name,
     the derived metrics of :mod:`~jibsway.analysis.derived`, and the signed final errors.
 
     The names and values are those of ``table2_row`` (and of a sweep's ``runs.parquet``);
@@ -90,9 +91,14 @@ def metrics_of_row(
     (SI): the one place that orders ``metrics.json``'s keys, for runs kept whole and streamed
     (:class:`~jibsway.analysis.streaming.RunningMetrics`) alike."""
     from .derived import DERIVED_METRICS, metric
+    from .verdict import REACHED, cause
 
+    t_r = [row[f"t_r_{a}"] for a in AXES]
+    why = cause(result.status.value, (e.name for e in result.events), t_r)
     out: dict[str, Any] = {
         **result.summary(),
+        "reached": why == REACHED,  # analysis/verdict.py: the one definition
+        "cause": why,
         **{k: (bool(v) if k.startswith("settled_") else v) for k, v in row.items()},
         **{name: metric(row, name) for name in DERIVED_METRICS},
         # signed (e_s_* are their magnitudes): the side of the target the axis stopped on

@@ -16,6 +16,7 @@ from pathlib import Path
 from .. import __version__
 from ..reproduce.runs import CONTROLLERS, VARIANTS, Run, run_one, scenario_dir
 from ..reproduce.text import fmt, fmt_time, max_tr
+from .verdict import CAUSE_LABELS, cause_of_result
 
 BASELINES = ("hsmc", "lqi", "mpc")  # issue 11's baseline controllers, beside the paper's
 
@@ -52,7 +53,7 @@ def run_robustness(
 
 
 COLUMNS = (
-    "status",
+    "verdict",
     "max t_r [s]",
     "e_s alpha [deg]",
     "e_s x [m]",
@@ -85,10 +86,11 @@ def _row(effect: str, name: str, run: Run) -> list[str]:
     why = stopped(run)
     if why:  # no numbers for a run that did not complete: they are not results
         return [effect, name, f"**{why}**", *("-" for _ in COLUMNS[1:-1]), events]
+    verdict = cause_of_result(run.result.status, (e.name for e in run.result.events), m)
     return [
         effect,
         name,
-        run.result.status.value,
+        CAUSE_LABELS[verdict],
         fmt_time(max_tr(m), ""),
         fmt(m["e_s_alpha_deg"]),
         fmt(m["e_s_x_m"]),
@@ -126,7 +128,9 @@ def robustness_md(rob: Robustness) -> str:
         "paper's four) and is told nothing about the effect.  `baseline` is fig2 itself.  "
         "Every number comes from the runs of this command.  A run that was stopped (a limit "
         "set to stop, `diverged`) has no numbers: they would be those of the moment it "
-        "stopped, not a result; its row says when and why.  `robustness.png` shows the table.",
+        "stopped, not a result; its row says when and why.  The verdict of a run that "
+        "completed is `reached` or why not (`analysis/verdict.py`: an axis not settled, a "
+        "limit crossed with `warn`).  `robustness.png` shows the table.",
         "",
         "| " + " | ".join(header) + " |",
         "|" + "---|" * len(header),

@@ -113,7 +113,10 @@ class LQI(Controller):
     R
         Input weights ``(T, Fx, Fl)``; default Bryson's rule on :data:`R_LARGEST`.
     operating_point
-        ``(alpha, x, l)`` of the linearization [rad, m, m]; default: the scenario's target.
+        ``(alpha, x, l)`` of the linearization [rad, m, m]; default: the scenario's target
+        (the loader passes it, as for ``hsmc`` and ``mpc``: the target is a command the
+        controller is given, not knowledge of the plant; a league's drawn target rope is
+        then the rope it is designed at); :data:`PAPER_TARGET` when built without one.
     gravity_feedforward
         Add the operating input ``u_op`` (``Fl = -m g``).
     reference_feedforward

@@ -29,7 +29,7 @@ import numpy as np
 from .._jit import kernel
 from ..model.kernels import matrix_scratch
 from .result import SimulationResult, Status
-from .status import status_message
+from .status import refine, status_message
 from .system import CraneSystem, SimulationOptions
 
 # carry layout: u_prev (3), t_prev, u_hold (3), u_cmd held (3), then the held signals
@@ -302,6 +302,7 @@ def make_result(
     ``data.fail`` gives the message; they are samples ``first ..`` of the run."""
     ctrl = system.controller
     fail = data.fail
+    status = refine(status, int(fail[1]))
     message = status_message(status, float(fail[0]), int(fail[1]), float(fail[2]), ctrl.state_names)
     return SimulationResult(
         t=np.arange(first, first + m) * model.dt,

@@ -8,13 +8,23 @@ event              quantity                                    violated when
 ``slack_rope``     rope tension ``-(Fl - F_l + D_l)`` [N]      below 0: the rope would push
 ``rope_length``    rope length ``l`` [m]                       outside [``l_min``, ``l_max``]
 ``trolley_range``  trolley position ``x`` [m]                  outside [``x_min``, ``x_max``]
-``swing``          ``max(|theta1|, |theta2|)`` [rad]           above ``swing_warn``
+``swing``          ``max(|theta1|, |theta2|)`` [rad]           above ``swing_warn`` (limit)
 ``diverged``       largest generalized speed [m/s, rad/s]      above ``max_rate``
 =================  ==========================================  ============================
 
 The paper's Section 4.1 names the rope limits ``l_l`` and ``l_u`` without values; the
 defaults here fit its task (0.5 m to 1.0 m).  The hard domain stops of the model
 (``l <= 0``, ``|theta2| >= 89 deg``, non-finite values) stay as they are.
+
+By default ``slack_rope``, ``swing`` and ``diverged`` stop the run, and a stop by
+``slack_rope`` or ``swing`` has a status of its own (``slack_rope``, ``swing``).  The rope
+is rigid in the model and the hoist force acts on ``l`` both ways, so past the slack point
+the plant would push the payload down through the rope: the run stops there, with the
+trajectory kept up to it.  The swing limit, 30 deg, is where a lift has failed: an operator
+stops the crane long before the load swings that far (the anti-sway controllers promise a
+few degrees), and a load at 30 deg on a 1 m rope is half a metre off the hook's vertical.
+``warn`` keeps either run going, for study; such a run is never counted as reached
+(:mod:`jibsway.analysis.verdict`).
 """
 
 from __future__ import annotations
@@ -57,21 +67,22 @@ class Limits:
     x_min, x_max
         Trolley travel along the jib [m]; defaults 0.05 and 1.5.
     swing_warn
-        Swing angle that counts as "near 90 deg" [rad]; default 80 deg.
+        The swing limit [rad]: larger ``|theta1|`` or ``|theta2|`` is a failed lift; default
+        30 deg (the module docstring says why).
     max_rate
         A generalized speed above this means the run has diverged [m/s, rad/s]; default 100.
     actions
-        Action per event, in the order of :data:`EVENTS`: ``warn`` for all but ``diverged``,
-        which stops.
+        Action per event, in the order of :data:`EVENTS`: ``stop`` for ``slack_rope``,
+        ``swing`` and ``diverged``, ``warn`` for ``rope_length`` and ``trolley_range``.
     """
 
     l_min: float = 0.1
     l_max: float = 2.0
     x_min: float = 0.05
     x_max: float = 1.5
-    swing_warn: float = math.radians(80.0)
+    swing_warn: float = math.radians(30.0)
     max_rate: float = 100.0
-    actions: tuple[str, ...] = ("warn", "warn", "warn", "warn", "stop")
+    actions: tuple[str, ...] = ("stop", "warn", "warn", "stop", "stop")
 
     def __post_init__(self) -> None:
         positive("l_min", self.l_min)

@@ -24,7 +24,9 @@ class Status(enum.Enum):
     SWING_LIMIT = "swing_limit"
     SINGULAR = "singular_mass_matrix"
     SOLVER_FAILED = "solver_failed"
-    EVENT_STOP = "stopped_by_event"
+    EVENT_STOP = "stopped_by_event"  # rope_length, trolley_range or diverged set to stop
+    SLACK_ROPE = "slack_rope"  # the rope would have pushed (event slack_rope set to stop)
+    SWING = "swing"  # the swing passed the scenario's limit (event swing set to stop)
     CONTROLLER_FAILED = "controller_failed"  # a host (Python) controller gave no command
 
 

@@ -9,7 +9,7 @@ from __future__ import annotations
 import math
 
 from ..model.devices import STATE_NAMES
-from .events import EVENTS
+from .events import EV_SLACK_ROPE, EV_SWING, EVENTS
 from .result import Status
 
 STATUS_OK = 0
@@ -28,6 +28,18 @@ STATUS_OF_CODE: dict[int, Status] = {
     STATUS_EVENT: Status.EVENT_STOP,
 }
 """The :class:`~jibsway.engine.result.Status` of each kernel status code."""
+
+# a stop by one of these events has a status of its own: the rope cannot push, and a swing
+# past the limit is a failed lift, whatever else the run did
+_OWN_STATUS = {EV_SLACK_ROPE: Status.SLACK_ROPE, EV_SWING: Status.SWING}
+
+
+def refine(status: Status, qty: int) -> Status:
+    """``status`` with a stop by the ``slack_rope`` or ``swing`` event (``qty``: the failure
+    record's event index) named as such; any other status as it is."""
+    if status is Status.EVENT_STOP:
+        return _OWN_STATUS.get(qty, status)
+    return status
 
 
 def status_message(
@@ -53,6 +65,10 @@ def status_message(
         )
     if status is Status.EVENT_STOP:
         return where + f"limit '{EVENTS[qty]}' crossed (value {value:.6g}), configured to stop"
+    if status is Status.SLACK_ROPE:
+        return where + f"the rope would push (tension {value:.6g} N): the rope can only pull"
+    if status is Status.SWING:
+        return where + f"swing {math.degrees(value):.3f} deg past the scenario's swing limit"
     if status is Status.SINGULAR:
         return where + f"mass matrix not positive definite (theta2 = {math.degrees(value):.3f} deg)"
     return where + "solver failed"

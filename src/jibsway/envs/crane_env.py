@@ -24,7 +24,7 @@ from ..engine.events import collect
 from ..engine.host import HostStepError, host_command, host_sample
 from ..engine.memory import check_run
 from ..engine.rk4 import log_final, run_rk4
-from ..engine.status import STATUS_EVENT, STATUS_OF_CODE, STATUS_OK
+from ..engine.status import STATUS_EVENT, STATUS_OF_CODE, STATUS_OK, refine
 from ..engine.system import CraneSystem
 from ..errors import InputError
 from ..model.devices import INPUT_NAMES, STATE_NAMES
@@ -390,8 +390,10 @@ class TowerCraneEnv(gymnasium.Env[np.ndarray, np.ndarray]):
         truncated = False
         if not terminated and last == self._n:
             # as simulate() does: the limits are checked at the final sample too
-            if log_final(last, self._model, self._data) >= 0:
+            hit = log_final(last, self._model, self._data)
+            if hit >= 0:
                 status = STATUS_EVENT
+                self._data.fail[1] = float(hit)  # which event: its status (refine)
                 terminated = True
             else:
                 truncated = True
@@ -405,7 +407,7 @@ class TowerCraneEnv(gymnasium.Env[np.ndarray, np.ndarray]):
         info: dict[str, Any] = {"t": t}
         if terminated or truncated:
             self._done = True
-            info["status"] = STATUS_OF_CODE[status].value
+            info["status"] = refine(STATUS_OF_CODE[status], int(self._data.fail[1])).value
             info["events"] = [e.to_dict() for e in collect(self._limits, self._data.ev_out)]
         return obs, float(reward), terminated, truncated, info
 

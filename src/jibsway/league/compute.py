@@ -5,10 +5,13 @@
 draw, the same seed and the same drawn values).  A draw that the scenario refused for any
 controller (status ``invalid_input``) is left out for every controller and counted.
 
-**Failed runs** are the runs that did not complete (a stop event, a model-domain failure):
-their metrics describe a truncated run, so they are left out of every metric's statistics
+**Failed runs** are the runs that did not complete (a stop event, a model-domain failure),
+and the completed runs in which a limit event set to ``warn`` fired (the rope pushed, the
+swing passed its limit, ...): :func:`jibsway.analysis.verdict.failed`.  Their metrics do
+not describe a physical lift, so they are left out of every metric's statistics
 (``n_excluded`` in ``league.csv``, ``n_failed`` counts them), and enter the composite cost
-with the penalty ``[cost] failed``.
+with the penalty ``[cost] failed``.  ``causes`` gives each run's cause
+(:mod:`jibsway.analysis.verdict`).
 
 **Runs that did not settle.**  A settling time (``t_r_*``, ``t_c_*``, ``reaching_time_s``)
 is NaN in a completed run that never settled; it enters as the run's length, a censored
@@ -48,7 +51,8 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from ..analysis.stats import bootstrap_ci, bootstrap_median_ci, holm, paired_bootstrap
-from ..engine.result import Status
+from ..analysis.verdict import REACHED
+from ..analysis.verdict import failed as is_failed
 from ..sweep.report import INVALID, derived
 from .spec import COST, LeagueSpec, is_settling_time
 
@@ -145,6 +149,8 @@ class League:
         filled in, NaN where the run is left out.
     failed, reached, censored
         ``(controllers, draws)`` masks (``censored`` per settling-time metric).
+    causes
+        ``(controllers, draws)``: each run's cause (:data:`~jibsway.analysis.verdict.CAUSES`).
     cost
         ``(controllers, draws)``: the composite cost, NaN where it is not defined.
     scales
@@ -159,6 +165,7 @@ class League:
     values: dict[str, np.ndarray]
     failed: np.ndarray
     reached: np.ndarray
+    causes: np.ndarray
     censored: dict[str, np.ndarray]
     cost: np.ndarray
     scales: dict[str, tuple[float, str]]
@@ -231,10 +238,10 @@ def compute_league(spec: LeagueSpec, table: pd.DataFrame) -> League:
 
     status = grid("status")
     keep = ~np.any(status == INVALID, axis=0)
-    status = status[:, keep]
-    completed = status == Status.COMPLETED.value
-    failed = ~completed
-    reached = grid("reached")[:, keep].astype(bool)
+    causes = grid("cause")[:, keep].astype(str)
+    failed = np.vectorize(is_failed, otypes=[bool])(causes)
+    completed = ~failed  # completed as a physical lift: the runs the statistics describe
+    reached = causes == REACHED
     t_end = grid("t_end")[:, keep].astype(np.float64)
     values: dict[str, np.ndarray] = {}
     for_cost: dict[str, np.ndarray] = {}  # as values, but an infinite value stays
@@ -346,6 +353,7 @@ def compute_league(spec: LeagueSpec, table: pd.DataFrame) -> League:
         values=values,
         failed=failed,
         reached=reached,
+        causes=causes,
         censored=censored,
         cost=cost,
         scales=scales,

@@ -8,6 +8,7 @@ from typing import Any
 import numpy as np
 
 from .. import __version__
+from ..analysis.verdict import CAUSE_LABELS, CAUSES, NOT_SETTLED, REACHED
 from ..sweep.report import _fmt
 from .compute import League
 from .spec import COST, is_settling_time
@@ -95,6 +96,21 @@ def league_md(league: League) -> str:
             f"| {r['failed']} | {r['reached']} ({100 * r['reached'] / max(runs, 1):.0f} %) "
             f"| {vs} |"
         )
+    shown = [c for c in CAUSES if c in (REACHED, NOT_SETTLED) or np.any(league.causes == c)]
+    lines += [
+        "",
+        "## Outcome per controller",
+        "",
+        "Every run by its cause (`analysis/verdict.py`): reached, not settled (completed, "
+        "no limit crossed, an axis outside its band at the end), or the first reason it "
+        "failed.",
+        "",
+        "| controller | " + " | ".join(CAUSE_LABELS[c] for c in shown) + " |",
+        "| --- |" + " --- |" * len(shown),
+    ]
+    for i, name in enumerate(names):
+        cells = [str(int(np.sum(league.causes[i] == c))) for c in shown]
+        lines.append(f"| {name} | " + " | ".join(cells) + " |")
     lines += [
         "",
         "## Medians (95 % bootstrap CI)",
@@ -156,7 +172,8 @@ def _definitions(league: League) -> list[str]:
         "values per draw, checked in `runs.parquet` before any statistic. Differences are "
         "taken draw by draw.",
         "- **Failed runs** (a stop event or a model-domain failure: status other than "
-        "`completed`) are left out of every metric's statistics, counted in `league.csv` "
+        "`completed`; or a completed run in which a limit event set to `warn` fired) are "
+        "left out of every metric's statistics, counted in `league.csv` "
         "(`n_failed`, and in `n_excluded`), and enter the composite cost at the penalty "
         "below. Failed runs per controller: "
         + ", ".join(f"{n} {int(league.failed[i].sum())}" for i, n in enumerate(spec.names))
@@ -164,7 +181,8 @@ def _definitions(league: League) -> list[str]:
         "- **Runs that did not settle.** A settling time that is not defined (the axis never "
         "settled into its 2 % band) enters as the run's length: a censored value, counted in "
         "`n_censored`. A median equal to the run's length means at least half of the runs "
-        "did not settle. A run *reached* when it completed and all three axes settled.",
+        "did not settle. A run *reached* when it completed, all three axes ended inside their "
+        "bands, and no limit event fired on the way.",
         "- **Composite cost** of a completed run: `sum_m w_m min(x_m / s_m, cap) / sum_m w_m`; "
         f"of a failed run: {_fmt(spec.failed)}. cap = {_fmt(spec.cap)}. A scale that is not "
         "given is the pooled median of the metric over every completed run of every "
@@ -237,6 +255,10 @@ def league_json(league: League) -> dict[str, Any]:
         "runs": sweep.n_runs,
         "failed": {n: int(league.failed[i].sum()) for i, n in enumerate(spec.names)},
         "reached": {n: int(league.reached[i].sum()) for i, n in enumerate(spec.names)},
+        "causes": {
+            n: {c: int(k) for c in CAUSES if (k := np.sum(league.causes[i] == c))}
+            for i, n in enumerate(spec.names)
+        },
         "ranking": [str(x) for x in league.ranking["controller"]],
         "mean_cost": [float(x) for x in np.asarray(league.ranking["mean_cost"], dtype=float)],
     }

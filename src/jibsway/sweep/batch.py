@@ -38,7 +38,7 @@ from ..engine.events import EVENTS, collect
 from ..engine.result import Status
 from ..engine.rk4 import log_final, run_rk4
 from ..engine.simulate import simulate
-from ..engine.status import STATUS_EVENT, STATUS_OF_CODE, STATUS_OK, status_message
+from ..engine.status import STATUS_EVENT, STATUS_OF_CODE, STATUS_OK, refine, status_message
 from ..engine.stepcheck import step_warnings
 from ..engine.system import CraneSystem, SimulationOptions
 
@@ -231,9 +231,9 @@ def _run_group(
     outcomes = []
     for j, i in enumerate(members):
         system = systems[i]
-        st = STATUS_OF_CODE[int(rec.status[j])]
-        names = system.controller.state_names
         fail = rec.fail[j]
+        st = refine(STATUS_OF_CODE[int(rec.status[j])], int(fail[1]))
+        names = system.controller.state_names
         message = status_message(st, float(fail[0]), int(fail[1]), float(fail[2]), names)
         events = tuple(e.name for e in collect(system.limits, rec.events[j]))
         outcomes.append(
@@ -276,7 +276,7 @@ def _run_group_lanes(
     outcomes = []
     for j, i in enumerate(members):
         system = systems[i]
-        st = STATUS_OF_CODE[int(status[j])]
+        st = refine(STATUS_OF_CODE[int(status[j])], int(fail[j, 1]))
         names = system.controller.state_names
         message = status_message(st, float(fail[j, 0]), int(fail[j, 1]), float(fail[j, 2]), names)
         outcomes.append(

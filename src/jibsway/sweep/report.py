@@ -2,8 +2,9 @@
 
 Derived quantities (from the columns of ``runs.parquet``):
 
-- *reached*: the run completed (no stop, no model-domain failure) and all three actuated
-  axes settled into their 2 % band (every ``t_r`` finite);
+- *reached* and the *cause* of a run that did not: :mod:`jibsway.analysis.verdict` (the
+  run completed, every actuated axis is inside its 2 % band at the end, and no limit event
+  fired on the way);
 - *reaching time*: the largest ``t_r`` of the three axes [s];
 - *largest swing*: ``max(theta1m, theta2m)`` [deg];
 - *residual swing*: the largest swing after the reference ends [deg];
@@ -22,7 +23,7 @@ import numpy as np
 
 from .. import __version__
 from ..analysis.derived import DERIVED_METRICS
-from ..engine.result import Status
+from ..analysis.verdict import CAUSE_LABELS, CAUSES, NOT_SETTLED, REACHED, cause_of_row
 from .spec import SweepSpec
 
 INVALID = "invalid_input"
@@ -34,11 +35,31 @@ PERCENTILES = (5, 50, 95)
 
 
 def derived(table: pd.DataFrame) -> pd.DataFrame:
-    """``table`` with the derived columns of the module docstring added."""
+    """``table`` with the derived columns of the module docstring added (and ``cause``)."""
     out = table.copy()
     for name in ("reaching_time_s", "largest_swing_deg", "residual_swing_deg"):
         columns, strict = DERIVED_METRICS[name]
         out[name] = out[list(columns)].max(axis=1, skipna=not strict)
+    out["cause"] = [cause_of_row(r) for r in table[["status", "events", *T_R]].to_dict("records")]
+    return out
+
+
+T_R = ("t_r_alpha", "t_r_x", "t_r_l")
+
+
+def cause_columns(causes: pd.Series) -> list[str]:
+    """The causes a summary lists: reached, not settled, and every other cause that occurs."""
+    seen = set(causes)
+    return [c for c in CAUSES if c in (REACHED, NOT_SETTLED) or c in seen]
+
+
+def cause_cells(causes: pd.Series, shown: list[str]) -> list[str]:
+    """Per cause of ``shown``: its count in ``causes`` (reached also as a percentage)."""
+    n = max(len(causes), 1)
+    out = []
+    for c in shown:
+        k = int((causes == c).sum())
+        out.append(f"{k} ({100 * k / n:.1f} %)" if c == REACHED else str(k))
     return out
 
 
@@ -97,28 +118,19 @@ def summary_md(spec: SweepSpec, table: pd.DataFrame, wall: float | None = None) 
                 trunc = f", truncated to [{dist.low:g}, {dist.high:g}]"
             lines.append(f"- `{dist.key}`: {dist.kind} [{args}]{trunc}{extra}")
         lines.append("")
+    shown = cause_columns(d["cause"])
     lines += [
         "## Outcome per controller",
         "",
-        "| controller | runs | reached | stopped by a limit | failed (model domain) "
-        "| invalid input | crossed a limit (warn) |",
-        "| --- | --- | --- | --- | --- | --- | --- |",
+        "Every run by its cause (`analysis/verdict.py`): reached, or the first reason it did not.",
+        "",
+        "| controller | runs | " + " | ".join(CAUSE_LABELS[c] for c in shown) + " |",
+        "| --- | --- |" + " --- |" * len(shown),
     ]
     for ctrl in spec.controllers:
         rows = d[d["controller"] == ctrl.name]
-        n = len(rows)
-        if n == 0:
-            lines.append(f"| {ctrl.name} | 0 | | | | | |")
-            continue
-        reached = int(rows["reached"].sum())
-        stopped = int((rows["status"] == Status.EVENT_STOP.value).sum())
-        invalid = int((rows["status"] == INVALID).sum())
-        failed = n - stopped - invalid - int((rows["status"] == Status.COMPLETED.value).sum())
-        warned = int(((rows["events"] != "") & (rows["status"] == Status.COMPLETED.value)).sum())
-        lines.append(
-            f"| {ctrl.name} | {n} | {reached} ({100 * reached / n:.1f} %) | {stopped} "
-            f"| {failed} | {invalid} | {warned} |"
-        )
+        cells = cause_cells(rows["cause"], shown)
+        lines.append(f"| {ctrl.name} | {len(rows)} | " + " | ".join(cells) + " |")
     lines += [
         "",
         "## Spread (5th / 50th / 95th percentile)",
@@ -137,8 +149,10 @@ def summary_md(spec: SweepSpec, table: pd.DataFrame, wall: float | None = None) 
     lines += ["", *_worst(spec, d)]
     lines += [
         "",
-        "Definitions: a run *reached* when it completed and all three actuated axes settled "
-        "into 2 % of their move (every `t_r` finite); reaching time is the largest `t_r`; "
+        "Definitions: a run *reached* when it completed, all three actuated axes ended "
+        "inside 2 % of their move around the target (every `t_r` finite), and no limit "
+        "event fired on the way (slack rope, swing, rope length, trolley range, diverged; "
+        "`warn` included); reaching time is the largest `t_r`; "
         "largest swing is `max(theta1m, theta2m)`; residual swing is the largest swing after "
         "the reference ends. `(n=...)` counts the runs where a quantity is defined when that "
         "is fewer than all.",

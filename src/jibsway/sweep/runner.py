@@ -26,9 +26,9 @@ from typing import TYPE_CHECKING, Any
 
 from .. import __version__
 from ..analysis.metrics_kernel import METRIC_NAMES
+from ..analysis.verdict import REACHED, cause_of_result
 from ..engine.lanes import workspace_bytes
 from ..engine.memory import available, check_fits, check_run, run_bytes
-from ..engine.result import Status
 from ..errors import InputError, install_hint
 from ..output import COMPLETE_MARKER, check_out_dir, json_text
 from ..scenario import build, dumps
@@ -153,9 +153,7 @@ def run_chunk(spec: SweepSpec, runs: Sequence[RunSpec]) -> list[dict[str, Any]]:
         where.append(j)
     for j, out in zip(where, run_many(systems, options), strict=True):
         m = out.metrics
-        reached = out.status is Status.COMPLETED and all(
-            math.isfinite(m[f"t_r_{a}"]) for a in ("alpha", "x", "l")
-        )
+        reached = cause_of_result(out.status, out.events, m) == REACHED
         rows[j] = _row(
             spec,
             runs[j],
