@@ -181,9 +181,11 @@ def _failing(kind: str) -> list:
     return [
         load(FIG2, [f"controller.kind='{kind}'", "duration=4.0", "events.trolley_range='stop'",
                     "limits.x_max=0.35"]),
+        # the rope and swing events off: on to the model's own stops, as the lanes have them
         load(FIG2, [f"controller.kind='{kind}'", "duration=4.0", parts.format("theta2", 400.0),
-                    "events.swing='off'"]),  # past the swing limit to the model's own
-        load(FIG2, [f"controller.kind='{kind}'", "duration=4.0", parts.format("l", -3000.0)]),
+                    "events.swing='off'", "events.slack_rope='off'"]),
+        load(FIG2, [f"controller.kind='{kind}'", "duration=4.0", parts.format("l", -3000.0),
+                    "events.swing='off'", "events.slack_rope='off'"]),
     ]  # fmt: skip
 
 

@@ -455,3 +455,16 @@ def test_a_league_on_a_dask_cluster_equals_the_local_one(tmp_path, no_figures):
     for name in ("league.csv", "pairs.csv", "league.md"):
         local = (tmp_path / "local" / name).read_bytes()
         assert (tmp_path / "dask" / name).read_bytes() == local, name
+
+
+def test_the_shipped_league_designs_lqi_at_each_draws_own_target():
+    """README: LQI's gain is designed at the draw's target (45 deg, 0.8 m, the drawn rope)."""
+    league = load_league(SCEN / "league" / "paper.toml")
+    sweep = league.sweep
+    runs = [r for r in sweep.runs() if r.controller == "lqi"][:3]
+    ropes = {r.values["reference.l.target"] for r in runs}
+    assert len(ropes) == 3  # three different draws
+    for run in runs:
+        sc = build(sweep.document(run), str(sweep.scenario_path), sweep.scenario_path.parent)
+        point = sc.system.controller.operating_point
+        assert point == pytest.approx((math.radians(45.0), 0.8, run.values["reference.l.target"]))
