@@ -239,10 +239,10 @@ def test_observation_bounds_are_the_scenarios_limits():
     assert low[names.index("y_x")] == pytest.approx(0.05 - step)
     assert high[names.index("y_l")] == pytest.approx(2.0 + step)
     assert low[names.index("y_l")] == pytest.approx(0.0)  # the rope's domain (l > 0)
-    assert high[names.index("y_theta1")] == pytest.approx(math.radians(80.0) + step)
-    # theta2: the engine's own domain stop at 89 deg is the tighter bound
-    assert high[names.index("y_theta2")] == pytest.approx(math.radians(89.0))
-    assert low[names.index("y_theta2")] == pytest.approx(-math.radians(89.0))
+    assert high[names.index("y_theta1")] == pytest.approx(math.radians(30.0) + step)
+    # theta2: the swing limit (30 deg) is tighter than the engine's own domain stop at 89 deg
+    assert high[names.index("y_theta2")] == pytest.approx(math.radians(30.0) + step)
+    assert low[names.index("y_theta2")] == pytest.approx(-math.radians(30.0) - step)
     # the reference of the paper's task: alpha 15 -> 45 deg, x 0.3 -> 0.8 m, l 0.5 -> 1 m
     assert low[names.index("r_alpha")] == pytest.approx(math.radians(15.0), abs=1e-8)
     assert high[names.index("r_alpha")] == pytest.approx(math.radians(45.0), abs=1e-8)

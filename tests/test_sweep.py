@@ -51,6 +51,8 @@ enabled = true
 kind = "rasmc"
 [sensor.noise]
 theta1 = 0.001
+[events]
+slack_rope = "warn"  # lqr starts from Fl = 0: the noise would make it push at t = 0 and stop
 """,
     )
     return write(
