@@ -287,7 +287,10 @@ def constant_load_system(ctrl, load_x: float, load_alpha: float) -> CraneSystem:
         DisturbancePart(dof="x", kind="constant", value=load_x),
         DisturbancePart(dof="alpha", kind="constant", value=load_alpha),
     )
-    base = build({"friction": {"enabled": False}}).system
+    # the loads switched on at t = 0 throw the payload (the rope dips below zero tension at
+    # 0.7 s, the swing passes 30 deg at 1.1 s): warnings, as the rest state is what this shows
+    events = {"slack_rope": "warn", "swing": "warn"}
+    base = build({"friction": {"enabled": False}, "events": events}).system
     return replace(base, controller=ctrl, disturbance=Disturbance(parts=parts))
 
 

@@ -225,7 +225,7 @@ def test_bad_out_paths_and_dropped_parts(tmp_path, capsys):
     assert "is a folder" in capsys.readouterr().err
     # what is dropped is said, once per part, and the FMU is still written
     out = tmp_path / "deep" / "crane.fmu"
-    sets = ["--set", "events.swing=stop", "--set", "method=dop853"]
+    sets = ["--set", "events.trolley_range=stop", "--set", "method=dop853"]
     assert main(["export-fmu", str(scen), "--out", str(out), *sets]) == 0
     cap = capsys.readouterr()
     assert cap.err.count("jibsway: warning:") == 2
