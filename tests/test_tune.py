@@ -292,7 +292,11 @@ def test_a_run_that_fails_scores_the_penalty(tmp_path):
 metrics = { Fx_effort = 1.0 }
 penalty = 5000.0
 """
-    spec = load_spec(spec_file(tmp_path, body, samples=3))
+    spec_path = spec_file(tmp_path, body, samples=3)
+    # a gentler move than BASE's: the run with sane gains must stay physical (its swing
+    # under the 30 deg limit), so that only the diverging run scores the penalty
+    write(tmp_path / "base.toml", BASE.replace("t_d = 1.0", "t_d = 3.0"))
+    spec = load_spec(spec_path)
     ev = Evaluator(spec, 1)
     # a hoist damping of 1e6 N s/m is far outside RK4's stability at 1 ms: the run diverges
     values = ev.values({"controller.kd.2": 1e6}, "train")

@@ -56,7 +56,7 @@ from typing import Any
 import numpy as np
 
 from ..analysis.derived import score
-from ..engine.result import Status
+from ..analysis.verdict import cause_of_row, failed
 from ..errors import InputError
 from ..scenario import build
 from ..sweep.runner import chunks, run_chunk
@@ -105,7 +105,7 @@ def statistic(spec: TuneSpec, values: np.ndarray) -> float:
 
 def run_value(spec: TuneSpec, row: dict[str, Any]) -> float:
     """The objective of one run (a table row of the sweep runner); see the spec's docs."""
-    if row["status"] != Status.COMPLETED.value:
+    if failed(cause_of_row(row)):  # not a physical lift: stopped, or a limit crossed
         return spec.objective.penalty
     duration = float(row["t_end"])  # a completed run ends at its duration
     total = sum(w * score(row, name, duration) for name, w in spec.objective.metrics.items())
