@@ -8,8 +8,20 @@ from typing import Any
 from .errors import InputError
 
 
+def plain(value: Any) -> Any:
+    """A numpy scalar (``np.float32(1)``, ``np.int64(2)``, ``np.bool_(True)``, a 0-d array)
+    as the Python float, int or bool it holds; anything else unchanged."""
+    if type(value).__module__ == "numpy" and getattr(value, "shape", None) == ():
+        return value.item()
+    return value
+
+
 def real(key: str, value: Any, *, allow_inf: bool = False) -> float:
-    """Return ``value`` as a float, refusing bools, strings, NaN and (by default) infinities."""
+    """Return ``value`` as a float, refusing bools, strings, NaN and (by default) infinities.
+
+    Numpy scalars count as the Python numbers they hold (:func:`plain`).
+    """
+    value = plain(value)
     if isinstance(value, bool) or not isinstance(value, int | float):
         raise InputError(key, f"must be a number, got {type(value).__name__} {_short(value)}")
     try:
@@ -53,7 +65,8 @@ def in_open_interval(key: str, value: Any, lo: float, hi: float, unit: str = "")
 
 
 def integer(key: str, value: Any, *, minimum: int | None = None) -> int:
-    """An int (not a bool), optionally at least ``minimum``."""
+    """An int (not a bool; a numpy integer counts), optionally at least ``minimum``."""
+    value = plain(value)
     if isinstance(value, bool) or not isinstance(value, int):
         raise InputError(key, f"must be an integer, got {type(value).__name__} {_short(value)}")
     if minimum is not None and value < minimum:
@@ -63,6 +76,7 @@ def integer(key: str, value: Any, *, minimum: int | None = None) -> int:
 
 def choice(key: str, value: Any, options: tuple[str, ...]) -> str:
     """One of a fixed set of strings."""
+    value = plain(value)
     if not isinstance(value, str) or value not in options:
         listed = ", ".join(f'"{o}"' for o in options)
         raise InputError(key, f"must be one of {listed}, got {_short(value)}")
@@ -70,7 +84,8 @@ def choice(key: str, value: Any, options: tuple[str, ...]) -> str:
 
 
 def boolean(key: str, value: Any) -> bool:
-    """A true bool."""
+    """A true bool (``np.bool_`` counts)."""
+    value = plain(value)
     if not isinstance(value, bool):
         raise InputError(key, f"must be true or false, got {_short(value)}")
     return value

@@ -73,13 +73,36 @@ def load(
                 raise InputError(
                     str(key), "override keys are dotted names like plant.m", "overrides"
                 )
-            set_path(data, parse_key(key, "overrides"), value, "overrides")
+            set_path(data, parse_key(key, "overrides"), _plain(value, key), "overrides")
         return build(data, str(path), resolve(path, "(file)", str(path)).parent)
     if isinstance(overrides, str):
         raise InputError("overrides", 'give a mapping {"plant.m": 0.8} or a list of "key=value"')
     from .scenario import load as load_file
 
     return load_file(path, list(overrides))
+
+
+def _plain(value: Any, key: str, depth: int = 0) -> Any:
+    """An override's value as a TOML document holds it: numpy scalars as Python numbers
+    and bools, numpy arrays and tuples as lists; nesting and integers checked as in files
+    (:func:`~jibsway.scenario.read.check_document`)."""
+    from ._validate import plain
+    from .scenario.read import MAX_DEPTH, check_document
+
+    if depth > MAX_DEPTH:  # a self-containing list included
+        raise InputError(key, f"nests arrays or tables more than {MAX_DEPTH} deep", "overrides")
+    value = plain(value)
+    if type(value).__module__ == "numpy" and hasattr(value, "tolist"):
+        value = value.tolist()  # an array: nested lists of Python numbers
+    if isinstance(value, list | tuple):
+        value = [_plain(x, key, depth + 1) for x in value]
+    elif isinstance(value, Mapping):
+        if not all(isinstance(k, str) for k in value):
+            raise InputError(key, "the keys of a table value must be strings", "overrides")
+        value = {k: _plain(x, key, depth + 1) for k, x in value.items()}
+    if depth == 0:
+        check_document(value, "overrides", key)
+    return value
 
 
 def simulate(

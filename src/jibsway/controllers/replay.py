@@ -10,8 +10,6 @@ step, for the whole step, never one step late and never half a step early.
 
 from __future__ import annotations
 
-import csv
-import io
 import math
 import os
 from dataclasses import dataclass, field
@@ -20,7 +18,8 @@ from typing import Any
 
 import numpy as np
 
-from .._io import MAX_TABLE_BYTES, read_bytes, resolve
+from .._csvtable import csv_rows, read_csv_text
+from .._io import resolve
 from .._jit import kernel
 from ..errors import InputError
 from ..model.params import PlantParams
@@ -28,38 +27,40 @@ from . import kinds
 from .base import IO_TS, IO_U, Controller
 
 COLUMNS = ("t", "T", "Fx", "Fl")
+MAX_REPLAY_BYTES = 256 * 2**20
+"""Largest replay CSV [bytes]: about 5 million rows (an hour at 1 ms); read into memory
+as about three times its size."""
 
 
 def read_replay_csv(path: Path) -> np.ndarray:
-    """Rows ``[t, T, Fx, Fl]`` of a replay file, validated; times strictly increasing."""
+    """Rows ``[t, T, Fx, Fl]`` of a replay file, validated; times strictly increasing.
+
+    The file is at most :data:`MAX_REPLAY_BYTES` (refused from its size before it is
+    read), UTF-8 (a byte-order mark is dropped), each field at most 131,072 characters.
+    """
     key = "controller.file"
     if not os.path.lexists(path):
         raise InputError(key, f"file not found: {path}")
-    try:  # bounded: a symlink loop, FIFO or endless device is refused, not read
-        text = read_bytes(path, key, limit=MAX_TABLE_BYTES, what="replay CSV").decode("utf-8")
+    try:  # bounded: a symlink loop, FIFO, endless device or oversized file is refused
+        text = read_csv_text(path, key, MAX_REPLAY_BYTES, "replay CSV")
+        rows = csv_rows(text, key, None)
+        first = next(rows, None)
+        if first is None or tuple(c.strip() for c in first[1]) != COLUMNS:
+            raise InputError(key, "must start with the header line t,T,Fx,Fl")
+        # a row ends at \n, \r or \r\n: more rows than data rows, never fewer
+        data = np.empty((text.count("\n") + text.count("\r") + 1, 4))
+        n = 0
+        for line, row in rows:
+            if len(row) != 4:
+                raise InputError(key, f"line {line}: expected 4 values, got {len(row)}")
+            for j, cell in enumerate(row):
+                data[n, j] = _cell(cell, j, line, key)
+            n += 1
     except InputError as err:
         raise InputError(key, f"{path}: {err.allowed}") from None
-    except UnicodeDecodeError as exc:
-        raise InputError(key, f"cannot read {path}: {exc}") from None
-    rows = list(csv.reader(io.StringIO(text, newline="")))
-    rows = [r for r in rows if any(c.strip() for c in r)]
-    if not rows or tuple(c.strip() for c in rows[0]) != COLUMNS:
-        raise InputError(key, f"{path} must start with the header line t,T,Fx,Fl")
-    if len(rows) < 2:
+    if n == 0:
         raise InputError(key, f"{path} has no data rows")
-    data = np.empty((len(rows) - 1, 4))
-    for i, row in enumerate(rows[1:]):
-        line = i + 2
-        if len(row) != 4:
-            raise InputError(key, f"{path} line {line}: expected 4 values, got {len(row)}")
-        for j, cell in enumerate(row):
-            try:
-                v = float(cell)
-            except ValueError:
-                raise InputError(key, f"{path} line {line}: {cell!r} is not a number") from None
-            if not math.isfinite(v):
-                raise InputError(key, f"{path} line {line}: {COLUMNS[j]} must be finite")
-            data[i, j] = v
+    data = data[:n].copy()
     dt = np.diff(data[:, 0])
     if np.any(dt <= 0):
         bad = int(np.argmax(dt <= 0)) + 3
@@ -67,6 +68,20 @@ def read_replay_csv(path: Path) -> np.ndarray:
             key, f"{path} line {bad}: times must be strictly increasing (sorted, no duplicates)"
         )
     return data
+
+
+def _cell(cell: str, j: int, line: int, key: str) -> float:
+    try:
+        v = float(cell)
+    except ValueError:
+        raise InputError(key, f"line {line}: {_short(cell)} is not a number") from None
+    if not math.isfinite(v):
+        raise InputError(key, f"line {line}: {COLUMNS[j]} must be finite")
+    return v
+
+
+def _short(cell: str) -> str:
+    return repr(cell) if len(cell) <= 40 else repr(cell[:37]) + "..."
 
 
 @dataclass(frozen=True)

@@ -38,6 +38,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from .._validate import plain
 from ..analysis.metrics import METRIC_NAMES
 from ..errors import InputError
 from ..scenario import read_toml
@@ -130,8 +131,16 @@ class LeagueSpec:
         }
 
 
+def _finite(x: int | float) -> bool:
+    try:
+        return math.isfinite(float(x))
+    except OverflowError:  # an int beyond the float range
+        return False
+
+
 def _number(key: str, x: Any, low: float, *, strict: bool) -> float:
-    ok = not isinstance(x, bool) and isinstance(x, int | float) and math.isfinite(float(x))
+    x = plain(x)
+    ok = not isinstance(x, bool) and isinstance(x, int | float) and _finite(x)
     if not ok or (float(x) <= low if strict else float(x) < low):
         rel = ">" if strict else ">="
         raise InputError(key, f"must be a finite number {rel} {low:g}, got {x!r}")

@@ -18,12 +18,14 @@ from collections.abc import Iterable
 from typing import Any
 
 from ..errors import InputError
+from .read import MAX_DEPTH, check_document, parse_toml
 from .toml_out import basic_string
 
 Path_ = list[str | int]
 """A parsed key: table keys (str) and array indices (int)."""
 
 _BARE = re.compile(r"[A-Za-z0-9_-]+")
+_CONTROL = re.compile(r"[\x00-\x08\x0a-\x1f\x7f]")  # every C0 control but tab, and DEL
 EXAMPLE = 'use a dotted name like plant.m, disturbance.parts.0.amplitude or "a key".x'
 
 
@@ -54,7 +56,8 @@ def parse_key(key: str, source: str | None = "--set") -> Path_:
     ------
     InputError
         Naming ``key`` and ``source``: an empty key or part, a character a bare part may
-        not hold, an unterminated quote.
+        not hold, an unterminated quote, more than
+        :data:`~jibsway.scenario.read.MAX_DEPTH` parts.
     """
     text = key.strip()
     if not text:
@@ -75,10 +78,14 @@ def parse_key(key: str, source: str | None = "--set") -> Path_:
                     text, f"a part of the key is empty or has {what}; {EXAMPLE}", source
                 )
             bare = m.group(0)
+            if bare.isdigit() and len(bare) > 18:  # no array has so many elements
+                raise InputError(text, f"the array index {bare[:20]}... is too large", source)
             parts.append(int(bare) if bare.isdigit() else bare)
             i = m.end()
         while i < len(text) and text[i] in " \t":
             i += 1
+        if len(parts) > MAX_DEPTH:
+            raise InputError(text, f"has more than {MAX_DEPTH} parts; {EXAMPLE}", source)
         if i == len(text):
             return parts
         if text[i] != ".":
@@ -118,19 +125,40 @@ def split_assignment(text: str, source: str = "--set") -> tuple[str, str]:
     raise InputError(text, "use --set KEY=VALUE, e.g. --set plant.m=1.2", source)
 
 
-def parse_value(text: str) -> Any:
-    """A ``--set`` value: TOML (a number, string, array, inline table), or a bare word."""
+def parse_value(text: str, key: str = "(value)", source: str | None = "--set") -> Any:
+    """A ``--set`` value: TOML (a number, string, array, inline table), or a bare word.
+
+    Raises
+    ------
+    InputError
+        Naming ``key``: a control character (a newline would end the TOML value there and
+        silently drop the rest), an integer outside TOML's 64 bits or of thousands of
+        digits, or nesting deeper than :data:`~jibsway.scenario.read.MAX_DEPTH`.
+    """
     value = text.strip()
+    bad = _CONTROL.search(value)
+    if bad:
+        raise InputError(
+            key,
+            f"the value has the control character {bad.group(0)!r} at position {bad.start()}; "
+            "give one value on one line (a TOML string writes a newline as \\n)",
+            source,
+        )
     try:
-        return tomllib.loads(f"v = {value}")["v"]
-    except tomllib.TOMLDecodeError:
+        parsed = parse_toml(f"v = {value}", key, source)["v"]
+    except InputError as err:
+        if not err.allowed.startswith("not valid TOML"):
+            raise
         return value
+    check_document(parsed, source, key)
+    return parsed
 
 
 def parse_override(text: str, source: str = "--set") -> tuple[Path_, Any]:
     """Parse ``--set key.path=value``; the value is TOML, or a bare string."""
     key, value = split_assignment(text, source)
-    return parse_key(key, source), parse_value(value)
+    path = parse_key(key, source)
+    return path, parse_value(value, dotted(path), source)
 
 
 def apply_overrides(data: dict[str, Any], overrides: Iterable[str]) -> dict[str, Any]:
@@ -182,3 +210,33 @@ def set_path(data: dict[str, Any], path: Path_, value: Any, source: str) -> None
         node[last] = value
     else:
         raise InputError(dotted(path), "is not a table", source)
+
+
+class KeyIndex:
+    """Dotted keys, to ask in constant time which of them a key is, lies under
+    (``plant.m`` under ``plant``) or holds: linear where comparing every pair was quadratic
+    (each key has at most :data:`~jibsway.scenario.read.MAX_DEPTH` parts)."""
+
+    def __init__(self, keys: Iterable[str]) -> None:
+        self._exact: dict[tuple[str | int, ...], str] = {}
+        self._holders: dict[tuple[str | int, ...], str] = {}  # proper prefixes of the keys
+        for key in keys:
+            parts = _parts(key)
+            self._exact.setdefault(parts, key)
+            for i in range(1, len(parts)):
+                self._holders.setdefault(parts[:i], key)
+
+    def overlap(self, key: str) -> str | None:
+        """A key of the index that ``key`` is, lies under or holds; ``None`` if none."""
+        parts = _parts(key)
+        for i in range(1, len(parts) + 1):
+            if parts[:i] in self._exact:
+                return self._exact[parts[:i]]
+        return self._holders.get(parts)
+
+
+def _parts(key: str) -> tuple[str | int, ...]:
+    try:
+        return tuple(parse_key(key, None))
+    except InputError:  # a key refused elsewhere: compared as one part
+        return (key,)

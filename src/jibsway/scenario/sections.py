@@ -38,6 +38,7 @@ from ..model.params import PlantParams
 from ..model.reference import AxisReference, Move, Reference
 from ..model.shaper import SHAPERS, Shaper, swing_frequency
 from ..model.state import CraneState
+from ..model.turbulence import BLOCK
 from ..model.wind import MAX_RECORD, Wind
 from ..model.wind import MODELS as WIND_MODELS
 from .table import (
@@ -93,6 +94,7 @@ SEED_SENSOR = 1
 SEED_DISTURBANCE = 2
 SEED_WIND = 3
 SEED_TURBULENCE = 4  # the turbulent wind's record (model = "turbulent")
+MIN_RECORD = 4  # samples of a turbulent record per block: the least that has a spectrum
 DEFAULT_INTENSITY = 0.15  # sigma_u / U of open terrain near the ground
 
 
@@ -490,6 +492,16 @@ def _turbulent_wind(t: Table, seed: int, duration: float, enabled: bool) -> Wind
         )
     except InputError as err:
         raise InputError(t.name(err.key), err.allowed) from None
+    # the record has 2 f_max samples a second over 10-minute blocks: bound f_max before the
+    # grid is computed (1e308 Hz would make an infinite count, 5e-324 Hz an empty record)
+    per_block = 2.0 * kw["f_max"] * BLOCK
+    if enabled and not MIN_RECORD <= per_block <= MAX_RECORD:
+        raise InputError(
+            t.name("f_max"),
+            f"must be in [{MIN_RECORD / (2 * BLOCK):.3g}, {MAX_RECORD / (2 * BLOCK):.4g}] Hz "
+            f"(a record of {MIN_RECORD} to {MAX_RECORD:,} samples per 10 minutes), "
+            f"got {kw['f_max']:g}",
+        )
     if enabled and wind.record_size(duration) > MAX_RECORD:
         size = wind.record_size(duration)
         raise InputError(

@@ -31,6 +31,7 @@ from typing import Any
 
 import numpy as np
 
+from .._validate import plain, real
 from ..errors import InputError
 from .keys import get_path, parse_key, set_path
 
@@ -41,9 +42,7 @@ _MAX_TRUNCATION_TRIES = 10_000
 
 
 def _number(key: str, x: Any) -> float:
-    if isinstance(x, bool) or not isinstance(x, int | float) or not math.isfinite(float(x)):
-        raise InputError(key, f"must be a finite number, got {x!r}")
-    return float(x)
+    return real(key, x)  # a finite number: no bool, no NaN, within the float range
 
 
 @dataclass(frozen=True)
@@ -292,9 +291,10 @@ def _scaled(doc: dict[str, Any], key: str, factor: Any) -> Any:
     base = _get(doc, key)
 
     def mul(x: Any) -> Any:
+        x = plain(x)
         if isinstance(x, bool) or not isinstance(x, int | float):
             raise InputError(f"vary.{key}", f"scale = true needs a number or list, got {x!r}")
-        return float(x) * float(factor)
+        return real(f"vary.{key}", float(x) * real(f"vary.{key}", factor))
 
     if isinstance(base, list):
         return [mul(x) for x in base]

@@ -43,7 +43,7 @@ from ..controllers import REGISTRY
 from ..errors import InputError
 from ..output import check_name
 from ..scenario import build, read_toml
-from ..scenario.keys import get_path, parse_key, parse_override, set_path
+from ..scenario.keys import KeyIndex, dotted, get_path, parse_key, parse_override, set_path
 from ..scenario.shipped import locate
 from ..scenario.toml_out import toml_value
 from ..scenario.vary import Vary
@@ -293,12 +293,13 @@ class CommandLine:
                 varied = [k for d in Vary.from_table(out.get("vary")).distributions for k in d.keys]
             except InputError:
                 varied = []  # the spec's own error is reported when it is loaded
+            index = KeyIndex(varied)
             for text in self.sets:
                 path_, value = parse_override(text)
                 key = ".".join(str(k) for k in path_)
-                for v in varied:  # [vary] is applied after [set]: the draw would silently win
-                    if key == v or key.startswith(v + ".") or v.startswith(key + "."):
-                        raise InputError("--set", f"{key} is varied by [vary] ({v})", source)
+                hit = index.overlap(dotted(path_))  # [vary] goes after [set]: the draw would win
+                if hit is not None:
+                    raise InputError("--set", f"{key} is varied by [vary] ({hit})", source)
                 table[key] = value
             out["set"] = table
         return out
@@ -489,14 +490,16 @@ def _check_vary_names(vary: Vary) -> None:
 
 def _check_settings(controllers: tuple[ControllerChoice, ...], vary: Vary) -> None:
     """An entry's ``set`` may not touch what ``[vary]`` draws: the draw would silently win."""
+    name: dict[str, str] = {}  # each varied key -> its distribution's name
+    for d in vary.distributions:
+        for v in d.keys:
+            name.setdefault(v, d.key)
+    varied = KeyIndex(name)
     for i, ctrl in enumerate(controllers):
         for k in ctrl.settings:
-            for d in vary.distributions:
-                for v in d.keys:
-                    if k == v or k.startswith(v + ".") or v.startswith(k + "."):
-                        raise InputError(
-                            f"controllers[{i}].set.{k}", f"is varied by [vary] ({d.key})"
-                        )
+            hit = varied.overlap(k)
+            if hit is not None:
+                raise InputError(f"controllers[{i}].set.{k}", f"is varied by [vary] ({name[hit]})")
 
 
 def _inputs_digest(by_controller: dict[str, dict[str, Any]]) -> str:
