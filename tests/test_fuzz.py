@@ -237,14 +237,53 @@ def test_random_bytes(tmp_path_factory, capsys, data):
         max_size=6,
     ),
     header=st.sampled_from(["t,T,Fx,Fl", "t,T,Fx", "T,t,Fx,Fl", ""]),
+    encoding=st.sampled_from(["utf-8", "utf-8", "utf-8-sig", "utf-16", "utf-32", "latin-1"]),
+    extra=st.sampled_from(["", "", "", "0,0,0," + "1" * 131_073, '0,0,0,"1', "9" * 400 + ",0,0,0"]),
 )
-def test_replay_csvs(tmp_path_factory, capsys, rows, header):
-    """Unsorted, duplicated or missing times, NaN, short rows, wrong headers."""
+def test_replay_csvs(tmp_path_factory, capsys, rows, header, encoding, extra):
+    """Unsorted, duplicated or missing times, NaN, short rows, wrong headers; a byte-order
+    mark, other encodings, a field over the csv module's limit, an open quote, a number
+    beyond the float range."""
     tmp = tmp_path_factory.mktemp("fz")
-    (tmp / "d.csv").write_text(header + "\n" + "".join(",".join(map(str, r)) + "\n" for r in rows))
+    body = "".join(",".join(map(str, r)) + "\n" for r in rows)
+    text = header + "\n" + body + (extra + "\n" if extra else "") + "# \xe9\n"
+    (tmp / "d.csv").write_bytes(text.encode(encoding))
     scen = tmp / "s.toml"
     scen.write_text('duration = 0.05\n[controller]\nkind = "replay"\nfile = "d.csv"\n')
     code = main(["simulate", str(scen), "--out", str(tmp / "out"), "-q", "--no-view"])
+    check(capsys, tmp / "out", code, scen)
+
+
+BEYOND = ["9" * 400, "-" + "9" * 5000, "1e308", "-1.7976931348623157e308", "5e-324",
+          "9223372036854775808", "[" * 40 + "]" * 40, "[" * 3000 + "]" * 3000,
+          "{a=" * 900 + "1" + "}" * 900, "[1, [2, [3]]]"]  # fmt: skip
+"""Value texts beyond the float range, TOML's 64-bit integers or Python's integer-string
+limit, or nested past any scenario's depth and past Python's stack."""
+
+
+@FUZZ
+@given(
+    placed=st.lists(
+        st.tuples(st.sampled_from(KEYS), st.sampled_from(BEYOND), st.booleans()),
+        min_size=1,
+        max_size=3,
+    ),
+    control=st.sampled_from(["", "", "\n", "\r", "\x00", "\x1b"]),
+)
+def test_values_beyond_every_bound(tmp_path_factory, capsys, placed, control):
+    """Each value in the file or in ``--set`` (a control character in a ``--set`` value
+    too): refused in one line, never a traceback (an OverflowError, a RecursionError, the
+    integer-string limit) or a value silently cut at a newline."""
+    tmp = tmp_path_factory.mktemp("fz")
+    scen = tmp / "s.toml"
+    lines, args = ["duration = 0.05"], []
+    for key, value, in_file in placed:
+        if in_file:
+            lines.append(f"{key} = {value}")  # a dotted key: TOML's plant.m = ...
+        else:
+            args += ["--set", f"{key}={value}{control}"]
+    scen.write_text("\n".join(lines) + "\n")
+    code = main(["simulate", str(scen), "--out", str(tmp / "out"), "-q", "--no-view", *args])
     check(capsys, tmp / "out", code, scen)
 
 

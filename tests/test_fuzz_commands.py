@@ -203,10 +203,20 @@ def _out_path(case: Case, sandbox: Path) -> Path:
 
 # ---------------------------------------- shared strategies
 
+BEYOND = ["9" * 400, "-" + "9" * 5000, "1e308", "-1.7976931348623157e308", "5e-324",
+          "18446744073709551616", "9223372036854775808", "0x" + "f" * 300]  # fmt: skip
+"""Numbers beyond the float range, TOML's 64-bit integers or Python's integer-string
+limit, and the float range's edges (a later product or count can overflow)."""
+DEEP = ["[" * 40 + "]" * 40, "[" * 3000 + "]" * 3000, "{a=" * 40 + "1" + "}" * 40,
+        "{a=" * 900 + "1" + "}" * 900, "[{a=[" * 200 + "]}]" * 200]  # fmt: skip
+"""Arrays and tables nested past any scenario's depth, and past Python's stack."""
+CONTROL = ["2\nbogus=1", "2\r", "2\x00", '"a\nb"', "[1,\n2]", "2\x1b[0m", "2\x7f"]
+"""``--set`` values with a control character (a newline used to end the value there)."""
 NUMBERS = st.one_of(
     st.floats(allow_nan=True, allow_infinity=True).map(repr),
     st.integers(-(10**20), 10**20).map(str),
     st.sampled_from(["nan", "inf", "-inf", "1e400", "-0", "", "abc", "0x10", "1_0", " 1"]),
+    st.sampled_from(BEYOND),
 )
 TEXT = st.text(
     st.characters(blacklist_categories=["Cs"]), max_size=20
@@ -235,6 +245,7 @@ def toml_scalar(draw: st.DrawFn) -> str:
         st.one_of(
             NUMBERS,
             st.sampled_from(['"pd"', '"rasmc"', "true", "[]", "{}", '"x"', "[1, 2]", "0.02"]),
+            st.sampled_from(DEEP),
         )
     )
 
@@ -277,16 +288,29 @@ def simulate_case(draw: st.DrawFn) -> Case:
     files = with_file({}, "s.toml", draw(input_file(scenario_text())))
     argv = ["simulate", "{S}/s.toml", "--out", "{OUT}", "-q"]
     for _ in range(draw(st.integers(0, 2))):
-        argv += ["--set", f"{draw(st.sampled_from(SCENARIO_KEYS))}={toml_scalar(draw)}"]
+        hostile = draw(st.integers(0, 4)) == 0
+        value = draw(st.sampled_from(CONTROL)) if hostile else toml_scalar(draw)
+        argv += ["--set", f"{draw(st.sampled_from(SCENARIO_KEYS))}={value}"]
     argv += draw(st.sampled_from([["--no-view"], [], ["--no-view", "--bogus"]]))
     if draw(st.booleans()):  # a replay file next to the scenario
-        replay = draw(
-            input_file(st.sampled_from(["t,T,Fx,Fl\n0,0,0,-9.8\n", "t,T\n", "t,T,Fx,Fl\nx\n"]))
-        )
+        replay = draw(input_file(REPLAYS))
         files = with_file(files, "d.csv", replay)
         argv += ["--set", 'controller={kind="replay", file="d.csv"}']
     return Case(files, tuple(argv))
 
+
+REPLAY_OK = "t,T,Fx,Fl\n0,0,0,-9.8\n"
+REPLAYS = st.sampled_from(
+    [REPLAY_OK, "t,T\n", "t,T,Fx,Fl\nx\n", b"\xef\xbb\xbf" + REPLAY_OK.encode(),
+     REPLAY_OK.encode("utf-16"), REPLAY_OK.encode("utf-32"),
+     (REPLAY_OK + "# \xe9\n").encode("latin-1"),
+     REPLAY_OK.replace("\n", "\r"), REPLAY_OK.replace("\n", "\r\n"),
+     "t,T,Fx,Fl\n0,0,0," + "1" * 131_073 + "\n", 't,T,Fx,Fl\n0,0,0,"' + "1" * 140_000,
+     "t,T,Fx,Fl," + ",".join(f"c{i}" for i in range(20_000)) + "\n0,0,0,0\n",
+     "t,T,Fx,Fl\n0,0,0," + "9" * 400 + "\n", "t,T,Fx,Fl\n0,0,0,1e309\n", "t,T,Fx,Fl\n\x00\n"]
+)  # fmt: skip
+"""Replay CSVs: good, with a byte-order mark or other line ends, in another encoding, a
+field over the csv module's limit, an open quote, a wide header, numbers out of range."""
 
 # ---------------------------------------- sweep
 
@@ -411,7 +435,8 @@ def base_run() -> dict[str, bytes]:
 MUTATIONS = st.sampled_from(
     ["none", "none", "none", "truncate", "nan", "inf", "header", "shuffle", "empty",
      "no-scenario", "bad-scenario", "scenario-values", "loop", "fifo", "zero", "dir", "10ms",
-     "wide-rows", "text-cell"]
+     "wide-rows", "text-cell", "scenario-deep", "scenario-bigint", "bom", "utf-16",
+     "long-field"]
 )  # fmt: skip
 
 
@@ -447,6 +472,16 @@ def run_folder(draw: st.DrawFn, name: str) -> dict[str, Any]:
         scen = b"[reference\n"
     elif how == "scenario-values":
         scen = scen.replace(b"target = ", b"target = 1e400 #")
+    elif how == "scenario-deep":
+        scen = b"x = " + b"[" * 3000 + b"]" * 3000 + b"\n" + scen
+    elif how == "scenario-bigint":
+        scen = scen.replace(b"target = ", b"target = " + b"9" * 5000 + b" #")
+    elif how == "bom":
+        traj = b"\xef\xbb\xbf" + traj
+    elif how == "utf-16":
+        traj = traj.decode().encode("utf-16")
+    elif how == "long-field":
+        traj = b"\n".join([lines[0], b"1" * 140_000, *lines[1:]])
     if how in ("loop", "fifo", "zero", "dir"):
         files[f"{name}/{tname}"] = Special(how)
     else:
@@ -627,7 +662,9 @@ CLI_SCENARIOS = st.sampled_from(
 CLI_SETS = st.sampled_from(
     ["plant.m=2", "plant.m=nan", "plant.m=1979-05-27", "duration=-1", "duration=1e9", "bogus=1",
      "=1", "plant.m",
-     "controller.kind=magic", "seed=1e400", "vary.x=1", "../x=1", "dt=x"]
+     "controller.kind=magic", "seed=1e400", "vary.x=1", "../x=1", "dt=x",
+     *(f"plant.m={v}" for v in (*BEYOND, *DEEP, *CONTROL)), "a" + ".a" * 40 + "=1",
+     f"disturbance.parts.{'9' * 5000}=1"]
 )  # fmt: skip
 PREVIOUS = st.sampled_from(["junk", "empty", "dir", "loop", "zero", "fifo"])
 
@@ -1168,6 +1205,317 @@ def export_fmu_case(draw: st.DrawFn) -> Case:
     return Case(files, tuple(argv))
 
 
+# ---------------------------------------- --set values alone (cheap: refused before a run)
+
+
+@st.composite
+def set_case(draw: st.DrawFn) -> Case:
+    """simulate with hostile ``--set`` values only: most are refused before anything is
+    compiled or run, so these cases are many."""
+    argv = ["simulate", "{S}/s.toml", "--out", "{OUT}", "-q", "--no-view"]
+    values = st.one_of(
+        st.sampled_from([*BEYOND, *DEEP, *CONTROL]),
+        NUMBERS,
+        st.text(st.characters(blacklist_categories=["Cs"]), max_size=8),
+    )
+    keys = st.one_of(
+        st.sampled_from(SCENARIO_KEYS),
+        st.sampled_from(["a" + ".a" * 40, f"disturbance.parts.{'9' * 5000}", "plant.'m'",
+                         '"plant".m', "plant . m", "plant.\\nm", "x" * 10_000]),
+    )  # fmt: skip
+    for _ in range(draw(st.integers(1, 3))):
+        argv += ["--set", f"{draw(keys)}={draw(values)}"]
+    return Case({"s.toml": "duration = 0.02\n"}, tuple(argv))
+
+
+# ---------------------------------------- the Python API (jibsway.load, jibsway.simulate)
+
+
+def numpy_values() -> st.SearchStrategy[Any]:
+    """A value an API user passes: numpy scalars of every kind, arrays, out-of-range and
+    nested Python values."""
+    import numpy as np
+
+    kinds = [np.float16, np.float32, np.float64, np.longdouble, np.int8, np.int16,
+             np.int32, np.int64, np.uint8, np.uint16, np.uint32, np.uint64, np.bool_,
+             np.complex64]  # fmt: skip
+    loop: list[Any] = []
+    loop.append(loop)
+    return st.one_of(
+        st.builds(lambda k, x: k(x), st.sampled_from(kinds), st.integers(0, 3)),
+        st.sampled_from(
+            [
+                np.float64("nan"),
+                np.float32("inf"),
+                np.str_("pd"),
+                np.array(0.5),
+                np.array([1.0, 2.0, 3.0]),
+                np.zeros((2, 2)),
+                np.datetime64("2020-01-01"),
+                np.array([np.nan]),
+                np.int64(-1),
+            ]
+        ),
+        st.sampled_from(
+            [
+                10**400,
+                -(10**5000),
+                1e308,
+                5e-324,
+                loop,
+                [[[[0.5]]]] * 2,
+                (1, 2, 3),
+                {"a": 1},
+                {1: 2},
+                None,
+                b"x",
+                object(),
+                "2\nbogus=1",
+                0.8,
+                2,
+            ]
+        ),
+        st.floats(allow_nan=True, allow_infinity=True),
+    )
+
+
+API_KEYS = ["plant.m", "initial.alpha", "seed", "friction.enabled", "duration", "dt",
+            "controller.kind", "controller.kp", "sensor.noise.x", "wind.f_max", "bogus",
+            "", "a" + ".a" * 40, "plant..m"]  # fmt: skip
+
+
+class _Steps:
+    """A Python controller: its ``step`` returns ``out`` (a good, short, NaN or huge command)."""
+
+    def __init__(self, out: Any) -> None:
+        self.out = out
+
+    def reset(self, run: Any) -> None:
+        pass
+
+    def step(self, t: float, y: Any, ref: Any) -> Any:
+        return self.out
+
+
+@st.composite
+def api_case(draw: st.DrawFn) -> Case:
+    import numpy as np
+
+    target = draw(st.sampled_from(["{S}/s.toml"] * 6 + ["paper/fig2", "{S}/missing.toml", "", 3,
+                                                       None, b"x", "{S}"]))  # fmt: skip
+    kw: dict[str, Any] = {"target": target}
+    kind = draw(st.sampled_from(["mapping", "mapping", "mapping", "strings", "bad"]))
+    if kind == "mapping":
+        pairs = draw(st.lists(st.tuples(st.sampled_from(API_KEYS), numpy_values()), max_size=3))
+        kw["overrides"] = dict(pairs)
+    elif kind == "strings":
+        sets = draw(st.lists(st.one_of(CLI_SETS, st.sampled_from(["plant.m=0.8", 3, None])),
+                             max_size=3))  # fmt: skip
+        kw["overrides"] = sets
+    else:
+        kw["overrides"] = draw(st.sampled_from(["plant.m=2", 3, {3: 1}, [b"x"]]))
+    if draw(st.booleans()):
+        outs = [np.zeros(3), [0.0, 0.0], [np.nan, 0, 0], np.float32([1, 2, 3]), "x", None,
+                [1e308, 1e308, 1e308], [10**400, 0, 0]]  # fmt: skip
+        kw["controller"] = draw(st.sampled_from([None, "pd", object(), *map(_Steps, outs)]))
+    return Case({"s.toml": "duration = 0.02\n"}, (), kw)
+
+
+def run_api(case: Case, sandbox: Path) -> tuple[int, str]:
+    import jibsway
+
+    kw = case.kwargs
+    target = kw["target"]
+    if isinstance(target, str) and "{S}" in target:
+        target = _fill(target, sandbox)
+    try:
+        scenario = jibsway.load(target, kw["overrides"])
+        if "controller" in kw and not (isinstance(target, str) and "paper" in target):
+            result = jibsway.simulate(scenario, kw["controller"])
+            assert result.status is not None and isinstance(result.message, str)
+    except InputError as err:
+        assert "\n" not in err.line()
+        return 2, f"jibsway: error: {err.line()}\n"
+    return 0, ""
+
+
+# ---------------------------------------- the gym environment: actions, and gymnasium.make
+
+_ENV: dict[str, Any] = {}
+
+
+def actions() -> st.SearchStrategy[Any]:
+    import numpy as np
+
+    finite = st.floats(-1e3, 1e3)
+    return st.one_of(
+        st.lists(finite, min_size=3, max_size=3).map(np.array),
+        st.lists(st.floats(allow_nan=True, allow_infinity=True), min_size=0, max_size=5),
+        st.sampled_from(
+            [
+                np.full(3, np.nan),
+                np.array([np.inf, 0, 0]),
+                np.zeros((3, 1)),
+                np.zeros((1, 3)),
+                np.zeros(0),
+                np.float64(1.0),
+                np.zeros(3, np.float32),
+                np.zeros(3, np.int64),
+                np.ones(3, bool),
+                np.zeros(3, complex),
+                np.array(["a", "b", "c"]),
+                [1e308, -1e308, 1e308],
+                [10**400, 0, 0],
+                [[0, 0, 0]],
+                (0, 0, 0),
+                "abc",
+                None,
+                {"T": 0},
+                [None, 0, 0],
+                np.full(3, 1e300),
+                [np.float32(1), np.int8(2), np.bool_(True)],
+            ]
+        ),
+    )
+
+
+@st.composite
+def gym_step_case(draw: st.DrawFn) -> Case:
+    return Case({}, (), {"actions": draw(st.lists(actions(), min_size=1, max_size=4))})
+
+
+def run_gym_step(case: Case, sandbox: Path) -> tuple[int, str]:
+    """Actions into one environment (made once): a bad action is one InputError and leaves
+    the episode as it was; a good one gives finite observations and reward."""
+    import numpy as np
+
+    from jibsway.envs.crane_env import TowerCraneEnv
+
+    if "env" not in _ENV:
+        _ENV["env"] = TowerCraneEnv(scenario={"duration": 0.05}, base_controller="pd")
+        _ENV["env"].reset(seed=0)
+    env = _ENV["env"]
+    refused = ""
+    for action in case.kwargs["actions"]:
+        try:
+            obs, reward, terminated, truncated, _ = env.step(action)
+        except InputError as err:
+            assert "\n" not in err.line()
+            refused = f"jibsway: error: {err.line()}\n"
+            continue
+        assert np.all(np.isfinite(obs)) and np.isfinite(reward)
+        if terminated or truncated:
+            env.reset(seed=0)
+    return (2, refused) if refused else (0, "")
+
+
+def _nested(depth: int) -> list[Any]:
+    out: list[Any] = [0]
+    for _ in range(depth):
+        out = [out]
+    return out
+
+
+@st.composite
+def gym_make_case(draw: st.DrawFn) -> Case:
+    import numpy as np
+
+    kw: dict[str, Any] = {}
+    values = st.one_of(numpy_values(), st.sampled_from([None, "pd", "x", 0, -1, 0.01]))
+    names = ["scenario", "base_controller", "control_dt", "vary", "reward", "action_limit",
+             "normalize_actions", "reseed", "render_mode", "max_episode_steps",
+             "bogus"]  # fmt: skip
+    for name in draw(st.lists(st.sampled_from(names), max_size=3, unique=True)):
+        kw[name] = draw(values)
+    if draw(st.booleans()):
+        kw["scenario"] = draw(st.sampled_from([
+            {"duration": 0.05, "plant": {"m": np.float32(0.8)}},
+            {"duration": 0.05, "x": _nested(40)},
+            {"duration": 10**400}, {"duration": np.int64(1)}, {"seed": 2**70},
+        ]))  # fmt: skip
+    return Case({}, (), kw)
+
+
+def run_gym_make(case: Case, sandbox: Path) -> tuple[int, str]:
+    import gymnasium
+    import numpy as np
+
+    from jibsway.envs import ENV_ID
+
+    try:
+        env = gymnasium.make(ENV_ID, **case.kwargs)
+        obs, _ = env.reset(seed=0)
+        assert np.all(np.isfinite(obs))
+        env.step(env.action_space.sample())
+        env.close()
+    except InputError as err:
+        assert "\n" not in err.line()
+        return 2, f"jibsway: error: {err.line()}\n"
+    return 0, ""
+
+
+# ---------------------------------------- the exported FMU, its slave run in this process
+
+_FMU: dict[str, Any] = {}
+
+
+def fmu_slave_class() -> Any:
+    """The slave class of one exported FMU (exported once per session), and its folder of
+    resources, as tests/test_interop_fmu.py runs it: the FMU's script exec'd."""
+    if not _FMU:
+        import zipfile
+
+        tmp = Path(os.environ.get("TMPDIR", "/tmp")) / f"jibsway-fuzz-fmu-{os.getpid()}"
+        tmp.mkdir(parents=True, exist_ok=True)
+        (tmp / "s.toml").write_text("duration = 1.0\n")
+        fmu = tmp / "c.fmu"
+        assert main(["export-fmu", str(tmp / "s.toml"), "--out", str(fmu), "-q"]) == 0
+        with zipfile.ZipFile(fmu) as z:
+            z.extractall(tmp / "unzipped")
+        text = (tmp / "unzipped" / "resources" / "JibswayCrane.py").read_text()
+        ns: dict[str, Any] = {}
+        exec(compile(text, "JibswayCrane.py", "exec"), ns)
+        _FMU.update(cls=ns["JibswayCrane"], resources=str(tmp / "unzipped" / "resources"))
+    return _FMU
+
+
+FMU_TIMES = [0.0, 0.001, 0.01, 0.1, 0.5, -0.001, 0.0015, 1e-12, 1e9, 1e300, -1e300,
+             float("nan"), float("inf"), -float("inf"), 5e-324, 1e308]  # fmt: skip
+FMU_VALUES = [0.0, 1.0, -40.0, 1e3, 1e308, -1e308, float("nan"), float("inf"), 5e-324, 0.5]
+
+
+@st.composite
+def fmu_case(draw: st.DrawFn) -> Case:
+    sets = draw(st.dictionaries(st.sampled_from(["T", "Fx", "Fl", "m", "Mt", "J0", "g", "dt"]),
+                                st.sampled_from(FMU_VALUES), max_size=2))  # fmt: skip
+    steps = draw(st.lists(st.tuples(st.sampled_from(FMU_TIMES), st.sampled_from(FMU_TIMES)),
+                          min_size=1, max_size=3))  # fmt: skip
+    return Case({}, (), {"sets": sets, "steps": steps})
+
+
+def run_fmu(case: Case, sandbox: Path) -> tuple[int, str]:
+    """do_step returns True (the states finite) or False with one logged message; it never
+    raises and never runs past the time bound."""
+    import math
+
+    fmu = fmu_slave_class()
+    slave = fmu["cls"](instance_name="fuzz", resources=fmu["resources"])
+    for name, value in case.kwargs["sets"].items():
+        setattr(slave, name, value)
+    refused = ""
+    for current, step in case.kwargs["steps"]:
+        n_logged = len(slave.log_queue)
+        ok = slave.do_step(current, step)
+        assert isinstance(ok, bool)
+        if ok:
+            assert all(math.isfinite(getattr(slave, n)) for n in ("alpha", "x", "l"))
+        else:
+            logged = slave.log_queue[n_logged:]
+            assert len(logged) == 1, logged
+            refused = f"jibsway: error: {str(logged[0])[:200]}\n".replace("\n", " ").strip() + "\n"
+    return (2, refused) if refused else (0, "")
+
+
 # ---------------------------------------- the entries
 
 COMMANDS = [
@@ -1242,6 +1590,11 @@ COMMANDS = [
     ),
     Command("record", record_case(), (), 200, out="file"),
     Command("export-fmu", export_fmu_case(), (), 150, out="file"),
+    Command("set", set_case(), (), 800, out="none"),
+    Command("api", api_case(), (), 800, out="none", call=run_api),
+    Command("gym-step", gym_step_case(), (), 1000, out="none", call=run_gym_step),
+    Command("gym-make", gym_make_case(), (), 300, out="none", call=run_gym_make),
+    Command("fmu", fmu_case(), (), 600, out="none", call=run_fmu),
 ]
 
 

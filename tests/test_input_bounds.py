@@ -76,7 +76,7 @@ def test_a_vary_bound_beyond_the_float_range(tmp_path, capsys):
 def test_a_league_cost_beyond_the_float_range():
     from jibsway.league.spec import _number
 
-    with pytest.raises(InputError, match="cost.cap"):
+    with pytest.raises(InputError, match=r"cost\.cap"):
         _number("cost.cap", 10**400, 0.0, strict=True)
 
 
@@ -222,8 +222,8 @@ def test_numpy_scalars_are_numbers_in_overrides():
 
 
 def test_numpy_arrays_in_overrides_are_lists():
-    sc = jibsway.load("paper/fig2", overrides={"controller.kind": "pd",
-                                               "controller.kp": np.array([1.0, 2.0, 3.0])})  # fmt: skip
+    over = {"controller.kind": "pd", "controller.kp": np.array([1.0, 2.0, 3.0])}
+    sc = jibsway.load("paper/fig2", overrides=over)
     assert sc.resolved["controller"]["kp"] == [1.0, 2.0, 3.0]
 
 

@@ -35,6 +35,9 @@ if TYPE_CHECKING:
     from .scenario.sections import Scenario
 
 
+_OVERRIDES = 'give a mapping {"plant.m": 0.8} or a list of "key=value"'
+
+
 def load(
     path_or_name: str | Path,
     overrides: Mapping[str, Any] | Iterable[str] = (),
@@ -65,6 +68,11 @@ def load(
     from .scenario import build, parse_key, read_toml, set_path
     from .scenario.shipped import locate
 
+    if not isinstance(path_or_name, str | Path):
+        raise InputError(
+            "path_or_name",
+            f"must be a .toml path or a shipped scenario's name, got {type(path_or_name).__name__}",
+        )
     path = locate(path_or_name)
     if isinstance(overrides, Mapping):
         data = read_toml(path)
@@ -76,10 +84,19 @@ def load(
             set_path(data, parse_key(key, "overrides"), _plain(value, key), "overrides")
         return build(data, str(path), resolve(path, "(file)", str(path)).parent)
     if isinstance(overrides, str):
-        raise InputError("overrides", 'give a mapping {"plant.m": 0.8} or a list of "key=value"')
+        raise InputError("overrides", _OVERRIDES)
     from .scenario import load as load_file
 
-    return load_file(path, list(overrides))
+    try:
+        sets = list(overrides)
+    except TypeError:
+        raise InputError("overrides", _OVERRIDES) from None
+    for text in sets:
+        if not isinstance(text, str):
+            raise InputError(
+                "overrides", f'each override is a string "key=value", got {type(text).__name__}'
+            )
+    return load_file(path, sets)
 
 
 def _plain(value: Any, key: str, depth: int = 0) -> Any:
