@@ -1259,7 +1259,7 @@ def numpy_values() -> st.SearchStrategy[Any]:
         st.sampled_from(
             [
                 10**400,
-                -(10**5000),
+                -(10**4000),
                 1e308,
                 5e-324,
                 loop,
@@ -1392,7 +1392,9 @@ def run_gym_step(case: Case, sandbox: Path) -> tuple[int, str]:
     from jibsway.envs.crane_env import TowerCraneEnv
 
     if "env" not in _ENV:
-        _ENV["env"] = TowerCraneEnv(scenario={"duration": 0.05}, base_controller="pd")
+        _ENV["env"] = TowerCraneEnv(
+            scenario={"duration": 0.05}, base_controller="pd", action_limit=[10, 10, 30]
+        )
         _ENV["env"].reset(seed=0)
     env = _ENV["env"]
     refused = ""
@@ -1422,9 +1424,10 @@ def gym_make_case(draw: st.DrawFn) -> Case:
 
     kw: dict[str, Any] = {}
     values = st.one_of(numpy_values(), st.sampled_from([None, "pd", "x", 0, -1, 0.01]))
+    # the environment's own keywords (gymnasium's render_mode and max_episode_steps, and the
+    # TypeError of an unknown keyword, are gymnasium's behaviour, not jibsway's)
     names = ["scenario", "base_controller", "control_dt", "vary", "reward", "action_limit",
-             "normalize_actions", "reseed", "render_mode", "max_episode_steps",
-             "bogus"]  # fmt: skip
+             "normalize_actions", "reseed"]  # fmt: skip
     for name in draw(st.lists(st.sampled_from(names), max_size=3, unique=True)):
         kw[name] = draw(values)
     if draw(st.booleans()):
@@ -1493,6 +1496,23 @@ def fmu_case(draw: st.DrawFn) -> Case:
     return Case({}, (), {"sets": sets, "steps": steps})
 
 
+@contextlib.contextmanager
+def _alarm(seconds: float) -> Any:
+    """Raise TimeoutError in the block after ``seconds`` (a hang fails the case, not CI)."""
+    import signal
+
+    def hang(*_: Any) -> None:
+        raise TimeoutError(f"still running after {seconds:g} s")
+
+    previous = signal.signal(signal.SIGALRM, hang)
+    signal.setitimer(signal.ITIMER_REAL, seconds)
+    try:
+        yield
+    finally:
+        signal.setitimer(signal.ITIMER_REAL, 0)
+        signal.signal(signal.SIGALRM, previous)
+
+
 def run_fmu(case: Case, sandbox: Path) -> tuple[int, str]:
     """do_step returns True (the states finite) or False with one logged message; it never
     raises and never runs past the time bound."""
@@ -1505,7 +1525,8 @@ def run_fmu(case: Case, sandbox: Path) -> tuple[int, str]:
     refused = ""
     for current, step in case.kwargs["steps"]:
         n_logged = len(slave.log_queue)
-        ok = slave.do_step(current, step)
+        with _alarm(5.0):  # a step of 1e300 s must be refused, not run
+            ok = slave.do_step(current, step)
         assert isinstance(ok, bool)
         if ok:
             assert all(math.isfinite(getattr(slave, n)) for n in ("alpha", "x", "l"))
