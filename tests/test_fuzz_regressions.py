@@ -3,6 +3,8 @@ refused in one line (exit 2), without a traceback."""
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import pytest
 
 from jibsway.cli import main
@@ -157,3 +159,33 @@ def test_a_reader_that_goes_away_is_no_error():
     os.close(read)  # before the child has imported anything: its first write fails
     _, err = child.communicate(timeout=120)
     assert err.decode() == "" and child.returncode == 141
+
+
+def _run_folder(tmp_path: Path) -> Path:
+    (tmp_path / "s.toml").write_text("duration = 0.05\n")
+    run = tmp_path / "run"
+    assert main(["simulate", str(tmp_path / "s.toml"), "--out", str(run), "-q", "--no-view"]) == 0
+    return run
+
+
+@pytest.mark.parametrize(
+    "head", [b"x = " + b"[" * 3000 + b"]" * 3000 + b"\n", b"x = " + b"9" * 5000 + b"\n"]
+)
+def test_view_refuses_a_run_scenario_nested_too_deep_or_with_a_huge_integer(head, tmp_path, capsys):
+    """A run folder's scenario.resolved.toml nested 3000 deep raised RecursionError, an
+    integer of 5000 digits ValueError (Python's integer-string limit), out of view."""
+    folder = _run_folder(tmp_path)
+    resolved = folder / "scenario.resolved.toml"
+    resolved.write_bytes(head + resolved.read_bytes())
+    code, err = run(["view", str(folder), "--out", str(tmp_path / "v.html"), "-q"], capsys)
+    assert code == 2 and err.count("\n") == 1 and "scenario.resolved.toml" in err, err
+
+
+def test_plot_refuses_a_trajectory_field_over_the_csv_limit(tmp_path, capsys):
+    """A field of 140,000 characters raised ``_csv.Error: field larger than field limit``."""
+    folder = _run_folder(tmp_path)
+    traj = folder / "trajectory.csv"
+    lines = traj.read_bytes().split(b"\n")
+    traj.write_bytes(b"\n".join([lines[0], b"1" * 140_000, *lines[1:]]))
+    code, err = run(["plot", str(folder), "--out", str(tmp_path / "p"), "-q"], capsys)
+    assert code == 2 and err.count("\n") == 1 and "trajectory.csv" in err, err

@@ -56,7 +56,7 @@ def read_trajectory(run_dir: Path) -> dict[str, np.ndarray]:
             reader = csv.reader(fh)
             header = next(reader, [])
             rows = [[float(c) for c in row] for row in reader if row]
-    except (OSError, UnicodeDecodeError, ValueError) as exc:
+    except (OSError, UnicodeDecodeError, ValueError, csv.Error) as exc:  # csv: a huge field
         raise InputError("(file)", f"not a trajectory written by simulate: {exc}", src) from None
     missing = [c for c in needed if c not in header]
     if missing:

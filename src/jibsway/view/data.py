@@ -285,7 +285,7 @@ def load_view_run(folder: Path, name: str | None = None) -> ViewRun:
         return run
     try:
         resolved = tomllib.loads(read_bytes(scenario).decode("utf-8"))
-    except (UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
+    except (UnicodeDecodeError, ValueError, RecursionError) as exc:  # syntax, huge ints, depth
         raise InputError("(file)", f"not a readable scenario: {exc}", str(scenario)) from None
     return _with_scenario(run, resolved, str(scenario))
 
