@@ -14,6 +14,18 @@ completed case leaves under ``--out``.  Every case, whatever the command, must:
 A new subcommand is one more entry: a strategy for its arguments and spec files, and its
 outputs.  ``test_fuzz.py`` fuzzes simulate's scenario documents in depth; this file adds
 simulate's arguments and files, and every other command.
+
+Entries that are not subcommands run through their own ``call``, which turns an
+:class:`~jibsway.errors.InputError` into exit 2 and its one line: ``set`` (hostile ``--set``
+values alone, most refused before anything is compiled), ``api`` (``jibsway.load`` and
+``jibsway.simulate`` with numpy scalars and out-of-range values), ``gym-step`` (actions into
+one environment), ``gym-make`` (``gymnasium.make`` keywords) and ``fmu`` (the exported FMU's
+slave, exec'd as tests/test_interop_fmu.py does; a step still running after 5 s fails).
+Every command's inputs draw from :data:`BEYOND` (numbers past the float range, TOML's 64-bit
+integers, Python's integer-string limit), :data:`DEEP` (nesting), :data:`CONTROL` and
+:data:`REPLAYS`.  At ``JIBSWAY_FUZZ_CASES=300`` the entries' ``examples`` add up to 5,870
+cases (fewer run where a strategy has fewer distinct cases: ``defaults``); the counts and
+seconds per command are printed at the end of the module's run.
 """
 
 from __future__ import annotations
