@@ -9,7 +9,6 @@ string (a 900 MB file held so took 5.7 GB).  Every failure is one :class:`InputE
 from __future__ import annotations
 
 import csv
-import io
 from collections import Counter
 from collections.abc import Iterator, Sequence
 from pathlib import Path
@@ -65,7 +64,7 @@ def csv_rows(text: str, key: str, source: str | None) -> Iterator[tuple[int, lis
         A field longer than ``csv.field_size_limit()`` characters (131,072 unless changed),
         or text the csv module cannot read, with its line.
     """
-    reader = csv.reader(io.StringIO(text, newline=""))
+    reader = csv.reader(_lines(text))
     while True:
         try:
             row = next(reader)
@@ -79,6 +78,20 @@ def csv_rows(text: str, key: str, source: str | None) -> Iterator[tuple[int, lis
             raise InputError(key, f"line {reader.line_num}: {what}", source) from None
         if any(c.strip() for c in row):
             yield reader.line_num, row
+
+
+def _lines(text: str) -> Iterator[str]:
+    """The lines of ``text`` with their ends, one at a time (``io.StringIO`` would hold a
+    copy of four bytes a character)."""
+    if "\n" not in text:  # one line, or lines that end in \r alone
+        yield from text.splitlines(keepends=True)
+        return
+    start = 0
+    while start < len(text):
+        end = text.find("\n", start)
+        end = len(text) if end < 0 else end + 1
+        yield text[start:end]
+        start = end
 
 
 def duplicate(header: Sequence[str]) -> str | None:
