@@ -1654,12 +1654,15 @@ def _compiled(tmp_path_factory: pytest.TempPathFactory) -> None:
 def _report(request: pytest.FixtureRequest) -> Any:
     yield
     reporter = request.config.pluginmanager.get_plugin("terminalreporter")
+    capture = request.config.pluginmanager.get_plugin("capturemanager")
     if reporter is not None and COUNTS:
         total = sum(v for k, v in COUNTS.items() if " exit " not in k)
         parts = ", ".join(f"{k} {v}" for k, v in sorted(COUNTS.items()))
-        reporter.write_line(f"fuzz cases by command: {parts}; total {total}")
         spent = ", ".join(f"{k} {v:.1f}" for k, v in sorted(SECONDS.items()))
-        reporter.write_line(f"fuzz seconds by command: {spent}")
+        quiet = capture.global_and_fixture_disabled() if capture else contextlib.nullcontext()
+        with quiet:  # shown however the output is captured
+            reporter.write_line(f"fuzz cases by command: {parts}; total {total}")
+            reporter.write_line(f"fuzz seconds by command: {spent}")
 
 
 # ---------------------------------------- scenarios (the shipped names; listing only)
