@@ -17,7 +17,7 @@ from test_identify import make_record, spec_for, write
 
 import jibsway.identify.fit as fit_module
 from jibsway.cli import main
-from jibsway.errors import JibswayWarning
+from jibsway.errors import InputError, JibswayWarning
 from jibsway.identify.adequacy import NOISE_ESTIMATE_VAR, check_fit, ljung_box
 from jibsway.identify.data import MAX_FIELD_CHARS, MAX_RECORD_BYTES, estimate_noise, read_record
 from jibsway.identify.fit import fit
@@ -117,6 +117,21 @@ def test_a_field_over_the_csv_modules_limit_is_one_line(tmp_path, capsys):
         line = refused(tmp_path, capsys, spec_for(tmp_path, record, FIT_M, 1.0))
         assert str(record) in line and "line 2" in line
         assert f"longer than {MAX_FIELD_CHARS} characters" in line
+
+
+@pytest.mark.timeout(300)
+def test_a_record_header_of_100000_columns_is_read_in_linear_work(tmp_path):
+    # the duplicate-column check counted every name in the whole header: 20,000 columns
+    # took 13 s, 100,000 would take several minutes; a bound for a hang, not a speed check
+    extra = [f"c{i}" for i in range(100_000)]
+    head = "t,T,Fx,Fl,alpha,x," + ",".join(extra)
+    rows = ["0,0,0,-9.8,0.26,0.3,", "0.01,0,0,-9.8,0.26,0.3,", "0.02,0,0,-9.8,0.26,0.3,"]
+    zeros = ",".join("0" for _ in extra)
+    path = write(tmp_path / "wide.csv", "\n".join([head, *(r + zeros for r in rows)]) + "\n")
+    rec = read_record(path)
+    assert rec.values[0, 0] == 0.26
+    with pytest.raises(InputError, match="c7: the column appears more than once"):
+        read_record(write(tmp_path / "dup.csv", GOOD.replace("x\n", "x,c7,c7\n", 1)))
 
 
 def test_a_field_at_the_limit_is_read(tmp_path):

@@ -36,7 +36,7 @@ def real(key: str, value: Any, *, allow_inf: bool = False) -> float:
 
 
 def _short(value: Any) -> str:
-    text = repr(value)
+    text = " ".join(repr(value).split())  # an array's repr spans lines: one line here
     return text if len(text) <= 60 else text[:57] + "..."
 
 

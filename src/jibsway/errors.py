@@ -29,7 +29,8 @@ class InputError(JibswayError, ValueError):
     def line(self) -> str:
         """The one-line message shown to a user."""
         where = f"{self.source}: " if self.source else ""
-        return f"{where}{self.key}: {self.allowed}"
+        # one line whatever a value's repr held (an array's spans lines)
+        return " ".join(f"{where}{self.key}: {self.allowed}".splitlines())
 
     def with_source(self, source: str) -> InputError:
         """A copy of this error that names ``source``."""

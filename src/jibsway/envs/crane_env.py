@@ -89,6 +89,31 @@ def _uses_seed(system: CraneSystem) -> bool:
     )
 
 
+def _shown(value: Any) -> str:
+    """``value``'s repr on one line, cut to 80 characters."""
+    return " ".join(repr(value).split())[:80]
+
+
+def _action(action: Any) -> np.ndarray:
+    """``action`` as 3 finite float64 numbers, or the one-line refusal (no traceback for a
+    dict, a string or a complex number; shown without the value's own line breaks)."""
+    refused = InputError(
+        "action", f"must be 3 finite real numbers [T, Fx, Fl], got {_shown(action)}"
+    )
+    try:
+        a = np.asarray(action)
+    except (TypeError, ValueError):
+        raise refused from None
+    # a complex action would lose its imaginary part, a bool or string array is no command;
+    # clipping would pass NaN through, and broadcasting would accept a scalar
+    if a.dtype.kind not in "iuf" or a.shape != (3,):
+        raise refused
+    a = a.astype(np.float64)
+    if not np.all(np.isfinite(a)):
+        raise refused
+    return a
+
+
 class TowerCraneEnv(gymnasium.Env[np.ndarray, np.ndarray]):
     """The 5-DOF tower crane of a scenario file as a Gymnasium environment.
 
@@ -179,8 +204,12 @@ class TowerCraneEnv(gymnasium.Env[np.ndarray, np.ndarray]):
         reseed: bool = True,
         render_mode: str | None = None,
     ) -> None:
-        if render_mode not in (None, "rgb_array"):
-            raise InputError("render_mode", f'must be None or "rgb_array", got {render_mode!r}')
+        if not (
+            render_mode is None or (isinstance(render_mode, str) and render_mode == "rgb_array")
+        ):
+            raise InputError(
+                "render_mode", f'must be None or "rgb_array", got {_shown(render_mode)}'
+            )
         doc, source, base_dir = _read_scenario(scenario)
         file_vary = doc.pop("vary", None)
         file_reward = doc.pop("reward", None)
@@ -197,13 +226,15 @@ class TowerCraneEnv(gymnasium.Env[np.ndarray, np.ndarray]):
             raise InputError("controller", "must be a table", source)
         if base_controller is None:
             doc["controller"] = {"kind": "none"}
-        elif base_controller not in REGISTRY:
+        elif not isinstance(base_controller, str) or base_controller not in REGISTRY:
             listed = ", ".join(f'"{k}"' for k in REGISTRY)
             raise InputError("base_controller", f"must be None or one of {listed}")
         elif table.get("kind", "pd") != base_controller:
             doc["controller"] = {"kind": base_controller}
         self.base_controller = base_controller
         self._doc = doc
+        if not isinstance(reseed, bool | np.bool_):
+            raise InputError("reseed", f"must be True or False, got {_shown(reseed)}")
         self._reseed = bool(reseed)
 
         base = build(doc, source, base_dir)  # refuse a bad scenario now, not at reset
@@ -247,7 +278,11 @@ class TowerCraneEnv(gymnasium.Env[np.ndarray, np.ndarray]):
                         source,
                     )
         else:
-            if not isinstance(action_limit, Sequence | np.ndarray) or len(action_limit) != 3:
+            if (
+                not isinstance(action_limit, Sequence | np.ndarray)
+                or getattr(action_limit, "ndim", 1) != 1
+                or len(action_limit) != 3
+            ):
                 raise InputError("action_limit", "needs 3 entries [T, Fx, Fl]")
             limit = tuple(positive(f"action_limit[{i}]", v) for i, v in enumerate(action_limit))
         self._u_scale = np.array(limit, dtype=np.float64)
@@ -368,10 +403,7 @@ class TowerCraneEnv(gymnasium.Env[np.ndarray, np.ndarray]):
         """Hold ``action`` for ``control_dt`` (or until the run stops)."""
         if self._done:
             raise gymnasium.error.ResetNeeded("the episode has ended: call reset()")
-        a = np.asarray(action, dtype=np.float64)
-        if a.shape != (3,) or not np.all(np.isfinite(a)):
-            # clipping would pass NaN through, and broadcasting would accept a scalar
-            raise InputError("action", f"must be 3 finite numbers [T, Fx, Fl], got {action!r}")
+        a = _action(action)
         u = np.minimum(np.maximum(a, self._low), self._high)
         if self._normalize:
             u = u * self._u_scale

@@ -21,6 +21,7 @@ from __future__ import annotations
 import csv
 import math
 from array import array
+from collections import Counter
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -101,7 +102,8 @@ def read_record(
     for name in REQUIRED:
         if name not in header:
             raise InputError(name, f"missing column; a record needs {', '.join(REQUIRED)}", src)
-    dup = sorted({c for c in header if header.count(c) > 1})
+    counts = Counter(header)  # linear in the columns: a header may have thousands
+    dup = sorted(c for c, n in counts.items() if n > 1)
     if dup:
         raise InputError(dup[0], "the column appears more than once", src)
     present = tuple(s for s in STATE_NAMES if s in header)
@@ -117,7 +119,7 @@ def read_record(
         for s in signals:
             if s not in header:
                 raise InputError(s, "missing column (named in data.signals)", src)
-    col = {name: header.index(name) for name in header}
+    col = {name: i for i, name in enumerate(header)}  # names are unique (checked above)
     # one row's numbers at a time: the file's text is never held whole (see MAX_RECORD_BYTES)
     fixed = array("d")
     measured = array("d")

@@ -171,15 +171,19 @@ class JibswayCrane(Fmi2Slave):
             ok = True
             # classic RK4 (ode4), as the engine: stages at t, t + dt/2, t + dt/2, t + dt;
             # the last stage takes the time functions' limit from below
-            for s in range(4):
-                h = 0.0 if s == 0 else (dt if s == 3 else 0.5 * dt)
-                ts = t_next if s == 3 else t + h
-                Xs = X if s == 0 else X + h * K[s - 1]
-                last = s == 3
-                args = (fr, dparts, dcomp, wparts, wcomps, wdir, wtab, umax, last, ws, K[s])
-                ok = plant_derivative(ts, Xs, u, p, *args) and ok
-            X = X + h6 * (K[0] + 2.0 * K[1] + 2.0 * K[2] + K[3])
             where = f"at t = {t_next:.4f} s"
+            try:  # a stage past the float range (huge inputs) fails in math, not as inf
+                with np.errstate(over="ignore", invalid="ignore"):
+                    for s in range(4):
+                        h = 0.0 if s == 0 else (dt if s == 3 else 0.5 * dt)
+                        ts = t_next if s == 3 else t + h
+                        Xs = X if s == 0 else X + h * K[s - 1]
+                        last = s == 3
+                        args = (fr, dparts, dcomp, wparts, wcomps, wdir, wtab, umax, last, ws, K[s])
+                        ok = plant_derivative(ts, Xs, u, p, *args) and ok
+                    X = X + h6 * (K[0] + 2.0 * K[1] + 2.0 * K[2] + K[3])
+            except (ValueError, OverflowError, ZeroDivisionError) as exc:
+                return self._fail(f"{where}: the state left the float range ({exc})")
             bad = [i for i in range(10) if not math.isfinite(X[i])]
             if bad:
                 return self._fail(f"{where}: {STATES[bad[0]]} became {X[bad[0]]} (non-finite)")
