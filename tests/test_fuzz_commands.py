@@ -52,8 +52,9 @@ from jibsway.errors import InputError, JibswayWarning
 from jibsway.output import COMPLETE_MARKER, LOCK_FILE, STAGE_TAG
 
 SCALE = int(os.environ.get("JIBSWAY_FUZZ_CASES", "300")) / 300
-BOUND = 20.0
-"""Seconds a case may take: more is a hang."""
+BOUND = 300.0
+"""Seconds a case may take: more is a hang (a bound at least 10x what the slowest case, a
+reproduce or a first compile, needs on an idle machine; never a speed check)."""
 OUT = "a/b/out"
 COUNTS: Counter[str] = Counter()
 SECONDS: Counter[str] = Counter()

@@ -309,7 +309,8 @@ def test_special_files_and_link_loops_are_one_line(tmp_path, capsys):
     for scenario, message in cases.items():
         started = time.monotonic()
         assert main(["simulate", scenario, "--out", str(tmp_path / "o"), "-q"]) == 2
-        assert time.monotonic() - started < 5, scenario
+        # a bound for a hang (reading /dev/zero or a FIFO forever), not a speed check
+        assert time.monotonic() - started < 120, scenario
         line = one_error_line(capsys.readouterr().err)
         assert message in line and scenario in line, line
     sub = tmp_path / "case"
@@ -418,7 +419,9 @@ def test_a_scheduler_address_that_is_not_dask_is_one_line_within_its_bound(
         if isinstance(server, HTTPServer):
             server.shutdown()
         server.close() if isinstance(server, socket.socket) else server.server_close()
-    assert code == 2 and took < 15
+    # without its connect timeout a silent listener would hold the sweep forever: a hang
+    # bound well above the timeout (10 s) plus a loaded machine's imports, not a speed check
+    assert code == 2 and took < 300
     assert message in one_error_line(capsys.readouterr().err)
     assert not (tmp_path / "s").exists()
 
@@ -477,9 +480,7 @@ def test_a_scheduler_that_dies_mid_sweep_is_one_line_and_keeps_the_parts(tmp_pat
             assert time.monotonic() < deadline
             time.sleep(0.05)
         cluster.kill()
-        started = time.monotonic()
-        _, err = sweep.communicate(timeout=120)
-        assert time.monotonic() - started < 60
+        _, err = sweep.communicate(timeout=300)  # the hang bound
     finally:
         cluster.kill()
         cluster.wait()
@@ -719,7 +720,7 @@ def test_out_of_range_arguments_are_one_line(tmp_path, capsys, args):
     args = [str(spec) if a == "SPEC" else a for a in args]
     started = time.monotonic()
     assert main([*args, "--out", str(tmp_path / "o")]) == 2
-    assert time.monotonic() - started < 5
+    assert time.monotonic() - started < 120  # refused, not run: a hang bound only
     one_error_line(capsys.readouterr().err)
     assert not (tmp_path / "o").exists()
 

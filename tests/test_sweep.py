@@ -330,7 +330,9 @@ def _wait_for_parts(out: Path, proc: subprocess.Popen[str], n: int = 1) -> int:
 @pytest.mark.slow
 @pytest.mark.parametrize("how", ["kill9", "sigint"])
 def test_an_interrupted_sweep_completes_only_the_missing_runs(tmp_path, how):
-    spec = small_sweep(tmp_path, samples=30, duration=3.0, chunk=3)
+    # 30 parts: the signal after the second leaves a window of 28 parts, wide enough that a
+    # loaded machine's late poll still interrupts the sweep before its end
+    spec = small_sweep(tmp_path, samples=90, duration=3.0, chunk=3)
     ref = tmp_path / "ref"
     assert main(["sweep", str(spec), "--out", str(ref), "-q"]) == 0
     expected = pd.read_parquet(ref / "runs.parquet")
