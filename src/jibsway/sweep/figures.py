@@ -98,7 +98,7 @@ def plot_sweep(spec: SweepSpec, table: pd.DataFrame, out_dir: Path) -> list[Path
         ax.text(i, min(v, 92.0) + 2.0, f"{v:.0f} %", ha="center", fontsize="small")
     ax.set_ylabel("runs that reached the target [%]")
     ax.set_ylim(0, 100)
-    ax.set_title("reached (no stop, all axes settled)")
+    ax.set_title("reached (completed, every axis in its band, no limit event)")
     panels = (
         "reaching_time_s",
         "largest_swing_deg",
