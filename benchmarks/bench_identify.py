@@ -1,4 +1,4 @@
-"""Benchmark of ``jibsway identify`` on the shipped example (issue 12's target).
+"""Benchmark of ``jibsway identify`` on the shipped example.
 
 The task: fit the Coulomb friction of the three drives and the payload mass to
 ``examples/identify/record.csv`` (8 s at 100 Hz, noise 2e-4 on the positions and angles).

@@ -5,7 +5,7 @@ Run from the repository root::
     python benchmarks/bench_lanes.py                 # 200 runs per engine, no sweep
     python benchmarks/bench_lanes.py --sweep 10000   # and a 10,000-run sweep on every core
 
-The workload is the issue's: the paper's fig2 task with RASMC (15 s, dt = 1 ms, continuous
+The workload: the paper's fig2 task with RASMC (15 s, dt = 1 ms, continuous
 mode).  Measured after a warm-up that loads the compile cache:
 
 1. per-run time on one thread of the batched engine (:func:`jibsway.sweep.batch.run_many`)

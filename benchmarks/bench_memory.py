@@ -11,7 +11,7 @@ What is measured, each in a fresh process (median over ``--repeats``):
    resetting it through ``/proc/self/clear_refs``, minus the resident memory before the
    run; kernels loaded first), against :func:`jibsway.engine.memory.run_bytes`
    (``files=True``), the estimate the command refuses with.  The estimate must bound the
-   peak.  (Runs this long stream since issue 13; the child keeps them whole, and
+   peak.  (Runs this long stream; the child keeps them whole, and
    ``tests/test_stream.py`` checks the streamed estimate; ``bench_stream.py`` compares.)
 2. The usual way of writing the CSV, the whole table formatted in one ``tolist()`` and one
    join (what ``csv_text`` did before this change), against the block-wise ``csv_text``:

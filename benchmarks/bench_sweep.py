@@ -6,7 +6,7 @@ Run from the repository root::
     python benchmarks/bench_sweep.py --quick      # 400 runs
     python benchmarks/bench_sweep.py --runs 2000 --json out.json
 
-The workload is the issue's: the paper's fig2 task with RASMC (15 s, dt = 1 ms, continuous
+The workload: the paper's fig2 task with RASMC (15 s, dt = 1 ms, continuous
 mode), repeated as a sweep of replicates (every run its own seed).  Measured, in one process
 and after a warm-up that loads the compile cache:
 
@@ -246,7 +246,7 @@ def main(argv: list[str] | None = None) -> int:
         "in math calls at 8 ns each"
     )
     rate = 10_000 / sweep["runs_per_s"]
-    print(f"  10,000 runs at this rate: {rate:.0f} s (issue 13 target: 30 s)")
+    print(f"  10,000 runs at this rate: {rate:.0f} s (target: 30 s)")
     if args.json:
         args.json.write_text(json.dumps(out, indent=2))
     return 0

@@ -369,7 +369,7 @@ def test_baseline_completes_the_papers_figures(kind, fig):
     assert r.status.value == "completed", r.message
     m = table2_row(r, sc.system.reference)
     if fig != "fig6":  # fig6's lasting side load on theta2 is a different story (README)
-        # the positioning task is done: the issue's accuracy (0.02 deg, 0.002 m), in 6 s
+        # the positioning task is done: the target accuracy (0.02 deg, 0.002 m), in 6 s
         assert m["e_s_alpha_deg"] < 0.02 and m["e_s_x_m"] < 0.002
         assert max(m["t_r_alpha"], m["t_r_x"]) < 6.0
         assert max(m["theta1m_deg"], m["theta2m_deg"]) < 2.0

@@ -1,4 +1,4 @@
-"""The edges a new user hits (issue 14, item 5), each checked by what the user sees: help
+"""The edges a new user hits, each checked by what the user sees: help
 texts, one warning spelling, simulate's times and file list, metrics.json, plot overlays,
 specs copied away from their base scenario, MP4 without a system ffmpeg, progress bars,
 the compile cache folder, and what the figures say where they have nothing to show."""

@@ -88,7 +88,7 @@ def test_fmu_through_fmpy_equals_simulate_of_a_replay(tmp_path, extra, duration)
     X = np.array([res[n] for n in STATE_NAMES]).T
     rows = np.round(res["time"] / sc.options.dt).astype(int)
     assert rows[-1] == ref.x.shape[0] - 1
-    assert np.max(np.abs(X[-1] - ref.x[-1])) < 1e-6  # the bar
+    assert np.max(np.abs(X[-1] - ref.x[-1])) < 1e-6  # the bar set for the FMU
     # the same RK4 on the same grid: every communication point agrees to rounding
     assert np.max(np.abs(X - ref.x[rows])) < 1e-12
     assert np.max(np.abs(X[:, :3] - X[0, :3])) > 2e-3  # the commands moved the crane

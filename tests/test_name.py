@@ -75,3 +75,18 @@ def test_install_hints_name_the_extras_packages_as_pyproject_declares_them():
         hint = install_hint(name)
         assert f'pip install ".[{name}]"' in hint
         assert "jibsway[" not in hint  # the index has no jibsway to take the extra from
+
+
+def test_no_file_names_an_issue_number():
+    # code, docs and scenarios say what is, not which issue brought it
+    pattern = re.compile(r"\bissue\s+#?\d+|\bissue \d+'s", re.IGNORECASE)
+    hits = []
+    for path in _files():
+        try:
+            text = path.read_text(encoding="utf-8")
+        except (UnicodeDecodeError, OSError):
+            continue
+        for n, line in enumerate(text.splitlines(), 1):
+            if pattern.search(line):
+                hits.append(f"{path.relative_to(ROOT)}:{n}: {line.strip()[:80]}")
+    assert not hits, "\n".join(hits[:30])

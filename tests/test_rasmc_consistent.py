@@ -326,7 +326,7 @@ def test_published_V_grows_where_the_proof_takes_P_to_be_the_identity(law):
 
 
 def test_consistent_variant_meets_the_fig2_targets():
-    """Issue 11's targets: all axes in their 2 % band by 6 s; within 0.02 deg and 0.002 m."""
+    """The targets: all axes in their 2 % band by 6 s; within 0.02 deg and 0.002 m."""
     sc, r = fig2('controller.variant="consistent"')
     m = table2_row(r, sc.system.reference)
     assert max(m["t_r_alpha"], m["t_r_x"], m["t_r_l"]) <= 6.0

@@ -18,7 +18,7 @@ from ..reproduce.runs import CONTROLLERS, VARIANTS, Run, run_one, scenario_dir
 from ..reproduce.text import fmt, fmt_time, max_tr
 from .verdict import CAUSE_LABELS, cause_of_result
 
-BASELINES = ("hsmc", "lqi", "mpc")  # issue 11's baseline controllers, beside the paper's
+BASELINES = ("hsmc", "lqi", "mpc")  # the baseline controllers, beside the paper's
 
 
 def effects_dir() -> Path:

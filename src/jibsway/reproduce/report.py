@@ -431,7 +431,7 @@ def _consistent_text(rep: Reproduction) -> str:
         "of u^2 dt, in N^2 m^2 s, N^2 s, N^2 s; peaks in N m, N, N):",
         "",
         _md_table(header, rows),
-        f"Issue 11's targets on fig2 (every axis in its 2 % band by 6 s, final errors within "
+        f"The targets on fig2 (every axis in its 2 % band by 6 s, final errors within "
         f"0.02 deg and 0.002 m): **{'met' if met else 'missed'}**, with a largest reaching time "
         f"of {fmt(tr, 's')} and final errors of {fmt_es_all(c)}.  Against the paper's "
         f"RASMC: the reaching time is {fmt(100 * (tr / 5.07 - 1), '%')} above 5.07 s, and the "

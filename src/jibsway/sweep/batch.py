@@ -219,7 +219,7 @@ def _run_group(
     models: list[CraneModel],
     members: list[int],
 ) -> list[RunOutcome]:
-    # --- lane engine hook (issue 13 item 4): a group whose runs all fit the lane engine
+    # --- lane engine hook: a group whose runs all fit the lane engine
     # runs LANES at a time through engine/lanes.py; any other group stays on the loop below
     if USE_LANES and all(lanes.eligible(systems[i], options[i], models[i]) for i in members):
         return _run_group_lanes(systems, options, models, members)
