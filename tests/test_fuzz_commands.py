@@ -1550,6 +1550,60 @@ def run_fmu(case: Case, sandbox: Path) -> tuple[int, str]:
     return (2, refused) if refused else (0, "")
 
 
+# ---------------------------------------- output folders a command must never take
+
+HERE = f"{OUT}/here"
+"""The folder a case's command runs in (it holds a file of the user's)."""
+OUT_REFUSED = ["", ".", "./", "..", "../..", "{S}", "{S}/" + HERE, "{S}/a/b/out", "{S}/a"]
+"""``--out`` values that are empty (an unset shell variable) or the folder the user stands
+in or one above it: swapping such a folder for a new one would leave the shell in a
+deleted folder, and removing it would lose the user's files."""
+
+
+@st.composite
+def out_case(draw: st.DrawFn) -> Case:
+    files: dict[str, Any] = {f"{HERE}/mine.txt": "the user's own file\n"}
+    files["s.toml"] = "duration = 0.02\n"
+    files["base.toml"] = "duration = 0.02\n"
+    out = draw(st.sampled_from(OUT_REFUSED))
+    folder_commands = {
+        "simulate": ("simulate", "{S}/s.toml"),
+        "linearize": ("linearize", "{S}/s.toml"),
+        "reproduce": ("reproduce", "--duration", "0.02"),
+        "robustness": ("robustness", "--duration", "0.02"),
+        "sweep": ("sweep", "{S}/spec.toml"),
+        "league": ("league", "{S}/spec.toml"),
+    }
+    name = draw(st.sampled_from(sorted(folder_commands)))
+    if name == "sweep":
+        files["spec.toml"] = SWEEP_OK
+    if name == "league":
+        files["spec.toml"] = LEAGUE_OK
+    if out == "" and draw(st.booleans()):  # every command refuses an empty --out
+        name = draw(st.sampled_from(["tune", "identify", "view", "animate", "record",
+                                     "export-fmu", "plot"]))  # fmt: skip
+        rest = {"tune": ("tune", "{S}/s.toml"), "identify": ("identify", "{S}/s.toml"),
+                "view": ("view", "{S}"), "animate": ("animate", "{S}"),
+                "record": ("record", "{S}/s.toml"), "export-fmu": ("export-fmu", "{S}/s.toml"),
+                "plot": ("plot", "{S}")}[name]  # fmt: skip
+    else:
+        rest = folder_commands[name]
+    return Case(files, (*rest, "--out", out, "-q"))
+
+
+def run_in_here(case: Case, sandbox: Path) -> tuple[int, str]:
+    """The case run from inside ``HERE``: it must be refused, and the user's file kept."""
+    previous = os.getcwd()
+    os.chdir(sandbox / HERE)
+    try:
+        code, err = run_cli(case, sandbox)
+    finally:
+        os.chdir(previous)
+    assert code == 2, (case.argv, code, err)
+    assert (sandbox / HERE / "mine.txt").read_text() == "the user's own file\n"
+    return code, err
+
+
 # ---------------------------------------- the entries
 
 COMMANDS = [
@@ -1629,6 +1683,7 @@ COMMANDS = [
     Command("gym-step", gym_step_case(), (), 1000, out="none", call=run_gym_step),
     Command("gym-make", gym_make_case(), (), 300, out="none", call=run_gym_make),
     Command("fmu", fmu_case(), (), 600, out="none", call=run_fmu),
+    Command("out", out_case(), (), 200, out="none", call=run_in_here),
 ]
 
 
