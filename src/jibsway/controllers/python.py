@@ -226,7 +226,8 @@ def check_protocol(obj: Any, what: str, key: str = ENTRY_KEY) -> None:
             raise InputError(key, f"{what}.{method}{sig} cannot be called as {shown}") from None
 
 
-def _params(raw: Any) -> dict[str, Any]:
+def keyword_params(raw: Any) -> dict[str, Any]:
+    """``params`` of kind ``python``: a table of keyword-argument names of ``Name``."""
     if raw is None:
         return {}
     if not isinstance(raw, dict):
@@ -312,7 +313,7 @@ class PythonController(HostController):
             raise InputError(
                 "entry", 'is required: "module:Name" (next to the scenario file, or on sys.path)'
             )
-        params = _params(kwargs.get("params"))
+        params = keyword_params(kwargs.get("params"))
         factory, resolved, file = load_entry(kwargs["entry"], base_dir)
         obj = instantiate(factory, params, str(kwargs["entry"]))
         check_protocol(obj, f"{kwargs['entry']}(**params)")

@@ -14,7 +14,6 @@ them imports code).
 
 from __future__ import annotations
 
-import keyword
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -26,7 +25,7 @@ from ..controllers import NumbaController, PythonController, make_controller
 from ..controllers.base import Controller, ControlOutput
 from ..controllers.hosted import HostStepper
 from ..controllers.njit import MAX_VALUES
-from ..controllers.python import ENTRY_KEY, PARAMS_KEY, split_entry
+from ..controllers.python import ENTRY_KEY, keyword_params, split_entry
 from ..errors import InputError
 from ..model.params import PlantParams
 
@@ -51,18 +50,6 @@ def _entry(kwargs: dict[str, Any], what: str) -> str:
         raise InputError("entry", f'is required: "module:{what}"')
     split_entry(kwargs["entry"])
     return str(kwargs["entry"])
-
-
-def _keyword_params(raw: Any) -> dict[str, Any]:
-    """``params`` of kind ``python``: a table of keyword-argument names, as loading wants."""
-    if raw is None:
-        return {}
-    if not isinstance(raw, dict):
-        raise InputError(PARAMS_KEY, f"must be a table of keyword arguments, got {raw!r}")
-    for k in raw:
-        if not (isinstance(k, str) and k.isidentifier() and not keyword.iskeyword(k)):
-            raise InputError(f"{PARAMS_KEY}.{k}", "is not a Python keyword-argument name")
-    return dict(raw)
 
 
 def _floats(key: str, raw: Any) -> tuple[float, ...]:
@@ -95,7 +82,7 @@ class UnloadedPython(PythonController):
     ) -> Controller:
         _refuse(kwargs, ("obj", "module_file"), cls.kind, "kind, entry, params")
         entry = _entry(kwargs, "Name")
-        return cls(nominal=nominal, entry=entry, params=_keyword_params(kwargs.get("params")))
+        return cls(nominal=nominal, entry=entry, params=keyword_params(kwargs.get("params")))
 
     def stepper(self) -> HostStepper:
         raise _not_imported(self.entry)
