@@ -535,9 +535,35 @@ def test_bad_vary_is_refused_when_the_env_is_made(vary, needle):
     assert err.value.source == "vary="
 
 
-@pytest.mark.parametrize("action", [[math.nan, 0.0, 0.0], [1.0, 2.0, 3.0, 4.0], 5.0])
+@pytest.mark.parametrize(
+    "action",
+    [[math.nan, 0.0, 0.0], [1.0, 2.0, 3.0, 4.0], 5.0, [1j, 0.0, 0.0], ["1", "2", "3"],
+     [[1.0], [2.0], [3.0]], [True, False, True]],
+)  # fmt: skip
 def test_bad_actions_are_refused_not_clipped(action):
     env = TowerCraneEnv(None)
     env.reset(seed=0)
-    with pytest.raises(InputError, match="action: must be 3 finite numbers"):
+    with pytest.raises(InputError, match="action: must be 3 finite real numbers") as err:
         env.step(np.asarray(action))
+    assert "\n" not in err.value.line()  # one line, even for a (3, 1) array
+
+
+@pytest.mark.parametrize("action", [{"T": 1.0}, "abc", None])
+def test_actions_of_no_array_kind_are_refused_in_one_line(action):
+    env = TowerCraneEnv(None)
+    env.reset(seed=0)
+    with pytest.raises(InputError, match="action: must be 3 finite real numbers"):
+        env.step(action)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "key"),
+    [({"reseed": np.array([1.0, 2.0])}, "reseed"),
+     ({"action_limit": np.array(0.5)}, "action_limit"),
+     ({"action_limit": [[1.0, 2.0, 3.0]]}, "action_limit"),
+     ({"base_controller": np.array(["pd"])}, "base_controller"),
+     ({"render_mode": np.array(["rgb_array"])}, "render_mode")],
+)  # fmt: skip
+def test_make_keywords_of_the_wrong_type_are_refused_in_one_line(kwargs, key):
+    with pytest.raises(InputError, match=f"^{key}: "):
+        TowerCraneEnv(None, **kwargs)
