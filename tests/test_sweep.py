@@ -306,12 +306,19 @@ def test_another_sweep_in_the_folder_is_refused_unless_fresh(tmp_path, capsys):
     assert set(pd.read_parquet(out / "runs.parquet")["seed"]) != set()
 
 
+def _default_sigint() -> None:
+    # a test run started in the background of a shell inherits SIGINT ignored, and Python
+    # then leaves it ignored: the child must take Ctrl-C as a user's sweep does
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def _spawn_sweep(spec: Path, out: Path, *extra: str) -> subprocess.Popen[str]:
     return subprocess.Popen(
         [sys.executable, "-m", "jibsway.cli", "sweep", str(spec), "--out", str(out), *extra],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
+        preexec_fn=_default_sigint,
     )
 
 

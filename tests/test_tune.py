@@ -31,6 +31,9 @@ ROOT = Path(__file__).resolve().parents[1]
 
 # a frictionless 1 s trolley move: too little damping swings the payload and the force
 # with it, too much fights the motion; the trolley's effort has one interior minimum
+# a fast move: its swing (up to about 38 deg over the gains tried) gives the effort an
+# interior optimum in the damping; the swing limit is set above it, since a run past the
+# limit fails and tune scores it the penalty
 BASE = """
 duration = 4.0
 [friction]
@@ -44,6 +47,8 @@ target = 15.0
 target = 0.5
 [controller]
 kind = "pd"
+[limits]
+swing_warn = 60.0
 """
 
 
@@ -233,7 +238,10 @@ def test_kill_9_then_the_same_command_loses_no_trial_and_runs_none_twice(tmp_pat
     failed = len(after) - len(done)
     for key in ("best", "default"):
         got, want = dict(a[key]), dict(b[key])
-        assert want["number"] <= got.pop("number") <= want.pop("number") + failed
+        n_got, n_want = got.pop("number", None), want.pop("number", None)
+        assert (n_got is None) == (n_want is None)
+        if n_want is not None:
+            assert n_want <= n_got <= n_want + failed
         assert got == want
 
 
@@ -292,11 +300,7 @@ def test_a_run_that_fails_scores_the_penalty(tmp_path):
 metrics = { Fx_effort = 1.0 }
 penalty = 5000.0
 """
-    spec_path = spec_file(tmp_path, body, samples=3)
-    # a gentler move than BASE's: the run with sane gains must stay physical (its swing
-    # under the 30 deg limit), so that only the diverging run scores the penalty
-    write(tmp_path / "base.toml", BASE.replace("t_d = 1.0", "t_d = 3.0"))
-    spec = load_spec(spec_path)
+    spec = load_spec(spec_file(tmp_path, body, samples=3))
     ev = Evaluator(spec, 1)
     # a hoist damping of 1e6 N s/m is far outside RK4's stability at 1 ms: the run diverges
     values = ev.values({"controller.kd.2": 1e6}, "train")
@@ -332,7 +336,7 @@ def _bad(tmp: Path, capsys, spec: Path) -> str:
         ("Fx_effort = 1.0", "Fx_effrot = 1.0", "objective.metrics.Fx_effrot", "unknown metric"),
         ('statistic = "mean"', 'statistic = "p101"', "objective.statistic", "pNN"),
         ('statistic = "mean"', 'statistic = "max"', "objective.statistic", "pNN"),
-        ("Fx_effort = 1.0", 'Fx_effort = "a"', "objective.metrics.Fx_effort", "finite number"),
+        ("Fx_effort = 1.0", 'Fx_effort = "a"', "objective.metrics.Fx_effort", "must be a number"),
     ],
 )
 def test_bad_tune_specs_are_refused_in_one_line(tmp_path, capsys, old, new, key, words):
@@ -681,7 +685,7 @@ def test_numbers_beyond_the_float_range_and_deep_nesting_are_one_line(tmp_path, 
     huge = "1" + "0" * 400
     dotted_a = ".".join(["a"] * 200) + " = 1\n"
     dotted_b = ".".join(["b"] * 100) + " = { uniform = [0, 1] }\n"
-    fr, deep = "float range", "nested deeper"
+    fr, deep = "float range", "nested more than"
     cases = [
         (KD1.replace("max = 100.0", f"max = {huge}"), "tune.controller.kd.1.max", fr),
         (KD1.replace("T_effort = 1.0", f"T_effort = -{huge}"), "objective.metrics.T_effort", fr),
@@ -693,7 +697,8 @@ def test_numbers_beyond_the_float_range_and_deep_nesting_are_one_line(tmp_path, 
     ]
     for body, key, words in cases:
         line = _bad(tmp_path, capsys, spec_file(tmp_path, body))
-        assert f": {key}" in line and words in line, line
+        # a key the TOML reader names is quoted where its part holds dots
+        assert f": {key}" in line.replace('"', "") and words in line, line
 
 
 def test_an_empty_out_is_refused_in_one_line(tmp_path, capsys, monkeypatch):
@@ -702,5 +707,5 @@ def test_an_empty_out_is_refused_in_one_line(tmp_path, capsys, monkeypatch):
     for out in ("", "  "):
         assert main(["tune", str(spec), "--out", out, "-q"]) == 2
         err = capsys.readouterr().err.strip().splitlines()
-        assert len(err) == 1 and "--out: must name a folder" in err[0], err
+        assert len(err) == 1 and "--out: is empty" in err[0], err
     assert sorted(p.name for p in tmp_path.iterdir()) == ["base.toml", "tune.toml"]

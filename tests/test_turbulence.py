@@ -299,7 +299,7 @@ BAD = [
     ("air_density = -1.2", "wind.air_density: must be >= 0"),
     ("length_scale = 0.0", "wind.length_scale: must be > 0"),
     ("f_max = 0.0", "wind.f_max: must be > 0"),
-    ("f_max = 1e6", "wind.f_max: gives"),
+    ("f_max = 1e6", "wind.f_max: must be in"),
     ("sigma = 1.0", "wind.sigma: give sigma or turbulence_intensity, not both"),
     ("mean = 0.3", "wind.mean: unknown key"),
     ("gust = 1.0", "wind.gust: unknown key"),
