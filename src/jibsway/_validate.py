@@ -23,7 +23,7 @@ def real(key: str, value: Any, *, allow_inf: bool = False) -> float:
     """
     value = plain(value)
     if isinstance(value, bool) or not isinstance(value, int | float):
-        raise InputError(key, f"must be a number, got {type(value).__name__} {_short(value)}")
+        raise InputError(key, f"must be a number, got {type(value).__name__} {shown(value)}")
     try:
         v = float(value)
     except OverflowError:
@@ -35,9 +35,11 @@ def real(key: str, value: Any, *, allow_inf: bool = False) -> float:
     return v
 
 
-def _short(value: Any) -> str:
-    text = " ".join(repr(value).split())  # an array's repr spans lines: one line here
-    return text if len(text) <= 60 else text[:57] + "..."
+def shown(value: Any, width: int = 60) -> str:
+    """``value``'s repr for a one-line message: on one line (an array's repr spans lines),
+    cut to ``width`` characters."""
+    text = " ".join(repr(value).split())
+    return text if len(text) <= width else text[: width - 3] + "..."
 
 
 def positive(key: str, value: Any, *, allow_inf: bool = False) -> float:
@@ -68,7 +70,7 @@ def integer(key: str, value: Any, *, minimum: int | None = None) -> int:
     """An int (not a bool; a numpy integer counts), optionally at least ``minimum``."""
     value = plain(value)
     if isinstance(value, bool) or not isinstance(value, int):
-        raise InputError(key, f"must be an integer, got {type(value).__name__} {_short(value)}")
+        raise InputError(key, f"must be an integer, got {type(value).__name__} {shown(value)}")
     if minimum is not None and value < minimum:
         raise InputError(key, f"must be an integer >= {minimum}, got {value}")
     return int(value)
@@ -79,7 +81,7 @@ def choice(key: str, value: Any, options: tuple[str, ...]) -> str:
     value = plain(value)
     if not isinstance(value, str) or value not in options:
         listed = ", ".join(f'"{o}"' for o in options)
-        raise InputError(key, f"must be one of {listed}, got {_short(value)}")
+        raise InputError(key, f"must be one of {listed}, got {shown(value)}")
     return value
 
 
@@ -87,7 +89,7 @@ def boolean(key: str, value: Any) -> bool:
     """A true bool (``np.bool_`` counts)."""
     value = plain(value)
     if not isinstance(value, bool):
-        raise InputError(key, f"must be true or false, got {_short(value)}")
+        raise InputError(key, f"must be true or false, got {shown(value)}")
     return value
 
 

@@ -14,7 +14,7 @@ import numpy as np
 from gymnasium import spaces
 
 from .._io import resolve
-from .._validate import nonnegative, positive
+from .._validate import nonnegative, positive, shown
 from ..controllers import REGISTRY
 from ..controllers.hosted import HostController, HostRun, HostStepper
 from ..controllers.python import HeldCommand
@@ -89,16 +89,11 @@ def _uses_seed(system: CraneSystem) -> bool:
     )
 
 
-def _shown(value: Any) -> str:
-    """``value``'s repr on one line, cut to 80 characters."""
-    return " ".join(repr(value).split())[:80]
-
-
 def _action(action: Any) -> np.ndarray:
     """``action`` as 3 finite float64 numbers, or the one-line refusal (no traceback for a
     dict, a string or a complex number; shown without the value's own line breaks)."""
     refused = InputError(
-        "action", f"must be 3 finite real numbers [T, Fx, Fl], got {_shown(action)}"
+        "action", f"must be 3 finite real numbers [T, Fx, Fl], got {shown(action, 80)}"
     )
     try:
         a = np.asarray(action)
@@ -208,7 +203,7 @@ class TowerCraneEnv(gymnasium.Env[np.ndarray, np.ndarray]):
             render_mode is None or (isinstance(render_mode, str) and render_mode == "rgb_array")
         ):
             raise InputError(
-                "render_mode", f'must be None or "rgb_array", got {_shown(render_mode)}'
+                "render_mode", f'must be None or "rgb_array", got {shown(render_mode, 80)}'
             )
         doc, source, base_dir = _read_scenario(scenario)
         file_vary = doc.pop("vary", None)
@@ -234,7 +229,7 @@ class TowerCraneEnv(gymnasium.Env[np.ndarray, np.ndarray]):
         self.base_controller = base_controller
         self._doc = doc
         if not isinstance(reseed, bool | np.bool_):
-            raise InputError("reseed", f"must be True or False, got {_shown(reseed)}")
+            raise InputError("reseed", f"must be True or False, got {shown(reseed, 80)}")
         self._reseed = bool(reseed)
 
         base = build(doc, source, base_dir)  # refuse a bad scenario now, not at reset
