@@ -114,6 +114,13 @@ def failed(why: str) -> bool:
     return why not in (REACHED, NOT_SETTLED)
 
 
+def cause_columns(seen: Iterable[str]) -> list[str]:
+    """The causes a summary lists, in :data:`CAUSES` order: reached, not settled, and every
+    other cause among ``seen``."""
+    seen = set(seen)
+    return [c for c in CAUSES if c in (REACHED, NOT_SETTLED) or c in seen]
+
+
 def split_events(text: str) -> list[str]:
     """The event names of a sweep table's ``events`` cell (comma-separated, "" for none)."""
     return [e for e in str(text).split(",") if e]

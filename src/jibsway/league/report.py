@@ -8,7 +8,7 @@ from typing import Any
 import numpy as np
 
 from .. import __version__
-from ..analysis.verdict import CAUSE_LABELS, CAUSES, NOT_SETTLED, REACHED
+from ..analysis.verdict import CAUSE_LABELS, CAUSES, cause_columns
 from ..sweep.report import _fmt
 from .compute import League
 from .spec import COST, is_settling_time
@@ -96,7 +96,7 @@ def league_md(league: League) -> str:
             f"| {r['failed']} | {r['reached']} ({100 * r['reached'] / max(runs, 1):.0f} %) "
             f"| {vs} |"
         )
-    shown = [c for c in CAUSES if c in (REACHED, NOT_SETTLED) or np.any(league.causes == c)]
+    shown = cause_columns(league.causes.ravel())
     lines += [
         "",
         "## Outcome per controller",

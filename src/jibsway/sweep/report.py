@@ -23,7 +23,7 @@ import numpy as np
 
 from .. import __version__
 from ..analysis.derived import DERIVED_METRICS
-from ..analysis.verdict import CAUSE_LABELS, CAUSES, NOT_SETTLED, REACHED, cause_of_row
+from ..analysis.verdict import CAUSE_LABELS, REACHED, cause_columns, cause_of_row
 from .spec import SweepSpec
 
 INVALID = "invalid_input"
@@ -45,12 +45,6 @@ def derived(table: pd.DataFrame) -> pd.DataFrame:
 
 
 T_R = ("t_r_alpha", "t_r_x", "t_r_l")
-
-
-def cause_columns(causes: pd.Series) -> list[str]:
-    """The causes a summary lists: reached, not settled, and every other cause that occurs."""
-    seen = set(causes)
-    return [c for c in CAUSES if c in (REACHED, NOT_SETTLED) or c in seen]
 
 
 def cause_cells(causes: pd.Series, shown: list[str]) -> list[str]:
