@@ -10,6 +10,10 @@ is rewritten once the package is loaded:
 * a target that names nothing in the package becomes a required cross-reference, which
   mkdocs-autorefs reports as a warning, so the strict build fails on it;
 * a dotted name outside the package (``scipy.stats.wilcoxon``) stays code.
+
+reStructuredText's literal-block marker is rewritten too: ``text::`` before an indented
+block becomes ``text:`` and a ``::`` on its own line goes, as Sphinx renders them (the
+indented block itself is already code to mkdocstrings).
 """
 
 from __future__ import annotations
@@ -21,6 +25,9 @@ from typing import Any
 import griffe
 
 PACKAGE = "jibsway"
+LITERAL_ALONE = re.compile(r"^[ \t]*::[ \t]*\n", re.MULTILINE)
+LITERAL_AFTER_SPACE = re.compile(r"[ \t]+::[ \t]*$", re.MULTILINE)
+LITERAL_AFTER_TEXT = re.compile(r"(?<=[^\s:])::[ \t]*$", re.MULTILINE)
 ROLE = re.compile(r"(?::py)?:(?:func|class|meth|mod|attr|data|obj|exc|const):`(~?)([^`<>]+)`")
 
 
@@ -61,6 +68,13 @@ def resolve(obj: griffe.Object, name: str) -> str | None:
     return None
 
 
+def literal_markers(text: str) -> str:
+    """``text`` with reST's ``::`` literal-block markers rendered as Sphinx renders them."""
+    text = LITERAL_ALONE.sub("", text)
+    text = LITERAL_AFTER_SPACE.sub("", text)
+    return LITERAL_AFTER_TEXT.sub(":", text)
+
+
 class SphinxRoles(griffe.Extension):
     """Rewrite the roles of every docstring of the package after it is loaded."""
 
@@ -71,7 +85,8 @@ class SphinxRoles(griffe.Extension):
 
     def _walk(self, obj: griffe.Object) -> None:
         if obj.docstring is not None:
-            obj.docstring.value = ROLE.sub(lambda m: self._role(obj, m), obj.docstring.value)
+            text = ROLE.sub(lambda m: self._role(obj, m), obj.docstring.value)
+            obj.docstring.value = literal_markers(text)
         for member in obj.members.values():
             if not member.is_alias:
                 self._walk(member)  # type: ignore[arg-type]
