@@ -189,8 +189,8 @@ def test_the_docs_list_the_same_kind_ids():
         for i, name in re.findall(r"^(\d+)\s+``(\w+)``", kinds.__doc__ or "", flags=re.MULTILINE)
     )
     assert table == kinds.KIND_IDS
-    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()  # the clone's
-    m = re.search(r"kind ids (\d+) and (\d+)\)", readme)
+    page = Path(__file__).resolve().parents[1] / "docs" / "guide" / "controllers.md"
+    m = re.search(r"kind ids (\d+) and (\d+)\)", page.read_text())  # the clone's
     assert m is not None
     assert tuple(int(g) for g in m.groups()) == kinds.HOST_KIND_IDS
 

@@ -1,9 +1,11 @@
-"""The API site: the strict build passes on the package as it is, and fails on a docstring
-that refers to something that does not exist.  Needs the ``docs`` extra (CI installs it
-for this file after the main test run)."""
+"""The site: the strict build passes on the package as it is, fails on a docstring that
+refers to something that does not exist, and its pages render in a real headless Chromium.
+Needs the ``docs`` extra (CI installs it before the test run)."""
 
 from __future__ import annotations
 
+import os
+import re
 import shutil
 import subprocess
 import sys
@@ -21,7 +23,7 @@ ROOT = Path(__file__).resolve().parents[1]
 def build(tmp_path: Path, src: Path) -> subprocess.CompletedProcess[str]:
     """``mkdocs build`` of the repository's pages on the package at ``src``."""
     config = yaml.safe_load((ROOT / "mkdocs.yml").read_text())
-    config["docs_dir"] = str(ROOT / "docs" / "api")
+    config["docs_dir"] = str(ROOT / "docs")
     config["site_dir"] = str(tmp_path / "site")
     python = config["plugins"][1]["mkdocstrings"]["handlers"]["python"]
     python["paths"] = [str(src)]
@@ -44,9 +46,9 @@ def test_strict_build_fails_on_a_broken_docstring_reference(tmp_path):
     shutil.copytree(ROOT / "src" / "jibsway", src / "jibsway")
     ok = build(tmp_path / "ok", src)
     assert ok.returncode == 0, ok.stderr[-2000:]
-    assert (tmp_path / "ok" / "site" / "interop" / "index.html").is_file()
+    assert (tmp_path / "ok" / "site" / "api" / "interop" / "index.html").is_file()
     # a role whose target resolves becomes a link on the page it points to
-    page = (tmp_path / "ok" / "site" / "interop" / "index.html").read_text()
+    page = (tmp_path / "ok" / "site" / "api" / "interop" / "index.html").read_text()
     assert 'href="#jibsway.interop.control.plant_iosystem"' in page
     # one reference to nothing, in a docstring the site renders
     target = src / "jibsway" / "interop" / "control.py"
@@ -63,3 +65,71 @@ def test_strict_build_fails_on_a_broken_docstring_reference(tmp_path):
     said = broken.stdout + broken.stderr
     assert "Could not find cross-reference target 'plant_iosystem_that_does_not_exist'" in said
     assert "Aborted with 1 warnings in strict mode" in said
+
+
+# --- the built site in a real browser ------------------------------------------------------
+
+CHROMIUM = Path("/usr/bin/chromium")
+CHROMIUM_ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--no-first-run"]
+
+
+def visible_text(html_text: str) -> str:
+    """The page's text outside code, scripts and tags."""
+    body = re.sub(r"<(script|style|pre|code)\b.*?</\1>", " ", html_text, flags=re.S)
+    return re.sub(r"<[^>]+>", " ", body)
+
+
+@pytest.fixture(scope="module")
+def site(tmp_path_factory) -> Path:
+    """The repository's site, built once for this module's tests."""
+    out = tmp_path_factory.mktemp("site")
+    done = build(out, ROOT / "src")
+    assert done.returncode == 0, done.stderr[-2000:]
+    return out / "site"
+
+
+@pytest.mark.slow
+def test_no_page_shows_a_literal_double_colon(site):
+    stray = {
+        str(p.relative_to(site)): n
+        for p in sorted(site.rglob("*.html"))
+        if (n := len(re.findall(r"(?<![\w:])::(?![\w:])", visible_text(p.read_text()))))
+    }
+    assert not stray, stray
+
+
+@pytest.mark.slow
+def test_two_pages_render_in_chromium(site):
+    if not CHROMIUM.exists():
+        if os.environ.get("CI"):
+            pytest.fail(f"{CHROMIUM} is missing; CI must install Debian's chromium package")
+        pytest.skip(f"{CHROMIUM} is not installed")
+    sync_api = pytest.importorskip("playwright.sync_api")
+    with sync_api.sync_playwright() as pw:
+        browser = pw.chromium.launch(executable_path=str(CHROMIUM), args=CHROMIUM_ARGS)
+        try:
+            page = browser.new_page(viewport={"width": 1280, "height": 900})
+            for rel, title in (
+                ("api/engine/index.html", "Engine and results"),
+                ("guide/model/index.html", "The model"),
+            ):
+                page.goto((site / rel).as_uri())
+                page.wait_for_load_state("load")
+                assert page.title().startswith(title), page.title()
+                assert page.locator("nav.md-nav--primary").count() >= 1
+                nav = page.locator("nav.md-nav--primary").first.inner_text()
+                assert "Guide" in nav and "API reference" in nav
+                assert "::" not in re.sub(r"\w::\w", "", page.locator("article").inner_text())
+                # no signature, code block or table wider than its box (no sideways scroll)
+                wide = page.evaluate(
+                    """() => [...document.querySelectorAll(
+                        'article .doc-signature, article pre, article table')]
+                        .filter(e => e.scrollWidth > e.clientWidth + 1)
+                        .map(e => e.textContent.slice(0, 60))"""
+                )
+                if rel.startswith("api/"):
+                    signatures = page.locator("article .doc-signature").count()
+                    assert signatures > 5, signatures
+                    assert not [w for w in wide], wide
+        finally:
+            browser.close()

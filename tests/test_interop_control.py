@@ -220,12 +220,11 @@ def test_gain_and_weights_together_are_refused():
 
 def test_the_readmes_interop_example_runs(monkeypatch):
     root = Path(__file__).resolve().parents[1]
-    readme = (root / "README.md").read_text()
-    block = readme.split("## The plant elsewhere", 1)[1].split("\n## ", 1)[0]
+    block = (root / "docs" / "guide" / "interop.md").read_text()
     code = block.split("```python\n", 1)[1].split("```", 1)[0]
     monkeypatch.chdir(root)
     ns: dict = {}
-    exec(compile(code, "README.md", "exec"), ns)
+    exec(compile(code, "docs/guide/interop.md", "exec"), ns)
     assert np.allclose(ns["x_eq"], [0.8, 0.8, 1.0, 0, 0, 0, 0, 0, 0, 0], atol=1e-9)
     assert ns["u_eq"][2] == pytest.approx(-9.8)
     assert ns["lin"].state_labels[0] == "alpha"

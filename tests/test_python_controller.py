@@ -687,8 +687,8 @@ def test_the_readmes_example_runs_and_its_error_line_is_what_the_command_prints(
 ):
     import re
 
-    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
-    section = readme.split("## Your own controller", 1)[1].split("\n## ", 1)[0]
+    root = Path(__file__).resolve().parents[1]
+    section = (root / "docs" / "guide" / "own-controller.md").read_text()
     toml, module, api = (
         re.findall(r"```toml\n(.*?)```", section, re.S)[0],
         *re.findall(r"```python\n(.*?)```", section, re.S)[:2],
