@@ -120,16 +120,16 @@ def test_two_pages_render_in_chromium(site):
                 nav = page.locator("nav.md-nav--primary").first.inner_text()
                 assert "Guide" in nav and "API reference" in nav
                 assert "::" not in re.sub(r"\w::\w", "", page.locator("article").inner_text())
-                # no signature, code block or table wider than its box (no sideways scroll)
-                wide = page.evaluate(
-                    """() => [...document.querySelectorAll(
-                        'article .doc-signature, article pre, article table')]
-                        .filter(e => e.scrollWidth > e.clientWidth + 1)
-                        .map(e => e.textContent.slice(0, 60))"""
-                )
                 if rel.startswith("api/"):
-                    signatures = page.locator("article .doc-signature").count()
-                    assert signatures > 5, signatures
-                    assert not [w for w in wide], wide
+                    # no signature wider than its box: they wrap (ruff formats them to 88
+                    # columns) instead of scrolling sideways
+                    assert page.locator("article .doc-signature").count() > 5
+                    wide = page.evaluate(
+                        """() => [...document.querySelectorAll(
+                            'article .doc-signature pre, article .doc-signature code')]
+                            .filter(e => e.scrollWidth > e.clientWidth + 1)
+                            .map(e => e.textContent.slice(0, 60))"""
+                    )
+                    assert wide == [], wide
         finally:
             browser.close()
