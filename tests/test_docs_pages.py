@@ -255,3 +255,27 @@ def test_the_named_modules_of_the_recipes_exist():
     for name in set(re.findall(r"`((?:\w+/)+\w+\.py)`", text)):
         where = ROOT / name if name.startswith("tests/") else PACKAGE / name
         assert where.is_file(), name
+
+
+def test_every_option_a_command_page_names_is_the_commands():
+    """``--option`` on a command's page is an option of that subcommand (or of another
+    command the page names beside it, as ``jibsway X --opt`` in an example)."""
+    from jibsway.cli import make_parser
+
+    (sub,) = [a for a in make_parser()._actions if a.dest == "command"]
+    options = {
+        name: {s for a in parser._actions for s in a.option_strings}
+        for name, parser in sub.choices.items()
+    }
+    everyone = set().union(*options.values())
+    wrong = []
+    for name, known in options.items():
+        text = page(f"commands/{name}.md")
+        usage = re.search(r"```\n(jibsway .*?)```", text, re.S)
+        assert usage is not None and usage.group(1).startswith(f"jibsway {name}"), name
+        for opt in set(re.findall(r"(?<![\w-])(--[a-z][a-z-]+)", usage.group(1))):
+            if opt not in known:
+                wrong.append(f"{name} (usage): {opt}")
+        for opt in set(re.findall(r"(?<![\w-])(--[a-z][a-z-]+)", text)) - everyone:
+            wrong.append(f"{name}: {opt}")
+    assert not wrong, wrong
