@@ -279,3 +279,63 @@ def test_every_option_a_command_page_names_is_the_commands():
         for opt in set(re.findall(r"(?<![\w-])(--[a-z][a-z-]+)", text)) - everyone:
             wrong.append(f"{name}: {opt}")
     assert not wrong, wrong
+
+
+def leaves(table: object, out: dict[str, list] | None = None) -> dict[str, list]:
+    """Every scalar of a resolved table by its own name, through its sub-tables."""
+    out = {} if out is None else out
+    if isinstance(table, dict):
+        for k, v in table.items():
+            if isinstance(v, dict):
+                leaves(v, out)
+            else:
+                out.setdefault(k, []).append(v)
+    return out
+
+
+def shown_value(text: str) -> object:
+    """A default as the reference writes it: numbers (``a / b / c`` per axis), booleans,
+    quoted strings; None for prose."""
+    text = text.strip().strip("`")
+    if text in ("true", "false"):
+        return text == "true"
+    if re.fullmatch(r'"[^"]*"', text):
+        return text.strip('"')
+    try:
+        return [float(part) for part in text.split(" / ")]
+    except ValueError:
+        return None
+
+
+def test_the_defaults_the_reference_shows_are_the_codes():
+    """Each ``| `key` | default |`` row and ``` `key` = value ``` of a table's paragraph
+    equals the resolved default scenario's value for that key."""
+    resolved = build({}).resolved
+    reference = page("reference/scenario.md").split("Top level:", 1)[1]
+    segments = re.split(r"\n(?=`\[)", reference)
+    checked, wrong = 0, []
+    for segment in segments:
+        m = re.match(r"`\[(\w+)\]`", segment)
+        if m and m.group(1) == "disturbance":
+            continue  # the parts' table has its own layout (applies-to column)
+        if m:
+            found = leaves(resolved[m.group(1)])
+        else:  # the top level's own keys
+            found = {k: [v] for k, v in resolved.items() if not isinstance(v, dict)}
+        pairs = re.findall(r"^\| `(\w+)` \| ([^|]+) \|", segment, re.M)
+        pairs += re.findall(r"`(\w+)` = (`?\"[^\"]*\"`?|[-\d.e]+|true|false)(?![\w.])", segment)
+        for key, text in pairs:
+            value = shown_value(text)
+            if key not in found or value is None:
+                continue
+            checked += 1
+            got = found[key]
+            ok = (
+                set(value) == {float(g) for g in got}
+                if isinstance(value, list)
+                else set(got) == {value}
+            )
+            if not ok:
+                wrong.append(f"{m.group(1) if m else '(top)'}.{key}: shown {text}, code {got}")
+    assert not wrong, wrong
+    assert checked >= 30, checked  # the parser still reads the tables and paragraphs
