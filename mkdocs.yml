@@ -63,7 +63,7 @@ nav:
       - Provenance: guide/provenance.md
       - Compiling and the kernel cache: guide/compile-cache.md
       - Gymnasium: guide/gym.md
-      - python-control and MATLAB: guide/interop.md
+      - python-control: guide/interop.md
   - Commands:
       - commands/index.md
       - simulate: commands/simulate.md
