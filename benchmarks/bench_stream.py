@@ -13,7 +13,7 @@ kernels and all) and its wall time, medians over ``--repeats``.  Two ways:
 
 ``streamed``
     The command as shipped: a run longer than 100,000 samples streams to
-    ``trajectory.parquet`` (see README, "Long runs").
+    ``trajectory.parquet`` (see docs/guide/outputs.md).
 ``in memory``
     The way before streaming, in the same run of the benchmark: the whole run kept, then
     written as ``trajectory.csv`` (the child raises ``LONG_RUN_SAMPLES`` so nothing

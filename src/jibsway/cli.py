@@ -219,7 +219,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     samples = opts.n_steps + 1
     fmt = args.format or tj.default_format(samples)
     stride = thinning(opts.dt, opts.log_dt)
-    streamed = tj.is_long(samples) or stride > 1  # the rule: README, "Long runs"
+    streamed = tj.is_long(samples) or stride > 1  # the rule: docs/guide/outputs.md
     kept = min(samples, tj.PREVIEW_ROWS) + (samples // stride + 1 if fmt == "mat" else 0)
     from .controllers.hosted import is_host
 

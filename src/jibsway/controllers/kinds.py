@@ -2,7 +2,7 @@
 
 Every controller class takes its ``kind_id`` from here, the compiled dispatch
 (:func:`jibsway.controllers.dispatch.controller_eval`) branches on these names, and
-``tests/test_contract.py`` checks that the registry, the dispatch and the README agree.
+``tests/test_contract.py`` checks that the registry, the dispatch and the docs agree.
 
 ====  ============  ==============================================================
 id    kind          kernel

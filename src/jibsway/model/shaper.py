@@ -82,7 +82,7 @@ def swing_frequency(l: float, g: float) -> float:
     on the trolley, ``sqrt(g / l (1 + m x^2 / (J0 + Mt x^2)))`` on the slew), but under
     feedback, with the drives' friction, the crane rings at the pendulum frequency: the
     friction's steep slope at rest holds the drives, and the linearization at the target
-    has its swing modes at ``sqrt(g / l)`` within 0.1 % (see the README).  For a move
+    has its swing modes at ``sqrt(g / l)`` within 0.1 % (see docs/input_shaping.md).  For a move
     during which the rope is hoisted, the scenario loader designs on the rope length at
     the end of the axis's last move, the length the payload then rings at.
     """

@@ -861,7 +861,7 @@ def report_md(rep: Reproduction) -> str:
         "needs it as an update law, D_hat_dot = ..., and that is how it is integrated.",
         "- phi_m = 0.05, lambda_i(0) = 1, f_bar = half the plant's coefficients, m_bar = 0.5 kg "
         "(not given; see `jibsway.controllers.rasmc`).  Plant friction: the package defaults "
-        "(not given; see the README).",
+        "(not given; see docs/guide/model.md).",
         f"- Appendix B: {_appendix_b_check()}",
         "- ASRC (51)-(53): the printed update omega_hat_dot = -Gamma eta qd only decreases "
         "omega_hat while the axis moves, so eta^T omega_hat adds friction instead of "
