@@ -47,6 +47,8 @@ plugins:
 markdown_extensions:
   - admonition
   - attr_list
+  # fenced code inside list items (python-markdown's own fences stop at a list)
+  - pymdownx.superfences
   - tables
   - toc:
       permalink: true
