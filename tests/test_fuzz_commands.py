@@ -1491,7 +1491,11 @@ def fmu_slave_class() -> Any:
         text = (tmp / "unzipped" / "resources" / "JibswayCrane.py").read_text()
         ns: dict[str, Any] = {}
         exec(compile(text, "JibswayCrane.py", "exec"), ns)
-        _FMU.update(cls=ns["JibswayCrane"], resources=str(tmp / "unzipped" / "resources"))
+        _FMU.update(
+            cls=ns["JibswayCrane"],
+            refused=ns["RefusedError"],
+            resources=str(tmp / "unzipped" / "resources"),
+        )
     return _FMU
 
 
@@ -1527,8 +1531,10 @@ def _alarm(seconds: float) -> Any:
 
 
 def run_fmu(case: Case, sandbox: Path) -> tuple[int, str]:
-    """do_step returns True (the states finite) or False with one logged message; it never
-    raises and never runs past the time bound."""
+    """do_step returns True (the states finite), returns False with one logged message (the
+    plant left its domain), or raises the slave's RefusedError with one message logged at
+    the error status (a call it cannot honour: the instance ends there); it never raises
+    anything else and never runs past the time bound."""
     import math
 
     fmu = fmu_slave_class()
@@ -1538,8 +1544,14 @@ def run_fmu(case: Case, sandbox: Path) -> tuple[int, str]:
     refused = ""
     for current, step in case.kwargs["steps"]:
         n_logged = len(slave.log_queue)
-        with _alarm(5.0):  # a step of 1e300 s must be refused, not run
-            ok = slave.do_step(current, step)
+        try:
+            with _alarm(5.0):  # a step of 1e300 s must be refused, not run
+                ok = slave.do_step(current, step)
+        except fmu["refused"] as exc:
+            logged = slave.log_queue[n_logged:]
+            assert len(logged) == 1 and logged[0].status == 3 and logged[0].msg == str(exc)
+            refused = f"jibsway: error: {str(logged[0])[:200]}\n".replace("\n", " ").strip() + "\n"
+            break
         assert isinstance(ok, bool)
         if ok:
             assert all(math.isfinite(getattr(slave, n)) for n in ("alpha", "x", "l"))

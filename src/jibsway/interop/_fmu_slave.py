@@ -19,24 +19,84 @@ from jibsway.interop.plant import plant_derivative, workspace
 import json
 import math
 from pathlib import Path
-from typing import Any
+from typing import Any, NoReturn
+from xml.etree.ElementTree import Element
 
 import numpy as np
 from pythonfmu import Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variability, Real
 from pythonfmu.default_experiment import DefaultExperiment
 from pythonfmu.enums import Fmi2Status
 
-UNITS = ("rad", "m", "m", "rad", "rad", "rad/s", "m/s", "m/s", "rad/s", "rad/s")
-INPUTS = (("T", "slew torque [N m]"), ("Fx", "trolley force [N]"), ("Fl", "hoist force [N]"))
-PARAMETERS = (
-    ("m", "payload mass [kg]"),
-    ("Mt", "trolley mass [kg]"),
-    ("J0", "jib inertia [kg m^2]"),
-    ("g", "gravitational acceleration [m/s^2]"),
-    ("dt", "internal RK4 step [s]; communication steps must be whole multiples of it"),
+UNITS = {
+    # FMI 2.0 <BaseUnit> exponents of each unit the variables use
+    "rad": {"rad": 1},
+    "rad/s": {"rad": 1, "s": -1},
+    "m": {"m": 1},
+    "m/s": {"m": 1, "s": -1},
+    "m/s2": {"m": 1, "s": -2},
+    "s": {"s": 1},
+    "kg": {"kg": 1},
+    "kg.m2": {"kg": 1, "m": 2},
+    "N": {"kg": 1, "m": 1, "s": -2},
+    "N.m": {"kg": 1, "m": 2, "s": -2},
+}
+DISPLAY_UNITS = {"rad": ("deg", 180.0 / math.pi), "rad/s": ("deg/s", 180.0 / math.pi)}
+TYPES = {
+    # declared type: (quantity, unit); the type's displayUnit is the unit's display unit
+    "Angle": ("Angle", "rad"),
+    "AngularVelocity": ("AngularVelocity", "rad/s"),
+    "Length": ("Length", "m"),
+    "Velocity": ("Velocity", "m/s"),
+    "Acceleration": ("Acceleration", "m/s2"),
+    "Time": ("Time", "s"),
+    "Mass": ("Mass", "kg"),
+    "MomentOfInertia": ("MomentOfInertia", "kg.m2"),
+    "Force": ("Force", "N"),
+    "Torque": ("Torque", "N.m"),
+}
+INPUTS = (
+    ("T", "Torque", "slew torque"),
+    ("Fx", "Force", "trolley force"),
+    ("Fl", "Force", "hoist force"),
+)
+POSITION_TYPES = ("Angle", "Length", "Length", "Angle", "Angle")
+RATE_TYPES = ("AngularVelocity", "Velocity", "Velocity", "AngularVelocity", "AngularVelocity")
+STATE_TYPES = (*POSITION_TYPES, *RATE_TYPES)
+STATE_TEXT = (
+    "slew angle of the jib",
+    "trolley position along the jib",
+    "rope length",
+    "payload swing in the jib's vertical plane (theta1)",
+    "payload swing across the jib (theta2)",
+)
+PLANT = (
+    # the scenario's [plant]: tunable, a change applies from the next communication step
+    ("m", "Mass", "payload mass"),
+    ("Mt", "Mass", "trolley mass"),
+    ("J0", "MomentOfInertia", "jib inertia"),
+    ("g", "Acceleration", "gravitational acceleration"),
+)
+DT_TEXT = (
+    "internal RK4 step; every communication step must be a whole multiple of it and start "
+    "on its grid"
 )
 GRID_TOL = 1e-9  # relative: a communication time or step this close to the grid is on it
 MAX_STEPS = 100_000  # internal steps in one do_step (100 s at dt = 1 ms): one call stays bounded
+
+
+class RefusedError(RuntimeError):
+    """A call the plant cannot honour.
+
+    pythonfmu 0.7 turns an exception raised here into the status fmi2Fatal (it has no way
+    for Python to return fmi2Error, and it drops the exception's text): the instance is
+    ended, and an importer such as fmpy raises.  The reason is logged first, at the error
+    status, so that the importer's log says why.
+    """
+
+
+def initial_name(state: str) -> str:
+    """The parameter that holds the initial value of output ``state``."""
+    return f"initial.{state}"
 
 
 class JibswayCrane(Fmi2Slave):
@@ -55,64 +115,128 @@ class JibswayCrane(Fmi2Slave):
         self._theta2_limit = float(info["theta2_limit"])
         # the plant's arrays in plant_derivative's order, after the parameter vector p
         self._arrays = [arrays[k] for k in ARRAYS]
-        x0 = arrays["x0"]
-        self._x = x0.copy()
+        self._x0 = [float(v) for v in arrays["x0"]]
+        self._x = np.array(self._x0)
         self._ws = workspace()
         self._k = np.zeros((4, 10))
         self._failed = ""
+        self._types: dict[str, str] = {}
         self.m, self.Mt, self.J0, self.g = (float(v) for v in arrays["p"])
         self.dt = float(info["dt"])
         # the scenario's run as the default experiment; one communication step per dt
         self.default_experiment = DefaultExperiment(0.0, float(info["duration"]), self.dt)
         self.T = self.Fx = self.Fl = 0.0
-        for name, text in INPUTS:
-            self.register_variable(
-                Real(
-                    name,
-                    causality=Fmi2Causality.input,
-                    variability=Fmi2Variability.continuous,
-                    description=text,
-                    start=0.0,
-                )
+        for name, kind, text in INPUTS:
+            self._register(
+                name,
+                kind,
+                text,
+                causality=Fmi2Causality.input,
+                variability=Fmi2Variability.continuous,
+                start=0.0,
             )
-        for name, unit, value in zip(STATES, UNITS, x0, strict=True):
-            setattr(self, name, float(value))
-            self.register_variable(
-                Real(
-                    name,
-                    causality=Fmi2Causality.output,
-                    variability=Fmi2Variability.continuous,
-                    initial=Fmi2Initial.exact,
-                    description=f"[{unit}]",
-                )
+        for i, (name, kind) in enumerate(zip(STATES, STATE_TYPES, strict=True)):
+            setattr(self, name, self._x0[i])
+            text = STATE_TEXT[i] if i < 5 else f"rate of {STATES[i - 5]}"
+            self._register(
+                name,
+                kind,
+                text,
+                causality=Fmi2Causality.output,
+                variability=Fmi2Variability.continuous,
+                initial=Fmi2Initial.calculated,
             )
-        for name, text in PARAMETERS:
-            self.register_variable(
-                Real(
-                    name,
-                    causality=Fmi2Causality.parameter,
-                    variability=Fmi2Variability.fixed,
-                    description=text,
-                )
+        for name, kind, text in PLANT:
+            self._register(
+                name,
+                kind,
+                text,
+                causality=Fmi2Causality.parameter,
+                variability=Fmi2Variability.tunable,
+            )
+        fixed = {"causality": Fmi2Causality.parameter, "variability": Fmi2Variability.fixed}
+        self._register("dt", "Time", DT_TEXT, **fixed)
+        for i, (state, kind) in enumerate(zip(STATES, STATE_TYPES, strict=True)):
+            self._register(
+                initial_name(state),
+                kind,
+                f"initial value of {state}",
+                **fixed,
+                getter=lambda i=i: self._x0[i],
+                setter=lambda v, i=i: self._x0.__setitem__(i, float(v)),
             )
 
-    def _refuse(self, message: str) -> bool:
-        """Refuse a call that the plant cannot honour; the instance stays usable.
+    def _register(self, name: str, kind: str, text: str, **kw: Any) -> None:
+        """Register a Real of declared type ``kind``; the description ends with its unit."""
+        unit = TYPES[kind][1]
+        self._types[name] = kind
+        self.register_variable(Real(name, description=f"{text} [{unit}]", **kw), nested=False)
 
-        pythonfmu 0.7 maps ``do_step`` returning False to fmi2Discard (nothing computed:
-        the last successful time is the current one) and a raised exception to fmi2Fatal,
-        which would end every instance; so a refusal is a Discard with an error log line.
+    def to_xml(self, model_options: dict[str, str] | None = None) -> Element:
+        """pythonfmu's model description, with the units, the declared types and the
+        initial unknowns added, and start values written as the shortest decimal that
+        reads back as the same float (pythonfmu writes 16 digits: 9.8 -> 9.800000000000001)."""
+        root = super().to_xml(model_options or {})
+        at = list(root).index(root.find("CoSimulation")) + 1
+        units = Element("UnitDefinitions")
+        for name, exponents in UNITS.items():
+            node = Element("Unit", {"name": name})
+            node.append(Element("BaseUnit", {k: str(v) for k, v in exponents.items()}))
+            if name in DISPLAY_UNITS:
+                shown, factor = DISPLAY_UNITS[name]
+                node.append(Element("DisplayUnit", {"name": shown, "factor": repr(factor)}))
+            units.append(node)
+        types = Element("TypeDefinitions")
+        for name, (quantity, unit) in TYPES.items():
+            attrib = {"quantity": quantity, "unit": unit}
+            if unit in DISPLAY_UNITS:
+                attrib["displayUnit"] = DISPLAY_UNITS[unit][0]
+            simple = Element("SimpleType", {"name": name})
+            simple.append(Element("Real", attrib))
+            types.append(simple)
+        root.insert(at, units)
+        root.insert(at + 1, types)
+        index = {}
+        for i, variable in enumerate(root.find("ModelVariables")):
+            name = variable.get("name")
+            index[name] = i + 1
+            real = variable.find("Real")
+            real.set("declaredType", self._types[name])
+            real.set("unit", TYPES[self._types[name]][1])
+            if real.get("start") is not None:
+                var = self.vars[int(variable.get("valueReference"))]
+                real.set("start", repr(float(var.getter())))
+        # each output starts at its initial-value parameter (FMI 2.0: an output that is
+        # calculated in initialization is an initial unknown, with what it depends on)
+        unknowns = Element("InitialUnknowns")
+        for state in STATES:
+            unknowns.append(
+                Element(
+                    "Unknown",
+                    {"index": str(index[state]), "dependencies": str(index[initial_name(state)])},
+                )
+            )
+        root.find("ModelStructure").append(unknowns)
+        return root
+
+    def _refuse(self, message: str) -> NoReturn:
+        """Log why a call is refused, at the error status, and end the instance."""
+        self.log(message, Fmi2Status.error)
+        raise RefusedError(message)
+
+    def _fail(self, message: str) -> bool:
+        """The plant left its domain: fmi2Discard, and every later step is refused so.
+
+        pythonfmu answers a ``do_step`` that returns False with fmi2Discard and reports
+        the instance as terminated (fmi2Terminated): the importer ends the run at the last
+        valid communication point, as ``jibsway simulate`` keeps the last valid sample.
         """
+        self._failed = self._failed or message
         self.log(message, Fmi2Status.error)
         return False
 
-    def _fail(self, message: str) -> bool:
-        """The plant left its domain: this and every later step is refused."""
-        self._failed = message
-        return self._refuse(message)
-
-    def _check_step(self, current_time: float, step_size: float) -> str:
-        """Why ``do_step(current_time, step_size)`` cannot be taken, or ``""``."""
+    def _parameter_error(self) -> str:
+        """Why the parameters cannot be run, or ``""``."""
         dt = self.dt
         if not (isinstance(dt, float) and math.isfinite(dt) and dt > 0.0):
             return f"parameter dt = {dt!r} s must be a finite number > 0"
@@ -122,7 +246,36 @@ class JibswayCrane(Fmi2Slave):
                 return f"parameter {name} = {value!r} must be a finite number > 0"
         if not math.isfinite(self.g):
             return f"parameter g = {self.g!r} must be finite"
-        for name, _ in INPUTS:
+        return ""
+
+    def exit_initialization_mode(self) -> None:
+        """Check the parameters and start the state from the initial-value parameters."""
+        why = self._parameter_error()
+        for state, value in zip(STATES, self._x0, strict=True):
+            if why:
+                break
+            if not math.isfinite(value):
+                why = f"parameter {initial_name(state)} = {value!r} is not finite"
+        if not why and not self._x0[2] > 0.0:
+            why = f"parameter initial.l = {self._x0[2]!r} m must be > 0"
+        if not why and not abs(self._x0[4]) < self._theta2_limit:
+            why = (
+                f"parameter initial.theta2 = {self._x0[4]!r} rad must be within "
+                f"+-{self._theta2_limit!r} rad (the model's limit)"
+            )
+        if why:
+            self._refuse(why)
+        self._x = np.array(self._x0, dtype=np.float64)
+        for i, name in enumerate(STATES):
+            setattr(self, name, self._x0[i])
+
+    def _check_step(self, current_time: float, step_size: float) -> str:
+        """Why ``do_step(current_time, step_size)`` cannot be taken, or ``""``."""
+        why = self._parameter_error()
+        if why:
+            return why
+        dt = self.dt
+        for name, _, _ in INPUTS:
             if not math.isfinite(getattr(self, name)):
                 return f"input {name} = {getattr(self, name)!r} is not finite"
         if not math.isfinite(current_time):
@@ -151,10 +304,10 @@ class JibswayCrane(Fmi2Slave):
     def do_step(self, current_time: float, step_size: float) -> bool:
         """Advance ``step_size`` seconds in RK4 steps of ``dt``, the inputs held."""
         if self._failed:
-            return self._refuse(f"the plant left its domain earlier: {self._failed}")
+            return self._fail(f"the plant left its domain earlier: {self._failed}")
         why = self._check_step(current_time, step_size)
         if why:
-            return self._refuse(why)
+            self._refuse(why)
         dt = self.dt
         n = round(step_size / dt)
         k0 = round(current_time / dt)

@@ -1,20 +1,33 @@
 """The plant of a scenario as an FMI 2.0 co-simulation FMU (``jibsway export-fmu``).
 
 The FMU has inputs ``T, Fx, Fl`` [N m, N, N], outputs the ten states of ``trajectory.csv``
-(``alpha, x, l, theta1, theta2`` and their rates, SI and rad), and parameters ``m, Mt, J0,
-g`` (the scenario's plant) and ``dt``.  Inside, classic RK4 at the scenario's ``dt``
-advances each communication step with the inputs held, exactly as ``jibsway simulate``
-integrates a replay of the same commands.
+(``alpha, x, l, theta1, theta2`` and their rates, SI and rad), and parameters: the
+scenario's plant ``m, Mt, J0, g`` (tunable: a change applies from the next communication
+step), the internal step ``dt`` and the initial state ``initial.alpha`` ...
+``initial.theta2_dot`` (fixed, SI and rad, unlike the scenario file's degrees), each with
+the scenario's value as its start.  Every variable has a unit and a declared type
+(``<UnitDefinitions>`` and ``<TypeDefinitions>`` in ``modelDescription.xml``; angles
+display in deg), and every start value is written as the shortest decimal that reads back
+as the same float.  Inside, classic RK4 at ``dt`` advances each communication step with
+the inputs held, exactly as ``jibsway simulate`` integrates a replay of the same commands.
 
-A ``doStep`` the plant cannot honour is refused before anything is integrated: a time or
-step that is not finite, a step <= 0 or not a whole multiple of ``dt``, a time off the
-``dt`` grid, more than 100 000 internal steps in one call, a parameter
-``dt``, ``m``, ``Mt``, ``J0`` that is not finite and > 0 (``g`` not finite), or an input
-that is not finite.  The call returns fmi2Discard (the last successful time is the
-current one) with the reason as an error line in the FMU's log, and the instance goes on:
-the next valid step integrates from where it was.  (pythonfmu 0.7 cannot return
-fmi2Error from Python: a raised exception becomes fmi2Fatal, which ends every instance.)
-After the plant leaves its domain, every later step is refused the same way.
+The step rule: a communication step must be a whole multiple of ``dt`` (at most 100 000 of
+them) and start on the ``dt`` grid.  Consecutive steps may differ in size (so the FMU
+declares ``canHandleVariableCommunicationStepSize = true``, which lets an importer shorten
+the last step to its stop time), but FMI 2.0 has no attribute for "multiples of a fixed
+step", so the rule is stated here and enforced at each ``doStep``.
+
+A call the plant cannot honour is refused before anything is integrated: a communication
+time or step that is not finite, off the grid or too long, an input that is not finite, or
+a parameter out of its range (``dt``, ``m``, ``Mt``, ``J0`` finite and > 0, ``g`` finite,
+the initial state finite with ``initial.l > 0`` and ``|initial.theta2|`` below the model's
+limit; these are checked when initialization ends and at each step).  The reason is logged
+at the error status and the call fails with fmi2Fatal, the only failing status pythonfmu 0.7
+lets Python return (it has no path to fmi2Error); the instance is then ended, and fmpy's
+``simulate_fmu`` raises.  When the plant leaves its domain (``l <= 0``,
+``|theta2| >= 89 deg``, a state not finite or M singular, as ``simulate`` stops), the step
+returns fmi2Discard with the instance marked terminated: the importer ends the run at the
+last valid communication point, the reason in the log, and every later step is refused so.
 
 What the FMU carries, and what it cannot:
 
@@ -196,7 +209,12 @@ def export_fmu(scenario: Scenario, out: str | Path) -> list[str]:
         path, module = list(sys.path), sys.modules.pop(MODEL_NAME, None)
         try:
             FmuBuilder.build_FMU(
-                script, dest=built, project_files=project, documentation_folder=docs
+                script,
+                dest=built,
+                project_files=project,
+                documentation_folder=docs,
+                # steps may differ in size, each a whole multiple of dt (see the module doc)
+                canHandleVariableCommunicationStepSize=True,
             )
         finally:
             sys.path[:] = path
