@@ -248,7 +248,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         staged: Staged | None = None
         if streamed:
             result, shown, metrics, staged = _simulate_streamed(
-                scenario.system, opts, fmt, stride, folder.scratch() / traj, progress
+                scenario.system, opts, fmt, stride, folder.scratch() / traj, progress, resolved
             )
         else:
             result, shown, metrics, staged = _simulate_in_memory(scenario.system, opts, progress)
@@ -318,6 +318,7 @@ def _simulate_streamed(
     stride: int,
     path: Path,
     progress: Callable[[float, float], None] | None,
+    resolved: str,
 ) -> tuple[SimulationResult, SimulationResult, dict[str, Any], Staged]:
     """A streamed run: its trajectory written to ``path`` as it goes, every ``stride``-th
     sample; the metrics of every sample; a preview of at most ``PREVIEW_ROWS`` rows to draw.
@@ -332,7 +333,7 @@ def _simulate_streamed(
 
     samples = options.n_steps + 1
     writer = tj.TrajectoryWriter(
-        path, fmt, tj.columns_of(system), options.dt, stride, system.actuator.enabled
+        path, fmt, tj.columns_of(system), options.dt, stride, system.actuator.enabled, resolved
     )
     running = RunningMetrics(system.reference, options.dt)
     preview = Collect(-(-samples // tj.PREVIEW_ROWS), ("x", "u", "u_cmd"))  # what is drawn

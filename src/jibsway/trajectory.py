@@ -11,8 +11,12 @@ row per logged sample, in SI units with angles in rad:
     time as the run goes): the format of long runs.
 ``mat``
     A MATLAB file (``scipy.io.savemat``, format 5): a struct ``trajectory`` with one column
-    vector per column, named by :func:`matlab_names`, and the cell arrays ``columns`` (the
-    names of ``trajectory.csv``, in order) and ``fields`` (the struct's field of each).
+    vector per column, named by :func:`matlab_names`; the cell arrays ``columns`` (the
+    names of ``trajectory.csv``, in order), ``fields`` (the struct's field of each) and
+    ``signals`` (the columns that are the controller's signals); the structs ``units`` and
+    ``descriptions`` (by field: each column's SI unit, ``''`` where it has none or mixes
+    units, and what it is, :func:`describe_column`); the char arrays ``scenario`` (the
+    resolved scenario, the text of ``scenario.resolved.toml``) and ``jibsway_version``.
 
 :class:`TrajectoryWriter` writes any of them from the blocks of a run as it goes (it is a
 sink of :func:`jibsway.engine.simulate`); :func:`read_table` reads any of them back.
@@ -130,19 +134,120 @@ def _arrow_table(columns: list[str], table: np.ndarray) -> Any:
     return pa.table({name: table[:, i] for i, name in enumerate(columns)})
 
 
-def _mat_dict(columns: list[str], table: np.ndarray) -> dict[str, Any]:
+_STATE_TEXT = {
+    "alpha": ("rad", "slew angle of the jib"),
+    "x": ("m", "trolley position along the jib"),
+    "l": ("m", "rope length"),
+    "theta1": ("rad", "payload swing in the jib's vertical plane"),
+    "theta2": ("rad", "payload swing across the jib"),
+}
+_INPUT_TEXT = {
+    "T": ("N m", "slew torque"),
+    "Fx": ("N", "trolley force"),
+    "Fl": ("N", "hoist force"),
+}
+_AXIS_UNIT = {"alpha": "rad", "x": "m", "l": "m"}
+_SIGNAL_TEXT: dict[str, tuple[str, str]] = {
+    "e_{a}": ("{u}", "tracking error q - r(t) of {a} (pd)"),
+    "z_{a}": ("{u} s", "integral of the tracking error of {a} (lqi, mpc)"),
+    "S_{q}": ("", "sliding surface of {q}: an error rate plus gains times errors, which may "
+              "mix axes and units (smc, hsmc, rasmc)"),
+    "sigma_{a}": ("", "combined sliding variable of {a} (rasmc, variant consistent)"),
+    "lambda_{i}": ("", "adaptive gain estimate lambda_{i} (rasmc)"),
+    "f{i}{j}_hat": ("", "friction coefficient estimate f_{i}{j} (rasmc)"),
+    "d{i}_hat": ("", "disturbance estimate d_{i} of generalized coordinate {i} (rasmc)"),
+    "m_hat": ("kg", "payload mass estimate (rasmc)"),
+    "V_sigma": ("", "1/2 sigma^T sigma, the part of the Lyapunov function the controller "
+                "computes (rasmc, variant consistent)"),
+    "V_dot": ("", "the rate of V_sigma that the control law imposes (rasmc, variant consistent)"),
+    "omega_{w}": ("", "adaptive friction-parameter estimate omega_hat ({w}) (asrc)"),
+    "mpc_iterations": ("", "iterations of the last QP solve (mpc)"),
+    "mpc_cost": ("", "optimal cost of the last QP (mpc)"),
+    "mpc_swing_slack": ("rad", "largest slack of the swing constraints in the last QP, 0 when "
+                        "they hold (mpc)"),
+}  # fmt: skip
+_SIGNAL_PATTERNS = [
+    (
+        re.compile(
+            "^"
+            + re.escape(key)
+            .replace(r"\{a\}", "(?P<a>alpha|x|l)")
+            .replace(r"\{q\}", "(?P<q>alpha|x|l|theta1|theta2)")
+            .replace(r"\{i\}", "(?P<i>[1-5])")
+            .replace(r"\{j\}", "(?P<j>[12])")
+            .replace(r"\{w\}", "(?P<w>alpha1|alpha2|x1|x2|l)")
+            + "$"
+        ),
+        unit,
+        text,
+    )
+    for key, (unit, text) in _SIGNAL_TEXT.items()
+]
+
+
+def describe_column(name: str) -> tuple[str, str]:
+    """The SI unit (``""``: none, or mixed) and the meaning of trajectory column ``name``.
+
+    Built-in columns (time, states, inputs, commanded inputs) and the built-in controllers'
+    signals are described; any other name is a signal of a user's controller.
+    """
+    from .model.devices import STATE_NAMES
+
+    if name == "t":
+        return "s", "time"
+    base, rate = (name[: -len("_dot")], True) if name.endswith("_dot") else (name, False)
+    if base in _STATE_TEXT and name in STATE_NAMES:
+        unit, text = _STATE_TEXT[base]
+        return (f"{unit}/s", f"rate of the {text}") if rate else (unit, text)
+    if name in _INPUT_TEXT:
+        unit, text = _INPUT_TEXT[name]
+        return unit, f"applied {text} (after the drive model, when there is one)"
+    if name.endswith("_cmd") and name[:-4] in _INPUT_TEXT:
+        unit, text = _INPUT_TEXT[name[:-4]]
+        return unit, f"commanded {text} (the controller's output, before the drive model)"
+    for pattern, unit, text in _SIGNAL_PATTERNS:
+        m = pattern.match(name)
+        if m:
+            groups = m.groupdict()
+            return unit.format(u=_AXIS_UNIT.get(groups.get("a") or "")), text.format(**groups)
+    return "", "a signal of the scenario's controller (named by it; not described here)"
+
+
+def _cells(values: list[str]) -> np.ndarray:
+    cells = np.empty((1, len(values)), dtype=object)
+    for i, v in enumerate(values):
+        cells[0, i] = v
+    return cells
+
+
+def _mat_dict(columns: list[str], table: np.ndarray, scenario_toml: str) -> dict[str, Any]:
+    from . import __version__
+    from .model.devices import INPUT_NAMES, STATE_NAMES
+
     fields = matlab_names(columns)
     struct = {f: np.ascontiguousarray(table[:, i]) for i, f in enumerate(fields)}
-    cells = np.empty((1, len(columns)), dtype=object)
-    names = np.empty((1, len(columns)), dtype=object)
-    for i, (c, f) in enumerate(zip(columns, fields, strict=True)):
-        cells[0, i] = c
-        names[0, i] = f
-    return {"trajectory": struct, "columns": cells, "fields": names}
+    described = [describe_column(c) for c in columns]
+    built_in = {"t", *STATE_NAMES, *INPUT_NAMES, *(f"{n}_cmd" for n in INPUT_NAMES)}
+    return {
+        "trajectory": struct,
+        "columns": _cells(columns),
+        "fields": _cells(fields),
+        "signals": _cells([c for c in columns if c not in built_in]),
+        "units": {f: unit for f, (unit, _) in zip(fields, described, strict=True)},
+        "descriptions": {f: text for f, (_, text) in zip(fields, described, strict=True)},
+        "scenario": scenario_toml,
+        "jibsway_version": __version__,
+    }
 
 
-def table_bytes(fmt: str, columns: list[str], table: np.ndarray) -> str | bytes:
-    """The whole trajectory file of format ``fmt`` for an in-memory table."""
+def table_bytes(
+    fmt: str, columns: list[str], table: np.ndarray, scenario_toml: str = ""
+) -> str | bytes:
+    """The whole trajectory file of format ``fmt`` for an in-memory table.
+
+    ``scenario_toml`` (the resolved scenario) goes into a MATLAB file; the other formats
+    have it beside them in ``scenario.resolved.toml`` only.
+    """
     if fmt == "csv":
         from .output import csv_text
 
@@ -157,7 +262,7 @@ def table_bytes(fmt: str, columns: list[str], table: np.ndarray) -> str | bytes:
     elif fmt == "mat":
         import scipy.io
 
-        scipy.io.savemat(buf, _mat_dict(columns, table), oned_as="column")
+        scipy.io.savemat(buf, _mat_dict(columns, table, scenario_toml), oned_as="column")
     else:
         file_name(fmt)  # says what is allowed
     return buf.getvalue()
@@ -182,6 +287,8 @@ class TrajectoryWriter:
         logged, so the file ends where the run did.
     commanded
         Whether the commanded inputs are columns (an actuator model is on).
+    scenario_toml
+        The resolved scenario, kept in a MATLAB file (``scenario``).
     """
 
     def __init__(
@@ -192,8 +299,10 @@ class TrajectoryWriter:
         dt: float,
         stride: int = 1,
         commanded: bool = False,
+        scenario_toml: str = "",
     ) -> None:
         file_name(fmt)
+        self.scenario_toml = scenario_toml
         self.path = Path(path)
         self.fmt = fmt
         self.columns = list(columns)
@@ -275,7 +384,8 @@ class TrajectoryWriter:
             table = np.concatenate(self._kept) if self._kept else np.zeros((0, len(self.columns)))
             self._kept = []
             with open(self.path, "wb") as fh:
-                scipy.io.savemat(fh, _mat_dict(self.columns, table), oned_as="column")
+                mat = _mat_dict(self.columns, table, self.scenario_toml)
+                scipy.io.savemat(fh, mat, oned_as="column")
 
     def abort(self) -> None:
         """Close the file without finishing it (the run failed; the file is thrown away)."""
