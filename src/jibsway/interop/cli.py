@@ -18,8 +18,10 @@ def register(subparsers: Any) -> None:
         description=(
             "Write the plant of a scenario (parameters, initial state, friction, "
             "disturbances, wind, drive saturation) as an FMI 2.0 co-simulation FMU with "
-            "inputs T, Fx, Fl and outputs the ten states, stepped by RK4 at the scenario's "
-            "dt.  The controller is ignored: the FMU is the plant.  Sensor effects and rate "
+            "inputs T, Fx, Fl, outputs the ten states and parameters m, Mt, J0, g, dt and "
+            "initial.alpha ... initial.theta2_dot (SI, with units declared), stepped by RK4 "
+            "at the scenario's dt; each communication step must be a whole multiple of dt.  "
+            "The controller is ignored: the FMU is the plant.  Sensor effects and rate "
             "limits cannot be represented and are refused.  The FMU needs Python and numpy "
             "to run; building it needs pythonfmu (pip install 'pythonfmu>=0.7', or "
             "pip install '.[fmu]' in a clone)."
