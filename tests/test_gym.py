@@ -209,6 +209,119 @@ def test_import_jibsway_stays_light():
     assert modules.strip() == "[]"
 
 
+# ----------------------------------------------------------------------------- dtypes
+
+
+def test_spaces_pass_stable_baselines3s_checks_without_torch():
+    """The conditions of stable-baselines3's ``check_env`` (stable_baselines3/common/
+    env_checker.py, release 2.9.2), replicated here so that no torch is needed: each
+    ``warnings.warn`` or ``assert`` there is named beside its check."""
+    env = gymnasium.make(ENV_ID)
+    obs_space, act_space = env.observation_space, env.action_space
+    # check_env: "Your action space has dtype ..., we recommend using np.float32"
+    assert act_space.dtype == np.dtype(np.float32)
+    # check_env: "We recommend you to use a symmetric and normalized Box action space"
+    assert not (
+        np.any(np.abs(act_space.low) != np.abs(act_space.high))
+        or np.any(act_space.low != -1)
+        or np.any(act_space.high != 1)
+    )
+    # check_env: "Continuous action space must have a finite lower and upper bound"
+    assert np.all(np.isfinite(np.array([act_space.low, act_space.high])))
+    # _check_box_obs: a 1-D observation is neither an image nor "unconventional"
+    assert len(obs_space.shape) == 1
+    # _check_obs, on reset's and step's observation: shape, np.can_cast to the space's
+    # dtype, within the bounds, Box.contains
+    obs, info = env.reset(seed=0)
+    observations = [obs]
+    env.action_space.seed(0)
+    rewards = []
+    for _ in range(10):  # _check_nan: ten random steps through VecCheckNan
+        obs, reward, terminated, truncated, info = env.step(env.action_space.sample())
+        observations.append(obs)
+        rewards.append(reward)
+        assert isinstance(reward, float) and isinstance(terminated, bool)
+        assert isinstance(truncated, bool) and isinstance(info, dict)
+        if terminated or truncated:  # as sb3's vector env does
+            observations.append(env.reset()[0])
+    for obs in observations:
+        assert isinstance(obs, np.ndarray) and obs.shape == obs_space.shape
+        assert np.can_cast(obs.dtype, obs_space.dtype)
+        assert not (np.any(obs < obs_space.low) or np.any(obs > obs_space.high))
+        assert obs_space.contains(obs)
+        assert np.all(np.isfinite(obs))  # VecCheckNan raises on NaN or inf
+    assert np.all(np.isfinite(rewards))
+    # and the observation is float32 itself (sb3's buffers are the space's dtype)
+    assert observations[0].dtype == np.dtype(np.float32)
+
+
+def test_gymnasiums_checker_passes_with_warnings_as_errors():
+    env = gymnasium.make(ENV_ID, base_controller="pd")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        check_env(env.unwrapped)
+    wide = gymnasium.make(ENV_ID, base_controller="pd", dtype=np.float64)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        check_env(wide.unwrapped)
+
+
+def test_float32_observations_are_the_float64_ones_rounded():
+    """The dtype changes what is handed out, not the run: the same episode in both dtypes
+    integrates the same float64 trajectory and gives the same rewards."""
+    doc = {"duration": 0.5, "actuator": LIMITS, "sensor": {"noise": {"x": 1e-3}}}
+    single = TowerCraneEnv(doc, base_controller="pd")
+    double = TowerCraneEnv(doc, base_controller="pd", dtype=np.float64)
+    assert single.observation_space.dtype == np.float32 == single.action_space.dtype
+    assert double.observation_space.dtype == np.float64 == double.action_space.dtype
+    actions = np.random.default_rng(4).uniform(-1.0, 1.0, (50, 3)) * [1.0, 1.5, 3.0]
+    runs = []
+    for env in (single, double):  # the same actions (a space's samples depend on its dtype)
+        obs, _ = env.reset(seed=4)
+        observations, rewards = [obs], []
+        for a in actions:
+            obs, r, term, trunc, _ = env.step(a)
+            observations.append(obs)
+            rewards.append(r)
+        assert trunc and not term
+        runs.append((np.array(observations), np.array(rewards)))
+    (o32, r32), (o64, r64) = runs
+    assert o32.dtype == np.float32 and o64.dtype == np.float64 and len(o32) == 51
+    assert np.array_equal(o32, o64.astype(np.float32))
+    assert np.max(np.abs(o32 - o64)) > 0.0  # rounded: the dtypes differ somewhere
+    assert r32.tobytes() == r64.tobytes()
+    assert single.trajectory().tobytes() == double.trajectory().tobytes()
+    # the bounds are the float64 bounds rounded to float32
+    assert np.array_equal(
+        single.observation_space.high, double.observation_space.high.astype(np.float32)
+    )
+    assert np.array_equal(
+        single.observation_space.low, double.observation_space.low.astype(np.float32)
+    )
+
+
+def test_a_float32_action_bound_above_the_limit_is_clipped_at_the_limit():
+    # 0.3 rounds up in float32 (0.30000001192...): a sample at the Box's edge must command
+    # the limit itself (no actuator saturation here, so only the env's clip acts; the low
+    # edge, since a pushing rope, Fl > 0, stops the run)
+    env = TowerCraneEnv({"duration": 0.1}, action_limit=[0.3, 0.3, 0.3])
+    exact = TowerCraneEnv({"duration": 0.1}, action_limit=[0.3, 0.3, 0.3], dtype=np.float64)
+    assert float(env.action_space.low[0]) < -0.3
+    env.reset(seed=0)
+    exact.reset(seed=0)
+    for _ in range(5):
+        env.step(env.action_space.low)
+        exact.step(np.array([-0.3, -0.3, -0.3]))
+    assert env.trajectory().shape[0] == 51
+    assert env.trajectory().tobytes() == exact.trajectory().tobytes()
+
+
+@pytest.mark.parametrize("dtype", ["int32", np.float16, "bogus", 0.0, None, np.zeros(2)])
+def test_other_dtypes_are_refused_in_one_line(dtype):
+    with pytest.raises(InputError, match=r"^dtype: must be numpy\.float32 or numpy\.float64, got"):
+        TowerCraneEnv(None, dtype=dtype)
+
+
 def test_registration_ends_episodes_where_the_env_does():
     env = gymnasium.make(ENV_ID, base_controller="pd")
     assert env.spec.max_episode_steps == 1500 == env.unwrapped.max_episode_steps
@@ -231,7 +344,9 @@ def test_registration_ends_episodes_where_the_env_does():
 
 
 def test_observation_bounds_are_the_scenarios_limits():
-    env = TowerCraneEnv()  # the default scenario stops at the rope, trolley and swing limits
+    # the default scenario stops at the rope, trolley and swing limits; float64, so that
+    # the bounds are compared unrounded
+    env = TowerCraneEnv(dtype=np.float64)
     low, high = env.observation_space.low, env.observation_space.high
     step = 2 * 100.0 * 0.001  # twice max_rate * dt: one integration step past a limit
     names = list(env.observation_names)
@@ -415,7 +530,7 @@ def test_zero_residual_is_the_base_controllers_own_run(kind, extra):
     sc = build(doc)
     expected = simulate(sc.system, sc.options)
     assert expected.ok
-    env = TowerCraneEnv(doc, base_controller=kind, control_dt=0.01)
+    env = TowerCraneEnv(doc, base_controller=kind, control_dt=0.01, dtype=np.float64)
     obs, _ = env.reset(seed=0)
     observed = [obs]
     while True:
@@ -482,7 +597,7 @@ def test_terminates_on_a_stop_event_with_the_penalty():
     assert term and not trunc
     assert info["status"] == "stopped_by_event"
     assert [e["event"] for e in info["events"] if e["action"] == "stop"] == ["trolley_range"]
-    assert env.state[1] > 0.4 and obs[1] == env.state[1]
+    assert env.state[1] > 0.4 and obs[1] == np.float32(env.state[1])
     # the run stops at the sample where the limit is first seen, as simulate() does
     assert info["t"] == info["events"][0]["first_time_s"]
     assert r <= -7.0

@@ -89,6 +89,25 @@ def _uses_seed(system: CraneSystem) -> bool:
     )
 
 
+DTYPES = (np.dtype(np.float32), np.dtype(np.float64))
+"""The dtypes the spaces may take: float32 (the default, what RL libraries train in) or
+float64 (the engine's own numbers, bit for bit)."""
+
+
+def _dtype(dtype: Any) -> np.dtype[Any]:
+    """``dtype`` as one of :data:`DTYPES`, or the one-line refusal."""
+    refused = InputError("dtype", f"must be numpy.float32 or numpy.float64, got {shown(dtype, 80)}")
+    if dtype is None or isinstance(dtype, np.ndarray | int | float):  # np.dtype(None) is float64
+        raise refused
+    try:
+        got = np.dtype(dtype)
+    except (TypeError, ValueError):
+        raise refused from None
+    if got not in DTYPES:
+        raise refused
+    return got
+
+
 def _action(action: Any) -> np.ndarray:
     """``action`` as 3 finite float64 numbers, or the one-line refusal (no traceback for a
     dict, a string or a complex number; shown without the value's own line breaks)."""
@@ -146,6 +165,13 @@ class TowerCraneEnv(gymnasium.Env[np.ndarray, np.ndarray]):
         saturation ``[T_max, Fx_max, Fl_max]``, which must then be finite.
     normalize_actions
         Actions in ``[-1, 1]^3``, scaled by the bounds (what most RL libraries expect).
+    dtype
+        The dtype of both spaces and of the observations: ``numpy.float32`` (default; what
+        stable-baselines3 and most RL libraries train in, so their checkers are silent) or
+        ``numpy.float64`` (the engine's numbers unrounded).  The engine integrates in float64
+        either way; only the observation handed out is rounded to float32, each entry to
+        the nearest float32 (about 7 significant digits: 6e-8 relative).  Actions of either
+        dtype are accepted and used in float64.
     reseed
         Each reset sets the scenario's ``seed`` from the environment's generator, so sensor
         noise, noise disturbances and gusts differ per episode and follow
@@ -155,12 +181,14 @@ class TowerCraneEnv(gymnasium.Env[np.ndarray, np.ndarray]):
     Notes
     -----
     *Action*: a Box of shape (3,), ``[T, Fx, Fl]`` or their residuals, bounded by
-    ``action_limit``; values outside are clipped to it.  The actuator's saturation and rate
-    limits still act on the sum.
+    ``action_limit`` (or ``[-1, 1]^3`` with ``normalize_actions``); values outside are clipped
+    to the bounds in float64 (not to their float32 roundings).  The actuator's saturation and
+    rate limits still act on the sum.
 
-    *Observation*: 19 floats, :data:`OBSERVATION_NAMES`: the measured state ``[q (5),
-    qd (5)]`` through the scenario's sensor model (noise, quantization, delay; SI, rad) at
-    the current sample, then the reference ``[r, r_dot, r_ddot]`` of ``(alpha, x, l)``.
+    *Observation*: 19 numbers of ``dtype``, :data:`OBSERVATION_NAMES`: the measured state
+    ``[q (5), qd (5)]`` through the scenario's sensor model (noise, quantization, delay; SI,
+    rad) at the current sample, then the reference ``[r, r_dot, r_ddot]`` of
+    ``(alpha, x, l)``.  :attr:`state` and :meth:`trajectory` give the true state in float64.
 
     *Reward* of a step that ends at sample ``k`` after ``h`` seconds::
 
@@ -198,6 +226,7 @@ class TowerCraneEnv(gymnasium.Env[np.ndarray, np.ndarray]):
         normalize_actions: bool = False,
         reseed: bool = True,
         render_mode: str | None = None,
+        dtype: Any = np.float32,
     ) -> None:
         if not (
             render_mode is None or (isinstance(render_mode, str) and render_mode == "rgb_array")
@@ -286,12 +315,18 @@ class TowerCraneEnv(gymnasium.Env[np.ndarray, np.ndarray]):
                 "normalize_actions", f"must be True or False, got {normalize_actions!r}"
             )
         self._normalize = normalize_actions
+        self._dtype = _dtype(dtype)
         bound = np.ones(3) if self._normalize else self._u_scale
-        self.action_space = spaces.Box(-bound, bound, shape=(3,), dtype=np.float64)
-        self._low = self.action_space.low.copy()
-        self._high = self.action_space.high.copy()
+        # the clip uses the float64 bounds: a float32 bound may lie an ulp outside the limit
+        self._low = -bound
+        self._high = bound.copy()
+        t = self._dtype.type
+        # the bounds are cast here (gymnasium warns when it lowers their precision itself);
+        # rounding to nearest is monotonic, so an observation within the float64 bounds is
+        # within their float32 roundings once rounded too
+        self.action_space = spaces.Box(t(-bound), t(bound), shape=(3,), dtype=t)
         low, high = observation_bounds(base, N_OBS, bool(self._vary.distributions))
-        self.observation_space = spaces.Box(low, high, shape=(N_OBS,), dtype=np.float64)
+        self.observation_space = spaces.Box(t(low), t(high), shape=(N_OBS,), dtype=t)
         self.observation_names = OBSERVATION_NAMES
         self.render_mode = render_mode
         # a video plays in real time: one frame per step
@@ -379,7 +414,7 @@ class TowerCraneEnv(gymnasium.Env[np.ndarray, np.ndarray]):
             self._host[1].reset(run)  # a failing reset is the caller's error, as at build
         obs = np.empty(N_OBS)
         observe(0, 0, 0.0, model, data, obs, self._u_scale, self._weights)
-        return obs, {"t": 0.0, "vary": values}
+        return self._handed(obs), {"t": 0.0, "vary": values}
 
     def _base_command(self, k: int) -> str | None:
         """A host base controller's command at sample ``k`` into ``cp[:3]``; else why not."""
@@ -410,7 +445,7 @@ class TowerCraneEnv(gymnasium.Env[np.ndarray, np.ndarray]):
             obs = np.empty(N_OBS)
             observe(k, k, k * self._dt, self._model, self._data, obs, self._u_scale, self._weights)
             stop = {"t": k * self._dt, "status": "controller_failed", "message": failed}
-            return obs, -self._stop_penalty, True, False, stop
+            return self._handed(obs), -self._stop_penalty, True, False, stop
         k_end = min(self._n, k + self._every)
         status, last = run_rk4(k, k_end, self._model, self._data)
         terminated = status != STATUS_OK
@@ -436,7 +471,16 @@ class TowerCraneEnv(gymnasium.Env[np.ndarray, np.ndarray]):
             self._done = True
             info["status"] = refine(STATUS_OF_CODE[status], int(self._data.fail[1])).value
             info["events"] = [e.to_dict() for e in collect(self._limits, self._data.ev_out)]
-        return obs, float(reward), terminated, truncated, info
+        return self._handed(obs), float(reward), terminated, truncated, info
+
+    def _handed(self, obs: np.ndarray) -> np.ndarray:
+        """The float64 observation ``obs`` in the spaces' dtype.  A value beyond float32's
+        range becomes +-inf (it lies outside the Box in float64 already) without numpy's
+        overflow warning."""
+        if self._dtype == obs.dtype:
+            return obs
+        with np.errstate(over="ignore"):
+            return obs.astype(self._dtype)
 
     # ------------------------------------------------------------------ rendering
 
