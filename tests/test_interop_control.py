@@ -23,7 +23,7 @@ control = pytest.importorskip("control")
 
 from interop_cases import FORCE_WIND, SATURATION, SCENARIO, TURBULENT_WIND, write_replay  # noqa: E402
 
-from jibsway.interop.control import initial_state, plant_iosystem  # noqa: E402
+from jibsway.interop.control import initial_state, plant_iosystem, zoh_response  # noqa: E402
 
 PAPER = Path(__file__).resolve().parents[1] / "src" / "jibsway" / "scenarios" / "paper"
 
@@ -75,6 +75,109 @@ def test_iosystem_equals_simulate_of_a_replay(tmp_path, extra, saturation, durat
     assert np.max(np.abs(response(bare, table[:4], initial_state(sc), 0.2)[-1] - ref.x[200])) > 1e-4
     if saturation:  # the commands exceed the limits, so the clip is exercised
         assert np.max(np.abs(table[:, 1])) > 1.2 and np.max(np.abs(table[:, 2])) > 3.0
+
+
+# --- the engine's zero-order hold through zoh_response ---
+
+# the engine's RK4 error at dt = 1 ms on these cases (measured against DOP853: below 2e-9 on
+# positions and angles, 4e-7 on rates), and the bounds asserted on zoh_response against it
+POSITIONS = 1e-8  # rad, m
+RATES = 1e-6  # rad/s, m/s
+
+
+def _differences(states: np.ndarray, x: np.ndarray) -> tuple[float, float]:
+    d = np.abs(np.asarray(states).T - x)
+    return float(d[:, :5].max()), float(d[:, 5:].max())
+
+
+def test_zoh_response_of_the_logged_inputs_reproduces_simulate(tmp_path):
+    write_replay(tmp_path, 1.0)
+    path = tmp_path / "s.toml"
+    path.write_text(SCENARIO.format(duration=1.0, extra=FORCE_WIND))
+    sc = load(path)
+    run = simulate(sc.system, sc.options)
+    ref = simulate(sc.system, replace(sc.options, method="dop853"))
+    assert run.ok and ref.ok
+    sys = plant_iosystem(sc)
+    resp = zoh_response(sys, run.t, run.u.T, initial_state(sc))
+    assert resp.time.tolist() == run.t.tolist()
+    assert resp.states.shape == (10, run.t.size) and resp.outputs.shape == (10, run.t.size)
+    assert np.array_equal(resp.inputs, run.u.T)
+    assert resp.state_labels == sys.state_labels
+    # at every sample, not only the replay's rows: the engine's RK4 run within its error,
+    # and the engine's adaptive reference, which holds the same way, to rounding
+    pos, rate = _differences(resp.states, run.x)
+    assert pos < POSITIONS and rate < RATES
+    assert max(_differences(resp.states, ref.x)) < 1e-12
+    # what this replaces: input_output_response interpolates between the samples, which
+    # smears every jump of the replay over one step, far beyond RK4's error
+    linear = control.input_output_response(
+        sys, run.t, run.u.T, initial_state(sc), solve_ivp_method="DOP853",
+        solve_ivp_kwargs={"rtol": 1e-10, "atol": 1e-12},
+    )  # fmt: skip
+    assert _differences(linear.states, run.x)[0] > 100 * POSITIONS
+
+
+def test_zoh_response_reproduces_a_sampled_controllers_run():
+    # a feedback controller sampled every 10 ms holds its command for ten steps: the
+    # hold of the logged inputs is the run's
+    sets = ["duration=1.0", "mode=sampled", "control_dt=0.01", "controller.kind=pd"]
+    sc = load(PAPER / "fig2.toml", sets)
+    run = simulate(sc.system, sc.options)
+    assert run.ok
+    changes = np.count_nonzero(np.any(np.diff(run.u, axis=0) != 0, axis=1))
+    assert 90 <= changes <= 100  # once per control period
+    sys = plant_iosystem(sc)
+    resp = zoh_response(sys, run.t, run.u.T, initial_state(sc))
+    pos, rate = _differences(resp.states, run.x)
+    assert pos < POSITIONS and rate < RATES
+    assert np.max(np.abs(run.x[-1, :3] - run.x[0, :3])) > 1e-3  # it moved (4.6 mrad in 1 s)
+    linear = control.input_output_response(
+        sys, run.t, run.u.T, initial_state(sc), solve_ivp_method="DOP853",
+        solve_ivp_kwargs={"rtol": 1e-10, "atol": 1e-12},
+    )  # fmt: skip
+    assert _differences(linear.states, run.x)[0] > 100 * POSITIONS
+
+
+def test_zoh_response_holds_sparse_rows_and_the_last_column_for_no_time():
+    # the replay's own rows (every 50 ms) and the run's end, instead of every sample
+    sc = build({"duration": 0.3})
+    sys = plant_iosystem(sc, outputs=["x"])
+    t = np.array([0.0, 0.1, 0.25, 0.3])
+    u = np.array([[0.0, 0.5, -0.5, 9.0], [2.0, -1.0, 0.0, 9.0], [-9.8] * 3 + [9.0]])
+    resp = zoh_response(sys, t, u, initial_state(sc))
+    x = initial_state(sc)
+    for k in range(3):  # each row held alone, by input_output_response with constant input
+        piece = control.input_output_response(
+            sys, [t[k], t[k + 1]], np.tile(u[:, k], (2, 1)).T, x, solve_ivp_method="DOP853",
+            solve_ivp_kwargs={"rtol": 1e-10, "atol": 1e-12},
+        )  # fmt: skip
+        x = piece.states[:, -1]
+        assert np.max(np.abs(resp.states[:, k + 1] - x)) < 1e-12
+    assert resp.outputs.shape == (1, 4) and resp.outputs[0, -1] == resp.states[1, -1]
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "message"),
+    [
+        ({"timepts": [0.0, 0.0, 0.1]}, "timepts: must be at least 2 strictly increasing"),
+        ({"timepts": [0.0]}, "timepts: must be at least 2 strictly increasing"),
+        ({"timepts": [0.0, math.nan]}, "timepts: must be an array of finite real numbers"),
+        ({"inputs": np.zeros((3, 5))}, r"inputs: must have shape \(ninputs, N\) = \(3, 3\)"),
+        ({"inputs": np.zeros((3, 3), dtype=complex)}, "inputs: must be an array of finite"),
+        ({"initial_state": np.zeros(9)}, "initial_state: must have 10 entries"),
+        ({"initial_state": "rest"}, "initial_state: must be an array of finite real numbers"),
+    ],
+)
+def test_bad_zoh_response_input_is_refused(kwargs, message):
+    sc = build({"duration": 0.2})
+    args = {
+        "timepts": [0.0, 0.1, 0.2],
+        "inputs": np.zeros((3, 3)),
+        "initial_state": initial_state(sc),
+    }
+    with pytest.raises(InputError, match=message):
+        zoh_response(plant_iosystem(sc), **{**args, **kwargs})
 
 
 def test_outputs_are_the_chosen_states_with_names():

@@ -15,6 +15,12 @@ of them may be changed per call (``params={"m": 0.8}``).  The disturbances and t
 are functions of time only, so they move the equilibrium, not the Jacobians; linearize at
 a time where they vanish to compare with :func:`~jibsway.analysis.linear.linearize_scenario`.
 
+The engine holds each input over its step (a zero-order hold: the command of sample
+``k`` acts from ``t_k`` to ``t_{k+1}``), while ``control.input_output_response``
+interpolates its inputs linearly between the time points.  :func:`zoh_response` drives a
+system with the engine's hold instead, so that the logged inputs of a run, ``result.u``,
+reproduce its trajectory ``result.x``.
+
 python-control is imported only here (the ``control`` extra).
 """
 
@@ -34,6 +40,11 @@ from .plant import PlantArrays, plant_derivative, workspace
 
 PARAM_NAMES = ("m", "Mt", "J0", "g")
 """The ``params`` of the system, in the order of the kernels' parameter vector."""
+
+
+ZOH_TOLERANCES = {"rtol": 1e-10, "atol": 1e-12}
+""":func:`zoh_response`'s default ``solve_ivp_kwargs``: tight, so that the difference to an
+engine run is the engine's own RK4 error."""
 
 
 def _scenario(scenario: Scenario | str | Path) -> Scenario:
@@ -84,10 +95,7 @@ def plant_iosystem(
     ImportError
         When python-control is not installed (``pip install ".[control]"`` in a clone).
     """
-    try:
-        import control
-    except ImportError as exc:
-        raise ImportError("python-control is not installed: " + install_hint("control")) from exc
+    control = _import_control()
     sc = _scenario(scenario)
     system = sc.system
     names = tuple(STATE_NAMES if outputs is None else outputs)
@@ -149,3 +157,137 @@ def plant_iosystem(
 def initial_state(scenario: Scenario | str | Path) -> np.ndarray:
     """The scenario's initial state (10, SI), the ``X0`` of ``input_output_response``."""
     return _scenario(scenario).system.initial.to_array()
+
+
+def _import_control() -> Any:
+    try:
+        import control
+    except ImportError as exc:
+        raise ImportError("python-control is not installed: " + install_hint("control")) from exc
+    return control
+
+
+def zoh_response(
+    sys: Any,
+    timepts: Any,
+    inputs: Any,
+    initial_state: Any,
+    params: dict[str, Any] | None = None,
+    *,
+    solve_ivp_method: str = "DOP853",
+    solve_ivp_kwargs: dict[str, Any] | None = None,
+) -> Any:
+    """The response of ``sys`` to ``inputs`` held constant between the time points, as the
+    engine holds them: ``control.input_output_response`` with a zero-order hold.
+
+    ``inputs[:, k]`` acts from ``timepts[k]`` up to ``timepts[k + 1]``; the last column
+    acts at the last time point only (it is the input reported there, as in a run's last
+    sample).  Each stretch of equal inputs is one call of ``input_output_response``,
+    started from where the previous one ended, so no solver step straddles a jump.  With
+    a run of :func:`jibsway.simulate` or :func:`jibsway.engine.simulate`,
+    ``zoh_response(plant_iosystem(sc), result.t, result.u.T, initial_state(sc))``
+    reproduces ``result.x`` to the engine's RK4 error wherever the engine held the input
+    over each step: a ``replay`` controller, ``mode = "sampled"``, a Python controller.
+    A continuous-mode controller changes its command within a step (at every RK4 stage),
+    which one logged sample per step does not carry.
+
+    Parameters
+    ----------
+    sys
+        A ``control.NonlinearIOSystem`` (:func:`plant_iosystem`, or any other).
+    timepts
+        Times [s], shape (N,), strictly increasing, N >= 2; need not be evenly spaced.
+    inputs
+        Shape (ninputs, N), python-control's layout (a run's ``result.u.T``).
+    initial_state
+        The state at ``timepts[0]``, shape (nstates,).
+    params
+        Passed on to ``input_output_response``.
+    solve_ivp_method, solve_ivp_kwargs
+        scipy's ``solve_ivp`` method and options for each stretch; default DOP853 at
+        :data:`ZOH_TOLERANCES`.
+
+    Returns
+    -------
+    control.TimeResponseData
+        ``time`` = ``timepts``, ``states`` (nstates, N), ``outputs`` (noutputs, N),
+        ``inputs`` = ``inputs``, labelled with the system's names.
+
+    Raises
+    ------
+    InputError
+        For times that are not increasing finite numbers, or inputs or an initial state of
+        the wrong shape or with a non-finite entry.
+    RuntimeError
+        When ``solve_ivp`` fails on a stretch (python-control's own error).
+    """
+    control = _import_control()
+    t = _real_array("timepts", timepts)
+    if t.ndim != 1 or t.size < 2 or not np.all(np.diff(t) > 0):
+        raise InputError("timepts", "must be at least 2 strictly increasing finite times [s]")
+    n = t.size
+    u = _real_array("inputs", inputs)
+    if u.ndim == 1 and sys.ninputs == 1:
+        u = u[None, :]
+    if u.shape != (sys.ninputs, n):
+        raise InputError(
+            "inputs",
+            f"must have shape (ninputs, N) = ({sys.ninputs}, {n}) (a run's result.u.T), "
+            f"got {u.shape}",
+        )
+    x = _real_array("initial_state", initial_state)
+    if x.shape != (sys.nstates,):
+        raise InputError(
+            "initial_state", f"must have {sys.nstates} entries (the system's states), got {x.shape}"
+        )
+    kwargs = dict(ZOH_TOLERANCES if solve_ivp_kwargs is None else solve_ivp_kwargs)
+    # the starts of the stretches of equal inputs (the last column is held for no time)
+    held = u[:, :-1]
+    jumps = np.flatnonzero(np.any(held[:, 1:] != held[:, :-1], axis=0)) + 1
+    starts = [0, *jumps.tolist()]
+    ends = [*jumps.tolist(), n - 1]
+    states = np.empty((sys.nstates, n))
+    outputs = np.empty((sys.noutputs, n))
+    for a, b in zip(starts, ends, strict=True):
+        span = t[a : b + 1]
+        res = control.input_output_response(
+            sys,
+            span,
+            np.repeat(u[:, a : a + 1], span.size, axis=1),
+            x,
+            params=params,
+            solve_ivp_method=solve_ivp_method,
+            solve_ivp_kwargs=dict(kwargs),
+            return_states=True,
+            squeeze=False,
+        )
+        states[:, a : b + 1] = res.states
+        outputs[:, a : b + 1] = res.outputs
+        x = res.states[:, -1]
+    # the last point's output with the last column (a system with feedthrough sees it there)
+    outputs[:, -1] = np.asarray(sys.output(t[-1], x, u[:, -1], params)).reshape(-1)
+    return control.TimeResponseData(
+        t,
+        outputs,
+        states,
+        u,
+        params=params,
+        output_labels=sys.output_labels,
+        input_labels=sys.input_labels,
+        state_labels=sys.state_labels,
+        sysname=sys.name,
+        title="Zero-order-hold response for " + sys.name,
+        return_x=True,
+        squeeze=False,
+    )
+
+
+def _real_array(key: str, value: Any) -> np.ndarray:
+    """``value`` as a float64 array of finite real numbers, or the one-line refusal."""
+    try:
+        a = np.asarray(value)
+    except (TypeError, ValueError):
+        raise InputError(key, "must be an array of finite real numbers") from None
+    if a.dtype.kind not in "iuf" or not np.all(np.isfinite(a)):
+        raise InputError(key, "must be an array of finite real numbers")
+    return a.astype(np.float64)
