@@ -26,9 +26,7 @@ from . import _gym_hook as _gym_hook
 
 _gym_hook.install()
 
-# the API (jibsway/api.py), imported on first use so that `import jibsway` stays light
-_API = ("load", "simulate", "Scenario", "SimulationResult", "Status")
-
+# the API (jibsway/api.py) is imported on first use so that `import jibsway` stays light
 if TYPE_CHECKING:
     from .api import load, simulate
     from .engine.result import SimulationResult, Status
@@ -51,8 +49,10 @@ def __getattr__(name: str) -> Any:
     raise AttributeError(f"module 'jibsway' has no attribute {name!r}")
 
 
-def __dir__() -> list[str]:
-    return sorted([*globals(), *_API])
-
-
 __all__ = ["Scenario", "SimulationResult", "Status", "__version__", "load", "simulate"]
+
+
+def __dir__() -> list[str]:
+    """The API only (what tab completion and ``dir`` show); the subpackages are imported
+    by name (``import jibsway.engine``), and the module's own helpers stay out of view."""
+    return sorted(__all__)

@@ -8,6 +8,7 @@
     result = jibsway.simulate(scenario)                  # the scenario's controller
     result = jibsway.simulate(scenario, controller=obj)  # your object instead
     print(result.status, result.message)
+    print(result.metrics["t_c_x"])                       # the numbers of metrics.json
     frame = result.to_pandas()                              # the columns of trajectory.csv
 
 ``obj`` is any object with ``reset(run)`` and ``step(t, y, ref) -> [T, Fx, Fl]`` (the
@@ -152,7 +153,9 @@ def simulate(
     SimulationResult
         The trajectory up to the last valid sample, with ``status`` and ``message``: a run
         that stops (a limit, a diverging state, a failing controller) is a result, not an
-        exception.
+        exception.  ``result.metrics`` holds what ``jibsway simulate`` writes to
+        ``metrics.json`` for the same run (all but ``jibsway_version`` and
+        ``wall_time_s``).
 
     Raises
     ------
@@ -177,4 +180,7 @@ def simulate(
         from .engine.simulate import check_reference_solver_support
 
         check_reference_solver_support(system)
-    return run(system, opts, progress=progress)
+    from .analysis.metrics import basic_metrics
+
+    result = run(system, opts, progress=progress)
+    return replace(result, metrics=basic_metrics(result, system.reference))

@@ -56,6 +56,16 @@ class SimulationResult:
     first
         Index of the first sample held: 0, except for a streamed run
         (:mod:`jibsway.engine.stream`), whose result holds its last sample only.
+    metrics
+        The run's metrics, the entries of ``metrics.json`` under the same names and with
+        the same values (status, ``reached``, ``cause``, times [s], errors, swing [deg],
+        input peaks, ...; a time never reached is NaN, ``null`` in the file), as
+        :func:`jibsway.analysis.metrics.basic_metrics` computes them.  Filled by
+        :func:`jibsway.simulate`; empty in a result of the engine's own
+        :func:`jibsway.engine.simulate`, which knows no metrics (call ``basic_metrics``
+        with the scenario's reference there).  The file's two other entries are not
+        here: ``jibsway_version`` (``jibsway.__version__``) and ``wall_time_s`` (a
+        measurement of that run, not of its trajectory).
     """
 
     t: np.ndarray
@@ -73,6 +83,7 @@ class SimulationResult:
     warnings: tuple[str, ...] = ()
     host: dict[str, float] = field(default_factory=dict)
     first: int = 0
+    metrics: dict[str, Any] = field(default_factory=dict, repr=False)
 
     @property
     def ok(self) -> bool:
