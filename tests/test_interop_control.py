@@ -79,8 +79,9 @@ def test_iosystem_equals_simulate_of_a_replay(tmp_path, extra, saturation, durat
 
 # --- the engine's zero-order hold through zoh_response ---
 
-# the engine's RK4 error at dt = 1 ms on these cases (measured against DOP853: below 2e-9 on
-# positions and angles, 4e-7 on rates), and the bounds asserted on zoh_response against it
+# the bounds asserted on zoh_response against an RK4 run at dt = 1 ms: RK4's own error on
+# these cases, measured against DOP853, is at most 1.1e-10 on positions and angles and
+# 1.9e-8 on rates; the bounds leave a factor of 50 or more for other CPUs and libraries
 POSITIONS = 1e-8  # rad, m
 RATES = 1e-6  # rad/s, m/s
 
