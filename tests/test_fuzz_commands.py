@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import contextlib
 import io
+import json
 import os
 import shutil
 import time
@@ -1731,6 +1732,47 @@ def scenarios_case(draw: st.DrawFn) -> Case:
 
 
 COMMANDS.append(Command("scenarios", scenarios_case(), (), 30, out="none"))
+
+
+# ---------------------------------------- provenance (reads a folder's marker)
+
+
+def _marker(draw: st.DrawFn) -> str:
+    from jibsway.provenance import collect
+
+    record: Any = collect()
+    kind = draw(st.integers(0, 5))
+    if kind == 0:  # another machine's values, drawn
+        record = {**record, **draw(st.dictionaries(st.sampled_from(sorted(record)), TEXT))}
+    elif kind == 1:  # values of every JSON kind, keys of any name
+        values = st.one_of(TEXT, st.integers(), st.floats(), st.none(), st.lists(st.integers()))
+        record = draw(st.dictionaries(TEXT, values, max_size=4))
+    elif kind == 2:
+        return '{"provenance": ' + draw(st.sampled_from([*DEEP, *BEYOND, "", "null"])) + "}"
+    elif kind == 3:
+        return draw(st.sampled_from([*DEEP, *BEYOND, "[]", "{}", '{"files": []}']))
+    return json.dumps({"command": "simulate", "files": ["a.txt"], "provenance": record})
+
+
+@st.composite
+def provenance_case(draw: st.DrawFn) -> Case:
+    files: dict[str, Any] = {"f/a.txt": "1"}
+    marker = draw(input_file(st.just(_marker(draw))))
+    if marker is not None:
+        files[f"f/{COMPLETE_MARKER}"] = marker
+    target = draw(st.sampled_from(["f", f"f/{COMPLETE_MARKER}", "f/a.txt", "nowhere", "", "f/"]))
+    extra = draw(st.lists(st.sampled_from(["-q", "--bogus", "x", "--out"]), max_size=2))
+    return Case(files, ("provenance", f"{{S}}/{target}", *extra))
+
+
+def run_provenance(case: Case, sandbox: Path) -> tuple[int, str]:
+    """Exit 1 (the folder differs) is a completed check, as 0 is."""
+    code, err = run_cli(case, sandbox)
+    assert code in (0, 1, 2), (code, err)
+    return (0 if code == 1 else code), err
+
+
+COMMANDS.append(Command("provenance", provenance_case(), (), 100, out="none", call=run_provenance))
 
 
 @pytest.mark.parametrize("cmd", COMMANDS, ids=[c.name for c in COMMANDS])

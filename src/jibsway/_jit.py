@@ -9,7 +9,6 @@ a hash of the whole package's source: any change anywhere gives a fresh cache.
 from __future__ import annotations
 
 import contextlib
-import hashlib
 import os
 import stat
 import tempfile
@@ -24,20 +23,9 @@ from numba.core import config as numba_config
 from numba.core.caching import FunctionCache, NullCache
 
 from .errors import JibswayWarning
+from .provenance import source_hash as source_hash  # the cache's key, and provenance's
 
 F = TypeVar("F", bound=Callable[..., Any])
-
-_PACKAGE_DIR = Path(__file__).resolve().parent
-
-
-@lru_cache(maxsize=1)
-def source_hash() -> str:
-    """Short hash of every ``.py`` file of the package (names and contents)."""
-    digest = hashlib.sha256()
-    for path in sorted(_PACKAGE_DIR.rglob("*.py")):
-        digest.update(str(path.relative_to(_PACKAGE_DIR)).encode())
-        digest.update(path.read_bytes())
-    return digest.hexdigest()[:16]
 
 
 @lru_cache(maxsize=1)

@@ -2,7 +2,8 @@
 
 Exit status: 0 when the command completed (a run that stopped early on a domain event
 is a completed command: its status and message are in ``metrics.json`` and on stderr),
-2 for bad input (one line naming the file, key and what is allowed).
+2 for bad input (one line naming the file, key and what is allowed); ``provenance`` exits 1
+when the folder was made by an installation unlike this one.
 """
 
 from __future__ import annotations
@@ -122,6 +123,7 @@ _EXAMPLES: dict[str, tuple[str, ...]] = {
         "jibsway export-fmu SCENARIO --out light.fmu --set plant.m=0.8",
     ),
     "scenarios": ("jibsway scenarios --paths",),
+    "provenance": ("jibsway provenance runs/paper", "jibsway provenance runs/sweep/kept/pd-run3"),
 }
 
 
@@ -507,6 +509,27 @@ def cmd_defaults(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+EXIT_DIFFERS = 1
+"""``jibsway provenance``: the folder was made by an installation unlike this one."""
+
+
+def cmd_provenance(args: argparse.Namespace) -> int:
+    """Compare an output folder's provenance with this installation: one line per
+    difference on stdout; 0 when the same, 1 when different, 2 for bad input."""
+    from .provenance import collect, differences, recorded
+
+    record, _ = recorded(Path(args.folder))
+    lines = differences(record, collect())
+    for line in lines:
+        sys.stdout.write(line + "\n")
+    if not lines and not args.quiet:
+        sys.stdout.write(
+            f"{args.folder}: made by an installation like this one (versions, OS, CPU and "
+            f"source {record.get('source', '?')})\n"
+        )
+    return EXIT_DIFFERS if lines else EXIT_OK
+
+
 def make_parser() -> argparse.ArgumentParser:
     """The argument parser of ``jibsway``."""
     parser = _Parser(
@@ -580,6 +603,23 @@ def make_parser() -> argparse.ArgumentParser:
 
     dflt = sub.add_parser("defaults", help="print the resolved default scenario (every key)")
     dflt.set_defaults(func=cmd_defaults)
+
+    prov = sub.add_parser(
+        "provenance",
+        help="say how an output folder's versions, OS, CPU and source differ from here",
+        description="Compare the provenance an output folder records (jibsway, Python, numpy, "
+        "scipy, numba, llvmlite and LLVM versions, BLAS, OS, CPU model and SIMD extensions, "
+        "and the hash of jibsway's source) with the running installation: one line per "
+        "difference. Exit status: 0 when they agree, 1 when something differs, 2 for bad "
+        "input (a missing folder, one that is not a jibsway output, a malformed record).",
+    )
+    prov.add_argument(
+        "folder",
+        metavar="FOLDER",
+        help="an output folder of a jibsway command (or a folder or file inside one)",
+    )
+    prov.add_argument("-q", "--quiet", action="store_true", help="print only the differences")
+    prov.set_defaults(func=cmd_provenance)
     for module in _COMMAND_MODULES:
         importlib.import_module(module).register(sub)
     _describe_subcommands(sub)

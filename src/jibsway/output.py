@@ -8,9 +8,11 @@ Three rules, one mechanism for every command:
   way (they could lead out of the folder).  Names from files (a sweep's controller names)
   are checked by :func:`check_name` when the file is read.
 * **One command per folder.** :class:`OutputFolder` takes an exclusive ``flock`` on
-  ``.jibsway.lock`` in the folder for the whole command and records which command owns
-  the folder; a second command into a locked folder, or a command into a folder (or part of
-  a folder) that holds another command's output, is refused in one line.
+  ``.jibsway.lock`` in the folder for the whole command (where there is no flock, on
+  Windows or a file system without locks, it creates ``.jibsway-held`` exclusively and
+  records its process, so that a killed command's file is known stale) and records which
+  command owns the folder; a second command into a locked folder, or a command into a
+  folder (or part of a folder) that holds another command's output, is refused in one line.
 * **Whole outputs.** :meth:`OutputFolder.write` assembles the new output in a temporary
   folder beside ``--out`` (with hard links to the files it does not replace, so nothing
   else in the folder is touched) and exchanges the two folders in one ``renameat2``
@@ -331,7 +333,7 @@ def _read_json(path: Path) -> dict[str, Any]:
         if not stat.S_ISREG(st.st_mode) or st.st_size > _MAX_RECORD_BYTES:
             return {}
         data = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, ValueError):
+    except (OSError, ValueError, RecursionError):  # RecursionError: nested past the stack
         return {}
     return data if isinstance(data, dict) else {}
 
@@ -442,6 +444,7 @@ class OutputFolder:
         self._fresh = True
         self._interrupted = False
         self._wrote: set[str] = set()
+        self._held_file = False  # locked by HELD_FILE (_file_lock), not by flock
 
     # -- entering and leaving
 
@@ -490,19 +493,19 @@ class OutputFolder:
         self._release()
 
     def _lock(self) -> None:
-        import fcntl
-
         path = self._real / LOCK_FILE
         self._new_lock = not os.path.lexists(path)
         fd = open_inside(self._real, LOCK_FILE)
         try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError as exc:
+            held = _os_lock(fd, path)
+            if held is None:  # no flock here (Windows, a file system without locks)
+                held = _file_lock(self._real)
+                self._held_file = held
+        except BaseException:
             os.close(fd)
-            if exc.errno not in (errno.EWOULDBLOCK, errno.EAGAIN, errno.EACCES):
-                raise InputError(
-                    "--out", f"cannot lock {path}: {exc.strerror or exc}", "command line"
-                ) from None
+            raise
+        if not held:
+            os.close(fd)
             holder = _read_json(path)
             who = f"`jibsway {holder['command']}`" if holder.get("command") else "a command"
             pid = f", process {holder['pid']}" if holder.get("pid") else ""
@@ -540,8 +543,7 @@ class OutputFolder:
         record = {"command": self.command, "pid": os.getpid(), "jibsway_version": __version__}
         if self._interrupted:  # until this command writes, the earlier one's files stay its
             record["writing"] = True
-        os.ftruncate(self._fd, 0)
-        os.pwrite(self._fd, json_text(record).encode(), 0)
+        _rewrite(self._fd, json_text(record).encode())
 
     def wrote(self, names: Iterable[str]) -> None:
         """Note files this command wrote into the folder itself (a sweep's table as its
@@ -562,8 +564,7 @@ class OutputFolder:
                 "writing": True,
             }
         ).encode()
-        os.ftruncate(self._fd, 0)
-        os.pwrite(self._fd, record, 0)
+        _rewrite(self._fd, record)
 
     def _may_replace(self, name: str) -> bool:
         """Whether the file ``name`` that is in the folder is this command's to replace:
@@ -586,6 +587,9 @@ class OutputFolder:
 
     def _release(self) -> None:
         if self._fd is not None:
+            if self._held_file:
+                _file_unlock(self._real)
+                self._held_file = False
             if not self.owner and self._new_lock:  # a file writer leaves no lock file behind
                 (self._real / LOCK_FILE).unlink(missing_ok=True)
             os.close(self._fd)  # closing the descriptor releases the flock
@@ -615,7 +619,9 @@ class OutputFolder:
     def write(self, files: Mapping[str, Content], drop: Iterable[str] = ()) -> None:
         """Replace this command's output by ``files`` (relative name -> content), whole.
 
-        The folder's marker ``jibsway-complete.json`` lists them and names the command.
+        The folder's marker ``jibsway-complete.json`` lists them, names the command and
+        records the provenance (:func:`jibsway.provenance.collect`: versions, OS, CPU and
+        the package's source hash).
         ``drop`` names earlier output files that the new output no longer has (they go with
         the swap, so the folder never shows them beside the new files).
         """
@@ -653,8 +659,15 @@ class OutputFolder:
                     )
         self._created = None  # from now on the folder is the command's output
         self._writing()
+        from .provenance import collect
+
         marker = json_text(
-            {"jibsway_version": __version__, "command": self.command, "files": sorted(files)}
+            {
+                "jibsway_version": __version__,
+                "command": self.command,
+                "files": sorted(files),
+                "provenance": collect(),  # what made it: `jibsway provenance` compares
+            }
         )
         stage = self._new_stage()
         if stage is not None:
@@ -815,6 +828,118 @@ def write_files(out: Path, files: Mapping[str, Content], command: str | None = N
         folder.write(files)
 
 
+# ------------------------------------------------------------------ locks
+
+HELD_FILE = ".jibsway-held"
+"""Where there is no ``flock``: the file whose exclusive creation holds the folder."""
+# errno values of a file system or OS that has no flock (the lock file takes over)
+_NO_LOCKS = {errno.ENOLCK, errno.ENOSYS, errno.EOPNOTSUPP}
+if hasattr(errno, "ENOTSUP"):
+    _NO_LOCKS.add(errno.ENOTSUP)
+
+
+def _os_lock(fd: int, path: Path) -> bool | None:
+    """Take ``flock`` on ``fd``: True when taken, False when another process holds it,
+    None where there is no flock (Windows has no ``fcntl``; some network file systems
+    refuse it), so that :func:`_file_lock` takes over."""
+    try:
+        import fcntl
+    except ImportError:
+        return None
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError as exc:
+        if exc.errno in (errno.EWOULDBLOCK, errno.EAGAIN, errno.EACCES):
+            return False
+        if exc.errno in _NO_LOCKS:
+            return None
+        raise InputError(
+            "--out", f"cannot lock {path}: {exc.strerror or exc}", "command line"
+        ) from None
+    return True
+
+
+def _process_start(pid: int) -> float | None:
+    """When the process ``pid`` started (psutil's clock), or None when there is none."""
+    try:
+        import psutil
+
+        return float(psutil.Process(pid).create_time())
+    except ImportError:
+        pass
+    except Exception:  # psutil.NoSuchProcess, AccessDenied, ...: no such process of ours
+        return None
+    try:  # without psutil (POSIX only): alive or not, no start time to tell a reused pid
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return None
+    except OSError:  # EPERM: alive, another user's
+        pass
+    return 0.0
+
+
+def _file_lock(folder: Path) -> bool:
+    """Hold ``folder`` by creating :data:`HELD_FILE` exclusively (``O_EXCL``), recording
+    this process and its start time; False when a live process holds it.
+
+    A file left by a killed command is stale: its process is gone, or the pid now names
+    a process that started later.  Stale files are replaced, comparing the inode read
+    with the one removed, so that two commands breaking one stale lock at once do not
+    both win (a narrow window remains where flock is missing, which is the price of it).
+    """
+    path = folder / HELD_FILE
+    me = os.getpid()
+    for _ in range(3):
+        try:
+            fd = open_inside(folder, HELD_FILE, exclusive=True)
+        except FileExistsError:
+            try:
+                before = os.lstat(path)
+            except FileNotFoundError:
+                continue  # released meanwhile: try again
+            holder = _read_json(path)
+            pid, started = holder.get("pid"), holder.get("started")
+            if isinstance(pid, int) and not isinstance(pid, bool) and pid > 0:
+                alive = _process_start(pid)
+                recorded = started if isinstance(started, int | float) else None
+                same = alive is not None and (
+                    not alive or recorded is None or abs(alive - recorded) < 1.0
+                )
+                if same:
+                    return False
+            elif time.time() - before.st_mtime < 10.0:  # being written by its creator
+                return False
+            with contextlib.suppress(OSError):
+                if os.lstat(path).st_ino == before.st_ino:
+                    os.unlink(path)
+            continue
+        try:
+            record = {"pid": me, "started": _process_start(me) or 0.0}
+            os.write(fd, json_text(record).encode())
+        finally:
+            os.close(fd)
+        return True
+    return False
+
+
+def _file_unlock(folder: Path) -> None:
+    """Remove :data:`HELD_FILE` if this process holds it."""
+    path = folder / HELD_FILE
+    if _read_json(path).get("pid") == os.getpid():
+        with contextlib.suppress(OSError):
+            path.unlink()
+
+
+def _rewrite(fd: int, data: bytes) -> None:
+    """Replace the whole content of the open file ``fd`` by ``data`` (a lock's record)."""
+    os.ftruncate(fd, 0)
+    if hasattr(os, "pwrite"):
+        os.pwrite(fd, data, 0)
+    else:  # Windows
+        os.lseek(fd, 0, os.SEEK_SET)
+        os.write(fd, data)
+
+
 # ------------------------------------------------------------------ helpers
 
 # errno values that mean "this file system or OS cannot exchange (or link) here"
@@ -823,13 +948,14 @@ if hasattr(errno, "ENOTSUP"):
     _NO_EXCHANGE.add(errno.ENOTSUP)
 _RENAME_EXCHANGE = 2
 _renameat2: Any = None
+_LINUX = sys.platform.startswith("linux")  # renameat2 is Linux's alone
 
 
 def _exchange(a: Path, b: Path) -> None:
     """Swap the folders ``a`` and ``b`` in one system call (Linux ``renameat2``)."""
     global _renameat2
     if _renameat2 is None:
-        if not sys.platform.startswith("linux"):
+        if not _LINUX:
             raise OSError(errno.ENOSYS, "no renameat2 on this OS")
         try:
             fn = ctypes.CDLL(None, use_errno=True).renameat2

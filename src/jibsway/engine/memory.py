@@ -96,6 +96,25 @@ def _meminfo_available() -> int | None:
     return int(m.group(1)) * 1024 if m else None
 
 
+def _psutil_available() -> int | None:
+    """What psutil says is available: the measure of every OS without /proc/meminfo."""
+    try:
+        import psutil
+    except ImportError:
+        return None
+    try:
+        return int(psutil.virtual_memory().available)
+    except (OSError, RuntimeError, AttributeError):
+        return None
+
+
+def _system_available() -> int | None:
+    """Memory available on this machine [bytes]: Linux's ``MemAvailable`` (no import
+    needed), else psutil's (macOS, Windows, the BSDs); None when neither tells."""
+    free = _meminfo_available()
+    return free if free is not None else _psutil_available()
+
+
 def _cgroup_available() -> int | None:
     """What the process's cgroup (v2) still allows, when it sets a limit."""
     try:
@@ -112,7 +131,7 @@ def _cgroup_available() -> int | None:
 def available() -> tuple[int, str]:
     """The memory a run may use [bytes], and what set it (for the refusal's message)."""
     found: list[tuple[int, str]] = []
-    free = _meminfo_available()
+    free = _system_available()
     if free is not None:
         found.append((free, "available on this machine"))
     group = _cgroup_available()
