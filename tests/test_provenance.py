@@ -143,6 +143,9 @@ BAD = {
         write(out / COMPLETE_MARKER, '{"provenance": {"numpy": 2}}').parent
     ),
     "marker a folder": lambda out: (out / COMPLETE_MARKER).mkdir(parents=True) or out,
+    "marker nested past the stack": lambda out: write(
+        out / COMPLETE_MARKER, '{"provenance": ' + "[" * 5000 + "]" * 5000 + "}"
+    ).parent,
 }
 
 
@@ -155,3 +158,11 @@ def test_bad_input_is_one_line_and_exit_2(tmp_path, capsys, case):
     assert str(tmp_path / "out") in err[0]  # it names the folder or its marker
     if case == "no record":
         assert "written by jibsway 0.1.0 that did not record it" in err[0]
+
+
+def test_a_marker_nested_past_the_stack_above_out_is_no_output(tmp_path):
+    """A hostile marker in a folder above ``--out`` is not a completed output (no
+    traceback from the JSON reader's recursion)."""
+    write(tmp_path / COMPLETE_MARKER, "[" * 5000 + "]" * 5000)
+    write_files(tmp_path / "out", {"a.txt": "1"}, "test")
+    assert (tmp_path / "out" / "a.txt").read_text() == "1"
