@@ -159,10 +159,17 @@ def test_without_pwrite_the_lock_records_its_command(tmp_path, monkeypatch):
 # ---------------------------------------- the exchange without renameat2
 
 
-def test_without_renameat2_the_files_move_one_by_one(tmp_path, monkeypatch):
-    """Another OS: the exchange is not tried; the in-place move gives the same output."""
+@pytest.mark.parametrize("os_", ["posix", "windows"])
+def test_without_renameat2_the_files_move_one_by_one(tmp_path, monkeypatch, os_):
+    """Another OS: the exchange is not tried; the in-place move gives the same output
+    (on Windows without SIGHUP and without holding signals)."""
+    import signal
+
     monkeypatch.setattr(output, "_LINUX", False)
     monkeypatch.setattr(output, "_renameat2", None)
+    if os_ == "windows":
+        monkeypatch.delattr(signal, "SIGHUP")
+        monkeypatch.delattr(signal, "pthread_sigmask")
     moved = []
     in_place = output.OutputFolder._write_in_place
 

@@ -143,9 +143,9 @@ BAD = {
         write(out / COMPLETE_MARKER, '{"provenance": {"numpy": 2}}').parent
     ),
     "marker a folder": lambda out: (out / COMPLETE_MARKER).mkdir(parents=True) or out,
-    "marker nested past the stack": lambda out: write(
-        out / COMPLETE_MARKER, '{"provenance": ' + "[" * 5000 + "]" * 5000 + "}"
-    ).parent,
+    "marker nested past the stack": lambda out: (
+        write(out / COMPLETE_MARKER, '{"provenance": ' + "[" * 5000 + "]" * 5000 + "}").parent
+    ),
 }
 
 

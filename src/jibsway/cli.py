@@ -76,7 +76,8 @@ DESCRIPTION = (
     "the RASMC paper, sweep, compare, tune and identify. Exit status: 0 when the command "
     "completed (a run that stopped early on a limit is a completed command: its status is "
     "in metrics.json and on stderr), 2 for bad input (one line naming the file, the key "
-    "and what is allowed)."
+    "and what is allowed); `provenance` exits 1 when a folder was made by an installation "
+    "unlike this one."
 )
 
 # Examples shown under each subcommand's --help (``jibsway SUBCOMMAND --help``).  A

@@ -1062,11 +1062,12 @@ def _adopt_late_entries(
 
 @contextlib.contextmanager
 def _signals_held() -> Iterator[None]:
-    """Hold SIGTERM, SIGINT and SIGHUP while the files of an in-place write move."""
-    sigs = {signal.SIGTERM, signal.SIGINT, signal.SIGHUP}
+    """Hold SIGTERM, SIGINT and SIGHUP while the files of an in-place write move (where
+    signals can be held: Windows has neither SIGHUP nor ``pthread_sigmask``)."""
     if not hasattr(signal, "pthread_sigmask"):
         yield
         return
+    sigs = {getattr(signal, n) for n in ("SIGTERM", "SIGINT", "SIGHUP") if hasattr(signal, n)}
     old = signal.pthread_sigmask(signal.SIG_BLOCK, sigs)
     try:
         yield
