@@ -83,6 +83,7 @@ nav:
       - tune: commands/tune.md
       - export-fmu: commands/export-fmu.md
       - scenarios: commands/scenarios.md
+      - provenance: commands/provenance.md
   - Scenario reference: reference/scenario.md
   - Reproducing the paper: paper/index.md
   - Background:

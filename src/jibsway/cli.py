@@ -518,9 +518,10 @@ EXIT_DIFFERS = 1
 def cmd_provenance(args: argparse.Namespace) -> int:
     """Compare an output folder's provenance with this installation: one line per
     difference on stdout; 0 when the same, 1 when different, 2 for bad input."""
-    from .provenance import collect, differences, recorded
+    from .output import recorded_provenance
+    from .provenance import collect, differences
 
-    record, _ = recorded(Path(args.folder))
+    record, _ = recorded_provenance(Path(args.folder))
     lines = differences(record, collect())
     for line in lines:
         sys.stdout.write(line + "\n")

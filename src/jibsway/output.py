@@ -1104,3 +1104,81 @@ def run_files(
     files["controller.json"] = json_text({"jibsway_version": __version__, **controller})
     files["metrics.json"] = json_text({"jibsway_version": __version__, **metrics})
     return files
+
+
+def _marker_of(path: Path) -> Path:
+    """The completion marker that covers ``path``: the folder's own, or that of the
+    completed output ``path`` is part of (a run folder inside a reproduce or sweep)."""
+    from ._io import resolve
+
+    real = resolve(path, "FOLDER", "command line")
+    if not real.exists():
+        raise InputError(
+            "FOLDER",
+            f"{path} does not exist; give the output folder of a jibsway command",
+            "command line",
+        )
+    if real.is_dir() and (real / COMPLETE_MARKER).exists():
+        return real / COMPLETE_MARKER
+    if real.is_file() and real.name == COMPLETE_MARKER:
+        return real
+    found = _enclosing_output(real, exact=real.is_file())
+    if found is not None:
+        return found[0] / COMPLETE_MARKER
+    raise InputError(
+        "FOLDER",
+        f"{path} holds no {COMPLETE_MARKER} and is not part of a completed jibsway output; "
+        "give the output folder of a jibsway command",
+        "command line",
+    )
+
+
+def recorded_provenance(path: Path) -> tuple[dict[str, str], Path]:
+    """The provenance record of the output ``path`` (a folder, or a file or folder inside
+    one), and the marker it was read from.
+
+    Raises
+    ------
+    InputError
+        (exit 2 on the command line) ``path`` is missing, not a jibsway output, or its
+        marker is not a JSON object with a ``provenance`` object of text values.
+    """
+    from ._io import read_bytes
+    from .provenance import MAX_MARKER_BYTES
+
+    marker = _marker_of(Path(path))
+    raw = read_bytes(marker, "FOLDER", str(marker), limit=MAX_MARKER_BYTES, what="marker")
+    try:
+        data = json.loads(raw.decode("utf-8"))
+    except (UnicodeDecodeError, ValueError, RecursionError):  # nested past the stack
+        raise InputError("(marker)", "is not valid JSON", str(marker)) from None
+    if not isinstance(data, dict):
+        raise InputError("(marker)", "must be a JSON object", str(marker))
+    record = data.get("provenance")
+    if record is None:
+        version = data.get("jibsway_version")
+        by = f"jibsway {version}" if isinstance(version, str) else "a jibsway"
+        raise InputError(
+            "provenance",
+            f"is not recorded: the folder was written by {by} that did not record it; "
+            "run its command again to record it",
+            str(marker),
+        )
+    if not isinstance(record, dict) or not all(
+        isinstance(k, str) and isinstance(v, str) for k, v in record.items()
+    ):
+        raise InputError("provenance", "must be an object of text values", str(marker))
+    return dict(record), marker
+
+
+def check_provenance(path: Path) -> list[str]:
+    """The differences (:func:`jibsway.provenance.differences`) between the provenance of
+    the output ``path`` and the running installation; [] when the folder was made by one
+    like it.
+
+    Raises :class:`InputError` as :func:`recorded_provenance` does.
+    """
+    from .provenance import collect, differences
+
+    record, _ = recorded_provenance(path)
+    return differences(record, collect())

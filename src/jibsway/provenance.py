@@ -24,8 +24,8 @@ key            what
 
 The last digits of a result can differ between two installations that differ in any of
 these (LAPACK and the compiled kernels pick code paths by CPU and SIMD extensions).
-``jibsway provenance FOLDER`` (:func:`check_folder`) compares a folder's record with the
-running installation, one line per difference.
+``jibsway provenance FOLDER`` (:func:`jibsway.output.check_provenance`) compares a
+folder's record with the running installation, one line per difference.
 
 The record is computed when an output is written, once per process: nothing here is
 imported at start-up, and the versions come from the installed distributions' metadata
@@ -36,7 +36,6 @@ from __future__ import annotations
 
 import contextlib
 import hashlib
-import json
 import platform
 import subprocess
 import sys
@@ -44,8 +43,6 @@ from collections.abc import Mapping
 from functools import lru_cache
 from importlib import metadata
 from pathlib import Path
-
-from .errors import InputError
 
 _PACKAGE_DIR = Path(__file__).resolve().parent
 
@@ -84,7 +81,7 @@ _SIMD_PREFIXES = (
     "i8mm",
     "bf16",
 )
-_MAX_MARKER_BYTES = 2**26  # a marker lists file names: as jibsway.output reads it
+MAX_MARKER_BYTES = 2**26  # a marker lists file names: the bound jibsway.output reads it with
 
 
 @lru_cache(maxsize=1)
@@ -222,78 +219,3 @@ def differences(recorded: Mapping[str, object], current: Mapping[str, str]) -> l
         shown_now = "(not known here)" if now is None else now
         lines.append(f"{key}: {shown_was} in the folder, {shown_now} here")
     return lines
-
-
-def _marker_of(path: Path) -> Path:
-    """The completion marker that covers ``path``: the folder's own, or that of the
-    completed output ``path`` is part of (a run folder inside a reproduce or sweep)."""
-    from ._io import resolve
-    from .output import COMPLETE_MARKER, _enclosing_output
-
-    real = resolve(path, "FOLDER", "command line")
-    if not real.exists():
-        raise InputError(
-            "FOLDER",
-            f"{path} does not exist; give the output folder of a jibsway command",
-            "command line",
-        )
-    if real.is_dir() and (real / COMPLETE_MARKER).exists():
-        return real / COMPLETE_MARKER
-    if real.is_file() and real.name == COMPLETE_MARKER:
-        return real
-    found = _enclosing_output(real, exact=real.is_file())
-    if found is not None:
-        return found[0] / COMPLETE_MARKER
-    raise InputError(
-        "FOLDER",
-        f"{path} holds no {COMPLETE_MARKER} and is not part of a completed jibsway output; "
-        "give the output folder of a jibsway command",
-        "command line",
-    )
-
-
-def recorded(path: Path) -> tuple[dict[str, str], Path]:
-    """The provenance record of the output ``path`` (a folder, or a file or folder inside
-    one), and the marker it was read from.
-
-    Raises
-    ------
-    InputError
-        (exit 2 on the command line) ``path`` is missing, not a jibsway output, or its
-        marker is not a JSON object with a ``provenance`` object of text values.
-    """
-    from ._io import read_bytes
-
-    marker = _marker_of(Path(path))
-    raw = read_bytes(marker, "FOLDER", str(marker), limit=_MAX_MARKER_BYTES, what="marker")
-    try:
-        data = json.loads(raw.decode("utf-8"))
-    except (UnicodeDecodeError, ValueError, RecursionError):  # nested past the stack
-        raise InputError("(marker)", "is not valid JSON", str(marker)) from None
-    if not isinstance(data, dict):
-        raise InputError("(marker)", "must be a JSON object", str(marker))
-    record = data.get("provenance")
-    if record is None:
-        version = data.get("jibsway_version")
-        by = f"jibsway {version}" if isinstance(version, str) else "a jibsway"
-        raise InputError(
-            "provenance",
-            f"is not recorded: the folder was written by {by} that did not record it; "
-            "run its command again to record it",
-            str(marker),
-        )
-    if not isinstance(record, dict) or not all(
-        isinstance(k, str) and isinstance(v, str) for k, v in record.items()
-    ):
-        raise InputError("provenance", "must be an object of text values", str(marker))
-    return dict(record), marker
-
-
-def check_folder(path: Path) -> list[str]:
-    """The differences (:func:`differences`) between the provenance of the output ``path``
-    and the running installation; [] when the folder was made by one like it.
-
-    Raises :class:`InputError` as :func:`recorded` does.
-    """
-    record, _ = recorded(path)
-    return differences(record, collect())
