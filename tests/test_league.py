@@ -12,21 +12,25 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
+from scipy import stats
 
 from jibsway.analysis.metrics import METRIC_NAMES
 from jibsway.cli import main
+from jibsway.league import cli as league_cli
 from jibsway.league import figures
 from jibsway.league.compute import (
     LEAGUE_COLUMNS,
+    MCNEMAR_COLUMNS,
     PAIR_COLUMNS,
+    REACHED_COLUMNS,
     UnpairedError,
     composite_cost,
     compute_league,
     rank,
 )
+from jibsway.league.report import league_md
 from jibsway.league.spec import load_league
 from jibsway.scenario import build
-from jibsway.sweep import cli as sweep_cli
 from jibsway.sweep.runner import columns
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -124,8 +128,28 @@ def test_league_end_to_end_on_shared_draws(tmp_path):
     b = runs.loc[runs["controller"] == "lqr", "e_s_x_m"].to_numpy()
     assert row["median_diff"] == float(np.median(a - b))
 
+    # reaching: the counts, Clopper-Pearson and McNemar from the runs' own reached column
+    reached = pd.read_csv(out / "reached.csv")
+    assert tuple(reached.columns) == REACHED_COLUMNS
+    record = json.loads((out / "league.json").read_text())
+    assert reached["controller"].tolist() == record["ranking"]
+    hit = {n: runs.loc[runs["controller"] == n, "reached"].to_numpy(dtype=bool) for n in names}
+    for r in reached.to_dict("records"):
+        k = int(hit[r["controller"]].sum())
+        assert (r["reached"], r["runs"]) == (k, 2)
+        want_high = 1.0 if k == 2 else stats.beta.ppf(0.975, k + 1, 2 - k)
+        assert r["rate_high"] == pytest.approx(want_high, abs=1e-9)
+    mcn = pd.read_csv(out / "mcnemar.csv")
+    assert tuple(mcn.columns) == MCNEMAR_COLUMNS and len(mcn) == 3
+    first = mcn.iloc[0]
+    assert (first["controller_a"], first["controller_b"]) == ("pd", "lqr")
+    assert first["a_only"] == int(np.sum(hit["pd"] & ~hit["lqr"]))
+    assert first["b_only"] == int(np.sum(~hit["pd"] & hit["lqr"]))
+
     md = (out / "league.md").read_text()
     assert "## Ranking" in md and "composite cost" in md and "Wilcoxon" in md
+    assert "McNemar" in md and "Clopper-Pearson" in md and "Kaplan-Meier" in md
+    assert "![pairwise comparisons](figures/pairs.png)" in md
     record = json.loads((out / "league.json").read_text())
     assert record["jibsway_version"]
     assert record["controllers"][2]["set"] == {"mode": "sampled", "control_dt": 0.01}
@@ -159,7 +183,7 @@ def test_an_interrupted_league_resumes_to_the_same_league(
             if self.calls == 3:
                 raise KeyboardInterrupt
 
-    monkeypatch.setattr(sweep_cli, "ProgressLine", Interrupt)
+    monkeypatch.setattr(league_cli, "ProgressLine", Interrupt)
     cut = tmp_path / "cut"
     assert main(["league", str(spec), "--out", str(cut), "--workers", "1"]) == 130
     assert "league interrupted" in capsys.readouterr().err
@@ -179,7 +203,8 @@ def test_league_keys_change_the_statistics_not_the_runs(tmp_path, capsys, no_fig
     out = tmp_path / "lg"
     assert main(["league", str(spec), "--out", str(out)]) == 0
     before = pd.read_csv(out / "league.csv")
-    capsys.readouterr()
+    progress = capsys.readouterr().err  # labelled as the command it is
+    assert "league: 6/6 runs" in progress and "sweep" not in progress
     spec.write_text(
         spec.read_text() + "[cost.weights]\nlargest_swing_deg = 1.0\n[cost.scale]\n"
         "largest_swing_deg = 0.5\n"
@@ -206,7 +231,7 @@ def test_a_recomputed_league_never_shows_stale_statistics(tmp_path, monkeypatch,
     def interrupt(*args: object) -> None:
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(sweep_cli, "ProgressLine", lambda: interrupt)
+    monkeypatch.setattr(league_cli, "ProgressLine", lambda: interrupt)
     assert main(["league", str(spec), "--out", str(out)]) == 130
     assert not (out / "league.csv").exists() and not (out / "jibsway-complete.json").exists()
     assert (out / "runs.parquet").read_bytes() == runs
@@ -334,10 +359,59 @@ def test_league_statistics_on_a_synthetic_table(tmp_path):
     assert row["median_diff"] == float(np.median(diff)) and row["n_pairs"] == 29
     assert row["ci_high"] < 0 and row["p_value"] < 1e-5 and row["p_holm"] >= row["p_value"]
     assert p.loc[("pd", "pd-sampled", "e_s_x_m")]["n_pairs"] == 24
+    # reaching, from the same construction: every completed run of pd and pd-sampled
+    # reaches at max(t_r) = (c + 1) 0.1 base; lqr's 12 unsettled runs and pd-sampled's 5
+    # stopped ones are censored at the horizon, the runs' 1 s
+    o = lg.outcomes.set_index("controller")
+    assert o["reached"].tolist() == [29, 17, 24] and (o["horizon_s"] == 1.0).all()
+    times = {
+        "pd": 0.1 * base[:29],
+        "lqr": np.where(np.arange(29) < 12, 1.0, 0.2 * base[:29]),
+        "pd-sampled": np.where(np.arange(29) < 5, 1.0, 0.3 * base[:29]),
+    }
+    for name, t in times.items():  # all censoring at the horizon: RMST = mean(min(T, 1 s))
+        assert o.loc[name, "rmst_s"] == pytest.approx(float(np.mean(t)), rel=1e-12)
+    assert o.loc["lqr", "censored"] == 12
+    m = lg.mcnemar.set_index(["controller_a", "controller_b"]).loc[("pd", "lqr")]
+    assert (m["a_only"], m["b_only"], m["both"]) == (12, 0, 17)
+    assert m["p_value"] == pytest.approx(2 * 0.5**12, rel=1e-12)
+    assert m["p_holm"] == pytest.approx(min(1.0, 3 * 2 * 0.5**12), rel=1e-12)  # smallest of 3
+    # the effect sizes: pd is lower than lqr on every draw
+    assert row["rank_biserial"] == -1.0 and row["wins_a"] == 29 and row["ties"] == 0
+    assert row["cohen_dz"] == pytest.approx(np.mean(diff) / np.std(diff, ddof=1))
     # bit-for-bit: the same table gives the same statistics
     again = compute_league(league, _fake_table(league, value, status))
     pd.testing.assert_frame_equal(lg.table, again.table)
     pd.testing.assert_frame_equal(lg.pairs, again.pairs)
+
+
+def test_tables_and_figures_follow_the_rank_order(tmp_path, monkeypatch):
+    # the entries are listed best-last: every metric shrinks with the index
+    league = load_league(tiny_league(tmp_path, samples=12))
+    base = np.random.default_rng(2).uniform(1.0, 2.0, 12)
+    lg = compute_league(league, _fake_table(league, lambda n, c, s: (3 - c) * base[s] * 0.1))
+    best_first = ["pd-sampled", "lqr", "pd"]
+    assert lg.order == best_first and lg.outcomes["controller"].tolist() == best_first
+    effect, p = figures.pair_matrices(lg)["cost"]
+    assert np.all(effect[0, 1:] == -1.0) and np.all(effect[1:, 0] == 1.0)  # row 0 the best
+    assert np.isnan(effect[0, 0]) and p[0, 1] == p[1, 0]
+    md = league_md(lg)
+    assert "| metric | pd-sampled | lqr | pd |" in md
+    assert "| row vs column | pd-sampled | lqr | pd |" in md
+    ticks: dict[str, list[list[str]]] = {}
+
+    def keep(fig, path, plt):
+        ticks[path.name] = [
+            [t.get_text() for t in ax.get_yticklabels()] for ax in fig.axes if ax.get_visible()
+        ]
+        plt.close(fig)
+        return path
+
+    monkeypatch.setattr(figures, "_save", keep)
+    figures.plot_league(lg, tmp_path / "fig")
+    panels = [t for t in ticks["league.png"] if t]
+    assert len(panels) == 4 + 3 and all(t == best_first for t in panels)
+    assert [t for t in ticks["pairs.png"] if len(t) == 3] == [best_first, best_first]
 
 
 # ----------------------------------------------------------------------------------------

@@ -1,14 +1,19 @@
-"""Paired statistics for comparing controllers: bootstrap confidence intervals and the
-Wilcoxon signed-rank test.  Numpy arrays in, small frozen results out.
+"""Paired statistics for comparing controllers: bootstrap confidence intervals, the
+Wilcoxon signed-rank test, effect sizes, exact McNemar, Clopper-Pearson intervals and the
+Kaplan-Meier restricted mean.  Numpy arrays in, small frozen results out.
 
-**Bootstrap.**  The percentile bootstrap (Efron & Tibshirani 1993, ch. 13): ``n_boot``
-resamples of the ``n`` values, drawn with replacement by ``numpy.random.default_rng(seed)``
-(``integers(0, n)``), the statistic of each, and the interval between the
-``(1 - level) / 2`` and ``(1 + level) / 2`` quantiles of those statistics (numpy's default,
-linear interpolation).  Percentile rather than BCa: BCa's acceleration comes from the
-jackknife, which is inconsistent for the median.  The resamples are drawn in blocks whose
-size depends only on ``n``, so the result is a function of ``(x, n_boot, level, seed)``
-alone and repeats bit for bit.
+**Bootstrap.**  The percentile bootstrap (Efron & Tibshirani 1993, ch. 13) of
+:func:`scipy.stats.bootstrap` (``method="percentile"``): ``n_boot`` resamples of the
+``n`` values, drawn with replacement as ``integers(0, n, (batch, n))`` from
+``numpy.random.default_rng(seed)``, the statistic of each, and the interval between the
+``(1 - level) / 2`` and ``(1 + level) / 2`` quantiles of those statistics (linear
+interpolation).  Percentile rather than BCa: BCa's acceleration comes from the jackknife,
+which is inconsistent for the median.  The resamples are drawn in batches whose size
+depends only on ``n``, so the result is a function of ``(x, n_boot, level, seed)`` alone
+and repeats bit for bit.  (A hand-written resampling on the same stream gives the same
+resampled statistics bit for bit, and the same interval to within one unit in the last
+place: scipy's quantile rounds differently from numpy's.  ``tests/test_stats.py`` checks
+both.)
 
 **Paired comparisons** (:func:`paired_bootstrap`) work on the per-pair differences
 ``d = a - b``: the median of ``d`` (not the difference of the medians), its percentile
@@ -20,6 +25,27 @@ an exhaustive permutation p for ``n <= 13`` with them, and the tie-corrected nor
 approximation otherwise.  When every difference is zero there is no evidence either way,
 and p is 1.
 
+**Effect sizes** of the same differences (:func:`effect_sizes`): the matched-pairs
+rank-biserial correlation (Kerby 2014), ``r = (R+ - R-) / (R+ + R-)`` with ``R+`` and
+``R-`` the sums of the ranks of ``|d|`` over the positive and the negative differences
+(zeros dropped, ties at their mean rank), in [-1, 1]; Cohen's ``d_z = mean(d) / sd(d)``
+(``ddof = 1``); and the win counts (``a < b``, ``a > b``, ``a == b``: lower is better).
+
+**Binary outcomes.**  :func:`mcnemar_exact`: the exact (conditional) McNemar test of
+paired yes/no outcomes, the two-sided binomial p of the discordant pairs
+(:func:`scipy.stats.binomtest` with p = 1/2); 1 without discordant pairs.
+:func:`clopper_pearson`: the exact interval of a success rate from the beta quantiles
+(:meth:`scipy.stats.binomtest` ``.proportion_ci(method="exact")``).
+
+**Censored times.**  :func:`kaplan_meier` and :func:`restricted_mean`: the product-limit
+estimate (:func:`scipy.stats.ecdf` on right-censored data) of the survival function
+``S(t) = P(T > t)`` and its integral from 0 to the horizon ``tau``, the restricted mean
+time (RMST, Royston & Parmar 2013), with the standard error of Klein & Moeschberger
+(2003, sec. 4.5),
+``Var = sum_{t_i <= tau} A_i^2 d_i / (Y_i (Y_i - d_i))`` with ``A_i`` the integral of
+``S`` from ``t_i`` to ``tau`` (a term with ``Y_i = d_i`` is 0), and a normal interval
+clipped to ``[0, tau]``.
+
 :func:`holm` adjusts a family of p-values for multiple comparisons (Holm 1979).
 """
 
@@ -27,7 +53,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 
@@ -113,20 +139,37 @@ def _check(n_boot: int, level: float) -> None:
         raise ValueError(f"level must be in (0, 1), got {level!r}")
 
 
+def _batch(n: int) -> int:
+    return max(1, _BLOCK_VALUES // n)
+
+
+def _scipy_bootstrap(
+    x: np.ndarray, n_boot: int, level: float, seed: SeedLike, statistic: Statistic
+) -> Any:
+    from scipy.stats import bootstrap
+
+    return bootstrap(
+        (x,),
+        np.median if statistic == "median" else np.mean,
+        n_resamples=n_boot,
+        batch=_batch(x.size),
+        confidence_level=level,
+        method="percentile",
+        vectorized=True,
+        rng=np.random.default_rng(seed),
+    )
+
+
 def bootstrap_stats(
     x: np.ndarray, *, n_boot: int, seed: SeedLike, statistic: Statistic = "median"
 ) -> np.ndarray:
-    """The statistic of each of ``n_boot`` resamples of ``x`` (finite, 1-D, non-empty)."""
-    n = x.size
-    rng = np.random.default_rng(seed)
-    fn = np.median if statistic == "median" else np.mean
-    out = np.empty(n_boot)
-    block = max(1, _BLOCK_VALUES // n)
-    for start in range(0, n_boot, block):
-        m = min(block, n_boot - start)
-        idx = rng.integers(0, n, size=(m, n))
-        out[start : start + m] = fn(x[idx], axis=1)
-    return out
+    """The statistic of each of ``n_boot`` resamples of ``x`` (finite, 1-D, ``n >= 2``).
+
+    The bootstrap distribution behind :func:`bootstrap_ci`'s interval, shape ``(n_boot,)``.
+    """
+    return np.asarray(
+        _scipy_bootstrap(x, n_boot, 0.95, seed, statistic).bootstrap_distribution, dtype=float
+    )
 
 
 def bootstrap_ci(
@@ -155,9 +198,12 @@ def bootstrap_ci(
     if v.size == 0:
         return BootstrapCI(math.nan, math.nan, math.nan, 0, statistic, level, int(n_boot))
     estimate = float(np.median(v) if statistic == "median" else np.mean(v))
-    boot = bootstrap_stats(v, n_boot=int(n_boot), seed=seed, statistic=statistic)
-    low, high = np.quantile(boot, [(1.0 - level) / 2.0, (1.0 + level) / 2.0])
-    return BootstrapCI(estimate, float(low), float(high), int(v.size), statistic, level, n_boot)
+    if v.size == 1:  # every resample is the value itself (scipy refuses one value)
+        return BootstrapCI(estimate, estimate, estimate, 1, statistic, level, int(n_boot))
+    ci = _scipy_bootstrap(v, int(n_boot), level, seed, statistic).confidence_interval
+    return BootstrapCI(
+        estimate, float(ci.low), float(ci.high), int(v.size), statistic, level, int(n_boot)
+    )
 
 
 def bootstrap_median_ci(
@@ -233,3 +279,216 @@ def holm(p: np.ndarray | list[float]) -> np.ndarray:
     scaled = (m - np.arange(m)) * v[order]
     out[order] = np.minimum(np.maximum.accumulate(scaled), 1.0)
     return out
+
+
+@dataclass(frozen=True)
+class EffectSizes:
+    """Effect sizes of paired differences ``d = a - b`` (lower is better).
+
+    Attributes
+    ----------
+    rank_biserial
+        Matched-pairs rank-biserial correlation in [-1, 1] (negative: ``a`` lower); 0 when
+        every difference is 0, NaN without pairs.
+    cohen_dz
+        ``mean(d) / sd(d)`` (``ddof = 1``); NaN with fewer than 2 pairs or ``sd(d) == 0``.
+    wins_a, wins_b, ties
+        Pairs with ``a < b``, ``a > b`` and ``a == b``.
+    """
+
+    rank_biserial: float
+    cohen_dz: float
+    wins_a: int
+    wins_b: int
+    ties: int
+
+
+def effect_sizes(d: np.ndarray | list[float]) -> EffectSizes:
+    """The effect sizes of the paired differences ``d = a - b`` (see the module docstring)."""
+    from scipy.stats import rankdata
+
+    v = _sample(d, "d")
+    wins_a, wins_b = int(np.sum(v < 0)), int(np.sum(v > 0))
+    ties = int(v.size - wins_a - wins_b)
+    nz = v[v != 0.0]
+    if v.size == 0:
+        r = math.nan
+    elif nz.size == 0:
+        r = 0.0
+    else:
+        ranks = rankdata(np.abs(nz))
+        r = float((ranks[nz > 0].sum() - ranks[nz < 0].sum()) / ranks.sum())
+    sd = float(np.std(v, ddof=1)) if v.size >= 2 else 0.0
+    dz = float(np.mean(v)) / sd if sd > 0 else math.nan
+    return EffectSizes(r, dz, wins_a, wins_b, ties)
+
+
+@dataclass(frozen=True)
+class McNemar:
+    """The exact McNemar test of paired yes/no outcomes ``a[i]``, ``b[i]``.
+
+    Attributes
+    ----------
+    both, a_only, b_only, neither
+        The 2 x 2 table: pairs with yes for both, for ``a`` only, for ``b`` only, for none.
+    p_value
+        Two-sided exact p (binomial on the ``a_only + b_only`` discordant pairs, p = 1/2);
+        1 without discordant pairs, NaN without pairs.
+    """
+
+    both: int
+    a_only: int
+    b_only: int
+    neither: int
+    p_value: float
+
+
+def mcnemar_exact(a: np.ndarray | list[bool], b: np.ndarray | list[bool]) -> McNemar:
+    """The exact McNemar test of the paired outcomes ``a`` and ``b`` (boolean, same shape)."""
+    from scipy.stats import binomtest
+
+    va, vb = np.asarray(a, dtype=bool), np.asarray(b, dtype=bool)
+    if va.ndim != 1 or va.shape != vb.shape:
+        raise ValueError(f"a and b must pair up, got shapes {va.shape} and {vb.shape}")
+    both = int(np.sum(va & vb))
+    a_only, b_only = int(np.sum(va & ~vb)), int(np.sum(~va & vb))
+    neither = int(va.size - both - a_only - b_only)
+    if va.size == 0:
+        p = math.nan
+    elif a_only + b_only == 0:
+        p = 1.0
+    else:
+        p = float(binomtest(a_only, a_only + b_only, 0.5).pvalue)
+    return McNemar(both, a_only, b_only, neither, p)
+
+
+def clopper_pearson(k: int, n: int, level: float = 0.95) -> tuple[float, float]:
+    """The exact (Clopper-Pearson) interval of a success rate: ``k`` successes of ``n``.
+
+    ``(nan, nan)`` when ``n == 0``.
+    """
+    if not 0.0 < level < 1.0:
+        raise ValueError(f"level must be in (0, 1), got {level!r}")
+    if not 0 <= k <= n:
+        raise ValueError(f"need 0 <= k <= n, got k={k!r}, n={n!r}")
+    if n == 0:
+        return math.nan, math.nan
+    from scipy.stats import binomtest
+
+    ci = binomtest(int(k), int(n)).proportion_ci(confidence_level=level, method="exact")
+    return float(ci.low), float(ci.high)
+
+
+@dataclass(frozen=True)
+class KaplanMeier:
+    """A Kaplan-Meier table, one row per distinct event time (ascending).
+
+    Attributes
+    ----------
+    time
+        ``(m,)`` distinct times at which an event happened.
+    at_risk, events
+        ``(m,)`` runs still at risk just before each time (time >= t), and events at it.
+    survival
+        ``(m,)`` the estimate of ``S(t) = P(T > t)`` from each time to the next.
+    """
+
+    time: np.ndarray
+    at_risk: np.ndarray
+    events: np.ndarray
+    survival: np.ndarray
+
+
+def kaplan_meier(time: np.ndarray | list[float], event: np.ndarray | list[bool]) -> KaplanMeier:
+    """The product-limit estimate from ``time`` (finite, >= 0) and ``event`` (False: censored).
+
+    The survival is :func:`scipy.stats.ecdf`'s on :class:`scipy.stats.CensoredData`; a
+    censored time at an event time counts as at risk at it (the usual convention).
+    """
+    t = _sample(time, "time")
+    e = np.asarray(event, dtype=bool)
+    if e.shape != t.shape:
+        raise ValueError(f"time and event must pair up, got {t.size} and {e.size} values")
+    if np.any(t < 0):
+        raise ValueError("times must be >= 0")
+    from scipy.stats import CensoredData, ecdf
+
+    times = np.unique(t[e])
+    # the counts are the standard error's (scipy's result does not expose them)
+    at_risk = np.array([np.sum(t >= u) for u in times], dtype=np.int64)
+    events = np.array([np.sum((t == u) & e) for u in times], dtype=np.int64)
+    survival = np.empty(0)
+    if times.size:
+        sf = ecdf(CensoredData(uncensored=t[e], right=t[~e])).sf
+        survival = np.asarray(sf.evaluate(times), dtype=np.float64)
+    return KaplanMeier(times, at_risk, events, survival)
+
+
+@dataclass(frozen=True)
+class RestrictedMean:
+    """The restricted mean time to ``horizon`` of a Kaplan-Meier estimate.
+
+    Attributes
+    ----------
+    estimate
+        ``integral_0^horizon S(t) dt`` [the unit of the times]; NaN without runs.
+    se
+        Its standard error (Klein & Moeschberger); 0 when no event falls before the horizon.
+    low, high
+        The normal interval at ``level``, clipped to ``[0, horizon]``.
+    horizon, level
+        The restriction time and the interval's nominal coverage.
+    n, events
+        Runs, and runs whose event was observed (not censored).
+    """
+
+    estimate: float
+    se: float
+    low: float
+    high: float
+    horizon: float
+    level: float
+    n: int
+    events: int
+
+
+def restricted_mean(
+    time: np.ndarray | list[float],
+    event: np.ndarray | list[bool],
+    horizon: float,
+    level: float = 0.95,
+) -> RestrictedMean:
+    """The Kaplan-Meier restricted mean of ``time`` to ``horizon`` (see the module docstring).
+
+    ``event[i]`` False means run ``i`` is censored at ``time[i]`` (its event, if any, comes
+    later).  ``horizon`` must be > 0 and at most the largest time given, unless every run
+    had its event (``S`` is then 0 after the last).
+    """
+    from scipy.stats import norm
+
+    t = _sample(time, "time")
+    if not 0.0 < level < 1.0:
+        raise ValueError(f"level must be in (0, 1), got {level!r}")
+    e = np.asarray(event, dtype=bool)
+    if t.size == 0:
+        return RestrictedMean(math.nan, math.nan, math.nan, math.nan, horizon, level, 0, 0)
+    km = kaplan_meier(t, e)
+    # past the last time S is known only when it has fallen to 0 (every run had its event)
+    known = math.inf if km.survival.size and km.survival[-1] == 0.0 else float(t.max())
+    if not (math.isfinite(horizon) and 0.0 < horizon <= known):
+        raise ValueError(f"horizon must be in (0, {known!r}], got {horizon!r}")
+    inside = km.time <= horizon
+    ti, si = km.time[inside], km.survival[inside]
+    edges = np.r_[0.0, ti, horizon]  # S is 1 before the first event, si[k] after ti[k]
+    levels = np.r_[1.0, si]
+    areas = levels * np.diff(edges)
+    estimate = float(areas.sum())
+    # A_i: the area from t_i to the horizon
+    tail = np.cumsum(areas[::-1])[::-1][1:]
+    y, d = km.at_risk[inside].astype(float), km.events[inside].astype(float)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        terms = np.where(y > d, tail**2 * d / (y * (y - d)), 0.0)
+    se = float(math.sqrt(terms.sum()))
+    z = float(norm.ppf(0.5 + level / 2.0))
+    low, high = max(0.0, estimate - z * se), min(horizon, estimate + z * se)
+    return RestrictedMean(estimate, se, low, high, horizon, level, int(t.size), int(e.sum()))

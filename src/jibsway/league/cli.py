@@ -13,6 +13,8 @@ from ..sweep.cli import add_spec_options, command_line
 LEAGUE_FILES = (
     "league.csv",
     "pairs.csv",
+    "reached.csv",
+    "mcnemar.csv",
     "league.md",
     "league.json",
     "figures/league.png",
@@ -38,6 +40,14 @@ def register(sub: Any) -> None:
     p.add_argument("--fresh", action="store_true", help="forget earlier runs in DIR")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress, no summary line")
     p.set_defaults(func=cmd_league)
+
+
+def ProgressLine(stream: Any = None) -> Any:
+    """Progress of the league's runs, labelled ``league``: a tqdm bar on a terminal, a line
+    every 5 s otherwise."""
+    from ..progress import runs_progress
+
+    return runs_progress("league", stream)
 
 
 class _ClearStale:
@@ -73,7 +83,6 @@ def cmd_league(args: argparse.Namespace) -> int:
     import tempfile
 
     from ..output import check_out_dir, json_text, output_folder
-    from ..sweep.cli import ProgressLine
     from ..sweep.report import summary_md
     from ..sweep.runner import PARTS, RUNS_FILE, SWEEP_FILES, _parquet_bytes, run_sweep
     from .compute import UnpairedError, compute_league, csv_bytes
@@ -116,6 +125,8 @@ def cmd_league(args: argparse.Namespace) -> int:
             "summary.md": summary_md(spec.sweep, outcome.table),
             "league.csv": csv_bytes(league.table),
             "pairs.csv": csv_bytes(league.pairs),
+            "reached.csv": csv_bytes(league.outcomes),
+            "mcnemar.csv": csv_bytes(league.mcnemar),
             "league.md": league_md(league),
             "league.json": json_text(league_json(league)),
         }
@@ -127,7 +138,8 @@ def cmd_league(args: argparse.Namespace) -> int:
         again = f" ({outcome.resumed} were already done)" if outcome.resumed else ""
         best = json.dumps(str(league.ranking["controller"].iloc[0]))
         print(
-            f"wrote {out}/league.md, league.csv, pairs.csv, runs.parquet ({len(outcome.table)} "
+            f"wrote {out}/league.md, league.csv, pairs.csv, reached.csv, mcnemar.csv, "
+            f"runs.parquet ({len(outcome.table)} "
             f"runs{again}), figures/ in {outcome.wall:.1f} s; lowest mean cost: {best}"
         )
     return 0

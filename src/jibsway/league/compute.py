@@ -35,6 +35,23 @@ left out of that run's sums; a run with none defined has no cost.
 The ranking is by the mean cost over the draws (bounded terms keep the mean robust, and it
 counts failures at their rate), ties broken by the median cost and then the name.
 
+**Reaching the target** (a binary outcome per run, :data:`~jibsway.analysis.verdict.REACHED`:
+completed, every axis in its band at the end, no limit event): each controller's share
+with its exact Clopper-Pearson interval, and per pair of controllers the exact McNemar test
+on the draws where one reached and the other did not (Holm-adjusted over the pairs):
+``reached.csv`` and ``mcnemar.csv``.
+
+**Reaching time as a censored time.**  A run that did not reach (failed, stopped, not
+settled) is censored at the horizon, the run's planned length (per draw, the longest
+``t_end`` of its runs): it had not reached by then.  Each controller's Kaplan-Meier
+restricted mean reaching time to the horizon (the smallest of the draws' horizons) is the
+mean reaching time with every unreached run counted at the horizon, with its
+Klein-Moeschberger interval (``rmst_s`` in ``reached.csv``).
+
+**Effect sizes** of every paired comparison (``pairs.csv``): the matched-pairs
+rank-biserial correlation and Cohen's d_z of the differences a - b, and the draws each
+controller wins (lower is better) or ties.
+
 **Bootstrap seeds.**  Every interval has its own stream,
 ``SeedSequence(bootstrap.seed, spawn_key=words(sha256(tag)))`` with the tag naming the
 controller(s) and the metric, so a controller's interval does not change when another
@@ -50,7 +67,16 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from ..analysis.stats import bootstrap_ci, bootstrap_median_ci, holm, paired_bootstrap
+from ..analysis.stats import (
+    bootstrap_ci,
+    bootstrap_median_ci,
+    clopper_pearson,
+    effect_sizes,
+    holm,
+    mcnemar_exact,
+    paired_bootstrap,
+    restricted_mean,
+)
 from ..analysis.verdict import REACHED
 from ..analysis.verdict import failed as is_failed
 from ..sweep.report import INVALID, derived
@@ -81,6 +107,35 @@ PAIR_COLUMNS = (
     "p_holm",
     "n_pairs",
     "n_zero",
+    "rank_biserial",
+    "cohen_dz",
+    "wins_a",
+    "wins_b",
+    "ties",
+)
+REACHED_COLUMNS = (
+    "controller",
+    "runs",
+    "reached",
+    "rate",
+    "rate_low",
+    "rate_high",
+    "rmst_s",
+    "rmst_low",
+    "rmst_high",
+    "rmst_se",
+    "horizon_s",
+    "censored",
+)
+MCNEMAR_COLUMNS = (
+    "controller_a",
+    "controller_b",
+    "both",
+    "a_only",
+    "b_only",
+    "neither",
+    "p_value",
+    "p_holm",
 )
 RANK_COLUMNS = (
     "rank",
@@ -155,8 +210,9 @@ class League:
         ``(controllers, draws)``: the composite cost, NaN where it is not defined.
     scales
         Per reported metric: ``(scale, "given" | "pooled median" | ...)``.
-    table, pairs, ranking
-        ``league.csv``, ``pairs.csv`` and the ranking, as frames.
+    table, pairs, ranking, outcomes, mcnemar
+        ``league.csv``, ``pairs.csv``, the ranking, ``reached.csv`` and ``mcnemar.csv``,
+        as frames (the ranking, ``reached.csv``, in rank order).
     """
 
     spec: LeagueSpec
@@ -172,6 +228,13 @@ class League:
     table: pd.DataFrame
     pairs: pd.DataFrame
     ranking: pd.DataFrame
+    outcomes: pd.DataFrame
+    mcnemar: pd.DataFrame
+
+    @property
+    def order(self) -> list[str]:
+        """The controllers from best to worst (the ranking's order)."""
+        return [str(x) for x in self.ranking["controller"]]
 
 
 def _scale(pooled: np.ndarray) -> tuple[float, str]:
@@ -305,6 +368,7 @@ def compute_league(spec: LeagueSpec, table: pd.DataFrame) -> League:
                     level=spec.level,
                     seed=stream(spec.boot_seed, names[i], names[j], m),
                 )
+                eff = effect_sizes(a[both] - b[both])
                 family.append(
                     {
                         "controller_a": names[i],
@@ -316,6 +380,11 @@ def compute_league(spec: LeagueSpec, table: pd.DataFrame) -> League:
                         "p_value": res.p_value,
                         "n_pairs": res.n,
                         "n_zero": res.n_zero,
+                        "rank_biserial": eff.rank_biserial,
+                        "cohen_dz": eff.cohen_dz,
+                        "wins_a": eff.wins_a,
+                        "wins_b": eff.wins_b,
+                        "ties": eff.ties,
                     }
                 )
         adjusted = holm([r["p_value"] for r in family])
@@ -346,6 +415,7 @@ def compute_league(spec: LeagueSpec, table: pd.DataFrame) -> League:
                 "reached": int(reached[i].sum()),
             }
         )
+    outcomes, mcnemar = _reached_statistics(spec, [names[i] for i in order], grid, keep, reached)
     return League(
         spec=spec,
         draws=int(keep.sum()),
@@ -360,6 +430,75 @@ def compute_league(spec: LeagueSpec, table: pd.DataFrame) -> League:
         table=pd.DataFrame(rows, columns=list(LEAGUE_COLUMNS)),
         pairs=pd.DataFrame(pair_rows, columns=list(PAIR_COLUMNS)),
         ranking=pd.DataFrame(rank_rows, columns=list(RANK_COLUMNS)),
+        outcomes=outcomes,
+        mcnemar=mcnemar,
+    )
+
+
+def _reached_statistics(
+    spec: LeagueSpec,
+    order: list[str],
+    grid: Any,
+    keep: np.ndarray,
+    reached: np.ndarray,
+) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """``reached.csv`` (in rank order) and ``mcnemar.csv`` (see the module docstring)."""
+    import pandas as pd
+
+    names = list(spec.names)
+    t_end = grid("t_end")[:, keep].astype(np.float64)
+    reach_t = grid("reaching_time_s")[:, keep].astype(np.float64)
+    event = reached & np.isfinite(reach_t)
+    horizon_d = np.max(t_end, axis=0) if t_end.size else np.empty(0)  # per draw
+    horizon = float(np.min(horizon_d)) if horizon_d.size else math.nan
+    rows = []
+    for name in order:
+        i = names.index(name)
+        time = np.where(event[i], reach_t[i], horizon_d)
+        k, n = int(reached[i].sum()), int(reached.shape[1])
+        low, high = clopper_pearson(k, n, spec.level)
+        rm = (
+            restricted_mean(time, event[i], horizon, spec.level)
+            if n
+            else restricted_mean([], [], 1.0, spec.level)
+        )
+        rows.append(
+            {
+                "controller": name,
+                "runs": n,
+                "reached": k,
+                "rate": k / n if n else math.nan,
+                "rate_low": low,
+                "rate_high": high,
+                "rmst_s": rm.estimate,
+                "rmst_low": rm.low,
+                "rmst_high": rm.high,
+                "rmst_se": rm.se,
+                "horizon_s": horizon,
+                "censored": int(n - event[i].sum()),
+            }
+        )
+    pair_rows: list[dict[str, Any]] = []
+    for i in range(len(names)):
+        for j in range(i + 1, len(names)):
+            res = mcnemar_exact(reached[i], reached[j])
+            pair_rows.append(
+                {
+                    "controller_a": names[i],
+                    "controller_b": names[j],
+                    "both": res.both,
+                    "a_only": res.a_only,
+                    "b_only": res.b_only,
+                    "neither": res.neither,
+                    "p_value": res.p_value,
+                }
+            )
+    adjusted = holm([r["p_value"] for r in pair_rows])
+    for r, p in zip(pair_rows, adjusted, strict=True):
+        r["p_holm"] = float(p)
+    return (
+        pd.DataFrame(rows, columns=list(REACHED_COLUMNS)),
+        pd.DataFrame(pair_rows, columns=list(MCNEMAR_COLUMNS)),
     )
 
 

@@ -38,7 +38,8 @@ def _ci(row: Any) -> str:
     return f"{_fmt(row['median'])} [{_fmt(row['ci_low'])}, {_fmt(row['ci_high'])}]"
 
 
-def _p(p: float) -> str:
+def p_text(p: float) -> str:
+    """A p-value for a table or a figure's cell: two digits, ``<1e-4`` below that."""
     if not math.isfinite(p):
         return "n/a"
     return f"{p:.2g}" if p >= 1e-4 else "<1e-4"
@@ -71,13 +72,17 @@ def league_md(league: League) -> str:
             extra = " times the base value" if d.scale else ""
             lines.append(f"- `{d.key}`: {d.kind} [{args}]{extra}{keys}")
         lines.append("")
+    outcomes = league.outcomes.set_index("controller")
+    pct = f"{100 * spec.level:g} %"
     lines += [
         "## Ranking",
         "",
-        "By the mean composite cost over the draws (lower is better; defined below). "
-        "The last column compares each controller with the next one down, draw by draw.",
+        "By the mean composite cost over the draws (lower is better; defined below), the "
+        "statistic `figures/league.png` shows too. The last column compares each controller "
+        "with the next one down, draw by draw.",
         "",
-        "| rank | controller | mean cost [95 % CI] | median cost | failed | reached "
+        f"| rank | controller | mean cost [{pct} CI] | failed | reached [{pct} CI] "
+        f"| restricted mean reaching time [{pct} CI] "
         "| vs next: median cost difference [CI], p (Holm) |",
         "| --- | --- | --- | --- | --- | --- | --- |",
     ]
@@ -89,39 +94,50 @@ def league_md(league: League) -> str:
         if i + 1 < len(ranking):
             other = ranking[i + 1]["controller"]
             vs = _versus(cost_pairs, r["controller"], other)
-        runs = r["runs"]
+        o = outcomes.loc[r["controller"]]
         lines.append(
             f"| {r['rank']} | {r['controller']} | {_fmt(r['mean_cost'])} "
-            f"[{_fmt(r['mean_ci_low'])}, {_fmt(r['mean_ci_high'])}] | {_fmt(r['median_cost'])} "
-            f"| {r['failed']} | {r['reached']} ({100 * r['reached'] / max(runs, 1):.0f} %) "
-            f"| {vs} |"
+            f"[{_fmt(r['mean_ci_low'])}, {_fmt(r['mean_ci_high'])}] | {r['failed']} "
+            f"| {_rate(o)} | {_rmst(o)} | {vs} |"
         )
+    lines += [
+        "",
+        f"Reached: runs that reached the target of {league.draws}, with the exact "
+        "(Clopper-Pearson) interval of the share. Restricted mean reaching time: the "
+        "Kaplan-Meier mean time to reach, every run that did not reach counted at the "
+        "horizon of "
+        + (f"{_fmt(float(outcomes['horizon_s'].iloc[0]))} s" if len(outcomes) else "n/a")
+        + " (censored there), with its Klein-Moeschberger interval.",
+        "",
+    ]
     shown = cause_columns(league.causes.ravel())
     lines += [
         "",
         "## Outcome per controller",
         "",
-        "Every run by its cause (`analysis/verdict.py`): reached, not settled (completed, "
+        "In rank order, as every table and figure below. Every run by its cause "
+        "(`analysis/verdict.py`): reached, not settled (completed, "
         "no limit crossed, an axis outside its band at the end), or the first reason it "
         "failed.",
         "",
         "| controller | " + " | ".join(CAUSE_LABELS[c] for c in shown) + " |",
         "| --- |" + " --- |" * len(shown),
     ]
-    for i, name in enumerate(names):
+    for name in league.order:
+        i = names.index(name)
         cells = [str(int(np.sum(league.causes[i] == c))) for c in shown]
         lines.append(f"| {name} | " + " | ".join(cells) + " |")
     lines += [
         "",
         "## Medians (95 % bootstrap CI)",
         "",
-        "| metric | " + " | ".join(names) + " |",
+        "| metric | " + " | ".join(league.order) + " |",
         "| --- |" + " --- |" * len(names),
     ]
     table = league.table
     for m in (*spec.metrics, COST):
         cells = []
-        for name in names:
+        for name in league.order:
             row = table[(table["controller"] == name) & (table["metric"] == m)].iloc[0]
             cell = _ci(row)
             notes = []
@@ -131,24 +147,79 @@ def league_md(league: League) -> str:
                 notes.append(f"{row['n_censored']} not settled")
             cells.append(cell + (f" ({', '.join(notes)})" if notes else ""))
         lines.append(f"| {label(m)} | " + " | ".join(cells) + " |")
-    lines += [
-        "",
-        "## Paired differences of the cost",
-        "",
-        "Median over the draws of cost(a) - cost(b): negative means a costs less. "
-        "Every metric's paired differences are in `pairs.csv` and `figures/pairs.png`.",
-        "",
-        "| a | b | median difference [95 % CI] | p | p (Holm) | pairs | equal |",
-        "| --- | --- | --- | --- | --- | --- | --- |",
-    ]
-    for r in cost_pairs.to_dict("records"):
-        lines.append(
-            f"| {r['controller_a']} | {r['controller_b']} | {_fmt(r['median_diff'])} "
-            f"[{_fmt(r['ci_low'])}, {_fmt(r['ci_high'])}] | {_p(r['p_value'])} "
-            f"| {_p(r['p_holm'])} | {r['n_pairs']} | {r['n_zero']} |"
-        )
+    lines += ["", *_pair_sections(league)]
     lines += ["", *_definitions(league)]
     return "\n".join(lines) + "\n"
+
+
+def _rate(o: Any) -> str:
+    if not o["runs"]:
+        return "n/a"
+    return (
+        f"{int(o['reached'])} ({100 * o['rate']:.1f} %) "
+        f"[{100 * o['rate_low']:.1f}, {100 * o['rate_high']:.1f} %]"
+    )
+
+
+def _rmst(o: Any) -> str:
+    if not math.isfinite(o["rmst_s"]):
+        return "n/a"
+    return f"{_fmt(o['rmst_s'])} s [{_fmt(o['rmst_low'])}, {_fmt(o['rmst_high'])}]"
+
+
+def _matrix(names: list[str], cell: Any) -> list[str]:
+    """A markdown matrix, row against column, ``cell(i, j)`` off the diagonal."""
+    out = [
+        "| row vs column | " + " | ".join(names) + " |",
+        "| --- |" + " --- |" * len(names),
+    ]
+    for i, a in enumerate(names):
+        cells = ["" if i == j else cell(i, j) for j in range(len(names))]
+        out.append(f"| **{a}** | " + " | ".join(cells) + " |")
+    return out
+
+
+def _pair_sections(league: League) -> list[str]:
+    """The pairwise comparisons of the cost and of reaching, as matrices in rank order."""
+    from .figures import ALPHA, pair_matrices
+
+    names = league.order
+    mats = pair_matrices(league)
+
+    def cell(key: str, digits: str) -> Any:
+        effect, p = mats[key]
+
+        def one(i: int, j: int) -> str:
+            if not math.isfinite(p[i, j]):
+                return "n/a"
+            text = f"{effect[i, j] + 0.0:{digits}} ({p_text(p[i, j])})"
+            return f"**{text}**" if p[i, j] < ALPHA else text
+
+        return one
+
+    return [
+        "## Pairwise comparisons",
+        "",
+        "![pairwise comparisons](figures/pairs.png)",
+        "",
+        "Controllers in rank order. **Composite cost**: each cell is the matched-pairs "
+        "rank-biserial correlation r of cost(row) - cost(column) over the draws (-1: the "
+        "row costs less on every draw, +1: more; 0: no tendency) and, in brackets, the "
+        "Holm-adjusted Wilcoxon signed-rank p; bold where that p is below "
+        f"{ALPHA:g}. Every metric's paired differences, with Cohen's d_z and the wins, "
+        "are in `pairs.csv`.",
+        "",
+        *_matrix(names, cell("cost", "+.2f")),
+        "",
+        "**Reaching the target**: each cell is the share of draws the row reached minus the "
+        "share the column reached (positive: the row reached more often) and, in brackets, "
+        "the Holm-adjusted exact McNemar p of the draws where exactly one of the two reached "
+        "(`mcnemar.csv` holds the 2 x 2 counts).",
+        "",
+        *_matrix(names, cell("reached", "+.2f")),
+        "",
+        "![medians, intervals and the ranking](figures/league.png)",
+    ]
 
 
 def _versus(cost_pairs: Any, a: str, b: str) -> str:
@@ -160,7 +231,8 @@ def _versus(cost_pairs: Any, a: str, b: str) -> str:
     r = row.iloc[0]
     d, lo, hi = sign * r["median_diff"], sign * r["ci_low"], sign * r["ci_high"]
     lo, hi = min(lo, hi), max(lo, hi)
-    return f"{_fmt(d)} [{_fmt(lo)}, {_fmt(hi)}] vs {b}, p {_p(r['p_value'])} ({_p(r['p_holm'])})"
+    p, holm = p_text(r["p_value"]), p_text(r["p_holm"])
+    return f"{_fmt(d)} [{_fmt(lo)}, {_fmt(hi)}] vs {b}, p {p} ({holm})"
 
 
 def _definitions(league: League) -> list[str]:
@@ -200,10 +272,28 @@ def _definitions(league: League) -> list[str]:
     out += [
         "",
         f"- **Bootstrap.** Percentile intervals at {100 * spec.level:g} % from "
-        f"{spec.resamples:,} resamples of the draws (pairs resampled together), numpy "
-        "`default_rng` seeded per interval from `SeedSequence("
-        f"{spec.boot_seed}, spawn_key=sha256(controllers, metric))`; numpy's linear "
+        f"{spec.resamples:,} resamples of the draws (pairs resampled together) by "
+        '`scipy.stats.bootstrap(method="percentile")`, numpy `default_rng` seeded per '
+        "interval from `SeedSequence("
+        f"{spec.boot_seed}, spawn_key=sha256(controllers, metric))`; linear "
         "quantiles. The ranking's interval is that of the mean cost.",
+        "- **Effect sizes** (`pairs.csv`) of the differences d = a - b: the matched-pairs "
+        "rank-biserial correlation r = (R+ - R-) / (R+ + R-) (sums of the ranks of |d| over "
+        "the positive and the negative differences, zeros dropped; -1 means a is lower on "
+        "every draw), Cohen's d_z = mean(d) / sd(d), and the draws a wins (a < b), b wins "
+        "and ties.",
+        "- **Reached** is a yes/no outcome per run. Its share has the exact Clopper-Pearson "
+        'interval (`scipy.stats.binomtest(...).proportion_ci(method="exact")`); two '
+        "controllers are compared by the exact McNemar test, the two-sided binomial p "
+        "(p = 1/2) of the draws where exactly one of them reached (1 when there are none), "
+        "Holm-adjusted over every pair (`mcnemar.csv`).",
+        "- **Restricted mean reaching time** (`reached.csv`): the reaching time is censored "
+        "for a run that did not reach, at the horizon (the draw's longest run: it had not "
+        "reached by then). The Kaplan-Meier estimate S(t) of the share not yet reached "
+        "(`scipy.stats.ecdf` on the censored data), integrated from 0 to the horizon, is the "
+        "mean reaching time with every unreached run counted at the horizon; its interval "
+        "is normal with the Klein-Moeschberger standard error. Unlike the median "
+        "of `reaching_time_s` above (completed runs only), it counts every run.",
         "- **Wilcoxon signed-rank** p from `scipy.stats.wilcoxon` on the paired differences, "
         "two-sided, zero differences after Pratt (ranked, then dropped); p = 1 when every "
         "difference is 0. `p (Holm)` adjusts the p-values of one metric over every pair of "
@@ -214,7 +304,10 @@ def _definitions(league: League) -> list[str]:
         + (f" Settling times: {', '.join(f'`{m}`' for m in censored)}." if censored else ""),
         "",
         "Files: `league.csv` (per controller and metric: median, interval, counts), "
-        "`pairs.csv` (per pair and metric: median difference a - b, interval, p, Holm's p), "
+        "`pairs.csv` (per pair and metric: median difference a - b, interval, p, Holm's p, "
+        "effect sizes, wins), `reached.csv` (per controller in rank order: reached, its "
+        "interval, the restricted mean reaching time), `mcnemar.csv` (per pair: the 2 x 2 "
+        "table of reached, p, Holm's p), "
         "`runs.parquet` (every run, as `jibsway sweep` writes it; its `set` column "
         "re-creates a run), `league.json` (the resolved league and the scales used), "
         "`figures/league.png` and `figures/pairs.png`.",
@@ -258,6 +351,19 @@ def league_json(league: League) -> dict[str, Any]:
         "causes": {
             n: {c: int(k) for c in CAUSES if (k := np.sum(league.causes[i] == c))}
             for i, n in enumerate(spec.names)
+        },
+        "reached_rate": {
+            str(r["controller"]): {"rate": r["rate"], "low": r["rate_low"], "high": r["rate_high"]}
+            for r in league.outcomes.to_dict("records")
+        },
+        "restricted_mean_reaching_time_s": {
+            str(r["controller"]): {
+                "estimate": r["rmst_s"],
+                "low": r["rmst_low"],
+                "high": r["rmst_high"],
+                "horizon": r["horizon_s"],
+            }
+            for r in league.outcomes.to_dict("records")
         },
         "ranking": [str(x) for x in league.ranking["controller"]],
         "mean_cost": [float(x) for x in np.asarray(league.ranking["mean_cost"], dtype=float)],
