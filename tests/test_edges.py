@@ -591,4 +591,5 @@ def test_league_figures_say_when_a_median_is_a_censored_one(tmp_path, monkeypatc
     monkeypatch.setattr(figures, "_save", keep)
     assert main(["league", str(spec), "--out", str(tmp_path / "league"), "-q"]) == 0
     assert texts["league.png"].count("3 of 3 never settled") == 2  # pd and lqr
-    assert any("most runs never settled" in t for t in texts["pairs.png"])
+    # nothing reached: the restricted mean counts every run at the 1 s horizon
+    assert any("unreached at 1 s" in t for t in texts["league.png"])

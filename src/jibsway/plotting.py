@@ -274,6 +274,21 @@ def _plot_merged(ax: Axes, t: np.ndarray, curves: Sequence[_Curve]) -> None:
         ax.plot(t, y, label="".join(names), **style)
 
 
+LEGEND_ROOM = 0.4
+"""Headroom above a panel's curves for its legend, as a share of the curves' span."""
+
+
+def legend_above_curves(ax: Axes, ncol: int = 3) -> None:
+    """A one-row legend in the top left, with the y limits raised so that it sits above
+    every curve (the 1.5 N m slew step of fig6 reached into the legend otherwise)."""
+    ys = [np.asarray(line.get_ydata(), dtype=float) for line in ax.get_lines()]
+    finite = np.concatenate([y[np.isfinite(y)] for y in ys] or [np.zeros(1)])
+    lo, hi = (float(finite.min()), float(finite.max())) if finite.size else (0.0, 1.0)
+    span = hi - lo if hi > lo else max(abs(hi), 1.0)
+    ax.set_ylim(lo - 0.05 * span, hi + LEGEND_ROOM * span)
+    ax.legend(fontsize="small", loc="upper left", ncol=ncol, framealpha=0.8)
+
+
 def plot_reproduction(rep: Reproduction, fig_dir: Path) -> list[Path]:
     """The figures of ``jibsway reproduce`` in the roles of the paper's Figs. 2-7."""
     import matplotlib
@@ -433,7 +448,7 @@ def plot_reproduction(rep: Reproduction, fig_dir: Path) -> list[Path]:
             axes[3, 1].set_ylabel("disturbance forces [N]")
             axes[4, 1].set_ylabel("disturbance torques [N m]")
             for ax in axes[3:, 1]:
-                ax.legend(fontsize="small", loc="upper left", ncol=3, framealpha=0.8)
+                legend_above_curves(ax)
         else:
             axes[3, 1].plot(base.result.t, base.result.column("m_hat"), label=r"$\hat m$ (rasmc)")
             axes[3, 1].axhline(base.scenario.system.plant.m, color="k", ls=":", label="true $m$")

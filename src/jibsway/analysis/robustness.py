@@ -9,9 +9,13 @@ run with the same controller on fig2.  All numbers come from the runs.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
+
+import numpy as np
 
 from .. import __version__
 from ..reproduce.runs import CONTROLLERS, VARIANTS, Run, run_one, scenario_dir
@@ -171,6 +175,45 @@ def robustness_md(rob: Robustness) -> str:
 FIGURE = "robustness.png"
 
 
+def log_ticks(low: float, high: float, want: int = 4, most: int = 9) -> list[float]:
+    """Ticks for a log colour scale from ``low`` to ``high`` (both > 0): at least ``want``.
+
+    Powers of ten when they give enough, else 1-2-5 per decade, else every 1..9 per
+    decade (a range under a decade: 4.3 to 13 s gives 5, 6, 7, 8, 9, 10), else ``want``
+    values spaced geometrically and rounded to two digits.  At most ``most`` (every
+    second, third, ... one is kept).
+    """
+    first, last = math.floor(math.log10(low)), math.ceil(math.log10(high))
+    for subs in ((1,), (1, 2, 5), tuple(range(1, 10))):
+        ticks = [
+            m * 10.0**e
+            for e in range(first, last + 1)
+            for m in subs
+            if low * (1 - 1e-9) <= m * 10.0**e <= high * (1 + 1e-9)
+        ]
+        if len(ticks) >= want:
+            step = math.ceil(len(ticks) / most)
+            return ticks[::step]
+    values = np.geomspace(low, high, want)
+    for digits in range(2, 17):  # as few digits as keep the labels apart
+        ticks = [float(f"{v:.{digits}g}") for v in values]
+        if len({f"{t:g}" for t in ticks}) == want:
+            break
+    return ticks
+
+
+def label_log_colorbar(colorbar: Any, low: float, high: float) -> None:
+    """Label a log colour bar at :func:`log_ticks` (plain numbers, no minor labels): the
+    default labels only the powers of ten, two labels on a bar under two decades."""
+    from matplotlib.ticker import FixedLocator, FuncFormatter, NullFormatter, NullLocator
+
+    axis = colorbar.ax.yaxis
+    axis.set_major_locator(FixedLocator(log_ticks(low, high)))
+    axis.set_major_formatter(FuncFormatter(lambda v, _pos: f"{v:g}"))
+    axis.set_minor_locator(NullLocator())
+    axis.set_minor_formatter(NullFormatter())
+
+
 def plot_robustness(rob: Robustness, out_dir: Path) -> Path:
     """``robustness.png``: per effect (row) and controller (column), the largest swing, the
     final slew error and the reaching time, as coloured cells with their values.
@@ -227,7 +270,9 @@ def plot_robustness(rob: Robustness, out_dir: Path) -> Path:
         ax.set_xticks(range(len(names)), names, rotation=45, ha="right", fontsize="small")
         ax.set_yticks(range(len(effects)), effects, fontsize="small")
         ax.set_title(title, fontsize="medium")
-        fig.colorbar(image, ax=ax, shrink=0.8)
+        colorbar = fig.colorbar(image, ax=ax, shrink=0.8)
+        if norm is not None and finite.max() > finite.min():
+            label_log_colorbar(colorbar, float(finite.min()), float(finite.max()))
     fig.suptitle(
         "Controllers (columns) under each effect (rows); grey: stopped (no result) or never reached"
     )

@@ -6,7 +6,8 @@
   varied number, one colour per controller;
 - ``heat_<key1>__<key2>.png``: the median largest swing binned over the first two varied
   numbers (bins at the quantiles, as many as the runs fill; points when they are too few),
-  one panel per controller (e.g. payload mass against rope length).
+  one panel per controller, each with its own colour scale (e.g. payload mass against
+  rope length).
 
 Axes carry the display names and units of :mod:`jibsway.labels`; a panel with nothing
 to show says so.
@@ -176,22 +177,22 @@ def _heat(
 ) -> Path:
     """The median largest swing over the first two varied numbers, one panel per controller.
 
-    Bins follow the data: their edges are quantiles of each key (so every row and column
-    of bins holds runs), and there are only as many as give about five runs a bin.  With
-    fewer than four bins the runs are drawn as points coloured by their value instead.
+    Each panel has its own colour scale and bar, from the smallest to the largest value it
+    shows: a shared scale let the controller that swings most flatten every other panel
+    to one colour (how the controllers compare is ``compare.png``'s).  Bins follow the
+    data: their edges are quantiles of each key (so every row and column of bins holds
+    runs), and there are only as many as give about five runs a bin.  With fewer than four
+    bins the runs are drawn as points coloured by their value instead.
     """
     per_controller = len(d) // max(1, len(names))
     bins = int(min(_BINS, math.floor(math.sqrt(per_controller / _PER_BIN))))
     rows_n = math.ceil(len(names) / _PANELS_PER_ROW)
     cols_n = min(len(names), _PANELS_PER_ROW)
     fig, axes = plt.subplots(
-        rows_n, cols_n, figsize=(4.4 * cols_n + 1.2, 3.9 * rows_n), layout="constrained",
+        rows_n, cols_n, figsize=(5.2 * cols_n + 0.4, 3.9 * rows_n), layout="constrained",
         squeeze=False,
     )  # fmt: skip
-    values = d["largest_swing_deg"].to_numpy(dtype=float)
-    finite = values[np.isfinite(values)]
-    vmax = float(finite.max()) if finite.size else 1.0
-    image = None
+    label = "median largest swing [deg]" if bins >= 2 else "largest swing [deg]"
     if bins >= 2:
         xe = _quantile_edges(d[kx].to_numpy(dtype=float), bins)
         ye = _quantile_edges(d[ky].to_numpy(dtype=float), bins)
@@ -199,28 +200,44 @@ def _heat(
         rows = d[d["controller"] == n]
         if bins >= 2:
             grid = _binned_median(rows[kx], rows[ky], rows["largest_swing_deg"], xe, ye)
-            image = ax.pcolormesh(xe, ye, grid.T, vmin=0.0, vmax=vmax, cmap="viridis")
-            if not np.isfinite(grid).any():
-                note_in_panel(ax, "no run gave a value")
+            vmin, vmax = _limits(grid)
+            image = ax.pcolormesh(xe, ye, grid.T, vmin=vmin, vmax=vmax, cmap="viridis")
+            shown = np.isfinite(grid).any()
         else:
             v = rows["largest_swing_deg"].to_numpy(dtype=float)
             ok = np.isfinite(v)
+            vmin, vmax = _limits(v[ok])
             image = ax.scatter(
-                rows[kx][ok], rows[ky][ok], c=v[ok], vmin=0.0, vmax=vmax, cmap="viridis", s=28
+                rows[kx][ok], rows[ky][ok], c=v[ok], vmin=vmin, vmax=vmax, cmap="viridis", s=28
             )
-            if not ok.any():
-                note_in_panel(ax, "no run gave a value")
+            shown = ok.any()
+        if shown:
+            fig.colorbar(image, ax=ax, label=label)
+        else:
+            note_in_panel(ax, "no run gave a value")
         ax.set_title(n)
         ax.set_xlabel(labels[0])
         ax.set_ylabel(labels[1])
     for ax in list(axes.flat)[len(names) :]:
         ax.set_visible(False)
-    label = "median largest swing [deg]" if bins >= 2 else "largest swing [deg]"
-    if image is not None:
-        fig.colorbar(image, ax=axes.ravel().tolist(), label=label)
     how = f"{bins} x {bins} bins at the quantiles" if bins >= 2 else "too few runs to bin"
-    fig.suptitle(f"largest swing over {labels[0]} and {labels[1]} ({how})")
+    fig.suptitle(
+        f"largest swing over {labels[0]} and {labels[1]} ({how}); each panel its own "
+        "colour scale (compare.png compares the controllers)"
+    )
     return _save(fig, out_dir / f"heat_{_safe(kx)}__{_safe(ky)}.png", plt)
+
+
+def _limits(values: np.ndarray) -> tuple[float, float]:
+    """The colour limits of one panel: the range of what it shows (a flat one widened)."""
+    v = values[np.isfinite(values)]
+    if v.size == 0:
+        return 0.0, 1.0
+    lo, hi = float(v.min()), float(v.max())
+    if hi > lo:
+        return lo, hi
+    pad = max(abs(lo) * 0.05, 1e-12)
+    return lo - pad, hi + pad
 
 
 def _quantile_edges(x: np.ndarray, bins: int) -> np.ndarray:
