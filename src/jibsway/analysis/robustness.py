@@ -270,9 +270,10 @@ def plot_robustness(rob: Robustness, out_dir: Path) -> Path:
         ax.set_xticks(range(len(names)), names, rotation=45, ha="right", fontsize="small")
         ax.set_yticks(range(len(effects)), effects, fontsize="small")
         ax.set_title(title, fontsize="medium")
-        colorbar = fig.colorbar(image, ax=ax, shrink=0.8)
-        if norm is not None and finite.max() > finite.min():
-            label_log_colorbar(colorbar, float(finite.min()), float(finite.max()))
+        if finite.size:  # a panel of only "stopped" and "never" has no scale to show
+            colorbar = fig.colorbar(image, ax=ax, shrink=0.8)
+            if norm is not None and finite.max() > finite.min():
+                label_log_colorbar(colorbar, float(finite.min()), float(finite.max()))
     fig.suptitle(
         "Controllers (columns) under each effect (rows); grey: stopped (no result) or never reached"
     )
