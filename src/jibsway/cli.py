@@ -629,7 +629,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         check_out_value(out)  # "" is the current folder to Path: never what was meant
         if args.command in FILE_OUT_COMMANDS and out:
             check_file_out(Path(out), args.command)
-        return int(args.func(args))
+        from .compiling import watching
+
+        with watching(args.command, show=not getattr(args, "quiet", False)):
+            return int(args.func(args))
     except InputError as err:
         sys.stderr.write(f"jibsway: error: {err.line()}\n")
         return EXIT_BAD_INPUT

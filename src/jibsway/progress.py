@@ -15,6 +15,10 @@ from collections.abc import Callable
 from typing import Any
 
 
+def _now() -> float:
+    return time.perf_counter()  # looked up at each call (tests replace it)
+
+
 class Progress:
     """A progress callback ``progress(done, total)``.
 
@@ -32,6 +36,11 @@ class Progress:
         Seconds between plain lines.
     stream
         Where to write (default ``sys.stderr``, looked up at the first call).
+    paused, clock
+        Seconds spent compiling kernels so far (default
+        :func:`jibsway.compiling.compile_seconds`) and the clock (seconds): the time
+        spent compiling counts in neither the rate nor the ETA, which would otherwise
+        take a first compile as the pace of the runs.
     """
 
     def __init__(
@@ -41,16 +50,26 @@ class Progress:
         unit: str = "it",
         every: float = 5.0,
         stream: Any = None,
+        paused: Callable[[], float] | None = None,
+        clock: Callable[[], float] | None = None,
     ) -> None:
+        if paused is None:
+            from .compiling import compile_seconds
+
+            paused = compile_seconds
+        self.paused: Callable[[], float] = paused
+        self.clock = clock if clock is not None else _now
+        self.paused_at = paused()  # compiles before the first call do not count either
         self.label = label
         self.line = line
         self.unit = unit
         self.every = every
         self.stream = stream
-        self.started = time.perf_counter()
+        self.started = self.clock()
         self.first: float | None = None
         self.last_print = -math.inf
         self.bar: Any = None
+        self.bar_paused = 0.0
 
     def _out(self) -> Any:
         return self.stream if self.stream is not None else sys.stderr
@@ -66,17 +85,21 @@ class Progress:
         if self.tty:
             self._bar(done, total)
             return
-        now = time.perf_counter()
+        now = self.clock()
         if done < total and now - self.last_print < self.every:
             return
         self.last_print = now
-        elapsed = now - self.started
+        elapsed = self.working(now)
         new = done - self.first
         rate = new / elapsed if elapsed > 0 and new > 0 else 0.0
         eta = (total - done) / rate if rate > 0 else math.nan
         out = self._out()
         out.write(self.line(done, total, rate, eta) + "\n")
         out.flush()
+
+    def working(self, now: float) -> float:
+        """Seconds since the start, less those spent compiling."""
+        return now - self.started - (self.paused() - self.paused_at)
 
     def _bar(self, done: float, total: float) -> None:
         if self.bar is None:
@@ -91,6 +114,13 @@ class Progress:
                 dynamic_ncols=True,
                 leave=True,
             )
+            self.bar_paused = self.paused() - self.paused_at
+        compiled = self.paused() - self.paused_at
+        if compiled > self.bar_paused:  # tqdm's clock skips the compile: its rate and ETA
+            shift = compiled - self.bar_paused
+            self.bar.start_t += shift
+            self.bar.last_print_t += shift
+            self.bar_paused = compiled
         self.bar.update(done - self.bar.n)
         if done >= total:
             self.close()
@@ -112,11 +142,17 @@ def simulation_progress(label: str, stream: Any = None) -> Progress:
     return Progress(label, line, unit="s", every=2.0, stream=stream)
 
 
-def runs_progress(label: str = "sweep", stream: Any = None) -> Progress:
-    """Progress of a campaign, in runs (``sweep``, ``league``), with rate and ETA."""
+def runs_progress(
+    label: str = "sweep",
+    stream: Any = None,
+    paused: Callable[[], float] | None = None,
+    clock: Callable[[], float] | None = None,
+) -> Progress:
+    """Progress of a campaign, in runs (``sweep``, ``league``), with rate and ETA (both
+    without the time spent compiling: see :class:`Progress`)."""
 
     def line(done: float, total: float, rate: float, eta: float) -> str:
         eta_text = f"{eta:.0f} s" if math.isfinite(eta) else "?"
         return f"{label}: {int(done)}/{int(total)} runs, {rate:.1f} runs/s, ETA {eta_text}"
 
-    return Progress(label, line, unit="run", every=5.0, stream=stream)
+    return Progress(label, line, unit="run", every=5.0, stream=stream, paused=paused, clock=clock)

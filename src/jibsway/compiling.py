@@ -1,0 +1,311 @@
+"""Notice of numba compiles: a line on stderr while kernels compile, and their time.
+
+numba compiles a kernel at its first call when the cache (:mod:`jibsway._jit`) has no
+entry for it: after an install or an upgrade, and for a user's ``kind = "numba"``
+controller in every process.  That takes tens of seconds, during which a command would
+otherwise print nothing.  :func:`watching` installs a listener on numba's compile events
+(``numba:compile``, raised only on a cache miss, for jibsway's kernels and a user's alike)
+which
+
+* measures the time spent compiling (:func:`compile_seconds`), so that the ETA of a
+  progress bar leaves it out (:class:`jibsway.progress.Progress`);
+* on a terminal, and unless the command is quiet, says so, with a line redrawn while the
+  compile lasts (seconds so far, the kernel being compiled, and a spinner)::
+
+      jibsway: compiling kernels (once, about 60 s, as the last compile took)
+        14 s, kernel 5 of ~23: run_lanes |
+
+  which then reads ``compiled 23 kernels in 58.2 s (kept in the cache for later runs)``;
+* records each command's compile time and kernel count in ``compile-times.json`` beside
+  the cache folders, the estimate of the next cold compile (the cache folder is new after
+  every upgrade, the record is kept beside it).  Without a record the estimate is
+  :data:`MEASURED`.
+
+The Python API never installs it: it stays quiet, as do ``--quiet`` and a stderr that is
+not a terminal (a log file, CI), which only get the ETA correction.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import math
+import os
+import shutil
+import sys
+import tempfile
+import threading
+import time
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+RECORD_FILE = "compile-times.json"
+
+MEASURED: dict[str, tuple[float, int]] = {
+    "reproduce": (75.0, 40),
+    "simulate": (45.0, 30),
+    "sweep": (60.0, 35),
+}
+"""Seconds and kernels of a cold compile per command, measured on a 2-core machine shared
+with other work (doc-coldstart: the cold-start table); the estimate when the cache folder
+holds no record of an earlier compile."""
+
+SPIN_EVERY = 0.25  # s between redraws of the line
+_SPINNER = "|/-\\"
+
+
+@dataclass(frozen=True)
+class Estimate:
+    """What the notice announces: ``seconds`` and ``kernels`` of the compile (0 when not
+    known), and ``source``: where the numbers come from, in words."""
+
+    seconds: float
+    kernels: int
+    source: str
+
+    def text(self) -> str:
+        """``once, about 60 s, as the last compile took`` (or without the time)."""
+        if self.seconds <= 0:
+            return "once; this can take a minute"
+        return f"once, about {_round(self.seconds)} s, {self.source}"
+
+
+def _round(seconds: float) -> int:
+    """Seconds rounded to a figure a person reads as an estimate (5 s steps above 20 s)."""
+    return max(1, round(seconds)) if seconds < 20 else int(5 * round(seconds / 5))
+
+
+class CompileWatch:
+    """Time spent compiling in this process, from numba's ``numba:compile`` events.
+
+    ``clock`` is the time source (seconds); ``on_begin``/``on_end`` are called when the
+    first of a burst of nested compiles starts and when the outermost one ends;
+    ``on_kernel`` with each kernel's name as its compile starts.  numba compiles under a
+    global lock, so events never interleave between threads.
+    """
+
+    def __init__(self, clock: Callable[[], float] = time.perf_counter) -> None:
+        self.clock = clock
+        self.depth = 0
+        self.began = 0.0
+        self.total = 0.0
+        self.kernels = 0
+        self.current = ""
+        self.on_begin: Callable[[], None] | None = None
+        self.on_kernel: Callable[[str], None] | None = None
+        self.on_end: Callable[[], None] | None = None
+
+    def start(self, name: str) -> None:
+        """A kernel's compile starts (nested in another's when ``depth > 0``)."""
+        self.depth += 1
+        self.kernels += 1
+        self.current = name
+        if self.depth == 1:
+            self.began = self.clock()
+            if self.on_begin is not None:
+                self.on_begin()
+        if self.on_kernel is not None:
+            self.on_kernel(name)
+
+    def end(self) -> None:
+        """A kernel's compile ended."""
+        self.depth = max(self.depth - 1, 0)
+        if self.depth == 0:
+            self.total += self.clock() - self.began
+            if self.on_end is not None:
+                self.on_end()
+
+    def seconds(self) -> float:
+        """Seconds spent compiling so far, the compile under way included."""
+        running = self.clock() - self.began if self.depth > 0 else 0.0
+        return self.total + running
+
+
+_WATCH: CompileWatch | None = None
+
+
+def compile_seconds() -> float:
+    """Seconds this process spent compiling kernels (0 unless :func:`watching` is on)."""
+    return _WATCH.seconds() if _WATCH is not None else 0.0
+
+
+def _kernel_name(event: Any) -> str:
+    data = getattr(event, "data", None) or {}
+    fn = getattr(data.get("dispatcher"), "py_func", None)
+    return str(getattr(fn, "__name__", "kernel"))
+
+
+def _listener(watch: CompileWatch) -> Any:
+    from numba.core import event
+
+    class _Listener(event.Listener):
+        def on_start(self, ev: Any) -> None:
+            watch.start(_kernel_name(ev))
+
+        def on_end(self, ev: Any) -> None:
+            watch.end()
+
+    return _Listener()
+
+
+class Notice:
+    """The line on ``stream`` while a compile lasts (a terminal: it is redrawn in place)."""
+
+    def __init__(self, watch: CompileWatch, stream: Any, estimate: Estimate) -> None:
+        self.watch = watch
+        self.stream = stream
+        self.estimate = estimate
+        self.bursts = 0
+        self.kernels_before = 0
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        self._lock = threading.Lock()
+        self._spin = 0
+        self._drawn = 0
+
+    def begin(self) -> None:
+        """The first kernel of a burst starts: draw the line, and redraw it until the end."""
+        self.bursts += 1
+        self.kernels_before = self.watch.kernels
+        self._stop.clear()
+        self._drawn = shutil.get_terminal_size((100, 24)).columns - 1  # over a progress bar
+        head = self.estimate.text() if self.bursts == 1 else "once"
+        more = " more" if self.bursts > 1 else ""
+        self._write(f"jibsway: compiling{more} kernels ({head})\n")
+        self._draw()
+        self._thread = threading.Thread(target=self._loop, name="jibsway-compiling", daemon=True)
+        self._thread.start()
+
+    def end(self) -> None:
+        """The burst ended: replace the line by what was compiled, and in what time."""
+        self._stop.set()
+        if self._thread is not None and self._thread is not threading.current_thread():
+            self._thread.join()
+        self._thread = None
+        n = self.watch.kernels - self.kernels_before + 1
+        seconds = self.watch.clock() - self.watch.began
+        self._write(
+            f"  compiled {n} kernel{'s' if n != 1 else ''} in {seconds:.1f} s "
+            "(kept in the cache for later runs)\n"
+        )
+
+    def stop(self) -> None:
+        """Stop redrawing (the command ends in the middle of a compile)."""
+        self._stop.set()
+
+    def line(self) -> str:
+        """The line while compiling (without the carriage return)."""
+        w = self.watch
+        done = w.kernels - self.kernels_before + 1
+        count = f"kernel {done}"
+        if self.bursts == 1 and self.estimate.kernels >= done:
+            count += f" of ~{self.estimate.kernels}"
+        elapsed = w.clock() - w.began
+        spin = _SPINNER[self._spin % len(_SPINNER)]
+        return f"  {elapsed:.0f} s, {count}: {w.current} {spin}"
+
+    def _draw(self) -> None:
+        self._spin += 1
+        self._write(self.line(), redraw=True)
+
+    def _loop(self) -> None:
+        while not self._stop.wait(SPIN_EVERY):
+            self._draw()
+
+    def _write(self, text: str, redraw: bool = False) -> None:
+        width = shutil.get_terminal_size((100, 24)).columns - 1
+        with self._lock:
+            body = text.rstrip("\n")
+            if len(body) > width:  # a wrapped line cannot be redrawn with a carriage return
+                body = body[: width - 1] + "~"
+            padded = body.ljust(self._drawn)  # blanks what is left of the line drawn before
+            self._drawn = len(body) if redraw else 0
+            with contextlib.suppress(OSError, ValueError):
+                self.stream.write("\r" + padded + ("" if redraw else "\n"))
+                self.stream.flush()
+
+
+def record_path() -> Path | None:
+    """``compile-times.json`` in the folder that holds the cache folders of every version."""
+    from ._jit import cache_dir
+
+    try:
+        return Path(cache_dir()).parent / RECORD_FILE
+    except OSError:
+        return None
+
+
+def read_record(path: Path | None) -> dict[str, Any]:
+    """The recorded compiles (``{}`` when there is none or it cannot be read)."""
+    if path is None:
+        return {}
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return {}
+    return data if isinstance(data, dict) else {}
+
+
+def estimate(command: str, record: dict[str, Any]) -> Estimate:
+    """The estimate of ``command``'s compile: its last recorded one, else :data:`MEASURED`."""
+    entry = record.get(command)
+    if isinstance(entry, dict):
+        seconds, kernels = entry.get("seconds"), entry.get("kernels")
+        if isinstance(seconds, int | float) and math.isfinite(seconds) and seconds > 0:
+            n = int(kernels) if isinstance(kernels, int) and kernels > 0 else 0
+            return Estimate(float(seconds), n, "as the last compile took")
+    if command in MEASURED:
+        seconds, n = MEASURED[command]
+        return Estimate(seconds, n, "as measured on a 2-core machine")
+    return Estimate(0.0, 0, "")
+
+
+def write_record(path: Path | None, command: str, watch: CompileWatch) -> None:
+    """Add this process's compile to the record (atomically; a failure is ignored: the
+    record only improves an estimate)."""
+    if path is None or watch.kernels == 0:
+        return
+    record = read_record(path)
+    record[command] = {"seconds": round(watch.total, 2), "kernels": watch.kernels}
+    with contextlib.suppress(OSError):
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=".compile-times-", suffix=".tmp")
+        try:
+            with os.fdopen(fd, "w", encoding="utf-8") as f:
+                json.dump(record, f, indent=1, sort_keys=True)
+            os.replace(tmp, path)
+        finally:
+            with contextlib.suppress(OSError):
+                os.unlink(tmp)
+
+
+@contextlib.contextmanager
+def watching(command: str, show: bool, stream: Any = None) -> Iterator[CompileWatch]:
+    """Watch numba's compiles while a command runs (see the module docstring).
+
+    ``show``: draw the notice on ``stream`` (default ``sys.stderr``) when it is a terminal.
+    """
+    global _WATCH
+    from numba.core import event
+
+    out = stream if stream is not None else sys.stderr
+    watch = CompileWatch()
+    path = record_path()
+    tty = bool(getattr(out, "isatty", lambda: False)())
+    notice = None
+    if show and tty:
+        notice = Notice(watch, out, estimate(command, read_record(path)))
+        watch.on_begin = notice.begin
+        watch.on_end = notice.end
+    listener = _listener(watch)
+    event.register("numba:compile", listener)
+    previous, _WATCH = _WATCH, watch
+    try:
+        yield watch
+    finally:
+        event.unregister("numba:compile", listener)
+        _WATCH = previous
+        if notice is not None:
+            notice.stop()  # a compile interrupted (Ctrl-C) leaves no redrawing thread
+        write_record(path, command, watch)
