@@ -25,7 +25,7 @@
     seed = 2030                     # default: the spec's seed
 
 Every key of the sweep spec (``scenario``, ``controllers``, ``samples``, ``seed``,
-``chunk``, ``description``, ``[set]``, ``[vary]``) means what it means there, and is
+``design``, ``chunk``, ``description``, ``[set]``, ``[vary]``) means what it means there, and is
 checked by :func:`jibsway.sweep.spec.load_spec`.  The league keys do not enter the
 sweep's digest: changing the metrics, the cost or the bootstrap of a finished league and
 running it again into the same folder recomputes the statistics without rerunning a run.

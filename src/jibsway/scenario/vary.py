@@ -18,6 +18,12 @@ scenario (every element, if it is an array); that is how "friction +-50 %" or "t
 disturbance scaled 0-2x" is written without restating the base values.  With
 ``keys = [...]`` one draw is set into (or, with ``scale``, multiplies) every listed key,
 and the table key is only the draw's name (the column of a sweep's table).
+
+A campaign draws its samples either at random (each sample on its own, the default) or
+as a Latin-hypercube design (``design = "lhs"`` in a sweep, league or tune spec): then
+the ``n`` samples split each drawn key's range into ``n`` strata of equal probability
+and hit each stratum exactly once (:meth:`Vary.design` gives the uniform numbers,
+:meth:`Distribution.at` maps one through the key's inverse CDF).
 """
 
 from __future__ import annotations
@@ -36,6 +42,8 @@ from ..errors import InputError
 from .keys import get_path, parse_key, set_path
 
 KINDS = ("uniform", "normal", "choice", "grid")
+DESIGNS = ("random", "lhs")
+"""How a campaign's samples are drawn: each on its own, or as a Latin hypercube."""
 _OPTIONS = {"min", "max", "scale", "keys"}
 _MAX_GRID = 1_000_000
 _MAX_TRUNCATION_TRIES = 10_000
@@ -145,6 +153,38 @@ class Distribution:
             return copy.deepcopy(self.args[int(rng.integers(len(self.args)))])
         raise ValueError(f"{self.key}: grid keys are enumerated, not drawn")
 
+    def at(self, u: float) -> Any:
+        """The value at probability ``u`` in [0, 1): the inverse of the key's CDF.
+
+        ``a + u (b - a)`` for a uniform; for a normal the quantile of the normal truncated
+        to ``[min, max]``, ``mean + sd Phi^-1(Phi(lo) + u (Phi(hi) - Phi(lo)))`` with
+        ``lo, hi`` the bounds in sd from the mean (computed by scipy's ``truncnorm``);
+        entry ``floor(u k)`` of a choice of ``k`` values.
+        """
+        if self.kind == "uniform":
+            a, b = self.args
+            return float(a + u * (b - a))
+        if self.kind == "normal":
+            from scipy.stats import norm, truncnorm
+
+            mean, sd = self.args
+            if sd == 0:
+                return float(mean)
+            # Phi^-1 of 0 is -inf: a number of [0, 1) from the design is kept inside it
+            p = min(max(u, _TINY), 1.0 - _TINY)
+            if math.isinf(self.low) and math.isinf(self.high):
+                return float(norm.ppf(p, loc=mean, scale=sd))
+            lo, hi = (self.low - mean) / sd, (self.high - mean) / sd
+            v = float(truncnorm.ppf(p, lo, hi, loc=mean, scale=sd))
+            return min(max(v, self.low), self.high)  # the last ulp of the quantile's rounding
+        if self.kind == "choice":
+            k = len(self.args)
+            return copy.deepcopy(self.args[min(int(u * k), k - 1)])
+        raise ValueError(f"{self.key}: grid keys are enumerated, not drawn")
+
+
+_TINY = 1e-15
+
 
 @dataclass(frozen=True)
 class Vary:
@@ -208,6 +248,23 @@ class Vary:
     def draw(self, rng: np.random.Generator) -> dict[str, Any]:
         """Random values of the non-grid keys, drawn in table order from ``rng``."""
         return {d.key: d.draw(rng) for d in self.random}
+
+    def design(self, n: int, rng: np.random.Generator) -> np.ndarray:
+        """A Latin hypercube ``(n, len(random))`` of numbers in [0, 1) for the drawn keys
+        (scipy's ``qmc.LatinHypercube``, scrambled, drawn from ``rng``): in every column
+        each of the ``n`` intervals ``[i / n, (i + 1) / n)`` holds one number."""
+        from scipy.stats import qmc
+
+        d = len(self.random)
+        try:
+            sampler = qmc.LatinHypercube(d, rng=rng)
+        except TypeError:  # scipy before 1.15 calls it seed
+            sampler = qmc.LatinHypercube(d, seed=rng)
+        return np.asarray(sampler.random(n), dtype=float)
+
+    def at(self, row: np.ndarray) -> dict[str, Any]:
+        """The values of the drawn keys at one row of :meth:`design`."""
+        return {d.key: d.at(float(u)) for d, u in zip(self.random, row, strict=True)}
 
     def draw_all(self, rng: np.random.Generator) -> dict[str, Any]:
         """Every key at random, grid keys included (one grid value uniformly): for resets."""

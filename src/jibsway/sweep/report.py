@@ -98,7 +98,8 @@ def summary_md(spec: SweepSpec, table: pd.DataFrame, wall: float | None = None) 
         f"jibsway {__version__}. Base scenario `{spec.scenario_path.name}`, "
         f"{spec.n_runs} runs: {spec.n_points} samples"
         + (f" ({spec.vary.n_grid} grid points x {spec.samples} draws)" if spec.vary.grid else "")
-        + f" x {len(spec.controllers)} controllers, seed {spec.seed}."
+        + f" x {len(spec.controllers)} controllers, seed {spec.seed}"
+        + (", drawn as a Latin hypercube." if spec.design == "lhs" else ".")
         + (f" {len(table)} of them are in `runs.parquet`." if len(table) != spec.n_runs else ""),
         "",
     ]

@@ -6,6 +6,7 @@
     controllers = ["rasmc", "smc", "lqr", "asrc"]
     samples = 200                          # random draws (per grid point)
     seed = 1
+    design = "random"                      # or "lhs": a Latin hypercube (optional)
     chunk = 16                             # runs per task (optional)
 
     [set]                                  # fixed changes to the base (optional)
@@ -24,6 +25,13 @@ controller; every controller sees the same draws.  Sample ``s`` has the sequence
 ``SeedSequence(seed, spawn_key=(s,))``; its two spawned children seed the draws and the
 scenario's ``seed`` (sensor noise, gusts), so a run can be re-created alone from its row.
 Grid points share the draws of a sample.
+
+``design = "lhs"`` draws the samples' values as one Latin hypercube instead (scipy's
+``qmc.LatinHypercube`` from ``SeedSequence(seed, spawn_key=(DESIGN_STREAM,))``): the
+``samples`` draws of every random key then fall one in each of ``samples`` strata of
+equal probability, each value mapped through the key's inverse CDF
+(:meth:`jibsway.scenario.vary.Distribution.at`).  The scenario seeds stay those of the
+random design; ``design = "random"`` (the default) draws each sample on its own, as above.
 """
 
 from __future__ import annotations
@@ -46,11 +54,24 @@ from ..scenario import build, read_toml
 from ..scenario.keys import KeyIndex, dotted, get_path, parse_key, parse_override, set_path
 from ..scenario.shipped import locate
 from ..scenario.toml_out import toml_value
-from ..scenario.vary import Vary
+from ..scenario.vary import DESIGNS, Vary
 
 MAX_RUNS = 10_000_000
 MAX_NAME_BYTES = 200  # a controller's name, so kept/NAME-runN fits a file name
-_TOP_KEYS = {"scenario", "controllers", "samples", "seed", "chunk", "vary", "set", "description"}
+_TOP_KEYS = {
+    "scenario",
+    "controllers",
+    "samples",
+    "seed",
+    "chunk",
+    "vary",
+    "set",
+    "description",
+    "design",
+}
+DESIGN_STREAM = int.from_bytes(b"latin hypercube")
+"""The spawn key of the sequence that draws a Latin-hypercube design (``SeedSequence(seed,
+spawn_key=(DESIGN_STREAM,))``): far above any sample's index, so no sample shares it."""
 ID_COLUMNS = ("run_id", "point", "sample", "controller", "seed")
 OUTCOME_COLUMNS = ("status", "reached", "message", "t_end", "events", "warnings", "engine")
 FIXED_COLUMNS = (*ID_COLUMNS, *OUTCOME_COLUMNS, "set")
@@ -103,7 +124,7 @@ class SweepSpec:
         The base scenario file.
     base
         The base scenario as written (a dict), ``resolved`` with every default filled in.
-    controllers, samples, seed, vary, chunk
+    controllers, samples, seed, vary, chunk, design
         As in the file.
     resolved_by_controller
         The resolved base with each controller (what ``scale = true`` multiplies).
@@ -111,6 +132,9 @@ class SweepSpec:
         The spec file's bytes, as read.
     inputs_digest
         Hash of the files the runs read besides the scenario (a replay CSV).
+    design_points
+        With ``design = "lhs"``: the design, ``(samples, len(vary.random))`` numbers in
+        [0, 1), one row per sample (None for the random design).
     """
 
     path: Path
@@ -127,6 +151,8 @@ class SweepSpec:
     text: bytes = b""
     inputs_digest: str = ""
     fixed: dict[str, Any] = field(default_factory=dict)
+    design: str = "random"
+    design_points: np.ndarray | None = field(default=None, compare=False, repr=False)
 
     @property
     def n_points(self) -> int:
@@ -178,6 +204,8 @@ class SweepSpec:
         """The random values and the scenario seed of sample ``sample``."""
         draws, scenario = np.random.SeedSequence(self.seed, spawn_key=(sample,)).spawn(2)
         run_seed = int(scenario.generate_state(1)[0])
+        if self.design_points is not None:
+            return self.vary.at(self.design_points[sample]), run_seed
         return self.vary.draw(np.random.default_rng(draws)), run_seed
 
     def document(self, run: RunSpec) -> dict[str, Any]:
@@ -397,6 +425,7 @@ def spec_from_table(
         # gusts): a Monte Carlo over the scenario's own randomness
         samples = _int("samples", raw.get("samples", 1 if not vary.random else 100), 1, MAX_RUNS)
         seed = _int("seed", raw.get("seed", 0), 0, 2**63 - 1)
+        design = _design(raw.get("design", "random"), vary)
         chunk = _int("chunk", raw.get("chunk", 16), 1, 100_000)
         if samples * vary.n_grid * len(controllers) > MAX_RUNS:
             raise InputError("samples", f"the sweep would have more than {MAX_RUNS:,} runs")
@@ -439,9 +468,33 @@ def spec_from_table(
         read_bytes(p, "(file)", src) if text is None else text,
         _inputs_digest(by_controller),
         fixed,
+        design,
+        _design_points(design, vary, samples, seed),
     )
     _check_draws(spec)
     return spec
+
+
+def _design(raw: Any, vary: Vary) -> str:
+    """The ``design`` key: ``"random"`` or ``"lhs"`` (which needs a key drawn at random)."""
+    if not isinstance(raw, str) or raw not in DESIGNS:
+        listed = " or ".join(f'"{d}"' for d in DESIGNS)
+        raise InputError("design", f"must be {listed}, got {raw!r}")
+    if raw == "lhs" and not vary.random:
+        raise InputError(
+            "design",
+            '"lhs" needs a key of [vary] drawn at random (uniform, normal or choice); '
+            "grid keys are enumerated",
+        )
+    return raw
+
+
+def _design_points(design: str, vary: Vary, samples: int, seed: int) -> np.ndarray | None:
+    """The Latin hypercube of an ``"lhs"`` design (None for ``"random"``)."""
+    if design != "lhs":
+        return None
+    stream = np.random.SeedSequence(seed, spawn_key=(DESIGN_STREAM,))
+    return vary.design(samples, np.random.default_rng(stream))
 
 
 def _fixed(table: Any, where: str = "set") -> dict[str, Any]:

@@ -28,7 +28,8 @@
 ``[vary]`` and ``samples + validation`` samples: training uses samples ``0 ..
 samples - 1`` and validation the ``validation`` samples after them, so the two never share
 a draw (grid keys give each sample every grid point).  Every trial sees the same training
-draws.
+draws.  With ``design = "lhs"`` they are one Latin hypercube of ``samples + validation``
+points (:mod:`jibsway.sweep.spec`), stratified over training and validation together.
 
 **Objective of a run.**  The weighted sum of ``metrics`` (names of ``metrics.json``, or the
 derived ones of :mod:`jibsway.analysis.derived`; a time never reached counts as the
@@ -76,6 +77,7 @@ _TOP_KEYS = {
     "chunk",
     "set",
     "vary",
+    "design",
     "tune",
     "objective",
 }
@@ -222,7 +224,9 @@ def load_spec(path: str | Path, command_line: CommandLine | None = None) -> Tune
     except InputError as err:
         raise err.with_source(src) from None
     table: dict[str, Any] = {
-        k: raw[k] for k in ("scenario", "seed", "chunk", "set", "vary", "description") if k in raw
+        k: raw[k]
+        for k in ("scenario", "seed", "chunk", "set", "vary", "design", "description")
+        if k in raw
     }
     entry: dict[str, Any] = {"name": controller.name, "kind": controller.kind}
     entry.update(controller.options)
