@@ -1,4 +1,5 @@
-"""Turbulent wind (Kaimal, IEC 61400-1) and drag on the payload and the rope."""
+"""Turbulent wind (Kaimal, IEC 61400-1; Dryden, MIL-HDBK-1797) and drag on the payload and
+the rope."""
 
 from __future__ import annotations
 
@@ -7,6 +8,7 @@ import math
 
 import numpy as np
 import pytest
+from scipy.integrate import quad
 from scipy.optimize import brentq
 from scipy.signal import welch
 
@@ -304,6 +306,7 @@ BAD = [
     ("mean = 0.3", "wind.mean: unknown key"),
     ("gust = 1.0", "wind.gust: unknown key"),
     ('model = "dryden"', 'wind.model: must be one of "force", "turbulent"'),
+    ('spectrum = "karman"', 'wind.spectrum: must be one of "kaimal", "dryden"'),
 ]
 
 
@@ -346,3 +349,93 @@ def test_the_resolved_scenario_rebuilds_the_same_wind():
     assert again.system.wind == sc.system.wind
     assert np.array_equal(again.system.wind.table(15.0), sc.system.wind.table(15.0))
     assert sc.resolved["wind"]["seed"] == again.resolved["wind"]["seed"]
+
+
+# ----------------------------------------------------------------------------- Dryden
+
+
+def dryden(f: np.ndarray, sigma: float, scale: float, speed: float, lateral: bool) -> np.ndarray:
+    """MIL-HDBK-1797's Dryden spectra, written out here from the handbook: over the spatial
+    frequency Omega [rad/m], Phi_u = sigma^2 (2 L / pi) / (1 + (L Omega)^2) and
+    Phi_v = sigma^2 (L / pi) (1 + 3 (L Omega)^2) / (1 + (L Omega)^2)^2, one-sided; in the
+    along-wind form Omega = 2 pi f / U, and a density per Hz is Phi (dOmega / df)."""
+    omega = 2 * np.pi * np.asarray(f) / speed
+    lo = scale * omega
+    if lateral:
+        phi = sigma**2 * (scale / np.pi) * (1 + 3 * lo**2) / (1 + lo**2) ** 2
+    else:
+        phi = sigma**2 * (2 * scale / np.pi) / (1 + lo**2)
+    return phi * 2 * np.pi / speed
+
+
+@pytest.fixture(scope="module")
+def dryden_hour():
+    """An hour of the three Dryden components on the 20 Hz grid (f_max = 10 Hz)."""
+    n, dt = record_grid(3600.0, 10.0)
+    return synthesize(spectra(U, SIGMA, SCALE, "dryden"), n, dt, seed=20240611), n, dt
+
+
+def _component(c: int) -> tuple[float, float, bool]:
+    ratio, lratio = IEC[c]
+    return SIGMA * ratio, SCALE * lratio / 8.1, c > 0
+
+
+@pytest.mark.parametrize("component", [0, 1, 2])
+def test_the_dryden_spectra_are_the_handbooks_and_integrate_to_sigma_squared(component):
+    sigma, scale, lateral = _component(component)
+    spec = spectra(U, SIGMA, SCALE, "dryden")[component]
+    f = np.geomspace(1e-4, 50.0, 200)
+    assert np.allclose(spec.psd(f), dryden(f, sigma, scale, U, lateral), rtol=1e-12, atol=0)
+    total = quad(lambda x: float(dryden(x, sigma, scale, U, lateral)), 0, np.inf, limit=200)[0]
+    assert total == pytest.approx(sigma**2, rel=1e-6)
+    above = quad(lambda x: float(dryden(x, sigma, scale, U, lateral)), 10.0, np.inf)[0]
+    assert spec.tail_variance(10.0) == pytest.approx(above, rel=1e-6)
+
+
+@pytest.mark.parametrize("component", [0, 1, 2])
+def test_realized_variance_matches_the_dryden_sigma(dryden_hour, component):
+    """As for Kaimal: the record's variance is ``sum_k v_k e_k`` (``v_k = S_k / T``),
+    within 4 of its standard deviations ``sqrt(sum v_k^2)`` of ``sum v_k``; and that,
+    with the handbook spectrum's variance above f_max (integrated here), is sigma^2
+    within 0.5 % (the bins below 1 / T, an hour, hold the rest)."""
+    x, n, dt = dryden_hour
+    sigma, scale, lateral = _component(component)
+    f = np.arange(1, n // 2) / (n * dt)
+    v = dryden(f, sigma, scale, U, lateral) / (n * dt)
+    target, spread = v.sum(), math.sqrt(np.sum(v**2))
+    assert abs(np.mean(x[:, component] ** 2) - target) < 4 * spread
+    assert spread < 0.03 * target
+    tail = quad(lambda y: float(dryden(y, sigma, scale, U, lateral)), 10.0, np.inf)[0]
+    assert target + tail == pytest.approx(sigma**2, rel=0.005)
+
+
+@pytest.mark.parametrize("component", [0, 1, 2])
+def test_welch_spectrum_matches_the_dryden_psd(dryden_hour, component):
+    """Welch in octave bands from 0.1 to 6.4 Hz against the handbook's spectrum, with the
+    Kaimal test's tolerance (4 standard deviations of the band mean); Kaimal's spectrum
+    of the same sigma and L fails the same check (the test tells them apart)."""
+    x, n, dt = dryden_hour
+    sigma, scale, lateral = _component(component)
+    nper = 1200
+    f, psd = welch(x[:, component], fs=1 / dt, nperseg=nper)
+    segments = 2 * n // nper - 1
+    per_bin = math.sqrt(2 / (2 * segments / 1.056))
+    edges = 0.1 * 2.0 ** np.arange(7)
+    kaimal_off = 0
+    for lo, hi in itertools.pairwise(edges):
+        band = (f >= lo) & (f < hi)
+        m = int(band.sum())
+        tol = 4 * per_bin * math.sqrt(1.944 / m)
+        got = psd[band].mean() / dryden(f[band], sigma, scale, U, lateral).mean()
+        assert abs(got - 1) < tol, (lo, hi, got, m)
+        other = psd[band].mean() / kaimal(f[band], sigma, scale, U).mean()
+        kaimal_off += abs(other - 1) >= tol
+    assert kaimal_off >= 2
+
+
+def test_kaimal_stays_the_default_bit_for_bit_and_dryden_is_another_record():
+    default = table_of()
+    assert np.array_equal(default, table_of('wind.spectrum="kaimal"'))
+    other = table_of('wind.spectrum="dryden"')
+    assert other.shape == default.shape and not np.array_equal(other, default)
+    assert load(TURBULENCE).resolved["wind"]["spectrum"] == "kaimal"

@@ -8,10 +8,28 @@ standard model of turbulence in the atmospheric surface layer::
 for the longitudinal (u, along the mean wind), lateral (v) and vertical (w) components,
 with ``sigma_v = 0.8 sigma_u``, ``sigma_w = 0.5 sigma_u`` and integral scales
 ``L_u = 8.1 Lambda_1``, ``L_v = 2.7 Lambda_1``, ``L_w = 0.66 Lambda_1`` (``Lambda_1 = 0.7 z``
-below 60 m height).  Kaimal and not Dryden (MIL-HDBK-1797): a crane stands in the surface
-layer, for which Kaimal's spectrum was measured, and the payload swings at 0.3-1 Hz, in
-the inertial subrange, where Kaimal has Kolmogorov's -5/3 slope and Dryden's rational
-spectrum falls as -2.
+below 60 m height).  Kaimal is the default: a crane stands in the surface layer, for which
+Kaimal's spectrum was measured, and the payload swings at 0.3-1 Hz, in the inertial
+subrange, where Kaimal has Kolmogorov's -5/3 slope and Dryden's rational spectrum falls
+as -2.
+
+``spectrum = "dryden"`` takes the Dryden spectra instead (:class:`Dryden`; MIL-F-8785C,
+section 3.7.2.1, and MIL-HDBK-1797, appendix A, eq. for the Dryden form), the rational
+spectra of flight-dynamics and control work, whose shaping filters are first- and
+second-order: in the along-wind form, with the mean wind speed ``U`` in place of the
+aircraft's airspeed (Taylor's frozen turbulence), one-sided in Hz::
+
+    S_u(f) = 4 sigma_u^2 (L_u / U) / (1 + (2 pi f L_u / U)^2)
+    S_v(f) = 2 sigma_v^2 (L_v / U) (1 + 3 (2 pi f L_v / U)^2) / (1 + (2 pi f L_v / U)^2)^2
+
+(``S_w`` as ``S_v`` with ``sigma_w, L_w``).  They are the handbook's
+``Phi_u(Omega) = sigma_u^2 (2 L_u / pi) / (1 + (L_u Omega)^2)`` and
+``Phi_v(Omega) = sigma_v^2 (L_v / pi) (1 + 3 (L_v Omega)^2) / (1 + (L_v Omega)^2)^2``
+over the spatial frequency ``Omega = 2 pi f / U`` [rad/m], times ``2 pi / U``; each
+integrates to its ``sigma^2``.  The components keep IEC's ratios of ``sigma`` and ``L``
+above (only the spectral shape changes); ``length_scale`` is then Dryden's ``L_u`` (the
+handbook's low-altitude ``L_u = h / (0.177 + 0.000823 h)^1.2`` [ft] is 152 m at
+h = 30 m, near IEC's 170 m).
 
 Synthesis.  Each component is a stationary Gaussian process sampled on its own grid of
 step ``1 / (2 f_max)`` (``f_max`` the highest frequency kept, 10 Hz by default: ten times
@@ -22,7 +40,8 @@ a generator seeded by the scenario; an inverse FFT gives the record, and a perio
 cubic spline through it gives the speed at any time.  The realization therefore depends on
 the seed, the spectrum, ``f_max`` and the number of 10-minute blocks, never on ``dt``.  The
 variance kept is ``sum_k S(f_k) / T`` (:meth:`Kaimal.band_variance`); the part of
-``sigma^2`` above ``f_max``, ``sigma^2 (1 + 6 f_max L / U)^(-2/3)``, is left out.
+``sigma^2`` above ``f_max`` (:meth:`Kaimal.tail_variance`,
+``sigma^2 (1 + 6 f_max L / U)^(-2/3)``; :meth:`Dryden.tail_variance`) is left out.
 
 Drag.  The air velocity ``w`` is that at the payload, and the drag uses the velocity of the
 air relative to the body (quasi-steady, as for any bluff body much smaller than the gusts):
@@ -53,8 +72,24 @@ HEADER = 2  # rows of the table before the spline coefficients
 EDGE_TOL = 1e-9  # as disturbance.EDGE_TOL: the wind's start on a grid time
 
 
+SPECTRA = ("kaimal", "dryden")
+"""The spectra of ``wind.spectrum``."""
+
+
+class _Band:
+    """The variance a record keeps of a spectrum ``psd``."""
+
+    def psd(self, f: np.ndarray) -> np.ndarray:  # pragma: no cover - each spectrum's own
+        raise NotImplementedError
+
+    def band_variance(self, n: int, dt: float) -> float:
+        """The variance a record of ``n`` samples at ``dt`` keeps (its Fourier bins)."""
+        f = np.arange(1, n // 2) / (n * dt)
+        return float(np.sum(self.psd(f)) / (n * dt))
+
+
 @dataclass(frozen=True)
-class Kaimal:
+class Kaimal(_Band):
     """The Kaimal spectrum of one component: ``sigma`` [m/s], ``scale`` L [m], ``speed`` U."""
 
     sigma: float
@@ -70,18 +105,59 @@ class Kaimal:
         """The variance above ``f`` [Hz]: ``sigma^2 (1 + 6 f L / U)^(-2/3)``."""
         return float(self.sigma**2 * (1.0 + 6.0 * f * self.scale / self.speed) ** (-2.0 / 3.0))
 
-    def band_variance(self, n: int, dt: float) -> float:
-        """The variance a record of ``n`` samples at ``dt`` keeps (its Fourier bins)."""
-        f = np.arange(1, n // 2) / (n * dt)
-        return float(np.sum(self.psd(f)) / (n * dt))
+
+@dataclass(frozen=True)
+class Dryden(_Band):
+    """The Dryden spectrum of one component in the along-wind form (module docstring):
+    ``sigma`` [m/s], ``scale`` L [m], ``speed`` U [m/s]; ``lateral`` for the v and w
+    components' second-order form, else the longitudinal first-order one.
+
+    MIL-F-8785C (1980), 3.7.2.1, and MIL-HDBK-1797 (1997), appendix A:
+    ``S_u(f) = 4 sigma^2 tau / (1 + (2 pi f tau)^2)`` and
+    ``S_v(f) = 2 sigma^2 tau (1 + 3 (2 pi f tau)^2) / (1 + (2 pi f tau)^2)^2`` with
+    ``tau = L / U`` [m^2/s^2 per Hz, one-sided].
+    """
+
+    sigma: float
+    scale: float
+    speed: float
+    lateral: bool = False
+
+    def psd(self, f: np.ndarray) -> np.ndarray:
+        """One-sided spectral density [m^2/s^2 per Hz] at ``f`` [Hz]."""
+        tau = self.scale / self.speed
+        x2 = (2.0 * np.pi * np.asarray(f) * tau) ** 2
+        if self.lateral:
+            return 2.0 * self.sigma**2 * tau * (1.0 + 3.0 * x2) / (1.0 + x2) ** 2
+        return 4.0 * self.sigma**2 * tau / (1.0 + x2)
+
+    def tail_variance(self, f: float) -> float:
+        """The variance above ``f`` [Hz]: with ``x = 2 pi f L / U``,
+        ``sigma^2 (1 - 2 atan(x) / pi)`` (longitudinal) or
+        ``sigma^2 (1 - (2 atan(x) - x / (1 + x^2)) / pi)`` (lateral)."""
+        x = 2.0 * math.pi * f * self.scale / self.speed
+        kept = 2.0 * math.atan(x) - (x / (1.0 + x * x) if self.lateral else 0.0)
+        return float(self.sigma**2 * (1.0 - kept / math.pi))
 
 
-def spectra(speed: float, sigma: float, length_scale: float) -> tuple[Kaimal, Kaimal, Kaimal]:
-    """The u, v, w spectra of IEC 61400-1 for a longitudinal ``sigma`` and scale ``L_u``."""
-    return tuple(  # type: ignore[return-value]
-        Kaimal(sigma * rs, length_scale * rl, speed)
-        for rs, rl in zip(SIGMA_RATIOS, SCALE_RATIOS, strict=True)
-    )
+Spectrum = Kaimal | Dryden
+
+
+def spectra(
+    speed: float, sigma: float, length_scale: float, spectrum: str = "kaimal"
+) -> tuple[Spectrum, Spectrum, Spectrum]:
+    """The u, v, w spectra for a longitudinal ``sigma`` and scale ``L_u``, with IEC
+    61400-1's ratios between the components: Kaimal's (``spectrum = "kaimal"``) or
+    Dryden's (``"dryden"``; v and w in the lateral form)."""
+    pairs = zip(SIGMA_RATIOS, SCALE_RATIOS, strict=True)
+    if spectrum == "dryden":
+        return tuple(  # type: ignore[return-value]
+            Dryden(sigma * rs, length_scale * rl, speed, lateral=c > 0)
+            for c, (rs, rl) in enumerate(pairs)
+        )
+    if spectrum != "kaimal":
+        raise ValueError(f"spectrum must be one of {SPECTRA}, got {spectrum!r}")
+    return tuple(Kaimal(sigma * rs, length_scale * rl, speed) for rs, rl in pairs)  # type: ignore[return-value]
 
 
 def record_grid(duration: float, f_max: float) -> tuple[int, float]:
@@ -92,7 +168,7 @@ def record_grid(duration: float, f_max: float) -> tuple[int, float]:
     return n + n % 2, step
 
 
-def synthesize(components: tuple[Kaimal, ...], n: int, dt: float, seed: int) -> np.ndarray:
+def synthesize(components: tuple[Spectrum, ...], n: int, dt: float, seed: int) -> np.ndarray:
     """A record ``(n, len(components))`` of zero-mean fluctuations, one column each.
 
     Fourier coefficients ``X_k = (n / 2) sqrt(S(f_k) / T) (a_k - i b_k)`` for

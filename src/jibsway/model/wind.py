@@ -9,10 +9,12 @@ reproducible.  The engine maps it to generalized forces with the payload's Jacob
 ``Q = J_p(q)^T F``, so its effect on the slew, trolley, hoist and swing follows from where
 the payload is.
 
-``model = "turbulent"``: the air moves at ``speed`` [m/s] along ``direction`` with Kaimal
-turbulence (IEC 61400-1) of standard deviation ``sigma`` and integral scale
-``length_scale``, and drags the payload and the rope through their drag coefficients and
-areas, with the air's velocity relative to theirs (:mod:`jibsway.model.turbulence`).
+``model = "turbulent"``: the air moves at ``speed`` [m/s] along ``direction`` with
+turbulence of standard deviation ``sigma`` and integral scale ``length_scale``, of
+Kaimal's spectrum (IEC 61400-1; ``spectrum = "kaimal"``, the default) or Dryden's
+(MIL-F-8785C / MIL-HDBK-1797 in the along-wind form; ``spectrum = "dryden"``), and drags
+the payload and the rope through their drag coefficients and areas, with the air's
+velocity relative to theirs (:mod:`jibsway.model.turbulence`).
 """
 
 from __future__ import annotations
@@ -25,7 +27,7 @@ import numpy as np
 from .._validate import boolean, choice, integer, nonnegative, positive, real
 from ..errors import InputError
 from .disturbance import MAX_COMPONENTS, Disturbance, DisturbancePart
-from .turbulence import record_grid, spectra, still_air_table, synthesize, wind_table
+from .turbulence import SPECTRA, record_grid, spectra, still_air_table, synthesize, wind_table
 
 MODELS = ("force", "turbulent")
 MAX_RECORD = 2_000_000  # samples of a turbulent record per component (190 MB of table)
@@ -40,8 +42,9 @@ class Wind:
 
     ``model = "force"`` reads ``mean``, ``gust_rms`` [N], ``f_low``, ``f_high`` [Hz] and
     ``components``; ``model = "turbulent"`` reads ``speed``, ``sigma`` [m/s],
-    ``length_scale`` [m], ``f_max`` [Hz], ``air_density`` [kg/m^3], ``payload_cd``,
-    ``payload_area`` [m^2], ``rope_cd`` and ``rope_diameter`` [m].  Both read
+    ``length_scale`` [m], ``spectrum`` (``"kaimal"`` or ``"dryden"``), ``f_max`` [Hz],
+    ``air_density`` [kg/m^3], ``payload_cd``, ``payload_area`` [m^2], ``rope_cd`` and
+    ``rope_diameter`` [m].  Both read
     ``direction`` [rad from the world x axis: where the force points, where the air
     goes], ``start`` [s] and ``seed``.
     """
@@ -65,10 +68,12 @@ class Wind:
     payload_area: float = 0.0025  # a 5 cm cube: 1 kg of steel
     rope_cd: float = 1.2  # a circular cylinder (a rope) in cross-flow
     rope_diameter: float = 0.002
+    spectrum: str = "kaimal"
 
     def __post_init__(self) -> None:
         boolean("enabled", self.enabled)
         choice("model", self.model, MODELS)
+        choice("spectrum", self.spectrum, SPECTRA)
         for name in ("speed", "sigma", "air_density", "payload_cd", "payload_area", "rope_cd"):
             nonnegative(name, getattr(self, name))
         nonnegative("rope_diameter", self.rope_diameter)
@@ -82,7 +87,7 @@ class Wind:
         if self.sigma > 0 and not self.speed >= MIN_SPEED:
             raise InputError(
                 "sigma",
-                f"turbulence needs a mean speed of at least {MIN_SPEED:g} m/s (Kaimal's L / U)",
+                f"turbulence needs a mean speed of at least {MIN_SPEED:g} m/s (for L / U)",
             )
         real("mean", self.mean)
         nonnegative("gust_rms", self.gust_rms)
@@ -141,7 +146,8 @@ class Wind:
             raise InputError("f_max", f"gives {n} wind samples per component; at most {MAX_RECORD}")
         fluct = np.zeros((n, 3))
         if self.sigma > 0:
-            fluct = synthesize(spectra(self.speed, self.sigma, self.length_scale), n, dt, self.seed)
+            comps = spectra(self.speed, self.sigma, self.length_scale, self.spectrum)
+            fluct = synthesize(comps, n, dt, self.seed)
         along = self.unit()
         across = np.array([-along[1], along[0], 0.0])
         up = np.array([0.0, 0.0, 1.0])

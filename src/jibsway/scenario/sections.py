@@ -40,7 +40,7 @@ from ..model.params import PlantParams
 from ..model.reference import AxisReference, Move, Reference
 from ..model.shaper import SHAPERS, Shaper, swing_frequency
 from ..model.state import CraneState
-from ..model.turbulence import BLOCK
+from ..model.turbulence import BLOCK, SPECTRA
 from ..model.wind import MAX_RECORD, Wind
 from ..model.wind import MODELS as WIND_MODELS
 from .table import (
@@ -484,7 +484,8 @@ def _wind(t: Table, seed: int, duration: float) -> Wind:
 
 
 def _turbulent_wind(t: Table, seed: int, duration: float, enabled: bool) -> Wind:
-    """``[wind] model = "turbulent"``: Kaimal turbulence and drag (model/turbulence.py)."""
+    """``[wind] model = "turbulent"``: Kaimal or Dryden turbulence, and drag
+    (model/turbulence.py)."""
     d = Wind()
     speed = t.get("speed", d.speed, nonneg)
     direction = math.radians(t.get("direction", math.degrees(d.direction), real))
@@ -497,6 +498,7 @@ def _turbulent_wind(t: Table, seed: int, duration: float, enabled: bool) -> Wind
         sigma = speed * t.get("turbulence_intensity", DEFAULT_INTENSITY, nonneg)
         t.allowed.append("sigma")
     kw = {
+        "spectrum": t.get("spectrum", d.spectrum, str_choice(SPECTRA)),
         "length_scale": t.get("length_scale", d.length_scale, pos),
         "f_max": t.get("f_max", d.f_max, pos),
         "air_density": t.get("air_density", d.air_density, nonneg),
