@@ -74,6 +74,7 @@ def test_a_cold_compile_is_announced_and_a_warm_run_is_silent(tmp_path):
     # the compile was recorded beside the cache folder, for the next estimate
     record = json.loads(next(cache.rglob(compiling.RECORD_FILE)).read_text())
     assert record["simulate"]["kernels"] == 1 and record["simulate"]["seconds"] > 0
+    assert record["simulate"]["cpu_seconds"] > 0
     warm = _run(tmp_path, cache)
     assert warm == ""
 

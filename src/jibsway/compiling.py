@@ -80,21 +80,28 @@ def _round(seconds: float) -> int:
 class CompileWatch:
     """Time spent compiling in this process, from numba's ``numba:compile`` events.
 
-    ``clock`` is the time source (seconds); ``on_begin``/``on_end`` are called when the
-    first of a burst of nested compiles starts and when the outermost one ends;
-    ``on_kernel`` with each kernel's name as its compile starts.  numba compiles under a
-    global lock, so events never interleave between threads.
+    ``clock`` is the time source (seconds), ``cpu_clock`` the process's CPU time (recorded
+    too: on a loaded machine a compile's wall time exceeds its CPU time).  ``on_begin`` and
+    ``on_end`` are called when the first of a burst of nested compiles starts and when the
+    outermost one ends; ``current`` is the name of the kernel being compiled.  numba
+    compiles under a global lock, so events never interleave between threads.
     """
 
-    def __init__(self, clock: Callable[[], float] = time.perf_counter) -> None:
+    def __init__(
+        self,
+        clock: Callable[[], float] = time.perf_counter,
+        cpu_clock: Callable[[], float] = time.process_time,
+    ) -> None:
         self.clock = clock
+        self.cpu_clock = cpu_clock
         self.depth = 0
         self.began = 0.0
+        self.cpu_began = 0.0
         self.total = 0.0
+        self.cpu_total = 0.0
         self.kernels = 0
         self.current = ""
         self.on_begin: Callable[[], None] | None = None
-        self.on_kernel: Callable[[str], None] | None = None
         self.on_end: Callable[[], None] | None = None
 
     def start(self, name: str) -> None:
@@ -104,16 +111,16 @@ class CompileWatch:
         self.current = name
         if self.depth == 1:
             self.began = self.clock()
+            self.cpu_began = self.cpu_clock()
             if self.on_begin is not None:
                 self.on_begin()
-        if self.on_kernel is not None:
-            self.on_kernel(name)
 
     def end(self) -> None:
         """A kernel's compile ended."""
         self.depth = max(self.depth - 1, 0)
         if self.depth == 0:
             self.total += self.clock() - self.began
+            self.cpu_total += self.cpu_clock() - self.cpu_began
             if self.on_end is not None:
                 self.on_end()
 
@@ -268,7 +275,11 @@ def write_record(path: Path | None, command: str, watch: CompileWatch) -> None:
     if path is None or watch.kernels == 0:
         return
     record = read_record(path)
-    record[command] = {"seconds": round(watch.total, 2), "kernels": watch.kernels}
+    record[command] = {
+        "seconds": round(watch.total, 2),
+        "cpu_seconds": round(watch.cpu_total, 2),
+        "kernels": watch.kernels,
+    }
     with contextlib.suppress(OSError):
         fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=".compile-times-", suffix=".tmp")
         try:
