@@ -44,13 +44,16 @@ from typing import Any
 RECORD_FILE = "compile-times.json"
 
 MEASURED: dict[str, tuple[float, int]] = {
-    "reproduce": (75.0, 40),
-    "simulate": (45.0, 30),
-    "sweep": (60.0, 35),
+    "reproduce": (45.0, 32),
+    "simulate": (45.0, 24),
+    "sweep": (95.0, 115),
+    "league": (95.0, 115),
 }
-"""Seconds and kernels of a cold compile per command, measured on a 2-core machine shared
-with other work (doc-coldstart: the cold-start table); the estimate when the cache folder
-holds no record of an earlier compile."""
+"""Seconds and kernels of a cold compile per command (the estimate when the cache folder
+holds no record of an earlier compile): the CPU seconds of each first run less those of
+the second, on a 2-core AMD EPYC machine on 2026-12-24 (a compile uses one core, so this
+is its time on an idle one); the kernel counts are those the compile recorded.  A
+league compiles what a sweep does."""
 
 SPIN_EVERY = 0.25  # s between redraws of the line
 _SPINNER = "|/-\\"
