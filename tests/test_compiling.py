@@ -95,6 +95,25 @@ def test_the_estimate_is_the_last_recorded_compile_else_the_measured_table():
     assert unknown.text() == "once; this can take a minute"
 
 
+def test_a_partial_compile_leaves_the_record_of_a_full_one(tmp_path):
+    path = tmp_path / compiling.RECORD_FILE
+    full = compiling.CompileWatch()
+    full.kernels, full.total, full.cpu_total = 30, 50.0, 45.0
+    compiling.write_record(path, "simulate", full)
+    part = compiling.CompileWatch()
+    part.kernels, part.total = 3, 4.0  # a turbulent run after a plain one: 3 more kernels
+    compiling.write_record(path, "simulate", part)
+    assert compiling.read_record(path)["simulate"]["seconds"] == 50.0
+    again = compiling.CompileWatch()
+    again.kernels, again.total = 29, 61.0  # the next cold compile, on a busier machine
+    compiling.write_record(path, "simulate", again)
+    assert compiling.read_record(path)["simulate"] == {
+        "seconds": 61.0,
+        "cpu_seconds": 0.0,
+        "kernels": 29,
+    }
+
+
 def test_the_notice_counts_kernels_of_a_burst_with_a_fake_clock():
     clock = [100.0]
     watch = compiling.CompileWatch(clock=lambda: clock[0])

@@ -55,6 +55,8 @@ the second, on a 2-core AMD EPYC machine on 2026-12-24 (a compile uses one core,
 is its time on an idle one); the kernel counts are those the compile recorded.  A
 league compiles what a sweep does."""
 
+PARTIAL = 0.9
+"""A compile of fewer kernels than this share of the recorded one leaves the record."""
 SPIN_EVERY = 0.25  # s between redraws of the line
 _SPINNER = "|/-\\"
 
@@ -274,10 +276,16 @@ def estimate(command: str, record: dict[str, Any]) -> Estimate:
 
 def write_record(path: Path | None, command: str, watch: CompileWatch) -> None:
     """Add this process's compile to the record (atomically; a failure is ignored: the
-    record only improves an estimate)."""
+    record only improves an estimate).  A compile of fewer than :data:`PARTIAL` times the
+    kernels recorded is not recorded: some were in the cache, so it says little of a cold
+    one."""
     if path is None or watch.kernels == 0:
         return
     record = read_record(path)
+    old = record.get(command)
+    kept = old.get("kernels") if isinstance(old, dict) else None
+    if isinstance(kept, int) and watch.kernels < PARTIAL * kept:
+        return  # some kernels came from the cache: the full compile stays the estimate
     record[command] = {
         "seconds": round(watch.total, 2),
         "cpu_seconds": round(watch.cpu_total, 2),
