@@ -126,12 +126,16 @@ def test_the_notice_counts_kernels_of_a_burst_with_a_fake_clock():
     clock[0] = 112.0
     assert out.getvalue().startswith("\rjibsway: compiling kernels (once, about 60 s, as measured)")
     assert notice.line().startswith("  12 s, kernel 2 of ~23: rk4_step ")
+    watch.start("")  # one of numba's own implementations: named by the kernel that needs it
+    assert notice.line().startswith("  12 s, kernel 3 of ~23: rk4_step ")
+    watch.end()
     watch.end()
     assert watch.seconds() == pytest.approx(12.0)  # still under way: counted
+    assert notice.line().startswith("  12 s, kernel 3 of ~23: run_lanes ")
     clock[0] = 130.0
     watch.end()
     assert watch.seconds() == pytest.approx(30.0) and watch.depth == 0
-    assert "  compiled 2 kernels in 30.0 s (kept in the cache" in out.getvalue()
+    assert "  compiled 3 kernels in 30.0 s (kept in the cache" in out.getvalue()
     clock[0] = 200.0
     assert watch.seconds() == pytest.approx(30.0)  # no compile: the count stands still
 

@@ -88,7 +88,7 @@ class CompileWatch:
     ``clock`` is the time source (seconds), ``cpu_clock`` the process's CPU time (recorded
     too: on a loaded machine a compile's wall time exceeds its CPU time).  ``on_begin`` and
     ``on_end`` are called when the first of a burst of nested compiles starts and when the
-    outermost one ends; ``current`` is the name of the kernel being compiled.  numba
+    outermost one ends; :attr:`current` names the kernel being compiled.  numba
     compiles under a global lock, so events never interleave between threads.
     """
 
@@ -105,15 +105,16 @@ class CompileWatch:
         self.total = 0.0
         self.cpu_total = 0.0
         self.kernels = 0
-        self.current = ""
+        self.names: list[str] = []  # the kernels being compiled, outermost first ("" for numba's)
         self.on_begin: Callable[[], None] | None = None
         self.on_end: Callable[[], None] | None = None
 
     def start(self, name: str) -> None:
-        """A kernel's compile starts (nested in another's when ``depth > 0``)."""
+        """A kernel's compile starts (nested in another's when ``depth > 0``); ``name`` is
+        "" for one of numba's own implementations (of a numpy function, say)."""
         self.depth += 1
         self.kernels += 1
-        self.current = name
+        self.names.append(name)
         if self.depth == 1:
             self.began = self.clock()
             self.cpu_began = self.cpu_clock()
@@ -123,11 +124,18 @@ class CompileWatch:
     def end(self) -> None:
         """A kernel's compile ended."""
         self.depth = max(self.depth - 1, 0)
+        if self.names:
+            self.names.pop()
         if self.depth == 0:
             self.total += self.clock() - self.began
             self.cpu_total += self.cpu_clock() - self.cpu_began
             if self.on_end is not None:
                 self.on_end()
+
+    @property
+    def current(self) -> str:
+        """The innermost kernel being compiled that is jibsway's or the user's ("" if none)."""
+        return next((n for n in reversed(self.names) if n), "")
 
     def seconds(self) -> float:
         """Seconds spent compiling so far, the compile under way included."""
@@ -144,8 +152,11 @@ def compile_seconds() -> float:
 
 
 def _kernel_name(event: Any) -> str:
+    """The compiled function's name; "" for numba's own (``impl`` of ``np.sqrt``, ...)."""
     data = getattr(event, "data", None) or {}
     fn = getattr(data.get("dispatcher"), "py_func", None)
+    if str(getattr(fn, "__module__", "")).startswith("numba."):
+        return ""
     return str(getattr(fn, "__name__", "kernel"))
 
 
