@@ -43,7 +43,7 @@ class Tty(io.StringIO):
 
 out = Tty()
 from jibsway.compiling import watching
-with watching("simulate", show={show}, stream=out):
+with watching("simulate", show={show}, stream=out, draw_after=0.0):
     import tinykernel
     assert tinykernel.twice(1.5) == 3.0
 sys.stdout.write(out.getvalue())
@@ -114,16 +114,23 @@ def test_a_partial_compile_leaves_the_record_of_a_full_one(tmp_path):
     }
 
 
-def test_the_notice_counts_kernels_of_a_burst_with_a_fake_clock():
-    clock = [100.0]
+def _notice(clock: list[float]) -> tuple[compiling.CompileWatch, compiling.Notice, _Stream]:
     watch = compiling.CompileWatch(clock=lambda: clock[0])
     out = _Stream(tty=True)
     notice = compiling.Notice(watch, out, compiling.Estimate(60.0, 23, "as measured"))
     watch.on_begin, watch.on_end = notice.begin, notice.end
-    notice._loop = lambda: None  # no redrawing thread: the lines drawn are the calls'
+    notice._loop = lambda: None  # no redrawing thread: the test calls tick()
+    return watch, notice, out
+
+
+def test_the_notice_counts_kernels_with_a_fake_clock():
+    clock = [100.0]
+    watch, notice, out = _notice(clock)
     watch.start("run_lanes")
     watch.start("rk4_step")  # nested: compiled while the outer one is
+    assert out.getvalue() == ""  # nothing before a second has passed
     clock[0] = 112.0
+    notice.tick()
     assert out.getvalue().startswith("\rjibsway: compiling kernels (once, about 60 s, as measured)")
     assert notice.line().startswith("  12 s, kernel 2 of ~23: rk4_step ")
     watch.start("")  # one of numba's own implementations: named by the kernel that needs it
@@ -135,9 +142,36 @@ def test_the_notice_counts_kernels_of_a_burst_with_a_fake_clock():
     clock[0] = 130.0
     watch.end()
     assert watch.seconds() == pytest.approx(30.0) and watch.depth == 0
-    assert "  compiled 3 kernels in 30.0 s (kept in the cache" in out.getvalue()
+    last = "\r  compiled 3 kernels in 30.0 s (kept in the cache for later runs)\n"
+    assert out.getvalue().endswith(last)
     clock[0] = 200.0
     assert watch.seconds() == pytest.approx(30.0)  # no compile: the count stands still
+
+
+def test_short_compiles_show_nothing_and_later_ones_count_on():
+    clock = [0.0]
+    watch, notice, out = _notice(clock)
+    watch.start("sensor_noise")
+    clock[0] = 0.5
+    notice.tick()
+    watch.end()  # half a second: not worth a line
+    assert out.getvalue() == ""
+    clock[0] = 10.0
+    watch.start("run_lanes")
+    clock[0] = 40.0
+    notice.tick()
+    watch.end()
+    clock[0] = 50.0
+    watch.start("metrics")
+    clock[0] = 52.0
+    notice.tick()
+    watch.end()
+    lines = [ln.strip() for ln in out.getvalue().split("\n") if ln.strip()]
+    # one header; the counts and times are the process's, the estimate's too
+    assert lines[0] == "jibsway: compiling kernels (once, about 60 s, as measured)"
+    assert lines[1].endswith("compiled 2 kernels in 30.5 s (kept in the cache for later runs)")
+    assert lines[2].endswith("compiled 3 kernels in 32.5 s (kept in the cache for later runs)")
+    assert len(lines) == 3
 
 
 # ----------------------------------------------------------------------------- ETA

@@ -15,7 +15,8 @@ which
       jibsway: compiling kernels (once, about 60 s, as the last compile took)
         14 s, kernel 5 of ~23: run_lanes |
 
-  which then reads ``compiled 23 kernels in 58.2 s (kept in the cache for later runs)``;
+  which then reads ``compiled 23 kernels in 58.2 s (kept in the cache for later runs)``
+  (:class:`Notice`);
 * records each command's compile time and kernel count in ``compile-times.json`` beside
   the cache folders, the estimate of the next cold compile (the cache folder is new after
   every upgrade, the record is kept beside it).  Without a record the estimate is
@@ -174,14 +175,27 @@ def _listener(watch: CompileWatch) -> Any:
 
 
 class Notice:
-    """The line on ``stream`` while a compile lasts (a terminal: it is redrawn in place)."""
+    """The lines on ``stream`` while kernels compile (a terminal: redrawn in place).
 
-    def __init__(self, watch: CompileWatch, stream: Any, estimate: Estimate) -> None:
+    A burst of compiles shorter than ``draw_after`` seconds shows nothing (a kernel or two
+    of a new scenario feature); the first longer one writes the header with the estimate,
+    and each longer one a line redrawn while it lasts, then left as the count so far::
+
+        jibsway: compiling kernels (once, about 95 s, as measured on a 2-core machine)
+          compiled 86 kernels in 159.2 s (kept in the cache for later runs)
+
+    The numbers are those of the whole process (the estimate's are too).
+    """
+
+    def __init__(
+        self, watch: CompileWatch, stream: Any, estimate: Estimate, draw_after: float = 1.0
+    ) -> None:
         self.watch = watch
         self.stream = stream
         self.estimate = estimate
-        self.bursts = 0
-        self.kernels_before = 0
+        self.draw_after = draw_after
+        self.headed = False  # the header is written once per process
+        self.drawing = False  # this burst's line is on the screen
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self._lock = threading.Lock()
@@ -189,53 +203,56 @@ class Notice:
         self._drawn = 0
 
     def begin(self) -> None:
-        """The first kernel of a burst starts: draw the line, and redraw it until the end."""
-        self.bursts += 1
-        self.kernels_before = self.watch.kernels
+        """A burst of compiles starts: draw its line from ``draw_after`` s on."""
         self._stop.clear()
-        self._drawn = shutil.get_terminal_size((100, 24)).columns - 1  # over a progress bar
-        head = self.estimate.text() if self.bursts == 1 else "once"
-        more = " more" if self.bursts > 1 else ""
-        self._write(f"jibsway: compiling{more} kernels ({head})\n")
-        self._draw()
+        self.drawing = False
+        self.tick()
         self._thread = threading.Thread(target=self._loop, name="jibsway-compiling", daemon=True)
         self._thread.start()
 
+    def tick(self) -> None:
+        """Draw (or redraw) the line once the burst has lasted ``draw_after`` s."""
+        if not self.drawing:
+            if self.watch.clock() - self.watch.began < self.draw_after:
+                return
+            self.drawing = True
+            if not self.headed:
+                self.headed = True
+                self._drawn = shutil.get_terminal_size((100, 24)).columns - 1  # over a bar
+                self._write(f"jibsway: compiling kernels ({self.estimate.text()})\n")
+        self._spin += 1
+        self._write(self.line(), redraw=True)
+
     def end(self) -> None:
-        """The burst ended: replace the line by what was compiled, and in what time."""
+        """The burst ended: leave what was compiled so far, and in what time."""
+        self.stop()
+        if self.drawing:
+            n, seconds = self.watch.kernels, self.watch.seconds()
+            self._write(
+                f"  compiled {n} kernel{'s' if n != 1 else ''} in {seconds:.1f} s "
+                "(kept in the cache for later runs)\n"
+            )
+        self.drawing = False
+
+    def stop(self) -> None:
+        """Stop redrawing (the burst ended, or the command in the middle of one)."""
         self._stop.set()
         if self._thread is not None and self._thread is not threading.current_thread():
             self._thread.join()
         self._thread = None
-        n = self.watch.kernels - self.kernels_before + 1
-        seconds = self.watch.clock() - self.watch.began
-        self._write(
-            f"  compiled {n} kernel{'s' if n != 1 else ''} in {seconds:.1f} s "
-            "(kept in the cache for later runs)\n"
-        )
-
-    def stop(self) -> None:
-        """Stop redrawing (the command ends in the middle of a compile)."""
-        self._stop.set()
 
     def line(self) -> str:
         """The line while compiling (without the carriage return)."""
         w = self.watch
-        done = w.kernels - self.kernels_before + 1
-        count = f"kernel {done}"
-        if self.bursts == 1 and self.estimate.kernels >= done:
+        count = f"kernel {w.kernels}"
+        if self.estimate.kernels >= w.kernels:
             count += f" of ~{self.estimate.kernels}"
-        elapsed = w.clock() - w.began
         spin = _SPINNER[self._spin % len(_SPINNER)]
-        return f"  {elapsed:.0f} s, {count}: {w.current} {spin}"
-
-    def _draw(self) -> None:
-        self._spin += 1
-        self._write(self.line(), redraw=True)
+        return f"  {w.seconds():.0f} s, {count}: {w.current} {spin}"
 
     def _loop(self) -> None:
         while not self._stop.wait(SPIN_EVERY):
-            self._draw()
+            self.tick()
 
     def _write(self, text: str, redraw: bool = False) -> None:
         width = shutil.get_terminal_size((100, 24)).columns - 1
@@ -314,10 +331,13 @@ def write_record(path: Path | None, command: str, watch: CompileWatch) -> None:
 
 
 @contextlib.contextmanager
-def watching(command: str, show: bool, stream: Any = None) -> Iterator[CompileWatch]:
+def watching(
+    command: str, show: bool, stream: Any = None, draw_after: float = 1.0
+) -> Iterator[CompileWatch]:
     """Watch numba's compiles while a command runs (see the module docstring).
 
-    ``show``: draw the notice on ``stream`` (default ``sys.stderr``) when it is a terminal.
+    ``show``: draw the notice (:class:`Notice`, for compiles longer than ``draw_after``
+    seconds) on ``stream`` (default ``sys.stderr``) when it is a terminal.
     """
     global _WATCH
     from numba.core import event
@@ -328,7 +348,7 @@ def watching(command: str, show: bool, stream: Any = None) -> Iterator[CompileWa
     tty = bool(getattr(out, "isatty", lambda: False)())
     notice = None
     if show and tty:
-        notice = Notice(watch, out, estimate(command, read_record(path)))
+        notice = Notice(watch, out, estimate(command, read_record(path)), draw_after)
         watch.on_begin = notice.begin
         watch.on_end = notice.end
     listener = _listener(watch)
