@@ -15,8 +15,9 @@ Measured in one process, medians over repeats, on the same synthetic paired data
 3. the whole league's statistics, :func:`jibsway.league.compute.compute_league`, on a
    synthetic table the size of the shipped league (6 controllers, 9 metrics).
 
-The two intervals use different random streams, so they agree only to the bootstrap's
-own Monte Carlo error; the benchmark prints both.
+paired_bootstrap calls scipy.stats.bootstrap itself, on the league's own seeded streams and
+batches; the usual way here runs on a fresh generator, so the two intervals agree only to
+the bootstrap's own Monte Carlo error. The benchmark prints both.
 """
 
 from __future__ import annotations

@@ -562,6 +562,8 @@ def defaults_case(draw: st.DrawFn) -> Case:
 
 @st.composite
 def gym_case(draw: st.DrawFn) -> Case:
+    import numpy as np
+
     files: dict[str, Any] = {}
     kind = draw(st.sampled_from(["none", "none", "file", "dict", "bad-type"]))
     scenario: Any = None
@@ -586,6 +588,7 @@ def gym_case(draw: st.DrawFn) -> Case:
         "reward": st.sampled_from([None, {}, {"swing": 2.0}, {"swing": -1}, {"bogus": 1}, "x"]),
         "action_limit": st.sampled_from([None, [10, 10, 30], [0, 1, 1], [1, 2], "abc"]) | anything,
         "normalize_actions": st.sampled_from([False, True, "yes", 1]),
+        "dtype": st.sampled_from([np.float32, np.float64, np.float16, "float32", None, 3]),
         "reseed": st.booleans(),
         "render_mode": st.sampled_from([None, None, "human"]),
     }.items():
@@ -1441,7 +1444,7 @@ def gym_make_case(draw: st.DrawFn) -> Case:
     # the environment's own keywords (gymnasium's render_mode and max_episode_steps, and the
     # TypeError of an unknown keyword, are gymnasium's behaviour, not jibsway's)
     names = ["scenario", "base_controller", "control_dt", "vary", "reward", "action_limit",
-             "normalize_actions", "reseed"]  # fmt: skip
+             "normalize_actions", "dtype", "reseed"]  # fmt: skip
     for name in draw(st.lists(st.sampled_from(names), max_size=3, unique=True)):
         kw[name] = draw(values)
     if draw(st.booleans()):

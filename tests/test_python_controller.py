@@ -425,8 +425,7 @@ def test_import_jibsway_stays_light_and_exports_the_api():
         "api = {'load', 'simulate', 'SimulationResult', 'Status', 'Scenario'}\n"
         "assert api <= set(dir(jibsway)) and api <= set(jibsway.__all__)\n"
     )
-    env = {k: v for k, v in __import__("os").environ.items() if k != "I14_PIN_HASH"}
-    subprocess.run([sys.executable, "-c", code], check=True, env=env)
+    subprocess.run([sys.executable, "-c", code], check=True)
 
 
 # ----------------------------------------------------------------------------------------

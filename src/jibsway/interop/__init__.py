@@ -1,7 +1,9 @@
 """Taking the crane elsewhere: python-control systems and FMI co-simulation units.
 
 * :func:`jibsway.interop.control.plant_iosystem`: a scenario's plant as a
-  ``control.NonlinearIOSystem`` (needs the ``control`` extra).
+  ``control.NonlinearIOSystem`` (needs the ``control`` extra), and
+  :func:`jibsway.interop.control.zoh_response`, its time response with the engine's
+  zero-order hold on the inputs (``input_output_response`` interpolates them linearly).
 * :func:`jibsway.interop.fmu.export_fmu` and ``jibsway export-fmu``: the plant as an
   FMI 2.0 co-simulation FMU (needs the ``fmu`` extra to build; the FMU needs only Python
   and numpy to run).
