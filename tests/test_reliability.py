@@ -369,9 +369,17 @@ class _Quiet(BaseHTTPRequestHandler):
         pass
 
 
+class _QuietServer(HTTPServer):
+    """A client that hangs up mid-answer (the command giving up) is not the test's error:
+    socketserver would print its traceback to the stderr the test reads."""
+
+    def handle_error(self, request: object, client_address: object) -> None:
+        pass
+
+
 def _listener(kind: str) -> tuple[str, threading.Thread, socket.socket | HTTPServer]:
     if kind == "http":
-        server = HTTPServer(("127.0.0.1", 0), _Quiet)
+        server = _QuietServer(("127.0.0.1", 0), _Quiet)
         thread = threading.Thread(target=server.serve_forever, daemon=True)
         thread.start()
         return f"tcp://127.0.0.1:{server.server_address[1]}", thread, server
