@@ -11,6 +11,7 @@ from ..errors import InputError
 from ..model.params import PlantParams
 from .asrc import ASRC
 from .base import Controller, ControlOutput
+from .gslqi import GSLQI
 from .hosted import HostController, HostRun
 from .hsmc import HSMC
 from .lqi import LQI
@@ -26,7 +27,19 @@ from .smc import SMC
 
 REGISTRY: dict[str, type[Controller]] = {
     cls.kind: cls
-    for cls in (NoController, ReplayController, PDController, RASMC, SMC, LQR, ASRC, HSMC, LQI, MPC)
+    for cls in (
+        NoController,
+        ReplayController,
+        PDController,
+        RASMC,
+        SMC,
+        LQR,
+        ASRC,
+        HSMC,
+        LQI,
+        GSLQI,
+        MPC,
+    )
 }
 REGISTRY[PythonController.kind] = PythonController  # your own: kind = "python"
 REGISTRY[NumbaController.kind] = NumbaController  # and kind = "numba"
@@ -48,6 +61,7 @@ def make_controller(
 
 __all__ = [
     "ASRC",
+    "GSLQI",
     "HSMC",
     "LQI",
     "LQR",

@@ -17,6 +17,7 @@ from ..model.kernels import SHARED
 from . import kinds
 from .asrc import asrc_eval
 from .base import IO_U
+from .gslqi import gslqi_eval
 from .hosted import host_eval
 from .hsmc import hsmc_eval
 from .kinds import RESIDUAL_OFFSET
@@ -58,6 +59,8 @@ def controller_eval(kind: int, cp: np.ndarray, io: np.ndarray, cm: np.ndarray) -
         hsmc_eval(cp, io, cm)
     elif base == kinds.LQI:
         lqi_eval(cp, io)
+    elif base == kinds.GSLQI:
+        gslqi_eval(cp, io)
     elif base == kinds.MPC or base == kinds.PYTHON:  # host controllers: the command is in cp
         host_eval(cp, io)
     else:

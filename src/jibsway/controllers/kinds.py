@@ -19,6 +19,7 @@ id    kind          kernel
 9     ``mpc``       host controller: :func:`~jibsway.controllers.hosted.host_eval`
 10    ``python``    host controller: :func:`~jibsway.controllers.hosted.host_eval`
 11    ``numba``     compiled into a copy of the loop (:mod:`jibsway.engine.userloop`)
+12    ``gslqi``     :func:`~jibsway.controllers.gslqi.gslqi_eval`
 64+k  residual      kind ``k`` plus a residual input (:mod:`jibsway.controllers.residual`)
 ====  ============  ==============================================================
 """
@@ -37,6 +38,7 @@ LQI = 8
 MPC = 9
 PYTHON = 10
 NUMBA = 11
+GSLQI = 12
 RESIDUAL_OFFSET = 64  # kind RESIDUAL_OFFSET + k: kind k plus the residual in cp's last three
 
 KIND_IDS: dict[str, int] = {
@@ -52,6 +54,7 @@ KIND_IDS: dict[str, int] = {
     "mpc": MPC,
     "python": PYTHON,
     "numba": NUMBA,
+    "gslqi": GSLQI,
 }
 """Kind name (scenario ``[controller] kind``) to id."""
 
