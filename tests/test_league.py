@@ -356,6 +356,7 @@ def test_the_shipped_league_loads_with_every_controller_and_table1_nominal():
         "rasmc-consistent",
         "hsmc",
         "lqi",
+        "gslqi",
         "pd-zvd",
     )
     consistent = league.sweep.controller("rasmc-consistent")
@@ -385,9 +386,9 @@ def test_the_shipped_league_runs_end_to_end(tmp_path, no_figures):
     out = tmp_path / "lg"
     assert main(["league", str(spec), "--out", str(out), "-q"]) == 0
     runs = pd.read_parquet(out / "runs.parquet")
-    assert len(runs) == 20 and (runs["status"] != "invalid_input").all()
+    assert len(runs) == 22 and (runs["status"] != "invalid_input").all()
     table = pd.read_csv(out / "league.csv")
-    assert len(table) == 10 * 10
+    assert len(table) == 11 * 10
 
 
 ONE_LINE_CASES = [

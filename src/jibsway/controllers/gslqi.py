@@ -183,7 +183,8 @@ class GSLQI(Controller):
         )
         lo, hi = entries("rope_range", self.rope_range, 2)
         if not (0.0 < lo < hi and math.isfinite(hi)):
-            raise InputError("rope_range", f"must be [l_0, l_end] with 0 < l_0 < l_end, got {[lo, hi]}")
+            allowed = f"must be [l_0, l_end] with 0 < l_0 < l_end, got {[lo, hi]}"
+            raise InputError("rope_range", allowed)
         object.__setattr__(self, "rope_range", (lo, hi))
         object.__setattr__(self, "tension_min", nonnegative("tension_min", self.tension_min))
         boolean("gravity_feedforward", self.gravity_feedforward)
