@@ -212,3 +212,19 @@ def test_a_bad_gain_exits_2_with_one_line(tmp_path, capsys):
     assert err.count("\n") == 1 and "Traceback" not in err, err
     assert str(scen) in err and "controller.rope_range" in err, err
     assert not out.exists()
+
+
+def test_fig2_meets_the_papers_accuracy_at_15_s():
+    """C3 on the paper's nominal task: within 0.006 deg (slew) and 0.002 m (trolley, rope)
+    at the end of the 15 s run, having reached, with the swing under a degree and a half."""
+    from jibsway.analysis.metrics import table2_row
+    from jibsway.reproduce import scenario_dir
+
+    sc = load(scenario_dir() / "fig2.toml", ['controller.kind="gslqi"'])
+    r = simulate(sc.system, sc.options)
+    assert r.status.value == "completed" and not r.events, r.message
+    m = table2_row(r, sc.system.reference)
+    assert m["e_s_alpha_deg"] < 0.006
+    assert m["e_s_x_m"] < 0.002 and m["e_s_l_m"] < 0.002
+    assert max(m["t_r_alpha"], m["t_r_x"], m["t_r_l"]) < 6.0
+    assert max(m["theta1m_deg"], m["theta2m_deg"]) < 1.5
