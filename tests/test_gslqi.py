@@ -228,3 +228,16 @@ def test_fig2_meets_the_papers_accuracy_at_15_s():
     assert m["e_s_x_m"] < 0.002 and m["e_s_l_m"] < 0.002
     assert max(m["t_r_alpha"], m["t_r_x"], m["t_r_l"]) < 6.0
     assert max(m["theta1m_deg"], m["theta2m_deg"]) < 1.5
+
+
+def test_cp_holds_the_nominal_model_first_and_every_node():
+    from jibsway.controllers.gslqi import LAYOUT, N_NODES
+
+    ctrl = GSLQI(nominal=CUSTOM_NOMINAL, rope_range=(0.4, 1.6), tension_min=2.5)
+    cp = ctrl.params_array()
+    assert cp.size == LAYOUT.size
+    np.testing.assert_array_equal(cp[:4], [1.3, 4.1, 5.2, 9.81])
+    np.testing.assert_allclose(cp[LAYOUT["grid"] : LAYOUT["grid"] + 2], [0.4, 1.2 / (N_NODES - 1)])
+    k = LAYOUT["K"]
+    np.testing.assert_array_equal(cp[k : k + 39 * N_NODES], ctrl.K.ravel())
+    assert cp[LAYOUT["tension_min"]] == 2.5
