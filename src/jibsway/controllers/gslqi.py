@@ -25,9 +25,10 @@ order, ``e = q - r(t)``), ``z`` the integrals of the three position errors, and 
 Why a schedule.  ``lqi`` designs one gain at the target rope; the rope starts at 0.5 m
 and the league's targets reach 1.4 m.  A gain designed for a long rope (a slow pendulum,
 ``sqrt(g / l)``) pushes the trolley and slew at a short one with the phase it would need
-at the long one, and the loop is unstable there: on the shipped league ``lqi``'s failures
-are all on target ropes above 1 m, within the first 1.3 s of the move (the rope is still
-short), the swing growing past 10 deg to a slack rope or the 30 deg swing limit.  The
+at the long one, and the loop is unstable there (the LQR's swing gains change sign between
+0.5 m and 1.4 m): on the shipped league's first 100 draws ``lqi``'s 41 failures are all on
+target ropes above 1 m, within the first 1.3 s of the move (the rope is still short), the
+swing growing past 10 deg to a slack rope or the 30 deg swing limit.  The
 schedule (G2) uses at each instant the gain designed for the rope the crane has; (G2) is
 continuous in ``l`` (piecewise linear, constant beyond the grid's ends), so the command
 never jumps as the rope is hoisted.
