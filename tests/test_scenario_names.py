@@ -50,14 +50,76 @@ def test_a_real_file_of_that_name_wins(tmp_path, monkeypatch):
 
 def test_an_unknown_name_lists_the_names_in_one_line(tmp_path, monkeypatch, capsys):
     monkeypatch.chdir(tmp_path)
-    assert main(["simulate", "paper/fig9", "--out", "run"]) == 2
+    assert main(["simulate", "nothing/alike", "--out", "run"]) == 2
     err = capsys.readouterr().err
-    assert err.count("\n") == 1 and err.startswith("jibsway: error: paper/fig9: ")
+    assert err.count("\n") == 1 and err.startswith("jibsway: error: nothing/alike: ")
     assert "paper/fig2" in err and "sweeps/payload_rope" in err
     assert not (tmp_path / "run").exists()
-    with pytest.raises(InputError, match="shipped"):
-        locate("fig2")  # a name is GROUP/NAME
     assert locate("missing.toml") == Path("missing.toml")  # a .toml path is a path
+
+
+@pytest.mark.parametrize(
+    ("given", "meant"),
+    [
+        ("paper/fig22", "paper/fig2"),
+        ("paper/fgi6", "paper/fig6"),
+        ("sweeps/payload-rope", "sweeps/payload_rope"),
+        ("fig7", "paper/fig7"),  # a name is GROUP/NAME
+        ("fig2.toml", "paper/fig2"),  # a file name, as a summary once printed it
+        ("league/papers", "league/paper"),
+    ],
+)
+def test_a_mistyped_name_gets_a_did_you_mean(tmp_path, monkeypatch, capsys, given, meant):
+    monkeypatch.chdir(tmp_path)
+    assert main(["simulate", given, "--out", "run", "-q"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith(f"jibsway: error: {given}: "), err
+    said = err.split("did you mean", 1)[1]
+    assert meant in said.split("?")[0], err
+    assert "sweeps/payload_rope" not in err or meant == "sweeps/payload_rope"  # not the list
+    assert not (tmp_path / "run").exists()
+    with pytest.raises(InputError, match="did you mean"):
+        locate(given)
+
+
+@pytest.mark.parametrize(
+    ("sets", "named"),
+    [
+        (["friction.x.f1=abc"], "--set friction.x.f1=abc: friction.x.f1: must be a number"),
+        (['friction.x={f1="abc"}'], '--set friction.x={f1="abc"}: friction.x.f1: must be'),
+        (["plant.m=1.5", "plant.m=-1"], "--set plant.m=-1: plant.m: must be > 0"),
+        (["duration=2", "plant.bogus=1"], "--set plant.bogus=1: plant.bogus: unknown key"),
+        (['controller={kind = "nope"}'], '--set controller={kind = "nope"}: controller.kind'),
+    ],
+)
+def test_an_error_of_a_set_key_names_the_set(tmp_path, monkeypatch, capsys, sets, named):
+    """Not the shipped file's path inside the installed package, which the user never
+    wrote: the --set that gave the value."""
+    monkeypatch.chdir(tmp_path)
+    args = [a for s in sets for a in ("--set", s)]
+    assert main(["simulate", "paper/fig2", "--out", "run", "-q", *args]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith(f"jibsway: error: {named}"), err
+    assert str(PACKAGE_SCENARIOS) not in err and "fig2.toml" not in err
+    assert not (tmp_path / "run").exists()
+
+
+def test_an_error_of_a_file_names_the_file(tmp_path, monkeypatch):
+    """A key the --set did not touch is the file's: a shipped one by the name given, any
+    other by its path."""
+    from jibsway.scenario import load, shipped
+
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "pkg" / "paper").mkdir(parents=True)
+    (tmp_path / "pkg" / "paper" / "bad.toml").write_text("[plant]\nm = -1.0\n")
+    monkeypatch.setattr(shipped, "root", lambda: tmp_path / "pkg")
+    with pytest.raises(InputError) as err:
+        load("paper/bad", ["duration=2"])
+    assert err.value.line() == "paper/bad: plant.m: must be > 0, got -1"
+    (tmp_path / "mine.toml").write_text("duration = 0\n")
+    with pytest.raises(InputError) as err:
+        load("mine.toml", ["plant.m=2"])
+    assert err.value.line().startswith("mine.toml: duration: must be > 0")
 
 
 def test_specs_are_named_too(tmp_path, monkeypatch):

@@ -30,10 +30,10 @@ from typing import Any
 
 from .._io import resolve
 from ..errors import InputError
-from .keys import apply_overrides
+from .keys import apply_overrides, parse_key, parse_override
 from .read import read_toml
 from .sections import Scenario, build_document
-from .shipped import locate
+from .shipped import locate, path_of
 from .unloaded import make_data_only
 
 __all__ = ["Scenario", "build", "load"]
@@ -80,4 +80,29 @@ def load(path: str | Path, overrides: Iterable[str] = (), *, data_only: bool = F
     if overrides:
         data = apply_overrides(data, overrides)
     base_dir = resolve(p, "(file)", str(p)).parent
-    return build(data, str(p), base_dir, data_only=data_only)
+    try:
+        return build(data, str(p), base_dir, data_only=data_only)
+    except InputError as err:
+        raise err.with_source(_culprit(err.key, overrides) or _shown(path, p)) from None
+
+
+def _culprit(key: str, overrides: list[str]) -> str | None:
+    """``--set TEXT`` of the last override whose key is ``key``, lies under it or holds it
+    (``--set friction.x={f1="a"}`` for the key ``friction.x.f1``); None for none."""
+    try:
+        wrong = parse_key(key, None)
+    except InputError:  # "(file)", "(syntax)": no scenario key
+        return None
+    for text in reversed(overrides):
+        given = parse_override(text)[0]
+        n = min(len(given), len(wrong))
+        if given[:n] == wrong[:n]:
+            return f"--set {text}"
+    return None
+
+
+def _shown(path: str | Path, p: Path) -> str:
+    """How an error names the file: a shipped one by the name the user gave
+    (``paper/fig2``, not a path into the installed package), any other by its path."""
+    text = str(path)
+    return text if p != Path(text) and path_of(text) == p else str(p)

@@ -50,6 +50,32 @@ def path_of(name: str) -> Path | None:
     return root().joinpath(*name.split("/")).with_suffix(SUFFIX) if name in names() else None
 
 
+def name_of(path: str | Path) -> str | None:
+    """The shipped name (``paper/fig2``) of the file ``path``, or None if it is not one."""
+    try:
+        real = Path(path).resolve()
+        rel = real.relative_to(root().resolve())
+    except (OSError, ValueError):
+        return None
+    name = rel.with_suffix("").as_posix()
+    return name if rel.suffix == SUFFIX and name in names() else None
+
+
+def command_name(path: str | Path) -> str:
+    """How a command line names the file ``path`` from any folder: its shipped name
+    (``paper/fig2``), else its absolute path (shell-quoted where it must be)."""
+    import shlex
+
+    name = name_of(path)
+    if name is not None:
+        return name
+    try:
+        real = str(Path(path).resolve())
+    except OSError:
+        real = str(Path(path).absolute())
+    return shlex.quote(real)
+
+
 def locate(path: str | Path, key: str = "(file)") -> Path:
     """The file that ``path`` names: itself when it exists or ends in ``.toml``, else the
     shipped file of that name.
@@ -57,20 +83,47 @@ def locate(path: str | Path, key: str = "(file)") -> Path:
     Raises
     ------
     InputError
-        For a name that is neither a file nor shipped: the one line lists the names.
+        For a name that is neither a file nor shipped: the one line suggests the closest
+        shipped names (:func:`suggestions`), or lists every name when none is close.  Also
+        for a missing ``.toml`` file that a shipped name resembles (``fig2.toml``: "did you
+        mean the shipped paper/fig2?"); another missing ``.toml`` path is returned as it is.
     """
     p = Path(path)
     text = str(path)
-    if p.exists() or text.endswith(SUFFIX) or not text:
+    if p.exists() or not text:
+        return p
+    if text.endswith(SUFFIX):
+        close = " or ".join(suggestions(text))
+        if close and not p.is_symlink():  # a file name a shipped one resembles (fig2.toml)
+            raise InputError(key, f"no such file; did you mean the shipped {close}?", text)
         return p
     found = path_of(text)
     if found is not None:
         return found
-    raise InputError(
-        key,
-        f"no such file, nor a shipped scenario (see `jibsway scenarios`): {', '.join(names())}",
-        text,
-    )
+    close = " or ".join(suggestions(text))
+    if close:
+        what = f"did you mean {close}? (all names: `jibsway scenarios`)"
+    else:
+        what = f"one of (see `jibsway scenarios`): {', '.join(names())}"
+    raise InputError(key, f"no such file, nor a shipped scenario; {what}", text)
+
+
+def suggestions(text: str) -> list[str]:
+    """Shipped names that ``text`` (a mistyped name, or a file name such as ``fig2.toml``)
+    may have meant, the closest first; at most three.
+
+    The whole name is compared (``paper/fig22``), and the part after the group alone
+    (``fig2``, ``fig2.toml``), which matches only a name of that exact ending.
+    """
+    import difflib
+
+    every = names()
+    name = text.replace(os.sep, "/").strip("/")
+    name = name[: -len(SUFFIX)] if name.endswith(SUFFIX) else name
+    close = difflib.get_close_matches(name, every, n=3, cutoff=0.75)
+    tail = name.rsplit("/", 1)[-1]
+    close += [n for n in every if n.rsplit("/", 1)[-1] == tail and n not in close]
+    return close[:3]
 
 
 def describe(path: Path) -> str:
