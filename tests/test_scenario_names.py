@@ -149,3 +149,19 @@ def test_scenarios_lists_each_name_with_its_command_and_first_sentence(capsys):
         "RASMC under disturbances on all five DOF (Section 5.3, Fig. 6, claim C9)."
     )
     assert by_name["league/paper"][0] == "league" and by_name["tune/pd_payload_rope"][0] == "tune"
+
+
+@pytest.mark.parametrize(
+    ("argv", "named"),
+    [
+        (["sweep", "sweeps/friction", "--set", "plant.m=-1"], "--set plant.m=-1: plant.m: must"),
+        (["league", "league/paper", "--set", "controller.kp=1"], "--set controller.kp=1: set."),
+    ],
+)
+def test_a_campaigns_set_is_named_too(tmp_path, monkeypatch, capsys, argv, named):
+    monkeypatch.chdir(tmp_path)
+    assert main([*argv, "--out", "out", "-q"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith(f"jibsway: error: {named}"), err
+    assert str(PACKAGE_SCENARIOS) not in err
+    assert not (tmp_path / "out").exists()

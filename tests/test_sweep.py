@@ -235,6 +235,51 @@ def test_a_row_recreates_its_run(tmp_path):
     assert metrics["theta1m_deg"] == pytest.approx(row["theta1m_deg"], rel=1e-9)
 
 
+def _printed_instruction(out: Path) -> list[str]:
+    """The command that summary.md says re-creates a run, as words (``DIR`` left in)."""
+    text = (out / "summary.md").read_text()
+    m = re.search(
+        r"Re-create any run from its row, from any folder: `(jibsway simulate [^`]+)`", text
+    )
+    assert m, text
+    return shlex.split(m.group(1))
+
+
+@pytest.mark.parametrize("shipped", [False, True])
+def test_the_printed_instruction_recreates_a_run_from_another_folder(
+    tmp_path, monkeypatch, shipped
+):
+    """The summary named the base scenario by its file name (fig2.toml), which runs from
+    nowhere but the base scenario's own folder: a shipped base is named by its name, any
+    other by its absolute path."""
+    from jibsway.scenario.shipped import path_of
+
+    (tmp_path / "here").mkdir()
+    (tmp_path / "elsewhere").mkdir()
+    monkeypatch.chdir(tmp_path / "here")
+    spec = small_sweep(tmp_path / "here", samples=1, duration=0.5)
+    if shipped:  # the same sweep over the shipped paper/fig2 (the same kernels)
+        text = spec.read_text().replace(
+            'scenario = "base.toml"', f'scenario = "{path_of("paper/fig2")}"'
+        )
+        spec.write_text(text + '[set]\n"duration" = 0.5\n')
+    assert main(["sweep", spec.name, "--out", "s", "-q", "--no-view"]) == 0
+    words = _printed_instruction(tmp_path / "here" / "s")
+    assert words[:2] == ["jibsway", "simulate"] and words[3:] == ["--out", "DIR"]
+    if shipped:
+        assert words[2] == "paper/fig2"
+    else:
+        assert words[2] == str((tmp_path / "here" / "base.toml").resolve())
+    table = pd.read_parquet(tmp_path / "here" / "s" / "runs.parquet")
+    row = table.iloc[-1]
+    monkeypatch.chdir(tmp_path / "elsewhere")
+    args = [*words[2:3], "--out", "one", "-q", "--no-view", *shlex.split(row["set"])]
+    assert main(["simulate", *args]) == 0
+    metrics = json.loads((tmp_path / "elsewhere" / "one" / "metrics.json").read_text())
+    # rows of the lane engine agree with a re-created run to 1e-9 (engine/lanes.py)
+    assert metrics["theta1m_deg"] == pytest.approx(row["theta1m_deg"], rel=1e-9)
+
+
 def test_summary_counts_match_the_table(tmp_path):
     spec = small_sweep(tmp_path, samples=3)
     out = tmp_path / "s"

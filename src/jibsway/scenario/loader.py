@@ -83,17 +83,17 @@ def load(path: str | Path, overrides: Iterable[str] = (), *, data_only: bool = F
     try:
         return build(data, str(p), base_dir, data_only=data_only)
     except InputError as err:
-        raise err.with_source(_culprit(err.key, overrides) or _shown(path, p)) from None
+        raise err.with_source(culprit(err.key, overrides) or _shown(path, p)) from None
 
 
-def _culprit(key: str, overrides: list[str]) -> str | None:
+def culprit(key: str, overrides: Iterable[str]) -> str | None:
     """``--set TEXT`` of the last override whose key is ``key``, lies under it or holds it
     (``--set friction.x={f1="a"}`` for the key ``friction.x.f1``); None for none."""
     try:
         wrong = parse_key(key, None)
     except InputError:  # "(file)", "(syntax)": no scenario key
         return None
-    for text in reversed(overrides):
+    for text in reversed(list(overrides)):
         given = parse_override(text)[0]
         n = min(len(given), len(wrong))
         if given[:n] == wrong[:n]:

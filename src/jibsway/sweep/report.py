@@ -24,6 +24,7 @@ import numpy as np
 from .. import __version__
 from ..analysis.derived import DERIVED_METRICS
 from ..analysis.verdict import CAUSE_LABELS, REACHED, cause_columns, cause_of_row
+from ..scenario.shipped import command_name
 from .spec import SweepSpec
 
 INVALID = "invalid_input"
@@ -95,7 +96,7 @@ def summary_md(spec: SweepSpec, table: pd.DataFrame, wall: float | None = None) 
     lines = [
         f"# Sweep summary: {spec.path.name}",
         "",
-        f"jibsway {__version__}. Base scenario `{spec.scenario_path.name}`, "
+        f"jibsway {__version__}. Base scenario `{command_name(spec.scenario_path)}`, "
         f"{spec.n_runs} runs: {spec.n_points} samples"
         + (f" ({spec.vary.n_grid} grid points x {spec.samples} draws)" if spec.vary.grid else "")
         + f" x {len(spec.controllers)} controllers, seed {spec.seed}."
@@ -151,8 +152,9 @@ def summary_md(spec: SweepSpec, table: pd.DataFrame, wall: float | None = None) 
         "the reference ends. `(n=...)` counts the runs where a quantity is defined when that "
         "is fewer than all.",
         "",
-        "Re-create any run from its row: `jibsway simulate "
-        f"{spec.scenario_path.name}` with the row's `set` column as arguments. The run with "
+        "Re-create any run from its row, from any folder: `jibsway simulate "
+        f"{command_name(spec.scenario_path)} --out DIR` followed by the row's `set` column "
+        "(its `--set` options, quoted for a POSIX shell). The run with "
         "the largest swing of each controller is kept, simulated again that way, in `kept/` "
         "(run folders and `kept/view.html`, the 3-D view), unless `--no-view` was given.",
     ]

@@ -44,6 +44,7 @@ from ..errors import InputError
 from ..output import check_name
 from ..scenario import build, read_toml
 from ..scenario.keys import KeyIndex, dotted, get_path, parse_key, parse_override, set_path
+from ..scenario.loader import culprit
 from ..scenario.shipped import locate
 from ..scenario.toml_out import toml_value
 from ..scenario.vary import Vary
@@ -326,7 +327,12 @@ def load_spec(
     raw = command_line.apply(raw, str(p))
     # validated before it is written as TOML: a value TOML output refuses (NaN, a date) is
     # then refused in one line by the check of its key
-    spec = spec_from_table(raw, p, b"", extra_keys)
+    try:
+        spec = spec_from_table(raw, p, b"", extra_keys)
+    except InputError as err:  # a key a --set gave: named by that --set, not by a file
+        key = err.key.removeprefix("set.")  # a check of the [set] table names set.KEY
+        given = culprit(key, command_line.sets)
+        raise (err.with_source(given) if given else err) from None
     return replace(spec, text=effective_text(raw, p, command_line))
 
 
