@@ -967,10 +967,7 @@ def run_files(
 
     files: dict[str, str | bytes] = {}
     if trajectory:
-        if fmt == "csv":
-            files[file_name(fmt)] = csv_text(result.columns(), result.table())
-        else:
-            files[file_name(fmt)] = table_bytes(fmt, result.columns(), result.table())
+        files[file_name(fmt)] = table_bytes(fmt, result.columns(), result.table())
     files["scenario.resolved.toml"] = resolved_toml
     files["controller.json"] = json_text({"jibsway_version": __version__, **controller})
     files["metrics.json"] = json_text({"jibsway_version": __version__, **metrics})

@@ -5,7 +5,10 @@ inputs, the commanded inputs when an actuator model is on, the controller's sign
 row per logged sample, in SI units with angles in rad:
 
 ``csv``
-    Text with a header; floats with 17 significant digits, so they read back bit for bit.
+    Text with a header; each float as the shortest decimal that reads back to the same
+    double, bit for bit (``0.3``, ``-8.56942303411604e-13``, ``nan``, ``inf``), as
+    Python's ``repr`` gives it.  Written by pyarrow's CSV writer (C++), five or more times
+    faster than formatting each value in Python (``benchmarks/bench_csv.py``).
 ``parquet``
     One float64 column per name (Apache Parquet, zstd-compressed, written a row group at a
     time as the run goes): the format of long runs.
@@ -48,7 +51,7 @@ n-th sample, evenly spaced; the trajectory file has every logged sample)."""
 MATLAB_NAME_MAX = 63  # namelengthmax
 _PARQUET: dict[str, Any] = {"compression": "zstd", "use_dictionary": False}
 """Floats of a trajectory rarely repeat: dictionary pages cost memory and bytes for nothing."""
-_CSV_BLOCK_ROWS = 8192  # as jibsway.output.csv_text: the same bytes, a block at a time
+_CSV_BLOCK_ROWS = 8192  # rows formatted at a time: the memory of a block stays bounded
 
 
 def is_long(samples: int) -> bool:
@@ -112,16 +115,35 @@ _MATLAB_KEYWORDS = {
 }  # fmt: skip
 
 
-def csv_block(table: np.ndarray) -> str:
-    """Rows of ``trajectory.csv`` (no header), each ending in a newline."""
+def csv_block(table: np.ndarray) -> bytes:
+    """Rows of ``trajectory.csv`` (no header), each ending in a newline, as UTF-8 bytes.
+
+    ``table`` has shape (rows, columns), float64.  Each value is the shortest text that
+    reads back to the same double (see the module docstring); a block of rows gives the
+    same bytes whether it is formatted whole or in parts, so a streamed file equals the
+    file of the same run kept in memory.
+    """
     if table.shape[0] == 0:
-        return ""
-    fmt = ",".join(["%.17g"] * table.shape[1])
+        return b""
+    import pyarrow as pa
+    import pyarrow.csv as pacsv
+
+    options = pacsv.WriteOptions(
+        include_header=False, quoting_style="none", batch_size=_CSV_BLOCK_ROWS
+    )
     parts = []
     for start in range(0, table.shape[0], _CSV_BLOCK_ROWS):
-        rows = table[start : start + _CSV_BLOCK_ROWS].tolist()
-        parts.append("\n".join(fmt % tuple(row) for row in rows) + "\n")
-    return "".join(parts)
+        block = np.asarray(table[start : start + _CSV_BLOCK_ROWS], dtype=np.float64)
+        cols = {str(i): block[:, i] for i in range(block.shape[1])}  # names: not written
+        sink = pa.BufferOutputStream()
+        pacsv.write_csv(pa.table(cols), sink, write_options=options)
+        parts.append(sink.getvalue().to_pybytes())
+    return b"".join(parts)
+
+
+def csv_bytes(columns: list[str], table: np.ndarray) -> bytes:
+    """The whole ``trajectory.csv``: the header line, then :func:`csv_block` of ``table``."""
+    return (",".join(columns) + "\n").encode("utf-8") + csv_block(table)
 
 
 def _arrow_table(columns: list[str], table: np.ndarray) -> Any:
@@ -144,9 +166,7 @@ def _mat_dict(columns: list[str], table: np.ndarray) -> dict[str, Any]:
 def table_bytes(fmt: str, columns: list[str], table: np.ndarray) -> str | bytes:
     """The whole trajectory file of format ``fmt`` for an in-memory table."""
     if fmt == "csv":
-        from .output import csv_text
-
-        return csv_text(columns, table)
+        return csv_bytes(columns, table)
     import io
 
     buf = io.BytesIO()
@@ -206,8 +226,8 @@ class TrajectoryWriter:
         self._fh: Any = None
         self._pq: Any = None
         if fmt == "csv":
-            self._fh = open(self.path, "w", encoding="utf-8", newline="")  # noqa: SIM115
-            self._fh.write(",".join(self.columns) + "\n")
+            self._fh = open(self.path, "wb")  # noqa: SIM115
+            self._fh.write((",".join(self.columns) + "\n").encode("utf-8"))
 
     def _table(self, ks: np.ndarray, block: Block) -> np.ndarray:
         """The rows of samples ``ks`` (their states etc. in ``block``)."""
