@@ -226,6 +226,57 @@ def test_view_command(runs_dir, tmp_path, capsys):
     assert not [p for p in tmp_path.rglob(".*") if p.is_file()]  # no temporary left behind
 
 
+def test_plotly_modes_shared_cdn_inline(runs_dir):
+    import base64
+    import hashlib
+
+    import plotly.offline
+
+    from jibsway.view.html import plotly_file_name, view_pages
+
+    runs = [load_view_run(runs_dir / "pd")]
+    js = plotly.offline.get_plotlyjs()
+    version = plotly.offline.get_plotlyjs_version()
+    inline = view_html(runs, "one", plotly="inline")
+    assert js in inline and not re.search(r"<script[^>]*src=", inline)
+    shared = view_html(runs, "one", plotly="shared")
+    assert js not in shared and len(shared) < 1_000_000
+    assert f'src="plotly-{version}.min.js"' in shared
+    cdn = view_html(runs, "one", plotly="cdn")
+    sri = base64.b64encode(hashlib.sha256(js.encode()).digest()).decode()
+    assert f'src="https://cdn.plot.ly/plotly-{version}.min.js"' in cdn
+    assert f'integrity="sha256-{sri}"' in cdn and js not in cdn
+    # pages only differ in the script tag: the same figure and frames
+    assert page_data(inline)["runs"] == page_data(shared)["runs"] == page_data(cdn)["runs"]
+    with pytest.raises(InputError, match="--plotly: must be one of shared, cdn, inline"):
+        view_html(runs, plotly="remote")
+    # one copy for the pages of a folder, each referring to it from its depth
+    files = view_pages({"runs/fig2/view.html": (runs, "a"), "kept/view.html": (runs, "b")})
+    assert sorted(files) == sorted([plotly_file_name(), "runs/fig2/view.html", "kept/view.html"])
+    assert files[plotly_file_name()] == js
+    assert f'src="../../plotly-{version}.min.js"' in files["runs/fig2/view.html"]
+    assert f'src="../plotly-{version}.min.js"' in files["kept/view.html"]
+    assert sorted(view_pages({"view.html": (runs, "c")}, "cdn")) == ["view.html"]
+
+
+def test_simulate_writes_one_shared_copy_or_a_single_file(tmp_path):
+    from jibsway.view.html import plotly_file_name
+
+    out = tmp_path / "run"
+    args = ["simulate", str(QUICKSTART), "--out", str(out), "--set", "duration=0.5", "-q"]
+    assert tc(*args) == 0
+    shared = out / plotly_file_name()
+    assert shared.is_file() and (out / "view.html").stat().st_size < 1_000_000
+    assert plotly_file_name() in json.loads((out / "jibsway-complete.json").read_text())["files"]
+    # `view` into that folder serves its page from the copy that is there already
+    assert tc("view", str(out), "--out", str(out / "again.html"), "-q") == 0
+    assert sorted(p.name for p in out.glob("*.js")) == [plotly_file_name()]
+    assert tc(*args, "--plotly", "inline") == 0  # the copy goes with the swap
+    assert not shared.exists() and (out / "view.html").stat().st_size > 4_000_000
+    assert tc(*args, "--plotly", "cdn") == 0
+    assert not shared.exists() and (out / "view.html").stat().st_size < 1_000_000
+
+
 # --- animate -------------------------------------------------------------------------------
 
 
@@ -403,4 +454,47 @@ def test_view_in_chromium(browser, runs_dir, tmp_path):
         assert near.sum() > 50
     assert problems == []
     assert fetched == []
+    page.close()
+
+
+_BOXES = """() => {
+  const box = e => { const r = e.getBoundingClientRect();
+                     return [r.left, r.top, r.right, r.bottom]; };
+  return {modebar: box(document.querySelector(".modebar")),
+          plots: [...document.querySelectorAll(".draglayer .nsewdrag, .gl-container > div, "
+                                               + ".g-ytitle, .g-xtitle, .legend")].map(box)};
+}"""
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("size", [(1280, 760), (900, 600)])
+def test_the_mode_bar_covers_no_plot(browser, runs_dir, tmp_path, size):
+    """plotly's mode bar sat over the top of the first time plot and its title."""
+    out = tmp_path / "view.html"
+    assert tc("view", str(runs_dir / "pd"), "--out", str(out), "-q") == 0
+    page = browser.new_page(viewport={"width": size[0], "height": size[1]})
+    page.goto(out.as_uri())
+    page.wait_for_function("() => window.jibswayView && window.jibswayView.ready", timeout=60_000)
+    page.mouse.move(size[0] * 0.8, size[1] * 0.3)  # the bar shows on hover
+    boxes = page.evaluate(_BOXES)
+    bar = boxes["modebar"]
+    assert bar[2] - bar[0] > 100 and bar[3] - bar[1] > 10  # it is there
+    assert len(boxes["plots"]) >= 7  # five time plots, the scene, a title or more
+    for b in boxes["plots"]:
+        overlap_x = min(bar[2], b[2]) - max(bar[0], b[0])
+        overlap_y = min(bar[3], b[3]) - max(bar[1], b[1])
+        assert overlap_x <= 0 or overlap_y <= 0, (bar, b)
+    page.close()
+
+
+@pytest.mark.slow
+def test_a_shared_page_moved_alone_says_what_it_needs(browser, runs_dir, tmp_path):
+    out = tmp_path / "views" / "view.html"
+    assert tc("view", str(runs_dir / "pd"), "--out", str(out), "-q") == 0
+    alone = tmp_path / "alone.html"
+    alone.write_bytes(out.read_bytes())
+    page = browser.new_page()
+    page.goto(alone.as_uri())
+    page.wait_for_selector("#plot:has-text('--plotly inline')", timeout=30_000)
+    assert "plotly-" in page.inner_text("#plot")
     page.close()

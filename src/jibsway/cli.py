@@ -22,6 +22,7 @@ from typing import TYPE_CHECKING, Any, NoReturn, TextIO
 
 from . import __version__
 from .errors import InputError, JibswayWarning
+from .view.cli import add_plotly_option
 
 if TYPE_CHECKING:
     from .engine.events import Event
@@ -233,7 +234,11 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         kept_rows=kept,
     )
     traj = tj.file_name(fmt)
-    names = (traj, *RUN_FILES[1:], VIEW_FILE)
+    from .view.html import check_mode, plotly_file_name
+
+    check_mode(args.plotly)
+    plotly = plotly_file_name()
+    names = (traj, *RUN_FILES[1:], VIEW_FILE, plotly)
     check_out_dir(out, names)
     header = (
         f"Resolved by jibsway {__version__} from {scenario.source}\n"
@@ -263,10 +268,12 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         if staged is not None:
             files[traj] = staged
         if not args.no_view:
-            from .view import ViewRun, view_html
+            from .view import ViewRun
+            from .view.html import view_pages
 
             run = ViewRun.from_result(Path(args.scenario).stem, shown, scenario.resolved)
-            files[VIEW_FILE] = view_html([run], f"jibsway: {Path(args.scenario).name}")
+            title = f"jibsway: {Path(args.scenario).name}"
+            files.update(view_pages({VIEW_FILE: ([run], title)}, args.plotly))
         if args.plot:  # drawn before the write, so the marker lists the figures too
             import tempfile
 
@@ -281,7 +288,8 @@ def cmd_simulate(args: argparse.Namespace) -> int:
             del curves
         del shown
         written = sorted(files)
-        folder.write(files, drop=[n for n in tj.TRAJECTORY_NAMES if n != traj])
+        # an earlier run's other trajectory file and shared plotly.js go with the swap
+        folder.write(files, drop=[n for n in (*tj.TRAJECTORY_NAMES, plotly) if n != traj])
         del files
         wrote = time.perf_counter() - ran
         for text in result.warnings:
@@ -438,14 +446,17 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
                     table = run.result.table()[::10]
                     files[f"{prefix}/trajectory_10ms.csv"] = csv_text(run.result.columns(), table)
         say("views")
-        from .view import ViewRun, view_html
+        from .view import ViewRun
+        from .view.html import view_pages
 
+        pages = {}
         for group in ("fig2", "fig6", "fig7"):
             views = [
                 ViewRun.from_result(name, run.result, run.scenario.resolved)
                 for name, run in groups[group].items()
             ]
-            files[f"runs/{group}/{VIEW_FILE}"] = view_html(views, f"jibsway reproduce: {group}")
+            pages[f"runs/{group}/{VIEW_FILE}"] = (views, f"jibsway reproduce: {group}")
+        files.update(view_pages(pages, args.plotly))  # plotly.js once, at the top
         say("figures")
         with tempfile.TemporaryDirectory() as tmp:
             for path in plot_reproduction(rep, Path(tmp)):
@@ -539,6 +550,7 @@ def make_parser() -> argparse.ArgumentParser:
     sim.add_argument(
         "--no-view", action="store_true", help="do not write view.html (the 3-D browser view)"
     )
+    add_plotly_option(sim)
     sim.add_argument("-q", "--quiet", action="store_true", help="print nothing on success")
     sim.set_defaults(func=cmd_simulate)
 
@@ -569,6 +581,7 @@ def make_parser() -> argparse.ArgumentParser:
         default=None,
         help="shorten every run (for quick checks; the report then says so)",
     )
+    add_plotly_option(rep)
     rep.add_argument("-q", "--quiet", action="store_true")
     rep.set_defaults(func=cmd_reproduce)
 

@@ -8,6 +8,7 @@ from pathlib import Path
 from typing import Any
 
 from ..errors import InputError
+from ..view.cli import add_plotly_option
 
 
 def register(sub: Any) -> None:
@@ -27,6 +28,7 @@ def register(sub: Any) -> None:
     p.add_argument(
         "--no-view", action="store_true", help="do not keep the worst runs with their 3-D view"
     )
+    add_plotly_option(p)
     p.add_argument("-q", "--quiet", action="store_true", help="no progress, no summary line")
     p.set_defaults(func=cmd_sweep)
 
@@ -111,7 +113,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
             for path in plot_sweep(spec, outcome.table, Path(tmp)):
                 files[f"figures/{path.name}"] = path.read_bytes()
         if not args.no_view:
-            files.update(kept_runs(spec, outcome.table))
+            files.update(kept_runs(spec, outcome.table, args.plotly))
         folder.write(files)
     if not args.quiet:
         again = f" ({outcome.resumed} were already done)" if outcome.resumed else ""
@@ -135,11 +137,12 @@ def _check_kept_memory(spec: Any) -> None:
         check_run(sc.system, sc.options, files=True, source=str(spec.scenario_path))
 
 
-def kept_runs(spec: Any, table: Any) -> dict[str, str | bytes]:
+def kept_runs(spec: Any, table: Any, plotly: str = "shared") -> dict[str, str | bytes]:
     """Run folders of the run with the largest swing per controller, and their 3-D view.
 
     A sweep keeps no trajectories; these few are simulated again from their rows (the same
-    numbers, bit for bit), so ``kept/view.html`` shows what the worst case looks like.
+    numbers, bit for bit), so ``kept/view.html`` shows what the worst case looks like;
+    ``plotly``: where it gets plotly.js (:data:`jibsway.view.html.PLOTLY_MODES`).
     """
     import math
 
@@ -148,7 +151,8 @@ def kept_runs(spec: Any, table: Any) -> dict[str, str | bytes]:
     from ..engine import simulate
     from ..output import run_files
     from ..scenario import build, dumps
-    from ..view import ViewRun, view_html
+    from ..view import ViewRun
+    from ..view.html import view_pages
     from .report import derived
 
     d = derived(table)
@@ -175,5 +179,6 @@ def kept_runs(spec: Any, table: Any) -> dict[str, str | bytes]:
         if len(views) == len(wanted):
             break
     if views:
-        files["kept/view.html"] = view_html(views, f"jibsway sweep {spec.path.name}: worst runs")
+        title = f"jibsway sweep {spec.path.name}: worst runs"
+        files.update(view_pages({"kept/view.html": (views, title)}, plotly))
     return files

@@ -16,9 +16,7 @@ if TYPE_CHECKING:
 
 def register(subparsers: Any) -> None:
     """Add the ``view`` and ``animate`` parsers to ``jibsway``'s subparsers."""
-    view = subparsers.add_parser(
-        "view", help="write one self-contained HTML page showing runs in 3-D, animated"
-    )
+    view = subparsers.add_parser("view", help="write an HTML page showing runs in 3-D, animated")
     view.add_argument(
         "dirs",
         nargs="+",
@@ -27,6 +25,7 @@ def register(subparsers: Any) -> None:
     )
     view.add_argument("--out", required=True, help="the .html file to write")
     view.add_argument("--title", help="page title (default: the run names)")
+    add_plotly_option(view, "beside the page")
     view.add_argument("-q", "--quiet", action="store_true", help="print nothing on success")
     view.set_defaults(func=cmd_view)
 
@@ -44,6 +43,18 @@ def register(subparsers: Any) -> None:
     )
     anim.add_argument("-q", "--quiet", action="store_true", help="print nothing on success")
     anim.set_defaults(func=cmd_animate)
+
+
+def add_plotly_option(parser: Any, where: str = "at the top of the output folder") -> None:
+    """Add ``--plotly {shared,cdn,inline}`` (where a view page gets plotly.js) to ``parser``."""
+    parser.add_argument(
+        "--plotly",
+        choices=("shared", "cdn", "inline"),  # jibsway.view.html.PLOTLY_MODES
+        default="shared",
+        help=f"where view.html gets plotly.js (4.8 MB): shared (default: one copy {where}, "
+        "plotly-VERSION.min.js, for every page), cdn (plotly's CDN: a small page that needs "
+        "the network) or inline (one self-contained file)",
+    )
 
 
 def load_runs(dirs: list[str]) -> list[ViewRun]:
@@ -110,18 +121,34 @@ def _check_out(out: Path, suffixes: tuple[str, ...]) -> None:
 def cmd_view(args: argparse.Namespace) -> int:
     """Write the HTML view of the given run folders."""
     from ..output import output_folder
-    from .html import view_html
+    from .html import check_mode, plotly_file, plotly_file_name, view_html
 
     out = Path(args.out)
     _check_out(out, (".html", ".htm"))
+    mode = check_mode(getattr(args, "plotly", "shared"))
     runs = load_runs(args.dirs)
     title = args.title or "jibsway: " + ", ".join(r.name for r in runs)
-    page = view_html(runs, title)
+    files: dict[str, str | bytes] = {out.name: view_html(runs, title, plotly=mode)}
+    if mode == "shared":
+        shared, text = plotly_file_name(), plotly_file()
+        if not _holds(out.parent / shared, text):  # a copy there already serves this page
+            files[shared] = text
     with output_folder(out.parent, "view", owner=False) as folder:
-        folder.add({out.name: page})
+        folder.add(files)
     if not args.quiet:
         print(out)
     return 0
+
+
+def _holds(path: Path, text: str) -> bool:
+    """Whether ``path`` is a regular file holding exactly ``text`` (UTF-8)."""
+    data = text.encode("utf-8")
+    try:
+        if not path.is_file() or path.is_symlink() or path.stat().st_size != len(data):
+            return False
+        return path.read_bytes() == data
+    except OSError:
+        return False
 
 
 def cmd_animate(args: argparse.Namespace) -> int:

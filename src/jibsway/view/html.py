@@ -1,8 +1,22 @@
-"""The 3-D browser view: one self-contained HTML file (plotly.js inlined, no network).
+"""The 3-D browser view: an HTML page, with plotly.js shared, from its CDN, or inlined.
 
 The page holds a plotly figure, a 3-D scene with one crane per run and time plots of the
 swing angles and inputs, and the frames of every run as JSON.  A few lines of script move
 the cranes and the time cursor with ``Plotly.update``; plotly does all the drawing.
+
+plotly.js is about 4.8 MB, the data of a page a few hundred kB.  Where the page gets it
+(:data:`PLOTLY_MODES`):
+
+``shared`` (what the commands write by default)
+    One copy, :func:`plotly_file_name` (``plotly-<version>.min.js``), at the top of the
+    output folder, which every page of the folder loads by a relative path: a
+    ``reproduce`` folder holds one copy for its three pages.  The page opens offline, from
+    the folder; moved away alone it says what is missing.
+``cdn``
+    From plotly's CDN (``cdn.plot.ly``, the version of the installed plotly, checked by a
+    subresource-integrity hash): the smallest page, which needs the network to open.
+``inline``
+    plotly.js inside the page: one self-contained file, about 5 MB, that opens anywhere.
 """
 
 from __future__ import annotations
@@ -10,13 +24,18 @@ from __future__ import annotations
 import html
 import json
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
 
 from ..errors import InputError
 from .data import COLORS, COUNTER_JIB, DEFAULT_FPS, TOWER_TOP, ViewRun, scene_geometry
+
+PLOTLY_MODES = ("shared", "cdn", "inline")
+"""Where a page gets plotly.js (the module docstring); ``shared`` is the commands' default."""
+TOP_MARGIN = 36
+"""Pixels above the plots: plotly's mode bar (about 25 px high) sits there, over no plot."""
 
 # Rows of the time plots: (label, column of q or u, scale).  Swing angles in degrees.
 PLOTS: tuple[tuple[str, str, int, float], ...] = (
@@ -217,7 +236,7 @@ def _figure(runs: Sequence[ViewRun], geo: dict[str, float]) -> tuple[Any, list[d
             "uirevision": "keep",
         },
         legend={"x": 0.01, "y": 0.99, "bgcolor": "rgba(255,255,255,0.7)"},
-        margin={"l": 10, "r": 20, "t": 10, "b": 45},
+        margin={"l": 10, "r": 20, "t": TOP_MARGIN, "b": 45},
         paper_bgcolor="white",
         plot_bgcolor="white",
         uirevision="keep",
@@ -354,6 +373,12 @@ _SCRIPT = r"""
     },
     ready: false
   };
+  if (typeof Plotly === "undefined") {  // a page of the shared mode moved from its folder
+    gd.textContent = "This page needs " + D.plotly + " beside it, as it was written; " +
+      "or write it again with --plotly inline (one self-contained file) or --plotly cdn.";
+    gd.style.padding = "2em";
+    return;
+  }
   Plotly.newPlot(gd, D.figure.data, D.figure.layout,
                  {responsive: true, displaylogo: false, scrollZoom: true})
     .then(draw)
@@ -369,10 +394,94 @@ _SCRIPT = r"""
 SPEEDS = (0.1, 0.25, 0.5, 1.0, 2.0, 4.0)
 
 
+def plotly_file_name() -> str:
+    """The shared copy's file name, ``plotly-<version>.min.js`` (the installed plotly's
+    plotly.js): pages written by another version load their own copy."""
+    import plotly.offline
+
+    return f"plotly-{plotly.offline.get_plotlyjs_version()}.min.js"
+
+
+def plotly_file() -> str:
+    """The text of the shared copy (:func:`plotly_file_name`): plotly's bundled plotly.js."""
+    import plotly.offline
+
+    return str(plotly.offline.get_plotlyjs())
+
+
+def check_mode(mode: str) -> str:
+    """``mode`` if it is one of :data:`PLOTLY_MODES`; an :class:`InputError` otherwise."""
+    if mode not in PLOTLY_MODES:
+        raise InputError("--plotly", f"must be one of {', '.join(PLOTLY_MODES)}, got {mode!r}")
+    return mode
+
+
+def _plotly_tag(mode: str, shared_at: str) -> str:
+    """The ``<script>`` element that loads plotly.js in ``mode`` (:data:`PLOTLY_MODES`)."""
+    import base64
+    import hashlib
+
+    import plotly.offline
+
+    if mode == "inline":
+        return f"<script>{plotly_file()}</script>"
+    if mode == "shared":
+        return f'<script charset="utf-8" src="{html.escape(shared_at)}"></script>'
+    if mode == "cdn":
+        version = plotly.offline.get_plotlyjs_version()
+        digest = hashlib.sha256(plotly_file().encode("utf-8")).digest()
+        sri = "sha256-" + base64.b64encode(digest).decode()
+        return (
+            f'<script charset="utf-8" src="https://cdn.plot.ly/plotly-{version}.min.js" '
+            f'integrity="{sri}" crossorigin="anonymous"></script>'
+        )
+    raise AssertionError(check_mode(mode))
+
+
+def shared_path(page: str) -> str:
+    """The relative URL from the page at ``page`` (a path inside an output folder, with
+    ``/``: ``runs/fig2/view.html``) to the shared copy at the folder's top."""
+    depth = page.count("/")
+    return "../" * depth + plotly_file_name()
+
+
+def view_pages(
+    pages: Mapping[str, tuple[Sequence[ViewRun], str]], plotly: str = "shared"
+) -> dict[str, str]:
+    """The files of the views of one output folder: each page, and in the ``shared`` mode
+    the one copy of plotly.js at the folder's top that they all load.
+
+    Parameters
+    ----------
+    pages
+        Path inside the output folder (``kept/view.html``) -> (runs, title).
+    plotly
+        One of :data:`PLOTLY_MODES`.
+
+    Returns
+    -------
+    dict
+        Path inside the output folder -> text, for :meth:`jibsway.output.OutputFolder.write`.
+    """
+    check_mode(plotly)  # before any page is drawn
+    files = {
+        name: view_html(runs, title, plotly=plotly, shared_at=shared_path(name))
+        for name, (runs, title) in pages.items()
+    }
+    if plotly == "shared" and files:
+        files[plotly_file_name()] = plotly_file()
+    return files
+
+
 def view_html(
-    runs: Sequence[ViewRun], title: str = "jibsway view", fps: float = DEFAULT_FPS
+    runs: Sequence[ViewRun],
+    title: str = "jibsway view",
+    fps: float = DEFAULT_FPS,
+    *,
+    plotly: str = "inline",
+    shared_at: str | None = None,
 ) -> str:
-    """The page showing ``runs`` overlaid in one scene, as one self-contained HTML string.
+    """The page showing ``runs`` overlaid in one scene, as an HTML string.
 
     Parameters
     ----------
@@ -382,21 +491,27 @@ def view_html(
         Shown in the page's header and tab.
     fps
         Frames per second of simulated time kept from each trajectory.
+    plotly
+        Where the page gets plotly.js, one of :data:`PLOTLY_MODES` (see the module
+        docstring); ``inline`` (the default here) makes one self-contained file.
+    shared_at
+        In the ``shared`` mode, the relative URL of the shared copy (default: the file
+        :func:`plotly_file_name` beside the page); :func:`view_pages` sets it.
 
     Returns
     -------
     str
-        HTML with plotly.js and the data inlined: it opens offline, from a file.
+        HTML with the data inlined; with plotly.js inlined, it opens offline from a file.
 
     Raises
     ------
     InputError
-        Without runs.
+        Without runs, or for an unknown ``plotly`` mode.
     """
-    import plotly.offline
-
     if not runs:
         raise InputError("runs", "give at least one run to view")
+    where = shared_at if shared_at is not None else plotly_file_name()
+    script = _plotly_tag(plotly, where)
     small = [r.downsample(fps) for r in runs]
     geo = scene_geometry(small)
     fig, moving = _figure(small, geo)
@@ -408,7 +523,7 @@ def view_html(
         + ',"runs":'
         + json.dumps([_frames(r, geo["jib"]) for r in small], allow_nan=False)
         + f',"moving":{json.dumps(moving)},"axes":{json.dumps(_cursor_axes(fig))},'
-        + f'"top":{TOWER_TOP},"t0":{t0!r},'
+        + f'"top":{TOWER_TOP},"t0":{t0!r},"plotly":{json.dumps(where)},'
         + f'"duration":{duration!r}}}'
     )
     # "</" inside a script element would end it; "<\/" is the same JSON string
@@ -425,7 +540,7 @@ def view_html(
 <meta name="viewport" content="width=device-width, initial-scale=1">
 <title>{safe_title}</title>
 <style>{_STYLE}</style>
-<script>{plotly.offline.get_plotlyjs()}</script>
+{script}
 </head>
 <body>
 <header>
