@@ -473,8 +473,8 @@ def test_the_mode_bar_covers_no_plot(browser, runs_dir, tmp_path, size):
     out = tmp_path / "view.html"
     assert tc("view", str(runs_dir / "pd"), "--out", str(out), "-q") == 0
     page = browser.new_page(viewport={"width": size[0], "height": size[1]})
-    page.goto(out.as_uri())
-    page.wait_for_function("() => window.jibswayView && window.jibswayView.ready", timeout=60_000)
+    page.goto(out.as_uri(), timeout=180_000)  # hang bounds: a loaded machine parses slowly
+    page.wait_for_function("() => window.jibswayView && window.jibswayView.ready", timeout=180_000)
     page.mouse.move(size[0] * 0.8, size[1] * 0.3)  # the bar shows on hover
     boxes = page.evaluate(_BOXES)
     bar = boxes["modebar"]
@@ -494,7 +494,7 @@ def test_a_shared_page_moved_alone_says_what_it_needs(browser, runs_dir, tmp_pat
     alone = tmp_path / "alone.html"
     alone.write_bytes(out.read_bytes())
     page = browser.new_page()
-    page.goto(alone.as_uri())
+    page.goto(alone.as_uri(), timeout=180_000)
     page.wait_for_selector("#plot:has-text('--plotly inline')", timeout=30_000)
     assert "plotly-" in page.inner_text("#plot")
     page.close()

@@ -35,7 +35,9 @@ from .data import COLORS, COUNTER_JIB, DEFAULT_FPS, TOWER_TOP, ViewRun, scene_ge
 PLOTLY_MODES = ("shared", "cdn", "inline")
 """Where a page gets plotly.js (the module docstring); ``shared`` is the commands' default."""
 TOP_MARGIN = 36
-"""Pixels above the plots: plotly's mode bar (about 25 px high) sits there, over no plot."""
+"""Pixels above the plots: plotly's mode bar (about 25 px high) sits there, over no plot.
+(The page's own button style is scoped to its controls: applied to the mode bar's buttons
+too, it spread the bar over the whole width of the time plots.)"""
 
 # Rows of the time plots: (label, column of q or u, scale).  Swing angles in degrees.
 PLOTS: tuple[tuple[str, str, int, float], ...] = (
@@ -265,7 +267,7 @@ h1 { font-size: 1.05em; margin: 0; font-weight: 600; }
 #controls { display: flex; align-items: center; gap: 0.6em; flex: 1; min-width: 320px; }
 #time { flex: 1; min-width: 160px; }
 #readout { font-variant-numeric: tabular-nums; min-width: 10em; }
-button { min-width: 5.5em; padding: 0.25em 0.8em; font-size: 0.95em; }
+#controls button { min-width: 5.5em; padding: 0.25em 0.8em; font-size: 0.95em; }
 #stage { flex: 1; min-height: 520px; position: relative; }
 #plot { position: absolute; inset: 0; }
 #cursor { position: absolute; width: 0; border-left: 2px solid #c00000; pointer-events: none;
