@@ -46,7 +46,10 @@ if not streamed:  # the run kept whole, however long (what this benchmark measur
     import jibsway.trajectory as tj
     tj.LONG_RUN_SAMPLES = 10**12
 args = ["simulate", scen, "--out", out, "-q", "--no-view", "--set", f"duration={duration}"]
-assert main(args[:-1] + ["duration=0.1"]) == 0
+# the warm-up loads no pyarrow before a streamed run: its peak includes the Parquet library,
+# as engine.memory.STREAM_FIXED_BYTES counts it (a CSV file is written by pyarrow too)
+warm = ["--format", "mat"] if streamed else []
+assert main(args[:-1] + ["duration=0.1", *warm]) == 0
 Path("/proc/self/clear_refs").write_text("5")
 base = status("VmRSS")
 t = time.perf_counter()

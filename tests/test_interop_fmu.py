@@ -197,7 +197,7 @@ def test_fmu_stops_where_simulate_stops_outside_the_domain(tmp_path):
         (["sensor.quantization.alpha=0.1"], "s.toml: sensor.quantization.alpha: quantization"),
         (["sensor.delay=0.002"], "s.toml: sensor.delay: a measurement delay is not part"),
         (["actuator.Fx_rate=10.0"], "s.toml: actuator.Fx_rate: a rate limit is a state"),
-        (["plant.m=-1"], "--set plant.m=-1: plant.m: must be > 0"),
+        (["plant.m=-1"], "s.toml): plant.m: must be > 0"),
     ],
 )  # fmt: skip
 def test_unrepresentable_and_bad_scenarios_are_refused_in_one_line(tmp_path, capsys, sets, message):

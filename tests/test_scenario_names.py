@@ -85,16 +85,22 @@ def test_a_mistyped_name_gets_a_did_you_mean(tmp_path, monkeypatch, capsys, give
 @pytest.mark.parametrize(
     ("sets", "named"),
     [
-        (["friction.x.f1=abc"], "--set friction.x.f1=abc: friction.x.f1: must be a number"),
-        (['friction.x={f1="abc"}'], '--set friction.x={f1="abc"}: friction.x.f1: must be'),
-        (["plant.m=1.5", "plant.m=-1"], "--set plant.m=-1: plant.m: must be > 0"),
-        (["duration=2", "plant.bogus=1"], "--set plant.bogus=1: plant.bogus: unknown key"),
-        (['controller={kind = "nope"}'], '--set controller={kind = "nope"}: controller.kind'),
+        (["friction.x.f1=abc"], "--set friction.x.f1=abc (on paper/fig2): friction.x.f1: must be"),
+        (['friction.x={f1="abc"}'], '--set friction.x={f1="abc"} (on paper/fig2): friction.x.f1:'),
+        (["plant.m=1.5", "plant.m=-1"], "--set plant.m=-1 (on paper/fig2): plant.m: must be > 0"),
+        (
+            ["duration=2", "plant.bogus=1"],
+            "--set plant.bogus=1 (on paper/fig2): plant.bogus: unknown",
+        ),
+        (
+            ['controller={kind = "nope"}'],
+            '--set controller={kind = "nope"} (on paper/fig2): controller',
+        ),
     ],
 )
 def test_an_error_of_a_set_key_names_the_set(tmp_path, monkeypatch, capsys, sets, named):
     """Not the shipped file's path inside the installed package, which the user never
-    wrote: the --set that gave the value."""
+    wrote: the --set that gave the value, and the file it applies to by the name given."""
     monkeypatch.chdir(tmp_path)
     args = [a for s in sets for a in ("--set", s)]
     assert main(["simulate", "paper/fig2", "--out", "run", "-q", *args]) == 2
@@ -154,8 +160,14 @@ def test_scenarios_lists_each_name_with_its_command_and_first_sentence(capsys):
 @pytest.mark.parametrize(
     ("argv", "named"),
     [
-        (["sweep", "sweeps/friction", "--set", "plant.m=-1"], "--set plant.m=-1: plant.m: must"),
-        (["league", "league/paper", "--set", "controller.kp=1"], "--set controller.kp=1: set."),
+        (
+            ["sweep", "sweeps/friction", "--set", "plant.m=-1"],
+            "--set plant.m=-1 (on sweeps/friction): plant.m:",
+        ),
+        (
+            ["league", "league/paper", "--set", "controller.kp=1"],
+            "--set controller.kp=1 (on league/paper): set.",
+        ),
     ],
 )
 def test_a_campaigns_set_is_named_too(tmp_path, monkeypatch, capsys, argv, named):

@@ -83,12 +83,14 @@ def load(path: str | Path, overrides: Iterable[str] = (), *, data_only: bool = F
     try:
         return build(data, str(p), base_dir, data_only=data_only)
     except InputError as err:
-        raise err.with_source(culprit(err.key, overrides) or _shown(path, p)) from None
+        shown = _shown(path, p)
+        raise err.with_source(culprit(err.key, overrides, shown) or shown) from None
 
 
-def culprit(key: str, overrides: Iterable[str]) -> str | None:
-    """``--set TEXT`` of the last override whose key is ``key``, lies under it or holds it
-    (``--set friction.x={f1="a"}`` for the key ``friction.x.f1``); None for none."""
+def culprit(key: str, overrides: Iterable[str], shown: str) -> str | None:
+    """``--set TEXT (on SHOWN)`` of the last override whose key is ``key``, lies under it
+    or holds it (``--set friction.x={f1="a"}`` for the key ``friction.x.f1``); None for
+    none.  ``shown`` names the file the overrides apply to."""
     try:
         wrong = parse_key(key, None)
     except InputError:  # "(file)", "(syntax)": no scenario key
@@ -97,7 +99,7 @@ def culprit(key: str, overrides: Iterable[str]) -> str | None:
         given = parse_override(text)[0]
         n = min(len(given), len(wrong))
         if given[:n] == wrong[:n]:
-            return f"--set {text}"
+            return f"--set {text} (on {shown})"
     return None
 
 

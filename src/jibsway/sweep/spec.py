@@ -45,7 +45,7 @@ from ..output import check_name
 from ..scenario import build, read_toml
 from ..scenario.keys import KeyIndex, dotted, get_path, parse_key, parse_override, set_path
 from ..scenario.loader import culprit
-from ..scenario.shipped import locate
+from ..scenario.shipped import locate, name_of
 from ..scenario.toml_out import toml_value
 from ..scenario.vary import Vary
 
@@ -331,7 +331,7 @@ def load_spec(
         spec = spec_from_table(raw, p, b"", extra_keys)
     except InputError as err:  # a key a --set gave: named by that --set, not by a file
         key = err.key.removeprefix("set.")  # a check of the [set] table names set.KEY
-        given = culprit(key, command_line.sets)
+        given = culprit(key, command_line.sets, name_of(p) or str(p))
         raise (err.with_source(given) if given else err) from None
     return replace(spec, text=effective_text(raw, p, command_line))
 
