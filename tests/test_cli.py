@@ -351,9 +351,10 @@ def test_a_finished_folder_carries_its_marker_and_loading_runs_no_code(tmp_path)
         == 0
     )
     marker = json.loads((out / COMPLETE_MARKER).read_text())
-    assert sorted(marker["files"]) == sorted(
-        ["trajectory.csv", "scenario.resolved.toml", "controller.json", "metrics.json", "view.html"]
-    )
+    from jibsway.view.html import plotly_file_name  # the view's shared plotly.js
+
+    run_files = ["trajectory.csv", "scenario.resolved.toml", "controller.json", "metrics.json"]
+    assert sorted(marker["files"]) == sorted([*run_files, "view.html", plotly_file_name()])
     for module in modules:
         source = Path(module.__file__).read_text()
         # shipped.py finds the package's files with importlib.resources, which runs nothing

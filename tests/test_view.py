@@ -275,6 +275,9 @@ def test_simulate_writes_one_shared_copy_or_a_single_file(tmp_path):
     assert not shared.exists() and (out / "view.html").stat().st_size > 4_000_000
     assert tc(*args, "--plotly", "cdn") == 0
     assert not shared.exists() and (out / "view.html").stat().st_size < 1_000_000
+    assert tc(*args) == 0 and shared.is_file()
+    assert tc(*args, "--no-view") == 0  # the earlier page stays, and so does what it loads
+    assert shared.is_file() and (out / "view.html").is_file()
 
 
 # --- animate -------------------------------------------------------------------------------

@@ -288,8 +288,10 @@ def cmd_simulate(args: argparse.Namespace) -> int:
             del curves
         del shown
         written = sorted(files)
-        # an earlier run's other trajectory file and shared plotly.js go with the swap
-        folder.write(files, drop=[n for n in (*tj.TRAJECTORY_NAMES, plotly) if n != traj])
+        # an earlier run's other trajectory file goes with the swap, and its shared plotly.js
+        # when a new view.html (of another mode) replaces the page that loaded it
+        stale = [*tj.TRAJECTORY_NAMES, *([plotly] if VIEW_FILE in files else [])]
+        folder.write(files, drop=[n for n in stale if n not in files])
         del files
         wrote = time.perf_counter() - ran
         for text in result.warnings:
