@@ -103,3 +103,17 @@ def test_the_writer_streams_the_same_file(tmp_path: Path):
     assert path.read_bytes() == csv_bytes(cols, whole)
     header, back = read_table(path)
     assert header == cols and same_bits(back, whole)
+
+
+def test_writing_imports_no_pandas():
+    """pyarrow's pa.array(ndarray) imports pandas first: 0.6 s of a fresh simulate's write."""
+    import subprocess
+    import sys
+
+    code = (
+        "import sys, numpy as np; from jibsway.trajectory import csv_bytes; "
+        "assert 'pandas' not in sys.modules; "
+        "csv_bytes(['a', 'b'], np.ones((3, 2))); print('pandas' in sys.modules)"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "False"

@@ -132,11 +132,15 @@ def csv_block(table: np.ndarray) -> bytes:
         include_header=False, quoting_style="none", batch_size=_CSV_BLOCK_ROWS
     )
     parts = []
+    names = [str(i) for i in range(table.shape[1])]  # not written
     for start in range(0, table.shape[0], _CSV_BLOCK_ROWS):
         block = np.asarray(table[start : start + _CSV_BLOCK_ROWS], dtype=np.float64)
-        cols = {str(i): block[:, i] for i in range(block.shape[1])}  # names: not written
+        # from the buffers: pa.array(ndarray) imports pandas first (0.6 s in a fresh process)
+        cols = [np.ascontiguousarray(block[:, i]) for i in range(block.shape[1])]
+        f64 = pa.float64()
+        arrays = [pa.Array.from_buffers(f64, len(c), [None, pa.py_buffer(c)]) for c in cols]
         sink = pa.BufferOutputStream()
-        pacsv.write_csv(pa.table(cols), sink, write_options=options)
+        pacsv.write_csv(pa.Table.from_arrays(arrays, names=names), sink, write_options=options)
         parts.append(sink.getvalue().to_pybytes())
     return b"".join(parts)
 
