@@ -9,6 +9,7 @@ import numpy as np
 
 from .. import __version__
 from ..analysis.verdict import CAUSE_LABELS, CAUSES, cause_columns
+from ..scenario.shipped import command_name
 from ..sweep.report import _fmt
 from .compute import League
 from .spec import COST, is_settling_time
@@ -53,7 +54,7 @@ def league_md(league: League) -> str:
     lines = [
         f"# League: {spec.path.name}",
         "",
-        f"jibsway {__version__}. Base scenario `{sweep.scenario_path.name}`, "
+        f"jibsway {__version__}. Base scenario `{command_name(sweep.scenario_path)}`, "
         f"{len(names)} controllers on the same {sweep.n_points} draws "
         f"({sweep.n_runs} runs), seed {sweep.seed}."
         + (
