@@ -154,6 +154,14 @@ class UnpairedError(ValueError):
     """The table is not one run per controller on shared draws (a bug or a tampered folder)."""
 
 
+def with_holm(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """``rows`` (one family of tests, each with a ``p_value``) given ``p_holm``, Holm's
+    adjustment over the family; the same list, changed in place."""
+    for r, p in zip(rows, holm([r["p_value"] for r in rows]), strict=True):
+        r["p_holm"] = float(p)
+    return rows
+
+
 def stream(seed: int, *tag: str) -> np.random.SeedSequence:
     """The bootstrap stream of one interval, named by ``tag`` (controllers and metric)."""
     digest = hashlib.sha256("\0".join(tag).encode()).digest()
@@ -387,10 +395,7 @@ def compute_league(spec: LeagueSpec, table: pd.DataFrame) -> League:
                         "ties": eff.ties,
                     }
                 )
-        adjusted = holm([r["p_value"] for r in family])
-        for r, p in zip(family, adjusted, strict=True):
-            r["p_holm"] = float(p)
-        pair_rows += family
+        pair_rows += with_holm(family)
     order = rank(names, cost)
     rank_rows = []
     for place, i in enumerate(order, start=1):
@@ -493,9 +498,7 @@ def _reached_statistics(
                     "p_value": res.p_value,
                 }
             )
-    adjusted = holm([r["p_value"] for r in pair_rows])
-    for r, p in zip(pair_rows, adjusted, strict=True):
-        r["p_holm"] = float(p)
+    with_holm(pair_rows)
     return (
         pd.DataFrame(rows, columns=list(REACHED_COLUMNS)),
         pd.DataFrame(pair_rows, columns=list(MCNEMAR_COLUMNS)),
