@@ -1,7 +1,10 @@
 """Taking the crane elsewhere: python-control systems and FMI co-simulation units.
 
 * :func:`jibsway.interop.control.plant_iosystem`: a scenario's plant as a
-  ``control.NonlinearIOSystem`` (needs the ``control`` extra).
+  ``control.NonlinearIOSystem`` (needs the ``control`` extra), and
+  :func:`jibsway.interop.control.zoh_response`: its response to inputs held over each step
+  as the engine holds them (``control.input_output_response`` interpolates them linearly),
+  which reproduces a replay or a sampled run to RK4's own error.
 * :func:`jibsway.interop.fmu.export_fmu` and ``jibsway export-fmu``: the plant as an
   FMI 2.0 co-simulation FMU (needs the ``fmu`` extra to build; the FMU needs only Python
   and numpy to run).
