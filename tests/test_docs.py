@@ -4,7 +4,6 @@ Needs the ``docs`` extra (CI installs it before the test run)."""
 
 from __future__ import annotations
 
-import os
 import re
 import shutil
 import subprocess
@@ -12,6 +11,7 @@ import sys
 from pathlib import Path
 
 import pytest
+from chromium import chromium
 
 yaml = pytest.importorskip("yaml")
 pytest.importorskip("mkdocs")
@@ -69,9 +69,6 @@ def test_strict_build_fails_on_a_broken_docstring_reference(tmp_path):
 
 # --- the built site in a real browser ------------------------------------------------------
 
-CHROMIUM = Path("/usr/bin/chromium")
-CHROMIUM_ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--no-first-run"]
-
 
 def visible_text(html_text: str) -> str:
     """The page's text outside code, scripts and tags."""
@@ -100,36 +97,27 @@ def test_no_page_shows_a_literal_double_colon(site):
 
 @pytest.mark.slow
 def test_two_pages_render_in_chromium(site):
-    if not CHROMIUM.exists():
-        if os.environ.get("CI"):
-            pytest.fail(f"{CHROMIUM} is missing; CI must install Debian's chromium package")
-        pytest.skip(f"{CHROMIUM} is not installed")
-    sync_api = pytest.importorskip("playwright.sync_api")
-    with sync_api.sync_playwright() as pw:
-        browser = pw.chromium.launch(executable_path=str(CHROMIUM), args=CHROMIUM_ARGS)
-        try:
-            page = browser.new_page(viewport={"width": 1280, "height": 900})
-            for rel, title in (
-                ("api/engine/index.html", "Engine and results"),
-                ("guide/model/index.html", "The model"),
-            ):
-                page.goto((site / rel).as_uri())
-                page.wait_for_load_state("load")
-                assert page.title().startswith(title), page.title()
-                assert page.locator("nav.md-nav--primary").count() >= 1
-                nav = page.locator("nav.md-nav--primary").first.inner_text()
-                assert "Guide" in nav and "API reference" in nav
-                assert "::" not in re.sub(r"\w::\w", "", page.locator("article").inner_text())
-                if rel.startswith("api/"):
-                    # no signature wider than its box: they wrap (ruff formats them to 88
-                    # columns) instead of scrolling sideways
-                    assert page.locator("article .doc-signature").count() > 5
-                    wide = page.evaluate(
-                        """() => [...document.querySelectorAll(
-                            'article .doc-signature pre, article .doc-signature code')]
-                            .filter(e => e.scrollWidth > e.clientWidth + 1)
-                            .map(e => e.textContent.slice(0, 60))"""
-                    )
-                    assert wide == [], wide
-        finally:
-            browser.close()
+    with chromium() as browser:
+        page = browser.new_page(viewport={"width": 1280, "height": 900})
+        for rel, title in (
+            ("api/engine/index.html", "Engine and results"),
+            ("guide/model/index.html", "The model"),
+        ):
+            page.goto((site / rel).as_uri())
+            page.wait_for_load_state("load")
+            assert page.title().startswith(title), page.title()
+            assert page.locator("nav.md-nav--primary").count() >= 1
+            nav = page.locator("nav.md-nav--primary").first.inner_text()
+            assert "Guide" in nav and "API reference" in nav
+            assert "::" not in re.sub(r"\w::\w", "", page.locator("article").inner_text())
+            if rel.startswith("api/"):
+                # no signature wider than its box: they wrap (ruff formats them to 88
+                # columns) instead of scrolling sideways
+                assert page.locator("article .doc-signature").count() > 5
+                wide = page.evaluate(
+                    """() => [...document.querySelectorAll(
+                        'article .doc-signature pre, article .doc-signature code')]
+                        .filter(e => e.scrollWidth > e.clientWidth + 1)
+                        .map(e => e.textContent.slice(0, 60))"""
+                )
+                assert wide == [], wide
