@@ -193,6 +193,9 @@ def test_bad_gains_are_refused_in_one_line():
         ({"K": [[1]]}, "controller.K: is computed from Q, R"),
         ({"gain": 1}, 'controller.gain: unknown key for kind "gslqi"'),
     ]
+    for length in (math.nan, math.inf):  # the API's gain(l) too
+        with pytest.raises(InputError, match="length: must be a finite rope length"):
+            GSLQI().gain(length)
     for table, message in cases:
         with pytest.raises(InputError) as err:
             build({"controller": {"kind": "gslqi", **table}}, "b.toml")

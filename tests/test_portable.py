@@ -7,6 +7,7 @@ from __future__ import annotations
 import errno
 import json
 import os
+import socket
 import subprocess
 import sys
 import time
@@ -127,6 +128,31 @@ def test_without_flock_a_reused_pid_is_stale_and_a_live_holder_is_not(tmp_path, 
     finally:
         alive.kill()
         alive.wait()
+
+
+def test_without_flock_another_host_s_lock_is_never_judged_stale(tmp_path, no_flock):
+    out = tmp_path / "o"
+    out.mkdir()
+    gone = subprocess.Popen([sys.executable, "-c", "pass"])
+    gone.wait()
+    # a pid that is dead here says nothing of a command on the machine that wrote it
+    record = {"pid": gone.pid, "started": time.time(), "host": "another-" + socket.gethostname()}
+    (out / HELD_FILE).write_text(json.dumps(record))
+    with pytest.raises(InputError, match="is being written by another jibsway command"):
+        write_files(out, {"a.txt": "1"}, "test")
+    assert not (out / "a.txt").exists() and (out / HELD_FILE).exists()
+    # this host's own record of a dead pid is stale, and the new record names the host
+    (out / HELD_FILE).write_text(json.dumps({**record, "host": socket.gethostname()}))
+    write_files(out, {"a.txt": "1"}, "test")
+    assert (out / "a.txt").read_text() == "1"
+
+
+def test_a_holder_whose_start_time_psutil_may_not_read_is_alive(monkeypatch):
+    def denied(pid):
+        raise psutil.AccessDenied(pid)
+
+    monkeypatch.setattr(psutil, "Process", denied)
+    assert output._process_start(1) == 0.0  # alive, start unknown: never taken as stale
 
 
 def test_a_file_system_that_refuses_flock_falls_back_to_the_lock_file(tmp_path, monkeypatch):

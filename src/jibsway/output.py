@@ -860,16 +860,22 @@ def _os_lock(fd: int, path: Path) -> bool | None:
 
 
 def _process_start(pid: int) -> float | None:
-    """When the process ``pid`` started (psutil's clock), or None when there is none."""
+    """When the process ``pid`` started (psutil's clock), None when there is none, 0.0
+    when it is alive but its start time cannot be read (another user's, or no psutil)."""
     try:
         import psutil
-
-        return float(psutil.Process(pid).create_time())
     except ImportError:
-        pass
-    except Exception:  # psutil.NoSuchProcess, AccessDenied, ...: no such process of ours
-        return None
-    try:  # without psutil (POSIX only): alive or not, no start time to tell a reused pid
+        psutil = None
+    if psutil is not None:
+        try:
+            return float(psutil.Process(pid).create_time())
+        except (psutil.NoSuchProcess, psutil.ZombieProcess):
+            return None
+        except psutil.Error:  # AccessDenied: alive, another user's
+            return 0.0
+    if os.name == "nt":  # os.kill(pid, 0) would terminate it there: count it alive
+        return 0.0
+    try:  # POSIX without psutil: alive or not, no start time to tell a reused pid
         os.kill(pid, 0)
     except ProcessLookupError:
         return None
@@ -882,10 +888,13 @@ def _file_lock(folder: Path) -> bool:
     """Hold ``folder`` by creating :data:`HELD_FILE` exclusively (``O_EXCL``), recording
     this process and its start time; False when a live process holds it.
 
-    A file left by a killed command is stale: its process is gone, or the pid now names
-    a process that started later.  Stale files are replaced, comparing the inode read
-    with the one removed, so that two commands breaking one stale lock at once do not
-    both win (a narrow window remains where flock is missing, which is the price of it).
+    A file left by a killed command on this host is stale: its process is gone, or the
+    pid now names a process that started later.  Stale files are replaced; the inode read
+    is compared with the one removed, which narrows, but does not close, the window in
+    which two commands breaking one stale lock at once both win (an inode can be reused):
+    the price of a file system without flock.  A file written on another host (a network
+    file system shared by two machines) is never judged from here: it holds the folder
+    until its command removes it, or a person does.
     """
     path = folder / HELD_FILE
     me = os.getpid()
@@ -899,6 +908,9 @@ def _file_lock(folder: Path) -> bool:
                 continue  # released meanwhile: try again
             holder = _read_json(path)
             pid, started = holder.get("pid"), holder.get("started")
+            host = holder.get("host")
+            if isinstance(host, str) and host != _host():
+                return False  # another machine's process: its liveness is not ours to judge
             if isinstance(pid, int) and not isinstance(pid, bool) and pid > 0:
                 alive = _process_start(pid)
                 recorded = started if isinstance(started, int | float) else None
@@ -914,12 +926,19 @@ def _file_lock(folder: Path) -> bool:
                     os.unlink(path)
             continue
         try:
-            record = {"pid": me, "started": _process_start(me) or 0.0}
+            record = {"pid": me, "started": _process_start(me) or 0.0, "host": _host()}
             os.write(fd, json_text(record).encode())
         finally:
             os.close(fd)
         return True
     return False
+
+
+def _host() -> str:
+    """This machine's name, as a lock file records it."""
+    import socket
+
+    return socket.gethostname()
 
 
 def _file_unlock(folder: Path) -> None:

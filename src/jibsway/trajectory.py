@@ -6,9 +6,11 @@ row per logged sample, in SI units with angles in rad:
 
 ``csv``
     Text with a header; each float as the shortest decimal that reads back to the same
-    double, bit for bit (``0.3``, ``-8.56942303411604e-13``, ``nan``, ``inf``), as
-    Python's ``repr`` gives it.  Written by pyarrow's CSV writer (C++), about four times
-    faster than formatting each value in Python (``benchmarks/bench_csv.py``).
+    double, bit for bit (``0.3``, ``-8.56942303411604e-13``, ``nan``, ``inf``): the
+    digits of Python's ``repr``, though not always its spelling (``-0`` and ``0.00001``
+    where ``repr`` gives ``-0.0`` and ``1e-05``).  Written by pyarrow's CSV writer (C++),
+    about four times faster than formatting each value in Python
+    (``benchmarks/bench_csv.py``).
 ``parquet``
     One float64 column per name (Apache Parquet, zstd-compressed, written a row group at a
     time as the run goes): the format of long runs.

@@ -209,6 +209,8 @@ class GSLQI(Controller):
 
     def gain(self, length: float) -> np.ndarray:
         """(G2): the interpolated gain ``(3, 13)`` at rope length ``length`` [m]."""
+        if not math.isfinite(length):
+            raise InputError("length", f"must be a finite rope length [m], got {length!r}")
         k, w = _node(length, self.rope_range[0], _spacing(self.rope_range))
         return np.asarray((1.0 - w) * self.K[k] + w * self.K[k + 1])
 
