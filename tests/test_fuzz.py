@@ -150,7 +150,12 @@ def check(capsys: pytest.CaptureFixture[str], out: Path, code: int, source: Path
         lines = [ln for ln in err.splitlines() if ln.startswith("jibsway: error:")]
         assert len(lines) == 1 and len(err.splitlines()) == 1, err
         # the line names where the input came from, then the key
-        assert f"error: {source}: " in err or "error: --set: " in err, err
+        # (a key a --set gave: the --set, then the file it applies to)
+        assert (
+            f"error: {source}: " in err
+            or "error: --set: " in err
+            or ("error: --set " in err and f" (on {source}): " in err)
+        ), err
         assert not any((out / n).exists() for n in RUN_FILES), "refused run left files"
         assert not (out / COMPLETE_MARKER).exists()
     else:

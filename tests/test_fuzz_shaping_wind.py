@@ -85,7 +85,12 @@ def check(capsys: pytest.CaptureFixture[str], out: Path, code: int, source: Path
     assert "Traceback" not in err and "Warning" not in err, err
     if code == 2:
         assert len(err.splitlines()) == 1 and err.startswith("jibsway: error:"), err
-        assert f"error: {source}: " in err or "error: --set: " in err, err
+        # (a key a --set gave: the --set, then the file it applies to)
+        assert (
+            f"error: {source}: " in err
+            or "error: --set: " in err
+            or ("error: --set " in err and f" (on {source}): " in err)
+        ), err
         assert not any((out / n).exists() for n in RUN_FILES)
     else:
         assert code == 0, (code, err)

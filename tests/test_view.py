@@ -255,9 +255,14 @@ def test_simulate_writes_one_shared_copy_or_a_single_file(tmp_path):
     shared = out / plotly_file_name()
     assert shared.is_file() and (out / "view.html").stat().st_size < 1_000_000
     assert plotly_file_name() in json.loads((out / "jibsway-complete.json").read_text())["files"]
-    # `view` into that folder serves its page from the copy that is there already
-    assert tc("view", str(out), "--out", str(out / "again.html"), "-q") == 0
+    # `view` into that folder, asked to share, serves its page from the copy there already
+    again = ["view", str(out), "--out", str(out / "again.html"), "--plotly", "shared", "-q"]
+    assert tc(*again) == 0
     assert sorted(p.name for p in out.glob("*.js")) == [plotly_file_name()]
+    # by default `view` writes its one file only: the page carries plotly.js itself
+    assert tc("view", str(out), "--out", str(tmp_path / "alone" / "v.html"), "-q") == 0
+    assert [p.name for p in (tmp_path / "alone").iterdir()] == ["v.html"]
+    assert (tmp_path / "alone" / "v.html").stat().st_size > 4_000_000
     assert tc(*args, "--plotly", "inline") == 0  # the copy goes with the swap
     assert not shared.exists() and (out / "view.html").stat().st_size > 4_000_000
     assert tc(*args, "--plotly", "cdn") == 0
@@ -454,7 +459,7 @@ _BOXES = """() => {
 def test_the_mode_bar_covers_no_plot(browser, runs_dir, tmp_path, size):
     """plotly's mode bar sat over the top of the first time plot and its title."""
     out = tmp_path / "view.html"
-    assert tc("view", str(runs_dir / "pd"), "--out", str(out), "-q") == 0
+    assert tc("view", str(runs_dir / "pd"), "--out", str(out), "--plotly", "shared", "-q") == 0
     page = browser.new_page(viewport={"width": size[0], "height": size[1]})
     page.goto(out.as_uri(), timeout=180_000)  # hang bounds: a loaded machine parses slowly
     page.wait_for_function("() => window.jibswayView && window.jibswayView.ready", timeout=180_000)
@@ -473,7 +478,7 @@ def test_the_mode_bar_covers_no_plot(browser, runs_dir, tmp_path, size):
 @pytest.mark.slow
 def test_a_shared_page_moved_alone_says_what_it_needs(browser, runs_dir, tmp_path):
     out = tmp_path / "views" / "view.html"
-    assert tc("view", str(runs_dir / "pd"), "--out", str(out), "-q") == 0
+    assert tc("view", str(runs_dir / "pd"), "--out", str(out), "--plotly", "shared", "-q") == 0
     alone = tmp_path / "alone.html"
     alone.write_bytes(out.read_bytes())
     page = browser.new_page()

@@ -25,7 +25,8 @@ def register(subparsers: Any) -> None:
     )
     view.add_argument("--out", required=True, help="the .html file to write")
     view.add_argument("--title", help="page title (default: the run names)")
-    add_plotly_option(view, "beside the page")
+    # --out names one file: it stays one self-contained file unless a shared copy is asked for
+    add_plotly_option(view, "beside the page", default="inline")
     view.add_argument("-q", "--quiet", action="store_true", help="print nothing on success")
     view.set_defaults(func=cmd_view)
 
@@ -45,15 +46,17 @@ def register(subparsers: Any) -> None:
     anim.set_defaults(func=cmd_animate)
 
 
-def add_plotly_option(parser: Any, where: str = "at the top of the output folder") -> None:
+def add_plotly_option(
+    parser: Any, where: str = "at the top of the output folder", default: str = "shared"
+) -> None:
     """Add ``--plotly {shared,cdn,inline}`` (where a view page gets plotly.js) to ``parser``."""
     parser.add_argument(
         "--plotly",
         choices=("shared", "cdn", "inline"),  # jibsway.view.html.PLOTLY_MODES
-        default="shared",
-        help=f"where view.html gets plotly.js (4.8 MB): shared (default: one copy {where}, "
+        default=default,
+        help=f"where the page gets plotly.js (4.8 MB): shared (one copy {where}, "
         "plotly-VERSION.min.js, for every page), cdn (plotly's CDN: a small page that needs "
-        "the network) or inline (one self-contained file)",
+        f"the network) or inline (one self-contained file); default {default}",
     )
 
 
@@ -125,7 +128,7 @@ def cmd_view(args: argparse.Namespace) -> int:
 
     out = Path(args.out)
     _check_out(out, (".html", ".htm"))
-    mode = check_mode(getattr(args, "plotly", "shared"))
+    mode = check_mode(getattr(args, "plotly", "inline"))
     runs = load_runs(args.dirs)
     title = args.title or "jibsway: " + ", ".join(r.name for r in runs)
     files: dict[str, str | bytes] = {out.name: view_html(runs, title, plotly=mode)}
