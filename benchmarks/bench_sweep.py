@@ -125,7 +125,7 @@ class _Counter(ast.NodeVisitor):
         self.scale = 1.0
         self.names = names
 
-    def _int(self, node: ast.expr) -> int | None:
+    def integer_in(self, node: ast.expr) -> int | None:
         if isinstance(node, ast.Constant) and isinstance(node.value, int):
             return node.value
         if isinstance(node, ast.Name) and isinstance(self.names.get(node.id), int):
@@ -136,8 +136,8 @@ class _Counter(ast.NodeVisitor):
         n = 5.0
         it = node.iter
         if isinstance(it, ast.Call) and it.args:
-            stop = self._int(it.args[0] if len(it.args) == 1 else it.args[1])
-            start = 0 if len(it.args) == 1 else self._int(it.args[0])
+            stop = self.integer_in(it.args[0] if len(it.args) == 1 else it.args[1])
+            start = 0 if len(it.args) == 1 else self.integer_in(it.args[0])
             if stop is not None:
                 n = float(stop - (start if start is not None else stop // 2))
         old = self.scale

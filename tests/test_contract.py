@@ -102,6 +102,32 @@ def test_the_engines_users_import_no_private_helpers_of_other_modules():
     assert set(bad) >= ALLOWED_PRIVATE  # an allowance no longer needed goes
 
 
+def test_no_module_imports_a_private_name_of_another_package():
+    """A name that starts with "_" is its package's own; what packages share has a public
+    name.  The package root's own ``_*.py`` modules (``_validate``, ``_jit``, ...) are the
+    foundation every layer builds on: importing them, or a name from them, is allowed."""
+    bad = []
+    for path in sorted(PACKAGE.rglob("*.py")):
+        rel = path.relative_to(PACKAGE)
+        own = rel.parts[0] if len(rel.parts) > 1 else ""
+        for node in ast.walk(ast.parse(path.read_text())):
+            if not isinstance(node, ast.ImportFrom) or node.level == 0:
+                continue
+            here = list(rel.parts[:-1])
+            base = here[: len(here) - (node.level - 1)] if node.level > 1 else here
+            target = base + (node.module.split(".") if node.module else [])
+            package = target[0] if target else ""
+            if package == own or (target and target[-1].startswith("_")) or package.startswith("_"):
+                continue
+            for alias in node.names:
+                name = alias.name
+                if name.startswith("_") and not name.startswith("__"):
+                    if not target and (PACKAGE / f"{name}.py").is_file():
+                        continue  # `from .. import _validate`: a foundation module
+                    bad.append(f"{rel}:{node.lineno}: {'.'.join(target)}.{name}")
+    assert bad == []
+
+
 def test_the_run_kernels_take_the_contract():
     """run_rk4, log_final and run_batch take (model, data) and a few scalars, not tables."""
     from jibsway.engine import rk4

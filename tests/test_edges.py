@@ -543,7 +543,7 @@ def test_sweep_figures_say_which_controllers_never_reached(tmp_path, monkeypatch
         plt.close(fig)
         return path
 
-    monkeypatch.setattr(figures, "_save", keep)
+    monkeypatch.setattr(figures, "save_figure", keep)
     figures.plot_sweep(load_spec(spec_path), pd.read_parquet(out / "runs.parquet"), tmp_path)
     assert "no run reached" in texts["compare.png"]
     assert any("no run reached the target: all runs" in t for t in texts["vs_plant_m.png"])
@@ -588,7 +588,7 @@ def test_league_figures_say_when_a_median_is_a_censored_one(tmp_path, monkeypatc
         plt.close(fig)
         return path
 
-    monkeypatch.setattr(figures, "_save", keep)
+    monkeypatch.setattr(figures, "save_figure", keep)
     assert main(["league", str(spec), "--out", str(tmp_path / "league"), "-q"]) == 0
     assert texts["league.png"].count("3 of 3 never settled") == 2  # pd and lqr
     # nothing reached: the restricted mean counts every run at the 1 s horizon

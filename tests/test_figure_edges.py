@@ -126,7 +126,7 @@ def test_the_sweep_heat_map_gives_each_controller_its_own_colour_scale(
         seen["fig"] = fig
         return path
 
-    monkeypatch.setattr(figures, "_save", keep)
+    monkeypatch.setattr(figures, "save_figure", keep)
     figures._heat(plt_module(), d, ["calm", "wild"], "plant.m", "rope", ("m", "l"), tmp_path)
     fig = seen["fig"]
     try:

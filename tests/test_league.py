@@ -407,7 +407,7 @@ def test_tables_and_figures_follow_the_rank_order(tmp_path, monkeypatch):
         plt.close(fig)
         return path
 
-    monkeypatch.setattr(figures, "_save", keep)
+    monkeypatch.setattr(figures, "save_figure", keep)
     figures.plot_league(lg, tmp_path / "fig")
     panels = [t for t in ticks["league.png"] if t]
     assert len(panels) == 4 + 3 and all(t == best_first for t in panels)

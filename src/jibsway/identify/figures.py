@@ -15,7 +15,7 @@ import numpy as np
 from ..figstyle import legend_outside
 from ..labels import metric_label
 from ..scenario.sections import ANGLE_STATES
-from ..sweep.figures import _save
+from ..sweep.figures import save_figure
 from .fit import FitResult
 
 _NAMES = {
@@ -79,7 +79,7 @@ def plot_fit(result: FitResult, out_dir: Path) -> list[Path]:
             ax.set_visible(False)
         fig.suptitle("targets against the model")
         legend_outside(fig, [axes.flat[0]])
-        written.append(_save(fig, out_dir / "fit_targets.png", plt))
+        written.append(save_figure(fig, out_dir / "fit_targets.png", plt))
         return written
     for curves in result.curves:
         rec = curves.record
@@ -105,7 +105,7 @@ def plot_fit(result: FitResult, out_dir: Path) -> list[Path]:
         axes[0, 0].set_title(title)
         axes[-1, 0].set_xlabel("time $t$ [s]")
         legend_outside(fig)
-        written.append(_save(fig, out_dir / f"fit_{rec.path.stem}.png", plt))
+        written.append(save_figure(fig, out_dir / f"fit_{rec.path.stem}.png", plt))
     return written
 
 

@@ -50,21 +50,21 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from .._validate import real
 from ..analysis.derived import SCORE_NAMES
 from ..errors import InputError
 from ..model.devices import STATE_NAMES
 from ..scenario import Scenario, build, read_toml
 from ..scenario.keys import get_path, parse_key, set_path
 from ..scenario.shipped import locate
-from ..scenario.vary import _number
 from ..sweep.spec import (
     CommandLine,
     ControllerChoice,
-    _controllers,
-    _fixed,
-    _flatten,
-    _int,
     base_scenario,
+    controller_choices,
+    fixed_keys,
+    flatten_keys,
+    integer_in,
 )
 from .data import Record, read_record
 
@@ -199,19 +199,19 @@ def load_spec(path: str | Path, scenario: str | None = None) -> IdentifySpec:
         kind = "data" if "data" in raw else "targets"
         if kind == "data" and "controllers" in raw:
             raise InputError("controllers", "the commands of [data] are replayed; no controllers")
-        starts = _int("starts", raw.get("starts", DEFAULT_STARTS), 1, MAX_STARTS)
-        seed = _int("seed", raw.get("seed", 0), 0, 2**63 - 1)
-        penalty = _number("penalty", raw.get("penalty", DEFAULT_PENALTY))
+        starts = integer_in("starts", raw.get("starts", DEFAULT_STARTS), 1, MAX_STARTS)
+        seed = integer_in("seed", raw.get("seed", 0), 0, 2**63 - 1)
+        penalty = real("penalty", raw.get("penalty", DEFAULT_PENALTY))
         if not penalty > 0:
             raise InputError("penalty", f"must be > 0, got {penalty:g}")
-        diff_step = _number("diff_step", raw.get("diff_step", DEFAULT_DIFF_STEP[kind]))
+        diff_step = real("diff_step", raw.get("diff_step", DEFAULT_DIFF_STEP[kind]))
         if not 0 < diff_step < 1:
             raise InputError("diff_step", f"must be in (0, 1), got {diff_step:g}")
-        max_nfev = _int("max_nfev", raw.get("max_nfev", DEFAULT_MAX_NFEV), 1, 100_000)
+        max_nfev = integer_in("max_nfev", raw.get("max_nfev", DEFAULT_MAX_NFEV), 1, 100_000)
         description = raw.get("description", "")
         if not isinstance(description, str):
             raise InputError("description", "must be a string")
-        fixed = _fixed(raw.get("set"))
+        fixed = fixed_keys(raw.get("set"))
         if not isinstance(raw.get("fit"), dict) or not raw["fit"]:
             raise InputError("fit", 'must be a table of "scenario.key" = [min, max]')
     except InputError as err:
@@ -236,7 +236,7 @@ def load_spec(path: str | Path, scenario: str | None = None) -> IdentifySpec:
         _check_bounds(spec, [None], src)
         return spec
     try:
-        controllers = _controllers(raw.get("controllers"))
+        controllers = controller_choices(raw.get("controllers"))
     except InputError as err:
         raise err.with_source(src) from None
     targets, scenarios = _targets(raw["targets"], controllers, here, scen, base, fixed, src)
@@ -267,7 +267,7 @@ def _parameters(
 ) -> tuple[Parameter, ...]:
     resolved = build(base, str(scen), scen.parent).resolved
     out = []
-    for key, bounds in _flatten(table, ""):
+    for key, bounds in flatten_keys(table, ""):
         name = f"fit.{key}"
         try:
             parse_key(key, src)
@@ -349,7 +349,7 @@ def _records(data: Any, here: Path, src: str) -> tuple[Record, ...]:
         key = f"data.noise.{name}"
         if name not in STATE_NAMES:
             raise InputError(key, f"unknown signal; allowed: {', '.join(STATE_NAMES)}", src)
-        v = _number(key, sd) if not isinstance(sd, bool) else math.nan
+        v = real(key, sd) if not isinstance(sd, bool) else math.nan
         if not v > 0:
             raise InputError(key, f"must be a number > 0 (SI, rad), got {sd!r}", src)
         given[name] = v
@@ -365,7 +365,7 @@ def _horizons(raw: Any, src: str) -> tuple[float, ...]:
         raise InputError(
             key, "must be a list of shares of the record, increasing, ending at 1", src
         )
-    out = tuple(_number(key, h) for h in raw)
+    out = tuple(real(key, h) for h in raw)
     if (
         not all(0 < h <= 1 for h in out)
         or any(b <= a for a, b in itertools.pairwise(out))
@@ -429,8 +429,8 @@ def _targets(
             )
         if "value" not in t:
             raise InputError(f"{where}.value", "the target value is required", src)
-        value = _number(f"{where}.value", t["value"])
-        sigma = _number(f"{where}.sigma", t.get("sigma", max(0.01 * abs(value), 1e-12)))
+        value = real(f"{where}.value", t["value"])
+        sigma = real(f"{where}.sigma", t.get("sigma", max(0.01 * abs(value), 1e-12)))
         if not sigma > 0:
             raise InputError(f"{where}.sigma", f"must be > 0, got {sigma:g}", src)
         path = scen

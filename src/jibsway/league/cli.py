@@ -84,7 +84,7 @@ def cmd_league(args: argparse.Namespace) -> int:
 
     from ..output import check_out_dir, json_text, output_folder
     from ..sweep.report import summary_md
-    from ..sweep.runner import PARTS, RUNS_FILE, SWEEP_FILES, _parquet_bytes, run_sweep
+    from ..sweep.runner import PARTS, RUNS_FILE, SWEEP_FILES, parquet_bytes, run_sweep
     from .compute import UnpairedError, compute_league, csv_bytes
     from .figures import plot_league
     from .report import league_json, league_md
@@ -121,7 +121,7 @@ def cmd_league(args: argparse.Namespace) -> int:
             sys.stderr.write(f"jibsway: league: the runs in {out} are not paired: {err}\n")
             return 1
         files: dict[str, str | bytes] = {
-            RUNS_FILE: _parquet_bytes(outcome.table),
+            RUNS_FILE: parquet_bytes(outcome.table),
             "summary.md": summary_md(spec.sweep, outcome.table),
             "league.csv": csv_bytes(league.table),
             "pairs.csv": csv_bytes(league.pairs),

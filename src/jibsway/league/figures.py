@@ -149,8 +149,8 @@ def plot_league(league: League, out_dir: Path) -> list[Path]:
         f"(best on top); bars: {pct} intervals"
     )
     fig.tight_layout(rect=(0.0, 0.0, 1.0, 1.0 - 0.35 / fig.get_figheight()))  # the suptitle
-    written = [_save(fig, out_dir / "league.png", plt)]
-    written.append(_save(_pairs_figure(plt, league), out_dir / "pairs.png", plt))
+    written = [save_figure(fig, out_dir / "league.png", plt)]
+    written.append(save_figure(_pairs_figure(plt, league), out_dir / "pairs.png", plt))
     return written
 
 
@@ -233,7 +233,7 @@ def _pairs_figure(plt: Any, league: League) -> Any:
     return fig
 
 
-def _save(fig: object, path: Path, plt: object) -> Path:
+def save_figure(fig: object, path: Path, plt: object) -> Path:
     fig.savefig(path, dpi=110)  # type: ignore[attr-defined]
     plt.close(fig)  # type: ignore[attr-defined]
     return path

@@ -10,7 +10,7 @@ import numpy as np
 from .. import __version__
 from ..analysis.verdict import CAUSE_LABELS, CAUSES, cause_columns
 from ..scenario.shipped import command_name
-from ..sweep.report import _fmt
+from ..sweep.report import fmt
 from .compute import League
 from .spec import COST, is_settling_time
 
@@ -36,7 +36,7 @@ def label(metric: str) -> str:
 def _ci(row: Any) -> str:
     if not math.isfinite(row["median"]):
         return "n/a"
-    return f"{_fmt(row['median'])} [{_fmt(row['ci_low'])}, {_fmt(row['ci_high'])}]"
+    return f"{fmt(row['median'])} [{fmt(row['ci_low'])}, {fmt(row['ci_high'])}]"
 
 
 def p_text(p: float) -> str:
@@ -97,8 +97,8 @@ def league_md(league: League) -> str:
             vs = _versus(cost_pairs, r["controller"], other)
         o = outcomes.loc[r["controller"]]
         lines.append(
-            f"| {r['rank']} | {r['controller']} | {_fmt(r['mean_cost'])} "
-            f"[{_fmt(r['mean_ci_low'])}, {_fmt(r['mean_ci_high'])}] | {r['failed']} "
+            f"| {r['rank']} | {r['controller']} | {fmt(r['mean_cost'])} "
+            f"[{fmt(r['mean_ci_low'])}, {fmt(r['mean_ci_high'])}] | {r['failed']} "
             f"| {_rate(o)} | {_rmst(o)} | {vs} |"
         )
     lines += [
@@ -107,7 +107,7 @@ def league_md(league: League) -> str:
         "(Clopper-Pearson) interval of the share. Restricted mean reaching time: the "
         "Kaplan-Meier mean time to reach, every run that did not reach counted at the "
         "horizon of "
-        + (f"{_fmt(float(outcomes['horizon_s'].iloc[0]))} s" if len(outcomes) else "n/a")
+        + (f"{fmt(float(outcomes['horizon_s'].iloc[0]))} s" if len(outcomes) else "n/a")
         + " (censored there), with its Klein-Moeschberger interval.",
         "",
     ]
@@ -165,7 +165,7 @@ def _rate(o: Any) -> str:
 def _rmst(o: Any) -> str:
     if not math.isfinite(o["rmst_s"]):
         return "n/a"
-    return f"{_fmt(o['rmst_s'])} s [{_fmt(o['rmst_low'])}, {_fmt(o['rmst_high'])}]"
+    return f"{fmt(o['rmst_s'])} s [{fmt(o['rmst_low'])}, {fmt(o['rmst_high'])}]"
 
 
 def _matrix(names: list[str], cell: Any) -> list[str]:
@@ -233,7 +233,7 @@ def _versus(cost_pairs: Any, a: str, b: str) -> str:
     d, lo, hi = sign * r["median_diff"], sign * r["ci_low"], sign * r["ci_high"]
     lo, hi = min(lo, hi), max(lo, hi)
     p, holm = p_text(r["p_value"]), p_text(r["p_holm"])
-    return f"{_fmt(d)} [{_fmt(lo)}, {_fmt(hi)}] vs {b}, p {p} ({holm})"
+    return f"{fmt(d)} [{fmt(lo)}, {fmt(hi)}] vs {b}, p {p} ({holm})"
 
 
 def _definitions(league: League) -> list[str]:
@@ -257,7 +257,7 @@ def _definitions(league: League) -> list[str]:
         "did not settle. A run *reached* when it completed, all three axes ended inside their "
         "bands, and no limit event fired on the way.",
         "- **Composite cost** of a completed run: `sum_m w_m min(x_m / s_m, cap) / sum_m w_m`; "
-        f"of a failed run: {_fmt(spec.failed)}. cap = {_fmt(spec.cap)}. A scale that is not "
+        f"of a failed run: {fmt(spec.failed)}. cap = {fmt(spec.cap)}. A scale that is not "
         "given is the pooled median of the metric over every completed run of every "
         "controller (so it moves when controllers join the league). A weighted metric "
         "that a run does not define (the residual swing of a run that ends before the "
@@ -268,7 +268,7 @@ def _definitions(league: League) -> list[str]:
     ]
     for m in spec.metrics:
         s, source = league.scales[m]
-        out.append(f"| {label(m)} | {_fmt(spec.weights[m])} | {_fmt(s)} | {source} |")
+        out.append(f"| {label(m)} | {fmt(spec.weights[m])} | {fmt(s)} | {source} |")
     censored = [m for m in spec.metrics if is_settling_time(m)]
     out += [
         "",

@@ -76,7 +76,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     from ..output import output_folder
     from .figures import plot_sweep
     from .report import summary_md
-    from .runner import PARTS, RUNS_FILE, SWEEP_FILES, _parquet_bytes, run_sweep
+    from .runner import PARTS, RUNS_FILE, SWEEP_FILES, parquet_bytes, run_sweep
     from .spec import load_spec
 
     if args.workers is not None and not 1 <= args.workers <= MAX_WORKERS:
@@ -106,7 +106,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
             )
             return 1
         files: dict[str, str | bytes] = {
-            RUNS_FILE: _parquet_bytes(outcome.table),
+            RUNS_FILE: parquet_bytes(outcome.table),
             "summary.md": summary_md(spec, outcome.table),
         }
         with tempfile.TemporaryDirectory() as tmp:

@@ -127,7 +127,7 @@ def plot_sweep(spec: SweepSpec, table: pd.DataFrame, out_dir: Path) -> list[Path
     for ax in axes.flat:
         ax.tick_params(axis="x", labelrotation=30)
     fig.suptitle(f"{spec.path.name}: {len(table)} runs (whiskers: 5th-95th percentile)")
-    written.append(_save(fig, out_dir / "compare.png", plt))
+    written.append(save_figure(fig, out_dir / "compare.png", plt))
 
     keys = _numeric_keys(spec, table)
     for key in keys:
@@ -158,7 +158,7 @@ def plot_sweep(spec: SweepSpec, table: pd.DataFrame, out_dir: Path) -> list[Path
                 )
         legend_outside(fig, [axes[0]], single=True)
         fig.suptitle(f"against {axis_label(spec, key)}")
-        written.append(_save(fig, out_dir / f"vs_{_safe(key)}.png", plt))
+        written.append(save_figure(fig, out_dir / f"vs_{_safe(key)}.png", plt))
 
     if len(keys) >= 2:
         labels = (axis_label(spec, keys[0]), axis_label(spec, keys[1]))
@@ -225,7 +225,7 @@ def _heat(
         f"largest swing over {labels[0]} and {labels[1]} ({how}); each panel its own "
         "colour scale (compare.png compares the controllers)"
     )
-    return _save(fig, out_dir / f"heat_{_safe(kx)}__{_safe(ky)}.png", plt)
+    return save_figure(fig, out_dir / f"heat_{_safe(kx)}__{_safe(ky)}.png", plt)
 
 
 def _limits(values: np.ndarray) -> tuple[float, float]:
@@ -265,7 +265,7 @@ def _binned_median(
     return grid
 
 
-def _save(fig: object, path: Path, plt: object) -> Path:
+def save_figure(fig: object, path: Path, plt: object) -> Path:
     fig.savefig(path, dpi=110)  # type: ignore[attr-defined]
     plt.close(fig)  # type: ignore[attr-defined]
     return path

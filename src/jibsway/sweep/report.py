@@ -71,7 +71,7 @@ SUMMARY_QUANTITIES: tuple[tuple[str, str], ...] = (
 )
 
 
-def _fmt(x: float) -> str:
+def fmt(x: float) -> str:
     if not math.isfinite(x):
         return "n/a"
     if x == 0:
@@ -140,7 +140,7 @@ def summary_md(spec: SweepSpec, table: pd.DataFrame, wall: float | None = None) 
             v = d.loc[d["controller"] == ctrl.name, col].to_numpy(dtype=float)
             p = percentiles(v)
             k = int(np.isfinite(v).sum())
-            cells.append(" / ".join(_fmt(x) for x in p) + (f" (n={k})" if k != v.size else ""))
+            cells.append(" / ".join(fmt(x) for x in p) + (f" (n={k})" if k != v.size else ""))
         lines.append(f"| {label} | " + " | ".join(cells) + " |")
     lines += ["", *_worst(spec, d)]
     lines += [
@@ -175,6 +175,6 @@ def _worst(spec: SweepSpec, d: pd.DataFrame) -> list[str]:
         if rows.empty:
             continue
         r = rows.loc[rows["largest_swing_deg"].idxmax()]
-        vals = "".join(f" {_fmt(float(r[k])) if isinstance(r[k], float) else r[k]} |" for k in keys)
-        out.append(f"| {ctrl.name} | {int(r['run_id'])} | {_fmt(r['largest_swing_deg'])} |{vals}")
+        vals = "".join(f" {fmt(float(r[k])) if isinstance(r[k], float) else r[k]} |" for k in keys)
+        out.append(f"| {ctrl.name} | {int(r['run_id'])} | {fmt(r['largest_swing_deg'])} |{vals}")
     return out

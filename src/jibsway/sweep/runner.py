@@ -241,7 +241,7 @@ def _typed(spec: SweepSpec, frame: pd.DataFrame) -> pd.DataFrame:
     return frame.sort_values("run_id", kind="stable").reset_index(drop=True)
 
 
-def _parquet_bytes(frame: pd.DataFrame) -> bytes:
+def parquet_bytes(frame: pd.DataFrame) -> bytes:
     buf = io.BytesIO()
     frame.to_parquet(buf, engine="pyarrow", index=False)
     return buf.getvalue()
@@ -473,7 +473,7 @@ class _Store:
     def write_table(self) -> None:
         """Rebuild ``runs.parquet`` from every finished run."""
         started = time.monotonic()
-        _atomic_write(self.out / RUNS_FILE, _parquet_bytes(self.table()))
+        _atomic_write(self.out / RUNS_FILE, parquet_bytes(self.table()))
         mark_written(self.out, [RUNS_FILE])  # the command's final write may replace it
         self.last_write = time.monotonic()
         self.write_cost = self.last_write - started
@@ -502,7 +502,9 @@ def run_sweep(
     """
     if scheduler is None:
         _check_memory(spec, workers or os.cpu_count() or 1)
-    client = _connect(scheduler) if scheduler else None  # refuse a bad address before writing
+    client = (
+        connect_scheduler(scheduler) if scheduler else None
+    )  # refuse a bad address before writing
     try:
         store = _Store(out, spec, fresh)
     except BaseException:
@@ -675,7 +677,7 @@ def _probe(address: str, timeout: float) -> None:
         )
 
 
-def _connect(address: str, timeout: float = CONNECT_TIMEOUT) -> Any:
+def connect_scheduler(address: str, timeout: float = CONNECT_TIMEOUT) -> Any:
     """A Dask client of ``address``; every way that fails is one InputError within ``timeout``."""
     import threading
 

@@ -242,7 +242,7 @@ class SweepSpec:
         return out
 
 
-def _int(key: str, x: Any, low: int, high: int) -> int:
+def integer_in(key: str, x: Any, low: int, high: int) -> int:
     if isinstance(x, bool) or not isinstance(x, int):
         raise InputError(key, f"must be an integer, got {x!r}")
     if not low <= x <= high:
@@ -250,7 +250,7 @@ def _int(key: str, x: Any, low: int, high: int) -> int:
     return x
 
 
-def _controllers(raw: Any) -> tuple[ControllerChoice, ...]:
+def controller_choices(raw: Any) -> tuple[ControllerChoice, ...]:
     if not isinstance(raw, list) or not raw:
         kinds = ", ".join(f'"{k}"' for k in REGISTRY)
         raise InputError("controllers", f"must be a non-empty list of kinds ({kinds}) or tables")
@@ -272,7 +272,7 @@ def _controllers(raw: Any) -> tuple[ControllerChoice, ...]:
         if len(name.encode("utf-8")) > MAX_NAME_BYTES:
             raise InputError(f"{key}.name", f"must be at most {MAX_NAME_BYTES} bytes")
         options = {k: v for k, v in item.items() if k not in ("kind", "name", "set")}
-        settings = _fixed(item.get("set"), f"{key}.set")
+        settings = fixed_keys(item.get("set"), f"{key}.set")
         out.append(ControllerChoice(name, kind, options, settings))
     names = [c.name for c in out]
     if len(set(names)) != len(names):
@@ -312,10 +312,12 @@ class CommandLine:
                 raise InputError("--scenario", f"{self.scenario}: no such file", "command line")
             out["scenario"] = str(scen)
         if self.samples is not None:
-            out["samples"] = _int("--samples", self.samples, 1, MAX_RUNS)
+            out["samples"] = integer_in("--samples", self.samples, 1, MAX_RUNS)
         if self.sets:
             try:
-                table = dict(_flatten(out["set"], "")) if isinstance(out.get("set"), dict) else {}
+                table = (
+                    dict(flatten_keys(out["set"], "")) if isinstance(out.get("set"), dict) else {}
+                )
             except InputError as err:
                 raise err.with_source(source) from None
             try:
@@ -422,17 +424,19 @@ def spec_from_table(
         if unknown:
             raise InputError(unknown[0], f"unknown key; allowed: {', '.join(sorted(allowed))}")
         scen = base_scenario(raw, p)
-        controllers = _controllers(raw.get("controllers", ["rasmc"]))
+        controllers = controller_choices(raw.get("controllers", ["rasmc"]))
         vary = Vary.from_table(raw.get("vary"))
         _check_vary_names(vary)
         _check_settings(controllers, vary)
-        fixed = _fixed(raw.get("set"))
+        fixed = fixed_keys(raw.get("set"))
         # without random keys, samples are replicates that differ in their seed (sensor noise,
         # gusts): a Monte Carlo over the scenario's own randomness
-        samples = _int("samples", raw.get("samples", 1 if not vary.random else 100), 1, MAX_RUNS)
-        seed = _int("seed", raw.get("seed", 0), 0, 2**63 - 1)
+        samples = integer_in(
+            "samples", raw.get("samples", 1 if not vary.random else 100), 1, MAX_RUNS
+        )
+        seed = integer_in("seed", raw.get("seed", 0), 0, 2**63 - 1)
         design = _design(raw.get("design", "random"), vary)
-        chunk = _int("chunk", raw.get("chunk", 16), 1, 100_000)
+        chunk = integer_in("chunk", raw.get("chunk", 16), 1, 100_000)
         if samples * vary.n_grid * len(controllers) > MAX_RUNS:
             raise InputError("samples", f"the sweep would have more than {MAX_RUNS:,} runs")
         if "description" in raw and not isinstance(raw["description"], str):
@@ -503,14 +507,14 @@ def _design_points(design: str, vary: Vary, samples: int, seed: int) -> np.ndarr
     return vary.design(samples, np.random.default_rng(stream))
 
 
-def _fixed(table: Any, where: str = "set") -> dict[str, Any]:
+def fixed_keys(table: Any, where: str = "set") -> dict[str, Any]:
     """A ``[set]`` table (``where`` names it): dotted keys and values for the scenario."""
     if table is None:
         return {}
     if not isinstance(table, dict):
         raise InputError(where, 'must be a table of "dotted.key" = value')
     out: dict[str, Any] = {}
-    for k, v in _flatten(table, ""):
+    for k, v in flatten_keys(table, ""):
         if k == "seed" or k == "controller" or k.startswith("controller."):
             raise InputError(f"{where}.{k}", "seed and controller are set by the sweep itself")
         try:
@@ -521,10 +525,10 @@ def _fixed(table: Any, where: str = "set") -> dict[str, Any]:
     return out
 
 
-def _flatten(table: dict[str, Any], prefix: str) -> Iterator[tuple[str, Any]]:
+def flatten_keys(table: dict[str, Any], prefix: str) -> Iterator[tuple[str, Any]]:
     for k, v in table.items():
         if isinstance(v, dict) and v:
-            yield from _flatten(v, f"{prefix}{k}.")
+            yield from flatten_keys(v, f"{prefix}{k}.")
         else:
             yield f"{prefix}{k}", v
 

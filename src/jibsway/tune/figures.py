@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from ..figstyle import legend_outside
-from ..sweep.figures import _save
+from ..sweep.figures import save_figure
 from .spec import TuneSpec
 from .study import TuneOutcome, statistic
 
@@ -37,4 +37,4 @@ def plot_history(spec: TuneSpec, outcome: TuneOutcome, out_dir: Path) -> Path:
     ax.set_ylabel(f"objective ({spec.objective.statistic} over {spec.samples} draws)")
     ax.set_title(f"tune of {spec.controller.name}: {spec.sampler.upper()}")
     legend_outside(fig)
-    return _save(fig, out_dir / "history.png", plt)
+    return save_figure(fig, out_dir / "history.png", plt)

@@ -50,18 +50,18 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
+from .._validate import real
 from ..analysis.derived import SCORE_NAMES
 from ..errors import InputError
 from ..scenario import build, read_toml
 from ..scenario.keys import get_path, parse_key, set_path
 from ..scenario.shipped import locate
-from ..scenario.vary import _number
 from ..sweep.spec import (
     CommandLine,
     ControllerChoice,
     SweepSpec,
-    _fixed,
-    _int,
+    fixed_keys,
+    integer_in,
     spec_from_table,
 )
 
@@ -208,10 +208,10 @@ def load_spec(path: str | Path, command_line: CommandLine | None = None) -> Tune
         if unknown:
             raise InputError(unknown[0], f"unknown key; allowed: {', '.join(sorted(_TOP_KEYS))}")
         controller = _controller(raw.get("controller"))
-        trials = _int("trials", raw.get("trials"), 1, MAX_TRIALS)
-        samples = _int("samples", raw.get("samples"), 1, 1_000_000)
-        validation = _int("validation", raw.get("validation"), 1, 1_000_000)
-        seed = _int("seed", raw.get("seed", 0), 0, 2**63 - 1)
+        trials = integer_in("trials", raw.get("trials"), 1, MAX_TRIALS)
+        samples = integer_in("samples", raw.get("samples"), 1, 1_000_000)
+        validation = integer_in("validation", raw.get("validation"), 1, 1_000_000)
+        seed = integer_in("seed", raw.get("seed", 0), 0, 2**63 - 1)
         sampler = raw.get("sampler", "tpe")
         if sampler not in SAMPLERS:
             raise InputError("sampler", f'must be "tpe" or "cmaes", got {sampler!r}')
@@ -280,7 +280,7 @@ def _controller(raw: Any) -> ControllerChoice:
     if not isinstance(name, str) or not name:
         raise InputError("controller.name", "must be a non-empty string")
     options = {k: v for k, v in raw.items() if k not in ("kind", "name", "set")}
-    return ControllerChoice(name, kind, options, _fixed(raw.get("set"), "controller.set"))
+    return ControllerChoice(name, kind, options, fixed_keys(raw.get("set"), "controller.set"))
 
 
 def _objective(raw: Any) -> Objective:
@@ -313,10 +313,10 @@ def _objective(raw: Any) -> Objective:
                 key,
                 f"unknown metric; allowed: the names of metrics.json ({', '.join(SCORE_NAMES)})",
             )
-        weights[name] = _number(key, w)
+        weights[name] = real(key, w)
         if weights[name] == 0:
             raise InputError(key, "a weight of 0 has no effect; remove the metric")
-    penalty = _number("objective.penalty", raw.get("penalty", DEFAULT_PENALTY))
+    penalty = real("objective.penalty", raw.get("penalty", DEFAULT_PENALTY))
     return Objective(str(statistic), weights, penalty)
 
 
@@ -347,8 +347,8 @@ def _ranges(
         if unknown:
             raise InputError(f"{name}.{unknown[0]}", "unknown key; allowed: log, max, min", src)
         try:
-            low = _number(f"{name}.min", spec.get("min"))
-            high = _number(f"{name}.max", spec.get("max"))
+            low = real(f"{name}.min", spec.get("min"))
+            high = real(f"{name}.max", spec.get("max"))
         except InputError as err:
             raise err.with_source(src) from None
         log = spec.get("log", False)

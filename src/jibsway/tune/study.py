@@ -413,7 +413,7 @@ def run_tune(
     from optuna.trial import TrialState
 
     from ..output import output_folder
-    from ..sweep.runner import _connect
+    from ..sweep.runner import connect_scheduler
     from .cli import TUNE_FILES
 
     started = time.perf_counter()
@@ -422,7 +422,7 @@ def run_tune(
     # holds it already, with its output files, and this gives that hold back)
     with output_folder(out, "tune", (*TUNE_FILES, DB_FILE)):
         try:
-            client = _connect(scheduler) if scheduler else None
+            client = connect_scheduler(scheduler) if scheduler else None
             study, _ = open_study(spec, out, fresh)
             ev = Evaluator(spec, workers or os.cpu_count() or 1, client)
             default = spec.defaults
