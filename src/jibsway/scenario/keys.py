@@ -19,12 +19,11 @@ from typing import Any
 
 from ..errors import InputError
 from .read import MAX_DEPTH, check_document, parse_toml
-from .toml_out import basic_string
+from .toml_out import BARE_KEY, dotted
 
 Path_ = list[str | int]
 """A parsed key: table keys (str) and array indices (int)."""
 
-_BARE = re.compile(r"[A-Za-z0-9_-]+")
 _CONTROL = re.compile(r"[\x00-\x08\x0a-\x1f\x7f]")  # every C0 control but tab, and DEL
 EXAMPLE = 'use a dotted name like plant.m, disturbance.parts.0.amplitude or "a key".x'
 
@@ -71,7 +70,7 @@ def parse_key(key: str, source: str | None = "--set") -> Path_:
             name, i = _quoted(text, i, text, source)
             parts.append(name)
         else:
-            m = _BARE.match(text, i)
+            m = BARE_KEY.match(text, i)
             if not m:
                 what = f"{text[i]!r} at position {i}" if i < len(text) else "nothing"
                 raise InputError(
@@ -91,18 +90,6 @@ def parse_key(key: str, source: str | None = "--set") -> Path_:
         if text[i] != ".":
             raise InputError(text, f"unexpected {text[i]!r} at position {i}; {EXAMPLE}", source)
         i += 1
-
-
-def dotted(path: Iterable[str | int]) -> str:
-    """The key text of ``path`` (parts quoted where they must be): the inverse of
-    :func:`parse_key`."""
-    out = []
-    for p in path:
-        if isinstance(p, int) or (_BARE.fullmatch(p) and not p.isdigit()):
-            out.append(str(p))
-        else:
-            out.append(basic_string(p))
-    return ".".join(out)
 
 
 def split_assignment(text: str, source: str = "--set") -> tuple[str, str]:

@@ -66,7 +66,7 @@ def check_document(data: Any, source: str | None = None, prefix: str = "") -> No
     """Refuse nesting deeper than :data:`MAX_DEPTH` and integers outside :data:`INT_RANGE`,
     naming the dotted key (``prefix`` before it).  Iterative: the check itself cannot
     overflow the stack."""
-    from .keys import dotted
+    from .toml_out import dotted
 
     lo, hi = INT_RANGE
     stack: list[tuple[Any, tuple[str | int, ...]]] = [(data, ())]

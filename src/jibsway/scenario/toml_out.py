@@ -8,10 +8,14 @@ the same bits), so a resolved scenario loads to exactly the numbers that produce
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+import re
+from collections.abc import Iterable, Mapping
 from typing import Any
 
 import tomli_w
+
+BARE_KEY = re.compile(r"[A-Za-z0-9_-]+")
+"""A bare TOML key part (written without quotes)."""
 
 NAN_REFUSED = "NaN has no place in a resolved scenario"
 
@@ -85,3 +89,15 @@ def dumps(data: dict[str, Any], header: str = "") -> str:
     lines = [f"# {ln}" if ln else "#" for ln in printable.splitlines()]
     body = tomli_w.dumps(data)
     return ("\n".join(lines) + "\n\n" if lines else "") + body.strip("\n") + "\n"
+
+
+def dotted(path: Iterable[str | int]) -> str:
+    """The key text of ``path`` (parts quoted where they must be): the inverse of
+    :func:`parse_key`."""
+    out = []
+    for p in path:
+        if isinstance(p, int) or (BARE_KEY.fullmatch(p) and not p.isdigit()):
+            out.append(str(p))
+        else:
+            out.append(basic_string(p))
+    return ".".join(out)
