@@ -165,30 +165,53 @@ def modules() -> list[str]:
     return sorted(p.relative_to(PACKAGE).as_posix() for p in PACKAGE.rglob("*.py"))
 
 
+def module_file(path: list[str]) -> str | None:
+    """The file under the package of the module at dotted ``path`` (``[]``: the root), or
+    None when it names no module of the package (a name inside a module, or nothing)."""
+    joined = "/".join(path)
+    if path and (PACKAGE / f"{joined}.py").is_file():
+        return f"{joined}.py"
+    if (PACKAGE / joined / "__init__.py").is_file():
+        return f"{joined}/__init__.py" if path else "__init__.py"
+    return None
+
+
 def imported(rel: str) -> set[str]:
-    """The package modules (paths under the package) that module ``rel`` imports from."""
+    """The package modules (paths under the package) that module ``rel`` imports: every
+    ``import`` and ``from ... import`` statement in it, at module level, inside functions
+    or under ``TYPE_CHECKING``, relative or absolute.
+
+    ``from p import name`` is an edge to the submodule ``p/name`` when there is one, else
+    to ``p`` (whose body defines or re-exports ``name``); the parent packages a module
+    implies are not edges of their own.  ``from jibsway import __version__`` is no edge:
+    the root sets ``__version__`` before it imports anything of the package, and it is the
+    one name every layer may take from it.  A name computed at run time
+    (``importlib.import_module``) is not seen.
+    """
     parts = rel.split("/")[:-1]
     out = set()
     for node in ast.walk(ast.parse((PACKAGE / rel).read_text())):
+        if isinstance(node, ast.Import):
+            for alias in node.names:
+                dotted = alias.name.split(".")
+                if dotted[0] == "jibsway" and (target := module_file(dotted[1:])):
+                    out.add(target)
+            continue
         if not isinstance(node, ast.ImportFrom):
             continue
+        module = node.module.split(".") if node.module else []
         if node.level:
-            base = parts[: len(parts) - node.level + 1]
-        elif node.module and (node.module == "jibsway" or node.module.startswith("jibsway.")):
-            base, node_module = [], node.module.split(".", 1)[1:]
-            node = ast.ImportFrom(module=".".join(node_module) or None, names=node.names)
+            path = parts[: len(parts) - node.level + 1] + module
+        elif module[:1] == ["jibsway"]:
+            path = module[1:]
         else:
             continue
-        path = base + (node.module.split(".") if node.module else [])
-        candidates = [path] if path else [[a.name] for a in node.names]
-        for cand in candidates:
-            for target in (cand, *([[*cand, a.name] for a in node.names] if cand else [])):
-                joined = "/".join(target)
-                if (PACKAGE / f"{joined}.py").is_file():
-                    out.add(f"{joined}.py")
-                    break
-                if (PACKAGE / joined / "__init__.py").is_file() and target == cand:
-                    out.add(f"{joined}/__init__.py")
+        if not path and all(alias.name == "__version__" for alias in node.names):
+            continue
+        for alias in node.names:
+            target = module_file([*path, alias.name]) or module_file(path)
+            if target:
+                out.add(target)
     return out
 
 
@@ -207,8 +230,6 @@ def test_imports_go_down_the_layers():
     for rel in modules():
         mine = layer_of(rel, table)
         for target in imported(rel):
-            if target == "__init__.py":  # the package root: only __version__ is taken from it
-                continue
             if layer_of(target, table) > mine:
                 up.append(f"{rel} ({mine}) imports {target} ({layer_of(target, table)})")
     assert not up, up

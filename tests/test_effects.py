@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 
 from jibsway.analysis.metrics import table2_row
-from jibsway.analysis.robustness import effects_dir
 from jibsway.cli import main
 from jibsway.engine import simulate
 from jibsway.reproduce import scenario_dir
+from jibsway.reproduce.robustness import effects_dir
 from jibsway.scenario import load
 
 EFFECTS = (

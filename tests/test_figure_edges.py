@@ -61,7 +61,7 @@ def test_fig6_disturbance_legends_leave_every_curve_visible():
     ("low", "high"), [(4.26, 13.1), (0.0924, 22.0), (1.19e-5, 44.9), (4.3, 6.0), (0.5, 0.51)]
 )
 def test_log_ticks_give_a_readable_number_inside_the_range(low, high):
-    from jibsway.analysis.robustness import log_ticks
+    from jibsway.reproduce.robustness import log_ticks
 
     ticks = log_ticks(low, high)
     assert 4 <= len(ticks) <= 9, ticks
@@ -89,7 +89,7 @@ def test_the_robustness_colour_bar_of_a_range_under_two_decades_has_readable_tic
     import matplotlib.pyplot as plt
     from matplotlib.colors import LogNorm
 
-    from jibsway.analysis.robustness import label_log_colorbar
+    from jibsway.reproduce.robustness import label_log_colorbar
 
     # the reaching-time panel: 4.26 s to 13.1 s, labelled "6 x 10^0" and "10^1" by default
     fig, ax = plt.subplots()

@@ -10,8 +10,13 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from jibsway.analysis.derived import DERIVED_METRICS, TIME_NAMES
-from jibsway.analysis.metrics import METRIC_NAMES, basic_metrics, table2_row
+from jibsway.analysis.metrics import (
+    DERIVED_METRICS,
+    METRIC_NAMES,
+    TIME_NAMES,
+    basic_metrics,
+    table2_row,
+)
 from jibsway.analysis.metrics_kernel import N_METRICS, table2_metrics, to_row
 from jibsway.cli import main
 from jibsway.engine import simulate

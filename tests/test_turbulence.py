@@ -12,7 +12,6 @@ from scipy.integrate import quad
 from scipy.optimize import brentq
 from scipy.signal import welch
 
-from jibsway.analysis.robustness import effects_dir
 from jibsway.cli import main
 from jibsway.controllers import PDController
 from jibsway.engine import CraneSystem, SimulationOptions, simulate
@@ -24,6 +23,7 @@ from jibsway.model.reference import AxisReference, Reference
 from jibsway.model.state import CraneState
 from jibsway.model.turbulence import add_drag, record_grid, spectra, synthesize, wind_velocity
 from jibsway.model.wind import Wind
+from jibsway.reproduce.robustness import effects_dir
 from jibsway.scenario import load
 
 TURBULENCE = effects_dir() / "turbulence.toml"

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..analysis.derived import metric
+from ..analysis.metrics import metric
 from ..engine import SimulationResult
 from .probes import signal
 from .runs import Reproduction, Run

@@ -7,8 +7,14 @@ import math
 import numpy as np
 
 from .. import __version__
-from ..analysis.derived import TIME_NAMES
-from ..analysis.metrics import HOLD, METRIC_NAMES, SETTLED_FLOOR, SETTLED_SPEED, SETTLING_BAND
+from ..analysis.metrics import (
+    HOLD,
+    METRIC_NAMES,
+    SETTLED_FLOOR,
+    SETTLED_SPEED,
+    SETTLING_BAND,
+    TIME_NAMES,
+)
 from ..controllers.rasmc import RASMC
 from ..identify.calibration import COMMAND
 from ..model.affine import affine_form

@@ -12,8 +12,7 @@ from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
 
-from ..analysis.derived import TIME_NAMES, metric
-from ..analysis.metrics import table2_row
+from ..analysis.metrics import TIME_NAMES, metric, table2_row
 from ..engine import SimulationResult, simulate
 from ..identify.calibration import Calibration
 from ..identify.fit import target_value

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import math
 
-from ..analysis.derived import metric
+from ..analysis.metrics import metric
 
 E_S_KEYS = {"alpha": "e_s_alpha_deg", "x": "e_s_x_m", "l": "e_s_l_m"}
 

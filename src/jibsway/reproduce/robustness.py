@@ -18,9 +18,9 @@ from typing import Any
 import numpy as np
 
 from .. import __version__
-from ..reproduce.runs import CONTROLLERS, VARIANTS, Run, run_one, scenario_dir
-from ..reproduce.text import fmt, fmt_time, max_tr
-from .verdict import CAUSE_LABELS, cause_of_result
+from ..analysis.verdict import CAUSE_LABELS, cause_of_result
+from .runs import CONTROLLERS, VARIANTS, Run, run_one, scenario_dir
+from .text import fmt, fmt_time, max_tr
 
 BASELINES = ("hsmc", "lqi", "mpc")  # the baseline controllers, beside the paper's
 

@@ -1,0 +1,140 @@
+"""No module of the package imports itself through others: the import graph (every import
+statement of every module, at module level and inside functions, relative and absolute:
+:func:`test_docs_pages.imported`) has no circle.  That every edge goes down the layer table
+of ``docs/architecture.md`` is ``test_docs_pages.test_imports_go_down_the_layers``, on the
+same graph."""
+
+from __future__ import annotations
+
+from test_docs_pages import imported, modules
+
+# Edges of circles that other changes remove; each one cuts a circle that is still there.
+# The test fails for an entry whose edge is gone or that cuts no circle, so the list only
+# shrinks: empty it as the changes that remove these edges land.
+KNOWN: dict[tuple[str, str], str] = {
+    # helper "layouts": the scalar evaluate of controllers/base.py lives where both can
+    # import it one way
+    ("controllers/base.py", "controllers/dispatch.py"): "layouts",
+    # rasmc.py reads the variant's signal names and scratch size from rasmc_consistent.py
+    # inside functions, which imports rasmc.py's offsets: controllers/ is helper "layouts"'s
+    ("controllers/rasmc.py", "controllers/rasmc_consistent.py"): "layouts",
+    # helper "router": ProgressCallback, a type alias of engine/simulate.py
+    ("engine/host.py", "engine/simulate.py"): "router",
+    ("engine/reference_solver.py", "engine/simulate.py"): "router",
+    # scenario/read.py imports dotted() inside a function, scenario/keys.py its parser:
+    # scenario/ is helper "cranes"'s (its brief does not cover this circle)
+    ("scenario/read.py", "scenario/keys.py"): "cranes",
+    # league/report.py imports the figures' ALPHA and pair_matrices inside a function,
+    # league/figures.py the report's labels; and tune/study.py takes TUNE_FILES from
+    # tune/cli.py: league/ and tune/ are helper "campaign"'s (its brief does not cover these)
+    ("league/report.py", "league/figures.py"): "campaign",
+    ("tune/study.py", "tune/cli.py"): "campaign",
+}
+
+
+def graph() -> dict[str, set[str]]:
+    """Module -> the modules it imports (paths under the package)."""
+    return {rel: imported(rel) for rel in modules()}
+
+
+def circles(edges: dict[str, set[str]]) -> list[list[str]]:
+    """The circles of ``edges``: each strongly connected component of more than one
+    module (or a module that imports itself), as one circle through all of it, from its
+    first module back to it (Tarjan's algorithm, then a walk inside the component)."""
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    on_stack: set[str] = set()
+    components: list[set[str]] = []
+
+    def visit(v: str) -> None:
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        on_stack.add(v)
+        for w in sorted(edges.get(v, ())):
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in on_stack:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            component = set()
+            while True:
+                w = stack.pop()
+                on_stack.discard(w)
+                component.add(w)
+                if w == v:
+                    break
+            if len(component) > 1 or v in edges.get(v, ()):
+                components.append(component)
+
+    for v in sorted(edges):
+        if v not in index:
+            visit(v)
+    return [walk(edges, sorted(c)[0], c) for c in components]
+
+
+def walk(edges: dict[str, set[str]], start: str, inside: set[str]) -> list[str]:
+    """A shortest path inside ``inside`` from ``start`` back to ``start`` (breadth first)."""
+    paths = {w: [start, w] for w in sorted(edges[start] & inside)}
+    seen = set(paths)
+    while start not in paths:
+        step = {}
+        for last, path in paths.items():
+            for w in sorted(edges[last] & inside):
+                if w not in seen:
+                    seen.add(w)
+                    step[w] = [*path, w]
+        paths = step
+    return paths[start]
+
+
+def without(edges: dict[str, set[str]], cut: set[tuple[str, str]]) -> dict[str, set[str]]:
+    return {v: {w for w in ws if (v, w) not in cut} for v, ws in edges.items()}
+
+
+def test_the_graph_sees_imports_of_every_kind():
+    """Edges of each kind of import: module level, inside a function, under
+    TYPE_CHECKING, ``from package import submodule``, and a package's re-export."""
+    edges = graph()
+    assert "analysis/verdict.py" in edges["analysis/metrics.py"]
+    assert "engine/system.py" in edges["trajectory.py"]  # under TYPE_CHECKING
+    assert "trajectory.py" in edges["output.py"]  # inside run_files
+    assert "view/html.py" in edges["cli.py"]  # from .view.html import ...
+    assert "engine/result.py" in edges["__init__.py"]  # from .engine import result
+    assert "api.py" in edges["__init__.py"]  # from . import api, inside __getattr__
+    assert edges["api.py"] >= {"engine/simulate.py", "scenario/__init__.py"}
+
+
+def test_circles_finds_a_circle_and_its_path():
+    edges = {"a.py": {"b.py"}, "b.py": {"c.py"}, "c.py": {"a.py", "d.py"}, "d.py": set()}
+    assert circles(edges) == [["a.py", "b.py", "c.py", "a.py"]]
+    assert circles({"a.py": {"a.py"}}) == [["a.py", "a.py"]]
+    assert circles(without(edges, {("c.py", "a.py")})) == []
+
+
+def test_no_import_circles():
+    found = circles(without(graph(), set(KNOWN)))
+    assert not found, [" -> ".join(c) for c in found]
+
+
+def test_every_known_edge_exists_and_cuts_a_circle():
+    """An entry whose edge is gone is stale; one that cuts no circle hides nothing."""
+    edges = graph()
+    gone = [f"{a} -> {b}" for a, b in KNOWN if b not in edges[a]]
+    assert not gone, f"remove from KNOWN: {gone}"
+    for a, b in KNOWN:
+        kept = without(edges, set(KNOWN) - {(a, b)})
+        assert back(kept, b, a), f"{a} -> {b} cuts no circle: remove it from KNOWN"
+
+
+def back(edges: dict[str, set[str]], start: str, goal: str) -> bool:
+    """Whether ``goal`` is reached from ``start`` along ``edges``."""
+    todo, seen = [start], {start}
+    while todo:
+        v = todo.pop()
+        if v == goal:
+            return True
+        todo += [w for w in edges[v] if w not in seen]
+        seen.update(edges[v])
+    return False
