@@ -153,10 +153,8 @@ def layers() -> dict[str, int]:
 
 
 def layer_of(rel: str, table: dict[str, int]) -> int:
-    """The layer of the module at ``rel`` (a path under the package), by its most
-    specific row: a module named on its own, else its top-level package."""
-    if rel in table:
-        return table[rel]
+    """The layer of the module at ``rel`` (a path under the package): the row of its
+    top-level package, or its own row when it is a module of the package root."""
     top = rel.split("/", 1)[0]
     return table[f"{top}/"] if "/" in rel else table[rel]
 
@@ -218,6 +216,9 @@ def imported(rel: str) -> set[str]:
 def test_every_module_has_a_layer_and_every_row_exists():
     table = layers()
     assert len(set(table.values())) == 8
+    # a package takes one layer whole: a row names a package or a module of the root
+    inside = [name for name in table if "/" in name.rstrip("/")]
+    assert not inside, inside
     for name in table:
         assert (PACKAGE / name).exists(), name
     for rel in modules():

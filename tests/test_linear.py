@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from test_trajectory_csv import significant_digits
 
 from jibsway import cli
 from jibsway.analysis.linear import linearize_scenario
@@ -118,6 +119,12 @@ def test_paper_gains_through_the_cli(tmp_path, linearize_cli):
     _, _, A = read_matrix(out / "A.csv")
     eig = np.loadtxt(out / "eigenvalues.csv", delimiter=",", skiprows=1)
     assert A.shape == (10, 10) and eig.shape == (10, 2)
+    # trajectory.csv's writer: every number in its shortest round-trip digits
+    for name, matrix in (("A.csv", A), ("K.csv", K)):
+        lines = (out / name).read_text().splitlines()[1:]
+        cells = [c for ln in lines for c in ln.split(",")[1:]]
+        for cell, value in zip(cells, matrix.ravel().tolist(), strict=True):
+            assert significant_digits(cell) == significant_digits(repr(value)), (name, cell)
     assert np.allclose(np.sort(eig[:, 1]), np.sort(np.linalg.eigvals(A).imag), atol=1e-9)
 
 

@@ -73,6 +73,22 @@ def test_every_double_reads_back_bit_for_bit_in_its_shortest_digits():
     assert "0.3" in cells and "nan" in cells and "-inf" in cells and "-0" in cells
 
 
+def test_the_other_csv_files_have_the_same_writer():
+    """``jibsway.output.csv_text`` (reproduce's ``trajectory_10ms.csv``, identify's records)
+    writes the text of ``trajectory.csv``: the same shortest digits, the same bits back."""
+    from jibsway.output import csv_text
+
+    table = random_doubles(300, 3, seed=11)
+    text = csv_text(["t", "a", "b"], table)
+    assert text.encode("utf-8") == csv_bytes(["t", "a", "b"], table)
+    rows = list(csv.reader(io.StringIO(text)))
+    assert same_bits(np.array([[float(v) for v in r] for r in rows[1:]]), table)
+    cells = [v for r in rows[1:] for v in r]
+    for cell, value in zip(cells, table.ravel().tolist(), strict=True):
+        if np.isfinite(value):
+            assert significant_digits(cell) == significant_digits(repr(value)), (cell, value)
+
+
 @pytest.mark.parametrize("cuts", [(1,), (3, 8193), (8192,), (5000, 9000, 16385)])
 def test_blocks_give_the_bytes_of_the_whole(cuts):
     table = random_doubles(17_000, 4, seed=3)

@@ -44,7 +44,6 @@ from typing import Any
 import numpy as np
 
 from . import __version__
-from .engine.memory import CSV_BLOCK_ROWS
 from .engine.result import SimulationResult
 from .errors import InputError
 
@@ -200,18 +199,15 @@ _LINKS = "jibsway writes only real files and folders inside --out (move it away)
 
 
 def csv_text(columns: list[str], table: np.ndarray) -> str:
-    """CSV with a header; floats with 17 significant digits, so they read back bit for bit.
+    """CSV with a header line, as text: :func:`jibsway.trajectory.csv_bytes`, the
+    package's one CSV writer (each float the shortest decimal that reads back to the same
+    double, bit for bit).
 
-    Formatted a block of rows at a time: the text is the only copy of the table that grows
-    with it (see :mod:`jibsway.engine.memory` for what a run needs).
+    ``columns`` names the columns of ``table``, shape (rows, columns), float64.
     """
-    parts = [",".join(columns) + "\n"]
-    fmt = ",".join(["%.17g"] * table.shape[1])
-    block = CSV_BLOCK_ROWS
-    for start in range(0, table.shape[0], block):
-        rows = table[start : start + block].tolist()
-        parts.append("\n".join(fmt % tuple(row) for row in rows) + "\n")
-    return "".join(parts)
+    from .trajectory import csv_bytes
+
+    return csv_bytes(columns, table).decode("utf-8")
 
 
 def json_text(data: Any) -> str:

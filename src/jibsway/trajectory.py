@@ -37,6 +37,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from ._io import check_readable
+from .engine.memory import CSV_BLOCK_ROWS
 from .engine.stream import Block
 from .errors import InputError
 
@@ -57,7 +58,6 @@ n-th sample, evenly spaced; the trajectory file has every logged sample)."""
 MATLAB_NAME_MAX = 63  # namelengthmax
 _PARQUET: dict[str, Any] = {"compression": "zstd", "use_dictionary": False}
 """Floats of a trajectory rarely repeat: dictionary pages cost memory and bytes for nothing."""
-_CSV_BLOCK_ROWS = 8192  # rows formatted at a time: the memory of a block stays bounded
 
 
 def is_long(samples: int) -> bool:
@@ -127,7 +127,9 @@ def csv_block(table: np.ndarray) -> bytes:
     ``table`` has shape (rows, columns), float64.  Each value is the shortest text that
     reads back to the same double (see the module docstring); a block of rows gives the
     same bytes whether it is formatted whole or in parts, so a streamed file equals the
-    file of the same run kept in memory.
+    file of the same run kept in memory.  The package's one writer of float tables in CSV
+    (the trajectories, the records, the matrices of ``linearize``); ``CSV_BLOCK_ROWS``
+    rows are formatted at a time (:mod:`jibsway.engine.memory` counts one block's memory).
     """
     if table.shape[0] == 0:
         return b""
@@ -135,12 +137,12 @@ def csv_block(table: np.ndarray) -> bytes:
     import pyarrow.csv as pacsv
 
     options = pacsv.WriteOptions(
-        include_header=False, quoting_style="none", batch_size=_CSV_BLOCK_ROWS
+        include_header=False, quoting_style="none", batch_size=CSV_BLOCK_ROWS
     )
     parts = []
     names = [str(i) for i in range(table.shape[1])]  # not written
-    for start in range(0, table.shape[0], _CSV_BLOCK_ROWS):
-        block = np.asarray(table[start : start + _CSV_BLOCK_ROWS], dtype=np.float64)
+    for start in range(0, table.shape[0], CSV_BLOCK_ROWS):
+        block = np.asarray(table[start : start + CSV_BLOCK_ROWS], dtype=np.float64)
         # from the buffers: pa.array(ndarray) imports pandas first (0.6 s in a fresh process)
         cols = [np.ascontiguousarray(block[:, i]) for i in range(block.shape[1])]
         f64 = pa.float64()

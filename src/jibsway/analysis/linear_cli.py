@@ -96,6 +96,7 @@ def cmd_linearize(args: argparse.Namespace) -> int:
     from ..errors import InputError
     from ..output import check_out_dir, csv_text, json_text, output_folder
     from ..scenario import load
+    from ..trajectory import csv_block
     from .linear import POINT_KEYS, linearize_scenario
 
     out = Path(args.out)
@@ -127,9 +128,10 @@ def cmd_linearize(args: argparse.Namespace) -> int:
         )
 
     def matrix(rows: tuple[str, ...], cols: tuple[str, ...], m: np.ndarray) -> str:
+        # the numbers by the one CSV writer, each row after its name
+        numbers = csv_block(np.asarray(m, dtype=np.float64)).decode("utf-8").splitlines()
         lines = [",".join(("", *cols))]
-        for name, row in zip(rows, m, strict=True):
-            lines.append(",".join((name, *(f"{v:.17g}" for v in row))))
+        lines += [f"{name},{row}" for name, row in zip(rows, numbers, strict=True)]
         return "\n".join(lines) + "\n"
 
     def eig_table(ev: np.ndarray) -> str:
