@@ -1,0 +1,219 @@
+"""Real-scale cranes: Froude similarity (``jibsway.scenario.similarity``) and the shipped
+``cranes/`` scenarios."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from jibsway.cli import main
+from jibsway.engine.simulate import simulate
+from jibsway.errors import InputError
+from jibsway.scenario.loader import build, load
+from jibsway.scenario.shipped import names
+from jibsway.scenario.similarity import rescale_controller, rescale_scenario
+
+LAM, MU = 60.0, 1500.0  # the flat-top's scales
+SHORT = "duration=4.0"
+# Tolerances of the similarity check, measured (2026-12-24) at 1e-15 (pd), 2e-12 (lqr),
+# 3e-12 (gslqi), 1e-11 (lqi, whose Riccati solve sees numbers 1e12 apart) on theta [rad],
+# and relative errors of the states up to 2e-9 of each column's largest value.
+THETA_TOL = 1e-9  # rad
+STATE_RTOL = 1e-7  # of each column's largest |value|
+
+
+def _runs(kind: str, lam: float, mu: float, given: dict | None = None, edit=None):
+    lab = load("paper/fig2", [f'controller.kind="{kind}"', SHORT])
+    scaled = rescale_scenario(lab.resolved, lam, mu, given)
+    if edit is not None:
+        edit(scaled.data)
+    big = build(scaled.data)
+    return scaled, simulate(lab.system, lab.options), simulate(big.system, big.options)
+
+
+def _dimensionless_error(a, b, lam: float) -> tuple[float, float, float]:
+    """Largest |t_b / tau - t_a| [s], |theta_b - theta_a| [rad] and relative state error."""
+    tau = math.sqrt(lam)
+    # alpha, x, l, theta1, theta2 and their rates: rad, m, m, rad, rad; rad/s, m/s, ...
+    scale = np.array([1, lam, lam, 1, 1, 1 / tau, lam / tau, lam / tau, 1 / tau, 1 / tau])
+    assert a.t.shape == b.t.shape
+    d = b.x / scale - a.x
+    dt = float(np.max(np.abs(b.t / tau - a.t)))
+    theta = float(np.max(np.abs(d[:, 3:5])))
+    rel = float(np.max(np.max(np.abs(d), axis=0) / np.max(np.abs(a.x), axis=0).clip(1e-12)))
+    return dt, theta, rel
+
+
+@pytest.mark.parametrize("kind", ["pd", "lqr", "lqi", "gslqi"])
+def test_fig2_rescaled_gives_the_same_dimensionless_trajectory(kind):
+    scaled, a, b = _runs(kind, LAM, MU)
+    assert scaled.exact and a.status == b.status and a.ok
+    assert np.max(np.abs(a.x[:, 3:5])) > 0.01  # the check sees a real swing (rad)
+    dt, theta, rel = _dimensionless_error(a, b, LAM)
+    assert dt < 1e-12
+    assert theta < THETA_TOL
+    assert rel < STATE_RTOL
+
+
+def test_rasmc_is_exactly_similar_under_a_mass_scaling():
+    scaled, a, b = _runs("rasmc", 1.0, MU)
+    assert scaled.exact
+    _, theta, rel = _dimensionless_error(a, b, 1.0)
+    assert theta < THETA_TOL and rel < STATE_RTOL
+
+
+def test_the_check_sees_a_wrong_rule():
+    """A gain scaled by the mass alone (kp of the trolley as if N/m were N) breaks it."""
+
+    def naive(data):
+        data["controller"]["kp"][1] *= LAM  # undo the rule's 1 / lam
+
+    _, a, b = _runs("pd", LAM, MU, edit=naive)
+    _, theta, rel = _dimensionless_error(a, b, LAM)
+    assert rel > 1e-3 and theta > 1e3 * THETA_TOL
+
+
+def test_rasmc_at_scale_needs_its_mixed_keys_and_is_marked_inexact():
+    table = load("paper/fig2").resolved["controller"]
+    with pytest.raises(InputError) as err:
+        rescale_controller(table, LAM, MU)
+    line = err.value.line()
+    assert line.startswith("similarity: controller.epsilon: has no similarity rule at lam != 1")
+    assert "\n" not in line
+    r = rescale_controller(table, LAM, MU, {"epsilon": 0.5, "friction_epsilon": 0.02})
+    assert not r.exact and any("not exactly similar" in n for n in r.notes)
+    assert r.data["epsilon"] == 0.5 and r.data["m_bar"] == 0.5 * MU
+    # k [1/s] scales by 1 / sqrt(lam), f1_bar of the slew [N m] by mu lam
+    assert r.data["k"][0] == pytest.approx(0.19 / math.sqrt(LAM), rel=1e-15)
+    assert r.data["f1_bar"][0] == pytest.approx(1.0 * MU * LAM, rel=1e-15)
+
+
+@pytest.mark.parametrize(
+    ("call", "start"),
+    [
+        (lambda t: rescale_controller(t, 0.0, 1.0), "similarity: lam: must be a finite number > 0"),
+        (
+            lambda t: rescale_controller(t, -2.0, 1.0),
+            "similarity: lam: must be a finite number > 0",
+        ),
+        (lambda t: rescale_controller(t, 2.0, 0.0), "similarity: mu: must be a finite number > 0"),
+        (lambda t: rescale_controller(t, math.nan, 1.0), "similarity: lam: must be"),
+        (lambda t: rescale_controller(t, math.inf, 1.0), "similarity: lam: must be"),
+        (
+            lambda t: rescale_controller({**t, "foo": 1.0}, 2.0, 1.0),
+            "similarity: controller.foo: has no similarity rule for kind 'pd'",
+        ),
+        (
+            lambda t: rescale_controller({"kind": "smc"}, 2.0, 1.0),
+            "similarity: controller.kind: 'smc' has no similarity rule",
+        ),
+        (
+            lambda t: rescale_controller({"kind": "rasmc", "variant": "consistent"}, 2.0, 1.0),
+            "similarity: controller.variant: no similarity rule",
+        ),
+        (
+            lambda t: rescale_controller(t, 2.0, 1.0, {"nope": 1.0}),
+            "similarity: given: names keys the table does not hold: nope",
+        ),
+    ],
+)
+def test_bad_similarity_input_is_refused_in_one_line(call, start):
+    table = load("paper/fig2", ['controller.kind="pd"']).resolved["controller"]
+    with pytest.raises(InputError) as err:
+        call(table)
+    assert start in err.value.line() and "\n" not in err.value.line()
+
+
+def test_a_scenario_part_without_a_rule_is_refused():
+    resolved = load("paper/fig2", ['controller.kind="pd"']).resolved
+    turbulent = {**resolved, "wind": {"enabled": True, "model": "turbulent", "speed": 10.0}}
+    with pytest.raises(InputError, match=r"^similarity: wind.model: only \"force\" wind"):
+        rescale_scenario(turbulent, LAM, MU)
+    with pytest.raises(InputError, match=r"^similarity: atol: has no similarity rule"):
+        rescale_scenario({**resolved, "method": "dop853"}, LAM, MU)
+    with pytest.raises(InputError, match=r"^similarity: plant.rope: has no similarity rule"):
+        rescale_scenario({**resolved, "plant": {**resolved["plant"], "rope": 1.0}}, LAM, MU)
+
+
+# The shipped cranes: what their files cite ([D] datasheet, [C] the class' datasheets).
+CRANES = {
+    "potain_mdt178": {
+        "jib": 60.0,  # [D] m
+        "max_load": 8000.0,  # [D] kg
+        "tip_load": 1500.0,  # [D] kg at the jib's end
+        "hook_height": 67.0,  # [D] m, the tall configuration
+        "trolley_speed": 100.0 / 60,  # [C] m/s
+        "hoist_speed": 100.0 / 60,  # [C] m/s, light load
+        "slew_speed": 0.8 * 2 * math.pi / 60,  # [C] rad/s
+        "scales": (60.0, 1500.0),
+    },
+    "potain_md560b": {
+        "jib": 80.0,  # [C] m
+        "max_load": 25000.0,  # [D] kg, the 25 t version
+        "tip_load": 550e3 / 80.0,  # [D] 550 t m over the jib: an upper bound at the tip
+        "hook_height": 77.0,  # [E] m
+        "trolley_speed": 100.0 / 60,
+        "hoist_speed": 100.0 / 60,
+        "slew_speed": 0.6 * 2 * math.pi / 60,
+        "scales": (50.0, 6000.0),
+    },
+}
+SCENARIOS = [f"cranes/{c}_{k}" for c in CRANES for k in ("rasmc", "gslqi")]
+
+
+def test_the_crane_scenarios_are_shipped():
+    assert set(SCENARIOS) <= set(names())
+
+
+@pytest.mark.parametrize("name", SCENARIOS)
+def test_a_crane_scenario_is_within_its_datasheet(name):
+    crane = CRANES[name.split("/")[1].rsplit("_", 1)[0]]
+    sc = load(name)
+    r = sc.resolved
+    plant, lim, act = r["plant"], r["limits"], r["actuator"]
+    g = plant["g"]
+    assert plant["m"] <= crane["max_load"]
+    assert lim["x_max"] <= crane["jib"] and lim["l_max"] < crane["hook_height"]
+    ref = {axis: r["reference"][axis] for axis in ("alpha", "x", "l")}
+    x_end = ref["x"]["moves"][-1]["target"]
+    # the payload at the move's end within the load chart's straight line through the tip
+    assert plant["m"] * x_end <= crane["tip_load"] * crane["jib"] + 1e-9
+    assert lim["x_min"] <= r["initial"]["x"] and x_end <= lim["x_max"]
+    for axis, top in (("x", "trolley_speed"), ("l", "hoist_speed"), ("alpha", "slew_speed")):
+        move = ref[axis]["moves"][0]
+        dist = abs(move["target"] - ref[axis]["start"])
+        dist = math.radians(dist) if axis == "alpha" else dist
+        assert 2 * dist / move["t_d"] <= crane[top]  # the cycloid's peak speed
+    for rope in (r["initial"]["l"], ref["l"]["moves"][-1]["target"]):
+        assert 10.0 <= 2 * math.pi * math.sqrt(rope / g) <= 20.0  # swing periods [s]
+    assert act["Fl_max"] >= 1.05 * crane["max_load"] * g  # the hoist holds its rated load
+    assert plant["m"] + plant["Mt"] < crane["max_load"]  # a hook block lighter than a load
+
+
+@pytest.mark.parametrize("name", SCENARIOS)
+def test_a_crane_scenarios_controller_is_the_rescaled_fig2_table(name):
+    crane = CRANES[name.split("/")[1].rsplit("_", 1)[0]]
+    sc = load(name)
+    kind = sc.resolved["controller"]["kind"]
+    lab = load("paper/fig2", [f'controller.kind="{kind}"']).resolved["controller"]
+    given = None
+    if kind == "rasmc":  # the two keys without a rule, as the file gives them
+        given = {k: sc.resolved["controller"][k] for k in ("epsilon", "friction_epsilon")}
+    r = rescale_controller(lab, *crane["scales"], given)
+    assert r.data == sc.resolved["controller"]
+    # the task is fig2's at the length scale
+    lam = crane["scales"][0]
+    for axis, lab_target in (("x", 0.8), ("l", 1.0)):
+        target = sc.resolved["reference"][axis]["moves"][-1]["target"]
+        assert target == pytest.approx(lam * lab_target)
+
+
+@pytest.mark.parametrize("name", SCENARIOS)
+def test_a_crane_scenario_runs(name, tmp_path):
+    out = tmp_path / "o"
+    assert main(["simulate", name, "--out", str(out), "-q", "--set", "duration=2.0"]) == 0
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["status"] == "completed" and metrics["events"] == []
