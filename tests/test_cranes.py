@@ -25,8 +25,8 @@ THETA_TOL = 1e-9  # rad
 STATE_RTOL = 1e-7  # of each column's largest |value|
 
 
-def _runs(kind: str, lam: float, mu: float, given: dict | None = None, edit=None):
-    lab = load("paper/fig2", [f'controller.kind="{kind}"', SHORT])
+def _runs(kind: str, lam: float, mu: float, given: dict | None = None, edit=None, sets=()):
+    lab = load("paper/fig2", [f'controller.kind="{kind}"', SHORT, *sets])
     scaled = rescale_scenario(lab.resolved, lam, mu, given)
     if edit is not None:
         edit(scaled.data)
@@ -217,3 +217,27 @@ def test_a_crane_scenario_runs(name, tmp_path):
     assert main(["simulate", name, "--out", str(out), "-q", "--set", "duration=2.0"]) == 0
     metrics = json.loads((out / "metrics.json").read_text())
     assert metrics["status"] == "completed" and metrics["events"] == []
+
+
+def test_disturbances_drives_sensor_and_sampling_rescale_exactly():
+    """Every section's rules at once: force disturbances, drive saturation and rate limits,
+    a sensor delay with noise, sampled control and the Stribeck speed."""
+    sets = [
+        'mode="sampled"',
+        "control_dt=0.005",
+        "sensor.delay=0.002",
+        "sensor.noise.theta1=0.01",
+        "sensor.noise.x=0.0001",
+        "actuator.T_max=2.5",
+        "actuator.Fx_max=4.5",
+        "actuator.Fl_rate=200.0",
+        "friction.x.fs=5.0",
+        'disturbance.parts=[{dof="x", kind="sine", amplitude=0.5, frequency=0.5, start=1.0, '
+        'end=3.0}, {dof="theta1", kind="pulse", amplitude=0.2, period=1.0, width=0.1}]',
+    ]
+    _, a, b = _runs("pd", LAM, MU, edit=None, sets=sets)
+    assert a.ok and b.ok
+    assert np.max(np.abs(a.u[:, 1])) == pytest.approx(4.5)  # the trolley drive saturates
+    np.testing.assert_allclose(b.u / [LAM * MU, MU, MU], a.u, rtol=1e-9, atol=1e-9)
+    _, theta, rel = _dimensionless_error(a, b, LAM)
+    assert theta < THETA_TOL and rel < STATE_RTOL
