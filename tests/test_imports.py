@@ -21,9 +21,6 @@ KNOWN: dict[tuple[str, str], str] = {
     # helper "router": ProgressCallback, a type alias of engine/simulate.py
     ("engine/host.py", "engine/simulate.py"): "router",
     ("engine/reference_solver.py", "engine/simulate.py"): "router",
-    # scenario/read.py imports dotted() inside a function, scenario/keys.py its parser:
-    # scenario/ is helper "cranes"'s (its brief does not cover this circle)
-    ("scenario/read.py", "scenario/keys.py"): "cranes",
     # league/report.py imports the figures' ALPHA and pair_matrices inside a function,
     # league/figures.py the report's labels; and tune/study.py takes TUNE_FILES from
     # tune/cli.py: league/ and tune/ are helper "campaign"'s (its brief does not cover these)

@@ -480,7 +480,7 @@ def cmd_robustness(args: argparse.Namespace) -> int:
     """Run the controllers under every real-equipment effect; write the table."""
     import tempfile
 
-    from .analysis.robustness import (
+    from .reproduce.robustness import (
         FIGURE,
         plot_robustness,
         robustness_csv,
