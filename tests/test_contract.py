@@ -37,15 +37,9 @@ from jibsway.model.kernels import matrix_scratch
 PACKAGE = Path(jibsway.__file__).resolve().parent
 MAX_PARAMETERS = 12
 
-GENERATED = {  # not written by hand
-    "model/_generated.py",  # by model/derive.py
-    "model/_terms.py",  # by model/_terms_codegen.py, from the former
-}
-EXEMPT = {
-    # the FMU's plant: its source is copied into the FMU's slave (interop/codegen.py
-    # closure_source) and called with the plant's arrays in PlantArrays order, outside the
-    # engine's contract
-    ("interop/plant.py", "plant_derivative"),
+GENERATED = {  # not written by hand: by model/derive.py
+    "model/_generated.py",
+    "model/_terms.py",
 }
 
 
@@ -67,17 +61,9 @@ def test_no_function_takes_more_than_twelve_parameters():
         for node in ast.walk(ast.parse(path.read_text())):
             if isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef):
                 n = _count(node)
-                if n > MAX_PARAMETERS and (rel, node.name) not in EXEMPT:
+                if n > MAX_PARAMETERS:
                     too_many.append(f"{rel}:{node.lineno} {node.name} ({n})")
     assert too_many == []
-
-
-def test_the_exemptions_are_still_needed():
-    """An exemption whose function was fixed, or renamed, must leave the list."""
-    for rel, name in EXEMPT:
-        tree = ast.parse((PACKAGE / rel).read_text())
-        fns = [n for n in ast.walk(tree) if isinstance(n, ast.FunctionDef) and n.name == name]
-        assert fns and max(_count(f) for f in fns) > MAX_PARAMETERS, (rel, name)
 
 
 CONTRACT_USERS = ["engine", "sweep/batch.py", "envs"]

@@ -201,7 +201,8 @@ def test_the_fmus_plant_is_the_packages(tmp_path):
     exec(compile(text, "JibswayCrane.py", "exec"), ns)
     assert ns["ARRAYS"] == ARRAY_NAMES[1:-1]
     sc = load(scen)
-    args = PlantArrays.from_system(sc.system, 2.0, saturation=True).arguments()
+    plant = PlantArrays.from_system(sc.system, 2.0, saturation=True)
+    plant_py = ns["PlantArrays"](*plant)
     rng = np.random.default_rng(7)
     ws_py, ws_nb = ns["workspace"](), workspace()
     for _ in range(200):
@@ -210,8 +211,8 @@ def test_the_fmus_plant_is_the_packages(tmp_path):
         t = float(rng.uniform(0.0, 2.0))
         left = bool(rng.integers(2))
         a, b = np.empty(10), np.empty(10)
-        assert ns["plant_derivative"](t, x, u, *args, left, ws_py, a)
-        assert plant_derivative(t, x, u, *args, left, ws_nb, b)
+        assert ns["plant_derivative"](t, x, u, plant_py, left, ws_py, a)
+        assert plant_derivative(t, x, u, plant, left, ws_nb, b)
         np.testing.assert_allclose(a, b, rtol=1e-13, atol=1e-13)
 
 

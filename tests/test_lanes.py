@@ -134,7 +134,6 @@ from pathlib import Path  # noqa: E402
 from jibsway.engine import lanes  # noqa: E402
 from jibsway.engine.contract import make_model  # noqa: E402
 from jibsway.engine.simulate import simulate  # noqa: E402
-from jibsway.model._terms_codegen import TARGET, source  # noqa: E402
 from jibsway.scenario import load  # noqa: E402
 from jibsway.sweep import batch  # noqa: E402
 
@@ -279,10 +278,6 @@ def test_groups_outside_the_lanes_fall_back() -> None:
         assert not lanes.eligible(sc.system, sc.options, make_model(sc.system, sc.options))
     out = batch.run_many([s.system for s in scs], [s.options for s in scs])
     assert [o.engine for o in out] == ["single"] * 3
-
-
-def test_lane_terms_are_generated_from_the_model() -> None:
-    assert TARGET.read_text() == source()
 
 
 def check_exact_failing_lanes_stop_as_the_scalar_kernel() -> None:

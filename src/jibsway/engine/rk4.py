@@ -27,18 +27,11 @@ from .._jit import kernel
 from ..controllers.base import IO_REF, IO_T, IO_TS, IO_U, IO_Y, IO_Z
 from ..controllers.dispatch import controller_eval
 from ..model.disturbance import disturbance_eval
-from ..model.kernels import SHARED, accelerations_shared, friction_shared, payload_jacobian
+from ..model.kernels import SHARED, friction_shared
 from ..model.reference import reference_eval
-from ..model.turbulence import add_drag, wind_velocity
+from ..model.rhs import plant_loads, plant_rhs
+from .checks import check_events, step_status
 from .contract import C_SIG, C_TPREV, C_UCMD, C_UHOLD, C_UPREV, CraneData, CraneModel, Workspace
-from .events import (
-    ACTION_STOP,
-    EV_DIVERGED,
-    EV_ROPE_LENGTH,
-    EV_SLACK_ROPE,
-    EV_SWING,
-    EV_TROLLEY_RANGE,
-)
 from .status import (
     STATUS_EVENT,
     STATUS_NONFINITE,
@@ -47,6 +40,7 @@ from .status import (
     STATUS_SINGULAR,
     STATUS_SWING,
 )
+from .tableau import combine, stage_state, stage_time
 
 __all__ = [
     "C_SIG",
@@ -111,45 +105,12 @@ def control(m: CraneModel, w: Workspace, t: float, t_sample: float, r: int, X: n
 
 @kernel(inline=True)
 def plant_derivative(m: CraneModel, w: Workspace, X: np.ndarray, r: int, dX: np.ndarray) -> bool:
-    """Plant part of dX: ``[qd, qdd]`` under the applied input ``w.u_app`` and the
-    disturbance ``w.dists[r]``.
-
-    ``dists[r, 5]`` is the wind force on the payload along the world direction ``m.wdir``;
-    it enters as ``J_p(q)^T F``.  ``dists[r, 6:9]`` is the air velocity of the turbulent
-    wind, whose drag ``m.wtab`` describes (none in still air).  Rows are addressed by index,
-    not sliced: in the innermost loop every view, and every array handed across a branch,
-    costs reference counting (measured: a third of the step).  Returns False when M is not
+    """Plant part of dX: ``[qd, qdd]`` under the applied input ``w.u_app`` and the loads
+    ``w.dists[r]`` (:func:`jibsway.model.rhs.plant_rhs`), with the table the controller
+    shares (``w.cm[SHARED]``, :mod:`jibsway.model.kernels`).  Returns False when M is not
     positive definite.
     """
-    q = w.q
-    qd = w.qd
-    fric = w.fric
-    tau = w.tau
-    dists = w.dists
-    J = w.J
-    wdir = m.wdir
-    wtab = m.wtab
-    for i in range(5):
-        q[i] = X[i]
-        qd[i] = X[5 + i]
-    shared = w.cm[SHARED]  # what the controller computed of this state (model/kernels.py)
-    friction_shared(qd, m.fr, shared, fric)
-    for i in range(3):
-        tau[i] = w.u_app[i] - fric[i] + dists[r, i]
-    tau[3] = dists[r, 3]
-    tau[4] = dists[r, 4]
-    wf = dists[r, 5]
-    if wf != 0.0:
-        payload_jacobian(q, J)
-        for i in range(5):
-            tau[i] += wf * (J[0, i] * wdir[0] + J[1, i] * wdir[1] + J[2, i] * wdir[2])
-    if wtab[1, 0] != 0.0 or wtab[1, 1] != 0.0:
-        add_drag(q, qd, dists[r, 6], dists[r, 7], dists[r, 8], wtab, J, tau)
-    ok = accelerations_shared(q, qd, tau, m.p, shared, w.M, w.rhs, w.qdd)
-    for i in range(5):
-        dX[i] = qd[i]
-        dX[5 + i] = w.qdd[i]
-    return ok
+    return plant_rhs(m, w, X, w.u_app, w.dists, r, w.cm[SHARED], dX)
 
 
 @kernel(inline=True)
@@ -180,49 +141,6 @@ def stage_input(
             w.u_app[i] = carry[C_UHOLD + i]
         for i in range(nz):
             dX[10 + i] = 0.0
-
-
-@kernel(inline=True)
-def check_events(
-    t: float,
-    X: np.ndarray,
-    u_app: np.ndarray,
-    fric: np.ndarray,
-    dists: np.ndarray,
-    ev_def: np.ndarray,
-    ev_out: np.ndarray,
-) -> int:
-    """Record the limits crossed at the start of a step; the index of one that stops, or -1.
-
-    ``ev_def`` rows are the events of :data:`~jibsway.engine.events.EVENTS` (``EV_*``):
-    ``[action, low, high]``.
-    """
-    stop = -1
-    for e in range(ev_def.shape[0]):
-        if ev_def[e, 0] == 0.0:
-            continue
-        if e == EV_SLACK_ROPE:
-            v = -(u_app[2] - fric[2] + dists[0, 2])  # rope tension: what the hoist pulls
-        elif e == EV_ROPE_LENGTH:
-            v = X[2]
-        elif e == EV_TROLLEY_RANGE:
-            v = X[1]
-        elif e == EV_SWING:
-            v = max(abs(X[3]), abs(X[4]))
-        elif e == EV_DIVERGED:
-            v = 0.0
-            for i in range(5, 10):
-                v = max(v, abs(X[i]))
-        else:
-            continue
-        if v < ev_def[e, 1] or v > ev_def[e, 2]:
-            if ev_out[e, 2] == 0.0:
-                ev_out[e, 0] = t
-                ev_out[e, 1] = v
-            ev_out[e, 2] += 1.0
-            if ev_def[e, 0] == ACTION_STOP and stop < 0:
-                stop = e
-    return stop
 
 
 @kernel(inline=True)
@@ -295,13 +213,6 @@ def run_rk4(k_begin: int, k_end: int, m: CraneModel, d: CraneData) -> tuple[int,
         quantized = quantized or quant[i] > 0.0
     exact = continuous and m.delay == 0 and noise.shape[0] <= 1 and not quantized
     control_dt = dt * control_every
-    # with no parts the evaluations give exact zeros: skip the nine calls a step
-    dist_parts = m.dparts.shape[0] > 0
-    wind_parts = m.wparts.shape[0] > 0
-    gusty = int(m.wtab[0, 1]) != 0
-    for r in range(3):
-        for i in range(9):
-            dists[r, i] = 0.0
     for k in range(k_begin, k_end):
         t = k * dt
         t_next = (k + 1) * dt
@@ -315,17 +226,7 @@ def run_rk4(k_begin: int, k_end: int, m: CraneModel, d: CraneData) -> tuple[int,
                 for i in range(9):
                     refs[r, i] = buf9[i]
             # the end of a step sees D(t-): a jump on the boundary belongs to the next step
-            if dist_parts:
-                disturbance_eval(tr, m.dparts, m.dcomp, buf5, r == 2)
-                for i in range(5):
-                    dists[r, i] = buf5[i]
-            if wind_parts:
-                disturbance_eval(tr, m.wparts, m.wcomps, buf5, r == 2)
-                dists[r, 5] = buf5[0]
-            if gusty:
-                wind_velocity(tr, m.wtab, r == 2, buf5)
-                for i in range(3):
-                    dists[r, 6 + i] = buf5[i]
+            plant_loads(m, tr, r == 2, buf5, dists, r)
         t_cached = t_next
         for i in range(10):
             X[i] = out_x[k, i]
@@ -344,16 +245,12 @@ def run_rk4(k_begin: int, k_end: int, m: CraneModel, d: CraneData) -> tuple[int,
                 carry[C_SIG + i] = io[sig0 + i]
             for i in range(nz):
                 X[10 + i] += control_dt * io[IO_Z + nz + i]
-        # classic RK4 (ode4): c = (0, 1/2, 1/2, 1), a = diag(1/2, 1/2, 1), b = (1, 2, 2, 1)/6
+        # classic RK4 (engine/tableau.py); its nodes t, t + dt/2, t + dt are rows 0, 1, 2
         ok = True
         for s in range(4):
-            h = 0.0 if s == 0 else (dt if s == 3 else 0.5 * dt)
-            ts = t + h
-            if s == 3:
-                ts = t_next
+            ts = stage_time(s, t, t_next, dt)
             r = 0 if s == 0 else (2 if s == 3 else 1)
-            for i in range(nx):
-                Xs[i] = X[i] + h * K[s - 1, i] if s > 0 else X[i]
+            stage_state(X, K, s, dt, nx, Xs)
             if exact and s > 0:
                 for i in range(10):
                     y[i] = Xs[i]
@@ -381,30 +278,9 @@ def run_rk4(k_begin: int, k_end: int, m: CraneModel, d: CraneData) -> tuple[int,
                     fail[1] = float(hit)
                     fail[2] = d.ev_out[hit, 1]
                     return STATUS_EVENT, k
-        h6 = dt / 6.0
-        for i in range(nx):
-            X[i] = X[i] + h6 * (K[0, i] + 2.0 * K[1, i] + 2.0 * K[2, i] + K[3, i])
-        status = STATUS_OK
-        for i in range(nx):
-            if not math.isfinite(X[i]):
-                status = STATUS_NONFINITE
-                fail[1] = float(i)
-                fail[2] = X[i]
-                break
-        if status == STATUS_OK and not ok:
-            status = STATUS_SINGULAR
-            fail[1] = 4.0
-            fail[2] = X[4]
-        if status == STATUS_OK and not X[2] > 0.0:
-            status = STATUS_ROPE
-            fail[1] = 2.0
-            fail[2] = X[2]
-        if status == STATUS_OK and not abs(X[4]) < m.theta2_max:
-            status = STATUS_SWING
-            fail[1] = 4.0
-            fail[2] = X[4]
+        combine(X, K, dt, nx)
+        status = step_status(X, nx, ok, m.theta2_max, t_next, fail)
         if status != STATUS_OK:
-            fail[0] = t_next
             return status, k
         for i in range(10):
             out_x[k + 1, i] = X[i]

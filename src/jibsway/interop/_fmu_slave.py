@@ -1,9 +1,12 @@
 """The co-simulation slave of ``jibsway export-fmu``: source text that goes into each FMU.
 
 jibsway never imports this module to run it.  ``export-fmu`` writes the FMU's script
-as the plant's generated source (:func:`jibsway.interop.codegen.closure_source` of
-:func:`~jibsway.interop.plant.plant_derivative`) followed by the text of this file
-below the line ``# --- FMU script ---``, with the constants ``STATES`` and ``ARRAYS``
+as the generated source of what the class calls
+(:func:`jibsway.interop.codegen.closure_source` of
+:func:`~jibsway.interop.plant.plant_derivative`, the RK4 tableau's kernels of
+:mod:`jibsway.engine.tableau` and the post-step check of :mod:`jibsway.engine.checks`:
+the engine's own) followed by the text of this file below the line
+``# --- FMU script ---``, with the constants ``STATES``, ``ARRAYS`` and ``STAGES``
 written from the package; the imports above that line only let linters and type checkers
 read the class.  The script needs Python 3.10+ and numpy, nothing else
 (pythonfmu embeds its own Python part in the FMU).
@@ -12,8 +15,11 @@ read the class.  The script needs Python 3.10+ and numpy, nothing else
 
 from __future__ import annotations
 
+from jibsway.engine.checks import step_status
+from jibsway.engine.status import STATUS_NONFINITE, STATUS_OK, STATUS_ROPE, STATUS_SINGULAR
+from jibsway.engine.tableau import STAGES, combine, stage_state, stage_time
 from jibsway.interop.fmu import ARRAYS, STATES
-from jibsway.interop.plant import plant_derivative, workspace
+from jibsway.interop.plant import PlantArrays, plant_derivative, workspace
 
 # --- FMU script ---
 import json
@@ -113,12 +119,14 @@ class JibswayCrane(Fmi2Slave):
         info = json.loads((resources / "plant.json").read_text(encoding="utf-8"))
         self.version = info["jibsway_version"]
         self._theta2_limit = float(info["theta2_limit"])
-        # the plant's arrays in plant_derivative's order, after the parameter vector p
-        self._arrays = [arrays[k] for k in ARRAYS]
+        # the plant's arrays but the parameter vector p, which do_step takes from m ... g
+        self._arrays = {k: arrays[k] for k in ARRAYS}
         self._x0 = [float(v) for v in arrays["x0"]]
         self._x = np.array(self._x0)
         self._ws = workspace()
-        self._k = np.zeros((4, 10))
+        self._k = np.zeros((STAGES, 10))
+        self._xs = np.zeros(10)
+        self._record = np.zeros(3)  # the failure record of step_status
         self._failed = ""
         self._types: dict[str, str] = {}
         self.m, self.Mt, self.J0, self.g = (float(v) for v in arrays["p"])
@@ -301,6 +309,17 @@ class JibswayCrane(Fmi2Slave):
             return f"communication time {current_time!r} s is not on the dt grid"
         return ""
 
+    def _failure(self, status: int, X: np.ndarray) -> str:
+        """What left the model's domain, for a status of :func:`step_status`."""
+        if status == STATUS_NONFINITE:
+            i = int(self._record[1])
+            return f"{STATES[i]} became {X[i]} (non-finite)"
+        if status == STATUS_SINGULAR:
+            return "mass matrix not positive definite"
+        if status == STATUS_ROPE:
+            return f"rope length l = {X[2]:.6g} m left the domain l > 0"
+        return f"theta2 = {math.degrees(X[4]):.3f} deg reached the model's limit"
+
     def do_step(self, current_time: float, step_size: float) -> bool:
         """Advance ``step_size`` seconds in RK4 steps of ``dt``, the inputs held."""
         if self._failed:
@@ -313,42 +332,32 @@ class JibswayCrane(Fmi2Slave):
         k0 = round(current_time / dt)
         p = np.array([self.m, self.Mt, self.J0, self.g])
         u = np.array([self.T, self.Fx, self.Fl], dtype=np.float64)
-        fr, dparts, dcomp, wparts, wcomps, wdir, wtab, umax = self._arrays
-        X = self._x
+        plant = PlantArrays(p=p, x0=self._x, **self._arrays)
+        X = self._x.copy()
         K = self._k
+        Xs = self._xs
         ws = self._ws
-        h6 = dt / 6.0
         for j in range(n):
             t = (k0 + j) * dt
             t_next = (k0 + j + 1) * dt
             ok = True
-            # classic RK4 (ode4), as the engine: stages at t, t + dt/2, t + dt/2, t + dt;
-            # the last stage takes the time functions' limit from below
+            # RK4 as the engine steps it; the last stage (at t + dt) takes the time
+            # functions' limit from below
             where = f"at t = {t_next:.4f} s"
             try:  # a stage past the float range (huge inputs) fails in math, not as inf
                 with np.errstate(over="ignore", invalid="ignore"):
-                    for s in range(4):
-                        h = 0.0 if s == 0 else (dt if s == 3 else 0.5 * dt)
-                        ts = t_next if s == 3 else t + h
-                        Xs = X if s == 0 else X + h * K[s - 1]
-                        last = s == 3
-                        args = (fr, dparts, dcomp, wparts, wcomps, wdir, wtab, umax, last, ws, K[s])
-                        ok = plant_derivative(ts, Xs, u, p, *args) and ok
-                    X = X + h6 * (K[0] + 2.0 * K[1] + 2.0 * K[2] + K[3])
+                    for s in range(STAGES):
+                        ts = stage_time(s, t, t_next, dt)
+                        stage_state(X, K, s, dt, 10, Xs)
+                        last = s == STAGES - 1
+                        ok = plant_derivative(ts, Xs, u, plant, last, ws, K[s]) and ok
+                    combine(X, K, dt, 10)
             except (ValueError, OverflowError, ZeroDivisionError) as exc:
                 return self._fail(f"{where}: the state left the float range ({exc})")
-            bad = [i for i in range(10) if not math.isfinite(X[i])]
-            if bad:
-                return self._fail(f"{where}: {STATES[bad[0]]} became {X[bad[0]]} (non-finite)")
-            if not ok:
-                return self._fail(f"{where}: mass matrix not positive definite")
-            if not X[2] > 0.0:
-                return self._fail(f"{where}: rope length l = {X[2]:.6g} m left the domain l > 0")
-            if not abs(X[4]) < self._theta2_limit:
-                return self._fail(
-                    f"{where}: theta2 = {math.degrees(X[4]):.3f} deg reached the model's limit"
-                )
-            self._x = X
+            status = step_status(X, 10, ok, self._theta2_limit, t_next, self._record)
+            if status != STATUS_OK:
+                return self._fail(f"{where}: {self._failure(status, X)}")
+            self._x = X.copy()
         for i, name in enumerate(STATES):
             setattr(self, name, float(X[i]))
         return True

@@ -122,7 +122,6 @@ def plant_iosystem(
         wind=wind,
         saturation=saturation,
     )
-    a = arrays
     ws = workspace()
     defaults = dict(zip(PARAM_NAMES, arrays.p.tolist(), strict=True))
     index = [STATE_NAMES.index(n) for n in names]
@@ -132,10 +131,7 @@ def plant_iosystem(
         xs = np.ascontiguousarray(x, dtype=np.float64)
         us = np.ascontiguousarray(u, dtype=np.float64)
         out = np.empty(10)
-        ok = plant_derivative(
-            float(t), xs, us, p, a.fr, a.dparts, a.dcomp, a.wparts, a.wcomps, a.wdir, a.wtab,
-            a.umax, False, ws, out,
-        )  # fmt: skip
+        ok = plant_derivative(float(t), xs, us, arrays._replace(p=p), False, ws, out)
         if not ok:
             out[:] = math.nan  # M not positive definite: outside the model's domain
         return out

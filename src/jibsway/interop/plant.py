@@ -1,31 +1,28 @@
 """The plant of a scenario as plain arrays and one right-hand side, for the interop layers.
 
-:func:`plant_derivative` composes the model's public kernels (the generated dynamics (10),
-friction (9), the disturbance parts, the wind) into ``dx/dt`` of the ten states
-``[alpha, x, l, theta1, theta2, and their rates]`` (SI, rad) under the applied drive
-inputs ``[T, Fx, Fl]``.  It is written in the subset of Python that numba compiles and that
-plain CPython runs with numpy arrays alike: the python-control system calls it with the
-compiled kernels, and ``jibsway export-fmu`` copies its source, with the kernels' own
-source, into the FMU (:mod:`jibsway.interop.codegen`), so the FMU carries no second,
-hand-kept copy of the model.
-
-The generalized force is built in the engine's order: drive input (saturated when the
-system has drive limits and they are asked for) minus friction plus disturbance, then the
-wind force on the payload ``J_p(q)^T F`` and, for the turbulent wind, the drag on payload
-and rope.
+:func:`plant_derivative` saturates the drive input and hands it, with the scenario's
+loads at the time (:func:`jibsway.model.rhs.plant_loads`: the disturbance parts, the
+wind's force and turbulent air velocity), to the model's one right-hand side,
+:func:`jibsway.model.rhs.plant_rhs`: the engine's.  It gives
+``dx/dt`` of the ten states ``[alpha, x, l, theta1, theta2, and their rates]`` (SI, rad)
+under the drive inputs ``[T, Fx, Fl]``.  It is written in the subset of Python that numba
+compiles and that plain CPython runs with numpy arrays alike: the python-control system
+calls it with the compiled kernels, and ``jibsway export-fmu`` copies its source, with the
+kernels' own source, into the FMU (:mod:`jibsway.interop.codegen`), so the FMU carries no
+second, hand-kept copy of the model.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
 from ..engine.system import CraneSystem
-from ..model.disturbance import disturbance_eval
-from ..model.kernels import accelerations, friction, payload_jacobian
-from ..model.turbulence import add_drag, wind_velocity
+from ..model.kernels import SHARED as SHARED_TABLE
+from ..model.kernels import matrix_scratch
+from ..model.rhs import N_LOADS, plant_loads, plant_rhs
 
 ARRAY_NAMES = (
     "p",
@@ -39,13 +36,13 @@ ARRAY_NAMES = (
     "umax",
     "x0",
 )
-"""The arrays of :class:`PlantArrays`, in :func:`plant_derivative`'s argument order
-(``x0`` last: it is not an argument)."""
+"""The fields of :class:`PlantArrays`, in order (``x0`` last: :func:`plant_derivative`
+does not read it)."""
 
 
-@dataclass(frozen=True)
-class PlantArrays:
-    """A plant as the arrays :func:`plant_derivative` reads.
+class PlantArrays(NamedTuple):
+    """A plant as the arrays :func:`plant_derivative` reads (a ``NamedTuple``, which numba
+    takes as an argument and the FMU rebuilds from its resources).
 
     Attributes
     ----------
@@ -112,23 +109,39 @@ class PlantArrays:
             x0=system.initial.to_array(),
         )
 
-    def arguments(self) -> tuple[np.ndarray, ...]:
-        """The arrays in :func:`plant_derivative`'s order (``p`` to ``umax``)."""
-        return tuple(getattr(self, name) for name in ARRAY_NAMES[:-1])
+
+class PlantScratch(NamedTuple):
+    """Scratch arrays of :func:`plant_derivative` (:func:`workspace`)."""
+
+    q: np.ndarray  # (5)
+    qd: np.ndarray  # (5)
+    fric: np.ndarray  # friction (3)
+    tau: np.ndarray  # generalized force (5)
+    rhs: np.ndarray  # right-hand side of the solve (5)
+    qdd: np.ndarray  # accelerations (5)
+    M: np.ndarray  # mass matrix (5, 5)
+    J: np.ndarray  # payload Jacobian (3, 5)
+    buf: np.ndarray  # a time function's value (5)
+    u: np.ndarray  # the saturated input (3)
+    loads: np.ndarray  # the loads of plant_rhs (1, N_LOADS)
+    table: np.ndarray  # the shared table of sines, cosines and tanh (5, 5), NaN: empty
 
 
-def workspace() -> tuple[np.ndarray, ...]:
+def workspace() -> PlantScratch:
     """Scratch arrays for :func:`plant_derivative`."""
-    return (
-        np.empty(5),  # q
-        np.empty(5),  # qd
-        np.empty(3),  # friction
-        np.empty(5),  # generalized force
-        np.empty(5),  # right-hand side of the solve
-        np.empty(5),  # accelerations
-        np.empty((5, 5)),  # mass matrix
-        np.empty((3, 5)),  # payload Jacobian
-        np.empty(5),  # disturbance, wind magnitude, air velocity
+    return PlantScratch(
+        q=np.empty(5),
+        qd=np.empty(5),
+        fric=np.empty(3),
+        tau=np.empty(5),
+        rhs=np.empty(5),
+        qdd=np.empty(5),
+        M=np.empty((5, 5)),
+        J=np.empty((3, 5)),
+        buf=np.empty(5),
+        u=np.empty(3),
+        loads=np.zeros((1, N_LOADS)),
+        table=matrix_scratch()[SHARED_TABLE],
     )
 
 
@@ -136,46 +149,19 @@ def plant_derivative(
     t: float,
     x: np.ndarray,
     u: np.ndarray,
-    p: np.ndarray,
-    fr: np.ndarray,
-    dparts: np.ndarray,
-    dcomp: np.ndarray,
-    wparts: np.ndarray,
-    wcomps: np.ndarray,
-    wdir: np.ndarray,
-    wtab: np.ndarray,
-    umax: np.ndarray,
+    plant: PlantArrays,
     left: bool,
-    ws: tuple[np.ndarray, ...],
+    ws: PlantScratch,
     out: np.ndarray,
 ) -> bool:
     """``dx/dt`` of the plant into ``out`` (10); False when M is not positive definite.
 
-    ``u`` is the drive command ``[T, Fx, Fl]``, saturated at ``umax``.  With ``left`` the
-    time functions take their limit from below at ``t`` (the end of a fixed step, where a
-    window that opens at ``t`` belongs to the next step).  ``ws`` is :func:`workspace`.
+    ``u`` is the drive command ``[T, Fx, Fl]``, saturated at ``plant.umax``.  With ``left``
+    the time functions take their limit from below at ``t`` (the end of a fixed step, where
+    a window that opens at ``t`` belongs to the next step).  ``ws`` is :func:`workspace`.
     """
-    q, qd, fric, tau, rhs, qdd, M, J, buf = ws
-    for i in range(5):
-        q[i] = x[i]
-        qd[i] = x[5 + i]
-    friction(qd, fr, fric)
-    disturbance_eval(t, dparts, dcomp, buf, left)
+    plant_loads(plant, t, left, ws.buf, ws.loads, 0)
+    umax = plant.umax
     for i in range(3):
-        tau[i] = min(max(u[i], -umax[i]), umax[i]) - fric[i] + buf[i]
-    tau[3] = buf[3]
-    tau[4] = buf[4]
-    disturbance_eval(t, wparts, wcomps, buf, left)
-    w = buf[0]
-    if w != 0.0:  # the wind force on the payload, J_p(q)^T F
-        payload_jacobian(q, J)
-        for i in range(5):
-            tau[i] += w * (J[0, i] * wdir[0] + J[1, i] * wdir[1] + J[2, i] * wdir[2])
-    if wtab[1, 0] != 0.0 or wtab[1, 1] != 0.0:  # turbulent wind: drag on payload and rope
-        wind_velocity(t, wtab, left, buf)
-        add_drag(q, qd, buf[0], buf[1], buf[2], wtab, J, tau)
-    ok = accelerations(q, qd, tau, p, M, M, rhs, qdd)
-    for i in range(5):
-        out[i] = qd[i]
-        out[5 + i] = qdd[i]
-    return bool(ok)
+        ws.u[i] = min(max(u[i], -umax[i]), umax[i])
+    return bool(plant_rhs(plant, ws, x, ws.u, ws.loads, 0, ws.table, out))

@@ -1,0 +1,115 @@
+"""The checks after and before each step, written once: the model's domain and the limits.
+
+:func:`step_status`
+    After a step: is the new state inside the model's valid range?  Non-finite states, a
+    mass matrix that was not positive definite at a stage, a rope length ``l <= 0`` and a
+    swing ``|theta2| >= theta2_max`` (the model's singularity at 90 deg) end the run, in
+    that order of precedence.  The compiled engine (:func:`jibsway.engine.rk4.run_rk4`,
+    and the copies of :mod:`jibsway.engine.userloop`) and the FMU (which carries this
+    source, :mod:`jibsway.interop.codegen`) call it; a lane engine calls it for one lane
+    whose step failed, with that lane's state gathered into an array.
+:func:`check_events`
+    At the start of a step: which of the scenario's limits (:mod:`jibsway.engine.events`)
+    the state crosses, recorded, and the first that stops the run.
+
+Both are in the subset of Python that numba compiles and CPython runs alike.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .._jit import kernel
+from .events import (
+    ACTION_STOP,
+    EV_DIVERGED,
+    EV_ROPE_LENGTH,
+    EV_SLACK_ROPE,
+    EV_SWING,
+    EV_TROLLEY_RANGE,
+)
+from .status import STATUS_NONFINITE, STATUS_OK, STATUS_ROPE, STATUS_SINGULAR, STATUS_SWING
+
+__all__ = ["check_events", "step_status"]
+
+
+@kernel(inline=True)
+def step_status(
+    X: np.ndarray, n: int, ok: bool, theta2_max: float, t: float, fail: np.ndarray
+) -> int:
+    """The status (:mod:`jibsway.engine.status`) of the state ``X[:n]`` reached at time
+    ``t`` [s]; ``ok`` is False when a stage's mass matrix was not positive definite.
+
+    On a failure ``fail`` (3) receives ``[t, quantity index, value]``: the first
+    non-finite entry of ``X``, or ``theta2`` (index 4) for a singular mass matrix and the
+    swing limit [rad], or ``l`` (index 2) for the rope.  ``STATUS_OK`` leaves ``fail`` as it is.
+    """
+    status = STATUS_OK
+    for i in range(n):
+        if not math.isfinite(X[i]):
+            status = STATUS_NONFINITE
+            fail[1] = float(i)
+            fail[2] = X[i]
+            break
+    if status == STATUS_OK and not ok:
+        status = STATUS_SINGULAR
+        fail[1] = 4.0
+        fail[2] = X[4]
+    if status == STATUS_OK and not X[2] > 0.0:
+        status = STATUS_ROPE
+        fail[1] = 2.0
+        fail[2] = X[2]
+    if status == STATUS_OK and not abs(X[4]) < theta2_max:
+        status = STATUS_SWING
+        fail[1] = 4.0
+        fail[2] = X[4]
+    if status != STATUS_OK:
+        fail[0] = t
+    return status
+
+
+@kernel(inline=True)
+def check_events(
+    t: float,
+    X: np.ndarray,
+    u_app: np.ndarray,
+    fric: np.ndarray,
+    dists: np.ndarray,
+    ev_def: np.ndarray,
+    ev_out: np.ndarray,
+) -> int:
+    """Record the limits crossed at the start of a step; the index of one that stops, or -1.
+
+    ``X`` is the state (>= 10), ``u_app`` the applied input (3), ``fric`` the friction (3)
+    and ``dists[0]`` the loads (:data:`jibsway.model.rhs.N_LOADS`) at time ``t`` [s].
+    ``ev_def`` rows are the events of :data:`~jibsway.engine.events.EVENTS` (``EV_*``):
+    ``[action, low, high]``; ``ev_out`` rows receive ``[first time, value there, count]``.
+    """
+    stop = -1
+    for e in range(ev_def.shape[0]):
+        if ev_def[e, 0] == 0.0:
+            continue
+        if e == EV_SLACK_ROPE:
+            v = -(u_app[2] - fric[2] + dists[0, 2])  # rope tension: what the hoist pulls
+        elif e == EV_ROPE_LENGTH:
+            v = X[2]
+        elif e == EV_TROLLEY_RANGE:
+            v = X[1]
+        elif e == EV_SWING:
+            v = max(abs(X[3]), abs(X[4]))
+        elif e == EV_DIVERGED:
+            v = 0.0
+            for i in range(5, 10):
+                v = max(v, abs(X[i]))
+        else:
+            continue
+        if v < ev_def[e, 1] or v > ev_def[e, 2]:
+            if ev_out[e, 2] == 0.0:
+                ev_out[e, 0] = t
+                ev_out[e, 1] = v
+            ev_out[e, 2] += 1.0
+            if ev_def[e, 0] == ACTION_STOP and stop < 0:
+                stop = e
+    return stop

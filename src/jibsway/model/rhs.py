@@ -1,0 +1,126 @@
+"""The plant's right-hand side ``dx/dt``, written once for every path that integrates it.
+
+:func:`plant_rhs` turns a state, an applied drive input and the external loads of one
+instant into ``[qd, qdd]``: friction (9), the generalized force (drive input minus friction
+plus disturbance), the wind force on the payload ``J_p(q)^T F``, the turbulent wind's drag
+on payload and rope, then (10) ``qdd = M(q)^-1 (tau - C qd - G)``.  The compiled RK4 engine
+(:func:`jibsway.engine.rk4.plant_derivative`, and through it the DOP853 reference path),
+the python-control system (:mod:`jibsway.interop.plant`) and the FMU (which carries this
+function's source, copied by :func:`jibsway.interop.codegen.closure_source`) all call it.
+
+:func:`plant_loads` evaluates the time functions that make a row of those loads (the
+disturbance parts, the wind force's magnitude, the turbulent air velocity), for the same
+callers.
+
+Both read their inputs by attribute, so each caller passes the records it already has:
+
+``m``
+    the plant's constant arrays: ``p`` ``[m, Mt, J0, g]``, ``dparts``, ``dcomp`` the
+    disturbance tables, ``wparts``, ``wcomps`` the wind force's magnitude tables
+    (:meth:`~jibsway.model.disturbance.Disturbance.tables`), ``fr`` friction (15,
+    :meth:`~jibsway.model.friction.Friction.to_array`), ``wdir`` the wind's unit world
+    direction (3) and ``wtab`` the turbulent wind's table (:meth:`~jibsway.model.wind.Wind.table`);
+    the engine's :class:`~jibsway.engine.contract.CraneModel` is one.
+``w``
+    scratch arrays ``q``, ``qd`` (5), ``fric`` (3), ``tau``, ``rhs``, ``qdd`` (5), ``M``
+    (5, 5) and ``J`` (3, 5); the engine's :class:`~jibsway.engine.contract.Workspace` is one.
+
+Written in the subset of Python that numba compiles and that CPython runs on numpy arrays
+alike.  Rows of ``loads`` are addressed by index, not sliced: in the engine's innermost
+loop every view, and every array handed across a branch, costs reference counting.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from .._jit import kernel
+from .disturbance import disturbance_eval
+from .kernels import accelerations_shared, friction_shared, payload_jacobian
+from .turbulence import add_drag, wind_velocity
+
+N_LOADS = 9
+"""Entries of a row of ``loads``: the disturbance (5) on ``[alpha, x, l, theta1, theta2]``
+[N m, N, N, N m, N m], the wind force's magnitude [N] and the air velocity (3) [m/s]."""
+
+
+@kernel(inline=True)
+def plant_rhs(
+    m: Any,
+    w: Any,
+    X: np.ndarray,
+    u: np.ndarray,
+    loads: np.ndarray,
+    r: int,
+    table: np.ndarray,
+    dX: np.ndarray,
+) -> bool:
+    """``dX[:10] = [qd, qdd]`` of the plant at state ``X`` (>= 10) under the applied input
+    ``u`` ``[T, Fx, Fl]`` (3) and the loads ``loads[r]`` (see :data:`N_LOADS`).
+
+    ``m`` and ``w`` are the plant's arrays and scratch (see the module).  ``table`` is the
+    shared table of sines, cosines and tanh (:data:`jibsway.model.kernels.SHARED`; NaN
+    for a fresh one): what a controller computed of this state is reused, to the bit.
+    The wind force ``loads[r, 5]`` acts along ``m.wdir``; the turbulent air velocity
+    ``loads[r, 6:9]`` drags only when ``m.wtab`` has a drag coefficient.  Returns False when
+    M is not positive definite (``dX[5:10]`` is then undefined).
+    """
+    q = w.q
+    qd = w.qd
+    fric = w.fric
+    tau = w.tau
+    J = w.J
+    wdir = m.wdir
+    wtab = m.wtab
+    for i in range(5):
+        q[i] = X[i]
+        qd[i] = X[5 + i]
+    friction_shared(qd, m.fr, table, fric)
+    for i in range(3):
+        tau[i] = u[i] - fric[i] + loads[r, i]
+    tau[3] = loads[r, 3]
+    tau[4] = loads[r, 4]
+    wf = loads[r, 5]
+    if wf != 0.0:
+        payload_jacobian(q, J)
+        for i in range(5):
+            tau[i] += wf * (J[0, i] * wdir[0] + J[1, i] * wdir[1] + J[2, i] * wdir[2])
+    if wtab[1, 0] != 0.0 or wtab[1, 1] != 0.0:
+        add_drag(q, qd, loads[r, 6], loads[r, 7], loads[r, 8], wtab, J, tau)
+    ok = accelerations_shared(q, qd, tau, m.p, table, w.M, w.rhs, w.qdd)
+    for i in range(5):
+        dX[i] = qd[i]
+        dX[5 + i] = w.qdd[i]
+    return ok
+
+
+@kernel(inline=True)
+def plant_loads(m: Any, t: float, left: bool, buf: np.ndarray, loads: np.ndarray, r: int) -> None:
+    """``loads[r]`` (:data:`N_LOADS`) at time ``t`` [s] from the tables of ``m`` (see the
+    module); with ``left`` each time function's limit from below (the end of a step sees
+    ``D(t-)``: a jump on the boundary belongs to the next step).  ``buf`` (5) is scratch.
+
+    A part of the loads that ``m`` does not have is written as exact zeros without
+    evaluating it: a still-air run costs no call for the wind.
+    """
+    if m.dparts.shape[0] > 0:
+        disturbance_eval(t, m.dparts, m.dcomp, buf, left)
+        for i in range(5):
+            loads[r, i] = buf[i]
+    else:
+        for i in range(5):
+            loads[r, i] = 0.0
+    if m.wparts.shape[0] > 0:
+        disturbance_eval(t, m.wparts, m.wcomps, buf, left)
+        loads[r, 5] = buf[0]
+    else:
+        loads[r, 5] = 0.0
+    if int(m.wtab[0, 1]) != 0:
+        wind_velocity(t, m.wtab, left, buf)
+        for i in range(3):
+            loads[r, 6 + i] = buf[i]
+    else:
+        for i in range(3):
+            loads[r, 6 + i] = 0.0
