@@ -15,6 +15,11 @@ The kernels take the run contract of :mod:`jibsway.engine.contract`:
 between calls in ``data.carry``, so the Python driver can report progress on long runs;
 calling it once over all steps or in chunks gives identical numbers.
 ``log_final(k, model, data)`` logs the last sample.
+
+What a step is made of has one source each, shared with the FMU and the other paths: the
+plant's right-hand side and its loads (:mod:`jibsway.model.rhs`), the RK4 tableau and its
+step kernels (:mod:`jibsway.engine.tableau`) and the checks before and after a step
+(:mod:`jibsway.engine.checks`).
 """
 
 from __future__ import annotations

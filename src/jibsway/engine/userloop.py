@@ -13,7 +13,9 @@ as the built-in kernels are.
 What it relies on (for whoever changes the loop): the kernels of :mod:`.rk4` call the
 dispatch by the global name ``controller_eval(kind, cp, io, cm)`` (directly or through
 each other), and the entry points are named ``run_rk4`` and ``log_final``; a kernel that
-reaches the dispatch from another module would need that module copied the same way.
+reaches the dispatch from another module would need that module copied the same way.  The
+kernels that never reach it (the plant's right-hand side of :mod:`jibsway.model.rhs`, the
+step of :mod:`.tableau`, the checks of :mod:`.checks`) are the engine's own, not copied.
 
 A call of the user's function that raises (any exception but ``KeyboardInterrupt``; an
 index out of range included, since the function runs bounds-checked) unwinds the compiled
