@@ -186,6 +186,7 @@ def test_the_dispatch_branches_on_the_named_kinds():
 def test_the_dispatch_runs_each_kinds_own_kernel(kind):
     """controller_eval(kind_id) gives what the kind's own kernel gives on the same io."""
     from jibsway.controllers import dispatch
+    from jibsway.controllers.base import declared_kernel
     from jibsway.controllers.hosted import is_host
 
     ctrl = REGISTRY[kind]()
@@ -197,7 +198,7 @@ def test_the_dispatch_runs_each_kinds_own_kernel(kind):
     io[IO_REF : IO_REF + 9] = rng.uniform(0.1, 0.9, 9)
     io[IO_Z : IO_Z + ctrl.n_states] = ctrl.init()
     cp = ctrl.params_array()
-    own = getattr(dispatch, f"{kind}_eval")
+    own = declared_kernel(type(ctrl))  # the kernel the kind's class names
     direct = io.copy()
     args = (cp, direct, matrix_scratch()) if own.py_func.__code__.co_argcount == 3 else (cp, direct)
     own(*args)
@@ -333,8 +334,14 @@ def test_each_layout_packs_its_controller_with_the_nominal_model_first(kind):
     assert cp.size == layout.size
     assert layout["nominal"] == P_NOM == 0
     np.testing.assert_array_equal(cp[P_NOM : P_NOM + 4], [1.3, 3.1, 7.2, 9.81])
-    # the kernel's offsets are the layout's: every P_ constant names a block start
-    starts = set(layout.offsets.values())
+    # the kernel's offsets are the layout's: every P_ constant names a block start, or the
+    # start of a field of a block declared as a layout of its own (the nominal model's m, g)
+    from jibsway.controllers.layout import NOMINAL_MODEL, Layout
+
+    starts = set(layout.offsets.values()) | set(NOMINAL_MODEL.offsets.values())
+    for sub in vars(module).values():
+        if isinstance(sub, Layout) and ".cp." in sub.owner:
+            starts |= set(sub.offsets.values())
     consts = {k: v for k, v in vars(module).items() if k.startswith("P_") and isinstance(v, int)}
     assert consts and set(consts.values()) <= starts | {P_NOM}
 

@@ -169,13 +169,14 @@ def test_kernels_stay_inside_their_arrays(ctrl):
     exactly-sized arrays, so a read past the end of cp or io raises instead of reading junk."""
     import numba
 
-    from jibsway.controllers import dispatch
+    from jibsway.controllers import asrc, lqr, rasmc, rasmc_consistent, smc
     from jibsway.controllers.base import IO_REF, IO_Y, IO_Z
 
-    kernel = {3: "rasmc_eval", 4: "smc_eval", 5: "lqr_eval", 6: "asrc_eval"}[ctrl.kind_id]
+    kernel = {3: rasmc.rasmc_eval, 4: smc.smc_eval, 5: lqr.lqr_eval, 6: asrc.asrc_eval}
+    fn = kernel[ctrl.kind_id]
     if isinstance(ctrl, RASMC) and ctrl.variant == "consistent":
-        kernel = "rasmc_consistent_eval"  # same kind id; the dispatch reads cp[P_VARIANT]
-    checked = numba.njit(boundscheck=True)(getattr(dispatch, kernel).py_func)
+        fn = rasmc_consistent.rasmc_consistent_eval  # same kind id; chosen by cp[P_VARIANT]
+    checked = numba.njit(boundscheck=True)(fn.py_func)
     rng = np.random.default_rng(3)
     cp = ctrl.params_array()
     for _ in range(5):

@@ -11,6 +11,7 @@ from ..errors import InputError
 from ..model.params import PlantParams
 from .asrc import ASRC
 from .base import Controller, ControlOutput
+from .dispatch import DISPATCHED
 from .gslqi import GSLQI
 from .hosted import HostController, HostRun
 from .hsmc import HSMC
@@ -22,27 +23,15 @@ from .none import NoController
 from .pd import PDController
 from .python import PythonController
 from .rasmc import RASMC
+from .registry import check_dispatch, kinds_found
 from .replay import ReplayController
 from .smc import SMC
 
-REGISTRY: dict[str, type[Controller]] = {
-    cls.kind: cls
-    for cls in (
-        NoController,
-        ReplayController,
-        PDController,
-        RASMC,
-        SMC,
-        LQR,
-        ASRC,
-        HSMC,
-        LQI,
-        GSLQI,
-        MPC,
-    )
-}
-REGISTRY[PythonController.kind] = PythonController  # your own: kind = "python"
-REGISTRY[NumbaController.kind] = NumbaController  # and kind = "numba"
+REGISTRY: dict[str, type[Controller]] = kinds_found()
+"""Every scenario ``[controller] kind``, found from the classes' own declarations
+(:func:`~jibsway.controllers.registry.kinds_found`): built-in compiled kinds, host kinds,
+then ``python`` and ``numba`` (your own)."""
+check_dispatch(REGISTRY, DISPATCHED)
 
 
 def make_controller(

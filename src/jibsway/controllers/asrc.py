@@ -20,13 +20,22 @@ from .._validate import positive
 from ..errors import InputError
 from ..model.params import PlantParams
 from . import kinds
-from .base import IO_U, IO_Y, IO_Z, Controller, pd_pole_rate
-from .layout import NOMINAL, ParamLayout
+from .base import Controller, pd_pole_rate
+from .layout import IO_Q, IO_QD, IO_U, NOMINAL, KernelIo, ParamLayout
 
 PAPER_TARGET = (math.radians(45.0), 0.8, 1.0)
-NZ = 5  # omega_alpha (2), omega_x (2), omega_l
-ZD = IO_Z + NZ
-SIG = IO_Z + 2 * NZ
+STATE = (
+    ("omega_alpha", 2, "friction estimates of the slew"),
+    ("omega_x", 2, "friction estimates of the trolley"),
+    ("omega_l", 1, "friction estimate of the hoist"),
+)
+KERNEL_IO = KernelIo("asrc", state=STATE, signals=[("z", 5, "the internal state")])
+NZ = KERNEL_IO.nz
+Z0 = KERNEL_IO.z.start
+ZD_A = KERNEL_IO.dz["omega_alpha"]
+ZD_X = KERNEL_IO.dz["omega_x"]
+ZD_L = KERNEL_IO.dz["omega_l"]
+SIG_Z = KERNEL_IO.sig["z"]
 LAYOUT = ParamLayout(
     NOMINAL,
     ("kp", 3),
@@ -74,6 +83,7 @@ class ASRC(Controller):
 
     kind = "asrc"
     kind_id = kinds.ASRC
+    kernel = "asrc_eval"
     kp: tuple[float, ...] = (6.0, 6.0, 12.0)
     kd: tuple[float, ...] = (15.0, 15.0, 18.0)
     k_swing: tuple[float, ...] = (200.0, 200.0, 200.0)
@@ -143,18 +153,18 @@ class ASRC(Controller):
 
 @kernel
 def asrc_eval(cp: np.ndarray, io: np.ndarray) -> None:
-    a_dot = io[IO_Y + 5]
-    x_dot = io[IO_Y + 6]
-    l_dot = io[IO_Y + 7]
-    swing = io[IO_Y + 8] ** 2 + io[IO_Y + 9] ** 2  # theta1_dot^2 + theta2_dot^2
+    a_dot = io[IO_QD]
+    x_dot = io[IO_QD + 1]
+    l_dot = io[IO_QD + 2]
+    swing = io[IO_QD + 3] ** 2 + io[IO_QD + 4] ** 2  # theta1_dot^2 + theta2_dot^2
     eta_a1 = math.tanh(a_dot / cp[P_EPS])
     eta_a2 = abs(a_dot) * a_dot
     eta_x1 = math.tanh(x_dot / cp[P_EPS + 1])
     eta_x2 = abs(x_dot) * x_dot
-    w = io[IO_Z : IO_Z + NZ]
+    w = io[Z0 : Z0 + NZ]
     # (51)
     io[IO_U + 0] = (
-        -cp[P_KP] * (io[IO_Y + 0] - cp[P_TARGET])
+        -cp[P_KP] * (io[IO_Q] - cp[P_TARGET])
         - cp[P_KD] * a_dot
         + eta_a1 * w[0]
         + eta_a2 * w[1]
@@ -162,7 +172,7 @@ def asrc_eval(cp: np.ndarray, io: np.ndarray) -> None:
     )
     # (52)
     io[IO_U + 1] = (
-        -cp[P_KP + 1] * (io[IO_Y + 1] - cp[P_TARGET + 1])
+        -cp[P_KP + 1] * (io[IO_Q + 1] - cp[P_TARGET + 1])
         - cp[P_KD + 1] * x_dot
         + eta_x1 * w[2]
         + eta_x2 * w[3]
@@ -170,17 +180,17 @@ def asrc_eval(cp: np.ndarray, io: np.ndarray) -> None:
     )
     # (53)
     io[IO_U + 2] = (
-        -cp[P_KP + 2] * (io[IO_Y + 2] - cp[P_TARGET + 2])
+        -cp[P_KP + 2] * (io[IO_Q + 2] - cp[P_TARGET + 2])
         - cp[P_KD + 2] * l_dot
         - cp[P_MG]
         + l_dot * w[4]
         - cp[P_KSW + 2] * swing * l_dot
     )
     # adaptation: omega_dot = -Gamma eta qd
-    io[ZD + 0] = -cp[P_GA] * eta_a1 * a_dot
-    io[ZD + 1] = -cp[P_GA + 1] * eta_a2 * a_dot
-    io[ZD + 2] = -cp[P_GX] * eta_x1 * x_dot
-    io[ZD + 3] = -cp[P_GX + 1] * eta_x2 * x_dot
-    io[ZD + 4] = -cp[P_GL] * l_dot * l_dot
+    io[ZD_A] = -cp[P_GA] * eta_a1 * a_dot
+    io[ZD_A + 1] = -cp[P_GA + 1] * eta_a2 * a_dot
+    io[ZD_X] = -cp[P_GX] * eta_x1 * x_dot
+    io[ZD_X + 1] = -cp[P_GX + 1] * eta_x2 * x_dot
+    io[ZD_L] = -cp[P_GL] * l_dot * l_dot
     for i in range(NZ):
-        io[SIG + i] = w[i]
+        io[SIG_Z + i] = w[i]

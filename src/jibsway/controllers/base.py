@@ -3,19 +3,22 @@
 A controller is a frozen object holding its gains and the nominal plant model it believes
 in.  Its state is explicit: :meth:`Controller.init` returns the initial internal state,
 :meth:`Controller.evaluate` returns the input, the state's time derivative and the logged
-signals, and :meth:`Controller.step` advances the state over one sample.  The compiled
-engine calls the same kernel through :func:`jibsway.controllers.dispatch.controller_eval`,
-so adding a controller never touches the engine.
+signals, and :meth:`Controller.step` advances the state over one sample.  A compiled kind
+names its kernel (:attr:`Controller.kernel`); :meth:`Controller.evaluate` calls it
+directly, and the compiled engine through :func:`jibsway.controllers.dispatch.controller_eval`,
+which is generated from these declarations (:mod:`jibsway.controllers.registry`), so
+adding a controller never touches the engine.
 
 Kernel convention (one ``@kernel`` function per kind, its id in
 :mod:`jibsway.controllers.kinds`)::
 
     eval(cp, io) -> None            # or eval(cp, io, cm) for the kinds that need matrices
 
-``cp`` is the controller's float parameter vector, ``cm`` (3, 5, 5) matrix scratch (a
-view of ``io`` reshaped on every call cost a runtime call; ``cm[2]`` is the table of
-values shared with the plant, ``jibsway.model.kernels.SHARED``), and ``io`` one float array
-laid out as
+``cp`` is the controller's float parameter vector (its :class:`~.layout.ParamLayout`),
+``cm`` (3, 5, 5) matrix scratch (a view of ``io`` reshaped on every call cost a runtime
+call; ``cm[2]`` is the table of values shared with the plant,
+``jibsway.model.kernels.SHARED``), and ``io`` one float array laid out as (the head
+:data:`~.layout.IO`, then the kind's :class:`~.layout.KernelIo`)
 
 ======================  =====================================================
 ``io[IO_T]``            evaluation time t
@@ -39,8 +42,10 @@ from __future__ import annotations
 import dataclasses
 import functools
 import math
+import sys
 import typing
 from abc import ABC, abstractmethod
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, ClassVar, NamedTuple
@@ -50,18 +55,22 @@ import numpy as np
 from ..errors import InputError
 from ..model.kernels import matrix_scratch
 from ..model.params import PlantParams
+from .layout import IO_REF, IO_T, IO_TS, IO_U, IO_Y, IO_Z, io_size
 
-IO_T = 0
-IO_TS = 1
-IO_Y = 2
-IO_REF = 12
-IO_U = 21
-IO_Z = 24
-
-
-def io_size(n_states: int, n_signals: int, n_scratch: int = 0) -> int:
-    """Length of the ``io`` array of a controller with these sizes."""
-    return IO_Z + 2 * n_states + n_signals + n_scratch
+__all__ = [
+    "IO_REF",
+    "IO_T",
+    "IO_TS",
+    "IO_U",
+    "IO_Y",
+    "IO_Z",
+    "ControlOutput",
+    "Controller",
+    "declared_kernel",
+    "io_size",
+    "pd_pole_rate",
+    "takes_matrices",
+]
 
 
 def pd_pole_rate(kp: tuple[float, ...], kd: tuple[float, ...], inertia: tuple[float, ...]) -> float:
@@ -99,6 +108,14 @@ class Controller(ABC):
     computed_from: ClassVar[str] = "the other keys"
     at_target: ClassVar[str | None] = None
     """A field that defaults to the scenario's target (a design point), if any."""
+    kernel: ClassVar[str] = ""
+    """Name of the kind's compiled kernel ``eval(cp, io[, cm])`` in the module of the class
+    that declares it ("": none, e.g. ``numba``, compiled into its own loop).  The compiled
+    dispatch is generated from it (:mod:`jibsway.controllers.registry`)."""
+    registered: ClassVar[bool] = True
+    """Whether the kind is a scenario ``[controller] kind`` (in ``REGISTRY``)."""
+    user_code: ClassVar[bool] = False
+    """Whether the kind runs the user's code (listed after the built-in kinds)."""
     nominal: PlantParams = field(default_factory=PlantParams)
 
     @property
@@ -155,8 +172,6 @@ class Controller(ABC):
         t_sample: float | None = None,
     ) -> ControlOutput:
         """Input, state derivative and signals at time ``t`` (``t_sample`` defaults to ``t``)."""
-        from .dispatch import controller_eval
-
         nz = self.n_states
         nsig = len(self.signal_names)
         io = np.zeros(self.io_length)
@@ -165,12 +180,20 @@ class Controller(ABC):
         io[IO_Y : IO_Y + 10] = np.asarray(y, dtype=np.float64)[:10]
         io[IO_REF : IO_REF + 9] = ref
         io[IO_Z : IO_Z + nz] = state
-        controller_eval(self.kind_id, self.params_array(), io, matrix_scratch())
+        self.run_kernel(self.params_array(), io)
         return ControlOutput(
             io[IO_U : IO_U + 3].copy(),
             io[IO_Z + nz : IO_Z + 2 * nz].copy(),
             io[IO_Z + 2 * nz : IO_Z + 2 * nz + nsig].copy(),
         )
+
+    def run_kernel(self, cp: np.ndarray, io: np.ndarray) -> None:
+        """Evaluate the kind's kernel in place on ``io`` (what the dispatch does for its id)."""
+        fn = declared_kernel(type(self))
+        if takes_matrices(fn):
+            fn(cp, io, matrix_scratch())
+        else:
+            fn(cp, io)
 
     def step(
         self, t: float, y: np.ndarray, ref: np.ndarray, state: np.ndarray, dt: float
@@ -260,3 +283,22 @@ def _type_hints(cls: type) -> dict[str, Any]:
     """``typing.get_type_hints`` of a controller class, resolved once per class (it evaluates
     every annotation's string: a third of the cost of building a scenario)."""
     return typing.get_type_hints(cls)
+
+
+def declared_kernel(cls: type[Controller]) -> Callable[..., None]:
+    """The compiled kernel a controller class names (:attr:`Controller.kernel`), looked up
+    in the module of the class that declares it; ``LookupError`` if it names none."""
+    for klass in cls.__mro__:
+        name = klass.__dict__.get("kernel")
+        if name is not None:
+            if not name:
+                break
+            fn: Callable[..., None] = getattr(sys.modules[klass.__module__], name)
+            return fn
+    raise LookupError(f"controller kind {getattr(cls, 'kind', cls.__name__)!r} has no kernel")
+
+
+def takes_matrices(fn: Callable[..., None]) -> bool:
+    """Whether a kernel is ``eval(cp, io, cm)`` (takes the matrix scratch), not ``eval(cp, io)``."""
+    py = getattr(fn, "py_func", fn)
+    return int(py.__code__.co_argcount) == 3

@@ -1,7 +1,8 @@
 """Compiled dispatch from a controller's ``kind_id`` to its kernel.
 
-The engine calls only :func:`controller_eval`; a new controller adds its kernel here and
-its class to :data:`jibsway.controllers.REGISTRY`.
+Generated from the kinds' declarations by :func:`jibsway.controllers.registry.dispatch_source`
+(``python -m jibsway.controllers.registry`` writes it; a test checks it is current): do not
+edit.  The engine calls only :func:`controller_eval`.
 
 A ``kind`` of ``RESIDUAL_OFFSET + k`` evaluates kind ``k`` and adds the last three entries
 of ``cp`` to its output (:mod:`jibsway.controllers.residual`): one branch after the
@@ -16,19 +17,34 @@ from .._jit import kernel
 from ..model.kernels import SHARED
 from . import kinds
 from .asrc import asrc_eval
-from .base import IO_U
 from .gslqi import gslqi_eval
 from .hosted import host_eval
 from .hsmc import hsmc_eval
 from .kinds import RESIDUAL_OFFSET
+from .layout import IO_U
 from .lqi import lqi_eval
 from .lqr import lqr_eval
 from .none import none_eval
 from .pd import pd_eval
-from .rasmc import P_VARIANT, rasmc_eval
-from .rasmc_consistent import rasmc_consistent_eval
+from .rasmc import rasmc_variant_eval
 from .replay import replay_eval
 from .smc import smc_eval
+
+DISPATCHED = (
+    kinds.NONE,
+    kinds.REPLAY,
+    kinds.PD,
+    kinds.RASMC,
+    kinds.SMC,
+    kinds.LQR,
+    kinds.ASRC,
+    kinds.HSMC,
+    kinds.LQI,
+    kinds.MPC,
+    kinds.PYTHON,
+    kinds.GSLQI,
+)
+"""The kind ids with a branch in :func:`controller_eval`."""
 
 
 @kernel
@@ -45,10 +61,7 @@ def controller_eval(kind: int, cp: np.ndarray, io: np.ndarray, cm: np.ndarray) -
     elif base == kinds.PD:
         pd_eval(cp, io, cm)
     elif base == kinds.RASMC:
-        if cp[P_VARIANT] == 0.0:
-            rasmc_eval(cp, io, cm)
-        else:
-            rasmc_consistent_eval(cp, io, cm)
+        rasmc_variant_eval(cp, io, cm)
     elif base == kinds.SMC:
         smc_eval(cp, io, cm)
     elif base == kinds.LQR:
@@ -59,10 +72,10 @@ def controller_eval(kind: int, cp: np.ndarray, io: np.ndarray, cm: np.ndarray) -
         hsmc_eval(cp, io, cm)
     elif base == kinds.LQI:
         lqi_eval(cp, io)
+    elif base == kinds.MPC or base == kinds.PYTHON:
+        host_eval(cp, io)
     elif base == kinds.GSLQI:
         gslqi_eval(cp, io)
-    elif base == kinds.MPC or base == kinds.PYTHON:  # host controllers: the command is in cp
-        host_eval(cp, io)
     else:
         none_eval(cp, io)
     if kind >= RESIDUAL_OFFSET:

@@ -58,28 +58,42 @@ import numpy as np
 from .._jit import kernel
 from .._validate import boolean, entries, nonnegative
 from ..errors import InputError
-from ..model.linearize import PAPER_STATE_NAMES, linearize, lqr, quasi_static
+from ..model.linearize import linearize, lqr, quasi_static
 from ..model.params import PlantParams
 from . import kinds
-from .base import IO_REF, IO_U, IO_Y, IO_Z, Controller
-from .layout import NOMINAL, ParamLayout
-from .lqi import INTEGRAL_NAMES, PAPER_TARGET, Q_DEFAULT, R_DEFAULT, augment_integral
+from .layout import IO_Q, IO_R, IO_RD, IO_RDD, IO_U, IO_Y, NOMINAL, KernelIo, ParamLayout
+from .lqi import (
+    INTEGRAL_NAMES,
+    INTEGRALS,
+    PAPER_TARGET,
+    Q_DEFAULT,
+    R_DEFAULT,
+    IntegralAction,
+    augment_integral,
+)
 
 N_NODES = 19
 """Rope-length nodes of the schedule (G1), evenly spaced over ``rope_range``."""
 ROPE_RANGE = (0.2, 2.0)
 """Default ends of the schedule's grid [m]: 0.1 m between nodes."""
-NZ = 3
-ZD = IO_Z + NZ
-SIG = IO_Z + 2 * NZ
+KERNEL_IO = KernelIo(
+    "gslqi",
+    state=INTEGRALS,
+    signals=[*INTEGRALS, ("schedule_s", 1, "the schedule's position s (G2)")],
+)
+Z0 = KERNEL_IO.z["z"]
+ZD = KERNEL_IO.dz["z"]
+SIG_Z = KERNEL_IO.sig["z"]
+SIG_S = KERNEL_IO.sig["schedule_s"]
 LAYOUT = ParamLayout(
     NOMINAL,
-    ("grid", 2),  # l_0, dl
-    ("K", N_NODES * 39),  # node-major, each 3 x 13 row-major
-    ("U_ff", N_NODES * 9),  # node-major, each 3 x 3 row-major
-    ("u0", 3),
-    ("u_max", 3),
-    ("tension_min", 1),
+    ("grid", 2, "l_0 and the node spacing dl [m]"),
+    ("K", (N_NODES, 3, 13), "the gains (G1) per node"),
+    ("U_ff", (N_NODES, 3, 3), "the reference feedforward per node"),
+    ("u0", 3, "the operating input u_op"),
+    ("u_max", 3, "command limits of the anti-windup (G6)"),
+    ("tension_min", 1, "the tension floor (G4) [N]"),
+    owner="gslqi.cp",
 )
 P_GRID = LAYOUT["grid"]
 P_K = LAYOUT["K"]
@@ -127,7 +141,7 @@ def design_table(
 
 
 @dataclass(frozen=True)
-class GSLQI(Controller):
+class GSLQI(IntegralAction):
     """Gain-scheduled LQI (G1)-(G6).
 
     Parameters
@@ -156,6 +170,7 @@ class GSLQI(Controller):
 
     kind = "gslqi"
     kind_id = kinds.GSLQI
+    kernel = "gslqi_eval"
     computed = ("K",)
     computed_from = "Q, R, rope_range and the model"
     at_target = "operating_point"
@@ -215,28 +230,15 @@ class GSLQI(Controller):
         return np.asarray((1.0 - w) * self.K[k] + w * self.K[k + 1])
 
     def describe(self) -> dict[str, Any]:
-        d = super().describe()
-        d["rope_nodes"] = rope_nodes(self.rope_range).tolist()  # type: ignore[arg-type]
-        d["K"] = np.round(self.K, 12).tolist()
-        d["K_state_order"] = [*PAPER_STATE_NAMES, *INTEGRAL_NAMES]
-        d["u_op"] = self._u_op.tolist()  # type: ignore[attr-defined]
-        d["closed_loop_fastest_rate"] = self.fastest_rate()
-        return d
-
-    @property
-    def state_names(self) -> tuple[str, ...]:
-        return INTEGRAL_NAMES
+        nodes = rope_nodes(self.rope_range).tolist()  # type: ignore[arg-type]
+        return self.integral_describe(before={"rope_nodes": nodes})
 
     @property
     def signal_names(self) -> tuple[str, ...]:
         return SIGNAL_NAMES
 
-    def fastest_rate(self) -> float:
-        return float(self._rate)  # type: ignore[attr-defined]
-
     def params_array(self) -> np.ndarray:
-        u0 = self._u_op if self.gravity_feedforward else np.zeros(3)  # type: ignore[attr-defined]
-        ff = self._U_ff if self.reference_feedforward else np.zeros((N_NODES, 3, 3))  # type: ignore[attr-defined]
+        u0, ff = self.feedforward()
         return LAYOUT.pack(
             nominal=self.nominal.to_array(),
             grid=[self.rope_range[0], _spacing(self.rope_range)],
@@ -262,7 +264,7 @@ def _node(length: float, l0: float, dl: float) -> tuple[int, float]:
 @kernel
 def gslqi_eval(cp: np.ndarray, io: np.ndarray) -> None:
     # (G2): the node and weight of the measured rope length
-    s = (io[IO_Y + 2] - cp[P_GRID]) / cp[P_GRID + 1]
+    s = (io[IO_Q + 2] - cp[P_GRID]) / cp[P_GRID + 1]
     if not s > 0.0:  # also a NaN rope: the first node, the engine reports the NaN
         s = 0.0
     elif s > N_NODES - 1.0:
@@ -278,17 +280,17 @@ def gslqi_eval(cp: np.ndarray, io: np.ndarray) -> None:
         u = cp[P_U0 + j]
         for i in range(3):
             ff = (1.0 - w) * cp[fa + 3 * j + i] + w * cp[fb + 3 * j + i]
-            u += ff * io[IO_REF + 6 + i]
+            u += ff * io[IO_RDD + i]
         for c in range(13):
             if c < 10:
                 idx = c // 2 if c % 2 == 0 else 5 + c // 2  # paper order -> [q, qd]
                 val = io[IO_Y + idx]
                 if idx < 3:
-                    val -= io[IO_REF + idx]
+                    val -= io[IO_R + idx]
                 elif 5 <= idx < 8:
-                    val -= io[IO_REF + 3 + idx - 5]
+                    val -= io[IO_RD + idx - 5]
             else:
-                val = io[IO_Z + c - 10]
+                val = io[Z0 + c - 10]
             gain = (1.0 - w) * cp[ka + 13 * j + c] + w * cp[kb + 13 * j + c]
             u -= gain * val
         io[IO_U + j] = u
@@ -296,12 +298,12 @@ def gslqi_eval(cp: np.ndarray, io: np.ndarray) -> None:
     if floored:  # (G4): the rope pulls, never pushes
         io[IO_U + 2] = -cp[P_TMIN]
     for i in range(3):
-        e = io[IO_Y + i] - io[IO_REF + i]
+        e = io[IO_Q + i] - io[IO_R + i]
         u = io[IO_U + i]
         # (G5) with (G6): no integration that would drive a limited command further
         held = abs(u) >= cp[P_UMAX + i] and e * u < 0.0
         if i == 2 and floored and e < 0.0:
             held = True
         io[ZD + i] = 0.0 if held else e
-        io[SIG + i] = io[IO_Z + i]
-    io[SIG + 3] = s
+        io[SIG_Z + i] = io[Z0 + i]
+    io[SIG_S] = s

@@ -38,10 +38,16 @@ from .._jit import kernel
 from ..errors import InputError
 from ..model.reference import Reference
 from . import kinds
-from .base import IO_U, IO_Z, Controller
+from .base import IO_U, Controller
+from .layout import KernelIo, ParamLayout
 
 HOST_KIND_IDS = kinds.HOST_KIND_IDS
 """Kind ids whose kernel is :func:`host_eval` (see the dispatch)."""
+CP_HEAD = ParamLayout(("u", 3, "the held command [T, Fx, Fl]"), owner="host.cp")
+"""The head of ``cp``; then the logged signals."""
+P_U = CP_HEAD["u"]
+P_SIGNALS = CP_HEAD.end
+SIG0 = KernelIo("host").sig.start  # no internal state: the signals start at IO_Z
 
 
 class HostControlError(Exception):
@@ -100,6 +106,7 @@ class HostController(Controller):
     Subclasses give :meth:`stepper`; :meth:`control_period` defaults to the run's ``control_dt``.
     """
 
+    kernel = "host_eval"
     period_key: ClassVar[str] = "control_dt"
     """The scenario key that sets :meth:`control_period` (for messages)."""
 
@@ -139,6 +146,6 @@ def is_host(controller: Controller) -> bool:
 def host_eval(cp: np.ndarray, io: np.ndarray) -> None:
     """The command and signals the host wrote into ``cp`` (no internal state: nz = 0)."""
     for i in range(3):
-        io[IO_U + i] = cp[i]
-    for i in range(cp.shape[0] - 3):
-        io[IO_Z + i] = cp[3 + i]  # nz = 0: the signals start at IO_Z
+        io[IO_U + i] = cp[P_U + i]
+    for i in range(cp.shape[0] - P_SIGNALS):
+        io[SIG0 + i] = cp[P_SIGNALS + i]

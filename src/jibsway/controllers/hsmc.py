@@ -90,8 +90,19 @@ from ..model.affine import affine_terms
 from ..model.kernels import SHARED
 from ..model.linearize import linearize
 from . import kinds
-from .base import IO_U, IO_Y, IO_Z, Controller
-from .layout import NOMINAL, P_NOM, ParamLayout
+from .base import Controller
+from .layout import (
+    IO_Q,
+    IO_QD,
+    IO_U,
+    NOMINAL,
+    P_NOM,
+    P_NOM_END,
+    P_NOM_G,
+    P_NOM_M,
+    KernelIo,
+    ParamLayout,
+)
 from .sliding import (
     N_SCRATCH,
     SC_CS,
@@ -101,22 +112,25 @@ from .sliding import (
     SC_H,
     SC_MINV,
     SC_RDD,
+    SCRATCH_FIELDS,
     tracking_errors,
 )
 
 PAPER_TARGET = (math.radians(45.0), 0.8, 1.0)
-NSIG = 3
-SIG = IO_Z
-SCR = SIG + NSIG
-# parameter vector
+KERNEL_IO = KernelIo(
+    "hsmc", signals=[("S", 3, "second-layer surfaces (alpha, x, l)")], scratch=SCRATCH_FIELDS
+)
+SIG_S = KERNEL_IO.sig["S"]
+SCR = KERNEL_IO.scratch.start
 LAYOUT = ParamLayout(
     NOMINAL,  # nominal m, Mt, J0, g
-    ("c", 5),  # alpha, x, l, theta1, theta2
-    ("lam", 2),  # lam_alpha, lam_x
-    ("kappa", 3),
-    ("eta", 3),
-    ("phi", 3),
-    ("tilt", 1),  # 1.0: swing_reference "tilt", 0.0: "zero"
+    ("c", 5, "first-layer slopes (alpha, x, l, theta1, theta2) (H1)"),
+    ("lam", 2, "second-layer weights lam_alpha, lam_x (H2)"),
+    ("kappa", 3, "reaching rates (H4) [1/s]"),
+    ("eta", 3, "switching gains (H4)"),
+    ("phi", 3, "boundary-layer widths (H4)"),
+    ("tilt", 1, '1.0: swing_reference "tilt", 0.0: "zero" (H7)'),
+    owner="hsmc.cp",
 )
 P_C = LAYOUT["c"]
 P_LAM = LAYOUT["lam"]
@@ -199,6 +213,7 @@ class HSMC(Controller):
 
     kind = "hsmc"
     kind_id = kinds.HSMC
+    kernel = "hsmc_eval"
     computed = ("c", "lam", "eta", "phi")
     computed_from = "omega, friction_bound, boundary_rate and the model"
     at_target = "operating_point"
@@ -311,9 +326,9 @@ def hsmc_eval(cp: np.ndarray, io: np.ndarray, cm: np.ndarray) -> None:
     rdd = sc[SC_RDD : SC_RDD + 5]
     tracking_errors(io, e, ed, rdd)
     affine_terms(
-        io[IO_Y : IO_Y + 5],
-        io[IO_Y + 5 : IO_Y + 10],
-        cp[P_NOM : P_NOM + 4],
+        io[IO_Q : IO_Q + 5],
+        io[IO_QD : IO_QD + 5],
+        cp[P_NOM:P_NOM_END],
         M,
         Minv,
         sc[SC_H : SC_H + 5],
@@ -326,7 +341,7 @@ def hsmc_eval(cp: np.ndarray, io: np.ndarray, cm: np.ndarray) -> None:
         # h = C qd + G (the swing rows of affine_terms' bias), e_th = (h_th + M_th,a r_ddot)
         # / (m g l), which is sin(theta) at rest and theta + r_ddot / g on the trolley
         h = sc[SC_H : SC_H + 5]
-        mgl = cp[P_NOM] * cp[P_NOM + 3] * io[IO_Y + 2]
+        mgl = cp[P_NOM_M] * cp[P_NOM_G] * io[IO_Q + 2]
         for j in range(3, 5):
             acc = h[j]
             for a in range(3):
@@ -352,7 +367,7 @@ def hsmc_eval(cp: np.ndarray, io: np.ndarray, cm: np.ndarray) -> None:
             r0 = Minv[10]
             r1 = Minv[11]
             r2 = Minv[12]
-        io[SIG + j] = s
+        io[SIG_S + j] = s
         # (H4)-(H5)
         rhs = -w - cp[P_KAPPA + j] * s - cp[P_ETA + j] * math.tanh(s / cp[P_PHI + j])
         if j == 0:
@@ -380,4 +395,4 @@ def hsmc_eval(cp: np.ndarray, io: np.ndarray, cm: np.ndarray) -> None:
     io[IO_U + 1] = u1
     # (H3)/(H5): + G_c, the hoist's share of gravity with the nominal mass
     c1, c2 = sc[SC_CS], sc[SC_CS + 1]  # cos theta1, cos theta2, from affine_terms
-    io[IO_U + 2] = u2 - cp[P_NOM] * cp[P_NOM + 3] * c1 * c2
+    io[IO_U + 2] = u2 - cp[P_NOM_M] * cp[P_NOM_G] * c1 * c2

@@ -1,56 +1,221 @@
-"""One source for a controller's parameter vector ``cp``: its named blocks.
+"""One source for every offset a controller kernel reads: named fields, computed addresses.
 
-A :class:`ParamLayout` lists the blocks of ``cp`` in order; the offsets the kernel reads
-(``P_K = LAYOUT["k"]``, module constants, which numba compiles in) and the packing of
-``params_array`` (``LAYOUT.pack(k=..., mu=...)``, which refuses a missing, unknown or
-wrongly sized block) both come from it, so no index is written twice.
+Every float array a compiled controller reads or writes is laid out by a declaration
+here, as MuJoCo's ``mjmodel.h`` lays out its model: each field names its owner, its
+shape and what it holds, and every address is computed from the fields before it, never
+written by hand.  Kernels read the addresses as module constants (``P_K = LAYOUT["k"]``),
+which numba compiles in, so a named layout costs nothing at run time.
 
-Every controller with a model of the plant puts it first: the block ``nominal``
+:class:`Layout`
+    the named fields of one region, from a start address;
+:class:`ParamLayout`
+    a controller's parameter vector ``cp`` (with :meth:`ParamLayout.pack`);
+:data:`IO`
+    the head of the ``io`` array every controller kernel shares (time, measured state,
+    reference, command); :class:`KernelIo` the rest of it, per kind: internal state,
+    its derivative, logged signals and scratch.
+
+Every controller with a model of the plant puts it first in ``cp``: the field ``nominal``
 (``PlantParams.to_array``: m, Mt, J0, g) at offset :data:`P_NOM` = 0 in all of them.
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterable
 
 import numpy as np
 
-P_NOM = 0
-"""Offset of the nominal model ``[m, Mt, J0, g]`` in every layout that has one."""
-NOMINAL = ("nominal", 4)
+Shape = int | tuple[int, ...]
+Field = tuple[str, Shape] | tuple[str, Shape, str]
+"""``(name, shape)`` or ``(name, shape, doc)``; a shape ``n`` is ``(n,)``, stored flat,
+row-major."""
 
 
-class ParamLayout:
-    """The named blocks ``(name, size)`` of a parameter vector, in order."""
+def _shape(shape: Shape) -> tuple[int, ...]:
+    return (shape,) if isinstance(shape, int) else tuple(shape)
 
-    def __init__(self, *blocks: tuple[str, int]) -> None:
-        self.blocks = blocks
+
+class Layout:
+    """The named fields of one region of a float array, in order, from address ``start``.
+
+    ``layout[name]`` is the address of field ``name`` in the whole array; ``size`` the
+    region's length and ``end`` the address after it.  ``owner`` names the region in
+    :meth:`table` and in errors.
+    """
+
+    def __init__(self, owner: str, *fields: Field, start: int = 0) -> None:
+        self.owner = owner
+        self.start = start
+        self.fields = fields
         self.offsets: dict[str, int] = {}
-        offset = 0
-        for name, size in blocks:
-            if name in self.offsets or size < 1:
-                raise ValueError(f"block {name!r} repeated or empty")
-            self.offsets[name] = offset
-            offset += size
-        if "nominal" in self.offsets and self.offsets["nominal"] != P_NOM:
-            raise ValueError(f"the nominal model must come first (offset {P_NOM})")
-        self.size = offset
+        self.shapes: dict[str, tuple[int, ...]] = {}
+        self.docs: dict[str, str] = {}
+        address = start
+        for spec in fields:
+            name, shape = spec[0], _shape(spec[1])
+            size = math.prod(shape)
+            if name in self.offsets or size < 1 or min(shape) < 1:
+                raise ValueError(f"{owner}: field {name!r} repeated or empty")
+            self.offsets[name] = address
+            self.shapes[name] = shape
+            self.docs[name] = spec[2] if len(spec) > 2 else ""
+            address += size
+        self.size = address - start
+        self.end = address
 
     def __getitem__(self, name: str) -> int:
-        """Offset of block ``name``."""
+        """Address of field ``name``."""
         return self.offsets[name]
 
+    def __contains__(self, name: object) -> bool:
+        return name in self.offsets
+
+    def sizes(self) -> dict[str, int]:
+        """Number of floats per field."""
+        return {name: math.prod(shape) for name, shape in self.shapes.items()}
+
+    def slot(self, name: str) -> slice:
+        """The slice of field ``name`` in the whole array."""
+        start = self.offsets[name]
+        return slice(start, start + math.prod(self.shapes[name]))
+
+    def shifted(self, owner: str, start: int) -> Layout:
+        """The same fields from address ``start`` (a state's derivative, a block's copy)."""
+        return Layout(owner, *self.fields, start=start)
+
+    def table(self) -> list[tuple[str, int, tuple[int, ...], str]]:
+        """``(owner.field, address, shape, doc)`` per field, for documentation and tests."""
+        return [
+            (f"{self.owner}.{name}", self.offsets[name], self.shapes[name], self.docs[name])
+            for name in self.offsets
+        ]
+
+
+NOMINAL_MODEL = Layout(
+    "cp.nominal",
+    ("m", 1, "payload mass [kg]"),
+    ("Mt", 1, "trolley mass [kg]"),
+    ("J0", 1, "jib inertia [kg m^2]"),
+    ("g", 1, "gravity [m/s^2]"),
+)
+"""The nominal model ``PlantParams.to_array()``, first in every ``cp`` that has one."""
+P_NOM = NOMINAL_MODEL.start
+"""Offset of the nominal model ``[m, Mt, J0, g]`` in every ``cp`` layout that has one."""
+P_NOM_END = NOMINAL_MODEL.end
+"""Address after the nominal model: ``cp[P_NOM:P_NOM_END]`` is ``[m, Mt, J0, g]``."""
+P_NOM_M = NOMINAL_MODEL["m"]
+P_NOM_G = NOMINAL_MODEL["g"]
+NOMINAL: Field = ("nominal", NOMINAL_MODEL.size, "the controller's plant model m, Mt, J0, g")
+
+
+class ParamLayout(Layout):
+    """The named blocks ``(name, shape[, doc])`` of a parameter vector ``cp``, in order."""
+
+    def __init__(self, *blocks: Field, owner: str = "cp") -> None:
+        super().__init__(owner, *blocks)
+        self.blocks = blocks
+        if "nominal" in self.offsets and self.offsets["nominal"] != P_NOM:
+            raise ValueError(f"the nominal model must come first (offset {P_NOM})")
+
     def pack(self, **values: float | Iterable[float]) -> np.ndarray:
-        """``cp`` from one value (a number or a sequence of the block's size) per block."""
+        """``cp`` from one value (a number or an array of the block's size) per block."""
         if set(values) != set(self.offsets):
             missing = sorted(set(self.offsets) - set(values))
             unknown = sorted(set(values) - set(self.offsets))
             raise ValueError(f"blocks missing {missing}, unknown {unknown}")
         out = np.empty(self.size)
-        for name, size in self.blocks:
+        for name, size in self.sizes().items():
             v = np.asarray(values[name], dtype=np.float64).ravel()
             if v.size != size:
                 raise ValueError(f"block {name!r} has {size} entries, got {v.size}")
             start = self.offsets[name]
             out[start : start + size] = v
         return out
+
+
+IO = Layout(
+    "io",
+    ("t", 1, "evaluation time [s]"),
+    ("t_sample", 1, "time of the current sample: the RK4 step's start, or the control sample [s]"),
+    ("y", 10, "measured state [q (5), qd (5)], SI, rad"),
+    ("ref", 9, "reference [r (3), r_dot (3), r_ddot (3)], SI, rad"),
+    ("u", 3, "out: the command [T, Fx, Fl] [N m, N, N]"),
+)
+"""The head of every controller's ``io`` array; the kind's own part (:class:`KernelIo`)
+starts at ``IO.end``."""
+IO_T = IO["t"]
+IO_TS = IO["t_sample"]
+IO_Y = IO["y"]
+IO_REF = IO["ref"]
+IO_U = IO["u"]
+IO_Z = IO.end
+Y = Layout(
+    "io.y",
+    ("q", 5, "alpha, x, l, theta1, theta2 [rad, m, m, rad, rad]"),
+    ("qd", 5, "their rates"),
+    start=IO_Y,
+)
+"""The measured state's parts (a coordinate's index in ``q`` is its DOF: 0 alpha ... 4 theta2)."""
+IO_Q = Y["q"]
+IO_QD = Y["qd"]
+REF = Layout(
+    "io.ref",
+    ("r", 3, "reference of the actuated axes alpha, x, l"),
+    ("r_dot", 3, "its rate"),
+    ("r_ddot", 3, "its acceleration"),
+    start=IO_REF,
+)
+"""The reference's parts."""
+IO_R = REF["r"]
+IO_RD = REF["r_dot"]
+IO_RDD = REF["r_ddot"]
+
+
+class KernelIo:
+    """A kind's part of ``io``, after the head :data:`IO`: in this order its internal state
+    ``z``, the state's derivative (out, the same fields), its logged signals (out) and its
+    scratch (kernels cannot allocate).
+
+    Parameters
+    ----------
+    owner
+        The kind (names the regions: ``owner.z``, ``owner.dz``, ``owner.sig``, ``owner.scratch``).
+    state, signals, scratch
+        The fields of each region (empty: none).
+
+    Attributes
+    ----------
+    z, dz, sig, scratch
+        The four regions as :class:`Layout` s, at their addresses in ``io``.
+    local_scratch
+        The scratch's fields from 0: a kernel slices its scratch out of ``io`` first.
+    nz, nsig, n_scratch
+        Their sizes; ``length`` the whole ``io`` array's.
+    """
+
+    def __init__(
+        self,
+        owner: str,
+        state: Iterable[Field] = (),
+        signals: Iterable[Field] = (),
+        scratch: Iterable[Field] = (),
+    ) -> None:
+        self.z = Layout(f"{owner}.z", *state, start=IO_Z)
+        self.dz = self.z.shifted(f"{owner}.dz", self.z.end)
+        self.sig = Layout(f"{owner}.sig", *signals, start=self.dz.end)
+        self.scratch = Layout(f"{owner}.scratch", *scratch, start=self.sig.end)
+        self.local_scratch = self.scratch.shifted(f"{owner}.scratch", 0)
+        self.nz = self.z.size
+        self.nsig = self.sig.size
+        self.n_scratch = self.scratch.size
+        self.length = self.scratch.end
+
+    def regions(self) -> tuple[Layout, ...]:
+        """Head, state, derivative, signals and scratch, in address order."""
+        return (IO, self.z, self.dz, self.sig, self.scratch)
+
+
+def io_size(n_states: int, n_signals: int, n_scratch: int = 0) -> int:
+    """Length of the ``io`` array of a controller with these sizes."""
+    return IO_Z + 2 * n_states + n_signals + n_scratch

@@ -43,19 +43,22 @@ from .._validate import boolean, entries
 from ..errors import InputError
 from ..model.linearize import PAPER_STATE_NAMES, linearize, lqr, quasi_static
 from . import kinds
-from .base import IO_REF, IO_U, IO_Y, IO_Z, Controller
-from .layout import NOMINAL, ParamLayout
+from .base import Controller
+from .layout import IO_Q, IO_R, IO_RD, IO_RDD, IO_U, IO_Y, NOMINAL, Field, KernelIo, ParamLayout
 
 PAPER_TARGET = (math.radians(45.0), 0.8, 1.0)
-NZ = 3
-ZD = IO_Z + NZ
-SIG = IO_Z + 2 * NZ
+INTEGRALS: tuple[Field, ...] = (("z", 3, "integrals of the position errors (alpha, x, l) (L1)"),)
+KERNEL_IO = KernelIo("lqi", state=INTEGRALS, signals=INTEGRALS)
+Z0 = KERNEL_IO.z["z"]
+ZD = KERNEL_IO.dz["z"]
+SIG_Z = KERNEL_IO.sig["z"]
 LAYOUT = ParamLayout(
     NOMINAL,
-    ("K", 39),  # 3 x 13, row-major
-    ("u0", 3),
-    ("U_ff", 9),  # 3 x 3, row-major
-    ("u_max", 3),
+    ("K", (3, 13), "the augmented gain (L3), columns: the paper's LQR order, then z"),
+    ("u0", 3, "the operating input u_op"),
+    ("U_ff", (3, 3), "the reference feedforward (L4)"),
+    ("u_max", 3, "command limits of the anti-windup (L5)"),
+    owner="lqi.cp",
 )
 P_K = LAYOUT["K"]
 P_U0 = LAYOUT["u0"]
@@ -101,8 +104,47 @@ def augment_integral(A: np.ndarray, B: np.ndarray) -> tuple[np.ndarray, np.ndarr
     return A_aug, B_aug
 
 
+class IntegralAction(Controller):
+    """What ``lqi`` and ``gslqi`` share: the integral states (L1), the closed-loop rate, the
+    design entries of ``controller.json`` and the feedforward blocks of ``cp``.
+
+    A subclass sets, in ``__post_init__``, ``K`` (its gain or gains), ``_u_op`` (3,),
+    ``_U_ff`` (the feedforward per unit reference acceleration: (3, 3) or one per node)
+    and ``_rate`` (the fastest closed-loop rate [1/s]).
+    """
+
+    @property
+    def state_names(self) -> tuple[str, ...]:
+        return INTEGRAL_NAMES
+
+    def fastest_rate(self) -> float:
+        return float(self._rate)  # type: ignore[attr-defined]
+
+    def integral_describe(
+        self, before: dict[str, Any] | None = None, after: dict[str, Any] | None = None
+    ) -> dict[str, Any]:
+        """``describe()`` with the design: the gain, its state order and ``u_op``, between
+        the entries ``before`` and ``after``, then the closed-loop rate."""
+        d = super().describe()
+        d.update(before or {})
+        d["K"] = np.round(self.K, 12).tolist()  # type: ignore[attr-defined]
+        d["K_state_order"] = [*PAPER_STATE_NAMES, *INTEGRAL_NAMES]
+        d["u_op"] = self._u_op.tolist()  # type: ignore[attr-defined]
+        d.update(after or {})
+        d["closed_loop_fastest_rate"] = self.fastest_rate()
+        return d
+
+    def feedforward(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(u0, U_ff)`` for ``cp``: each zero when its option is off."""
+        u_op: np.ndarray = self._u_op  # type: ignore[attr-defined]
+        U_ff: np.ndarray = self._U_ff  # type: ignore[attr-defined]
+        u0 = u_op if self.gravity_feedforward else np.zeros(3)  # type: ignore[attr-defined]
+        ff = U_ff if self.reference_feedforward else np.zeros(U_ff.shape)  # type: ignore[attr-defined]
+        return u0, ff
+
+
 @dataclass(frozen=True)
-class LQI(Controller):
+class LQI(IntegralAction):
     """LQR with integral action (L1)-(L5), designed at ``operating_point``.
 
     Parameters
@@ -127,6 +169,7 @@ class LQI(Controller):
 
     kind = "lqi"
     kind_id = kinds.LQI
+    kernel = "lqi_eval"
     computed = ("K",)
     computed_from = "Q, R and the model"
     at_target = "operating_point"
@@ -166,28 +209,15 @@ class LQI(Controller):
         )
 
     def describe(self) -> dict[str, Any]:
-        d = super().describe()
-        d["K"] = np.round(self.K, 12).tolist()
-        d["K_state_order"] = [*PAPER_STATE_NAMES, *INTEGRAL_NAMES]
-        d["u_op"] = self._u_op.tolist()  # type: ignore[attr-defined]
-        d["U_ff"] = np.round(self._U_ff, 12).tolist()  # type: ignore[attr-defined]
-        d["closed_loop_fastest_rate"] = self.fastest_rate()
-        return d
-
-    @property
-    def state_names(self) -> tuple[str, ...]:
-        return INTEGRAL_NAMES
+        U_ff = np.round(self._U_ff, 12).tolist()  # type: ignore[attr-defined]
+        return self.integral_describe(after={"U_ff": U_ff})
 
     @property
     def signal_names(self) -> tuple[str, ...]:
         return INTEGRAL_NAMES
 
-    def fastest_rate(self) -> float:
-        return float(self._rate)  # type: ignore[attr-defined]
-
     def params_array(self) -> np.ndarray:
-        u0 = self._u_op if self.gravity_feedforward else np.zeros(3)  # type: ignore[attr-defined]
-        ff = self._U_ff if self.reference_feedforward else np.zeros((3, 3))  # type: ignore[attr-defined]
+        u0, ff = self.feedforward()
         return LAYOUT.pack(
             nominal=self.nominal.to_array(), K=self.K, u0=u0, U_ff=ff, u_max=self.u_max
         )
@@ -199,21 +229,21 @@ def lqi_eval(cp: np.ndarray, io: np.ndarray) -> None:
         # (L4): u_op + U_ff r_ddot - K [x; z]
         u = cp[P_U0 + j]
         for i in range(3):
-            u += cp[P_FF + 3 * j + i] * io[IO_REF + 6 + i]
+            u += cp[P_FF + 3 * j + i] * io[IO_RDD + i]
         for s in range(10):
             idx = s // 2 if s % 2 == 0 else 5 + s // 2  # paper order -> [q, qd]
             val = io[IO_Y + idx]
             if idx < 3:
-                val -= io[IO_REF + idx]
+                val -= io[IO_R + idx]
             elif 5 <= idx < 8:
-                val -= io[IO_REF + 3 + idx - 5]
+                val -= io[IO_RD + idx - 5]
             u -= cp[P_K + 13 * j + s] * val
         for i in range(3):
-            u -= cp[P_K + 13 * j + 10 + i] * io[IO_Z + i]
+            u -= cp[P_K + 13 * j + 10 + i] * io[Z0 + i]
         io[IO_U + j] = u
     for i in range(3):
-        e = io[IO_Y + i] - io[IO_REF + i]
+        e = io[IO_Q + i] - io[IO_R + i]
         u = io[IO_U + i]
         # (L1), with (L5): no integration that would drive a limited command further
         io[ZD + i] = 0.0 if (abs(u) >= cp[P_UMAX + i] and e * u < 0.0) else e
-        io[SIG + i] = io[IO_Z + i]
+        io[SIG_Z + i] = io[Z0 + i]

@@ -31,8 +31,8 @@ from ..errors import InputError
 from ..model.linearize import PAPER_STATE_NAMES, linearize, lqr
 from ..model.params import PlantParams
 from . import kinds
-from .base import IO_REF, IO_U, IO_Y, Controller
-from .layout import NOMINAL, ParamLayout
+from .base import Controller
+from .layout import IO_R, IO_RD, IO_U, IO_Y, NOMINAL, ParamLayout
 
 PAPER_TARGET = (math.radians(45.0), 0.8, 1.0)
 K_STATE_ORDER = PAPER_STATE_NAMES
@@ -95,6 +95,7 @@ class LQR(Controller):
 
     kind = "lqr"
     kind_id = kinds.LQR
+    kernel = "lqr_eval"
     Q: tuple[float, ...] = (1000.0, 1.0, 1000.0, 1.0, 500.0, 1.0, 5.0, 1.0, 5.0, 1.0)
     R: tuple[float, ...] = (1.0, 1.0, 1.0)
     operating_point: tuple[float, ...] = PAPER_TARGET
@@ -200,9 +201,9 @@ def lqr_eval(cp: np.ndarray, io: np.ndarray) -> None:
             idx = s // 2 if s % 2 == 0 else 5 + s // 2  # PAPER_STATE_ORDER: paper -> [q, qd]
             val = io[IO_Y + idx]
             if idx < 3:
-                val -= io[IO_REF + idx]
+                val -= io[IO_R + idx]
             elif 5 <= idx < 8:
-                val -= io[IO_REF + 3 + idx - 5]
+                val -= io[IO_RD + idx - 5]
             u -= cp[P_K + j * 10 + s] * val
         io[IO_U + j] = u
     if cp[P_GRAVITY] != 0.0:

@@ -62,12 +62,32 @@ from .._validate import real
 from ..errors import InputError
 from ..model.params import PlantParams
 from . import kinds
-from .base import IO_REF, IO_TS, IO_U, IO_Y, IO_Z, Controller
+from .base import IO_REF, IO_TS, IO_U, IO_Y, Controller
+from .layout import KernelIo, Layout
 from .python import ENTRY_KEY, load_entry
 
 NUMBA_KIND_ID = kinds.NUMBA
 MAX_VALUES = 100_000
-SCRATCH = 5
+CP_HEAD = Layout("numba.cp", ("n_p", 1, "number of parameters p"), ("n_s", 1, "number of states s"))
+"""The head of ``cp``; then ``p (n_p)`` and ``s0 (n_s)``."""
+P_NP = CP_HEAD["n_p"]
+P_NS = CP_HEAD["n_s"]
+P_P = CP_HEAD.end
+KERNEL_IO = KernelIo(
+    "numba",
+    scratch=[
+        ("started", 1, "1.0 once s holds s0"),
+        ("t_last", 1, "time of the last call [s]"),
+        ("u_last", 3, "the last call's command"),
+    ],
+)
+"""No engine states or signals: the scratch, then the function's state ``s (n_s)``."""
+SC_STARTED = KERNEL_IO.scratch["started"]
+SC_T_LAST = KERNEL_IO.scratch["t_last"]
+SC_U_LAST = KERNEL_IO.scratch["u_last"]
+SC_STATE = KERNEL_IO.scratch.end
+SCRATCH = KERNEL_IO.n_scratch
+"""Scratch floats before the function's state."""
 """Scratch floats before ``s``: ``[started, t of the last call, its command (3)]``."""
 _PAD = 64  # sentinel floats each side of every array in the checked first call
 _SENTINEL = np.array([0x7FF8_0BAD_CAFE_F00D], dtype=np.uint64).view(np.float64)[0]  # a quiet NaN
@@ -232,6 +252,7 @@ class NumbaController(Controller):
 
     kind = "numba"
     kind_id = NUMBA_KIND_ID
+    user_code = True  # no kernel here: compiled into its own loop (engine/userloop.py)
     entry: str = ""
     params: tuple[float, ...] = ()
     state: tuple[float, ...] = ()
@@ -351,29 +372,29 @@ def user_eval_factory(fn: Any) -> Any:
     options["inline"] = "never"
 
     def user_eval(cp: np.ndarray, io: np.ndarray) -> None:
-        n_p = int(cp[0])
-        n_s = int(cp[1])
+        n_p = int(cp[P_NP])
+        n_s = int(cp[P_NS])
         t = io[IO_TS]
-        s0 = IO_Z + SCRATCH
-        if io[IO_Z] == 0.0:
+        s0 = SC_STATE
+        if io[SC_STARTED] == 0.0:
             for i in range(n_s):
-                io[s0 + i] = cp[2 + n_p + i]
-            io[IO_Z] = 1.0
-        elif io[IO_Z + 1] == t:
+                io[s0 + i] = cp[P_P + n_p + i]
+            io[SC_STARTED] = 1.0
+        elif io[SC_T_LAST] == t:
             for i in range(3):
-                io[IO_U + i] = io[IO_Z + 2 + i]
+                io[IO_U + i] = io[SC_U_LAST + i]
             return
         checked(
             t,
             io[IO_Y : IO_Y + 10],
             io[IO_REF : IO_REF + 9],
-            cp[2 : 2 + n_p],
+            cp[P_P : P_P + n_p],
             io[s0 : s0 + n_s],
             io[IO_U : IO_U + 3],
         )
-        io[IO_Z + 1] = t
+        io[SC_T_LAST] = t
         for i in range(3):
-            io[IO_Z + 2 + i] = io[IO_U + i]
+            io[SC_U_LAST + i] = io[IO_U + i]
 
     return numba.njit(**options)(user_eval)
 

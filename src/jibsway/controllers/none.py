@@ -17,6 +17,7 @@ class NoController(Controller):
 
     kind = "none"
     kind_id = kinds.NONE
+    kernel = "none_eval"
 
     def params_array(self) -> np.ndarray:
         return np.zeros(1)

@@ -16,15 +16,21 @@ from .._validate import boolean, nonnegative
 from ..errors import InputError
 from ..model.kernels import SHARED, shared_sincos
 from . import kinds
-from .base import IO_REF, IO_U, IO_Y, IO_Z, Controller, pd_pole_rate
-from .layout import NOMINAL, P_NOM, ParamLayout
+from .base import Controller, pd_pole_rate
+from .layout import IO_Q, IO_QD, IO_R, IO_RD, IO_U, NOMINAL, P_NOM_G, P_NOM_M, KernelIo, ParamLayout
 
-NZ = 0
-SIG = IO_Z + 2 * NZ
-LAYOUT = ParamLayout(NOMINAL, ("kp", 3), ("kd", 3), ("gravity_compensation", 1))
+LAYOUT = ParamLayout(
+    NOMINAL,
+    ("kp", 3, "proportional gains (alpha, x, l) [N m/rad, N/m, N/m]"),
+    ("kd", 3, "derivative gains (alpha, x, l) [N m s/rad, N s/m, N s/m]"),
+    ("gravity_compensation", 1, "1.0: add -m g cos(theta1) cos(theta2) to Fl"),
+    owner="pd.cp",
+)
 P_KP = LAYOUT["kp"]
 P_KD = LAYOUT["kd"]
 P_GRAVITY = LAYOUT["gravity_compensation"]
+KERNEL_IO = KernelIo("pd", signals=[("e", 3, "position errors q - r (alpha, x, l)")])
+SIG_E = KERNEL_IO.sig["e"]
 
 
 @dataclass(frozen=True)
@@ -49,6 +55,7 @@ class PDController(Controller):
 
     kind = "pd"
     kind_id = kinds.PD
+    kernel = "pd_eval"
     kp: tuple[float, float, float] = (40.0, 40.0, 40.0)
     kd: tuple[float, float, float] = (30.0, 20.0, 10.0)
     gravity_compensation: bool = True
@@ -83,13 +90,13 @@ class PDController(Controller):
 @kernel
 def pd_eval(cp: np.ndarray, io: np.ndarray, cm: np.ndarray) -> None:
     for i in range(3):
-        e = io[IO_Y + i] - io[IO_REF + i]
-        ed = io[IO_Y + 5 + i] - io[IO_REF + 3 + i]
+        e = io[IO_Q + i] - io[IO_R + i]
+        ed = io[IO_QD + i] - io[IO_RD + i]
         io[IO_U + i] = -cp[P_KP + i] * e - cp[P_KD + i] * ed
-        io[SIG + i] = e
-    if cp[P_GRAVITY] != 0.0:  # m g C1 C2 with the nominal m (P_NOM) and g (P_NOM + 3)
-        m_g = cp[P_NOM] * cp[P_NOM + 3]
+        io[SIG_E + i] = e
+    if cp[P_GRAVITY] != 0.0:  # m g C1 C2 with the nominal m and g
+        m_g = cp[P_NOM_M] * cp[P_NOM_G]
         table = cm[SHARED]  # the plant's cosines of the same angles (model/kernels.py)
-        c1 = shared_sincos(io[IO_Y + 3], table, 0)[1]
-        c2 = shared_sincos(io[IO_Y + 4], table, 1)[1]
+        c1 = shared_sincos(io[IO_Q + 3], table, 0)[1]
+        c2 = shared_sincos(io[IO_Q + 4], table, 1)[1]
         io[IO_U + 2] -= m_g * c1 * c2

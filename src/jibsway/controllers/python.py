@@ -70,7 +70,7 @@ from ..errors import InputError
 from ..model.params import PlantParams
 from . import kinds
 from .base import Controller
-from .hosted import HostController, HostStepper
+from .hosted import HostController, HostStepper, host_eval
 
 ENTRY_KEY = "controller.entry"
 PARAMS_KEY = "controller.params"
@@ -279,6 +279,7 @@ class PythonController(HostController):
 
     kind = "python"
     kind_id = kinds.PYTHON
+    user_code = True
     entry: str = ""
     params: dict[str, Any] = field(default_factory=dict, compare=False)
     obj: Any = field(default=None, repr=False)
@@ -354,6 +355,7 @@ class HeldCommand(Controller):
 
     kind = "held"
     kind_id = kinds.PYTHON
+    registered = False  # the gym environment's, not a scenario kind
 
     @property
     def n_scratch(self) -> int:
@@ -361,3 +363,6 @@ class HeldCommand(Controller):
 
     def params_array(self) -> np.ndarray:
         return np.zeros(3)
+
+    def run_kernel(self, cp: np.ndarray, io: np.ndarray) -> None:
+        host_eval(cp, io)  # what the dispatch runs for its kind id

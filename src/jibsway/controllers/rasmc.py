@@ -32,10 +32,15 @@ from ..errors import InputError
 from ..model.affine import affine_terms
 from ..model.kernels import SHARED, shared_tanh
 from . import kinds
-from .base import IO_U, IO_Y, IO_Z, Controller
-from .layout import NOMINAL, P_NOM, ParamLayout
+from .base import Controller
+from .layout import IO_Q, IO_QD, IO_U, P_NOM, P_NOM_END, P_NOM_G, KernelIo
+from .rasmc_consistent import N_SCRATCH_CONSISTENT, SIGNAL_NAMES, rasmc_consistent_eval
 from .sliding import (
     N_SCRATCH,
+    RASMC_ADAPT,
+    RASMC_CP,
+    RASMC_NZ,
+    RASMC_STATE,
     SC_CS,
     SC_E,
     SC_ED,
@@ -46,39 +51,13 @@ from .sliding import (
     SC_S,
     SC_V,
     SC_X,
+    SCRATCH_FIELDS,
     pinv_apply,
     switch,
     tracking_errors,
 )
 
-NZ = 17  # lambda_hat (5), f1_hat (3), f2_hat (3), D_hat (5), m_hat
-NSIG = 5 + NZ
-Z_LAM = IO_Z
-Z_F1 = IO_Z + 5
-Z_F2 = IO_Z + 8
-Z_D = IO_Z + 11
-Z_M = IO_Z + 16
-ZD = IO_Z + NZ  # derivatives follow the states
-SIG = IO_Z + 2 * NZ
-SCR = SIG + NSIG
-
-VARIANT_NAMES = ("published", "consistent")
-LAYOUT = ParamLayout(
-    NOMINAL,  # m, Mt, J0, g
-    ("k", 5),
-    ("mu", 5),
-    ("gamma", 5),
-    ("phi1", 3),
-    ("phi2", 3),
-    ("phid", 5),
-    ("phim", 1),
-    ("epsilon", 1),
-    ("friction_epsilon", 1),
-    ("sign", 1),
-    ("full", 1),
-    ("adapt", 4),  # gain, friction, disturbance, mass
-    ("variant", 1),  # 0: published (28)-(32); 1: consistent (rasmc_consistent.py)
-)
+LAYOUT = RASMC_CP
 P_K = LAYOUT["k"]
 P_MU = LAYOUT["mu"]
 P_GAM = LAYOUT["gamma"]
@@ -92,6 +71,35 @@ P_SIGN = LAYOUT["sign"]
 P_FULL = LAYOUT["full"]
 P_ADAPT = LAYOUT["adapt"]
 P_VARIANT = LAYOUT["variant"]
+P_ADAPT_GAIN = RASMC_ADAPT["gain"]
+P_ADAPT_FRICTION = RASMC_ADAPT["friction"]
+P_ADAPT_DISTURBANCE = RASMC_ADAPT["disturbance"]
+P_ADAPT_MASS = RASMC_ADAPT["mass"]
+
+KERNEL_IO = KernelIo(
+    "rasmc",
+    state=RASMC_STATE,
+    signals=[("S", 5, "sliding surface (15)"), ("z", RASMC_NZ, "the internal state, as z")],
+    scratch=SCRATCH_FIELDS,
+)
+"""``io`` of the published law (the consistent variant's: :mod:`.rasmc_consistent`)."""
+NZ = KERNEL_IO.nz
+NSIG = KERNEL_IO.nsig
+Z0 = KERNEL_IO.z.start
+Z_LAM = KERNEL_IO.z["lambda_hat"]
+Z_F1 = KERNEL_IO.z["f1_hat"]
+Z_F2 = KERNEL_IO.z["f2_hat"]
+Z_D = KERNEL_IO.z["D_hat"]
+Z_M = KERNEL_IO.z["m_hat"]
+ZD_LAM = KERNEL_IO.dz["lambda_hat"]
+ZD_F1 = KERNEL_IO.dz["f1_hat"]
+ZD_F2 = KERNEL_IO.dz["f2_hat"]
+ZD_D = KERNEL_IO.dz["D_hat"]
+ZD_M = KERNEL_IO.dz["m_hat"]
+SIG_S = KERNEL_IO.sig["S"]
+SIG_Z = KERNEL_IO.sig["z"]
+SCR = KERNEL_IO.scratch.start
+VARIANT_NAMES = ("published", "consistent")
 
 
 def _vec(name: str, value: tuple[float, ...], n: int, check: object = positive) -> tuple:
@@ -151,6 +159,7 @@ class RASMC(Controller):
 
     kind = "rasmc"
     kind_id = kinds.RASMC
+    kernel = "rasmc_variant_eval"
     k: tuple[float, ...] = (0.19, 0.1, 5.5, 7.8, 7.8)
     mu: tuple[float, ...] = (280.0,) * 5
     gamma: tuple[float, ...] = (80.0,) * 5
@@ -215,16 +224,12 @@ class RASMC(Controller):
     @property
     def signal_names(self) -> tuple[str, ...]:
         if self.variant == "consistent":
-            from .rasmc_consistent import SIGNAL_NAMES
-
             return (*SIGNAL_NAMES, *self.state_names)
         return ("S_alpha", "S_x", "S_l", "S_theta1", "S_theta2", *self.state_names)
 
     @property
     def n_scratch(self) -> int:
         if self.variant == "consistent":
-            from .rasmc_consistent import N_SCRATCH_CONSISTENT
-
             return N_SCRATCH_CONSISTENT
         return N_SCRATCH
 
@@ -273,22 +278,22 @@ def rasmc_eval(cp: np.ndarray, io: np.ndarray, cm: np.ndarray) -> None:
     v = sc[SC_V : SC_V + 5]
     rdd = sc[SC_RDD : SC_RDD + 5]
     x = sc[SC_X : SC_X + 3]
-    q = io[IO_Y : IO_Y + 5]
-    qd = io[IO_Y + 5 : IO_Y + 10]
+    q = io[IO_Q : IO_Q + 5]
+    qd = io[IO_QD : IO_QD + 5]
     sign = cp[P_SIGN] != 0.0
     full = cp[P_FULL] != 0.0
     eps = cp[P_EPS]
     tracking_errors(io, e, ed, rdd)
     cs = sc[SC_CS : SC_CS + 2]
     table = cm[SHARED]
-    affine_terms(q, qd, cp[P_NOM : P_NOM + 4], M, Minv, h, gam, cs, table)
+    affine_terms(q, qd, cp[P_NOM:P_NOM_END], M, Minv, h, gam, cs, table)
     for i in range(5):
         k = cp[P_K + i]
         lam = io[Z_LAM + i]
         S[i] = ed[i] + k * lam * e[i]  # (15) adaptive sliding surface
         # (26) adaptive gain law
         lam_dot = e[i] * (rdd[i] - gam[i] - k * lam * ed[i]) / ((e[i] * e[i] + eps) * k)
-        io[ZD + i] = lam_dot if cp[P_ADAPT] != 0.0 else 0.0
+        io[ZD_LAM + i] = lam_dot if cp[P_ADAPT_GAIN] != 0.0 else 0.0
     for i in range(5):
         md = 0.0  # (M^-1 D_hat)_i
         for j in range(5):
@@ -297,10 +302,10 @@ def rasmc_eval(cp: np.ndarray, io: np.ndarray, cm: np.ndarray) -> None:
         v[i] = -cp[P_MU + i] * S[i] - cp[P_GAM + i] * switch(S[i], sign) - md
         if full:  # (24): the terms (28) drops
             k = cp[P_K + i]
-            v[i] += -gam[i] + rdd[i] - k * io[ZD + i] * e[i] - k * io[Z_LAM + i] * ed[i]
+            v[i] += -gam[i] + rdd[i] - k * io[ZD_LAM + i] * e[i] - k * io[Z_LAM + i] * ed[i]
     pinv_apply(Minv, v, x)
     c12 = cs[0] * cs[1]  # cos theta1 cos theta2, from affine_terms
-    g = cp[P_NOM + 3]
+    g = cp[P_NOM_G]
     epsf = cp[P_EPSF]
     for j in range(3):
         v1 = shared_tanh(qd[j] / epsf, table, j)  # (23) v_1(qd)
@@ -312,19 +317,28 @@ def rasmc_eval(cp: np.ndarray, io: np.ndarray, cm: np.ndarray) -> None:
         phis = 0.0  # (Phi^T S)_j
         for i in range(5):
             phis += Minv[5 * i + j] * S[i]
-        adapt_f = cp[P_ADAPT + 1] != 0.0
-        io[ZD + 5 + j] = -v1 * phis / cp[P_PHI1 + j] if adapt_f else 0.0  # (29)
-        io[ZD + 8 + j] = -v2 * phis / cp[P_PHI2 + j] if adapt_f else 0.0  # (30)
+        adapt_f = cp[P_ADAPT_FRICTION] != 0.0
+        io[ZD_F1 + j] = -v1 * phis / cp[P_PHI1 + j] if adapt_f else 0.0  # (29)
+        io[ZD_F2 + j] = -v2 * phis / cp[P_PHI2 + j] if adapt_f else 0.0  # (30)
         if j == 2:
             # (32) mass estimate: -S^T Phi G_c* / phi_m, G_c* = [0, 0, -C1 C2 g]
             mdot = phis * c12 * g / cp[P_PHIM]
-            io[ZD + 16] = mdot if cp[P_ADAPT + 3] != 0.0 else 0.0
+            io[ZD_M] = mdot if cp[P_ADAPT_MASS] != 0.0 else 0.0
     for i in range(5):
         ms = 0.0  # ((M^-1)^T S)_i, M symmetric
         for j in range(5):
             ms += Minv[5 * j + i] * S[j]
-        io[ZD + 11 + i] = ms / cp[P_PHID + i] if cp[P_ADAPT + 2] != 0.0 else 0.0  # (31)
+        io[ZD_D + i] = ms / cp[P_PHID + i] if cp[P_ADAPT_DISTURBANCE] != 0.0 else 0.0  # (31)
     for i in range(5):
-        io[SIG + i] = S[i]
+        io[SIG_S + i] = S[i]
     for i in range(NZ):
-        io[SIG + 5 + i] = io[IO_Z + i]
+        io[SIG_Z + i] = io[Z0 + i]
+
+
+@kernel
+def rasmc_variant_eval(cp: np.ndarray, io: np.ndarray, cm: np.ndarray) -> None:
+    """Kind ``rasmc``: the published law or, with ``cp[P_VARIANT] = 1``, the consistent one."""
+    if cp[P_VARIANT] == 0.0:
+        rasmc_eval(cp, io, cm)
+    else:
+        rasmc_consistent_eval(cp, io, cm)

@@ -37,30 +37,12 @@ import numpy as np
 from .._jit import kernel
 from ..model.affine import affine_terms
 from ..model.kernels import SHARED, coriolis_matrix, shared_tanh
-from .base import IO_U, IO_Y, IO_Z
-from .layout import P_NOM
-from .rasmc import (
-    NZ,
-    P_ADAPT,
-    P_EPS,
-    P_EPSF,
-    P_GAM,
-    P_K,
-    P_MU,
-    P_PHI1,
-    P_PHI2,
-    P_PHID,
-    P_PHIM,
-    P_SIGN,
-    Z_D,
-    Z_F1,
-    Z_F2,
-    Z_LAM,
-    Z_M,
-    ZD,
-)
+from .layout import IO_Q, IO_QD, IO_U, P_NOM, P_NOM_END, Field, KernelIo
 from .sliding import (
-    N_SCRATCH,
+    RASMC_ADAPT,
+    RASMC_CP,
+    RASMC_NZ,
+    RASMC_STATE,
     SC_CS,
     SC_E,
     SC_ED,
@@ -71,11 +53,35 @@ from .sliding import (
     SC_S,
     SC_V,
     SC_X,
+    SCRATCH_FIELDS,
     pinv_apply,
     switch,
     tracking_errors,
 )
 
+P_K = RASMC_CP["k"]
+P_MU = RASMC_CP["mu"]
+P_GAM = RASMC_CP["gamma"]
+P_PHI1 = RASMC_CP["phi1"]
+P_PHI2 = RASMC_CP["phi2"]
+P_PHID = RASMC_CP["phid"]
+P_PHIM = RASMC_CP["phim"]
+P_EPS = RASMC_CP["epsilon"]
+P_EPSF = RASMC_CP["friction_epsilon"]
+P_SIGN = RASMC_CP["sign"]
+P_ADAPT = RASMC_CP["adapt"]
+P_ADAPT_GAIN = RASMC_ADAPT["gain"]
+P_ADAPT_FRICTION = RASMC_ADAPT["friction"]
+P_ADAPT_DISTURBANCE = RASMC_ADAPT["disturbance"]
+P_ADAPT_MASS = RASMC_ADAPT["mass"]
+
+SIGNALS: tuple[Field, ...] = (
+    ("S", 5, "sliding surface (15)"),
+    ("sigma", 3, "Phi^+ S"),
+    ("V_sigma", 1, "1/2 sigma^T sigma, the part of V the controller can compute"),
+    ("V_dot", 1, "-sigma^T I sigma - sigma^T H tanh(sigma): what (C1)-(C5) make V-dot equal"),
+    ("z", RASMC_NZ, "the internal state, as the published law logs it"),
+)
 SIGNAL_NAMES: tuple[str, ...] = (
     "S_alpha",
     "S_x",
@@ -85,23 +91,53 @@ SIGNAL_NAMES: tuple[str, ...] = (
     "sigma_alpha",
     "sigma_x",
     "sigma_l",
-    "V_sigma",  # 1/2 sigma^T sigma, the part of V the controller can compute
-    "V_dot",  # -sigma^T I sigma - sigma^T H tanh(sigma): what (C1)-(C5) make V-dot equal
+    "V_sigma",
+    "V_dot",
 )
-NSIG = len(SIGNAL_NAMES) + NZ  # then the internal states, as the published law logs them
-SIG = IO_Z + 2 * NZ
-SCR = SIG + NSIG
-
-# scratch beyond the sliding-mode layout
-SC_C = N_SCRATCH  # (5, 5) Christoffel C
-SC_SIG = SC_C + 25  # sigma (3)
-SC_PS = SC_SIG + 3  # Phi sigma (5)
-SC_R = SC_PS + 5  # S - Phi sigma (5)
-SC_T1 = SC_R + 5  # three 5-vectors of temporaries
-SC_T2 = SC_T1 + 5
-SC_T3 = SC_T2 + 5
-SC_RHO = SC_T3 + 5  # (Phi^T Phi)^-1 sigma (3)
-N_SCRATCH_CONSISTENT = SC_RHO + 3
+"""Names of the signals before the internal states."""
+KERNEL_IO = KernelIo(
+    "rasmc_consistent",
+    state=RASMC_STATE,
+    signals=SIGNALS,
+    scratch=(
+        *SCRATCH_FIELDS,  # the sliding-mode scratch, then this law's
+        ("C", (5, 5), "Christoffel matrix C"),
+        ("sigma", 3, "sigma"),
+        ("Phi_sigma", 5, "Phi sigma"),
+        ("r", 5, "S - Phi sigma"),
+        ("t1", 5, "temporary"),
+        ("t2", 5, "temporary"),
+        ("t3", 5, "temporary"),
+        ("rho", 3, "(Phi^T Phi)^-1 sigma"),
+    ),
+)
+NZ = KERNEL_IO.nz
+Z0 = KERNEL_IO.z.start
+Z_LAM = KERNEL_IO.z["lambda_hat"]
+Z_F1 = KERNEL_IO.z["f1_hat"]
+Z_F2 = KERNEL_IO.z["f2_hat"]
+Z_D = KERNEL_IO.z["D_hat"]
+Z_M = KERNEL_IO.z["m_hat"]
+ZD_LAM = KERNEL_IO.dz["lambda_hat"]
+ZD_F1 = KERNEL_IO.dz["f1_hat"]
+ZD_F2 = KERNEL_IO.dz["f2_hat"]
+ZD_D = KERNEL_IO.dz["D_hat"]
+ZD_M = KERNEL_IO.dz["m_hat"]
+SIG_S = KERNEL_IO.sig["S"]
+SIG_SIGMA = KERNEL_IO.sig["sigma"]
+SIG_V = KERNEL_IO.sig["V_sigma"]
+SIG_VDOT = KERNEL_IO.sig["V_dot"]
+SIG_Z = KERNEL_IO.sig["z"]
+SCR = KERNEL_IO.scratch.start
+SC_C = KERNEL_IO.local_scratch["C"]  # scratch addresses are relative to its start
+SC_SIG = KERNEL_IO.local_scratch["sigma"]
+SC_PS = KERNEL_IO.local_scratch["Phi_sigma"]
+SC_R = KERNEL_IO.local_scratch["r"]
+SC_T1 = KERNEL_IO.local_scratch["t1"]
+SC_T2 = KERNEL_IO.local_scratch["t2"]
+SC_T3 = KERNEL_IO.local_scratch["t3"]
+SC_RHO = KERNEL_IO.local_scratch["rho"]
+N_SCRATCH_CONSISTENT = KERNEL_IO.n_scratch
 
 
 @kernel(inline=True)
@@ -146,9 +182,9 @@ def rasmc_consistent_eval(cp: np.ndarray, io: np.ndarray, cm: np.ndarray) -> Non
     t2 = sc[SC_T2 : SC_T2 + 5]
     t3 = sc[SC_T3 : SC_T3 + 5]
     rho = sc[SC_RHO : SC_RHO + 3]
-    q = io[IO_Y : IO_Y + 5]
-    qd = io[IO_Y + 5 : IO_Y + 10]
-    nom = cp[P_NOM : P_NOM + 4]
+    q = io[IO_Q : IO_Q + 5]
+    qd = io[IO_QD : IO_QD + 5]
+    nom = cp[P_NOM:P_NOM_END]
     sign = cp[P_SIGN] != 0.0
     eps = cp[P_EPS]
     tracking_errors(io, e, ed, rdd)
@@ -162,7 +198,7 @@ def rasmc_consistent_eval(cp: np.ndarray, io: np.ndarray, cm: np.ndarray) -> Non
         S[i] = ed[i] + k * lam * e[i]  # (15) adaptive sliding surface
         # (26) adaptive gain law, as published
         lam_dot = e[i] * (rdd[i] - gam[i] - k * lam * ed[i]) / ((e[i] * e[i] + eps) * k)
-        io[ZD + i] = lam_dot if cp[P_ADAPT] != 0.0 else 0.0
+        io[ZD_LAM + i] = lam_dot if cp[P_ADAPT_GAIN] != 0.0 else 0.0
     pinv_apply(Minv, S, sig)  # sigma = Phi^+ S
     for i in range(5):
         s = 0.0
@@ -183,7 +219,7 @@ def rasmc_consistent_eval(cp: np.ndarray, io: np.ndarray, cm: np.ndarray) -> Non
         v[i] = (
             -gam[i]
             + rdd[i]
-            - k * io[ZD + i] * e[i]
+            - k * io[ZD_LAM + i] * e[i]
             - k * io[Z_LAM + i] * ed[i]
             - t3[i]
             - t1[i]
@@ -193,7 +229,7 @@ def rasmc_consistent_eval(cp: np.ndarray, io: np.ndarray, cm: np.ndarray) -> Non
     c12 = cs[0] * cs[1]  # cos theta1 cos theta2, from affine_terms
     g = nom[3]
     epsf = cp[P_EPSF]
-    adapt_f = cp[P_ADAPT + 1] != 0.0
+    adapt_f = cp[P_ADAPT_FRICTION] != 0.0
     vdot = 0.0
     for j in range(3):
         sw = switch(sig[j], sign)
@@ -207,10 +243,10 @@ def rasmc_consistent_eval(cp: np.ndarray, io: np.ndarray, cm: np.ndarray) -> Non
             u += io[Z_M] * (-c12 * g)  # m_hat G_c*
             # (C5): -sigma^T G_c* / phi_m, G_c* = [0, 0, -C1 C2 g]
             mdot = sig[2] * c12 * g / cp[P_PHIM]
-            io[ZD + 16] = mdot if cp[P_ADAPT + 3] != 0.0 else 0.0
+            io[ZD_M] = mdot if cp[P_ADAPT_MASS] != 0.0 else 0.0
         io[IO_U + j] = u
-        io[ZD + 5 + j] = -v1 * sig[j] / cp[P_PHI1 + j] if adapt_f else 0.0  # (C2)
-        io[ZD + 8 + j] = -v2 * sig[j] / cp[P_PHI2 + j] if adapt_f else 0.0  # (C3)
+        io[ZD_F1 + j] = -v1 * sig[j] / cp[P_PHI1 + j] if adapt_f else 0.0  # (C2)
+        io[ZD_F2 + j] = -v2 * sig[j] / cp[P_PHI2 + j] if adapt_f else 0.0  # (C3)
     # (C4): D_hat_dot = Pi_d^-1 M^-1 Phi rho with rho = (Phi^T Phi)^-1 sigma = Phi^+ M[:, :3] sigma
     for i in range(5):
         t1[i] = M[i, 0] * sig[0] + M[i, 1] * sig[1] + M[i, 2] * sig[2]
@@ -218,14 +254,14 @@ def rasmc_consistent_eval(cp: np.ndarray, io: np.ndarray, cm: np.ndarray) -> Non
     for i in range(5):
         t2[i] = Minv[5 * i] * rho[0] + Minv[5 * i + 1] * rho[1] + Minv[5 * i + 2] * rho[2]
     minv_apply(Minv, t2, t3)
-    adapt_d = cp[P_ADAPT + 2] != 0.0
+    adapt_d = cp[P_ADAPT_DISTURBANCE] != 0.0
     for i in range(5):
-        io[ZD + 11 + i] = t3[i] / cp[P_PHID + i] if adapt_d else 0.0
+        io[ZD_D + i] = t3[i] / cp[P_PHID + i] if adapt_d else 0.0
     for i in range(5):
-        io[SIG + i] = S[i]
+        io[SIG_S + i] = S[i]
     for j in range(3):
-        io[SIG + 5 + j] = sig[j]
-    io[SIG + 8] = 0.5 * (sig[0] * sig[0] + sig[1] * sig[1] + sig[2] * sig[2])
-    io[SIG + 9] = vdot
+        io[SIG_SIGMA + j] = sig[j]
+    io[SIG_V] = 0.5 * (sig[0] * sig[0] + sig[1] * sig[1] + sig[2] * sig[2])
+    io[SIG_VDOT] = vdot
     for i in range(NZ):
-        io[SIG + 10 + i] = io[IO_Z + i]
+        io[SIG_Z + i] = io[Z0 + i]

@@ -90,6 +90,7 @@ class ReplayController(Controller):
 
     kind = "replay"
     kind_id = kinds.REPLAY
+    kernel = "replay_eval"
     file: str = ""
     table: np.ndarray = field(default_factory=lambda: np.zeros((0, 4)), repr=False, compare=False)
 

@@ -27,6 +27,7 @@ from ..errors import InputError
 from . import kinds
 from .base import Controller
 from .hosted import is_host
+from .layout import IO_U
 from .none import NoController
 
 RESIDUAL_OFFSET = kinds.RESIDUAL_OFFSET
@@ -49,6 +50,7 @@ class ResidualController(Controller):
 
     kind = "residual"
     kind_id = RESIDUAL_OFFSET
+    registered = False  # not a scenario kind
     base: Controller = field(default_factory=NoController)
     residual: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
@@ -94,6 +96,13 @@ class ResidualController(Controller):
 
     def init(self) -> np.ndarray:
         return self.base.init()
+
+    def run_kernel(self, cp: np.ndarray, io: np.ndarray) -> None:
+        """The base's kernel on the same ``cp``, plus the residual (its last three entries)."""
+        self.base.run_kernel(cp, io)
+        n = cp.shape[0]
+        for i in range(3):
+            io[IO_U + i] += cp[n - 3 + i]
 
     def params_array(self) -> np.ndarray:
         return np.concatenate(

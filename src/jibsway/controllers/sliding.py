@@ -14,20 +14,35 @@ import math
 import numpy as np
 
 from .._jit import kernel
-from .base import IO_REF, IO_Y
+from .layout import IO_Q, IO_QD, IO_R, IO_RD, IO_RDD, NOMINAL, Field, Layout, ParamLayout
 
-# scratch layout shared by the sliding-mode kernels (offsets into the scratch region)
-SC_CS = 0  # cos theta1, cos theta2 (2); the rest of the first 25 is free (M is in cm[0])
-SC_MINV = 25  # (5, 5), flat
-SC_H = 50
-SC_GAMMA = 55
-SC_E = 60
-SC_ED = 65
-SC_S = 70
-SC_V = 75
-SC_X = 80
-SC_RDD = 83
-N_SCRATCH = 88
+SCRATCH_FIELDS: tuple[Field, ...] = (
+    ("cs", 2, "cos theta1, cos theta2 (from affine_terms)"),
+    ("spare", 23, "unused: the matrix M is in cm[0]"),
+    ("Minv", (5, 5), "M^-1 of the nominal model, row-major"),
+    ("h", 5, "bias C qd + G"),
+    ("Gamma", 5, "drift M^-1 (-h) of the model (12)"),
+    ("e", 5, "tracking error q - q_r"),
+    ("ed", 5, "its rate qd - qd_r"),
+    ("S", 5, "sliding surface"),
+    ("v", 5, "the desired S-dynamics"),
+    ("x", 3, "the least-squares input (Phi^T Phi)^-1 Phi^T v"),
+    ("rdd", 5, "q_r's acceleration"),
+)
+"""The scratch the sliding-mode kernels share, from the start of their scratch region."""
+SCRATCH = Layout("sliding.scratch", *SCRATCH_FIELDS)
+"""Addresses relative to the scratch region (``sc = io[SCR : SCR + N_SCRATCH]``)."""
+SC_CS = SCRATCH["cs"]
+SC_MINV = SCRATCH["Minv"]
+SC_H = SCRATCH["h"]
+SC_GAMMA = SCRATCH["Gamma"]
+SC_E = SCRATCH["e"]
+SC_ED = SCRATCH["ed"]
+SC_S = SCRATCH["S"]
+SC_V = SCRATCH["v"]
+SC_X = SCRATCH["x"]
+SC_RDD = SCRATCH["rdd"]
+N_SCRATCH = SCRATCH.size
 
 
 @kernel(inline=True)
@@ -89,12 +104,12 @@ def pinv_apply(Minv: np.ndarray, v: np.ndarray, out: np.ndarray) -> bool:
 def tracking_errors(io: np.ndarray, e: np.ndarray, ed: np.ndarray, rdd: np.ndarray) -> None:
     """``e = q - q_r``, ``ed = qd - qd_r`` and ``q_r``'s acceleration, with ``q_r = [r, 0, 0]``."""
     for i in range(3):
-        e[i] = io[IO_Y + i] - io[IO_REF + i]
-        ed[i] = io[IO_Y + 5 + i] - io[IO_REF + 3 + i]
-        rdd[i] = io[IO_REF + 6 + i]
+        e[i] = io[IO_Q + i] - io[IO_R + i]
+        ed[i] = io[IO_QD + i] - io[IO_RD + i]
+        rdd[i] = io[IO_RDD + i]
     for i in range(3, 5):
-        e[i] = io[IO_Y + i]
-        ed[i] = io[IO_Y + 5 + i]
+        e[i] = io[IO_Q + i]
+        ed[i] = io[IO_QD + i]
         rdd[i] = 0.0
 
 
@@ -104,3 +119,41 @@ def switch(s: float, sign: bool) -> float:
     if sign:
         return 1.0 if s > 0.0 else (-1.0 if s < 0.0 else 0.0)
     return math.tanh(s)
+
+
+RASMC_ADAPT_FIELDS: tuple[Field, ...] = (
+    ("gain", 1, "1.0: the gain law (26) on"),
+    ("friction", 1, "1.0: the friction laws (29), (30) on"),
+    ("disturbance", 1, "1.0: the disturbance law (31) on"),
+    ("mass", 1, "1.0: the mass law (32) on"),
+)
+RASMC_CP = ParamLayout(
+    NOMINAL,  # m, Mt, J0, g
+    ("k", 5, "surface slopes k_1..k_5 of Lambda (46)"),
+    ("mu", 5, "reaching-law gains I = diag(mu)"),
+    ("gamma", 5, "reaching-law gains H = diag(gamma)"),
+    ("phi1", 3, "friction adaptation gains Pi_1"),
+    ("phi2", 3, "friction adaptation gains Pi_2"),
+    ("phid", 5, "disturbance adaptation gains Pi_d"),
+    ("phim", 1, "mass adaptation gain phi_m"),
+    ("epsilon", 1, "the constant of (26)'s denominator"),
+    ("friction_epsilon", 1, "epsilon of the estimated friction (22)"),
+    ("sign", 1, "1.0: sgn (16), 0.0: tanh (28)"),
+    ("full", 1, "1.0: the un-reduced law (24)-(25)"),
+    ("adapt", len(RASMC_ADAPT_FIELDS), "the adaptation switches (RASMC_ADAPT)"),
+    ("variant", 1, "0: published (28)-(32); 1: consistent (rasmc_consistent.py)"),
+    owner="rasmc.cp",
+)
+"""``cp`` of kind ``rasmc``, both variants (:mod:`.rasmc`, :mod:`.rasmc_consistent`)."""
+RASMC_ADAPT = Layout("rasmc.cp.adapt", *RASMC_ADAPT_FIELDS, start=RASMC_CP["adapt"])
+"""The block ``adapt`` of :data:`RASMC_CP`, one switch per adaptation law."""
+RASMC_STATE: tuple[Field, ...] = (
+    ("lambda_hat", 5, "adaptive surface gains (26)"),
+    ("f1_hat", 3, "Coulomb friction estimates (29)"),
+    ("f2_hat", 3, "quadratic friction estimates (30)"),
+    ("D_hat", 5, "disturbance estimate (31)"),
+    ("m_hat", 1, "payload mass estimate (32) [kg]"),
+)
+"""The internal state of kind ``rasmc``, both variants."""
+RASMC_NZ = Layout("rasmc.z", *RASMC_STATE).size
+"""Its size."""

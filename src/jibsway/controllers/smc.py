@@ -18,8 +18,8 @@ from ..errors import InputError
 from ..model.affine import affine_terms
 from ..model.kernels import SHARED
 from . import kinds
-from .base import IO_U, IO_Y, IO_Z, Controller
-from .layout import NOMINAL, P_NOM, ParamLayout
+from .base import Controller
+from .layout import IO_Q, IO_QD, IO_U, NOMINAL, P_NOM, P_NOM_END, KernelIo, ParamLayout
 from .sliding import (
     N_SCRATCH,
     SC_CS,
@@ -32,15 +32,22 @@ from .sliding import (
     SC_S,
     SC_V,
     SC_X,
+    SCRATCH_FIELDS,
     pinv_apply,
     tracking_errors,
 )
 
-NSIG = 5
-SIG = IO_Z
-SCR = SIG + NSIG
+KERNEL_IO = KernelIo("smc", signals=[("S", 5, "sliding surface")], scratch=SCRATCH_FIELDS)
+SIG_S = KERNEL_IO.sig["S"]
+SCR = KERNEL_IO.scratch.start
 
-LAYOUT = ParamLayout(NOMINAL, ("zeta", 5), ("mu", 5), ("gamma", 5))
+LAYOUT = ParamLayout(
+    NOMINAL,
+    ("zeta", 5, "surface slopes Theta = diag(zeta)"),
+    ("mu", 5, "reaching-law gains I"),
+    ("gamma", 5, "reaching-law gains H"),
+    owner="smc.cp",
+)
 P_ZETA = LAYOUT["zeta"]
 P_MU = LAYOUT["mu"]
 P_GAM = LAYOUT["gamma"]
@@ -60,6 +67,7 @@ class SMC(Controller):
 
     kind = "smc"
     kind_id = kinds.SMC
+    kernel = "smc_eval"
     zeta: tuple[float, ...] = (0.8, 0.8, 0.9, 2.5, 2.9)
     mu: tuple[float, ...] = (280.0,) * 5
     gamma: tuple[float, ...] = (80.0,) * 5
@@ -105,9 +113,9 @@ def smc_eval(cp: np.ndarray, io: np.ndarray, cm: np.ndarray) -> None:
     x = sc[SC_X : SC_X + 3]
     tracking_errors(io, e, ed, rdd)
     affine_terms(
-        io[IO_Y : IO_Y + 5],
-        io[IO_Y + 5 : IO_Y + 10],
-        cp[P_NOM : P_NOM + 4],
+        io[IO_Q : IO_Q + 5],
+        io[IO_QD : IO_QD + 5],
+        cp[P_NOM:P_NOM_END],
         M,
         Minv,
         sc[SC_H : SC_H + 5],
@@ -124,4 +132,4 @@ def smc_eval(cp: np.ndarray, io: np.ndarray, cm: np.ndarray) -> None:
     for j in range(3):
         io[IO_U + j] = x[j]
     for i in range(5):
-        io[SIG + i] = S[i]
+        io[SIG_S + i] = S[i]
