@@ -15,12 +15,23 @@ import numpy as np
 import pytest
 
 import jibsway
-from jibsway.controllers import ASRC, LQI, LQR, RASMC, REGISTRY, PDController, kinds, registry
+from jibsway.controllers import (
+    ASRC,
+    LQI,
+    LQR,
+    RASMC,
+    REGISTRY,
+    PDController,
+    kinds,
+    make_controller,
+    registry,
+)
 from jibsway.controllers import layout as lay
 from jibsway.controllers.base import Controller
 from jibsway.controllers.dispatch import DISPATCHED
 from jibsway.controllers.hosted import is_host
 from jibsway.model.kernels import matrix_scratch
+from jibsway.model.params import PlantParams
 
 CONTROLLERS = Path(jibsway.__file__).parent / "controllers"
 OFFSET = re.compile(r"^(P_|Z_|ZD|SC_|IO_|SIG|SCR|NZ$|NSIG$|N_SCRATCH|SCRATCH$)")
@@ -367,8 +378,9 @@ def test_a_kind_in_a_module_of_its_own_runs_through_a_generated_dispatch(tmp_pat
     """A kind declared in one new module (its class and kernel) gets its branch from the
     generator, and the generated dispatch, compiled, runs it (also under a residual).
     The package's own dispatch file is static (numba compiles it): a kind added to the
-    package takes ``python -m jibsway.controllers.registry`` to get its branch, and until
-    then the package refuses to import (``check_dispatch``)."""
+    package takes ``python -m jibsway.controllers.registry`` to get its branch; until then
+    a scenario's controller of that kind is refused, and the dispatch commands NaN for an id
+    it has no branch for (the run stops as non-finite, never runs as kind none)."""
     monkeypatch.setattr(kinds, "TMP", 13, raising=False)
     monkeypatch.delitem(sys.modules, "jibsway.controllers.tmp_kind", raising=False)
     monkeypatch.delitem(sys.modules, "jibsway.controllers.tmp_dispatch", raising=False)
@@ -377,6 +389,9 @@ def test_a_kind_in_a_module_of_its_own_runs_through_a_generated_dispatch(tmp_pat
     cls = mod.TmpController  # type: ignore[attr-defined]
     with pytest.raises(RuntimeError, match=r"\['tmp'\] have no branch"):
         registry.check_dispatch({"tmp": cls}, DISPATCHED)
+    monkeypatch.setitem(REGISTRY, "tmp", cls)
+    with pytest.raises(RuntimeError, match=r"python -m jibsway\.controllers\.registry"):
+        make_controller("tmp", {}, PlantParams())
     source = registry.dispatch_source({"none": REGISTRY["none"], "tmp": cls})
     assert "from .tmp_kind import tmp_eval\n" in source
     assert "    if base == kinds.TMP:\n        tmp_eval(cp, io)\n" in source
@@ -397,3 +412,48 @@ def test_a_kind_in_a_module_of_its_own_runs_through_a_generated_dispatch(tmp_pat
         kinds.RESIDUAL_OFFSET + 13, with_residual, residual, matrix_scratch()
     )
     np.testing.assert_array_equal(residual[21:24], io[21:24] + np.array([0.5, -0.25, 2.0]))
+    unknown = distinct_io(ctrl.io_length)  # pd has no branch in this dispatch
+    dispatch.controller_eval(kinds.PD, cp, unknown, matrix_scratch())  # type: ignore[attr-defined]
+    assert np.all(np.isnan(unknown[21:24]))
+
+
+def imports_within(package: Path) -> dict[str, set[str]]:
+    """Module -> the modules of ``package`` it imports (at the top or inside a function)."""
+    names = {p.stem for p in package.glob("*.py")}
+    graph: dict[str, set[str]] = {}
+    for path in package.glob("*.py"):
+        found: set[str] = set()
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.ImportFrom) and node.level == 1:
+                if node.module is None:
+                    found |= {a.name for a in node.names if a.name in names}
+                else:
+                    found.add(node.module.split(".")[0])
+        graph[path.stem] = found - {path.stem}
+    return graph
+
+
+def cycles(graph: dict[str, set[str]]) -> list[list[str]]:
+    out, done = [], set()
+
+    def visit(node: str, path: list[str]) -> None:
+        if node in path:
+            out.append([*path[path.index(node) :], node])
+            return
+        if node in done:
+            return
+        for nxt in sorted(graph.get(node, ())):
+            visit(nxt, [*path, node])
+        done.add(node)
+
+    for node in sorted(graph):
+        visit(node, [])
+    return out
+
+
+def test_no_import_circle_in_controllers():
+    """Not even through a function-level import (base once imported the dispatch lazily)."""
+    assert cycles(imports_within(CONTROLLERS)) == []
+    assert cycles({"base": {"dispatch"}, "dispatch": {"pd"}, "pd": {"base"}}) == [
+        ["base", "dispatch", "pd", "base"]
+    ]

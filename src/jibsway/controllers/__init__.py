@@ -31,7 +31,6 @@ REGISTRY: dict[str, type[Controller]] = kinds_found()
 """Every scenario ``[controller] kind``, found from the classes' own declarations
 (:func:`~jibsway.controllers.registry.kinds_found`): built-in compiled kinds, host kinds,
 then ``python`` and ``numba`` (your own)."""
-check_dispatch(REGISTRY, DISPATCHED)
 
 
 def make_controller(
@@ -45,7 +44,9 @@ def make_controller(
     if kind not in REGISTRY:
         listed = ", ".join(f'"{k}"' for k in REGISTRY)
         raise InputError("controller.kind", f"must be one of {listed}, got {kind!r}")
-    return REGISTRY[kind].from_options(options, nominal, base_dir, target)
+    cls = REGISTRY[kind]
+    check_dispatch({kind: cls}, DISPATCHED)  # a new kind before its dispatch is regenerated
+    return cls.from_options(options, nominal, base_dir, target)
 
 
 __all__ = [

@@ -31,7 +31,6 @@ from .replay import replay_eval
 from .smc import smc_eval
 
 DISPATCHED = (
-    kinds.NONE,
     kinds.REPLAY,
     kinds.PD,
     kinds.RASMC,
@@ -43,6 +42,7 @@ DISPATCHED = (
     kinds.MPC,
     kinds.PYTHON,
     kinds.GSLQI,
+    kinds.NONE,
 )
 """The kind ids with a branch in :func:`controller_eval`."""
 
@@ -76,8 +76,11 @@ def controller_eval(kind: int, cp: np.ndarray, io: np.ndarray, cm: np.ndarray) -
         host_eval(cp, io)
     elif base == kinds.GSLQI:
         gslqi_eval(cp, io)
-    else:
+    elif base == kinds.NONE:
         none_eval(cp, io)
+    else:  # a kind this file has no branch for: regenerate it
+        for i in range(3):
+            io[IO_U + i] = np.nan
     if kind >= RESIDUAL_OFFSET:
         n = cp.shape[0]
         for i in range(3):

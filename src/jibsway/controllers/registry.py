@@ -10,8 +10,9 @@ hand.
 numba needs the dispatch over kinds written out (a branch per kind that calls a kernel
 known when it compiles), so :mod:`jibsway.controllers.dispatch` is generated from the same
 declarations by :func:`dispatch_source`; ``python -m jibsway.controllers.registry`` writes
-it, ``tests/test_layouts.py`` checks it is current, and :func:`check_dispatch` refuses, at
-import, a compiled kind the dispatch has no branch for (it would otherwise run as ``none``).
+it, ``tests/test_layouts.py`` checks it is current, and :func:`check_dispatch` refuses,
+when a scenario's controller is built, a compiled kind the dispatch has no branch for (the
+dispatch itself commands NaN for it, so that its run stops as non-finite).
 """
 
 from __future__ import annotations
@@ -124,6 +125,11 @@ def controller_eval(kind: int, cp: np.ndarray, io: np.ndarray, cm: np.ndarray) -
     base = kind - RESIDUAL_OFFSET if kind >= RESIDUAL_OFFSET else kind
 '''
 
+UNKNOWN = """    else:  # a kind this file has no branch for: regenerate it
+        for i in range(3):
+            io[IO_U + i] = np.nan
+"""
+
 TAIL = """    if kind >= RESIDUAL_OFFSET:
         n = cp.shape[0]
         for i in range(3):
@@ -133,14 +139,15 @@ TAIL = """    if kind >= RESIDUAL_OFFSET:
 
 def dispatch_source(registry: dict[str, type[Controller]] | None = None) -> str:
     """The text of :mod:`jibsway.controllers.dispatch` for ``registry`` (default: the kinds
-    found).  The kernel of kind ``none`` is the fallback branch; every other compiled
-    kernel gets a branch on its kind ids, by name (``base == kinds.PD``)."""
+    found): a branch per compiled kernel on its kind ids, by name (``base == kinds.PD``),
+    kind ``none`` last; a kind id without a branch commands NaN, so that a kind added
+    without regenerating the file stops its run as non-finite, never runs as ``none``."""
     registry = kinds_found() if registry is None else registry
     names = kind_names()
     branches = _branches(registry)
-    fallback = [b for b in branches if b[3] == [kinds.NONE]]
-    if len(fallback) != 1:
-        raise RuntimeError("kind none must have a kernel of its own: it is the fallback")
+    if not any(b[3] == [kinds.NONE] for b in branches):
+        raise RuntimeError("kind none must have a kernel of its own")
+    branches.sort(key=lambda b: b[3] == [kinds.NONE])  # the others first, as they run more
     imports = {(m, k) for m, k, _, _ in branches}
     imports |= {(f"{__package__}.layout", "IO_U"), (f"{__package__}.kinds", "RESIDUAL_OFFSET")}
     lines = [HEADER]
@@ -151,15 +158,10 @@ def dispatch_source(registry: dict[str, type[Controller]] | None = None) -> str:
     lines.append(BODY)
     keyword = "if"
     for _, fn, cm, ids in branches:
-        if ids != [kinds.NONE]:
-            test = " or ".join(f"base == kinds.{_name(names, i)}" for i in ids)
-            lines.append(f"    {keyword} {test}:\n        {_call(fn, cm)}\n")
-            keyword = "elif"
-    _, fn, cm, _ = fallback[0]
-    if keyword == "elif":
-        lines.append(f"    else:\n        {_call(fn, cm)}\n")
-    else:
-        lines.append(f"    {_call(fn, cm)}\n")
+        test = " or ".join(f"base == kinds.{_name(names, i)}" for i in ids)
+        lines.append(f"    {keyword} {test}:\n        {_call(fn, cm)}\n")
+        keyword = "elif"
+    lines.append(UNKNOWN)
     lines.append(TAIL)
     return "".join(lines)
 
