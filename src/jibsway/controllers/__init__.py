@@ -11,7 +11,6 @@ from ..errors import InputError
 from ..model.params import PlantParams
 from .asrc import ASRC
 from .base import Controller, ControlOutput
-from .dispatch import DISPATCHED
 from .gslqi import GSLQI
 from .hosted import HostController, HostRun
 from .hsmc import HSMC
@@ -44,6 +43,8 @@ def make_controller(
     if kind not in REGISTRY:
         listed = ", ".join(f'"{k}"' for k in REGISTRY)
         raise InputError("controller.kind", f"must be one of {listed}, got {kind!r}")
+    from .dispatch import DISPATCHED  # here: the compiled dispatch is the engine's to load
+
     cls = REGISTRY[kind]
     check_dispatch({kind: cls}, DISPATCHED)  # a new kind before its dispatch is regenerated
     return cls.from_options(options, nominal, base_dir, target)
