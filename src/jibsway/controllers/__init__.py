@@ -22,27 +22,14 @@ from .none import NoController
 from .pd import PDController
 from .python import PythonController
 from .rasmc import RASMC
+from .registry import check_dispatch, kinds_found
 from .replay import ReplayController
 from .smc import SMC
 
-REGISTRY: dict[str, type[Controller]] = {
-    cls.kind: cls
-    for cls in (
-        NoController,
-        ReplayController,
-        PDController,
-        RASMC,
-        SMC,
-        LQR,
-        ASRC,
-        HSMC,
-        LQI,
-        GSLQI,
-        MPC,
-    )
-}
-REGISTRY[PythonController.kind] = PythonController  # your own: kind = "python"
-REGISTRY[NumbaController.kind] = NumbaController  # and kind = "numba"
+REGISTRY: dict[str, type[Controller]] = kinds_found()
+"""Every scenario ``[controller] kind``, found from the classes' own declarations
+(:func:`~jibsway.controllers.registry.kinds_found`): built-in compiled kinds, host kinds,
+then ``python`` and ``numba`` (your own)."""
 
 
 def make_controller(
@@ -56,7 +43,11 @@ def make_controller(
     if kind not in REGISTRY:
         listed = ", ".join(f'"{k}"' for k in REGISTRY)
         raise InputError("controller.kind", f"must be one of {listed}, got {kind!r}")
-    return REGISTRY[kind].from_options(options, nominal, base_dir, target)
+    from .dispatch import DISPATCHED  # here: the compiled dispatch is the engine's to load
+
+    cls = REGISTRY[kind]
+    check_dispatch({kind: cls}, DISPATCHED)  # a new kind before its dispatch is regenerated
+    return cls.from_options(options, nominal, base_dir, target)
 
 
 __all__ = [
