@@ -12,12 +12,6 @@ from test_docs_pages import imported, modules
 # The test fails for an entry whose edge is gone or that cuts no circle, so the list only
 # shrinks: empty it as the changes that remove these edges land.
 KNOWN: dict[tuple[str, str], str] = {
-    # helper "layouts": the scalar evaluate of controllers/base.py lives where both can
-    # import it one way
-    ("controllers/base.py", "controllers/dispatch.py"): "layouts",
-    # rasmc.py reads the variant's signal names and scratch size from rasmc_consistent.py
-    # inside functions, which imports rasmc.py's offsets: controllers/ is helper "layouts"'s
-    ("controllers/rasmc.py", "controllers/rasmc_consistent.py"): "layouts",
     # helper "router": ProgressCallback, a type alias of engine/simulate.py
     ("engine/host.py", "engine/simulate.py"): "router",
     ("engine/reference_solver.py", "engine/simulate.py"): "router",
