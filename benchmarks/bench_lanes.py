@@ -8,8 +8,8 @@ Run from the repository root::
 The workload: the paper's fig2 task with RASMC (15 s, dt = 1 ms, continuous
 mode).  Measured after a warm-up that loads the compile cache:
 
-1. per-run time on one thread of the batched engine (:func:`jibsway.sweep.batch.run_many`)
-   with the lane engine, and with it switched off (``batch.USE_LANES = False``: the scalar
+1. per-run time on one thread of the batched engine (:func:`jibsway.engine.batch.run_many`)
+   with the lane engine, and with it switched off (``policy="never"``: the scalar
    ``run_rk4`` one run at a time), each the median of ``--repeats`` chunks of 16 runs;
 2. with ``--sweep N``: the wall time of an N-run sweep through
    :func:`jibsway.sweep.runner.run_sweep` on every core (threads), parts and
@@ -33,25 +33,22 @@ FIG2 = ROOT / "scenarios" / "paper" / "fig2.toml"
 
 
 def _chunk_ms(lanes_on: bool, chunk: int, repeats: int) -> list[float]:
+    from jibsway.engine import batch
     from jibsway.scenario import load
-    from jibsway.sweep import batch
 
     scs = [load(FIG2) for _ in range(chunk)]
     systems = [s.system for s in scs]
     options = [s.options for s in scs]
-    batch.USE_LANES = lanes_on
-    try:
-        batch.run_many(systems[:1], options[:1])  # warm-up: compile or load the cache
-        times = []
-        for _ in range(repeats):
-            t0 = time.perf_counter()
-            out = batch.run_many(systems, options)
-            times.append(1e3 * (time.perf_counter() - t0) / chunk)
-            engine = {o.engine for o in out}
-            if engine != {"lanes" if lanes_on else "single"}:
-                raise RuntimeError(f"expected one engine, got {engine}")
-    finally:
-        batch.USE_LANES = True
+    policy = "always" if lanes_on else "never"
+    batch.run_many(systems[:1], options[:1], policy=policy)  # warm-up: compile or load the cache
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        out = batch.run_many(systems, options, policy=policy)
+        times.append(1e3 * (time.perf_counter() - t0) / chunk)
+        engine = {o.engine for o in out}
+        if engine != {"lanes" if lanes_on else "single"}:
+            raise RuntimeError(f"expected one engine, got {engine}")
     return times
 
 

@@ -80,7 +80,7 @@ def test_the_exemptions_are_still_needed():
         assert fns and max(_count(f) for f in fns) > MAX_PARAMETERS, (rel, name)
 
 
-CONTRACT_USERS = ["engine", "sweep/batch.py", "envs"]
+CONTRACT_USERS = ["engine", "envs"]
 
 
 ALLOWED_PRIVATE: set[str] = set()  # none needed (the terms' generator moved to model/)
@@ -130,9 +130,8 @@ def test_no_module_imports_a_private_name_of_another_package():
 
 def test_the_run_kernels_take_the_contract():
     """run_rk4, log_final and run_batch take (model, data) and a few scalars, not tables."""
-    from jibsway.engine import rk4
+    from jibsway.engine import batch, rk4
     from jibsway.envs import _kernels
-    from jibsway.sweep import batch
 
     for fn in (rk4.run_rk4, rk4.log_final, batch.run_batch, _kernels.observe):
         tree = ast.parse(Path(fn.py_func.__code__.co_filename).read_text())

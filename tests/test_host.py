@@ -24,9 +24,9 @@ from jibsway.controllers import LQR, RASMC, Controller, HostController, HostRun
 from jibsway.controllers.hosted import HostControlError
 from jibsway.controllers.residual import ResidualController
 from jibsway.engine import Status, simulate
+from jibsway.engine.batch import run_many
 from jibsway.errors import InputError
 from jibsway.scenario import build
-from jibsway.sweep.batch import run_many
 
 DEVICES = {
     "mode": "sampled",
@@ -221,7 +221,7 @@ def test_sweep_runs_host_controllers_alone_with_the_numpy_metrics():
     scs = [build(d) for d in docs]
     systems = [sc.system for sc in scs]
     systems[1] = replace(systems[1], controller=KernelOnHost(inner=systems[1].controller))
-    outcomes = run_many(systems, [sc.options for sc in scs])
+    outcomes = run_many(systems, [sc.options for sc in scs], table2_row)
     for system, sc, out in zip(systems, scs, outcomes, strict=True):
         r = simulate(system, sc.options)
         assert out.status is r.status and out.message == r.message

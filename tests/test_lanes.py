@@ -131,12 +131,11 @@ def test_tanh_exp_hypothesis(x: float) -> None:
 
 from pathlib import Path  # noqa: E402
 
-from jibsway.engine import lanes  # noqa: E402
+from jibsway.engine import batch, lanes  # noqa: E402
 from jibsway.engine.contract import make_model  # noqa: E402
 from jibsway.engine.simulate import simulate  # noqa: E402
 from jibsway.model._terms_codegen import TARGET, source  # noqa: E402
 from jibsway.scenario import load  # noqa: E402
-from jibsway.sweep import batch  # noqa: E402
 
 FIG2 = Path(__file__).resolve().parents[1] / "scenarios" / "paper" / "fig2.toml"
 REL = 1e-9  # every metric, lane path against the single-run path
@@ -194,12 +193,8 @@ def _compare(scs: list) -> list:
     options = [s.options for s in scs]
     pairs = zip(systems, options, strict=True)
     assert all(lanes.eligible(s, o, make_model(s, o)) for s, o in pairs)
-    lane = batch.run_many(systems, options)
-    batch.USE_LANES = False
-    try:
-        single = batch.run_many(systems, options)
-    finally:
-        batch.USE_LANES = True
+    lane = batch.run_many(systems, options, policy="always")  # however few runs a group has
+    single = batch.run_many(systems, options, policy="never")
     for a, b, sc in zip(lane, single, scs, strict=True):
         assert a.engine == "lanes" and b.engine == "single"
         assert (a.status, a.events) == (b.status, b.events)

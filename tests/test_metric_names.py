@@ -12,9 +12,9 @@ import pytest
 
 from jibsway.analysis.derived import DERIVED_METRICS, TIME_NAMES
 from jibsway.analysis.metrics import METRIC_NAMES, basic_metrics, table2_row
-from jibsway.analysis.metrics_kernel import N_METRICS, table2_metrics, to_row
 from jibsway.cli import main
 from jibsway.engine import simulate
+from jibsway.engine.metrics_kernel import N_METRICS, table2_metrics, to_row
 from jibsway.output import json_text
 from jibsway.scenario import build
 

@@ -174,7 +174,7 @@ def test_settled_means_steady_over_the_last_second_not_at_the_target():
 
 
 def test_settled_flags_are_the_same_in_the_compiled_metrics():
-    from jibsway.analysis.metrics_kernel import N_METRICS, table2_metrics, to_row
+    from jibsway.engine.metrics_kernel import N_METRICS, table2_metrics, to_row
 
     ref, x = _settled_case()
     u = np.zeros((t.size, 3))

@@ -23,10 +23,10 @@ import pytest
 from jibsway.analysis.metrics import METRIC_NAMES, table2_row
 from jibsway.cli import main
 from jibsway.engine import simulate
+from jibsway.engine.batch import run_many
 from jibsway.errors import InputError
 from jibsway.scenario import build, load, read_toml
 from jibsway.scenario.vary import Vary
-from jibsway.sweep.batch import run_many
 from jibsway.sweep.report import derived
 from jibsway.sweep.runner import run_sweep
 from jibsway.sweep.spec import load_spec
@@ -147,13 +147,10 @@ def _scenarios() -> list:
     ]
 
 
-def test_batched_runs_equal_single_runs_bit_for_bit(monkeypatch):
+def test_batched_runs_equal_single_runs_bit_for_bit():
     # the single-run loop of the batched engine; the lane engine has tests/test_lanes.py
-    from jibsway.sweep import batch
-
-    monkeypatch.setattr(batch, "USE_LANES", False)
     scs = _scenarios()
-    outcomes = run_many([s.system for s in scs], [s.options for s in scs])
+    outcomes = run_many([s.system for s in scs], [s.options for s in scs], policy="never")
     for sc, out in zip(scs, outcomes, strict=True):
         res = simulate(sc.system, sc.options)
         assert out.status == res.status and out.message == res.message

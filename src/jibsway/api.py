@@ -176,10 +176,6 @@ def simulate(
             ctrl = PythonController.wrap(controller, nominal=system.controller.nominal)
         system = replace(system, controller=ctrl)
     opts = options or sc.options
-    if controller is not None and opts.method != "rk4":
-        from .engine.simulate import check_reference_solver_support
-
-        check_reference_solver_support(system)
     from .analysis.metrics import basic_metrics
 
     result = run(system, opts, progress=progress)

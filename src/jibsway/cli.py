@@ -184,13 +184,13 @@ def _warm_kernels(system: CraneSystem, options: SimulationOptions) -> float:
     """
     from dataclasses import replace
 
-    from .controllers.hosted import is_host
     from .engine import simulate
+    from .engine.plan import route
 
-    if is_host(system.controller):
-        return 0.0
     started = time.perf_counter()
     try:
+        if route(system, options).path == "host":
+            return 0.0
         short = replace(options, duration=options.control_dt or options.dt)
         simulate(system, short)
     except (InputError, ValueError):
@@ -211,7 +211,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     """Run one scenario and write its run folder."""
     started = time.perf_counter()  # "load": the engine's modules and the scenario
     from . import trajectory as tj
-    from .engine.memory import check_run
+    from .engine.plan import route
     from .engine.stream import thinning
     from .output import RUN_FILES, check_out_dir, output_folder
     from .scenario import dumps, load
@@ -225,17 +225,9 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     stride = thinning(opts.dt, opts.log_dt)
     streamed = tj.is_long(samples) or stride > 1  # the rule: docs/guide/outputs.md
     kept = min(samples, tj.PREVIEW_ROWS) + (samples // stride + 1 if fmt == "mat" else 0)
-    from .controllers.hosted import is_host
-
-    whole = is_host(scenario.controller) or opts.method != "rk4"  # these paths keep the run
-    check_run(
-        scenario.system,
-        opts,
-        files=True,
-        source=scenario.source,
-        streamed=streamed and not whole,
-        kept_rows=kept,
-    )
+    # the engine's plan: whether the run really streams (host, dop853 keep it whole)
+    plan = route(scenario.system, opts, stream=streamed, files=True, kept_rows=kept)
+    plan.check_memory(source=scenario.source)
     traj = tj.file_name(fmt)
     from .view.html import check_mode, plotly_file_name
 

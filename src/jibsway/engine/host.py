@@ -29,7 +29,6 @@ from __future__ import annotations
 
 import time
 from dataclasses import replace
-from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -41,10 +40,7 @@ from .contract import CraneData, CraneModel, make_data, make_result
 from .events import collect
 from .result import SimulationResult, Status
 from .status import STATUS_EVENT, STATUS_OF_CODE, STATUS_OK
-from .system import CraneSystem, SimulationOptions
-
-if TYPE_CHECKING:
-    from .simulate import ProgressCallback
+from .system import CraneSystem, Progress, SimulationOptions
 
 
 @kernel
@@ -94,7 +90,7 @@ def simulate_host(
     system: CraneSystem,
     options: SimulationOptions,
     model: CraneModel,
-    progress: ProgressCallback | None,
+    progress: Progress | None,
 ) -> SimulationResult:
     """Run ``system`` (whose controller is a host controller) with RK4; see the module."""
     ctrl = system.controller

@@ -9,15 +9,12 @@ from __future__ import annotations
 import itertools
 import math
 from dataclasses import replace
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from ..controllers import kinds
 from ..controllers.base import IO_U, IO_Z
-from ..controllers.hosted import is_host
-from ..errors import InputError
 from ..model.disturbance import disturbance_eval
 from ..model.kernels import friction
 from ..model.reference import reference_eval
@@ -25,25 +22,9 @@ from ..model.turbulence import wind_velocity
 from . import rk4
 from .contract import CraneModel, make_data, make_result, make_workspace
 from .events import collect
+from .plan import check_reference_solver_support
 from .result import SimulationResult, Status
-from .system import CraneSystem, SimulationOptions
-
-if TYPE_CHECKING:
-    from .simulate import ProgressCallback
-
-
-def check_reference_solver_support(system: CraneSystem) -> None:
-    """Refuse the effects the adaptive reference solver does not model."""
-    if system.sensor.noisy or system.sensor.delay_steps or system.sensor.quantized:
-        raise InputError(
-            "method", '"dop853" does not model sensor noise, quantization or delay; use "rk4"'
-        )
-    if any(math.isfinite(r) for r in system.actuator.max_rate):
-        raise InputError("method", '"dop853" does not model rate limits; use "rk4"')
-    if is_host(system.controller):
-        raise InputError("method", '"dop853" does not run host (Python) controllers; use "rk4"')
-    if system.controller.kind_id == kinds.NUMBA:
-        raise InputError("method", '"dop853" does not run kind "numba" controllers; use "rk4"')
+from .system import CraneSystem, Progress, SimulationOptions
 
 
 def controller_outputs(
@@ -68,7 +49,7 @@ def simulate_dop853(
     system: CraneSystem,
     options: SimulationOptions,
     model: CraneModel,
-    progress: ProgressCallback | None,
+    progress: Progress | None,
 ) -> SimulationResult:
     """Integrate with DOP853 and report on the ``dt`` grid (same layout as RK4)."""
     check_reference_solver_support(system)

@@ -3,23 +3,20 @@
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
 from dataclasses import replace
 
-from ..controllers.hosted import is_host
-from ..controllers.njit import NUMBA_KIND_ID, sampled_options
+from . import rk4
 from .contract import CraneData, CraneModel, make_data, make_model, make_result
 from .events import collect
-from .memory import check_run
-from .reference_solver import check_reference_solver_support
+from .plan import Plan, check_reference_solver_support, route
 from .result import SimulationResult
 from .status import STATUS_EVENT, STATUS_OF_CODE, STATUS_OK, status_message
 from .stepcheck import step_warnings
 from .stream import Block, NoiseRows, Sink, Store
-from .system import CraneSystem, SimulationOptions
+from .system import CraneSystem, Progress, SimulationOptions
 from .userloop import loop_kernels
 
-ProgressCallback = Callable[[float, float], None]
+ProgressCallback = Progress
 """Called as ``progress(t_done, t_total)`` during long runs."""
 
 _STATUS = STATUS_OF_CODE  # the names of earlier versions
@@ -55,30 +52,26 @@ def simulate(
         The trajectory up to the last valid sample, with ``status`` and ``message``; with
         a ``sink``, the last sample only (``first`` is its index).
     """
-    options = options or SimulationOptions()
-    if system.controller.kind_id == NUMBA_KIND_ID:  # runs sampled every control_dt, always
-        options = sampled_options(options)
-    streamed = sink is not None and not is_host(system.controller) and options.method == "rk4"
-    check_run(system, options, streamed=streamed)  # before the first array is allocated
+    plan = route(system, options, stream=sink is not None)
+    options = plan.options  # a numba controller runs sampled every control_dt, always
+    plan.check_memory()  # before the first array is allocated
     system.controller.check_run(options.dt, options.duration, options.control_dt or options.dt)
-    model = make_model(system, options, noise=not streamed)
-    if is_host(system.controller):  # a Python controller: the host path (engine/host.py)
-        if options.method != "rk4":
-            check_reference_solver_support(system)
+    model = make_model(system, options, noise=not plan.streamed)
+    if plan.path == "host":  # a Python controller (engine/host.py)
         from .host import simulate_host
 
         result = simulate_host(system, options, model, progress)
-    elif options.method == "dop853":
+    elif plan.path == "dop853":
         from .reference_solver import simulate_dop853
 
         result = simulate_dop853(system, options, model, progress)
     else:
-        result = _simulate_rk4(system, options, model, progress, sink)
-    if sink is not None and not streamed:  # kept whole: hand it over whole
+        result = _simulate_rk4(system, plan, model, progress, sink)
+    if sink is not None and not plan.streamed:  # kept whole: hand it over whole
         sink.write(0, Block(result.x, result.z, result.u, result.u_cmd, result.signals))
         sink.close()
         result = _last_only(result)
-    warnings = step_warnings(system, options) if options.method == "rk4" else []
+    warnings = step_warnings(system, options) if plan.fixed_step else []
     return replace(result, warnings=tuple(warnings))
 
 
@@ -100,11 +93,12 @@ def _last_only(result: SimulationResult) -> SimulationResult:
 
 def _simulate_rk4(
     system: CraneSystem,
-    options: SimulationOptions,
+    plan: Plan,
     model: CraneModel,
     progress: ProgressCallback | None,
     sink: Sink | None = None,
 ) -> SimulationResult:
+    options = plan.options
     n = options.n_steps
     dt = options.dt
     store: Store | None = None
@@ -117,7 +111,7 @@ def _simulate_rk4(
         store = Store(model.x0, model.z0, n, model.nsig, model.delay, rows, sink)
     # bounded chunks even without progress: SIGTERM and Ctrl-C are seen between them
     chunk = min(n, 200_000) if progress is None else max(1000, min(n, 20000))
-    kern = loop_kernels(system.controller)  # rk4, or its copy with a numba controller inside
+    kern = loop_kernels(system.controller) if plan.path == "userloop" else rk4
     if store is not None:
         chunk = store.chunk
     k = 0

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import math
 
-from ..controllers.hosted import is_host
+from .plan import route
 from .system import CraneSystem, SimulationOptions
 
 TRUSTED = 0.5  # largest rate * step still called accurate
@@ -40,18 +40,11 @@ def fastest_rates(system: CraneSystem) -> dict[str, float]:
 def step_warnings(system: CraneSystem, options: SimulationOptions) -> list[str]:
     """Sentences for every rate the step cannot follow accurately."""
     out = []
-    dt = options.dt
+    plan = route(system, options)  # the controller's own step: dt, control_dt, a host's period
     for name, rate in fastest_rates(system).items():
-        step = dt
-        which = "dt"
-        if name == "controller" and is_host(system.controller):  # sampled at its own period
-            assert options.control_dt is not None
-            step = system.controller.control_period(options.control_dt)  # type: ignore[attr-defined]
-            which = system.controller.period_key  # type: ignore[attr-defined]
-        elif name == "controller" and options.mode == "sampled":
-            assert options.control_dt is not None
-            step = options.control_dt
-            which = "control_dt"
+        step, which = options.dt, "dt"
+        if name == "controller":
+            step, which = plan.control_step, plan.control_key
         if rate * step > TRUSTED:
             out.append(
                 f"{which} = {step:g} s is too large to be trusted for the {name} "

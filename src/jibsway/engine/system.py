@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 from .._validate import choice, positive
@@ -21,6 +22,9 @@ from .events import Limits
 MODES = ("continuous", "sampled")
 MAX_SAMPLES = 20_000_000  # more is a typo, not a run; what fits in memory: engine.memory
 METHODS = ("rk4", "dop853")
+
+Progress = Callable[[float, float], None]
+"""Called as ``progress(t_done, t_total)`` [s] during long runs (every path takes one)."""
 
 
 def paper_reference() -> Reference:

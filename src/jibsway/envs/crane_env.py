@@ -7,7 +7,7 @@ import math
 from collections.abc import Mapping, Sequence
 from dataclasses import replace
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import gymnasium
 import numpy as np
@@ -22,7 +22,7 @@ from ..controllers.residual import ResidualController
 from ..engine.contract import make_data, make_model
 from ..engine.events import collect
 from ..engine.host import HostStepError, host_command, host_sample
-from ..engine.memory import check_run
+from ..engine.plan import fixed_step, route
 from ..engine.rk4 import log_final, run_rk4
 from ..engine.status import STATUS_EVENT, STATUS_OF_CODE, STATUS_OK, refine
 from ..engine.system import CraneSystem
@@ -262,7 +262,7 @@ class TowerCraneEnv(gymnasium.Env[np.ndarray, np.ndarray]):
         self._reseed = bool(reseed)
 
         base = build(doc, source, base_dir)  # refuse a bad scenario now, not at reset
-        check_run(base.system, base.options, source=source)  # and one that would not fit
+        route(base.system, base.options).check_memory(source=source)  # one that cannot fit
         self._resolved = base.resolved
         vary_source = "vary=" if vary is not None else source
         self._vary.refuse(
@@ -281,7 +281,7 @@ class TowerCraneEnv(gymnasium.Env[np.ndarray, np.ndarray]):
                 build(self._vary.apply(doc, self._vary.central(), self._resolved), source, base_dir)
             except InputError as err:
                 raise InputError(err.key, err.allowed, vary_source) from None
-        if base.options.method != "rk4":
+        if not fixed_step(base.options):
             raise InputError(
                 "method", 'the environment steps the compiled engine: use "rk4"', source
             )
@@ -383,12 +383,13 @@ class TowerCraneEnv(gymnasium.Env[np.ndarray, np.ndarray]):
             doc = {**doc, "seed": int(rng.integers(0, 2**31))}
         sc = self._episode_scenario(doc)
         self._scenario = sc
+        opts = replace(sc.options, control_dt=self.control_dt)
         base = host = sc.system.controller
-        if isinstance(host, HostController):  # python, mpc: its command goes into cp each step
+        hosted = route(sc.system, opts).path == "host"
+        if hosted:  # python, mpc: its command goes into cp each step
             base = HeldCommand(nominal=host.nominal)
         system = replace(sc.system, controller=ResidualController(base=base))
-        opts = replace(sc.options, control_dt=self.control_dt)
-        check_run(system, opts, source=self._source)  # before the episode's arrays
+        route(system, opts).check_memory(source=self._source)  # before the episode's arrays
         model = make_model(system, opts)
         n = opts.n_steps
         dt = opts.dt
@@ -408,8 +409,9 @@ class TowerCraneEnv(gymnasium.Env[np.ndarray, np.ndarray]):
         self._k = 0
         self._done = False
         self._host: tuple[HostController, HostStepper] | None = None
-        if isinstance(host, HostController):
-            self._host = (host, host.stepper())
+        if hosted:
+            held = cast(HostController, host)
+            self._host = (held, held.stepper())
             run = HostRun(dt, self.control_dt, n * dt, system.reference)
             self._host[1].reset(run)  # a failing reset is the caller's error, as at build
         obs = np.empty(N_OBS)

@@ -5,7 +5,7 @@ replay controller, RK4 at the base's ``dt`` in continuous mode, from the base's 
 state, for as long as the record lasts) and the simulated states are interpolated linearly
 at the sample times; a residual is ``(simulated - measured) / noise`` per measured value.
 With ``[[targets]]``, each controller runs its scenario through the batched engine
-(:func:`jibsway.sweep.batch.run_many`) and a residual is ``(metric - value) / sigma``,
+(:func:`jibsway.engine.batch.run_many`) and a residual is ``(metric - value) / sigma``,
 where a time never reached counts as the run's duration
 (:func:`jibsway.analysis.derived.score`).
 
@@ -425,7 +425,8 @@ class _Problem:
     # ---- targets
 
     def _targets(self, xs: Sequence[np.ndarray]) -> tuple[list[np.ndarray], list[dict[str, float]]]:
-        from ..sweep.batch import run_many
+        from ..analysis.metrics import table2_row
+        from ..engine.batch import run_many
 
         spec = self.spec
         items = [(i, pair) for i in range(len(xs)) for pair in self.pairs]
@@ -443,7 +444,7 @@ class _Problem:
         size = max(1, math.ceil(len(systems) / self.workers))
         chunks = [range(k, min(k + size, len(systems))) for k in range(0, len(systems), size)]
         done = self.pool.map(
-            lambda c: run_many([systems[k] for k in c], [options[k] for k in c]), chunks
+            lambda c: run_many([systems[k] for k in c], [options[k] for k in c], table2_row), chunks
         )
         outcomes = [o for chunk in done for o in chunk]
         values: list[dict[tuple[str, Any], dict[str, float] | None]] = [

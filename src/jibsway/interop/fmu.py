@@ -118,7 +118,9 @@ def check_representable(scenario: Scenario) -> list[str]:
             f"{source}: [limits]/[events] are not in the FMU: it stops only outside the "
             "model's domain (l <= 0, |theta2| >= 89 deg, non-finite states)"
         )
-    if scenario.options.method != "rk4":
+    from ..engine.plan import fixed_step
+
+    if not fixed_step(scenario.options):
         warnings.append(
             f"{source}: method = {scenario.options.method!r} is not in the FMU: it steps "
             f"with RK4 at dt = {scenario.options.dt:g} s"

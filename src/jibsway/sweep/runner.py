@@ -24,10 +24,13 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from .. import __version__
-from ..analysis.metrics_kernel import METRIC_NAMES
+from ..analysis.metrics import table2_row
 from ..analysis.verdict import REACHED, cause_of_result
+from ..engine.batch import run_many
 from ..engine.lanes import workspace_bytes
 from ..engine.memory import available, check_fits, check_run, run_bytes
+from ..engine.metrics_kernel import METRIC_NAMES
+from ..engine.plan import fixed_step
 from ..errors import InputError, install_hint
 from ..output import (
     COMPLETE_MARKER,
@@ -39,7 +42,6 @@ from ..output import (
     open_inside,
 )
 from ..scenario import build, dumps
-from .batch import run_many
 from .report import INVALID
 from .spec import ID_COLUMNS, OUTCOME_COLUMNS, RunSpec, SweepSpec
 
@@ -149,7 +151,7 @@ def run_chunk(spec: SweepSpec, runs: Sequence[RunSpec]) -> list[dict[str, Any]]:
             text = f"{type(exc).__name__}: {exc}".splitlines()[0]
             rows[j] = _row(spec, run, INVALID, False, text, math.nan, (), (), {})
             continue
-        if sc.options.method != "rk4":
+        if not fixed_step(sc.options):
             text = f'method: a sweep runs "rk4", this run sets {sc.options.method!r}'
             rows[j] = _row(spec, run, INVALID, False, text, math.nan, (), (), {})
             continue
@@ -162,7 +164,7 @@ def run_chunk(spec: SweepSpec, runs: Sequence[RunSpec]) -> list[dict[str, Any]]:
         systems.append(sc.system)
         options.append(sc.options)
         where.append(j)
-    for j, out in zip(where, run_many(systems, options), strict=True):
+    for j, out in zip(where, run_many(systems, options, table2_row), strict=True):
         m = out.metrics
         reached = cause_of_result(out.status, out.events, m) == REACHED
         rows[j] = _row(
@@ -208,7 +210,7 @@ def _row(
         t_end=float(t_end),
         events=",".join(events),
         warnings="; ".join(warnings),
-        engine=engine,  # lanes, single or host (sweep/batch.py); empty: not simulated
+        engine=engine,  # lanes, single or host (engine/batch.py); empty: not simulated
     )
     for name in METRIC_NAMES:
         row[name] = float(metrics.get(name, math.nan))

@@ -48,6 +48,7 @@ import numpy as np
 
 from .._io import MAX_TABLE_BYTES, read_bytes, resolve
 from ..controllers import REGISTRY
+from ..engine.plan import fixed_step
 from ..errors import InputError
 from ..output import check_name
 from ..scenario import build, read_toml
@@ -448,7 +449,7 @@ def spec_from_table(
     for key, value in fixed.items():
         set_path(base, parse_key(key, src), copy.deepcopy(value), src)
     scenario = build(base, str(scen), scen.parent)
-    if scenario.options.method != "rk4":
+    if not fixed_step(scenario.options):
         raise InputError(
             "method",
             f'a sweep runs the "rk4" method; the base scenario sets {scenario.options.method!r}',

@@ -4,28 +4,28 @@ Runs that share their array shapes (controller kind, number of disturbance parts
 not, the step and duration, ...) are stacked along a leading axis and handed to
 :func:`run_batch` in one call.  For each run it calls the single-run kernel
 :func:`jibsway.engine.rk4.run_rk4` over the whole horizon into buffers it reuses, then
-computes the run's metrics in compiled code (:mod:`jibsway.analysis.metrics_kernel`),
-so no trajectory leaves the loop.  A run's numbers do not depend on what else is in its
-batch: they are those of :func:`jibsway.engine.simulate` on the same system (a test
-checks it bit for bit).  The kernel releases the GIL, so threads run batches on all cores.
+computes the run's metrics in compiled code (:mod:`jibsway.engine.metrics_kernel`),
+so no trajectory leaves the loop.  Which runs go where is :func:`jibsway.engine.plan.route_batch`'s
+decision: groups the lanes cover run in blocks of SIMD lanes (:mod:`jibsway.engine.lanes`),
+the others on the single-run loop, and host and ``numba`` controllers alone through
+:func:`jibsway.engine.simulate`.  On the single-run loop a run's numbers are those of
+:func:`jibsway.engine.simulate` on the same system, bit for bit (a test checks it); in lanes
+they differ from them only by the lanes' sin, cos and tanh (1e-9 relative at most; none in
+the exact build).  The kernel releases the GIL, so threads run batches on all cores.
 """
 
 from __future__ import annotations
 
-from collections import defaultdict
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
 
 from .._jit import kernel
-from ..analysis.metrics import table2_row
-from ..analysis.metrics_kernel import N_METRICS, table2_metrics, to_row
-from ..controllers.hosted import is_host
-from ..controllers.njit import NUMBA_KIND_ID
-from ..engine import lanes
-from ..engine.contract import (
+from ..model.reference import Reference
+from . import lanes
+from .contract import (
     CraneData,
     CraneModel,
     make_data,
@@ -34,13 +34,20 @@ from ..engine.contract import (
     reset_data,
     stack_models,
 )
-from ..engine.events import EVENTS, collect
-from ..engine.result import Status
-from ..engine.rk4 import log_final, run_rk4
-from ..engine.simulate import simulate
-from ..engine.status import STATUS_EVENT, STATUS_OF_CODE, STATUS_OK, refine, status_message
-from ..engine.stepcheck import step_warnings
-from ..engine.system import CraneSystem, SimulationOptions
+from .events import EVENTS, collect
+from .metrics_kernel import N_METRICS, table2_metrics, to_row
+from .plan import route_batch
+from .result import SimulationResult, Status
+from .rk4 import log_final, run_rk4
+from .simulate import simulate
+from .status import STATUS_EVENT, STATUS_OF_CODE, STATUS_OK, refine, status_message
+from .stepcheck import step_warnings
+from .system import CraneSystem, SimulationOptions
+
+Metrics = Callable[[SimulationResult, Reference], dict[str, float]]
+"""The metrics of a run that runs alone, from its result and reference (e.g.
+:func:`jibsway.analysis.metrics.table2_row`), :data:`~jibsway.engine.metrics_kernel.METRIC_NAMES`
+to values."""
 
 
 class BatchRecord(NamedTuple):
@@ -125,7 +132,7 @@ class RunOutcome:
     warnings
         The step checks' sentences.
     metrics
-        :data:`~jibsway.analysis.metrics_kernel.METRIC_NAMES` to values.
+        :data:`~jibsway.engine.metrics_kernel.METRIC_NAMES` to values.
     engine
         What ran it: ``"lanes"`` (:mod:`jibsway.engine.lanes`), ``"single"`` (one run at
         a time through the single-run kernel) or ``"host"`` (a Python controller).
@@ -140,75 +147,62 @@ class RunOutcome:
     engine: str = "single"
 
 
-def _signature(options: SimulationOptions, a: CraneModel) -> tuple:
-    return (
-        a.kind,
-        a.z0.size,
-        a.nsig,
-        a.nio,
-        a.cp.size,
-        options.n_steps,
-        options.dt,
-        options.control_every,
-        options.mode,
-        options.theta2_limit,
-        a.dparts.shape,
-        a.dcomp.shape,
-        a.wparts.shape,
-        a.wcomps.shape,
-        a.wtab.shape,
-        a.rmoves.shape,
-        a.noise.shape,
-    )
-
-
-USE_LANES = True
-"""Route eligible groups to :mod:`jibsway.engine.lanes` (False: the single-run loop,
-for benchmarks and comparisons)."""
-
-_HOST = ("host",)  # the group of runs whose controller runs in Python
-
-
-def _run_host(system: CraneSystem, options: SimulationOptions) -> RunOutcome:
-    """A host-controller run: :func:`~jibsway.engine.simulate` and the numpy metrics."""
+def _run_alone(
+    system: CraneSystem, options: SimulationOptions, path: str, metrics: Metrics | None
+) -> RunOutcome:
+    """A host or ``numba`` controller's run: :func:`~jibsway.engine.simulate`, and the
+    metrics of ``metrics`` (None: the compiled kernel's, as for the batched runs)."""
     result = simulate(system, options)
+    if metrics is not None:
+        row = metrics(result, system.reference)
+    else:
+        ref = system.reference
+        values = np.zeros(N_METRICS)
+        m = result.t.size
+        table2_metrics(
+            options.dt, m, result.x, result.u, ref.targets(), ref.starts(), ref.end_time, values
+        )
+        row = to_row(values)
     return RunOutcome(
         status=result.status,
         message=result.message,
         t_end=float(result.t[-1]),
         events=tuple(e.name for e in result.events),
         warnings=result.warnings,
-        metrics=table2_row(result, system.reference),
-        engine="host" if is_host(system.controller) else "single",  # numba: its own loop
+        metrics=row,
+        engine="host" if path == "host" else "single",  # numba: its own loop
     )
 
 
 def run_many(
-    systems: Sequence[CraneSystem], options: Sequence[SimulationOptions]
+    systems: Sequence[CraneSystem],
+    options: Sequence[SimulationOptions],
+    metrics: Metrics | None = None,
+    policy: str = "auto",
 ) -> list[RunOutcome]:
-    """Simulate each ``systems[i]`` with ``options[i]`` through :func:`run_batch`.
+    """Simulate each ``systems[i]`` with ``options[i]``, in the groups of
+    :func:`~jibsway.engine.plan.route_batch`.
 
     Only the RK4 method is batched; pass ``method = "rk4"`` options.  A run whose
-    controller runs in Python (:mod:`jibsway.engine.host`) cannot enter the compiled
-    loop: it runs alone through :func:`~jibsway.engine.simulate`, with the numpy metrics
-    of :func:`~jibsway.analysis.metrics.table2_row`.
+    controller runs in Python (:mod:`jibsway.engine.host`) or is a ``numba`` kernel cannot
+    enter the compiled batch loop: it runs alone through :func:`~jibsway.engine.simulate`,
+    with the metrics of ``metrics`` (a campaign passes the numpy ones,
+    :func:`jibsway.analysis.metrics.table2_row`; None: the compiled kernel's).
+    ``policy``: how the lanes are used, one of :data:`~jibsway.engine.plan.LANE_POLICIES`
+    (``"never"``: every group on the single-run loop, for comparisons).
     """
     if len(systems) != len(options):
         raise ValueError("one options object per system")
-    arrays: list[CraneModel] = []
-    groups: dict[tuple, list[int]] = defaultdict(list)
-    for i, (system, opt) in enumerate(zip(systems, options, strict=True)):
-        if opt.method != "rk4":
-            raise ValueError("the batched engine runs the rk4 method only")
-        a = make_model(system, opt)
-        arrays.append(a)
-        alone = is_host(system.controller) or system.controller.kind_id == NUMBA_KIND_ID
-        groups[_HOST if alone else _signature(opt, a)].append(i)
+    models = [make_model(s, o) for s, o in zip(systems, options, strict=True)]
+    plan = route_batch(systems, options, models, policy)
     out: list[RunOutcome | None] = [None] * len(systems)
-    for i in groups.pop(_HOST, []):  # Python and numba controllers: alone, through simulate
-        out[i] = _run_host(systems[i], options[i])
-    for members in groups.values():
-        for i, outcome in zip(members, _run_group(systems, options, arrays, members), strict=True):
+    for i in plan.alone:  # Python and numba controllers: alone, through simulate
+        out[i] = _run_alone(systems[i], plan.plans[i].options, plan.plans[i].path, metrics)
+    for members, run in (
+        *((g, _run_group) for g in plan.single),
+        *((g, _run_group_lanes) for g in plan.lanes),
+    ):
+        for i, outcome in zip(members, run(systems, options, models, list(members)), strict=True):
             out[i] = outcome
     return [o for o in out if o is not None]
 
@@ -219,11 +213,6 @@ def _run_group(
     models: list[CraneModel],
     members: list[int],
 ) -> list[RunOutcome]:
-    # --- lane engine hook: a group whose runs all fit the lane engine
-    # runs LANES at a time through engine/lanes.py; any other group stays on the loop below
-    if USE_LANES and all(lanes.eligible(systems[i], options[i], models[i]) for i in members):
-        return _run_group_lanes(systems, options, models, members)
-    # --- end of the lane engine hook
     n = options[members[0]].n_steps
     batch = stack_models([models[i] for i in members])
     rec = make_record([systems[i] for i in members])

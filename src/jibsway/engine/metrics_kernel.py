@@ -1,7 +1,8 @@
 """The metrics of :func:`jibsway.analysis.metrics.table2_row`, compiled, for batched runs.
 
-A sweep computes these for every run right after it is simulated, in the same compiled
-loop, so no trajectory has to leave the worker.  The numpy functions in
+The batched engine (:mod:`jibsway.engine.batch`) computes these for every run right after
+it is simulated, in the same compiled loop, so no trajectory has to leave the worker: the
+metrics below the run paths, in the engine layer.  The numpy functions in
 :mod:`~jibsway.analysis.metrics` stay the definition; a test checks that this kernel
 gives the same numbers (to rounding: numpy sums pairwise, this kernel in order).
 """
@@ -13,7 +14,7 @@ import math
 import numpy as np
 
 from .._jit import kernel
-from .metrics import HOLD, METRIC_NAMES, SETTLED_FLOOR, SETTLED_SPEED, SETTLING_BAND
+from .metric_names import HOLD, METRIC_NAMES, SETTLED_FLOOR, SETTLED_SPEED, SETTLING_BAND
 
 N_METRICS = len(METRIC_NAMES)
 # the kernel leaves these in radians; to_row converts them with numpy, as metrics.py does

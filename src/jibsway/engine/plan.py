@@ -1,0 +1,314 @@
+"""How a run runs: the one place that decides its path, its memory and its streaming.
+
+:func:`route` takes a system and its options and returns a :class:`Plan`; :func:`route_batch`
+groups many runs for the batched engine (:mod:`jibsway.engine.batch`).  Every caller
+(``simulate``, the batched engine, the CLI, the API, the gym environment, the FMU export,
+the sweep) asks here and none works it out for itself: this module is the only reader of a
+controller's host-ness, of the ``numba`` kind, of the method and of the lanes' eligibility.
+
+The rules, in order:
+
+1. a controller that runs in Python (``python``, ``mpc``) takes the host path
+   (:mod:`jibsway.engine.host`), which steps with RK4 only;
+2. a ``numba`` controller takes the loop with the user's kernel compiled in
+   (:mod:`jibsway.engine.userloop`), sampled every ``control_dt``, with RK4 only;
+3. every other kind takes ``method``: the compiled RK4 loop (:mod:`jibsway.engine.rk4`) or
+   the adaptive reference (:mod:`jibsway.engine.reference_solver`, ``dop853``), which
+   refuses what it does not model before anything runs;
+4. only the compiled loops (``rk4``, ``userloop``) stream; the host and ``dop853`` paths
+   keep the run and hand it over whole;
+5. in a batch, runs on the ``rk4`` path that share their array shapes form a group; a group
+   whose runs the lanes cover (:mod:`jibsway.engine.lanes`) runs in blocks of ``LANES``
+   lanes, except a last block of fewer than :data:`MIN_LANE_RUNS` runs, which runs on the
+   single-run loop (cheaper there); host and ``userloop`` runs run alone.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import defaultdict
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+from ..controllers.hosted import HostController, is_host
+from ..controllers.njit import NUMBA_KIND_ID, sampled_options
+from ..errors import InputError
+from .memory import check_fits, run_bytes
+from .system import CraneSystem, SimulationOptions
+
+if TYPE_CHECKING:
+    from .contract import CraneModel
+
+PATHS = ("rk4", "userloop", "host", "dop853", "lanes")
+"""The run paths: the compiled RK4 loop, the loop with a ``numba`` controller compiled in,
+the host path of a Python controller, the adaptive DOP853 reference, and the SIMD lanes
+(a batch only)."""
+
+FIXED_STEP = "rk4"
+"""The method of every path but ``dop853``."""
+
+LANE_POLICIES = ("auto", "always", "never")
+"""How a batch uses the lanes: by the rule below, for every group they cover however few its
+runs (to compare the two paths), or not at all (the single-run loop for every group)."""
+
+MIN_LANE_RUNS = 3
+"""The fewest runs a block of lanes is given: fewer run one at a time on the single-run loop.
+
+A block costs about the same whatever number of its ``LANES`` lanes is live, so it pays
+only from a few runs on.  Measured (CPU time, 2026-12-24, the project's 2-core AVX-512
+machine shared with other jobs; fig2, 15 s at dt = 1 ms, medians): a RASMC block of 1 to
+16 live runs costs 77-85 ms, one RASMC run on the single loop 31 ms (break-even 2.7 runs);
+a PD block 33-47 ms, one PD run 14.5 ms (break-even 2.4 runs).  Two runs are cheaper on
+the single loop (ratio lanes / single 1.36 and 1.15), four on the lanes (0.62 and 0.78)."""
+
+
+@dataclass(frozen=True)
+class Plan:
+    """How one run runs, as :func:`route` decided it.
+
+    Attributes
+    ----------
+    path
+        One of :data:`PATHS` but ``"lanes"`` (a batch's groups are :class:`BatchPlan`'s).
+    options
+        The options the path runs with: those given, except that a ``numba`` controller
+        runs in sampled mode.
+    streamed
+        The run hands its samples to a sink as it goes and keeps a window of them: asked
+        for, and on a compiled loop (``rk4``, ``userloop``).  Otherwise the run is kept whole.
+    memory
+        Upper bound of the memory the run adds [bytes] (:func:`~jibsway.engine.memory.run_bytes`).
+    reasons
+        Why this path, and why not the others, one sentence each.
+    control_step
+        The period the controller is sampled at [s]: ``dt`` in continuous mode,
+        ``control_dt`` in sampled mode, a host controller's own period.
+    control_key
+        The scenario key that sets ``control_step`` (for messages).
+    """
+
+    path: str
+    options: SimulationOptions
+    streamed: bool
+    memory: int
+    reasons: tuple[str, ...]
+    control_step: float
+    control_key: str
+
+    @property
+    def fixed_step(self) -> bool:
+        """The run steps with the fixed-step RK4 (every path but ``dop853``)."""
+        return self.path != "dop853"
+
+    def check_memory(
+        self, source: str | None = None, copies: int = 1, room: tuple[int, str] | None = None
+    ) -> None:
+        """Refuse (``InputError`` on ``duration``) a run, ``copies`` of it at once, that
+        would not fit in the memory it may use; ``room``: see
+        :func:`~jibsway.engine.memory.check_fits`."""
+        samples = self.options.n_steps + 1
+        what = f"a run of {samples:,} samples"
+        if copies > 1:
+            what = f"{copies} runs of {samples:,} samples at once"
+        check_fits(copies * self.memory, what, "duration", source, room)
+
+
+def fixed_step(options: SimulationOptions) -> bool:
+    """Whether ``options`` ask for the fixed-step RK4 that every path but ``dop853`` uses
+    (what a sweep, the gym environment and the FMU step with)."""
+    return options.method == FIXED_STEP
+
+
+def check_reference_solver_support(system: CraneSystem) -> None:
+    """Refuse what the adaptive reference solver (``dop853``) does not model: sensor
+    effects, rate limits, and controllers outside the compiled dispatch (host, ``numba``)."""
+    if system.sensor.noisy or system.sensor.delay_steps or system.sensor.quantized:
+        raise InputError(
+            "method", '"dop853" does not model sensor noise, quantization or delay; use "rk4"'
+        )
+    if any(math.isfinite(r) for r in system.actuator.max_rate):
+        raise InputError("method", '"dop853" does not model rate limits; use "rk4"')
+    if is_host(system.controller):
+        raise InputError("method", '"dop853" does not run host (Python) controllers; use "rk4"')
+    if system.controller.kind_id == NUMBA_KIND_ID:
+        raise InputError("method", '"dop853" does not run kind "numba" controllers; use "rk4"')
+
+
+def route(
+    system: CraneSystem,
+    options: SimulationOptions | None = None,
+    stream: bool = False,
+    files: bool = False,
+    kept_rows: int = 0,
+) -> Plan:
+    """The :class:`Plan` of one run of ``system`` with ``options`` (see the module's rules).
+
+    Parameters
+    ----------
+    stream
+        The caller would stream the run (it passes a sink); the plan says whether it does.
+    files, kept_rows
+        The memory estimate counts the run folder's files (``jibsway simulate``), and
+        ``kept_rows`` rows a streamed run keeps (a preview, a MATLAB file's rows).
+
+    Raises
+    ------
+    InputError
+        ``method = "dop853"`` with what the reference solver does not model.
+    """
+    options = options or SimulationOptions()
+    ctrl = system.controller
+    reasons: list[str] = []
+    if isinstance(ctrl, HostController):  # what is_host tells, with the type for mypy
+        path = "host"
+        reasons.append(f"controller {ctrl.label()} runs in Python: the host path samples it")
+    elif ctrl.kind_id == NUMBA_KIND_ID:
+        path = "userloop"
+        options = sampled_options(options)
+        reasons.append("a numba controller is compiled into its own copy of the loop, sampled")
+    elif not fixed_step(options):
+        path = "dop853"
+        reasons.append('method = "dop853": the adaptive reference solver')
+    else:
+        path = "rk4"
+        reasons.append("the compiled RK4 loop")
+    if not fixed_step(options):
+        check_reference_solver_support(system)  # refuses the host and numba kinds too
+    streamed = stream and path in ("rk4", "userloop")
+    if stream and not streamed:
+        reasons.append(f"the {path} path keeps the run and hands it over whole")
+    if isinstance(ctrl, HostController):
+        step, key = ctrl.control_period(options.control_dt or options.dt), ctrl.period_key
+    elif options.mode == "sampled":
+        step, key = options.control_dt or options.dt, "control_dt"
+    else:
+        step, key = options.dt, "dt"
+    memory = run_bytes(system, options, files, streamed, kept_rows)
+    return Plan(path, options, streamed, memory, tuple(reasons), step, key)
+
+
+@dataclass(frozen=True)
+class BatchPlan:
+    """How :func:`jibsway.engine.batch.run_many` runs a batch: indices into its runs.
+
+    Attributes
+    ----------
+    plans
+        Each run's :class:`Plan`.
+    alone
+        Runs that run one at a time through :func:`~jibsway.engine.simulate` (host and
+        ``userloop`` paths: they cannot enter the compiled batch loop).
+    lanes
+        Groups that run in blocks of SIMD lanes (:func:`jibsway.engine.lanes.run_group`).
+    single
+        Groups that run on the compiled single-run batch loop
+        (:func:`jibsway.engine.batch.run_batch`).
+    reasons
+        One sentence per group and per run of ``alone``: why it runs where it does.
+    """
+
+    plans: tuple[Plan, ...]
+    alone: tuple[int, ...]
+    lanes: tuple[tuple[int, ...], ...]
+    single: tuple[tuple[int, ...], ...]
+    reasons: tuple[str, ...]
+
+
+def _signature(options: SimulationOptions, a: CraneModel) -> tuple:
+    """What runs must share to be stacked in one group: their array shapes and steps."""
+    return (
+        a.kind,
+        a.z0.size,
+        a.nsig,
+        a.nio,
+        a.cp.size,
+        options.n_steps,
+        options.dt,
+        options.control_every,
+        options.mode,
+        options.theta2_limit,
+        a.dparts.shape,
+        a.dcomp.shape,
+        a.wparts.shape,
+        a.wcomps.shape,
+        a.wtab.shape,
+        a.rmoves.shape,
+        a.noise.shape,
+    )
+
+
+def route_batch(
+    systems: Sequence[CraneSystem],
+    options: Sequence[SimulationOptions],
+    models: Sequence[CraneModel],
+    policy: str = "auto",
+) -> BatchPlan:
+    """Group runs ``i`` (``systems[i]``, ``options[i]`` and their ``models[i]``,
+    :func:`~jibsway.engine.contract.make_model`) for the batched engine.
+
+    ``policy``: one of :data:`LANE_POLICIES`.
+
+    Raises
+    ------
+    ValueError
+        A run that does not step with RK4 (the batched engine runs that method only).
+    """
+    from . import lanes  # its kernels load only for a batch
+
+    if policy not in LANE_POLICIES:
+        raise ValueError(f"policy must be one of {LANE_POLICIES}, got {policy!r}")
+    if any(not fixed_step(o) for o in options):
+        raise ValueError("the batched engine runs the rk4 method only")
+    plans = tuple(route(s, o) for s, o in zip(systems, options, strict=True))
+    alone: list[int] = []
+    reasons: list[str] = []
+    groups: dict[tuple, list[int]] = defaultdict(list)
+    for i, plan in enumerate(plans):
+        if plan.path == "rk4":
+            groups[_signature(options[i], models[i])].append(i)
+        else:
+            alone.append(i)
+            reasons.append(f"run {i} alone: {plan.reasons[0]}")
+    single: list[tuple[int, ...]] = []
+    lane_groups: list[tuple[int, ...]] = []
+    lane_reasons: list[str] = []
+    for members in groups.values():
+        covered = policy != "never" and all(
+            lanes.eligible(systems[i], options[i], models[i]) for i in members
+        )
+        if not covered:
+            single.append(tuple(members))
+            why = "lanes switched off" if policy == "never" else "not covered by the lanes"
+            reasons.append(f"{len(members)} runs on the single-run loop: {why}")
+            continue
+        rest = len(members) % lanes.LANES
+        if rest >= MIN_LANE_RUNS or policy == "always":
+            rest = 0  # the last block has enough live runs
+        full = members[: len(members) - rest]
+        if full:
+            lane_groups.append(tuple(full))
+            lane_reasons.append(f"{len(full)} runs in lanes")
+        if rest:
+            single.append(tuple(members[len(members) - rest :]))
+            reasons.append(
+                f"{rest} runs on the single-run loop: fewer than {MIN_LANE_RUNS} would "
+                "fill a block of lanes"
+            )
+    return BatchPlan(
+        plans, tuple(alone), tuple(lane_groups), tuple(single), (*reasons, *lane_reasons)
+    )
+
+
+__all__ = [
+    "FIXED_STEP",
+    "LANE_POLICIES",
+    "MIN_LANE_RUNS",
+    "PATHS",
+    "BatchPlan",
+    "Plan",
+    "check_reference_solver_support",
+    "fixed_step",
+    "route",
+    "route_batch",
+]
