@@ -12,6 +12,7 @@ import ast
 from dataclasses import replace
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 import jibsway
@@ -210,7 +211,9 @@ def test_the_plan_of_each_kind_and_method(kind, tmp_path):
             # numba runs sampled every control_dt, always; the others as asked
             mode = "sampled" if kind == "numba" else "continuous"
             assert plan.options.mode == mode
-            if kind in ("python", "mpc", "numba"):
+            if kind == "mpc":  # its own period (0.04 s by default), not control_dt
+                assert (plan.control_step, plan.control_key) == (0.04, "controller.period")
+            elif kind in ("python", "numba"):
                 assert plan.control_step == pytest.approx(0.01)
                 assert plan.control_key == "control_dt"
             else:
@@ -218,13 +221,13 @@ def test_the_plan_of_each_kind_and_method(kind, tmp_path):
 
 
 def test_the_memory_estimate_follows_streaming_and_files():
-    sc = build({"duration": 600.0})
+    sc = build({"duration": 3600.0})
     whole = route(sc.system, sc.options)
     streamed = route(sc.system, sc.options, stream=True)
     files = route(sc.system, sc.options, files=True)
     assert streamed.streamed and not whole.streamed
-    # kept whole: at least the states (10), inputs and commands (3 + 3) of 600,001 samples
-    assert whole.memory >= 8 * 16 * 600_001
+    # kept whole: at least the states (10), inputs and commands (3 + 3) of 3,600,001 samples
+    assert whole.memory >= 8 * 16 * 3_600_001
     assert files.memory > whole.memory  # the table and its text on top of the arrays
     assert streamed.memory < whole.memory  # a window, not the run
     # kept rows are counted only when the run streams
@@ -233,7 +236,7 @@ def test_the_memory_estimate_follows_streaming_and_files():
 
 
 def test_the_plan_refuses_a_run_that_does_not_fit(monkeypatch):
-    monkeypatch.setenv("JIBSWAY_MEMORY_LIMIT", "100M")
+    monkeypatch.setenv("JIBSWAY_MEMORY_LIMIT", "300M")
     sc = build({"duration": 3600.0})
     plan = route(sc.system, sc.options)
     with pytest.raises(InputError, match="would need about") as err:
@@ -256,7 +259,7 @@ def _batch(kinds: list[str], **extra):
 def test_few_runs_stay_off_the_lanes_and_full_blocks_go_on():
     from jibsway.engine.lanes import LANES
 
-    assert MIN_LANE_RUNS >= 2  # measured: two runs are cheaper one at a time
+    assert MIN_LANE_RUNS >= 3  # measured: three runs are cheaper one at a time
     for count in (1, MIN_LANE_RUNS - 1):
         plan = route_batch(*_batch(["pd"] * count))
         assert plan.lanes == () and plan.single == (tuple(range(count)),)
@@ -276,7 +279,7 @@ def test_few_runs_stay_off_the_lanes_and_full_blocks_go_on():
 
 
 def test_groups_follow_kind_and_coverage_and_host_runs_run_alone():
-    systems, options, models = _batch(["pd", "smc", "pd", "smc", "pd", "rasmc"])
+    systems, options, models = _batch(["pd", "smc", "pd", "smc", "pd", "rasmc", "pd"])
     hold = {"Hold": None}
     exec(HOLD, hold)
     host = PythonController.wrap(hold["Hold"](), nominal=systems[0].controller.nominal)
@@ -284,9 +287,33 @@ def test_groups_follow_kind_and_coverage_and_host_runs_run_alone():
     options.append(options[0])
     models.append(make_model(systems[-1], options[-1]))
     plan = route_batch(systems, options, models)
-    assert plan.alone == (6,)
-    assert plan.lanes == ((0, 2, 4),)  # three pd runs: enough for a block
+    assert plan.alone == (7,)
+    assert plan.lanes == ((0, 2, 4, 6),)  # four pd runs: enough for a block
     assert sorted(plan.single) == [(1, 3), (5,)]  # smc: not in the lanes; one rasmc alone
-    assert [p.path for p in plan.plans] == ["rk4"] * 6 + ["host"]
+    assert [p.path for p in plan.plans] == ["rk4"] * 7 + ["host"]
     with pytest.raises(ValueError, match="rk4"):
         route_batch(systems[:1], [replace(options[0], method="dop853")], models[:1])
+
+
+def test_a_run_alone_takes_the_metrics_it_is_given_or_the_kernels():
+    import math
+
+    from jibsway.analysis.metrics import table2_row
+    from jibsway.engine import simulate
+    from jibsway.engine.batch import run_many
+
+    sc = build({"duration": 2.0})
+    hold = {"Hold": None}
+    exec(HOLD, hold)
+    host = PythonController.wrap(hold["Hold"](), nominal=sc.system.controller.nominal)
+    system = replace(sc.system, controller=host)
+    row = table2_row(simulate(system, sc.options), system.reference)
+    given = run_many([system], [sc.options], table2_row)[0]
+    assert given.engine == "host" and list(given.metrics) == list(row)
+    np.testing.assert_array_equal(list(given.metrics.values()), list(row.values()))  # NaN too
+    kernel = run_many([system], [sc.options])[0].metrics  # in order, not pairwise: rounding
+    assert list(kernel) == list(row)
+    for k, v in row.items():
+        assert math.isnan(v) == math.isnan(kernel[k]), k
+        if not math.isnan(v):
+            assert kernel[k] == pytest.approx(v, rel=1e-9, abs=1e-12), k

@@ -52,15 +52,16 @@ LANE_POLICIES = ("auto", "always", "never")
 """How a batch uses the lanes: by the rule below, for every group they cover however few its
 runs (to compare the two paths), or not at all (the single-run loop for every group)."""
 
-MIN_LANE_RUNS = 3
+MIN_LANE_RUNS = 4
 """The fewest runs a block of lanes is given: fewer run one at a time on the single-run loop.
 
 A block costs about the same whatever number of its ``LANES`` lanes is live, so it pays
-only from a few runs on.  Measured (CPU time, 2026-12-24, the project's 2-core AVX-512
-machine shared with other jobs; fig2, 15 s at dt = 1 ms, medians): a RASMC block of 1 to
-16 live runs costs 77-85 ms, one RASMC run on the single loop 31 ms (break-even 2.7 runs);
-a PD block 33-47 ms, one PD run 14.5 ms (break-even 2.4 runs).  Two runs are cheaper on
-the single loop (ratio lanes / single 1.36 and 1.15), four on the lanes (0.62 and 0.78)."""
+only from a few runs on.  Measured (CPU time, medians of 5, 2026-12-24, the project's
+2-core AVX-512 machine shared with other jobs; fig2, 15 s at dt = 1 ms; k runs through
+``run_many`` with the lanes and with ``policy="never"``): lanes / single-run loop for
+RASMC 1.76, 1.23, 0.98, 0.77 and 0.26 at k = 2, 3, 4, 5 and 16 (a block 72-82 ms, one run
+about 20 ms); for PD 2.31, 1.22, 0.92, 0.79 and 0.28 (a block 38-44 ms, one run about
+10 ms): the break-even is at about four runs."""
 
 
 @dataclass(frozen=True)
