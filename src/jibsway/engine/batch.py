@@ -24,7 +24,6 @@ import numpy as np
 
 from .._jit import kernel
 from ..model.reference import Reference
-from . import lanes
 from .contract import (
     CraneData,
     CraneModel,
@@ -35,6 +34,7 @@ from .contract import (
     stack_models,
 )
 from .events import EVENTS, collect
+from .lanes import run_group as run_lane_group
 from .metrics_kernel import N_METRICS, table2_metrics, to_row
 from .plan import route_batch
 from .result import SimulationResult, Status
@@ -254,7 +254,7 @@ def _run_group_lanes(
     def finish(j: int, last: int, x: np.ndarray, u: np.ndarray) -> None:
         table2_metrics(opt.dt, last + 1, x, u, targets[j], starts[j], refs[j].end_time, metrics[j])
 
-    status, last, fail, ev_rec = lanes.run_group(
+    status, last, fail, ev_rec = run_lane_group(
         [models[i] for i in members],
         np.stack([systems[i].limits.table() for i in members]),
         opt.n_steps,

@@ -35,10 +35,10 @@ import numpy as np
 from .._jit import kernel
 from ..controllers.hosted import HostControlError, HostController, HostRun, HostStepper
 from ..model.reference import reference_eval
-from . import rk4
 from .contract import CraneData, CraneModel, make_data, make_result
 from .events import collect
 from .result import SimulationResult, Status
+from .rk4 import log_final, measure, run_rk4
 from .status import STATUS_EVENT, STATUS_OF_CODE, STATUS_OK
 from .system import CraneSystem, Progress, SimulationOptions
 
@@ -49,7 +49,7 @@ def host_sample(k: int, t: float, m: CraneModel, d: CraneData) -> None:
     w = d.ws
     for i in range(10):
         w.X[i] = d.out_x[k, i]
-    rk4.measure(k, w.X, d.out_x, m.noise, m.delay, m.quant, w.y)
+    measure(k, w.X, d.out_x, m.noise, m.delay, m.quant, w.y)
     reference_eval(t, m.rmoves, m.rcount, m.rstart, w.buf9)
 
 
@@ -144,7 +144,7 @@ def simulate_host(
             break
         sampled_at = k
         k_end = min(n, k + every)
-        status, last = rk4.run_rk4(k, k_end, model, data)
+        status, last = run_rk4(k, k_end, model, data)
         if status != STATUS_OK:
             break
         k = k_end
@@ -154,7 +154,7 @@ def simulate_host(
             progress(k * dt, n * dt)
     if failure is None and last % every == 0 and last != sampled_at and not command(last):
         pass  # the final sample's command failed: logged with the previous command
-    hit = rk4.log_final(last, model, data)
+    hit = log_final(last, model, data)
     fail, ev_out = data.fail, data.ev_out
     if hit >= 0 and status == STATUS_OK and failure is None:
         status = STATUS_EVENT

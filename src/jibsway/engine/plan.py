@@ -255,7 +255,7 @@ def route_batch(
     ValueError
         A run that does not step with RK4 (the batched engine runs that method only).
     """
-    from . import lanes  # its kernels load only for a batch
+    from .lanes import LANES, eligible  # its kernels load only for a batch
 
     if policy not in LANE_POLICIES:
         raise ValueError(f"policy must be one of {LANE_POLICIES}, got {policy!r}")
@@ -276,14 +276,14 @@ def route_batch(
     lane_reasons: list[str] = []
     for members in groups.values():
         covered = policy != "never" and all(
-            lanes.eligible(systems[i], options[i], models[i]) for i in members
+            eligible(systems[i], options[i], models[i]) for i in members
         )
         if not covered:
             single.append(tuple(members))
             why = "lanes switched off" if policy == "never" else "not covered by the lanes"
             reasons.append(f"{len(members)} runs on the single-run loop: {why}")
             continue
-        rest = len(members) % lanes.LANES
+        rest = len(members) % LANES
         if rest >= MIN_LANE_RUNS or policy == "always":
             rest = 0  # the last block has enough live runs
         full = members[: len(members) - rest]

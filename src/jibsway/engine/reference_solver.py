@@ -19,11 +19,11 @@ from ..model.disturbance import disturbance_eval
 from ..model.kernels import friction
 from ..model.reference import reference_eval
 from ..model.turbulence import wind_velocity
-from . import rk4
 from .contract import CraneModel, make_data, make_result, make_workspace
 from .events import collect
 from .plan import check_reference_solver_support
 from .result import SimulationResult, Status
+from .rk4 import C_UHOLD, actuate, check_events, control, plant_derivative, stage_input
 from .system import CraneSystem, Progress, SimulationOptions
 
 
@@ -36,7 +36,7 @@ def controller_outputs(
     reference_eval(t, model.rmoves, model.rcount, model.rstart, w.refs[0])
     X = np.concatenate([x[:10], z])
     w.y[:] = X[:10]
-    rk4.control(model, w, t, t, 0, X)
+    control(model, w, t, t, 0, X)
     io = w.io
     return (
         io[IO_U : IO_U + 3].copy(),
@@ -87,8 +87,8 @@ def simulate_dop853(
         wind_velocity(t, a.wtab, left, wbuf)
         dist[0, 6:9] = wbuf[:3]
         w.y[:] = X[:10]
-        rk4.stage_input(model, data, t, segment[0], 0, X, dX)
-        rk4.plant_derivative(model, w, X, 0, dX)
+        stage_input(model, data, t, segment[0], 0, X, dX)
+        plant_derivative(model, w, X, 0, dX)
         return dX
 
     def rope(t: float, X: np.ndarray) -> float:
@@ -130,8 +130,8 @@ def simulate_dop853(
             k = round(ta / dt)
             u, zdot, s = controller_outputs(a, ta, X[:10], X[10:])
             app = np.empty(3)
-            rk4.actuate(_io_with(u), carry, math.inf, a.act, app)
-            carry[rk4.C_UHOLD : rk4.C_UHOLD + 3] = app
+            actuate(_io_with(u), carry, math.inf, a.act, app)
+            carry[C_UHOLD : C_UHOLD + 3] = app
             k_end = min(n, k + every)
             out_u[k:k_end] = app
             out_ucmd[k:k_end] = u
@@ -182,13 +182,13 @@ def simulate_dop853(
     if not sampled:
         for i in range(m):
             u, _, s = controller_outputs(a, i * dt, out_x[i], out_z[i])
-            rk4.actuate(_io_with(u), carry, math.inf, a.act, out_u[i])
+            actuate(_io_with(u), carry, math.inf, a.act, out_u[i])
             out_ucmd[i] = u
             out_sig[i] = s
     elif last == n:
         u, _, s = controller_outputs(a, n * dt, out_x[n], out_z[n])
         if n % options.control_every == 0:
-            rk4.actuate(_io_with(u), carry, math.inf, a.act, out_u[n])
+            actuate(_io_with(u), carry, math.inf, a.act, out_u[n])
             out_ucmd[n] = u
             out_sig[n] = s
         else:
@@ -203,7 +203,7 @@ def simulate_dop853(
         friction(np.ascontiguousarray(out_x[i, 5:8]), a.fr, fric)
         disturbance_eval(i * dt, a.dparts, a.dcomp, wbuf, False)
         dist[0, :5] = wbuf
-        hit = rk4.check_events(i * dt, out_x[i], out_u[i], fric, dist, ev_def, ev_out)
+        hit = check_events(i * dt, out_x[i], out_u[i], fric, dist, ev_def, ev_out)
         if hit >= 0:
             m, status, fail = i + 1, Status.EVENT_STOP, (i * dt, hit, ev_out[hit, 1])
             break

@@ -5,7 +5,6 @@ from __future__ import annotations
 import time
 from dataclasses import replace
 
-from . import rk4
 from .contract import CraneData, CraneModel, make_data, make_model, make_result
 from .events import collect
 from .plan import Plan, check_reference_solver_support, route
@@ -111,7 +110,7 @@ def _simulate_rk4(
         store = Store(model.x0, model.z0, n, model.nsig, model.delay, rows, sink)
     # bounded chunks even without progress: SIGTERM and Ctrl-C are seen between them
     chunk = min(n, 200_000) if progress is None else max(1000, min(n, 20000))
-    kern = loop_kernels(system.controller) if plan.path == "userloop" else rk4
+    kern = loop_kernels(system.controller)  # rk4, or its copy with a numba controller inside
     if store is not None:
         chunk = store.chunk
     k = 0
