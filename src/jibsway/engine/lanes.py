@@ -795,7 +795,7 @@ def run_lanes(
     repeated index pads a short block) together, and record each one's outcome.
 
     Per run ``r``: ``status_out[r]``, ``last_out[r]``, ``fail_out[r]`` (``[t, quantity,
-    value]``) and ``ev_rec[r]``, as :func:`jibsway.engine.batch.run_batch` records them.
+    value]``) and ``ev_rec[r]``, as :func:`jibsway.sweep.batch.run_batch` records them.
     ``w`` has :data:`N_SLOTS` ``* LANES`` floats; ``out_x`` (LANES, n + 1, 10) and ``out_u``
     (LANES, n + 1, 3) receive each lane's state and applied input up to its last sample.
 
@@ -1048,7 +1048,7 @@ def run_group(
     """Simulate runs of one shape (all :func:`eligible`, one kind) in blocks of ``LANES``.
 
     ``arrays[i]`` are run ``i``'s kernel arrays and ``ev_def[i]`` its limits table.  Returns
-    ``(status, last, fail, ev_rec)`` as :func:`jibsway.engine.batch.run_batch` fills
+    ``(status, last, fail, ev_rec)`` as :func:`jibsway.sweep.batch.run_batch` fills
     them, and hands each run's samples to ``finish`` (for its metrics).  A group whose runs
     have no Stribeck peak (and, for RASMC, a ``friction_epsilon`` equal to the plant's on
     every axis) runs the lean stages (:func:`_lean`), with the same numbers.
