@@ -17,9 +17,9 @@ from jibsway.analysis.metrics import (
     basic_metrics,
     table2_row,
 )
-from jibsway.analysis.metrics_kernel import N_METRICS, table2_metrics, to_row
 from jibsway.cli import main
 from jibsway.engine import simulate
+from jibsway.engine.metrics_kernel import N_METRICS, table2_metrics, to_row
 from jibsway.output import json_text
 from jibsway.scenario import build
 

@@ -29,22 +29,18 @@ from __future__ import annotations
 
 import time
 from dataclasses import replace
-from typing import TYPE_CHECKING
 
 import numpy as np
 
 from .._jit import kernel
 from ..controllers.hosted import HostControlError, HostController, HostRun, HostStepper
 from ..model.reference import reference_eval
-from . import rk4
 from .contract import CraneData, CraneModel, make_data, make_result
 from .events import collect
 from .result import SimulationResult, Status
+from .rk4 import log_final, measure, run_rk4
 from .status import STATUS_EVENT, STATUS_OF_CODE, STATUS_OK
-from .system import CraneSystem, SimulationOptions
-
-if TYPE_CHECKING:
-    from .simulate import ProgressCallback
+from .system import CraneSystem, Progress, SimulationOptions
 
 
 @kernel
@@ -53,7 +49,7 @@ def host_sample(k: int, t: float, m: CraneModel, d: CraneData) -> None:
     w = d.ws
     for i in range(10):
         w.X[i] = d.out_x[k, i]
-    rk4.measure(k, w.X, d.out_x, m.noise, m.delay, m.quant, w.y)
+    measure(k, w.X, d.out_x, m.noise, m.delay, m.quant, w.y)
     reference_eval(t, m.rmoves, m.rcount, m.rstart, w.buf9)
 
 
@@ -94,7 +90,7 @@ def simulate_host(
     system: CraneSystem,
     options: SimulationOptions,
     model: CraneModel,
-    progress: ProgressCallback | None,
+    progress: Progress | None,
 ) -> SimulationResult:
     """Run ``system`` (whose controller is a host controller) with RK4; see the module."""
     ctrl = system.controller
@@ -148,7 +144,7 @@ def simulate_host(
             break
         sampled_at = k
         k_end = min(n, k + every)
-        status, last = rk4.run_rk4(k, k_end, model, data)
+        status, last = run_rk4(k, k_end, model, data)
         if status != STATUS_OK:
             break
         k = k_end
@@ -158,7 +154,7 @@ def simulate_host(
             progress(k * dt, n * dt)
     if failure is None and last % every == 0 and last != sampled_at and not command(last):
         pass  # the final sample's command failed: logged with the previous command
-    hit = rk4.log_final(last, model, data)
+    hit = log_final(last, model, data)
     fail, ev_out = data.fail, data.ev_out
     if hit >= 0 and status == STATUS_OK and failure is None:
         status = STATUS_EVENT
