@@ -472,6 +472,7 @@ def cmd_robustness(args: argparse.Namespace) -> int:
     """Run the controllers under every real-equipment effect; write the table."""
     import tempfile
 
+    from .output import check_out_dir, output_folder
     from .reproduce.robustness import (
         FIGURE,
         plot_robustness,
@@ -479,7 +480,6 @@ def cmd_robustness(args: argparse.Namespace) -> int:
         robustness_md,
         run_robustness,
     )
-    from .output import check_out_dir, output_folder
 
     out = Path(args.out)
     duration = _duration(args.duration)
