@@ -12,7 +12,7 @@ mode).  Measured after a warm-up that loads the compile cache:
    with the lane engine, and with it switched off (``batch.USE_LANES = False``: the scalar
    ``run_rk4`` one run at a time), each the median of ``--repeats`` chunks of 16 runs;
 2. with ``--sweep N``: the wall time of an N-run sweep through
-   :func:`jibsway.sweep.runner.run_sweep` on every core (threads), parts and
+   :func:`jibsway.campaign.runner.run_sweep` on every core (threads), parts and
    ``runs.parquet`` written as in real use.
 """
 
@@ -56,8 +56,8 @@ def _chunk_ms(lanes_on: bool, chunk: int, repeats: int) -> list[float]:
 
 
 def bench_sweep(runs: int) -> dict[str, Any]:
-    from jibsway.sweep.runner import run_sweep
-    from jibsway.sweep.spec import load_spec
+    from jibsway.campaign.runner import run_sweep
+    from jibsway.campaign.spec import load_spec
 
     cores = os.cpu_count() or 1
     with tempfile.TemporaryDirectory() as tmp:

@@ -10,7 +10,7 @@ The workload: the paper's fig2 task with RASMC (15 s, dt = 1 ms, continuous
 mode), repeated as a sweep of replicates (every run its own seed).  Measured, in one process
 and after a warm-up that loads the compile cache:
 
-1. the whole sweep through :func:`jibsway.sweep.runner.run_sweep` on every core (local
+1. the whole sweep through :func:`jibsway.campaign.runner.run_sweep` on every core (local
    threads), parts and ``runs.parquet`` written as in real use; wall time, runs per
    second, and runs per second per core;
 2. the same batched engine on one thread (median ms per run over chunks);
@@ -53,8 +53,8 @@ def _spec(folder: Path, runs: int, chunk: int = 16) -> Path:
 
 def bench_sweep(runs: int) -> dict[str, Any]:
     """Wall time of a whole sweep on every core."""
-    from jibsway.sweep.runner import run_sweep
-    from jibsway.sweep.spec import load_spec
+    from jibsway.campaign.runner import run_sweep
+    from jibsway.campaign.spec import load_spec
 
     cores = os.cpu_count() or 1
     with tempfile.TemporaryDirectory() as tmp:
@@ -76,8 +76,8 @@ def bench_sweep(runs: int) -> dict[str, Any]:
 
 def bench_batch_one_thread(chunks: int) -> dict[str, Any]:
     """The batched engine on one thread, chunks of 16 runs (load included)."""
-    from jibsway.sweep.runner import run_chunk
-    from jibsway.sweep.spec import load_spec
+    from jibsway.campaign.runner import run_chunk
+    from jibsway.campaign.spec import load_spec
 
     with tempfile.TemporaryDirectory() as tmp:
         spec = load_spec(_spec(Path(tmp), 16 * chunks))

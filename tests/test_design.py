@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 from scipy.stats import norm
 
+from jibsway.campaign.spec import load_spec
 from jibsway.cli import main
-from jibsway.sweep.spec import load_spec
 
 ROOT = Path(__file__).resolve().parents[1]
 SCEN = ROOT / "scenarios"

@@ -461,10 +461,10 @@ def test_cache_folder_is_the_platforms_user_cache_with_the_source_hash(tmp_path)
 
 def test_display_names_cover_every_key_the_shipped_specs_vary():
     from jibsway.analysis.metrics import METRIC_NAMES
+    from jibsway.campaign.spec import load_spec
     from jibsway.labels import key_label, metric_label
     from jibsway.league.spec import DEFAULT_METRICS
     from jibsway.sweep.figures import axis_label
-    from jibsway.sweep.spec import load_spec
 
     seen = 0
     for path in (*SCEN.glob("sweeps/*.toml"), SCEN / "league" / "paper.toml"):
@@ -526,8 +526,8 @@ def test_heat_map_bins_follow_the_data():
 
 
 def test_sweep_figures_say_which_controllers_never_reached(tmp_path, monkeypatch):
+    from jibsway.campaign.spec import load_spec
     from jibsway.sweep import figures
-    from jibsway.sweep.spec import load_spec
 
     base = _small_base(tmp_path)
     spec_path = _spec(tmp_path, base.name)

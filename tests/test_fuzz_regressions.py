@@ -117,9 +117,9 @@ def test_a_scheduler_lost_while_waiting_is_one_line(tmp_path, monkeypatch):
     """When the client lost its scheduler while it waited, ``distributed.wait`` raised
     ``FuturesCancelledError``, which left the sweep as a traceback (exit 1)."""
     distributed = pytest.importorskip("distributed")
+    from jibsway.campaign import runner
+    from jibsway.campaign.spec import load_spec
     from jibsway.errors import InputError
-    from jibsway.sweep import runner
-    from jibsway.sweep.spec import load_spec
 
     (tmp_path / "base.toml").write_text("duration = 0.1\n")
     (tmp_path / "spec.toml").write_text('scenario="base.toml"\ncontrollers=["pd"]\nsamples=4\n')

@@ -15,6 +15,7 @@ import pytest
 from scipy import stats
 
 from jibsway.analysis.metrics import METRIC_NAMES
+from jibsway.campaign.runner import columns
 from jibsway.cli import main
 from jibsway.league import cli as league_cli
 from jibsway.league import figures
@@ -31,7 +32,6 @@ from jibsway.league.compute import (
 from jibsway.league.report import league_md
 from jibsway.league.spec import load_league
 from jibsway.scenario import build
-from jibsway.sweep.runner import columns
 
 ROOT = Path(__file__).resolve().parents[1]
 SCEN = ROOT / "scenarios"

@@ -112,6 +112,6 @@ def test_a_sweep_row_that_never_settles_is_nan_in_parquet(tmp_path):
     table = pd.read_parquet(out / "runs.parquet")
     assert set(METRIC_NAMES) <= set(table.columns)
     assert table["t_r_alpha"].isna().all() and not np.isinf(table["t_r_alpha"]).any()
-    from jibsway.sweep.report import derived
+    from jibsway.campaign.report import derived
 
     assert derived(table)["reaching_time_s"].isna().all()

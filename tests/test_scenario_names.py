@@ -129,8 +129,8 @@ def test_an_error_of_a_file_names_the_file(tmp_path, monkeypatch):
 
 
 def test_specs_are_named_too(tmp_path, monkeypatch):
+    from jibsway.campaign.spec import CommandLine, load_spec
     from jibsway.league.spec import load_league
-    from jibsway.sweep.spec import CommandLine, load_spec
 
     monkeypatch.chdir(tmp_path)
     spec = load_spec("sweeps/payload_rope", command_line=CommandLine(samples=1))

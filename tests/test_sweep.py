@@ -21,15 +21,15 @@ import pandas as pd
 import pytest
 
 from jibsway.analysis.metrics import METRIC_NAMES, table2_row
+from jibsway.campaign.report import derived
+from jibsway.campaign.runner import run_sweep
+from jibsway.campaign.spec import load_spec
 from jibsway.cli import main
 from jibsway.engine import simulate
 from jibsway.errors import InputError
 from jibsway.scenario import build, load, read_toml
 from jibsway.scenario.vary import Vary
 from jibsway.sweep.batch import run_many
-from jibsway.sweep.report import derived
-from jibsway.sweep.runner import run_sweep
-from jibsway.sweep.spec import load_spec
 
 ROOT = Path(__file__).resolve().parents[1]
 SCEN = ROOT / "scenarios"

@@ -20,10 +20,10 @@ import pytest
 optuna = pytest.importorskip("optuna")
 
 from jibsway.analysis.metrics import table2_row  # noqa: E402
+from jibsway.campaign.spec import load_spec as load_sweep  # noqa: E402
 from jibsway.cli import main  # noqa: E402
 from jibsway.engine import simulate  # noqa: E402
 from jibsway.scenario import build  # noqa: E402
-from jibsway.sweep.spec import load_spec as load_sweep  # noqa: E402
 from jibsway.tune.spec import load_spec  # noqa: E402
 from jibsway.tune.study import Evaluator, run_tune  # noqa: E402
 

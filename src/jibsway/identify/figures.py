@@ -12,10 +12,10 @@ from typing import Any
 
 import numpy as np
 
+from ..campaign.figures import save_figure
 from ..figstyle import legend_outside
 from ..labels import metric_label
 from ..scenario.sections import ANGLE_STATES
-from ..sweep.figures import save_figure
 from .fit import FitResult
 
 _NAMES = {

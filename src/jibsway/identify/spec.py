@@ -52,12 +52,7 @@ from typing import Any
 
 from .._validate import real
 from ..analysis.derived import SCORE_NAMES
-from ..errors import InputError
-from ..model.devices import STATE_NAMES
-from ..scenario import Scenario, build, read_toml
-from ..scenario.keys import get_path, parse_key, set_path
-from ..scenario.shipped import locate
-from ..sweep.spec import (
+from ..campaign.spec import (
     CommandLine,
     ControllerChoice,
     base_scenario,
@@ -66,6 +61,11 @@ from ..sweep.spec import (
     flatten_keys,
     integer_in,
 )
+from ..errors import InputError
+from ..model.devices import STATE_NAMES
+from ..scenario import Scenario, build, read_toml
+from ..scenario.keys import get_path, parse_key, set_path
+from ..scenario.shipped import locate
 from .data import Record, read_record
 
 _TOP_KEYS = {

@@ -7,8 +7,8 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from ..campaign.options import add_spec_options, command_line
 from ..errors import InputError
-from ..sweep.cli import add_spec_options, command_line
 
 LEAGUE_FILES = (
     "league.csv",
@@ -82,9 +82,9 @@ def cmd_league(args: argparse.Namespace) -> int:
     import json
     import tempfile
 
+    from ..campaign.report import summary_md
+    from ..campaign.runner import PARTS, RUNS_FILE, SWEEP_FILES, parquet_bytes, run_sweep
     from ..output import check_out_dir, json_text, output_folder
-    from ..sweep.report import summary_md
-    from ..sweep.runner import PARTS, RUNS_FILE, SWEEP_FILES, parquet_bytes, run_sweep
     from .compute import UnpairedError, compute_league, csv_bytes
     from .figures import plot_league
     from .report import league_json, league_md

@@ -79,7 +79,7 @@ from ..analysis.stats import (
 )
 from ..analysis.verdict import REACHED
 from ..analysis.verdict import failed as is_failed
-from ..sweep.report import INVALID, derived
+from ..campaign.report import INVALID, derived
 from .spec import COST, LeagueSpec, is_settling_time
 
 if TYPE_CHECKING:

@@ -20,6 +20,7 @@ from typing import Any
 
 import numpy as np
 
+from ..campaign.figures import save_figure
 from ..figstyle import note_in_panel
 from .compute import League
 from .report import label, p_text
@@ -231,9 +232,3 @@ def _pairs_figure(plt: Any, league: League) -> Any:
         f"bold: p (Holm) < {ALPHA:g}"
     )
     return fig
-
-
-def save_figure(fig: object, path: Path, plt: object) -> Path:
-    fig.savefig(path, dpi=110)  # type: ignore[attr-defined]
-    plt.close(fig)  # type: ignore[attr-defined]
-    return path

@@ -9,8 +9,8 @@ import numpy as np
 
 from .. import __version__
 from ..analysis.verdict import CAUSE_LABELS, CAUSES, cause_columns
+from ..campaign.report import fmt
 from ..scenario.shipped import command_name
-from ..sweep.report import fmt
 from .compute import League
 from .spec import COST, is_settling_time
 

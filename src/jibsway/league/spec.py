@@ -26,7 +26,7 @@
 
 Every key of the sweep spec (``scenario``, ``controllers``, ``samples``, ``seed``,
 ``design``, ``chunk``, ``description``, ``[set]``, ``[vary]``) means what it means there, and is
-checked by :func:`jibsway.sweep.spec.load_spec`.  The league keys do not enter the
+checked by :func:`jibsway.campaign.spec.load_spec`.  The league keys do not enter the
 sweep's digest: changing the metrics, the cost or the bootstrap of a finished league and
 running it again into the same folder recomputes the statistics without rerunning a run.
 """
@@ -40,17 +40,17 @@ from typing import Any
 
 from .._validate import plain
 from ..analysis.metrics import METRIC_NAMES
+from ..campaign.spec import CommandLine, SweepSpec, load_spec
 from ..errors import InputError
 from ..scenario import read_toml
 from ..scenario.shipped import locate
-from ..sweep.spec import CommandLine, SweepSpec, load_spec
 
 LEAGUE_KEYS = frozenset({"metrics", "cost", "bootstrap"})
 COST = "cost"
 """The name of the composite cost in ``league.csv`` and ``pairs.csv``."""
 
 DERIVED_METRICS = ("reaching_time_s", "largest_swing_deg", "residual_swing_deg")
-"""Quantities derived from the table's columns (:func:`jibsway.sweep.report.derived`)."""
+"""Quantities derived from the table's columns (:func:`jibsway.campaign.report.derived`)."""
 ALL_METRICS = (*DERIVED_METRICS, *METRIC_NAMES)
 DEFAULT_METRICS = (
     "reaching_time_s",

@@ -1,1 +1,1 @@
-"""Monte Carlo campaigns: sweep specs, the batched engine, local and Dask execution, reports."""
+"""Monte Carlo campaigns: ``jibsway sweep`` over a campaign spec (:mod:`jibsway.campaign`)."""

@@ -7,6 +7,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from ..campaign.options import add_spec_options, command_line
 from ..errors import InputError
 from ..view.cli import add_plotly_option
 
@@ -33,32 +34,6 @@ def register(sub: Any) -> None:
     p.set_defaults(func=cmd_sweep)
 
 
-def add_spec_options(p: argparse.ArgumentParser, samples: bool = True) -> None:
-    """``--scenario``, ``--set`` (and ``--samples``) over a spec (sweep, league, tune)."""
-    p.add_argument(
-        "--scenario",
-        metavar="FILE",
-        help="base scenario instead of the spec's `scenario` (which is relative to the spec)",
-    )
-    p.add_argument(
-        "--set",
-        action="append",
-        metavar="KEY=VALUE",
-        help="add a scenario key to the spec's [set], e.g. --set plant.m=1.2 (repeatable)",
-    )
-    if samples:
-        p.add_argument(
-            "--samples", type=int, help="random draws (per grid point) instead of the spec's"
-        )
-
-
-def command_line(args: argparse.Namespace) -> Any:
-    """The :class:`~jibsway.sweep.spec.CommandLine` of ``args``."""
-    from .spec import CommandLine
-
-    return CommandLine(args.scenario, tuple(args.set or ()), getattr(args, "samples", None))
-
-
 def ProgressLine(stream: Any = None) -> Any:
     """Progress of the runs: a tqdm bar on a terminal, a line every 5 s otherwise."""
     from ..progress import runs_progress
@@ -73,11 +48,11 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     """Run the sweep, then write the summary, figures and the completion marker."""
     import tempfile
 
+    from ..campaign.report import summary_md
+    from ..campaign.runner import PARTS, RUNS_FILE, SWEEP_FILES, parquet_bytes, run_sweep
+    from ..campaign.spec import load_spec
     from ..output import output_folder
     from .figures import plot_sweep
-    from .report import summary_md
-    from .runner import PARTS, RUNS_FILE, SWEEP_FILES, parquet_bytes, run_sweep
-    from .spec import load_spec
 
     if args.workers is not None and not 1 <= args.workers <= MAX_WORKERS:
         raise InputError(
@@ -126,9 +101,9 @@ def cmd_sweep(args: argparse.Namespace) -> int:
 
 def _check_kept_memory(spec: Any) -> None:
     """Refuse, before the sweep, kept runs (full trajectories) that would not fit."""
+    from ..campaign.spec import RunSpec
     from ..engine.memory import check_run
     from ..scenario import build
-    from .spec import RunSpec
 
     central = spec.vary.central()
     for ctrl in spec.controllers:
@@ -148,12 +123,12 @@ def kept_runs(spec: Any, table: Any, plotly: str = "shared") -> dict[str, str | 
 
     from .. import __version__
     from ..analysis.metrics import basic_metrics
+    from ..campaign.report import derived
     from ..engine import simulate
     from ..output import run_files
     from ..scenario import build, dumps
     from ..view import ViewRun
     from ..view.html import view_pages
-    from .report import derived
 
     d = derived(table)
     wanted: dict[int, str] = {}

@@ -21,10 +21,11 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from ..campaign.figures import save_figure
+from ..campaign.report import derived
+from ..campaign.spec import SweepSpec
 from ..figstyle import legend_outside, note_in_panel
 from ..labels import metric_label, varied_label
-from .report import derived
-from .spec import SweepSpec
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -263,9 +264,3 @@ def _binned_median(
             if sel.size:
                 grid[i, j] = float(np.median(sel))
     return grid
-
-
-def save_figure(fig: object, path: Path, plt: object) -> Path:
-    fig.savefig(path, dpi=110)  # type: ignore[attr-defined]
-    plt.close(fig)  # type: ignore[attr-defined]
-    return path

@@ -8,8 +8,8 @@ import time
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from ..campaign.options import add_spec_options, command_line
 from ..errors import InputError, install_hint
-from ..sweep.cli import add_spec_options, command_line
 
 if TYPE_CHECKING:
     from ..output import OutputFolder

@@ -9,8 +9,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ..campaign.figures import save_figure
 from ..figstyle import legend_outside
-from ..sweep.figures import save_figure
 from .spec import TuneSpec
 from .study import TuneOutcome, statistic
 

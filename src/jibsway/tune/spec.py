@@ -29,7 +29,7 @@
 samples - 1`` and validation the ``validation`` samples after them, so the two never share
 a draw (grid keys give each sample every grid point).  Every trial sees the same training
 draws.  With ``design = "lhs"`` they are one Latin hypercube of ``samples + validation``
-points (:mod:`jibsway.sweep.spec`), stratified over training and validation together.
+points (:mod:`jibsway.campaign.spec`), stratified over training and validation together.
 
 **Objective of a run.**  The weighted sum of ``metrics`` (names of ``metrics.json``, or the
 derived ones of :mod:`jibsway.analysis.derived`; a time never reached counts as the
@@ -52,11 +52,7 @@ from typing import Any
 
 from .._validate import real
 from ..analysis.derived import SCORE_NAMES
-from ..errors import InputError
-from ..scenario import build, read_toml
-from ..scenario.keys import get_path, parse_key, set_path
-from ..scenario.shipped import locate
-from ..sweep.spec import (
+from ..campaign.spec import (
     CommandLine,
     ControllerChoice,
     SweepSpec,
@@ -64,6 +60,10 @@ from ..sweep.spec import (
     integer_in,
     spec_from_table,
 )
+from ..errors import InputError
+from ..scenario import build, read_toml
+from ..scenario.keys import get_path, parse_key, set_path
+from ..scenario.shipped import locate
 
 _TOP_KEYS = {
     "scenario",

@@ -57,10 +57,10 @@ import numpy as np
 
 from ..analysis.derived import score
 from ..analysis.verdict import cause_of_row, failed
+from ..campaign.runner import chunks, run_chunk
+from ..campaign.spec import ControllerChoice, SweepSpec
 from ..errors import InputError
 from ..scenario import build
-from ..sweep.runner import chunks, run_chunk
-from ..sweep.spec import ControllerChoice, SweepSpec
 from .spec import TuneSpec
 
 STUDY_NAME = "tune"
@@ -412,8 +412,8 @@ def run_tune(
     """Run the tune of ``spec`` in ``out`` until ``spec.trials`` trials are complete."""
     from optuna.trial import TrialState
 
+    from ..campaign.runner import connect_scheduler
     from ..output import output_folder
-    from ..sweep.runner import connect_scheduler
     from .cli import TUNE_FILES
 
     started = time.perf_counter()
