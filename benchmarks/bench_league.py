@@ -5,6 +5,7 @@ Run from the repository root::
     python benchmarks/bench_league.py                # n = 400 draws, 10,000 resamples
     python benchmarks/bench_league.py --quick        # n = 100, 2,000 resamples
     python benchmarks/bench_league.py --json out.json
+    python benchmarks/bench_league.py --runs 40      # the shipped league's runs, 40 draws
 
 Measured in one process, medians over repeats, on the same synthetic paired data:
 
@@ -14,6 +15,13 @@ Measured in one process, medians over repeats, on the same synthetic paired data
    vectorized=True)`` on the same differences plus ``scipy.stats.wilcoxon``;
 3. the whole league's statistics, :func:`jibsway.league.compute.compute_league`, on a
    synthetic table the size of the shipped league (6 controllers, 9 metrics).
+
+With ``--runs DRAWS``, instead: the runs of the shipped league
+(``scenarios/league/paper.toml``, its ten controllers) on DRAWS draws through the campaign
+runner on every core (threads), after a warm-up league of 2 draws (the compile): wall and
+CPU seconds of the process (every thread), and with ``--table PATH`` the runs' table, to
+compare two versions' results.  Run two versions interleaved (each with its own
+``PYTHONPATH``) for a before/after.
 
 paired_bootstrap calls scipy.stats.bootstrap itself, on the league's own seeded streams and
 batches; the usual way here runs on a fresh generator, so the two intervals agree only to
@@ -120,11 +128,70 @@ def bench_league(n: int, n_boot: int, repeats: int) -> dict[str, Any]:
     return {"draws": n, "controllers": 6, "metrics": 9, "n_boot": n_boot, "wall_s": wall}
 
 
+def _run_sweep() -> Any:
+    try:
+        from jibsway.campaign.runner import run_sweep
+    except ImportError:  # a version before campaign/
+        from jibsway.sweep.runner import run_sweep  # type: ignore[no-redef]
+    return run_sweep
+
+
+def bench_runs(draws: int, workers: int | None, table: str | None) -> dict[str, Any]:
+    """The shipped league's runs on ``draws`` draws: wall and process CPU seconds."""
+    import os
+
+    from jibsway.league.spec import load_league
+
+    try:
+        from jibsway.campaign.spec import CommandLine
+    except ImportError:
+        from jibsway.sweep.spec import CommandLine  # type: ignore[no-redef]
+
+    run_sweep = _run_sweep()
+    path = ROOT / "src" / "jibsway" / "scenarios" / "league" / "paper.toml"
+    with tempfile.TemporaryDirectory() as tmp:
+        run_sweep(load_league(path, CommandLine(samples=2)).sweep, Path(tmp) / "warm", workers)
+        spec = load_league(path, CommandLine(samples=draws)).sweep
+        wall, cpu = time.perf_counter(), time.process_time()
+        outcome = run_sweep(spec, Path(tmp) / "runs", workers)
+        wall, cpu = time.perf_counter() - wall, time.process_time() - cpu
+    if table:
+        outcome.table.to_parquet(table, index=False)
+    engines = outcome.table["engine"].value_counts().to_dict()
+    return {
+        "draws": draws,
+        "runs": len(outcome.table),
+        "workers": workers or os.cpu_count(),
+        "wall_s": wall,
+        "cpu_s": cpu,
+        "engines": {str(k): int(v) for k, v in engines.items()},
+        "gc_freeze": bool(getattr(sys.modules.get("jibsway.campaign.runner"), "FREEZE_GC", False)),
+    }
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true")
     parser.add_argument("--json", default=None)
+    parser.add_argument("--runs", type=int, default=None, metavar="DRAWS")
+    parser.add_argument("--workers", type=int, default=None)
+    parser.add_argument("--table", default=None)
+    parser.add_argument("--no-gc-freeze", action="store_true", help="runs without gc.freeze")
     args = parser.parse_args()
+    if args.no_gc_freeze:
+        from jibsway.campaign import runner
+
+        runner.FREEZE_GC = False
+    if args.runs is not None:
+        runs = bench_runs(args.runs, args.workers, args.table)
+        print(
+            f"the shipped league, {runs['draws']} draws ({runs['runs']} runs) on "
+            f"{runs['workers']} threads: {runs['wall_s']:.1f} s wall, {runs['cpu_s']:.1f} s "
+            f"CPU; engines {runs['engines']}"
+        )
+        if args.json:
+            Path(args.json).write_text(json.dumps(runs, indent=2))
+        return
     n, n_boot, repeats = (100, 2000, 3) if args.quick else (400, 10_000, 7)
     pair = bench_pair(n, n_boot, repeats)
     league = bench_league(n, n_boot, 3)

@@ -6,18 +6,21 @@ finished.  ``DIR/runs.parquet`` is rebuilt from them as chunks arrive and once m
 end, sorted by ``run_id``.  Running the same sweep into the same folder again reads the
 parts, skips their runs, and runs only the rest: the final file has every run exactly once,
 equal to an uninterrupted sweep's, because a run's numbers depend only on its spec.
+A chunk holds runs of one controller, in whole lane blocks where its runs go through the
+lanes (:func:`block_chunks`), whatever the order of samples and controllers.
 """
 
 from __future__ import annotations
 
 import contextlib
+import gc
 import io
 import json
 import math
 import os
 import shlex
 import time
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from concurrent.futures import FIRST_COMPLETED, CancelledError, Future, ThreadPoolExecutor, wait
 from dataclasses import dataclass
 from pathlib import Path
@@ -26,7 +29,8 @@ from typing import TYPE_CHECKING, Any
 from .. import __version__
 from ..analysis.metrics_kernel import METRIC_NAMES
 from ..analysis.verdict import REACHED, cause_of_result
-from ..engine.lanes import workspace_bytes
+from ..engine.contract import make_model
+from ..engine.lanes import LANES, eligible, workspace_bytes
 from ..engine.memory import available, check_fits, check_run, run_bytes
 from ..errors import InputError, install_hint
 from ..output import (
@@ -290,6 +294,57 @@ def chunks(runs: Sequence[RunSpec], size: int) -> Iterator[list[RunSpec]]:
         yield list(runs[i : i + size])
 
 
+def lane_widths(spec: SweepSpec) -> dict[str, int]:
+    """Per controller name, the runs one block of the batched engine advances together:
+    :data:`~jibsway.engine.lanes.LANES` for a controller whose central run goes through
+    the lanes, else 1.
+
+    A controller whose central run the scenario refuses gets 1 (its runs' rows say why).
+    """
+    widths = {}
+    central = spec.vary.central()
+    for ctrl in spec.controllers:
+        run = RunSpec(0, 0, 0, ctrl.name, 0, central)
+        try:
+            sc = build(spec.document(run), str(spec.scenario_path), spec.scenario_path.parent)
+            laned = sc.options.method == "rk4" and eligible(
+                sc.system, sc.options, make_model(sc.system, sc.options)
+            )
+        except Exception:  # a refused run is its rows' status, not a chunking error
+            laned = False
+        widths[ctrl.name] = LANES if laned else 1
+    return widths
+
+
+def block_size(size: int, width: int) -> int:
+    """Runs per chunk of a controller of lane width ``width`` (:func:`lane_widths`) under
+    ``size`` runs at most: the whole blocks that fit, or ``size`` itself when not one does
+    (a spec asks for tasks smaller than a block)."""
+    size, width = max(1, size), max(1, width)
+    return width * (size // width) if size >= width else size
+
+
+def block_chunks(
+    runs: Sequence[RunSpec], size: int, widths: Mapping[str, int]
+) -> list[list[RunSpec]]:
+    """``runs`` in chunks of one controller each, so that the lane engine gets full blocks.
+
+    Chunked in run order (sample, then controller), a block of one controller of a league
+    of ten would hold one or two live runs of its ``LANES``.  Here each controller's runs
+    (in their order) go :func:`block_size` at a time (a controller not in ``widths`` has
+    width 1), so only its last chunk may hold a part-filled block.  The chunks come in the
+    order of their first run; the rows are sorted back by ``run_id`` wherever they are
+    kept, so the tables do not depend on the chunking.
+    """
+    by_controller: dict[str, list[RunSpec]] = {}
+    for run in runs:
+        by_controller.setdefault(run.controller, []).append(run)
+    out: list[list[RunSpec]] = []
+    for name, mine in by_controller.items():
+        out += chunks(mine, block_size(size, widths.get(name, 1)))
+    return sorted(out, key=lambda c: c[0].run_id)
+
+
 class _Store:
     """The sweep folder: state file, parts, and the consolidated table.
 
@@ -519,7 +574,7 @@ def run_sweep(
     started = time.perf_counter()
     if progress:
         progress(len(store.done), total)
-    work = list(chunks(todo, spec.chunk))
+    work = block_chunks(todo, spec.chunk, lane_widths(spec))
     try:
         if client is not None:
             _run_dask(spec, work, client, store, total, progress)
@@ -553,6 +608,28 @@ def _check_memory(spec: SweepSpec, workers: int) -> None:
         )
 
 
+FREEZE_GC = True
+"""Whether local runs hold the garbage collector off the objects alive when they start
+(:func:`frozen_gc`); False for benchmarks and comparisons."""
+
+
+@contextlib.contextmanager
+def frozen_gc() -> Iterator[None]:
+    """While inside, the objects alive on entry (the imported modules: numba, pandas,
+    scipy, ...) are out of the cyclic garbage collector's generations (:func:`gc.freeze`),
+    so its collections, which the runs' many small objects trigger, do not walk them
+    again and again; they go back on exit, and a cycle among them that died meanwhile is
+    collected then."""
+    if not FREEZE_GC:
+        yield
+        return
+    gc.freeze()
+    try:
+        yield
+    finally:
+        gc.unfreeze()
+
+
 def _run_local(
     spec: SweepSpec,
     work: list[list[RunSpec]],
@@ -565,24 +642,25 @@ def _run_local(
     pool = ThreadPoolExecutor(max_workers=workers, thread_name_prefix="jibsway-sweep")
     pending: set[Future[list[dict[str, Any]]]] = set()
     queue = iter(work)
-    try:
-        for chunk in queue:
-            pending.add(pool.submit(run_chunk, spec, chunk))
-            if len(pending) >= 2 * workers:
-                break
-        while pending:
-            finished, pending = wait(pending, return_when=FIRST_COMPLETED)
-            for fut in finished:
-                store.add(fut.result())
-                if progress:
-                    progress(len(store.done), total)
-                nxt = next(queue, None)
-                if nxt is not None:
-                    pending.add(pool.submit(run_chunk, spec, nxt))
-    finally:
-        for fut in pending:
-            fut.cancel()
-        pool.shutdown(wait=True, cancel_futures=True)
+    with frozen_gc():
+        try:
+            for chunk in queue:
+                pending.add(pool.submit(run_chunk, spec, chunk))
+                if len(pending) >= 2 * workers:
+                    break
+            while pending:
+                finished, pending = wait(pending, return_when=FIRST_COMPLETED)
+                for fut in finished:
+                    store.add(fut.result())
+                    if progress:
+                        progress(len(store.done), total)
+                    nxt = next(queue, None)
+                    if nxt is not None:
+                        pending.add(pool.submit(run_chunk, spec, nxt))
+        finally:
+            for fut in pending:
+                fut.cancel()
+            pool.shutdown(wait=True, cancel_futures=True)
 
 
 CONNECT_TIMEOUT = 10.0

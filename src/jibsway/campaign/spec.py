@@ -7,7 +7,7 @@
     samples = 200                          # random draws (per grid point)
     seed = 1
     design = "random"                      # or "lhs": a Latin hypercube (optional)
-    chunk = 16                             # runs per task (optional)
+    chunk = 16                             # runs per task, of one controller (optional)
 
     [set]                                  # fixed changes to the base (optional)
     "nominal.m" = 1.0
@@ -25,6 +25,10 @@ controller; every controller sees the same draws.  Sample ``s`` has the sequence
 ``SeedSequence(seed, spawn_key=(s,))``; its two spawned children seed the draws and the
 scenario's ``seed`` (sensor noise, gusts), so a run can be re-created alone from its row.
 Grid points share the draws of a sample.
+
+A task (a chunk) holds at most ``chunk`` runs, all of one controller: for a controller
+that runs in the lane engine, as many whole blocks of lanes as fit
+(:func:`jibsway.campaign.runner.block_chunks`).  The tables do not depend on the chunking.
 
 ``design = "lhs"`` draws the samples' values as one Latin hypercube instead (scipy's
 ``qmc.LatinHypercube`` from ``SeedSequence(seed, spawn_key=(DESIGN_STREAM,))``): the

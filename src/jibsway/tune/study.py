@@ -57,7 +57,7 @@ import numpy as np
 
 from ..analysis.derived import score
 from ..analysis.verdict import cause_of_row, failed
-from ..campaign.runner import chunks, run_chunk
+from ..campaign.runner import block_chunks, lane_widths, run_chunk
 from ..campaign.spec import ControllerChoice, SweepSpec
 from ..errors import InputError
 from ..scenario import build
@@ -140,8 +140,12 @@ class Evaluator:
         """Per-run objective values of ``params`` over ``which`` ("train" or "validation")."""
         runs = self.train if which == "train" else self.validation
         sweep = self.sweep_for(params)
-        size = max(1, min(sweep.chunk, math.ceil(len(runs) / self.workers)))
-        work = list(chunks(runs, size))
+        widths = lane_widths(sweep)
+        # a worker's share rounded up to whole lane blocks: one full block on one core
+        # costs what a half-filled block costs on each of two, and the other core is free
+        width = widths[self.spec.controller.name]
+        share = width * math.ceil(math.ceil(len(runs) / self.workers) / width)
+        work = block_chunks(runs, max(1, min(sweep.chunk, share)), widths)
         rows: list[dict[str, Any]] = []
         if self.client is not None:
             futures = [self.client.submit(run_chunk, sweep, c, pure=False) for c in work]
