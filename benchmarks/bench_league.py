@@ -17,7 +17,7 @@ Measured in one process, medians over repeats, on the same synthetic paired data
    synthetic table the size of the shipped league (6 controllers, 9 metrics).
 
 With ``--runs DRAWS``, instead: the runs of the shipped league
-(``scenarios/league/paper.toml``, its ten controllers) on DRAWS draws through the campaign
+(``scenarios/league/paper.toml``, every one of its controllers) on DRAWS draws through the campaign
 runner on every core (threads), after a warm-up league of 2 draws (the compile): wall and
 CPU seconds of the process (every thread), and with ``--table PATH`` the runs' table, to
 compare two versions' results.  Run two versions interleaved (each with its own
