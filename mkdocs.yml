@@ -99,7 +99,7 @@ nav:
       - Controllers: api/controllers.md
       - Model: api/model.md
       - Analysis: api/analysis.md
-      - Sweeps: api/sweep.md
+      - Campaigns and sweeps: api/sweep.md
       - League: api/league.md
       - Interop (python-control, FMU): api/interop.md
       - Errors: api/errors.md

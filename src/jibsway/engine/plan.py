@@ -239,6 +239,15 @@ def _signature(options: SimulationOptions, a: CraneModel) -> tuple:
     )
 
 
+def covered_by_lanes(system: CraneSystem, options: SimulationOptions, model: CraneModel) -> bool:
+    """Whether the lanes can run this run: its plan is the fixed-step loop and the lane
+    engine covers its model (a batch then runs it in a block of lanes, given enough runs
+    of its shape, :data:`MIN_LANE_RUNS`)."""
+    from .lanes import eligible  # its kernels load only for a batch
+
+    return route(system, options).path == FIXED_STEP and eligible(system, options, model)
+
+
 def route_batch(
     systems: Sequence[CraneSystem],
     options: Sequence[SimulationOptions],
@@ -255,7 +264,7 @@ def route_batch(
     ValueError
         A run that does not step with RK4 (the batched engine runs that method only).
     """
-    from .lanes import LANES, eligible  # its kernels load only for a batch
+    from .lanes import LANES  # its kernels load only for a batch
 
     if policy not in LANE_POLICIES:
         raise ValueError(f"policy must be one of {LANE_POLICIES}, got {policy!r}")
@@ -276,7 +285,7 @@ def route_batch(
     lane_reasons: list[str] = []
     for members in groups.values():
         covered = policy != "never" and all(
-            eligible(systems[i], options[i], models[i]) for i in members
+            covered_by_lanes(systems[i], options[i], models[i]) for i in members
         )
         if not covered:
             single.append(tuple(members))
