@@ -30,9 +30,6 @@ from jibsway.engine.batch import run_many
 from jibsway.errors import InputError
 from jibsway.scenario import build, load, read_toml
 from jibsway.scenario.vary import Vary
-from jibsway.campaign.report import derived
-from jibsway.campaign.runner import run_sweep
-from jibsway.campaign.spec import load_spec
 
 ROOT = Path(__file__).resolve().parents[1]
 SCEN = ROOT / "scenarios"
