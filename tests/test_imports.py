@@ -8,20 +8,6 @@ from __future__ import annotations
 
 from test_docs_pages import imported, modules
 
-# Edges of circles that other changes remove; each one cuts a circle that is still there.
-# The test fails for an entry whose edge is gone or that cuts no circle, so the list only
-# shrinks: empty it as the changes that remove these edges land.
-KNOWN: dict[tuple[str, str], str] = {
-    # helper "router": ProgressCallback, a type alias of engine/simulate.py
-    ("engine/host.py", "engine/simulate.py"): "router",
-    ("engine/reference_solver.py", "engine/simulate.py"): "router",
-    # league/report.py imports the figures' ALPHA and pair_matrices inside a function,
-    # league/figures.py the report's labels; and tune/study.py takes TUNE_FILES from
-    # tune/cli.py: league/ and tune/ are helper "campaign"'s (its brief does not cover these)
-    ("league/report.py", "league/figures.py"): "campaign",
-    ("tune/study.py", "tune/cli.py"): "campaign",
-}
-
 
 def graph() -> dict[str, set[str]]:
     """Module -> the modules it imports (paths under the package)."""
@@ -105,27 +91,5 @@ def test_circles_finds_a_circle_and_its_path():
 
 
 def test_no_import_circles():
-    found = circles(without(graph(), set(KNOWN)))
+    found = circles(graph())
     assert not found, [" -> ".join(c) for c in found]
-
-
-def test_every_known_edge_exists_and_cuts_a_circle():
-    """An entry whose edge is gone is stale; one that cuts no circle hides nothing."""
-    edges = graph()
-    gone = [f"{a} -> {b}" for a, b in KNOWN if b not in edges[a]]
-    assert not gone, f"remove from KNOWN: {gone}"
-    for a, b in KNOWN:
-        kept = without(edges, set(KNOWN) - {(a, b)})
-        assert back(kept, b, a), f"{a} -> {b} cuts no circle: remove it from KNOWN"
-
-
-def back(edges: dict[str, set[str]], start: str, goal: str) -> bool:
-    """Whether ``goal`` is reached from ``start`` along ``edges``."""
-    todo, seen = [start], {start}
-    while todo:
-        v = todo.pop()
-        if v == goal:
-            return True
-        todo += [w for w in edges[v] if w not in seen]
-        seen.update(edges[v])
-    return False

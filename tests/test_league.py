@@ -27,6 +27,7 @@ from jibsway.league.compute import (
     UnpairedError,
     composite_cost,
     compute_league,
+    pair_matrices,
     rank,
 )
 from jibsway.league.report import league_md
@@ -392,7 +393,7 @@ def test_tables_and_figures_follow_the_rank_order(tmp_path, monkeypatch):
     lg = compute_league(league, _fake_table(league, lambda n, c, s: (3 - c) * base[s] * 0.1))
     best_first = ["pd-sampled", "lqr", "pd"]
     assert lg.order == best_first and lg.outcomes["controller"].tolist() == best_first
-    effect, p = figures.pair_matrices(lg)["cost"]
+    effect, p = pair_matrices(lg)["cost"]
     assert np.all(effect[0, 1:] == -1.0) and np.all(effect[1:, 0] == 1.0)  # row 0 the best
     assert np.isnan(effect[0, 0]) and p[0, 1] == p[1, 0]
     md = league_md(lg)

@@ -22,7 +22,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from .. import __version__
-from ..analysis.derived import DERIVED_METRICS
+from ..analysis.metrics import DERIVED_METRICS
 from ..analysis.verdict import CAUSE_LABELS, REACHED, cause_columns, cause_of_row
 from ..scenario.shipped import command_name
 from .spec import SweepSpec

@@ -7,7 +7,7 @@ at the sample times; a residual is ``(simulated - measured) / noise`` per measur
 With ``[[targets]]``, each controller runs its scenario through the batched engine
 (:func:`jibsway.engine.batch.run_many`) and a residual is ``(metric - value) / sigma``,
 where a time never reached counts as the run's duration
-(:func:`jibsway.analysis.derived.score`).
+(:func:`jibsway.analysis.metrics.score`).
 
 **Failed runs.**  A run that diverges, stops on an event, or whose values the scenario
 refuses gives every residual it owes (the samples after it stopped, or all its targets) the
@@ -63,7 +63,7 @@ from typing import Any
 
 import numpy as np
 
-from ..analysis.derived import score
+from ..analysis.metrics import score
 from ..controllers.replay import ReplayController
 from ..engine import SimulationResult, simulate
 from ..engine.result import Status

@@ -51,7 +51,7 @@ from pathlib import Path
 from typing import Any
 
 from .._validate import real
-from ..analysis.derived import SCORE_NAMES
+from ..analysis.metrics import SCORE_NAMES
 from ..campaign.spec import (
     CommandLine,
     ControllerChoice,

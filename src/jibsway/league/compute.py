@@ -508,3 +508,36 @@ def _reached_statistics(
 def csv_bytes(frame: pd.DataFrame) -> bytes:
     """A frame as CSV; floats as ``repr`` (they read back bit for bit), NaN as empty."""
     return frame.to_csv(index=False, lineterminator="\n").encode()
+
+
+ALPHA = 0.05
+"""The Holm-adjusted p below which a pair's difference is marked (bold in pairs.png and
+league.md)."""
+
+
+def pair_matrices(league: League) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """Per heat map (``"cost"``, ``"reached"``): ``(effect, p_holm)``, ``(k, k)`` arrays in
+    rank order, row against column; NaN on the diagonal and where there is no value.
+
+    ``cost``'s effect is the rank-biserial correlation of cost(row) - cost(column);
+    ``reached``'s is the share of draws reached by the row minus that of the column.
+    """
+    names = league.order
+    k = len(names)
+    out: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+    cost = league.pairs[league.pairs["metric"] == COST]
+    effect, p = np.full((k, k), math.nan), np.full((k, k), math.nan)
+    for r in cost.to_dict("records"):
+        i, j = names.index(r["controller_a"]), names.index(r["controller_b"])
+        effect[i, j], effect[j, i] = r["rank_biserial"], -r["rank_biserial"]
+        p[i, j] = p[j, i] = r["p_holm"]
+    out["cost"] = (effect, p)
+    effect, p = np.full((k, k), math.nan), np.full((k, k), math.nan)
+    for r in league.mcnemar.to_dict("records"):
+        i, j = names.index(r["controller_a"]), names.index(r["controller_b"])
+        n = r["both"] + r["a_only"] + r["b_only"] + r["neither"]
+        share = (r["a_only"] - r["b_only"]) / n if n else math.nan
+        effect[i, j], effect[j, i] = share, -share
+        p[i, j] = p[j, i] = r["p_holm"]
+    out["reached"] = (effect, p)
+    return out

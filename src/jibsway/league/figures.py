@@ -22,11 +22,9 @@ import numpy as np
 
 from ..campaign.figures import save_figure
 from ..figstyle import note_in_panel
-from .compute import League
+from .compute import ALPHA, League, pair_matrices
 from .report import label, p_text
-from .spec import COST, is_settling_time
-
-ALPHA = 0.05  # the p below which a pair's cell is bold
+from .spec import is_settling_time
 
 
 def _grid(n: int) -> tuple[int, int]:
@@ -153,34 +151,6 @@ def plot_league(league: League, out_dir: Path) -> list[Path]:
     written = [save_figure(fig, out_dir / "league.png", plt)]
     written.append(save_figure(_pairs_figure(plt, league), out_dir / "pairs.png", plt))
     return written
-
-
-def pair_matrices(league: League) -> dict[str, tuple[np.ndarray, np.ndarray]]:
-    """Per heat map (``"cost"``, ``"reached"``): ``(effect, p_holm)``, ``(k, k)`` arrays in
-    rank order, row against column; NaN on the diagonal and where there is no value.
-
-    ``cost``'s effect is the rank-biserial correlation of cost(row) - cost(column);
-    ``reached``'s is the share of draws reached by the row minus that of the column.
-    """
-    names = league.order
-    k = len(names)
-    out: dict[str, tuple[np.ndarray, np.ndarray]] = {}
-    cost = league.pairs[league.pairs["metric"] == COST]
-    effect, p = np.full((k, k), math.nan), np.full((k, k), math.nan)
-    for r in cost.to_dict("records"):
-        i, j = names.index(r["controller_a"]), names.index(r["controller_b"])
-        effect[i, j], effect[j, i] = r["rank_biserial"], -r["rank_biserial"]
-        p[i, j] = p[j, i] = r["p_holm"]
-    out["cost"] = (effect, p)
-    effect, p = np.full((k, k), math.nan), np.full((k, k), math.nan)
-    for r in league.mcnemar.to_dict("records"):
-        i, j = names.index(r["controller_a"]), names.index(r["controller_b"])
-        n = r["both"] + r["a_only"] + r["b_only"] + r["neither"]
-        share = (r["a_only"] - r["b_only"]) / n if n else math.nan
-        effect[i, j], effect[j, i] = share, -share
-        p[i, j] = p[j, i] = r["p_holm"]
-    out["reached"] = (effect, p)
-    return out
 
 
 def _pairs_figure(plt: Any, league: League) -> Any:

@@ -11,7 +11,7 @@ from .. import __version__
 from ..analysis.verdict import CAUSE_LABELS, CAUSES, cause_columns
 from ..campaign.report import fmt
 from ..scenario.shipped import command_name
-from .compute import League
+from .compute import ALPHA, League, pair_matrices
 from .spec import COST, is_settling_time
 
 LABELS = {
@@ -182,8 +182,6 @@ def _matrix(names: list[str], cell: Any) -> list[str]:
 
 def _pair_sections(league: League) -> list[str]:
     """The pairwise comparisons of the cost and of reaching, as matrices in rank order."""
-    from .figures import ALPHA, pair_matrices
-
     names = league.order
     mats = pair_matrices(league)
 

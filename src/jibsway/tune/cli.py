@@ -15,8 +15,6 @@ if TYPE_CHECKING:
     from ..output import OutputFolder
     from .spec import TuneSpec
 
-TUNE_FILES = ("tune.json", "tuned.toml", "summary.md", "history.png")
-
 
 def register(sub: Any) -> None:
     """Add the ``tune`` subcommand to the ``jibsway`` parser."""
@@ -48,7 +46,7 @@ def cmd_tune(args: argparse.Namespace) -> int:
     """Run (or resume) the study, then write the folder."""
     from ..output import check_out_dir, output_folder
     from .spec import load_spec
-    from .study import DB_FILE, check_sampler
+    from .study import DB_FILE, TUNE_FILES, check_sampler
 
     if args.workers is not None and args.workers < 1:
         raise InputError("--workers", f"must be >= 1, got {args.workers}", "command line")

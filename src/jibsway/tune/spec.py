@@ -32,7 +32,7 @@ draws.  With ``design = "lhs"`` they are one Latin hypercube of ``samples + vali
 points (:mod:`jibsway.campaign.spec`), stratified over training and validation together.
 
 **Objective of a run.**  The weighted sum of ``metrics`` (names of ``metrics.json``, or the
-derived ones of :mod:`jibsway.analysis.derived`; a time never reached counts as the
+derived ones of :mod:`jibsway.analysis.metrics`; a time never reached counts as the
 run's duration).  A run that does not complete (it diverges, stops on an event, or the
 scenario refuses its values) scores ``penalty`` (default 1000), as does a sum that is not
 finite; choose it above any completed run's value.  The trial's value is ``statistic`` of
@@ -51,7 +51,7 @@ from pathlib import Path
 from typing import Any
 
 from .._validate import real
-from ..analysis.derived import SCORE_NAMES
+from ..analysis.metrics import SCORE_NAMES
 from ..campaign.spec import (
     CommandLine,
     ControllerChoice,

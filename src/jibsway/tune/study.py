@@ -55,7 +55,7 @@ from typing import Any
 
 import numpy as np
 
-from ..analysis.derived import score
+from ..analysis.metrics import score
 from ..analysis.verdict import cause_of_row, failed
 from ..campaign.runner import block_chunks, lane_widths, run_chunk
 from ..campaign.spec import ControllerChoice, SweepSpec
@@ -65,6 +65,8 @@ from .spec import TuneSpec
 
 STUDY_NAME = "tune"
 DB_FILE = "study.db"
+TUNE_FILES = ("tune.json", "tuned.toml", "summary.md", "history.png")
+"""The files a tune writes beside its study (``DB_FILE``)."""
 
 Progress = Callable[[int, int, float, float], None]
 """Called after each trial as ``progress(complete, trials, value, best)``."""
@@ -418,7 +420,6 @@ def run_tune(
 
     from ..campaign.runner import connect_scheduler
     from ..output import output_folder
-    from .cli import TUNE_FILES
 
     started = time.perf_counter()
     client = None
