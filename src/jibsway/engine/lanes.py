@@ -50,6 +50,8 @@ import numpy as np
 
 from .._jit import kernel, lanes_exact
 from ..controllers import kinds
+from ..controllers.base import IO_REF, IO_T, IO_TS, IO_U, IO_Y, IO_Z
+from ..controllers.dispatch import controller_eval
 from ..controllers.layout import P_NOM
 from ..controllers.pd import P_GRAVITY, P_KD, P_KP
 from ..controllers.rasmc import (
@@ -69,8 +71,12 @@ from ..controllers.rasmc import (
 )
 from ..model._terms import mass_and_bias
 from ..model.disturbance import disturbance_eval
+from ..model.kernels import SHARED, payload_jacobian
 from ..model.reference import reference_eval
+from ..model.turbulence import add_drag, wind_velocity
 from ..model.vmath import vexp, vsincos, vtanh
+from .contract import C_SIG, C_TPREV, C_UCMD, C_UHOLD, C_UPREV
+from .rk4 import actuate, measure
 from .status import (
     STATUS_EVENT,
     STATUS_NONFINITE,
@@ -118,7 +124,14 @@ S_LIVE = S_EVD + 15  # 1.0 while the lane runs (0: finished, or a padding copy)
 S_HIT = S_LIVE + 1  # 1.0 when a limit may be crossed at the start of this step
 S_ACC = S_HIT + 1  # sum of x - x over the new state: 0 when every entry is finite
 S_FAIL = S_ACC + 1  # 1.0 when the new state fails a check (the lane stops)
-N_SLOTS = S_FAIL + 1
+# the generic path (any compiled controller, the devices, wind)
+S_UA = S_FAIL + 1  # the stage's applied input, after the drives (3)
+S_TAU = S_UA + 3  # the stage's generalized force, before wind (5)
+S_SC = S_TAU + 5  # the stage's sin theta1, cos theta1, sin theta2, cos theta2 (4)
+S_MY = S_SC + 4  # the measured state at the start of the step (10)
+S_WIND = S_MY + 10  # wind force magnitude and air velocity at t, t + dt/2, t + dt (3 x 4)
+S_WS = S_WIND + 12  # the stage's wind (4)
+N_SLOTS = S_WS + 4
 N_EVENTS = 5  # rows of the limits table the vector check knows (engine/events.py EVENTS)
 
 
@@ -577,14 +590,290 @@ def _lane_stage(w: np.ndarray, lane: int, s: int, rasmc: bool, lean: bool) -> No
     _put(w, S_OK, lane, okv if ok else 0.0)
 
 
+@kernel(force_inline=True)
+def _plant_lane(w: np.ndarray, lane: int, s: int, lean: bool, part: int) -> None:
+    """The plant's part of stage ``s`` in one lane under the applied input ``S_UA`` (the
+    generic path: the controller and the drives ran per lane before).
+
+    ``part`` 0: all of it; 1: up to the generalized force (into ``S_TAU``, the sines and
+    cosines into ``S_SC``), for the wind to add to per lane; 2: the rest, from there.  The
+    arithmetic is :func:`jibsway.engine.rk4.plant_derivative`'s, in its order."""
+    first = s == 0
+    y1 = _get(w, S_Y + 1, lane)
+    y2 = _get(w, S_Y + 2, lane)
+    y5 = _get(w, S_Y + 5, lane)
+    y6 = _get(w, S_Y + 6, lane)
+    y7 = _get(w, S_Y + 7, lane)
+    y8 = _get(w, S_Y + 8, lane)
+    y9 = _get(w, S_Y + 9, lane)
+    if part == 2:
+        s1 = _get(w, S_SC + 0, lane)
+        c1 = _get(w, S_SC + 1, lane)
+        s2 = _get(w, S_SC + 2, lane)
+        c2 = _get(w, S_SC + 3, lane)
+        tau0 = _get(w, S_TAU + 0, lane)
+        tau1 = _get(w, S_TAU + 1, lane)
+        tau2 = _get(w, S_TAU + 2, lane)
+        tau3 = _get(w, S_TAU + 3, lane)
+        tau4 = _get(w, S_TAU + 4, lane)
+    else:
+        s1, c1 = _sc(_get(w, S_Y + 3, lane))
+        s2, c2 = _sc(_get(w, S_Y + 4, lane))
+        t0 = _friction_tanh(w, lane, 0, y5)
+        t1 = _friction_tanh(w, lane, 1, y6)
+        t2 = _friction_tanh(w, lane, 2, y7)
+        ua0 = _get(w, S_UA + 0, lane)
+        ua1 = _get(w, S_UA + 1, lane)
+        ua2 = _get(w, S_UA + 2, lane)
+        f0 = _friction_axis(w, lane, 0, y5, t0, lean)
+        f1 = _friction_axis(w, lane, 1, y6, t1, lean)
+        f2 = _friction_axis(w, lane, 2, y7, t2, lean)
+        dd = S_DS
+        tau0 = ua0 - f0 + _get(w, dd + 0, lane)
+        tau1 = ua1 - f1 + _get(w, dd + 1, lane)
+        tau2 = ua2 - f2 + _get(w, dd + 2, lane)
+        tau3 = _get(w, dd + 3, lane)
+        tau4 = _get(w, dd + 4, lane)
+        _keep(w, S_U + 0, lane, ua0, first)
+        _keep(w, S_U + 1, lane, ua1, first)
+        _keep(w, S_U + 2, lane, ua2, first)
+        _keep(w, S_FRIC + 0, lane, f0, first)
+        _keep(w, S_FRIC + 1, lane, f1, first)
+        _keep(w, S_FRIC + 2, lane, f2, first)
+        if part == 1:
+            _put(w, S_SC + 0, lane, s1)
+            _put(w, S_SC + 1, lane, c1)
+            _put(w, S_SC + 2, lane, s2)
+            _put(w, S_SC + 3, lane, c2)
+            _put(w, S_TAU + 0, lane, tau0)
+            _put(w, S_TAU + 1, lane, tau1)
+            _put(w, S_TAU + 2, lane, tau2)
+            _put(w, S_TAU + 3, lane, tau3)
+            _put(w, S_TAU + 4, lane, tau4)
+            return
+    M00, M01, M02, M03, M04, M11, M12, M13, M14, d2, d3, d4, h0, h1, h2, h3, h4 = mass_and_bias(
+        y1,
+        y2,
+        s1,
+        c1,
+        s2,
+        c2,
+        y5,
+        y6,
+        y7,
+        y8,
+        y9,
+        _get(w, S_P + 0, lane),
+        _get(w, S_P + 1, lane),
+        _get(w, S_P + 2, lane),
+        _get(w, S_P + 3, lane),
+    )
+    ok, a0, a1, a2, a3, a4 = _crane_solve(
+        (M00, M01, M02, M03, M04, M11, M12, M13, M14),
+        (d2, d3, d4),
+        (tau0 - h0, tau1 - h1, tau2 - h2, tau3 - h3, tau4 - h4),
+    )
+    kcur = S_KD
+    _keep(w, S_QDD + 0, lane, a0, ok)
+    _keep(w, S_QDD + 1, lane, a1, ok)
+    _keep(w, S_QDD + 2, lane, a2, ok)
+    _keep(w, S_QDD + 3, lane, a3, ok)
+    _keep(w, S_QDD + 4, lane, a4, ok)
+    _put(w, kcur + 0, lane, y5)
+    _put(w, kcur + 1, lane, y6)
+    _put(w, kcur + 2, lane, y7)
+    _put(w, kcur + 3, lane, y8)
+    _put(w, kcur + 4, lane, y9)
+    for i in range(5):
+        _put(w, kcur + 5 + i, lane, _get(w, S_QDD + i, lane))
+    okv = _get(w, S_OK, lane)
+    _put(w, S_OK, lane, okv if ok else 0.0)
+
+
+class LaneMode(NamedTuple):
+    """What a group's lanes run, the same for every lane of it."""
+
+    ctl: int  # CTL_PD, CTL_RASMC (the SIMD controllers) or CTL_GENERIC
+    lean: bool  # no Stribeck peak (and for CTL_RASMC v_1 is the plant's tanh): see _lean
+    kind: int  # the controller kind id (jibsway.controllers.kinds), for CTL_GENERIC
+    sampled: bool  # sampled mode (else continuous)
+    control_every: int  # steps per control sample (sampled mode)
+    control_dt: float  # dt * control_every [s]
+    sensed: bool  # sensor noise, delay or quantization: the controller sees S_MY
+    windy: bool  # wind force or drag: the stage's force gets the wind per lane
+    nz: int  # controller states
+
+
+CTL_PD = 0
+CTL_RASMC = 1
+CTL_GENERIC = 2
+
+
+class LaneDevices(NamedTuple):
+    """What the generic path keeps per lane (leading axis ``LANES``) or per run (leading
+    axis: the runs of the group), and its scalar scratch."""
+
+    io: np.ndarray  # each lane's controller io array (LANES, nio), kept over the run
+    cm: np.ndarray  # each lane's matrix scratch (LANES, 3, 5, 5), kept likewise
+    carry: np.ndarray  # each lane's drive carry (LANES, C_SIG): the rk4 carry's C_* slots
+    noise: np.ndarray  # each lane's sensor noise (LANES, n + 1, 10), or (LANES, 1, 10)
+    src: np.ndarray  # per lane: the lane whose disturbance, wind force, gust it copies (LANES, 3)
+    act: np.ndarray  # drives per run (runs, 3, 2)
+    delay: np.ndarray  # sensor delay [steps] per run (runs,)
+    quant: np.ndarray  # sensor resolution per run (runs, 10)
+    wparts: np.ndarray  # wind force parts, components, direction, turbulence table per run
+    wcomps: np.ndarray
+    wdir: np.ndarray
+    wtab: np.ndarray
+    x: np.ndarray  # scratch: a state (10)
+    y: np.ndarray  # scratch: a measured state (10)
+    u: np.ndarray  # scratch: an applied input (3)
+    q: np.ndarray  # scratch (5)
+    qd: np.ndarray  # scratch (5)
+    tau: np.ndarray  # scratch (5)
+    J: np.ndarray  # scratch: the payload Jacobian (3, 5)
+
+
 @kernel
-def _stages(w: np.ndarray, nl: int, s: int, h: float, rasmc: bool, lean: bool) -> None:
-    """RK4 stage ``s`` (step ``h`` from X) in lanes ``0 .. nl - 1``.
+def _control_lanes(
+    w: np.ndarray,
+    s: int,
+    ts: float,
+    tsamp: float,
+    mode: LaneMode,
+    runs: np.ndarray,
+    cp: np.ndarray,
+    dev: LaneDevices,
+) -> None:
+    """The controller and the drives of every live lane, one lane at a time, by the scalar
+    kernels themselves (:func:`jibsway.controllers.dispatch.controller_eval`,
+    :func:`jibsway.engine.rk4.actuate`): gather the lane's time, measurement, reference
+    and controller state into its io array, evaluate, scatter the applied input into
+    ``S_UA`` and the state derivative into ``S_KD``.
+
+    Continuous mode: stage ``s`` at time ``ts`` of the step from ``tsamp``, on the stage
+    state (or, with sensor effects, on the measurement of the step's start).  Sampled mode
+    (``s = -1``): the sample at ``tsamp``, whose input is held and whose state advances by
+    ``control_dt`` times its derivative, as :func:`jibsway.engine.rk4.run_rk4` does.
+    """
+    nz = mode.nz
+    sample = s < 0
+    ysrc = S_MY if (mode.sensed or sample) else S_Y
+    rsrc = S_REF if sample else S_RS
+    zsrc = S_X + 10 if sample else S_Y + 10
+    for lane in range(LANES):
+        if _get(w, S_LIVE, lane) == 0.0:
+            continue  # finished, or a padding copy
+        r = runs[lane]
+        io = dev.io[lane]
+        io[IO_T] = ts
+        io[IO_TS] = tsamp
+        for i in range(10):
+            io[IO_Y + i] = _get(w, ysrc + i, lane)
+        for i in range(9):
+            io[IO_REF + i] = _get(w, rsrc + i, lane)
+        for i in range(nz):
+            io[IO_Z + i] = _get(w, zsrc + i, lane)
+        controller_eval(mode.kind, cp[r], io, dev.cm[lane])
+        carry = dev.carry[lane]
+        u = dev.u
+        actuate(io, carry, ts - carry[C_TPREV], dev.act[r], u)
+        for i in range(3):
+            _put(w, S_UA + i, lane, u[i])
+        if sample:
+            for i in range(3):
+                carry[C_UHOLD + i] = u[i]
+                carry[C_UPREV + i] = u[i]
+                carry[C_UCMD + i] = io[IO_U + i]
+            carry[C_TPREV] = tsamp
+            for i in range(nz):
+                z = _get(w, S_X + 10 + i, lane)
+                _put(w, S_X + 10 + i, lane, z + mode.control_dt * io[IO_Z + nz + i])
+            continue
+        for i in range(nz):
+            _put(w, S_KD + 10 + i, lane, io[IO_Z + nz + i])
+        if s == 0:
+            for i in range(3):
+                carry[C_UPREV + i] = u[i]
+                carry[C_UCMD + i] = io[IO_U + i]
+            carry[C_TPREV] = tsamp
+
+
+@kernel
+def _measure_lanes(
+    k: int, w: np.ndarray, runs: np.ndarray, out_x: np.ndarray, dev: LaneDevices
+) -> None:
+    """``S_MY``: each live lane's measurement at sample ``k`` by
+    :func:`jibsway.engine.rk4.measure` (delay from the lane's logged states, noise,
+    quantization)."""
+    x = dev.x
+    y = dev.y
+    for lane in range(LANES):
+        if _get(w, S_LIVE, lane) == 0.0:
+            continue
+        r = runs[lane]
+        for i in range(10):
+            x[i] = _get(w, S_X + i, lane)
+        measure(k, x, out_x[lane], dev.noise[lane], dev.delay[r], dev.quant[r], y)
+        for i in range(10):
+            _put(w, S_MY + i, lane, y[i])
+
+
+@kernel
+def _wind_lanes(w: np.ndarray, runs: np.ndarray, dev: LaneDevices) -> None:
+    """Add the wind force (along the run's direction, through the payload Jacobian) and the
+    drag of :func:`jibsway.model.turbulence.add_drag` to each live lane's ``S_TAU``, in
+    :func:`jibsway.engine.rk4.plant_derivative`'s order."""
+    q = dev.q
+    qd = dev.qd
+    tau = dev.tau
+    J = dev.J
+    for lane in range(LANES):
+        if _get(w, S_LIVE, lane) == 0.0:
+            continue
+        r = runs[lane]
+        for i in range(5):
+            q[i] = _get(w, S_Y + i, lane)
+            qd[i] = _get(w, S_Y + 5 + i, lane)
+            tau[i] = _get(w, S_TAU + i, lane)
+        wf = _get(w, S_WS, lane)
+        if wf != 0.0:
+            wdir = dev.wdir[r]
+            payload_jacobian(q, J)
+            for i in range(5):
+                tau[i] += wf * (J[0, i] * wdir[0] + J[1, i] * wdir[1] + J[2, i] * wdir[2])
+        wtab = dev.wtab[r]
+        if wtab[1, 0] != 0.0 or wtab[1, 1] != 0.0:
+            v0 = _get(w, S_WS + 1, lane)
+            v1 = _get(w, S_WS + 2, lane)
+            v2 = _get(w, S_WS + 3, lane)
+            add_drag(q, qd, v0, v1, v2, wtab, J, tau)
+        for i in range(5):
+            _put(w, S_TAU + i, lane, tau[i])
+
+
+@kernel
+def _stages(
+    w: np.ndarray,
+    nl: int,
+    s: int,
+    times: tuple[float, float, float],
+    mode: LaneMode,
+    runs: np.ndarray,
+    cp: np.ndarray,
+    dev: LaneDevices,
+) -> None:
+    """RK4 stage ``s`` in lanes ``0 .. nl - 1``: ``times`` is ``(h, ts, tsamp)``, the
+    step from X, the stage's time and the step's start.
 
     ``nl`` is :data:`LANES`, passed at run time on purpose: a loop of a known small count is
     unrolled by LLVM before its vectorizer sees it, and then stays scalar.  The branches on
-    the flags, the same in every lane, are outside the loops.
+    the mode, the same in every lane, are outside the loops.  The SIMD controllers
+    (``CTL_PD``, ``CTL_RASMC``) run in the lane loop; the generic path runs the controller
+    and the drives per lane (:func:`_control_lanes`), then the plant in the lane loop,
+    split around the per-lane wind (:func:`_wind_lanes`) when there is wind.
     """
+    h, ts, tsamp = times
     r = 0 if s == 0 else (2 if s == 3 else 1)
     kprev = S_K + ((s + 3) % 4) * NX
     for i in range(NX):
@@ -598,19 +887,47 @@ def _stages(w: np.ndarray, nl: int, s: int, h: float, rasmc: bool, lean: bool) -
     for i in range(5):
         for lane in range(nl):
             _put(w, S_DS + i, lane, _get(w, S_DIST + 5 * r + i, lane))
-    if rasmc:
+    lean = mode.lean
+    if mode.ctl == CTL_RASMC:
         if lean:
             for lane in range(nl):
                 _lane_stage(w, lane, s, True, True)
         else:
             for lane in range(nl):
                 _lane_stage(w, lane, s, True, False)
-    elif lean:
-        for lane in range(nl):
-            _lane_stage(w, lane, s, False, True)
+    elif mode.ctl == CTL_PD:
+        if lean:
+            for lane in range(nl):
+                _lane_stage(w, lane, s, False, True)
+        else:
+            for lane in range(nl):
+                _lane_stage(w, lane, s, False, False)
     else:
-        for lane in range(nl):
-            _lane_stage(w, lane, s, False, False)
+        if mode.sampled:
+            for i in range(10, NX):  # the held input's controller state does not move
+                for lane in range(nl):
+                    _put(w, S_KD + i, lane, 0.0)
+        else:
+            _control_lanes(w, s, ts, tsamp, mode, runs, cp, dev)
+        if mode.windy:
+            for i in range(4):
+                for lane in range(nl):
+                    _put(w, S_WS + i, lane, _get(w, S_WIND + 4 * r + i, lane))
+            if lean:
+                for lane in range(nl):
+                    _plant_lane(w, lane, s, True, 1)
+            else:
+                for lane in range(nl):
+                    _plant_lane(w, lane, s, False, 1)
+            _wind_lanes(w, runs, dev)
+            for lane in range(nl):
+                _plant_lane(w, lane, s, False, 2)
+        elif lean:
+            for lane in range(nl):
+                _plant_lane(w, lane, s, True, 0)
+        else:
+            for lane in range(nl):
+                _plant_lane(w, lane, s, False, 0)
     kcur = S_K + s * NX
     for i in range(NX):
         for lane in range(nl):
@@ -747,6 +1064,37 @@ def reference_table(
                 out[2 * k + 1, i] = buf9[i]
 
 
+@kernel
+def _wind_values(
+    w: np.ndarray, times: tuple[float, float, float], nr: int, runs: np.ndarray, dev: LaneDevices
+) -> None:
+    """``S_WIND``: each lane's wind force magnitude and air velocity at the step's first
+    ``nr`` times ``times`` (``t``, ``t + dt/2``, ``t + dt``), by the scalar kernels
+    (:func:`jibsway.model.disturbance.disturbance_eval`,
+    :func:`jibsway.model.turbulence.wind_velocity`), once per distinct run of the block
+    (``dev.src``): a lane whose tables another lane has copies its values."""
+    buf = dev.y
+    force = dev.wparts.shape[1] > 0
+    for rr in range(nr):
+        tr = times[rr]
+        for lane in range(LANES):
+            r = runs[lane]
+            first = dev.src[lane, 1]
+            if force and first == lane:
+                disturbance_eval(tr, dev.wparts[r], dev.wcomps[r], buf, rr == 2)
+                _put(w, S_WIND + 4 * rr, lane, buf[0])
+            elif force:
+                _put(w, S_WIND + 4 * rr, lane, _get(w, S_WIND + 4 * rr, first))
+            first = dev.src[lane, 2]
+            if first != lane:
+                for i in range(1, 4):
+                    _put(w, S_WIND + 4 * rr + i, lane, _get(w, S_WIND + 4 * rr + i, first))
+            elif int(dev.wtab[r, 0, 1]) != 0:
+                wind_velocity(tr, dev.wtab[r], rr == 2, buf)
+                for i in range(3):
+                    _put(w, S_WIND + 4 * rr + 1 + i, lane, buf[i])
+
+
 class LaneInputs(NamedTuple):
     """The stacked inputs of a group (leading axis: the run)."""
 
@@ -785,10 +1133,10 @@ def run_lanes(
     n: int,
     dt: float,
     theta2_max: float,
-    rasmc: bool,
-    lean: bool,
+    mode: LaneMode,
     runs: np.ndarray,
     inp: LaneInputs,
+    dev: LaneDevices,
     buf: LaneBuffers,
 ) -> None:
     """Simulate the runs ``runs`` (indices into the stacked inputs, ``LANES`` of them; a
@@ -798,6 +1146,8 @@ def run_lanes(
     value]``) and ``ev_rec[r]``, as :func:`jibsway.sweep.batch.run_batch` records them.
     ``w`` has :data:`N_SLOTS` ``* LANES`` floats; ``out_x`` (LANES, n + 1, 10) and ``out_u``
     (LANES, n + 1, 3) receive each lane's state and applied input up to its last sample.
+    ``mode`` says what runs (the SIMD controllers or the generic path); ``dev`` holds
+    what the generic path keeps per lane and per run (its per-lane parts are reset here).
 
     What every lane does each step (references from the shared table, the limit checks,
     the checks of the new state) is done for all lanes at once; a lane pays for the scalar
@@ -812,8 +1162,23 @@ def run_lanes(
     shared_tab = rtab.shape[0] > 0
     disturbed = dparts.shape[1] > 0  # else the disturbance slots stay 0
     precheck = ev_def.shape[1] == N_EVENTS
+    generic = mode.ctl == CTL_GENERIC
+    sampled = mode.sampled
+    src = dev.src
     for i in range(w.shape[0]):
         w[i] = 0.0
+    if generic:  # as make_data leaves a run: io zero, the carry's t_prev -inf, cm fresh
+        for lane in range(LANES):
+            for i in range(dev.io.shape[1]):
+                dev.io[lane, i] = 0.0
+            for i in range(dev.carry.shape[1]):
+                dev.carry[lane, i] = 0.0
+            dev.carry[lane, C_TPREV] = -math.inf
+            for a in range(dev.cm.shape[1]):
+                fill = math.nan if a == SHARED else 0.0
+                for i in range(dev.cm.shape[2]):
+                    for j in range(dev.cm.shape[3]):
+                        dev.cm[lane, a, i, j] = fill
     for lane in range(LANES):
         r = runs[lane]
         for i in range(4):
@@ -822,7 +1187,7 @@ def run_lanes(
             _put(w, S_FR + i, lane, fr[r, i])
         for i in range(3):
             _put(w, S_LIM + i, lane, lim[r, i])
-        for i in range(cp.shape[1]):
+        for i in range(0 if generic else cp.shape[1]):
             _put(w, S_CP + i, lane, cp[r, i])
         for i in range(10):
             _put(w, S_X + i, lane, x0[r, i])
@@ -879,10 +1244,21 @@ def run_lanes(
         for rr in range(nr if disturbed else 0):
             tr = t if rr == 0 else (t + 0.5 * dt if rr == 1 else t_next)
             for lane in range(LANES):
-                disturbance_eval(tr, dparts[runs[lane]], dcomp[runs[lane]], buf5, rr == 2)
-                for i in range(5):
-                    _put(w, S_DIST + 5 * rr + i, lane, buf5[i])
-        _stages(w, nl, 0, 0.0, rasmc, lean)
+                first = src[lane, 0]  # a lane whose disturbance another has: a copy
+                if first == lane:
+                    disturbance_eval(tr, dparts[runs[lane]], dcomp[runs[lane]], buf5, rr == 2)
+                    for i in range(5):
+                        _put(w, S_DIST + 5 * rr + i, lane, buf5[i])
+                else:
+                    for i in range(5):
+                        _put(w, S_DIST + 5 * rr + i, lane, _get(w, S_DIST + 5 * rr + i, first))
+        if mode.windy:
+            _wind_values(w, (t, t + 0.5 * dt, t_next), nr, runs, dev)
+        if generic and ((mode.sensed and not sampled) or (sampled and k % mode.control_every == 0)):
+            _measure_lanes(k, w, runs, out_x, dev)
+        if sampled and k % mode.control_every == 0:
+            _control_lanes(w, -1, t, t, mode, runs, cp, dev)
+        _stages(w, nl, 0, (0.0, t, t), mode, runs, cp, dev)
         if precheck:
             _event_flags(w, nl)
         for lane in range(LANES):
@@ -914,9 +1290,10 @@ def run_lanes(
                 active -= 1
         if final or active == 0:
             break
-        _stages(w, nl, 1, 0.5 * dt, rasmc, lean)
-        _stages(w, nl, 2, 0.5 * dt, rasmc, lean)
-        _stages(w, nl, 3, dt, rasmc, lean)
+        half = 0.5 * dt
+        _stages(w, nl, 1, (half, t + half, t), mode, runs, cp, dev)
+        _stages(w, nl, 2, (half, t + half, t), mode, runs, cp, dev)
+        _stages(w, nl, 3, (dt, t_next, t), mode, runs, cp, dev)
         _update(w, nl, dt / 6.0)
         _advance(w, nl, theta2_max)
         for lane in range(LANES):
@@ -977,25 +1354,61 @@ def workspace(n: int) -> tuple[np.ndarray, ...]:
     )
 
 
+def why_not(arrays: Any, sampled: bool) -> str:
+    """Why the lanes cannot run a model, or ``""`` when they can.
+
+    ``arrays`` is the run's :class:`~jibsway.engine.contract.CraneModel`, ``sampled``
+    its mode (both modes run in lanes).  The method (RK4 only) is the router's to check.
+    """
+    del sampled  # both modes: the generic path samples as run_rk4 does
+    kind = int(arrays.kind)
+    base = kind - kinds.RESIDUAL_OFFSET if kind >= kinds.RESIDUAL_OFFSET else kind
+    if base in kinds.HOST_KIND_IDS:
+        return "host controller"
+    if base == kinds.NUMBA:
+        return "own loop"
+    nz = int(arrays.z0.size)
+    if nz > NZ_MAX:
+        return f"{nz} controller states; the lanes hold at most {NZ_MAX}"
+    return ""
+
+
 def eligible(system: Any, options: Any, arrays: Any) -> bool:
-    """Whether a run can go through the lanes (see the module docstring for the list).
+    """Whether a run can go through the lanes: the RK4 method and :func:`why_not` empty.
 
     ``arrays`` is the run's :class:`~jibsway.engine.contract.CraneModel`.
     """
-    if options.method != "rk4" or options.mode != "continuous":
+    del system  # what decides is in the model
+    if options.method != "rk4":
         return False
-    kind = arrays.kind
-    if kind == KIND_RASMC:
-        if arrays.cp.size > NCP or arrays.cp[P_VARIANT] != 0.0:
-            return False
-    elif kind != KIND_PD:
-        return False
-    if arrays.z0.size != (NZ_MAX if kind == KIND_RASMC else 0):
-        return False
-    quantized = bool(np.any(np.asarray(arrays.quant) > 0.0))
-    rate_limited = bool(np.any(np.isfinite(arrays.act[:, 1])))
-    windy = arrays.wparts.shape[0] > 0 or bool(np.any(arrays.wtab[1, :2] != 0.0))
-    return not (arrays.noise.shape[0] > 1 or arrays.delay > 0 or quantized or rate_limited or windy)
+    return why_not(arrays, options.mode == "sampled") == ""
+
+
+def _sensed(a: Any) -> bool:
+    """Whether a model's sensor adds noise, delay or quantization."""
+    return a.noise.shape[0] > 1 or a.delay > 0 or bool(np.any(np.asarray(a.quant) > 0.0))
+
+
+def _windy(a: Any) -> bool:
+    """Whether a model has a wind force or drag (turbulent wind, or drag in still air)."""
+    return a.wparts.shape[0] > 0 or bool(np.any(a.wtab[1, :2] != 0.0))
+
+
+def _simd_controller(arrays: Sequence[Any]) -> int:
+    """``CTL_PD`` or ``CTL_RASMC`` when every run of a group fits the controller written
+    for the lane loop (continuous, no sensor effect, no rate limit, no wind; RASMC's
+    published variant), else ``CTL_GENERIC``."""
+    kind = arrays[0].kind
+    if kind not in (KIND_PD, KIND_RASMC) or arrays[0].sampled:
+        return CTL_GENERIC
+    for a in arrays:
+        if kind == KIND_RASMC and (a.cp.size > NCP or a.cp[P_VARIANT] != 0.0):
+            return CTL_GENERIC
+        if a.z0.size != (NZ_MAX if kind == KIND_RASMC else 0):
+            return CTL_GENERIC
+        if _sensed(a) or _windy(a) or bool(np.any(np.isfinite(a.act[:, 1]))):
+            return CTL_GENERIC
+    return CTL_RASMC if kind == KIND_RASMC else CTL_PD
 
 
 def _lean(arrays: Sequence[Any], rasmc: bool) -> bool:
@@ -1037,6 +1450,49 @@ Finish = Callable[[int, int, np.ndarray, np.ndarray], None]
 input samples ``0 .. last`` (views into buffers reused by the next block)."""
 
 
+SIMD_CONTROLLERS = True
+"""Run ``pd`` and the published ``rasmc`` through their lane-loop forms where they fit
+(:func:`_simd_controller`); False: through the generic path like every other kind (for
+benchmarks and comparisons)."""
+
+
+def _sources(keys: Sequence[bytes], block: Sequence[int]) -> np.ndarray:
+    """Per lane of ``block``, the first lane whose run has the same table ``keys[run]``."""
+    first: dict[bytes, int] = {}
+    return np.array([first.setdefault(keys[r], lane) for lane, r in enumerate(block)])
+
+
+def _devices(arrays: Sequence[Any]) -> LaneDevices:
+    """The generic path's per-run arrays of a group and fresh per-lane ones (the noise and
+    the copy sources are set per block by :func:`run_group`)."""
+
+    def stack(name: str) -> np.ndarray:
+        return np.ascontiguousarray(np.stack([getattr(a, name) for a in arrays]))
+
+    first = arrays[0]
+    return LaneDevices(
+        io=np.zeros((LANES, max(int(first.nio), 1))),
+        cm=np.zeros((LANES, 3, 5, 5)),
+        carry=np.zeros((LANES, C_SIG)),
+        noise=np.zeros((LANES, first.noise.shape[0], 10)),
+        src=np.zeros((LANES, 3), dtype=np.int64),
+        act=stack("act"),
+        delay=np.array([a.delay for a in arrays], dtype=np.int64),
+        quant=stack("quant"),
+        wparts=stack("wparts"),
+        wcomps=stack("wcomps"),
+        wdir=stack("wdir"),
+        wtab=stack("wtab"),
+        x=np.zeros(10),
+        y=np.zeros(10),
+        u=np.zeros(3),
+        q=np.zeros(5),
+        qd=np.zeros(5),
+        tau=np.zeros(5),
+        J=np.zeros((3, 5)),
+    )
+
+
 def run_group(
     arrays: Sequence[Any],
     ev_def: np.ndarray,
@@ -1045,7 +1501,8 @@ def run_group(
     theta2_max: float,
     finish: Finish,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Simulate runs of one shape (all :func:`eligible`, one kind) in blocks of ``LANES``.
+    """Simulate runs of one shape (all :func:`eligible`, one kind, one mode) in blocks of
+    ``LANES``.
 
     ``arrays[i]`` are run ``i``'s kernel arrays and ``ev_def[i]`` its limits table.  Returns
     ``(status, last, fail, ev_rec)`` as :func:`jibsway.sweep.batch.run_batch` fills
@@ -1058,11 +1515,24 @@ def run_group(
     def stack(name: str) -> np.ndarray:
         return np.ascontiguousarray(np.stack([getattr(a, name) for a in arrays]))
 
-    kind = arrays[0].kind
-    ncp = arrays[0].cp.size
+    first = arrays[0]
+    kind = int(first.kind)
+    ncp = first.cp.size
     cp = np.zeros((count, ncp))
     for i, a in enumerate(arrays):
         cp[i] = a.cp
+    ctl = _simd_controller(arrays) if SIMD_CONTROLLERS else CTL_GENERIC
+    mode = LaneMode(
+        ctl=ctl,
+        lean=_lean(arrays, ctl == CTL_RASMC),
+        kind=kind,
+        sampled=bool(first.sampled),
+        control_every=int(first.control_every),
+        control_dt=float(first.dt * first.control_every),
+        sensed=any(_sensed(a) for a in arrays),
+        windy=ctl == CTL_GENERIC and any(_windy(a) for a in arrays),
+        nz=int(first.z0.size),
+    )
     lim = np.ascontiguousarray(stack("act")[:, :, 0])
     inputs = LaneInputs(
         stack("x0"),
@@ -1079,18 +1549,28 @@ def run_group(
         np.ascontiguousarray(ev_def),
         _shared_table(arrays, n, dt),
     )
+    dev = _devices(arrays)
+    keys = [
+        [a.dparts.tobytes() + a.dcomp.tobytes() for a in arrays],
+        [a.wparts.tobytes() + a.wcomps.tobytes() for a in arrays],
+        [a.wtab.tobytes() for a in arrays],
+    ]
     status = np.zeros(count, dtype=np.int64)
     last = np.zeros(count, dtype=np.int64)
     fail = np.zeros((count, 3))
     ev_rec = np.zeros((count, ev_def.shape[1], 3))
     w, out_x, out_u, buf9, buf5 = workspace(n)
-    lean = _lean(arrays, kind == KIND_RASMC)
     for b in range(0, count, LANES):
         block = list(range(b, min(b + LANES, count)))
         block += [block[-1]] * (LANES - len(block))  # padding repeats the last run
         runs = np.array(block, dtype=np.int64)
+        for j in range(3):
+            dev.src[:, j] = _sources(keys[j], block)
+        if mode.sensed:
+            for lane, r in enumerate(block):
+                dev.noise[lane] = arrays[r].noise
         buffers = LaneBuffers(w, out_x, out_u, buf9, buf5, status, last, fail, ev_rec)
-        run_lanes(n, dt, theta2_max, kind == KIND_RASMC, lean, runs, inputs, buffers)
+        run_lanes(n, dt, theta2_max, mode, runs, inputs, dev, buffers)
         for lane, r in enumerate(block[: min(LANES, count - b)]):
             m = int(last[r]) + 1
             finish(r, int(last[r]), out_x[lane, :m], out_u[lane, :m])
