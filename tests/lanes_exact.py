@@ -18,8 +18,11 @@ if not lanes.EXACT:
     raise SystemExit("set JIBSWAY_LANES_EXACT=1")
 
 import test_lanes
+import test_lanes_kinds
 
 test_lanes.check_exact_lanes_are_the_scalar_kernel_to_the_bit()
 print("exact-bits ok", flush=True)
 test_lanes.check_exact_failing_lanes_stop_as_the_scalar_kernel()
 print("exact-failing ok", flush=True)
+test_lanes_kinds.check_exact_generic_lanes_are_the_scalar_kernel_to_the_bit()
+print("exact-generic ok", flush=True)

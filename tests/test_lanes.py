@@ -270,15 +270,20 @@ def check_exact_lanes_are_the_scalar_kernel_to_the_bit() -> None:
             np.testing.assert_array_equal(got[r][1], res.u)
 
 
-def test_groups_outside_the_lanes_fall_back() -> None:
+def test_groups_outside_the_lane_loop_controllers_take_the_generic_path() -> None:
+    """Sampled mode, another kind and RASMC's consistent variant run in lanes (the generic
+    path); a host controller does not."""
     sampled = load(FIG2, ["duration=1.0", "mode='sampled'", "control_dt=0.01"])
     smc = load(FIG2, ["duration=1.0", "controller.kind='smc'"])
     consistent = load(FIG2, ["duration=1.0", "controller.variant='consistent'"])
-    scs = [sampled, smc, consistent]
+    host = load(FIG2, ["duration=0.05", "controller.kind='mpc'"])
+    scs = [sampled, smc, consistent, host]
     for sc in scs:
-        assert not lanes.eligible(sc.system, sc.options, make_model(sc.system, sc.options))
+        model = make_model(sc.system, sc.options)
+        assert lanes.eligible(sc.system, sc.options, model) == (sc is not host)
+        assert lanes._simd_controller([model]) == lanes.CTL_GENERIC
     out = batch.run_many([s.system for s in scs], [s.options for s in scs])
-    assert [o.engine for o in out] == ["single"] * 3
+    assert [o.engine for o in out] == ["lanes"] * 3 + ["host"]
 
 
 def test_lane_terms_are_generated_from_the_model() -> None:
@@ -331,7 +336,9 @@ def test_lanes_built_with_the_c_library_are_the_scalar_kernel_to_the_bit() -> No
         [sys.executable, str(script)], env=env, capture_output=True, text=True, timeout=900
     )
     assert done.returncode == 0, done.stderr[-3000:]
-    assert done.stdout.split() == ["exact-bits", "ok", "exact-failing", "ok"]
+    assert done.stdout.split() == [
+        *("exact-bits", "ok", "exact-failing", "ok", "exact-generic", "ok"),
+    ]
 
 
 def test_lean_groups_are_the_ones_with_nothing_to_skip_wrongly() -> None:
