@@ -8,12 +8,16 @@ Run from the repository root::
 The workload: the paper's fig2 task with RASMC (15 s, dt = 1 ms, continuous
 mode).  Measured after a warm-up that loads the compile cache:
 
-1. per-run time on one thread of the batched engine (:func:`jibsway.sweep.batch.run_many`)
+1. per-run CPU time on one thread of the batched engine (:func:`jibsway.sweep.batch.run_many`)
    with the lane engine, and with it switched off (``batch.USE_LANES = False``: the scalar
    ``run_rk4`` one run at a time), each the median of ``--repeats`` chunks of 16 runs;
 2. with ``--sweep N``: the wall time of an N-run sweep through
    :func:`jibsway.sweep.runner.run_sweep` on every core (threads), parts and
-   ``runs.parquet`` written as in real use.
+   ``runs.parquet`` written as in real use;
+3. with ``--kinds``: the same per-run medians for every compiled controller kind (lanes
+   against the single-run loop, one thread, 16 runs a chunk), ``pd`` and ``rasmc`` also
+   through the generic path (``lanes.SIMD_CONTROLLERS = False``), and RASMC in sampled
+   mode (``control_dt`` = 10 ms) with sensor noise and saturation against continuous.
 """
 
 from __future__ import annotations
@@ -30,29 +34,75 @@ from typing import Any
 
 ROOT = Path(__file__).resolve().parents[1]
 FIG2 = ROOT / "scenarios" / "paper" / "fig2.toml"
+FIG6 = ROOT / "scenarios" / "paper" / "fig6.toml"
 
 
-def _chunk_ms(lanes_on: bool, chunk: int, repeats: int) -> list[float]:
+def _chunk_ms(
+    lanes_on: bool,
+    chunk: int,
+    repeats: int,
+    sets: tuple[str, ...] = (),
+    simd: bool = True,
+    scenario: Path = FIG2,
+) -> list[float]:
+    from jibsway.engine import lanes
     from jibsway.scenario import load
     from jibsway.sweep import batch
 
-    scs = [load(FIG2) for _ in range(chunk)]
+    # runs that differ a little (payload mass), as a sweep's do
+    scs = [load(scenario, [*sets, f"plant.m={1.0 + 0.01 * i}"]) for i in range(chunk)]
     systems = [s.system for s in scs]
     options = [s.options for s in scs]
     batch.USE_LANES = lanes_on
+    lanes.SIMD_CONTROLLERS = simd
     try:
         batch.run_many(systems[:1], options[:1])  # warm-up: compile or load the cache
         times = []
         for _ in range(repeats):
-            t0 = time.perf_counter()
+            t0 = time.thread_time()  # CPU time: the machine is shared, the run is not
             out = batch.run_many(systems, options)
-            times.append(1e3 * (time.perf_counter() - t0) / chunk)
+            times.append(1e3 * (time.thread_time() - t0) / chunk)
             engine = {o.engine for o in out}
             if engine != {"lanes" if lanes_on else "single"}:
                 raise RuntimeError(f"expected one engine, got {engine}")
     finally:
         batch.USE_LANES = True
+        lanes.SIMD_CONTROLLERS = True
     return times
+
+
+KINDS = ("none", "pd", "rasmc", "smc", "lqr", "asrc", "hsmc", "lqi", "gslqi")
+SAMPLED_NOISY = (
+    "mode='sampled'",
+    "control_dt=0.01",
+    "seed=11",
+    "sensor.noise.alpha=0.05",
+    "sensor.noise.x=0.0005",
+    "sensor.noise.theta1=0.1",
+    "sensor.noise.theta2=0.1",
+    "actuator.T_max=2.5",
+    "actuator.Fx_max=4.5",
+    "actuator.Fl_max=11.0",
+)
+
+
+def bench_kinds(repeats: int) -> list[dict[str, Any]]:
+    """Per kind (and the variants above): lane and single ms per run, medians."""
+    cases: list[tuple[str, tuple[str, ...], bool]] = [
+        (k, (f"controller.kind='{k}'",), True) for k in KINDS
+    ]
+    cases += [("rasmc fig6 (disturbances)", (), True)]
+    cases += [(f"{k} (generic path)", (f"controller.kind='{k}'",), False) for k in ("pd", "rasmc")]
+    cases += [("rasmc sampled 10 ms, noise, saturation", SAMPLED_NOISY, True)]
+    rows = []
+    for name, sets, simd in cases:
+        where = FIG6 if "fig6" in name else FIG2
+        lane = statistics.median(_chunk_ms(True, 16, repeats, sets, simd, where))
+        single = statistics.median(_chunk_ms(False, 16, repeats, sets, scenario=where))
+        rows.append({"case": name, "lanes_ms": lane, "single_ms": single})
+        ratio = single / lane
+        print(f"{name:40s} lanes {lane:7.2f} ms/run, single {single:7.2f} ms/run: {ratio:5.1f}x")
+    return rows
 
 
 def bench_sweep(runs: int) -> dict[str, Any]:
@@ -85,6 +135,7 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=5, help="chunks of 16 runs per engine")
     ap.add_argument("--sweep", type=int, default=0, help="also time a sweep of this many runs")
+    ap.add_argument("--kinds", action="store_true", help="also every kind and the variants")
     ap.add_argument("--json", type=Path, help="write the results here")
     args = ap.parse_args(argv)
     sys.path.insert(0, str(ROOT / "src"))
@@ -102,6 +153,8 @@ def main(argv: list[str] | None = None) -> int:
         f"single-run loop {res['single_ms_per_run']:.2f} ms/run "
         f"(medians of {args.repeats} x 16 runs): {res['speedup']:.1f}x"
     )
+    if args.kinds:
+        res["kinds"] = bench_kinds(args.repeats)
     if args.sweep:
         sw = bench_sweep(args.sweep)
         res["sweep"] = sw

@@ -26,18 +26,43 @@ differ from the C library's (at most 1 ulp, on about one value in ten).  Built w
 with the scalar kernel to the bit (a test checks it in a process of its own): what remains
 between the two paths is then only vmath's rounding.
 
-What is covered (:func:`eligible`): continuous mode, the RK4 method, the controllers ``pd``
-and ``rasmc`` (published variant, either law and switching, any adaptation flags),
-friction with or without a Stribeck peak, any disturbance, saturation, the limits
-(events), and no sensor noise, delay or quantization, no rate limit and no wind.
-Everything else runs through the single-run kernel.
+What is covered (:func:`why_not`, :func:`eligible`): every compiled controller kind
+(``none``, ``replay``, ``pd``, ``rasmc`` in both variants, ``smc``, ``lqr``, ``asrc``,
+``hsmc``, ``lqi``, ``gslqi`` and the residual kinds), continuous and sampled mode, sensor
+noise, delay and quantization, rate limits and saturation, disturbances, force and
+turbulent wind (and drag in still air), shapers (they are in the reference tables),
+friction with or without a Stribeck peak, and the limits (events).  Outside: the host
+controllers (``python``, ``mpc``), ``numba`` (its kernel lives in its own copy of the
+loop, :mod:`jibsway.engine.userloop`), and a controller of more than :data:`NZ_MAX`
+states; the method (RK4 only) is the router's to check.
+
+Two forms of a stage (:func:`_stages`, :class:`LaneMode`):
+
+- the lane-loop controllers: ``pd`` and the published ``rasmc``, continuous, with no
+  sensor effect, rate limit or wind, have a form of their kernel written for the lane loop
+  (:func:`_lane_stage`, :func:`_rasmc_control`), so the whole stage is one SIMD loop;
+- the generic path, everything else: a stage is a SIMD loop (the stage state), a loop over
+  the lanes that runs the controller by its one scalar kernel
+  (:func:`jibsway.controllers.dispatch.controller_eval`) and the drives by
+  :func:`jibsway.engine.rk4.actuate` on each lane's own io array, matrix scratch and drive
+  carry (:func:`_control_lanes`), and a SIMD loop for the plant (:func:`_plant_lane`).
+  With wind the plant's loop is split where the generalized force is complete, and the
+  wind force and drag are added per lane by the scalar kernels in between
+  (:func:`_wind_lanes`).  Sampled mode evaluates the controller once per sample, holds its
+  input and advances its state by ``control_dt`` times its derivative; the sensor is
+  :func:`jibsway.engine.rk4.measure` per lane (:func:`_measure_lanes`), all as
+  :func:`jibsway.engine.rk4.run_rk4` does, in its order.
+
+A disturbance shared by every run of a group is evaluated once for the group
+(:func:`disturbance_table`, like the reference); otherwise, and for the wind, once per
+distinct run of a block (``LaneDevices.src``): padding lanes and lanes with the same tables
+copy.  Built exact (:data:`EXACT`), both forms agree with the scalar kernel to the bit.
 
 Per lane, the status handling is the scalar kernel's: a lane that fails (non-finite
 state, rope length, swing limit, singular mass matrix, a limit set to stop) is frozen at
 its last valid sample and its metrics are computed from the samples up to it, as the
 single-run path does for a stopped run.  The references, disturbances and events are
-functions of time or of one lane, evaluated per lane by the scalar kernels themselves
-(a reference shared by every lane of a block is evaluated once).
+functions of time or of one lane, evaluated by the scalar kernels themselves.
 """
 
 from __future__ import annotations
@@ -1095,6 +1120,25 @@ def _wind_values(
                     _put(w, S_WIND + 4 * rr + 1 + i, lane, buf[i])
 
 
+@kernel
+def disturbance_table(
+    n: int, dt: float, dparts: np.ndarray, dcomp: np.ndarray, buf5: np.ndarray, out: np.ndarray
+) -> None:
+    """The disturbance of a group whose runs share it, at every time :func:`run_lanes` asks
+    for: row ``3 k + r`` at ``t = k dt`` (``r = 0``), ``t + dt/2`` and the left limit at
+    ``t + dt`` (``out`` has ``3 n + 1`` rows of 5).  The same calls of the same kernel as
+    per step, done once for the group rather than per lane and step (a noise part sums
+    tens of sines)."""
+    for k in range(n + 1):
+        t = 0.0 + k * dt
+        t_next = 0.0 + (k + 1) * dt
+        for rr in range(3 if k < n else 1):
+            tr = t if rr == 0 else (t + 0.5 * dt if rr == 1 else t_next)
+            disturbance_eval(tr, dparts, dcomp, buf5, rr == 2)
+            for i in range(5):
+                out[3 * k + rr, i] = buf5[i]
+
+
 class LaneInputs(NamedTuple):
     """The stacked inputs of a group (leading axis: the run)."""
 
@@ -1111,6 +1155,7 @@ class LaneInputs(NamedTuple):
     rstart: np.ndarray
     ev_def: np.ndarray
     rtab: np.ndarray  # the shared reference (reference_table), or (0, 9): per lane
+    dtab: np.ndarray  # the shared disturbance (disturbance_table), or (0, 5): per lane
 
 
 class LaneBuffers(NamedTuple):
@@ -1153,14 +1198,15 @@ def run_lanes(
     the checks of the new state) is done for all lanes at once; a lane pays for the scalar
     code only on the step where a limit may be crossed or its run ends.
     """
-    x0, z0, p, fr, lim, cp, dparts, dcomp, rmoves, rcount, rstart, ev_def, rtab = inp
+    x0, z0, p, fr, lim, cp, dparts, dcomp, rmoves, rcount, rstart, ev_def, rtab, dtab = inp
     w, out_x, out_u, buf9, buf5, status_out, last_out, fail_out, ev_rec = buf
     nz = z0.shape[1]
     # LANES, read from an array so that LLVM does not know it: with a known count it
     # inlines the stages here and unrolls their lane loops into scalar code (4x slower)
     nl = runs.shape[0]
     shared_tab = rtab.shape[0] > 0
-    disturbed = dparts.shape[1] > 0  # else the disturbance slots stay 0
+    shared_dist = dtab.shape[0] > 0
+    disturbed = dparts.shape[1] > 0 and not shared_dist  # else the slots stay 0, or the table
     precheck = ev_def.shape[1] == N_EVENTS
     generic = mode.ctl == CTL_GENERIC
     sampled = mode.sampled
@@ -1241,6 +1287,12 @@ def run_lanes(
                         reference_eval(tr, rmoves[r], rcount[r], rstart[r], buf9)
                 for i in range(9):
                     _put(w, S_REF + 9 * rr + i, lane, buf9[i])
+        if shared_dist:
+            for rr in range(nr):
+                for i in range(5):
+                    v = dtab[3 * k + rr, i]
+                    for lane in range(nl):
+                        _put(w, S_DIST + 5 * rr + i, lane, v)
         for rr in range(nr if disturbed else 0):
             tr = t if rr == 0 else (t + 0.5 * dt if rr == 1 else t_next)
             for lane in range(LANES):
@@ -1337,10 +1389,11 @@ def run_lanes(
 
 
 def workspace_bytes(n: int) -> int:
-    """Memory of :func:`workspace` and the shared reference table for runs of ``n`` steps:
-    a thread of the lane engine holds ``LANES`` trajectories at once."""
-    table = min((2 * n + 1) * 9 * 8, TABLE_BYTES)
-    return (N_SLOTS + LANES * (n + 1) * 13) * 8 + table
+    """Memory of :func:`workspace`, the shared reference and disturbance tables and a
+    block's sensor noise for runs of ``n`` steps: a thread of the lane engine holds
+    ``LANES`` trajectories (and noise tables) at once."""
+    table = min((2 * n + 1) * 9 * 8, TABLE_BYTES) + min((3 * n + 1) * 5 * 8, TABLE_BYTES)
+    return (N_SLOTS + LANES * (n + 1) * 23) * 8 + table
 
 
 def workspace(n: int) -> tuple[np.ndarray, ...]:
@@ -1442,6 +1495,21 @@ def _shared_table(arrays: Sequence[Any], n: int, dt: float) -> np.ndarray:
         return np.zeros((0, 9))
     out = np.zeros((2 * n + 1, 9))
     reference_table(n, dt, first.rmoves, first.rcount, first.rstart, np.zeros(9), out)
+    return out
+
+
+def _shared_disturbance(arrays: Sequence[Any], n: int, dt: float) -> np.ndarray:
+    """The disturbance table of a group whose runs all have one disturbance (with parts),
+    or (0, 5)."""
+    first = arrays[0]
+    same = first.dparts.shape[0] > 0 and all(
+        np.array_equal(a.dparts, first.dparts) and np.array_equal(a.dcomp, first.dcomp)
+        for a in arrays[1:]
+    )
+    if not same or (3 * n + 1) * 5 * 8 > TABLE_BYTES:
+        return np.zeros((0, 5))
+    out = np.zeros((3 * n + 1, 5))
+    disturbance_table(n, dt, first.dparts, first.dcomp, np.zeros(5), out)
     return out
 
 
@@ -1548,6 +1616,7 @@ def run_group(
         stack("rstart"),
         np.ascontiguousarray(ev_def),
         _shared_table(arrays, n, dt),
+        _shared_disturbance(arrays, n, dt),
     )
     dev = _devices(arrays)
     keys = [
