@@ -117,8 +117,10 @@ def bench_sweep(runs: int) -> dict[str, Any]:
             "chunk = 64\n"
         )
         t0 = time.perf_counter()
+        c0 = time.process_time()  # every thread's CPU time: the machine may be shared
         outcome = run_sweep(load_spec(path), Path(tmp) / "out", workers=cores)
         wall = time.perf_counter() - t0
+        cpu = time.process_time() - c0
         table = outcome.table
     if not outcome.complete or not (table["status"] == "completed").all():
         raise RuntimeError("benchmark sweep did not complete every run")
@@ -127,6 +129,8 @@ def bench_sweep(runs: int) -> dict[str, Any]:
         "cores": cores,
         "wall_s": wall,
         "ms_per_run_per_core": 1e3 * wall * cores / runs,
+        "cpu_s": cpu,
+        "cpu_ms_per_run": 1e3 * cpu / runs,
         "engines": sorted(set(table["engine"])),
     }
 
@@ -160,7 +164,8 @@ def main(argv: list[str] | None = None) -> int:
         res["sweep"] = sw
         print(
             f"sweep of {sw['runs']} runs on {sw['cores']} cores: {sw['wall_s']:.1f} s wall "
-            f"({sw['ms_per_run_per_core']:.2f} ms/run/core), engines {sw['engines']}"
+            f"({sw['ms_per_run_per_core']:.2f} ms/run/core), {sw['cpu_s']:.1f} s CPU "
+            f"({sw['cpu_ms_per_run']:.2f} ms/run), engines {sw['engines']}"
         )
     if args.json:
         args.json.write_text(json.dumps(res, indent=2))
