@@ -14,7 +14,7 @@ import pytest
 from jibsway.campaign import runner
 from jibsway.campaign.runner import block_chunks, block_size, lane_widths, run_chunk, run_sweep
 from jibsway.campaign.spec import RunSpec, load_spec
-from jibsway.engine import lanes
+from jibsway.engine import batch
 from jibsway.engine.lanes import LANES
 
 PACKAGE = Path(__file__).resolve().parents[1] / "src" / "jibsway"
@@ -157,13 +157,13 @@ def test_a_league_like_sweep_gives_the_lanes_full_blocks_and_the_rows_of_single_
     # run order is sample, then controller: chunked in that order, a block held 4 or 5 runs
     spec = load_spec(_league_like(tmp_path, LANES))
     blocks: list[int] = []
-    group = lanes.run_group
+    group = batch.run_lane_group
 
     def counted(models, *args, **kwargs):  # type: ignore[no-untyped-def]
         blocks.append(len(models))
         return group(models, *args, **kwargs)
 
-    monkeypatch.setattr(lanes, "run_group", counted)
+    monkeypatch.setattr(batch, "run_lane_group", counted)
     table = run_sweep(spec, tmp_path / "out", workers=2).table
     assert sorted(blocks) == [LANES] * 3  # pd, rasmc, pd-m: one full block each
     assert table["run_id"].tolist() == list(range(4 * LANES))

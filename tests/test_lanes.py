@@ -133,6 +133,7 @@ from pathlib import Path  # noqa: E402
 
 from jibsway.engine import batch, lanes  # noqa: E402
 from jibsway.engine.contract import make_model  # noqa: E402
+from jibsway.engine.plan import covered_by_lanes  # noqa: E402
 from jibsway.engine.simulate import simulate  # noqa: E402
 from jibsway.scenario import load  # noqa: E402
 
@@ -191,7 +192,7 @@ def _compare(scs: list) -> list:
     systems = [s.system for s in scs]
     options = [s.options for s in scs]
     pairs = zip(systems, options, strict=True)
-    assert all(lanes.eligible(s, o, make_model(s, o)) for s, o in pairs)
+    assert all(covered_by_lanes(s, o, make_model(s, o)) for s, o in pairs)
     lane = batch.run_many(systems, options, policy="always")  # however few runs a group has
     single = batch.run_many(systems, options, policy="never")
     for a, b, sc in zip(lane, single, scs, strict=True):
@@ -264,15 +265,20 @@ def check_exact_lanes_are_the_scalar_kernel_to_the_bit() -> None:
             np.testing.assert_array_equal(got[r][1], res.u)
 
 
-def test_groups_outside_the_lanes_fall_back() -> None:
+def test_groups_outside_the_lane_loop_controllers_take_the_generic_path() -> None:
+    """Sampled mode, another kind and RASMC's consistent variant run in lanes (the generic
+    path); a host controller does not."""
     sampled = load(FIG2, ["duration=1.0", "mode='sampled'", "control_dt=0.01"])
     smc = load(FIG2, ["duration=1.0", "controller.kind='smc'"])
     consistent = load(FIG2, ["duration=1.0", "controller.variant='consistent'"])
-    scs = [sampled, smc, consistent]
+    host = load(FIG2, ["duration=0.05", "controller.kind='mpc'"])
+    scs = [sampled, smc, consistent, host]
     for sc in scs:
-        assert not lanes.eligible(sc.system, sc.options, make_model(sc.system, sc.options))
-    out = batch.run_many([s.system for s in scs], [s.options for s in scs])
-    assert [o.engine for o in out] == ["single"] * 3
+        model = make_model(sc.system, sc.options)
+        assert covered_by_lanes(sc.system, sc.options, model) == (sc is not host)
+        assert lanes._simd_controller([model]) == lanes.CTL_GENERIC
+    out = batch.run_many([s.system for s in scs], [s.options for s in scs], policy="always")
+    assert [o.engine for o in out] == ["lanes"] * 3 + ["host"]
 
 
 def check_exact_failing_lanes_stop_as_the_scalar_kernel() -> None:
@@ -321,7 +327,9 @@ def test_lanes_built_with_the_c_library_are_the_scalar_kernel_to_the_bit() -> No
         [sys.executable, str(script)], env=env, capture_output=True, text=True, timeout=900
     )
     assert done.returncode == 0, done.stderr[-3000:]
-    assert done.stdout.split() == ["exact-bits", "ok", "exact-failing", "ok"]
+    assert done.stdout.split() == [
+        *("exact-bits", "ok", "exact-failing", "ok", "exact-generic", "ok"),
+    ]
 
 
 def test_lean_groups_are_the_ones_with_nothing_to_skip_wrongly() -> None:

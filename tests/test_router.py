@@ -38,8 +38,6 @@ ALLOWED = {
     ("engine/userloop.py", "<module>"),
     ("engine/userloop.py", "dispatch"),
     ("engine/userloop.py", "loop_kernels"),
-    # the lanes' own eligibility reads the method until lanes.why_not (features only) holds
-    ("engine/lanes.py", "eligible"),
 }
 
 

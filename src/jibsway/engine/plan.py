@@ -243,9 +243,11 @@ def covered_by_lanes(system: CraneSystem, options: SimulationOptions, model: Cra
     """Whether the lanes can run this run: its plan is the fixed-step loop and the lane
     engine covers its model (a batch then runs it in a block of lanes, given enough runs
     of its shape, :data:`MIN_LANE_RUNS`)."""
-    from .lanes import eligible  # its kernels load only for a batch
+    from .lanes import why_not  # its kernels load only for a batch
 
-    return route(system, options).path == FIXED_STEP and eligible(system, options, model)
+    return route(system, options).path == FIXED_STEP and not why_not(
+        model, options.mode == "sampled"
+    )
 
 
 def route_batch(
