@@ -59,6 +59,7 @@ nav:
       - "The engine: modes and devices": guide/engine.md
       - Run statuses, events and metrics: guide/runs.md
       - Controllers: guide/controllers.md
+      - Real-scale cranes: guide/cranes.md
       - Your own controller: guide/own-controller.md
       - Input shaping and turbulent wind: guide/shaping-and-wind.md
       - Output files and folders: guide/outputs.md
