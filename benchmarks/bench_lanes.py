@@ -52,7 +52,7 @@ def _chunk_ms(
     scs = [load(scenario, [*sets, f"plant.m={1.0 + 0.01 * i}"]) for i in range(chunk)]
     systems = [s.system for s in scs]
     options = [s.options for s in scs]
-    policy = "always" if lanes_on else "never"
+    policy = "auto" if lanes_on else "never"
     lanes.SIMD_CONTROLLERS = simd
     try:
         batch.run_many(systems[:1], options[:1], policy=policy)  # warm-up: compile or load

@@ -165,7 +165,6 @@ def bench_runs(draws: int, workers: int | None, table: str | None) -> dict[str, 
         "wall_s": wall,
         "cpu_s": cpu,
         "engines": {str(k): int(v) for k, v in engines.items()},
-        "gc_freeze": bool(getattr(sys.modules.get("jibsway.campaign.runner"), "FREEZE_GC", False)),
     }
 
 
@@ -176,12 +175,7 @@ def main() -> None:
     parser.add_argument("--runs", type=int, default=None, metavar="DRAWS")
     parser.add_argument("--workers", type=int, default=None)
     parser.add_argument("--table", default=None)
-    parser.add_argument("--no-gc-freeze", action="store_true", help="runs without gc.freeze")
     args = parser.parse_args()
-    if args.no_gc_freeze:
-        from jibsway.campaign import runner
-
-        runner.FREEZE_GC = False
     if args.runs is not None:
         runs = bench_runs(args.runs, args.workers, args.table)
         print(

@@ -148,7 +148,8 @@ seed = 5
 
 def test_lane_widths_follow_the_lane_engine(tmp_path):
     spec = load_spec(_league_like(tmp_path, 1))
-    assert lane_widths(spec) == {"pd": LANES, "rasmc": LANES, "lqr": 1, "pd-m": LANES}
+    # every compiled kind runs in lanes
+    assert lane_widths(spec) == {"pd": LANES, "rasmc": LANES, "lqr": LANES, "pd-m": LANES}
 
 
 def test_a_league_like_sweep_gives_the_lanes_full_blocks_and_the_rows_of_single_runs(
@@ -165,9 +166,9 @@ def test_a_league_like_sweep_gives_the_lanes_full_blocks_and_the_rows_of_single_
 
     monkeypatch.setattr(batch, "run_lane_group", counted)
     table = run_sweep(spec, tmp_path / "out", workers=2).table
-    assert sorted(blocks) == [LANES] * 3  # pd, rasmc, pd-m: one full block each
+    assert sorted(blocks) == [LANES] * 4  # pd, rasmc, lqr, pd-m: one full block each
     assert table["run_id"].tolist() == list(range(4 * LANES))
-    assert set(table.loc[table["controller"] != "lqr", "engine"]) == {"lanes"}
+    assert set(table["engine"]) == {"lanes"}
     # a run's row does not depend on its block: a run alone gives the same numbers
     firsts = [run for run in spec.runs() if run.sample == 0]
     alone = pd.DataFrame([row for run in firsts for row in run_chunk(spec, [run])])

@@ -219,6 +219,15 @@ def test_a_crane_scenario_runs(name, tmp_path):
     assert metrics["status"] == "completed" and metrics["events"] == []
 
 
+def test_the_rescaled_rasmc_at_a_coarse_step_is_a_failure_never_reached():
+    """At 5 ms the rescaled RASMC's loop diverges on the crane (its files use 1 ms): the run
+    must end as a failure, whatever the step check said of the step."""
+    sets = ["dt=0.005", "duration=5.0", *(f"actuator.{k}_max=inf" for k in ("T", "Fx", "Fl"))]
+    sc = load("cranes/potain_mdt178_rasmc", sets)
+    result = simulate(sc.system, sc.options)
+    assert result.status.value != "completed" or result.events, result.message
+
+
 def test_disturbances_drives_sensor_and_sampling_rescale_exactly():
     """Every section's rules at once: force disturbances, drive saturation and rate limits,
     a sensor delay with noise, sampled control and the Stribeck speed."""

@@ -193,7 +193,7 @@ def _compare(scs: list) -> list:
     options = [s.options for s in scs]
     pairs = zip(systems, options, strict=True)
     assert all(covered_by_lanes(s, o, make_model(s, o)) for s, o in pairs)
-    lane = batch.run_many(systems, options, policy="always")  # however few runs a group has
+    lane = batch.run_many(systems, options, policy="auto")  # however few runs a group has
     single = batch.run_many(systems, options, policy="never")
     for a, b, sc in zip(lane, single, scs, strict=True):
         assert a.engine == "lanes" and b.engine == "single"
@@ -277,7 +277,7 @@ def test_groups_outside_the_lane_loop_controllers_take_the_generic_path() -> Non
         model = make_model(sc.system, sc.options)
         assert covered_by_lanes(sc.system, sc.options, model) == (sc is not host)
         assert lanes._simd_controller([model]) == lanes.CTL_GENERIC
-    out = batch.run_many([s.system for s in scs], [s.options for s in scs], policy="always")
+    out = batch.run_many([s.system for s in scs], [s.options for s in scs], policy="auto")
     assert [o.engine for o in out] == ["lanes"] * 3 + ["host"]
 
 

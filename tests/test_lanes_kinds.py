@@ -90,7 +90,7 @@ def _compare(scs: list, simd: bool = True) -> list:
         assert lanes.why_not(make_model(s, o), o.mode == "sampled") == ""
     lanes.SIMD_CONTROLLERS = simd
     try:
-        lane = batch.run_many(systems, options, policy="always")
+        lane = batch.run_many(systems, options, policy="auto")
     finally:
         lanes.SIMD_CONTROLLERS = True
     single = batch.run_many(systems, options, policy="never")

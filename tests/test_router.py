@@ -18,7 +18,7 @@ import pytest
 import jibsway
 from jibsway.controllers.python import PythonController
 from jibsway.engine.contract import make_model
-from jibsway.engine.plan import MIN_LANE_RUNS, route, route_batch
+from jibsway.engine.plan import route, route_batch
 from jibsway.engine.system import SimulationOptions
 from jibsway.errors import InputError
 from jibsway.scenario import build, load
@@ -38,6 +38,9 @@ ALLOWED = {
     ("engine/userloop.py", "<module>"),
     ("engine/userloop.py", "dispatch"),
     ("engine/userloop.py", "loop_kernels"),
+    # what the lane engine can run: it has no kernel for a host or numba controller and says
+    # so (the plan routes those runs before it ever asks)
+    ("engine/lanes.py", "why_not"),
 }
 
 
@@ -254,24 +257,43 @@ def _batch(kinds: list[str], **extra):
     return systems, options, [make_model(s, o) for s, o in zip(systems, options, strict=True)]
 
 
-def test_few_runs_stay_off_the_lanes_and_full_blocks_go_on():
+def test_a_covered_group_goes_to_the_lanes_however_few_its_runs():
     from jibsway.engine.lanes import LANES
 
-    assert MIN_LANE_RUNS >= 3  # measured: three runs are cheaper one at a time
-    for count in (1, MIN_LANE_RUNS - 1):
+    for count in (1, 3, LANES + 1):
         plan = route_batch(*_batch(["pd"] * count))
-        assert plan.lanes == () and plan.single == (tuple(range(count)),)
-    plan = route_batch(*_batch(["pd"] * MIN_LANE_RUNS))
-    assert plan.lanes == (tuple(range(MIN_LANE_RUNS)),) and plan.single == ()
-    # one whole block and one run over: the block in lanes, the run on the single loop
-    plan = route_batch(*_batch(["rasmc"] * (LANES + 1)))
-    assert plan.lanes == (tuple(range(LANES)),) and plan.single == ((LANES,),)
-    plan = route_batch(*_batch(["rasmc"] * (LANES + MIN_LANE_RUNS)))
-    assert plan.lanes == (tuple(range(LANES + MIN_LANE_RUNS)),) and plan.single == ()
-    # asked for, every covered group goes to the lanes; or none does
-    assert route_batch(*_batch(["pd"]), policy="always").lanes == ((0,),)
+        assert plan.lanes == (tuple(range(count)),) and plan.single == ()
     never = route_batch(*_batch(["pd"] * 4), policy="never")
     assert never.lanes == () and never.single == ((0, 1, 2, 3),)
+    # a run whose law has no SIMD form (a rate limit) is a group of its own
+    systems, options, models = _batch(["pd"] * 3)
+    _, _, limited = _batch(["pd"], actuator={"T_rate": 1e6})
+    plan = route_batch(systems, options, [*models[:2], limited[0]])
+    assert sorted(plan.lanes) == [(0, 1), (2,)]
+
+
+def _metrics_of_first(systems, options) -> dict:
+    from jibsway.engine.batch import run_many
+
+    (first, *_) = run_many(systems, options)
+    assert first.engine == "lanes"
+    # bits, so that NaN (a time not reached) compares equal to itself
+    return {k: np.float64(v).tobytes() for k, v in first.metrics.items()}
+
+
+def test_a_runs_numbers_do_not_depend_on_its_batch():
+    """The lanes and the single-run loop differ in their last bits, and so do a law's SIMD
+    form and the generic path: a run must give the same bits whatever shares its batch."""
+    systems, options, _ = _batch(["rasmc"] * 5, duration=2.0)
+    alone = _metrics_of_first(systems[:1], options[:1])
+    assert _metrics_of_first(systems[:3], options[:3]) == alone
+    assert _metrics_of_first(systems, options) == alone
+    limited, lim_opts, _ = _batch(["rasmc"], duration=2.0, actuator={"T_rate": 1e6})
+    mixed = _metrics_of_first([systems[0], *systems[1:4], limited[0]], [*options[:4], lim_opts[0]])
+    assert mixed == alone
+
+
+def test_an_unknown_policy_is_refused():
     with pytest.raises(ValueError, match="policy"):
         route_batch(*_batch(["pd"]), policy="sometimes")
 
@@ -286,8 +308,10 @@ def test_groups_follow_kind_and_coverage_and_host_runs_run_alone():
     models.append(make_model(systems[-1], options[-1]))
     plan = route_batch(systems, options, models)
     assert plan.alone == (7,)
-    assert plan.lanes == ((0, 2, 4, 6),)  # four pd runs: enough for a block
-    assert sorted(plan.single) == [(1, 3), (5,)]  # smc: not in the lanes; one rasmc alone
+    # a group per kind, each in the lanes however few its runs; the host run alone
+    assert sorted(plan.lanes) == [(0, 2, 4, 6), (1, 3), (5,)] and plan.single == ()
+    never = route_batch(systems, options, models, policy="never")
+    assert sorted(never.single) == [(0, 2, 4, 6), (1, 3), (5,)] and never.lanes == ()
     assert [p.path for p in plan.plans] == ["rk4"] * 7 + ["host"]
     with pytest.raises(ValueError, match="rk4"):
         route_batch(systems[:1], [replace(options[0], method="dop853")], models[:1])

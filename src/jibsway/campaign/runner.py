@@ -13,7 +13,6 @@ lanes (:func:`block_chunks`), whatever the order of samples and controllers.
 from __future__ import annotations
 
 import contextlib
-import gc
 import io
 import json
 import math
@@ -608,28 +607,6 @@ def _check_memory(spec: SweepSpec, workers: int) -> None:
         )
 
 
-FREEZE_GC = True
-"""Whether local runs hold the garbage collector off the objects alive when they start
-(:func:`frozen_gc`); False for benchmarks and comparisons."""
-
-
-@contextlib.contextmanager
-def frozen_gc() -> Iterator[None]:
-    """While inside, the objects alive on entry (the imported modules: numba, pandas,
-    scipy, ...) are out of the cyclic garbage collector's generations (:func:`gc.freeze`),
-    so its collections, which the runs' many small objects trigger, do not walk them
-    again and again; they go back on exit, and a cycle among them that died meanwhile is
-    collected then."""
-    if not FREEZE_GC:
-        yield
-        return
-    gc.freeze()
-    try:
-        yield
-    finally:
-        gc.unfreeze()
-
-
 def _run_local(
     spec: SweepSpec,
     work: list[list[RunSpec]],
@@ -642,25 +619,24 @@ def _run_local(
     pool = ThreadPoolExecutor(max_workers=workers, thread_name_prefix="jibsway-sweep")
     pending: set[Future[list[dict[str, Any]]]] = set()
     queue = iter(work)
-    with frozen_gc():
-        try:
-            for chunk in queue:
-                pending.add(pool.submit(run_chunk, spec, chunk))
-                if len(pending) >= 2 * workers:
-                    break
-            while pending:
-                finished, pending = wait(pending, return_when=FIRST_COMPLETED)
-                for fut in finished:
-                    store.add(fut.result())
-                    if progress:
-                        progress(len(store.done), total)
-                    nxt = next(queue, None)
-                    if nxt is not None:
-                        pending.add(pool.submit(run_chunk, spec, nxt))
-        finally:
-            for fut in pending:
-                fut.cancel()
-            pool.shutdown(wait=True, cancel_futures=True)
+    try:
+        for chunk in queue:
+            pending.add(pool.submit(run_chunk, spec, chunk))
+            if len(pending) >= 2 * workers:
+                break
+        while pending:
+            finished, pending = wait(pending, return_when=FIRST_COMPLETED)
+            for fut in finished:
+                store.add(fut.result())
+                if progress:
+                    progress(len(store.done), total)
+                nxt = next(queue, None)
+                if nxt is not None:
+                    pending.add(pool.submit(run_chunk, spec, nxt))
+    finally:
+        for fut in pending:
+            fut.cancel()
+        pool.shutdown(wait=True, cancel_futures=True)
 
 
 CONNECT_TIMEOUT = 10.0

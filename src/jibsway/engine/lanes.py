@@ -1634,3 +1634,10 @@ def run_group(
             m = int(last[r]) + 1
             finish(r, int(last[r]), out_x[lane, :m], out_u[lane, :m])
     return status, last, fail, ev_rec
+
+
+def lane_form(model: Any) -> int:
+    """The form one covered run takes in the lanes: ``CTL_PD`` or ``CTL_RASMC`` (the law's
+    SIMD form) or ``CTL_GENERIC``.  A run's form depends on the run alone, so the batch
+    plan groups runs by it (:func:`jibsway.engine.plan.route_batch`)."""
+    return _simd_controller([model])

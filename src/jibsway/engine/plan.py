@@ -17,10 +17,10 @@ The rules, in order:
    refuses what it does not model before anything runs;
 4. only the compiled loops (``rk4``, ``userloop``) stream; the host and ``dop853`` paths
    keep the run and hand it over whole;
-5. in a batch, runs on the ``rk4`` path that share their array shapes form a group; a group
-   whose runs the lanes cover (:mod:`jibsway.engine.lanes`) runs in blocks of ``LANES``
-   lanes, except a last block of fewer than :data:`MIN_LANE_RUNS` runs, which runs on the
-   single-run loop (cheaper there); host and ``userloop`` runs run alone.
+5. in a batch, runs on the ``rk4`` path that share their array shapes and their lane form
+   form a group; a group the lanes cover (:mod:`jibsway.engine.lanes`) runs in blocks of
+   ``LANES`` lanes, however few its runs (:data:`LANE_POLICIES` says why), the others on
+   the single-run loop; host and ``userloop`` runs run alone.
 """
 
 from __future__ import annotations
@@ -48,20 +48,20 @@ the host path of a Python controller, the adaptive DOP853 reference, and the SIM
 FIXED_STEP = "rk4"
 """The method of every path but ``dop853``."""
 
-LANE_POLICIES = ("auto", "always", "never")
-"""How a batch uses the lanes: by the rule below, for every group they cover however few its
-runs (to compare the two paths), or not at all (the single-run loop for every group)."""
+LANE_POLICIES = ("auto", "never")
+"""How a batch uses the lanes: every group they cover goes to them (``"auto"``), or none does
+(``"never"``: the single-run loop for every group, to compare the two paths).
 
-MIN_LANE_RUNS = 4
-"""The fewest runs a block of lanes is given: fewer run one at a time on the single-run loop.
-
-A block costs about the same whatever number of its ``LANES`` lanes is live, so it pays
-only from a few runs on.  Measured (CPU time, medians of 5, 2026-12-24, the project's
-2-core AVX-512 machine shared with other jobs; fig2, 15 s at dt = 1 ms; k runs through
-``run_many`` with the lanes and with ``policy="never"``): lanes / single-run loop for
-RASMC 1.76, 1.23, 0.98, 0.77 and 0.26 at k = 2, 3, 4, 5 and 16 (a block 72-82 ms, one run
-about 20 ms); for PD 2.31, 1.22, 0.92, 0.79 and 0.28 (a block 38-44 ms, one run about
-10 ms): the break-even is at about four runs."""
+A covered group runs in the lanes however few its runs, its last block padded: a block
+costs about the same whatever number of its lanes is live (measured, CPU time, fig2 15 s
+at dt = 1 ms, 2026-12-24, the project's 2-core AVX-512 machine shared with other jobs: a
+RASMC block 72-82 ms against about 20 ms for one run on the single-run loop, a PD block
+38-44 ms against about 10 ms), so a block of one to three live runs costs more than those
+runs one at a time.  The lanes are kept anyway: in the usual build a lane's numbers differ
+from the single-run loop's in their last bits (:mod:`jibsway.engine.lanes`), and a run's
+numbers must not depend on how many runs of its shape share its batch.  The campaign
+runner (:func:`jibsway.campaign.runner.block_chunks`) fills whole blocks instead, so a
+padded block is one per controller at most."""
 
 
 @dataclass(frozen=True)
@@ -216,9 +216,12 @@ class BatchPlan:
     reasons: tuple[str, ...]
 
 
-def _signature(options: SimulationOptions, a: CraneModel) -> tuple:
-    """What runs must share to be stacked in one group: their array shapes and steps."""
+def _signature(options: SimulationOptions, a: CraneModel, form: int) -> tuple:
+    """What runs must share to be stacked in one group: their array shapes and steps, and
+    the lane form each one runs in (``form``: -1 off the lanes), so that a run's form, and
+    with it its last bits, depends on the run alone, never on its group."""
     return (
+        form,
         a.kind,
         a.z0.size,
         a.nsig,
@@ -241,8 +244,7 @@ def _signature(options: SimulationOptions, a: CraneModel) -> tuple:
 
 def covered_by_lanes(system: CraneSystem, options: SimulationOptions, model: CraneModel) -> bool:
     """Whether the lanes can run this run: its plan is the fixed-step loop and the lane
-    engine covers its model (a batch then runs it in a block of lanes, given enough runs
-    of its shape, :data:`MIN_LANE_RUNS`)."""
+    engine covers its model (a batch then runs it in a block of lanes)."""
     from .lanes import why_not  # its kernels load only for a batch
 
     return route(system, options).path == FIXED_STEP and not why_not(
@@ -266,7 +268,7 @@ def route_batch(
     ValueError
         A run that does not step with RK4 (the batched engine runs that method only).
     """
-    from .lanes import LANES  # its kernels load only for a batch
+    from .lanes import lane_form  # its kernels load only for a batch
 
     if policy not in LANE_POLICIES:
         raise ValueError(f"policy must be one of {LANE_POLICIES}, got {policy!r}")
@@ -277,36 +279,24 @@ def route_batch(
     reasons: list[str] = []
     groups: dict[tuple, list[int]] = defaultdict(list)
     for i, plan in enumerate(plans):
-        if plan.path == "rk4":
-            groups[_signature(options[i], models[i])].append(i)
-        else:
+        if plan.path != FIXED_STEP:
             alone.append(i)
             reasons.append(f"run {i} alone: {plan.reasons[0]}")
+            continue
+        covered = policy != "never" and covered_by_lanes(systems[i], options[i], models[i])
+        form = lane_form(models[i]) if covered else -1
+        groups[_signature(options[i], models[i], form)].append(i)
     single: list[tuple[int, ...]] = []
     lane_groups: list[tuple[int, ...]] = []
     lane_reasons: list[str] = []
-    for members in groups.values():
-        covered = policy != "never" and all(
-            covered_by_lanes(systems[i], options[i], models[i]) for i in members
-        )
-        if not covered:
+    for key, members in groups.items():
+        if key[0] < 0:
             single.append(tuple(members))
             why = "lanes switched off" if policy == "never" else "not covered by the lanes"
             reasons.append(f"{len(members)} runs on the single-run loop: {why}")
-            continue
-        rest = len(members) % LANES
-        if rest >= MIN_LANE_RUNS or policy == "always":
-            rest = 0  # the last block has enough live runs
-        full = members[: len(members) - rest]
-        if full:
-            lane_groups.append(tuple(full))
-            lane_reasons.append(f"{len(full)} runs in lanes")
-        if rest:
-            single.append(tuple(members[len(members) - rest :]))
-            reasons.append(
-                f"{rest} runs on the single-run loop: fewer than {MIN_LANE_RUNS} would "
-                "fill a block of lanes"
-            )
+        else:
+            lane_groups.append(tuple(members))
+            lane_reasons.append(f"{len(members)} runs in lanes")
     return BatchPlan(
         plans, tuple(alone), tuple(lane_groups), tuple(single), (*reasons, *lane_reasons)
     )
@@ -315,7 +305,6 @@ def route_batch(
 __all__ = [
     "FIXED_STEP",
     "LANE_POLICIES",
-    "MIN_LANE_RUNS",
     "PATHS",
     "BatchPlan",
     "Plan",
