@@ -37,7 +37,7 @@ controllers (``python``, ``mpc``), ``numba`` (its kernel lives in its own copy o
 loop, :mod:`jibsway.engine.userloop`), and a controller of more than :data:`NZ_MAX`
 states; the method (RK4 only) is the router's to check.
 
-Two forms of a stage (:func:`_stages`, :class:`LaneMode`):
+Two forms of a stage (:func:`_make_stages`, :class:`LaneMode`):
 
 - the lane-loop controllers: ``pd`` and the published ``rasmc``, continuous, with no
   sensor effect, rate limit or wind, have a form of their kernel written for the lane loop
@@ -53,6 +53,11 @@ Two forms of a stage (:func:`_stages`, :class:`LaneMode`):
   input and advances its state by ``control_dt`` times its derivative; the sensor is
   :func:`jibsway.engine.rk4.measure` per lane (:func:`_measure_lanes`), all as
   :func:`jibsway.engine.rk4.run_rk4` does, in its order.
+
+Each form has its own stage kernel and entry kernel (:func:`_make_entry`), chosen by
+:func:`run_lanes` from the group's :class:`LaneMode`: numba compiles a kernel at its first
+call, so a run compiles only its form's kernels (the generic path's, with the scalar
+controller kernel of every kind, take the longest), not all three.
 
 A disturbance shared by every run of a group is evaluated once for the group
 (:func:`disturbance_table`, like the reference); otherwise, and for the wind, once per
@@ -878,86 +883,100 @@ def _wind_lanes(w: np.ndarray, runs: np.ndarray, dev: LaneDevices) -> None:
             _put(w, S_TAU + i, lane, tau[i])
 
 
-@kernel
-def _stages(
-    w: np.ndarray,
-    nl: int,
-    s: int,
-    times: tuple[float, float, float],
-    mode: LaneMode,
-    runs: np.ndarray,
-    cp: np.ndarray,
-    dev: LaneDevices,
-) -> None:
-    """RK4 stage ``s`` in lanes ``0 .. nl - 1``: ``times`` is ``(h, ts, tsamp)``, the
-    step from X, the stage's time and the step's start.
+def _make_stages(ctl: int) -> Any:
+    """The stage kernel of the form ``ctl`` (``CTL_PD``, ``CTL_RASMC`` or
+    ``CTL_GENERIC``): a constant of the kernel's closure, so that numba prunes the other
+    forms' branches before typing and compiles only what this form runs."""
+    pd_form = ctl == CTL_PD
+    rasmc_form = ctl == CTL_RASMC
 
-    ``nl`` is :data:`LANES`, passed at run time on purpose: a loop of a known small count is
-    unrolled by LLVM before its vectorizer sees it, and then stays scalar.  The branches on
-    the mode, the same in every lane, are outside the loops.  The SIMD controllers
-    (``CTL_PD``, ``CTL_RASMC``) run in the lane loop; the generic path runs the controller
-    and the drives per lane (:func:`_control_lanes`), then the plant in the lane loop,
-    split around the per-lane wind (:func:`_wind_lanes`) when there is wind.
-    """
-    h, ts, tsamp = times
-    r = 0 if s == 0 else (2 if s == 3 else 1)
-    kprev = S_K + ((s + 3) % 4) * NX
-    for i in range(NX):
-        for lane in range(nl):
-            x = _get(w, S_X + i, lane)
-            y = x + h * _get(w, kprev + i, lane)
-            _put(w, S_Y + i, lane, x if s == 0 else y)
-    for i in range(9):
-        for lane in range(nl):
-            _put(w, S_RS + i, lane, _get(w, S_REF + 9 * r + i, lane))
-    for i in range(5):
-        for lane in range(nl):
-            _put(w, S_DS + i, lane, _get(w, S_DIST + 5 * r + i, lane))
-    lean = mode.lean
-    if mode.ctl == CTL_RASMC:
-        if lean:
+    @kernel
+    def _stages(
+        w: np.ndarray,
+        nl: int,
+        s: int,
+        times: tuple[float, float, float],
+        mode: LaneMode,
+        runs: np.ndarray,
+        cp: np.ndarray,
+        dev: LaneDevices,
+    ) -> None:
+        """RK4 stage ``s`` in lanes ``0 .. nl - 1``: ``times`` is ``(h, ts, tsamp)``, the
+        step from X, the stage's time and the step's start.
+
+        ``nl`` is :data:`LANES`, passed at run time on purpose: a loop of a known small count is
+        unrolled by LLVM before its vectorizer sees it, and then stays scalar.  The branches on
+        the mode, the same in every lane, are outside the loops.  The SIMD controllers
+        (``CTL_PD``, ``CTL_RASMC``) run in the lane loop; the generic path runs the controller
+        and the drives per lane (:func:`_control_lanes`), then the plant in the lane loop,
+        split around the per-lane wind (:func:`_wind_lanes`) when there is wind.
+        """
+        h, ts, tsamp = times
+        r = 0 if s == 0 else (2 if s == 3 else 1)
+        kprev = S_K + ((s + 3) % 4) * NX
+        for i in range(NX):
             for lane in range(nl):
-                _lane_stage(w, lane, s, True, True)
-        else:
+                x = _get(w, S_X + i, lane)
+                y = x + h * _get(w, kprev + i, lane)
+                _put(w, S_Y + i, lane, x if s == 0 else y)
+        for i in range(9):
             for lane in range(nl):
-                _lane_stage(w, lane, s, True, False)
-    elif mode.ctl == CTL_PD:
-        if lean:
+                _put(w, S_RS + i, lane, _get(w, S_REF + 9 * r + i, lane))
+        for i in range(5):
             for lane in range(nl):
-                _lane_stage(w, lane, s, False, True)
-        else:
-            for lane in range(nl):
-                _lane_stage(w, lane, s, False, False)
-    else:
-        if mode.sampled:
-            for i in range(10, NX):  # the held input's controller state does not move
-                for lane in range(nl):
-                    _put(w, S_KD + i, lane, 0.0)
-        else:
-            _control_lanes(w, s, ts, tsamp, mode, runs, cp, dev)
-        if mode.windy:
-            for i in range(4):
-                for lane in range(nl):
-                    _put(w, S_WS + i, lane, _get(w, S_WIND + 4 * r + i, lane))
+                _put(w, S_DS + i, lane, _get(w, S_DIST + 5 * r + i, lane))
+        lean = mode.lean
+        if rasmc_form:
             if lean:
                 for lane in range(nl):
-                    _plant_lane(w, lane, s, True, 1)
+                    _lane_stage(w, lane, s, True, True)
             else:
                 for lane in range(nl):
-                    _plant_lane(w, lane, s, False, 1)
-            _wind_lanes(w, runs, dev)
-            for lane in range(nl):
-                _plant_lane(w, lane, s, False, 2)
-        elif lean:
-            for lane in range(nl):
-                _plant_lane(w, lane, s, True, 0)
+                    _lane_stage(w, lane, s, True, False)
+        elif pd_form:
+            if lean:
+                for lane in range(nl):
+                    _lane_stage(w, lane, s, False, True)
+            else:
+                for lane in range(nl):
+                    _lane_stage(w, lane, s, False, False)
         else:
+            if mode.sampled:
+                for i in range(10, NX):  # the held input's controller state does not move
+                    for lane in range(nl):
+                        _put(w, S_KD + i, lane, 0.0)
+            else:
+                _control_lanes(w, s, ts, tsamp, mode, runs, cp, dev)
+            if mode.windy:
+                for i in range(4):
+                    for lane in range(nl):
+                        _put(w, S_WS + i, lane, _get(w, S_WIND + 4 * r + i, lane))
+                if lean:
+                    for lane in range(nl):
+                        _plant_lane(w, lane, s, True, 1)
+                else:
+                    for lane in range(nl):
+                        _plant_lane(w, lane, s, False, 1)
+                _wind_lanes(w, runs, dev)
+                for lane in range(nl):
+                    _plant_lane(w, lane, s, False, 2)
+            elif lean:
+                for lane in range(nl):
+                    _plant_lane(w, lane, s, True, 0)
+            else:
+                for lane in range(nl):
+                    _plant_lane(w, lane, s, False, 0)
+        kcur = S_K + s * NX
+        for i in range(NX):
             for lane in range(nl):
-                _plant_lane(w, lane, s, False, 0)
-    kcur = S_K + s * NX
-    for i in range(NX):
-        for lane in range(nl):
-            _put(w, kcur + i, lane, _get(w, S_KD + i, lane))
+                _put(w, kcur + i, lane, _get(w, S_KD + i, lane))
+
+    return _stages
+
+
+_stages_pd = _make_stages(CTL_PD)
+_stages_rasmc = _make_stages(CTL_RASMC)
+_stages_generic = _make_stages(CTL_GENERIC)
 
 
 @kernel
@@ -1174,7 +1193,236 @@ class LaneBuffers(NamedTuple):
     ev_rec: np.ndarray
 
 
-@kernel
+def _make_entry(ctl: int) -> Any:
+    """The entry kernel of :func:`run_lanes` for the form ``ctl``: the form is a constant
+    of its closure, so numba prunes the other forms' calls before typing, and a run
+    compiles only the stage kernel (and, for the generic path, the per-lane controller,
+    sensor and wind kernels) that it uses, at the first call of its own entry."""
+    pd_form = ctl == CTL_PD
+    rasmc_form = ctl == CTL_RASMC
+    generic = ctl == CTL_GENERIC
+
+    @kernel
+    def run_lanes(
+        n: int,
+        dt: float,
+        theta2_max: float,
+        mode: LaneMode,
+        runs: np.ndarray,
+        inp: LaneInputs,
+        dev: LaneDevices,
+        buf: LaneBuffers,
+    ) -> None:
+        """:func:`run_lanes` for one form of stage (``mode.ctl`` is this kernel's)."""
+        x0, z0, p, fr, lim, cp, dparts, dcomp, rmoves, rcount, rstart, ev_def, rtab, dtab = inp
+        w, out_x, out_u, buf9, buf5, status_out, last_out, fail_out, ev_rec = buf
+        nz = z0.shape[1]
+        # LANES, read from an array so that LLVM does not know it: with a known count it
+        # inlines the stages here and unrolls their lane loops into scalar code (4x slower)
+        nl = runs.shape[0]
+        # stage 0, a number numba does not type as a literal: a call with the literal 0
+        # compiles the stage kernel a second time, for that one stage
+        s0 = nl - nl
+        shared_tab = rtab.shape[0] > 0
+        shared_dist = dtab.shape[0] > 0
+        disturbed = dparts.shape[1] > 0 and not shared_dist  # else the slots stay 0, or the table
+        precheck = ev_def.shape[1] == N_EVENTS
+        sampled = mode.sampled
+        src = dev.src
+        for i in range(w.shape[0]):
+            w[i] = 0.0
+        if generic:  # as make_data leaves a run: io zero, the carry's t_prev -inf, cm fresh
+            for lane in range(LANES):
+                for i in range(dev.io.shape[1]):
+                    dev.io[lane, i] = 0.0
+                for i in range(dev.carry.shape[1]):
+                    dev.carry[lane, i] = 0.0
+                dev.carry[lane, C_TPREV] = -math.inf
+                for a in range(dev.cm.shape[1]):
+                    fill = math.nan if a == SHARED else 0.0
+                    for i in range(dev.cm.shape[2]):
+                        for j in range(dev.cm.shape[3]):
+                            dev.cm[lane, a, i, j] = fill
+        for lane in range(LANES):
+            r = runs[lane]
+            for i in range(4):
+                _put(w, S_P + i, lane, p[r, i])
+            for i in range(15):
+                _put(w, S_FR + i, lane, fr[r, i])
+            for i in range(3):
+                _put(w, S_LIM + i, lane, lim[r, i])
+            for i in range(0 if generic else cp.shape[1]):
+                _put(w, S_CP + i, lane, cp[r, i])
+            for i in range(10):
+                _put(w, S_X + i, lane, x0[r, i])
+                out_x[lane, 0, i] = x0[r, i]
+            for i in range(nz):
+                _put(w, S_X + 10 + i, lane, z0[r, i])
+            _put(w, S_OK, lane, 1.0)
+            if precheck:
+                for e in range(N_EVENTS):
+                    for j in range(3):
+                        _put(w, S_EVD + 3 * e + j, lane, ev_def[r, e, j])
+            pad = lane > 0 and runs[lane - 1] == r
+            _put(w, S_LIVE, lane, 0.0 if pad else 1.0)
+            _put(w, S_HIT, lane, 1.0)  # every lane checked until _event_flags says otherwise
+        shared_ref = True
+        for lane in range(1, LANES):
+            a = runs[0]
+            b = runs[lane]
+            shared_ref = shared_ref and _same_reference(rmoves, rcount, rstart, a, b)
+        active = LANES
+        for lane in range(LANES):
+            r = runs[lane]
+            status_out[r] = -1  # running
+            for e in range(ev_rec.shape[1]):
+                for j in range(3):
+                    ev_rec[r, e, j] = 0.0
+            for j in range(3):
+                fail_out[r, j] = 0.0
+            if _get(w, S_LIVE, lane) == 0.0:
+                active -= 1
+        for k in range(n + 1):
+            t = 0.0 + k * dt
+            t_next = 0.0 + (k + 1) * dt
+            final = k == n  # only the last sample's input and limits (log_final)
+            nr = 1 if final else 3
+            if shared_tab:
+                for rr in range(nr):
+                    for i in range(9):
+                        v = rtab[2 * k + rr, i]
+                        for lane in range(nl):
+                            _put(w, S_REF + 9 * rr + i, lane, v)
+            for rr in range(0 if shared_tab else nr):
+                tr = t if rr == 0 else (t + 0.5 * dt if rr == 1 else t_next)
+                for lane in range(LANES):
+                    r = runs[lane]
+                    if lane == 0 or not shared_ref:
+                        if rr == 0 and k > 0:
+                            for i in range(9):
+                                buf9[i] = _get(w, S_REF + 18 + i, lane)
+                        else:
+                            reference_eval(tr, rmoves[r], rcount[r], rstart[r], buf9)
+                    for i in range(9):
+                        _put(w, S_REF + 9 * rr + i, lane, buf9[i])
+            if shared_dist:
+                for rr in range(nr):
+                    for i in range(5):
+                        v = dtab[3 * k + rr, i]
+                        for lane in range(nl):
+                            _put(w, S_DIST + 5 * rr + i, lane, v)
+            for rr in range(nr if disturbed else 0):
+                tr = t if rr == 0 else (t + 0.5 * dt if rr == 1 else t_next)
+                for lane in range(LANES):
+                    first = src[lane, 0]  # a lane whose disturbance another has: a copy
+                    if first == lane:
+                        disturbance_eval(tr, dparts[runs[lane]], dcomp[runs[lane]], buf5, rr == 2)
+                        for i in range(5):
+                            _put(w, S_DIST + 5 * rr + i, lane, buf5[i])
+                    else:
+                        for i in range(5):
+                            _put(w, S_DIST + 5 * rr + i, lane, _get(w, S_DIST + 5 * rr + i, first))
+            if generic:  # the SIMD forms are continuous, with no sensor effect and no wind
+                if mode.windy:
+                    _wind_values(w, (t, t + 0.5 * dt, t_next), nr, runs, dev)
+                if (mode.sensed and not sampled) or (sampled and k % mode.control_every == 0):
+                    _measure_lanes(k, w, runs, out_x, dev)
+                if sampled and k % mode.control_every == 0:
+                    _control_lanes(w, s0 - 1, t, t, mode, runs, cp, dev)  # -1: a sample
+            stage0 = (0.0, t, t)
+            if pd_form:
+                _stages_pd(w, nl, s0, stage0, mode, runs, cp, dev)
+            elif rasmc_form:
+                _stages_rasmc(w, nl, s0, stage0, mode, runs, cp, dev)
+            else:
+                _stages_generic(w, nl, s0, stage0, mode, runs, cp, dev)
+            if precheck:
+                _event_flags(w, nl)
+            for lane in range(LANES):
+                if _get(w, S_LIVE, lane) == 0.0:
+                    continue  # finished, or a padding copy of the previous lane
+                r = runs[lane]
+                for i in range(3):
+                    out_u[lane, k, i] = _get(w, S_U + i, lane)
+                hit = -1
+                if _get(w, S_HIT, lane) != 0.0:
+                    hit = _events(w, lane, t, ev_def[r], ev_rec[r])
+                if final:
+                    st = STATUS_OK
+                    if hit >= 0:
+                        st = STATUS_EVENT
+                        fail_out[r, 0] = k * dt
+                        fail_out[r, 1] = float(hit)
+                        fail_out[r, 2] = ev_rec[r, hit, 1]
+                    status_out[r] = st
+                    last_out[r] = k
+                elif hit >= 0:
+                    fail_out[r, 0] = t
+                    fail_out[r, 1] = float(hit)
+                    fail_out[r, 2] = ev_rec[r, hit, 1]
+                    _events(w, lane, t, ev_def[r], ev_rec[r])  # log_final checks again
+                    status_out[r] = STATUS_EVENT
+                    last_out[r] = k
+                    _put(w, S_LIVE, lane, 0.0)
+                    active -= 1
+            if final or active == 0:
+                break
+            half = 0.5 * dt
+            for s in range(1, 4):
+                times = (dt, t_next, t) if s == 3 else (half, t + half, t)
+                if pd_form:
+                    _stages_pd(w, nl, s, times, mode, runs, cp, dev)
+                elif rasmc_form:
+                    _stages_rasmc(w, nl, s, times, mode, runs, cp, dev)
+                else:
+                    _stages_generic(w, nl, s, times, mode, runs, cp, dev)
+            _update(w, nl, dt / 6.0)
+            _advance(w, nl, theta2_max)
+            for lane in range(LANES):
+                if _get(w, S_LIVE, lane) == 0.0:
+                    continue
+                r = runs[lane]
+                if _get(w, S_FAIL, lane) != 0.0:  # the scalar kernel's checks, in its order
+                    st = STATUS_OK
+                    for i in range(10 + nz):
+                        v = _get(w, S_XN + i, lane)
+                        if not math.isfinite(v):
+                            st = STATUS_NONFINITE
+                            fail_out[r, 1] = float(i)
+                            fail_out[r, 2] = v
+                            break
+                    x2 = _get(w, S_XN + 2, lane)
+                    x4 = _get(w, S_XN + 4, lane)
+                    if st == STATUS_OK and _get(w, S_OK, lane) == 0.0:
+                        st = STATUS_SINGULAR
+                        fail_out[r, 1] = 4.0
+                        fail_out[r, 2] = x4
+                    if st == STATUS_OK and not x2 > 0.0:
+                        st = STATUS_ROPE
+                        fail_out[r, 1] = 2.0
+                        fail_out[r, 2] = x2
+                    if st == STATUS_OK and not abs(x4) < theta2_max:
+                        st = STATUS_SWING
+                        fail_out[r, 1] = 4.0
+                        fail_out[r, 2] = x4
+                    fail_out[r, 0] = t_next
+                    _events(w, lane, t, ev_def[r], ev_rec[r])  # log_final at the last sample
+                    status_out[r] = st
+                    last_out[r] = k
+                    _put(w, S_LIVE, lane, 0.0)
+                    active -= 1
+                    continue  # frozen: its state stays the last valid one (_advance kept it)
+                for i in range(10):
+                    out_x[lane, k + 1, i] = _get(w, S_X + i, lane)
+            if active == 0:
+                break
+
+    return run_lanes
+
+
+_ENTRIES = {ctl: _make_entry(ctl) for ctl in (CTL_PD, CTL_RASMC, CTL_GENERIC)}
+
+
 def run_lanes(
     n: int,
     dt: float,
@@ -1198,195 +1446,10 @@ def run_lanes(
     What every lane does each step (references from the shared table, the limit checks,
     the checks of the new state) is done for all lanes at once; a lane pays for the scalar
     code only on the step where a limit may be crossed or its run ends.
+
+    Runs the entry kernel of the group's form (``mode.ctl``), compiled at its first call.
     """
-    x0, z0, p, fr, lim, cp, dparts, dcomp, rmoves, rcount, rstart, ev_def, rtab, dtab = inp
-    w, out_x, out_u, buf9, buf5, status_out, last_out, fail_out, ev_rec = buf
-    nz = z0.shape[1]
-    # LANES, read from an array so that LLVM does not know it: with a known count it
-    # inlines the stages here and unrolls their lane loops into scalar code (4x slower)
-    nl = runs.shape[0]
-    shared_tab = rtab.shape[0] > 0
-    shared_dist = dtab.shape[0] > 0
-    disturbed = dparts.shape[1] > 0 and not shared_dist  # else the slots stay 0, or the table
-    precheck = ev_def.shape[1] == N_EVENTS
-    generic = mode.ctl == CTL_GENERIC
-    sampled = mode.sampled
-    src = dev.src
-    for i in range(w.shape[0]):
-        w[i] = 0.0
-    if generic:  # as make_data leaves a run: io zero, the carry's t_prev -inf, cm fresh
-        for lane in range(LANES):
-            for i in range(dev.io.shape[1]):
-                dev.io[lane, i] = 0.0
-            for i in range(dev.carry.shape[1]):
-                dev.carry[lane, i] = 0.0
-            dev.carry[lane, C_TPREV] = -math.inf
-            for a in range(dev.cm.shape[1]):
-                fill = math.nan if a == SHARED else 0.0
-                for i in range(dev.cm.shape[2]):
-                    for j in range(dev.cm.shape[3]):
-                        dev.cm[lane, a, i, j] = fill
-    for lane in range(LANES):
-        r = runs[lane]
-        for i in range(4):
-            _put(w, S_P + i, lane, p[r, i])
-        for i in range(15):
-            _put(w, S_FR + i, lane, fr[r, i])
-        for i in range(3):
-            _put(w, S_LIM + i, lane, lim[r, i])
-        for i in range(0 if generic else cp.shape[1]):
-            _put(w, S_CP + i, lane, cp[r, i])
-        for i in range(10):
-            _put(w, S_X + i, lane, x0[r, i])
-            out_x[lane, 0, i] = x0[r, i]
-        for i in range(nz):
-            _put(w, S_X + 10 + i, lane, z0[r, i])
-        _put(w, S_OK, lane, 1.0)
-        if precheck:
-            for e in range(N_EVENTS):
-                for j in range(3):
-                    _put(w, S_EVD + 3 * e + j, lane, ev_def[r, e, j])
-        pad = lane > 0 and runs[lane - 1] == r
-        _put(w, S_LIVE, lane, 0.0 if pad else 1.0)
-        _put(w, S_HIT, lane, 1.0)  # every lane checked until _event_flags says otherwise
-    shared_ref = True
-    for lane in range(1, LANES):
-        a = runs[0]
-        b = runs[lane]
-        shared_ref = shared_ref and _same_reference(rmoves, rcount, rstart, a, b)
-    active = LANES
-    for lane in range(LANES):
-        r = runs[lane]
-        status_out[r] = -1  # running
-        for e in range(ev_rec.shape[1]):
-            for j in range(3):
-                ev_rec[r, e, j] = 0.0
-        for j in range(3):
-            fail_out[r, j] = 0.0
-        if _get(w, S_LIVE, lane) == 0.0:
-            active -= 1
-    for k in range(n + 1):
-        t = 0.0 + k * dt
-        t_next = 0.0 + (k + 1) * dt
-        final = k == n  # only the last sample's input and limits (log_final)
-        nr = 1 if final else 3
-        if shared_tab:
-            for rr in range(nr):
-                for i in range(9):
-                    v = rtab[2 * k + rr, i]
-                    for lane in range(nl):
-                        _put(w, S_REF + 9 * rr + i, lane, v)
-        for rr in range(0 if shared_tab else nr):
-            tr = t if rr == 0 else (t + 0.5 * dt if rr == 1 else t_next)
-            for lane in range(LANES):
-                r = runs[lane]
-                if lane == 0 or not shared_ref:
-                    if rr == 0 and k > 0:
-                        for i in range(9):
-                            buf9[i] = _get(w, S_REF + 18 + i, lane)
-                    else:
-                        reference_eval(tr, rmoves[r], rcount[r], rstart[r], buf9)
-                for i in range(9):
-                    _put(w, S_REF + 9 * rr + i, lane, buf9[i])
-        if shared_dist:
-            for rr in range(nr):
-                for i in range(5):
-                    v = dtab[3 * k + rr, i]
-                    for lane in range(nl):
-                        _put(w, S_DIST + 5 * rr + i, lane, v)
-        for rr in range(nr if disturbed else 0):
-            tr = t if rr == 0 else (t + 0.5 * dt if rr == 1 else t_next)
-            for lane in range(LANES):
-                first = src[lane, 0]  # a lane whose disturbance another has: a copy
-                if first == lane:
-                    disturbance_eval(tr, dparts[runs[lane]], dcomp[runs[lane]], buf5, rr == 2)
-                    for i in range(5):
-                        _put(w, S_DIST + 5 * rr + i, lane, buf5[i])
-                else:
-                    for i in range(5):
-                        _put(w, S_DIST + 5 * rr + i, lane, _get(w, S_DIST + 5 * rr + i, first))
-        if mode.windy:
-            _wind_values(w, (t, t + 0.5 * dt, t_next), nr, runs, dev)
-        if generic and ((mode.sensed and not sampled) or (sampled and k % mode.control_every == 0)):
-            _measure_lanes(k, w, runs, out_x, dev)
-        if sampled and k % mode.control_every == 0:
-            _control_lanes(w, -1, t, t, mode, runs, cp, dev)
-        _stages(w, nl, 0, (0.0, t, t), mode, runs, cp, dev)
-        if precheck:
-            _event_flags(w, nl)
-        for lane in range(LANES):
-            if _get(w, S_LIVE, lane) == 0.0:
-                continue  # finished, or a padding copy of the previous lane
-            r = runs[lane]
-            for i in range(3):
-                out_u[lane, k, i] = _get(w, S_U + i, lane)
-            hit = -1
-            if _get(w, S_HIT, lane) != 0.0:
-                hit = _events(w, lane, t, ev_def[r], ev_rec[r])
-            if final:
-                st = STATUS_OK
-                if hit >= 0:
-                    st = STATUS_EVENT
-                    fail_out[r, 0] = k * dt
-                    fail_out[r, 1] = float(hit)
-                    fail_out[r, 2] = ev_rec[r, hit, 1]
-                status_out[r] = st
-                last_out[r] = k
-            elif hit >= 0:
-                fail_out[r, 0] = t
-                fail_out[r, 1] = float(hit)
-                fail_out[r, 2] = ev_rec[r, hit, 1]
-                _events(w, lane, t, ev_def[r], ev_rec[r])  # log_final checks again
-                status_out[r] = STATUS_EVENT
-                last_out[r] = k
-                _put(w, S_LIVE, lane, 0.0)
-                active -= 1
-        if final or active == 0:
-            break
-        half = 0.5 * dt
-        _stages(w, nl, 1, (half, t + half, t), mode, runs, cp, dev)
-        _stages(w, nl, 2, (half, t + half, t), mode, runs, cp, dev)
-        _stages(w, nl, 3, (dt, t_next, t), mode, runs, cp, dev)
-        _update(w, nl, dt / 6.0)
-        _advance(w, nl, theta2_max)
-        for lane in range(LANES):
-            if _get(w, S_LIVE, lane) == 0.0:
-                continue
-            r = runs[lane]
-            if _get(w, S_FAIL, lane) != 0.0:  # the scalar kernel's checks, in its order
-                st = STATUS_OK
-                for i in range(10 + nz):
-                    v = _get(w, S_XN + i, lane)
-                    if not math.isfinite(v):
-                        st = STATUS_NONFINITE
-                        fail_out[r, 1] = float(i)
-                        fail_out[r, 2] = v
-                        break
-                x2 = _get(w, S_XN + 2, lane)
-                x4 = _get(w, S_XN + 4, lane)
-                if st == STATUS_OK and _get(w, S_OK, lane) == 0.0:
-                    st = STATUS_SINGULAR
-                    fail_out[r, 1] = 4.0
-                    fail_out[r, 2] = x4
-                if st == STATUS_OK and not x2 > 0.0:
-                    st = STATUS_ROPE
-                    fail_out[r, 1] = 2.0
-                    fail_out[r, 2] = x2
-                if st == STATUS_OK and not abs(x4) < theta2_max:
-                    st = STATUS_SWING
-                    fail_out[r, 1] = 4.0
-                    fail_out[r, 2] = x4
-                fail_out[r, 0] = t_next
-                _events(w, lane, t, ev_def[r], ev_rec[r])  # log_final at the last sample
-                status_out[r] = st
-                last_out[r] = k
-                _put(w, S_LIVE, lane, 0.0)
-                active -= 1
-                continue  # frozen: its state stays the last valid one (_advance kept it)
-            for i in range(10):
-                out_x[lane, k + 1, i] = _get(w, S_X + i, lane)
-        if active == 0:
-            break
+    _ENTRIES[mode.ctl](n, dt, theta2_max, mode, runs, inp, dev, buf)
 
 
 def workspace_bytes(n: int) -> int:
