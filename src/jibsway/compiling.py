@@ -47,8 +47,8 @@ RECORD_FILE = "compile-times.json"
 MEASURED: dict[str, tuple[float, int]] = {
     "reproduce": (45.0, 32),
     "simulate": (45.0, 24),
-    "sweep": (95.0, 115),
-    "league": (95.0, 115),
+    "sweep": (67.0, 102),
+    "league": (67.0, 102),
 }
 """Seconds and kernels of a cold compile per command (the estimate when the cache folder
 holds no record of an earlier compile): the CPU seconds of each first run less those of

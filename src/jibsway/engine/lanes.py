@@ -883,10 +883,11 @@ def _wind_lanes(w: np.ndarray, runs: np.ndarray, dev: LaneDevices) -> None:
             _put(w, S_TAU + i, lane, tau[i])
 
 
-def _make_stages(ctl: int) -> Any:
+def _make_stages(ctl: int, lean_form: bool = False) -> Any:
     """The stage kernel of the form ``ctl`` (``CTL_PD``, ``CTL_RASMC`` or
-    ``CTL_GENERIC``): a constant of the kernel's closure, so that numba prunes the other
-    forms' branches before typing and compiles only what this form runs."""
+    ``CTL_GENERIC``) and, for the SIMD forms, ``lean_form`` (``mode.lean``; the generic
+    path reads it at run time): constants of the kernel's closure, so that numba prunes
+    the other forms' branches before typing and compiles only what this form runs."""
     pd_form = ctl == CTL_PD
     rasmc_form = ctl == CTL_RASMC
 
@@ -925,22 +926,22 @@ def _make_stages(ctl: int) -> Any:
         for i in range(5):
             for lane in range(nl):
                 _put(w, S_DS + i, lane, _get(w, S_DIST + 5 * r + i, lane))
-        lean = mode.lean
         if rasmc_form:
-            if lean:
+            if lean_form:
                 for lane in range(nl):
                     _lane_stage(w, lane, s, True, True)
             else:
                 for lane in range(nl):
                     _lane_stage(w, lane, s, True, False)
         elif pd_form:
-            if lean:
+            if lean_form:
                 for lane in range(nl):
                     _lane_stage(w, lane, s, False, True)
             else:
                 for lane in range(nl):
                     _lane_stage(w, lane, s, False, False)
         else:
+            lean = mode.lean
             if mode.sampled:
                 for i in range(10, NX):  # the held input's controller state does not move
                     for lane in range(nl):
@@ -975,7 +976,9 @@ def _make_stages(ctl: int) -> Any:
 
 
 _stages_pd = _make_stages(CTL_PD)
+_stages_pd_lean = _make_stages(CTL_PD, lean_form=True)
 _stages_rasmc = _make_stages(CTL_RASMC)
+_stages_rasmc_lean = _make_stages(CTL_RASMC, lean_form=True)
 _stages_generic = _make_stages(CTL_GENERIC)
 
 
@@ -1193,11 +1196,12 @@ class LaneBuffers(NamedTuple):
     ev_rec: np.ndarray
 
 
-def _make_entry(ctl: int) -> Any:
-    """The entry kernel of :func:`run_lanes` for the form ``ctl``: the form is a constant
-    of its closure, so numba prunes the other forms' calls before typing, and a run
-    compiles only the stage kernel (and, for the generic path, the per-lane controller,
-    sensor and wind kernels) that it uses, at the first call of its own entry."""
+def _make_entry(ctl: int, lean_form: bool = False) -> Any:
+    """The entry kernel of :func:`run_lanes` for the form ``ctl`` (and ``lean_form``, as
+    :func:`_make_stages`): the form is a constant of its closure, so numba prunes the
+    other forms' calls before typing, and a run compiles only the stage kernel (and, for
+    the generic path, the per-lane controller, sensor and wind kernels) that it uses, at
+    the first call of its own entry."""
     pd_form = ctl == CTL_PD
     rasmc_form = ctl == CTL_RASMC
     generic = ctl == CTL_GENERIC
@@ -1330,8 +1334,12 @@ def _make_entry(ctl: int) -> Any:
                 if sampled and k % mode.control_every == 0:
                     _control_lanes(w, s0 - 1, t, t, mode, runs, cp, dev)  # -1: a sample
             stage0 = (0.0, t, t)
-            if pd_form:
+            if pd_form and lean_form:
+                _stages_pd_lean(w, nl, s0, stage0, mode, runs, cp, dev)
+            elif pd_form:
                 _stages_pd(w, nl, s0, stage0, mode, runs, cp, dev)
+            elif rasmc_form and lean_form:
+                _stages_rasmc_lean(w, nl, s0, stage0, mode, runs, cp, dev)
             elif rasmc_form:
                 _stages_rasmc(w, nl, s0, stage0, mode, runs, cp, dev)
             else:
@@ -1370,8 +1378,12 @@ def _make_entry(ctl: int) -> Any:
             half = 0.5 * dt
             for s in range(1, 4):
                 times = (dt, t_next, t) if s == 3 else (half, t + half, t)
-                if pd_form:
+                if pd_form and lean_form:
+                    _stages_pd_lean(w, nl, s, times, mode, runs, cp, dev)
+                elif pd_form:
                     _stages_pd(w, nl, s, times, mode, runs, cp, dev)
+                elif rasmc_form and lean_form:
+                    _stages_rasmc_lean(w, nl, s, times, mode, runs, cp, dev)
                 elif rasmc_form:
                     _stages_rasmc(w, nl, s, times, mode, runs, cp, dev)
                 else:
@@ -1420,7 +1432,13 @@ def _make_entry(ctl: int) -> Any:
     return run_lanes
 
 
-_ENTRIES = {ctl: _make_entry(ctl) for ctl in (CTL_PD, CTL_RASMC, CTL_GENERIC)}
+_ENTRIES = {
+    (ctl, lean): _make_entry(ctl, lean)
+    for ctl in (CTL_PD, CTL_RASMC, CTL_GENERIC)
+    for lean in (False, True)
+    if ctl != CTL_GENERIC or not lean
+}
+"""The entry kernels by ``(ctl, lean)``; the generic path's under ``lean`` False."""
 
 
 def run_lanes(
@@ -1447,9 +1465,11 @@ def run_lanes(
     the checks of the new state) is done for all lanes at once; a lane pays for the scalar
     code only on the step where a limit may be crossed or its run ends.
 
-    Runs the entry kernel of the group's form (``mode.ctl``), compiled at its first call.
+    Runs the entry kernel of the group's form (``mode.ctl``, and for the SIMD forms
+    ``mode.lean``), compiled at its first call.
     """
-    _ENTRIES[mode.ctl](n, dt, theta2_max, mode, runs, inp, dev, buf)
+    lean = mode.lean and mode.ctl != CTL_GENERIC
+    _ENTRIES[(mode.ctl, lean)](n, dt, theta2_max, mode, runs, inp, dev, buf)
 
 
 def workspace_bytes(n: int) -> int:
