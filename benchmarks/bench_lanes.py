@@ -16,7 +16,7 @@ mode).  Measured after a warm-up that loads the compile cache:
    ``runs.parquet`` written as in real use;
 3. with ``--kinds``: the same per-run medians for every compiled controller kind (lanes
    against the single-run loop, one thread, 16 runs a chunk), ``pd`` and ``rasmc`` also
-   through the generic path (``lanes.SIMD_CONTROLLERS = False``), and RASMC in sampled
+   through the generic path (``policy="generic"``), and RASMC in sampled
    mode (``control_dt`` = 10 ms) with sensor noise and saturation against continuous.
 """
 
@@ -45,27 +45,23 @@ def _chunk_ms(
     simd: bool = True,
     scenario: Path = FIG2,
 ) -> list[float]:
-    from jibsway.engine import batch, lanes
+    from jibsway.engine import batch
     from jibsway.scenario import load
 
     # runs that differ a little (payload mass), as a sweep's do
     scs = [load(scenario, [*sets, f"plant.m={1.0 + 0.01 * i}"]) for i in range(chunk)]
     systems = [s.system for s in scs]
     options = [s.options for s in scs]
-    policy = "auto" if lanes_on else "never"
-    lanes.SIMD_CONTROLLERS = simd
-    try:
-        batch.run_many(systems[:1], options[:1], policy=policy)  # warm-up: compile or load
-        times = []
-        for _ in range(repeats):
-            t0 = time.thread_time()  # CPU time: the machine is shared, the run is not
-            out = batch.run_many(systems, options, policy=policy)
-            times.append(1e3 * (time.thread_time() - t0) / chunk)
-            engine = {o.engine for o in out}
-            if engine != {"lanes" if lanes_on else "single"}:
-                raise RuntimeError(f"expected one engine, got {engine}")
-    finally:
-        lanes.SIMD_CONTROLLERS = True
+    policy = ("auto" if simd else "generic") if lanes_on else "never"
+    batch.run_many(systems[:1], options[:1], policy=policy)  # warm-up: compile or load
+    times = []
+    for _ in range(repeats):
+        t0 = time.thread_time()  # CPU time: the machine is shared, the run is not
+        out = batch.run_many(systems, options, policy=policy)
+        times.append(1e3 * (time.thread_time() - t0) / chunk)
+        engine = {o.engine for o in out}
+        if engine != {"lanes" if lanes_on else "single"}:
+            raise RuntimeError(f"expected one engine, got {engine}")
     return times
 
 

@@ -88,11 +88,7 @@ def _compare(scs: list, simd: bool = True) -> list:
     options = [s.options for s in scs]
     for s, o in zip(systems, options, strict=True):
         assert lanes.why_not(make_model(s, o), o.mode == "sampled") == ""
-    lanes.SIMD_CONTROLLERS = simd
-    try:
-        lane = batch.run_many(systems, options, policy="auto")
-    finally:
-        lanes.SIMD_CONTROLLERS = True
+    lane = batch.run_many(systems, options, policy="auto" if simd else "generic")
     single = batch.run_many(systems, options, policy="never")
     for a, b in zip(lane, single, strict=True):
         assert a.engine == "lanes" and b.engine == "single"
@@ -195,18 +191,15 @@ def check_exact_generic_lanes_are_the_scalar_kernel_to_the_bit() -> None:
         def keep(r: int, last: int, x: np.ndarray, u: np.ndarray) -> None:
             got[r] = (x.copy(), u.copy())  # noqa: B023
 
-        lanes.SIMD_CONTROLLERS = False
-        try:
-            lanes.run_group(
-                [make_model(s.system, s.options) for s in group],
-                np.stack([s.system.limits.table() for s in group]),
-                group[0].options.n_steps,
-                group[0].options.dt,
-                group[0].options.theta2_limit,
-                keep,
-            )
-        finally:
-            lanes.SIMD_CONTROLLERS = True
+        lanes.run_group(
+            [make_model(s.system, s.options) for s in group],
+            np.stack([s.system.limits.table() for s in group]),
+            group[0].options.n_steps,
+            group[0].options.dt,
+            group[0].options.theta2_limit,
+            keep,
+            lanes.CTL_GENERIC,
+        )
         for r, sc in enumerate(group):
             res = simulate(sc.system, sc.options)
             np.testing.assert_array_equal(got[r][0], res.x, err_msg=str(sets))

@@ -198,11 +198,16 @@ def run_many(
     out: list[RunOutcome | None] = [None] * len(systems)
     for i in plan.alone:  # Python and numba controllers: alone, through simulate
         out[i] = _run_alone(systems[i], plan.plans[i].options, plan.plans[i].path, metrics)
-    for members, run in (
-        *((g, _run_group) for g in plan.single),
-        *((g, _run_group_lanes) for g in plan.lanes),
-    ):
-        for i, outcome in zip(members, run(systems, options, models, list(members)), strict=True):
+    for members in plan.single:
+        for i, outcome in zip(
+            members, _run_group(systems, options, models, list(members)), strict=True
+        ):
+            out[i] = outcome
+    for members, form in zip(plan.lanes, plan.lane_forms, strict=True):
+        group = list(members)
+        for i, outcome in zip(
+            members, _run_group_lanes(systems, options, models, group, form), strict=True
+        ):
             out[i] = outcome
     return [o for o in out if o is not None]
 
@@ -243,8 +248,10 @@ def _run_group_lanes(
     options: Sequence[SimulationOptions],
     models: list[CraneModel],
     members: list[int],
+    form: int,
 ) -> list[RunOutcome]:
-    """A group through the lane engine, with the metrics and outcomes of :func:`_run_group`."""
+    """A group through the lane engine in its lane ``form``, with the metrics and outcomes
+    of :func:`_run_group`."""
     opt = options[members[0]]
     refs = [systems[i].reference for i in members]
     metrics = np.zeros((len(members), N_METRICS))
@@ -261,6 +268,7 @@ def _run_group_lanes(
         opt.dt,
         opt.theta2_limit,
         finish,
+        form,
     )
     outcomes = []
     for j, i in enumerate(members):

@@ -1591,12 +1591,6 @@ Finish = Callable[[int, int, np.ndarray, np.ndarray], None]
 input samples ``0 .. last`` (views into buffers reused by the next block)."""
 
 
-SIMD_CONTROLLERS = True
-"""Run ``pd`` and the published ``rasmc`` through their lane-loop forms where they fit
-(:func:`_simd_controller`); False: through the generic path like every other kind (for
-benchmarks and comparisons)."""
-
-
 def _sources(keys: Sequence[bytes], block: Sequence[int]) -> np.ndarray:
     """Per lane of ``block``, the first lane whose run has the same table ``keys[run]``."""
     first: dict[bytes, int] = {}
@@ -1641,6 +1635,7 @@ def run_group(
     dt: float,
     theta2_max: float,
     finish: Finish,
+    form: int | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Simulate runs of one shape (each with :func:`why_not` empty; one kind, one mode) in
     blocks of ``LANES``.
@@ -1649,7 +1644,9 @@ def run_group(
     ``(status, last, fail, ev_rec)`` as :func:`jibsway.engine.batch.run_batch` fills
     them, and hands each run's samples to ``finish`` (for its metrics).  A group whose runs
     have no Stribeck peak (and, for RASMC, a ``friction_epsilon`` equal to the plant's on
-    every axis) runs the lean stages (:func:`_lean`), with the same numbers.
+    every axis) runs the lean stages (:func:`_lean`), with the same numbers.  ``form``
+    (``CTL_GENERIC``) sends a group through the generic path whatever its law (for
+    comparisons); by default a law with a SIMD form takes it.
     """
     count = len(arrays)
 
@@ -1662,7 +1659,7 @@ def run_group(
     cp = np.zeros((count, ncp))
     for i, a in enumerate(arrays):
         cp[i] = a.cp
-    ctl = _simd_controller(arrays) if SIMD_CONTROLLERS else CTL_GENERIC
+    ctl = _simd_controller(arrays) if form is None else form
     mode = LaneMode(
         ctl=ctl,
         lean=_lean(arrays, ctl == CTL_RASMC),
@@ -1719,8 +1716,12 @@ def run_group(
     return status, last, fail, ev_rec
 
 
-def lane_form(model: Any) -> int:
-    """The form one covered run takes in the lanes: ``CTL_PD`` or ``CTL_RASMC`` (the law's
-    SIMD form) or ``CTL_GENERIC``.  A run's form depends on the run alone, so the batch
-    plan groups runs by it (:func:`jibsway.engine.plan.route_batch`)."""
-    return _simd_controller([model])
+def lane_key(model: Any, generic: bool = False) -> tuple[int, bool, bool]:
+    """What of one covered run decides how the lanes run it, and so its last bits: its form
+    (``CTL_PD`` or ``CTL_RASMC``, the law's SIMD form, or ``CTL_GENERIC``; the generic path
+    whatever the law with ``generic``), whether its sensor adds anything and whether it has
+    wind.  It depends on the run alone; the batch plan groups runs by it
+    (:func:`jibsway.engine.plan.route_batch`), so a run's numbers never depend on its
+    batch-mates."""
+    form = CTL_GENERIC if generic else _simd_controller([model])
+    return form, _sensed(model), _windy(model)

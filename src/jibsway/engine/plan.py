@@ -48,9 +48,10 @@ the host path of a Python controller, the adaptive DOP853 reference, and the SIM
 FIXED_STEP = "rk4"
 """The method of every path but ``dop853``."""
 
-LANE_POLICIES = ("auto", "never")
-"""How a batch uses the lanes: every group they cover goes to them (``"auto"``), or none does
-(``"never"``: the single-run loop for every group, to compare the two paths).
+LANE_POLICIES = ("auto", "generic", "never")
+"""How a batch uses the lanes: every group they cover goes to them (``"auto"``), through the
+generic path even where the law has a SIMD form (``"generic"``), or none does (``"never"``:
+the single-run loop for every group); the last two are for comparing the paths.
 
 A covered group runs in the lanes however few its runs, its last block padded: a block
 costs about the same whatever number of its lanes is live (measured, CPU time, fig2 15 s
@@ -214,14 +215,17 @@ class BatchPlan:
     lanes: tuple[tuple[int, ...], ...]
     single: tuple[tuple[int, ...], ...]
     reasons: tuple[str, ...]
+    lane_forms: tuple[int, ...] = ()
+    """The lane form of each group of ``lanes`` (:func:`jibsway.engine.lanes.lane_key`)."""
 
 
-def _signature(options: SimulationOptions, a: CraneModel, form: int) -> tuple:
+def _signature(options: SimulationOptions, a: CraneModel, key: tuple | None) -> tuple:
     """What runs must share to be stacked in one group: their array shapes and steps, and
-    the lane form each one runs in (``form``: -1 off the lanes), so that a run's form, and
-    with it its last bits, depends on the run alone, never on its group."""
+    how the lanes run each one (``key``, :func:`jibsway.engine.lanes.lane_key`; None off
+    the lanes), so that a run's form, and with it its last bits, depends on the run alone,
+    never on its group."""
     return (
-        form,
+        key,
         a.kind,
         a.z0.size,
         a.nsig,
@@ -268,7 +272,7 @@ def route_batch(
     ValueError
         A run that does not step with RK4 (the batched engine runs that method only).
     """
-    from .lanes import lane_form  # its kernels load only for a batch
+    from .lanes import lane_key  # its kernels load only for a batch
 
     if policy not in LANE_POLICIES:
         raise ValueError(f"policy must be one of {LANE_POLICIES}, got {policy!r}")
@@ -284,21 +288,29 @@ def route_batch(
             reasons.append(f"run {i} alone: {plan.reasons[0]}")
             continue
         covered = policy != "never" and covered_by_lanes(systems[i], options[i], models[i])
-        form = lane_form(models[i]) if covered else -1
-        groups[_signature(options[i], models[i], form)].append(i)
+        key = lane_key(models[i], policy == "generic") if covered else None
+        groups[_signature(options[i], models[i], key)].append(i)
     single: list[tuple[int, ...]] = []
     lane_groups: list[tuple[int, ...]] = []
     lane_reasons: list[str] = []
-    for key, members in groups.items():
-        if key[0] < 0:
+    forms: list[int] = []
+    for signature, members in groups.items():
+        lane = signature[0]  # the runs' lane_key, or None off the lanes
+        if lane is None:
             single.append(tuple(members))
             why = "lanes switched off" if policy == "never" else "not covered by the lanes"
             reasons.append(f"{len(members)} runs on the single-run loop: {why}")
         else:
             lane_groups.append(tuple(members))
+            forms.append(int(lane[0]))
             lane_reasons.append(f"{len(members)} runs in lanes")
     return BatchPlan(
-        plans, tuple(alone), tuple(lane_groups), tuple(single), (*reasons, *lane_reasons)
+        plans,
+        tuple(alone),
+        tuple(lane_groups),
+        tuple(single),
+        (*reasons, *lane_reasons),
+        tuple(forms),
     )
 
 
