@@ -74,6 +74,7 @@ functions of time or of one lane, evaluated by the scalar kernels themselves.
 from __future__ import annotations
 
 import math
+import types
 from collections.abc import Callable, Sequence
 from typing import Any, NamedTuple
 
@@ -107,6 +108,7 @@ from ..model.reference import reference_eval
 from ..model.turbulence import add_drag, wind_velocity
 from ..model.vmath import vexp, vsincos, vtanh
 from .contract import C_SIG, C_TPREV, C_UCMD, C_UHOLD, C_UPREV
+from .lanegen import lane_kernel
 from .rk4 import actuate, measure
 from .status import (
     STATUS_EVENT,
@@ -744,8 +746,10 @@ class LaneDevices(NamedTuple):
     """What the generic path keeps per lane (leading axis ``LANES``) or per run (leading
     axis: the runs of the group), and its scalar scratch."""
 
-    io: np.ndarray  # each lane's controller io array (LANES, nio), kept over the run
-    cm: np.ndarray  # each lane's matrix scratch (LANES, 3, 5, 5), kept likewise
+    io: np.ndarray  # each lane's command, for the drives (LANES, nio): io[IO_U:IO_U + 3]
+    iol: np.ndarray  # the controllers' io arrays in lanes (nio * LANES), kept over the run
+    cpl: np.ndarray  # the block's controller parameters in lanes (ncp * LANES)
+    cml: np.ndarray  # the controllers' matrix scratch in lanes (75 * LANES), kept likewise
     carry: np.ndarray  # each lane's drive carry (LANES, C_SIG): the rk4 carry's C_* slots
     noise: np.ndarray  # each lane's sensor noise (LANES, n + 1, 10), or (LANES, 1, 10)
     src: np.ndarray  # per lane: the lane whose disturbance, wind force, gust it copies (LANES, 3)
@@ -763,6 +767,12 @@ class LaneDevices(NamedTuple):
     qd: np.ndarray  # scratch (5)
     tau: np.ndarray  # scratch (5)
     J: np.ndarray  # scratch: the payload Jacobian (3, 5)
+
+
+def _gen_controller(cp: np.ndarray, io: np.ndarray, cm: np.ndarray, nl: int) -> None:
+    """Stands for a kind's generated lane form in :func:`_control_lanes`'s template (its
+    copies, :func:`_generic_entry`, have the kind's own)."""
+    raise NotImplementedError("the template of _control_lanes is not run")
 
 
 @kernel
@@ -792,20 +802,29 @@ def _control_lanes(
     ysrc = S_MY if (mode.sensed or sample) else S_Y
     rsrc = S_REF if sample else S_RS
     zsrc = S_X + 10 if sample else S_Y + 10
+    iol = dev.iol
+    nl = runs.shape[0]  # LANES, not known to LLVM (see _make_entry)
+    for lane in range(nl):
+        _put(iol, IO_T, lane, ts)
+        _put(iol, IO_TS, lane, tsamp)
+    for i in range(10):
+        for lane in range(nl):
+            _put(iol, IO_Y + i, lane, _get(w, ysrc + i, lane))
+    for i in range(9):
+        for lane in range(nl):
+            _put(iol, IO_REF + i, lane, _get(w, rsrc + i, lane))
+    for i in range(nz):
+        for lane in range(nl):
+            _put(iol, IO_Z + i, lane, _get(w, zsrc + i, lane))
+    # the kind's lane form, generated from the dispatch (lanegen), a global of this copy
+    _gen_controller(dev.cpl, iol, dev.cml, nl)
     for lane in range(LANES):
         if _get(w, S_LIVE, lane) == 0.0:
             continue  # finished, or a padding copy
         r = runs[lane]
         io = dev.io[lane]
-        io[IO_T] = ts
-        io[IO_TS] = tsamp
-        for i in range(10):
-            io[IO_Y + i] = _get(w, ysrc + i, lane)
-        for i in range(9):
-            io[IO_REF + i] = _get(w, rsrc + i, lane)
-        for i in range(nz):
-            io[IO_Z + i] = _get(w, zsrc + i, lane)
-        controller_eval(mode.kind, cp[r], io, dev.cm[lane])
+        for i in range(3):
+            io[IO_U + i] = _get(iol, IO_U + i, lane)
         carry = dev.carry[lane]
         u = dev.u
         actuate(io, carry, ts - carry[C_TPREV], dev.act[r], u)
@@ -819,10 +838,10 @@ def _control_lanes(
             carry[C_TPREV] = tsamp
             for i in range(nz):
                 z = _get(w, S_X + 10 + i, lane)
-                _put(w, S_X + 10 + i, lane, z + mode.control_dt * io[IO_Z + nz + i])
+                _put(w, S_X + 10 + i, lane, z + mode.control_dt * _get(iol, IO_Z + nz + i, lane))
             continue
         for i in range(nz):
-            _put(w, S_KD + 10 + i, lane, io[IO_Z + nz + i])
+            _put(w, S_KD + 10 + i, lane, _get(iol, IO_Z + nz + i, lane))
         if s == 0:
             for i in range(3):
                 carry[C_UPREV + i] = u[i]
@@ -979,7 +998,7 @@ _stages_pd = _make_stages(CTL_PD)
 _stages_pd_lean = _make_stages(CTL_PD, lean_form=True)
 _stages_rasmc = _make_stages(CTL_RASMC)
 _stages_rasmc_lean = _make_stages(CTL_RASMC, lean_form=True)
-_stages_generic = _make_stages(CTL_GENERIC)
+_stages_generic = _make_stages(CTL_GENERIC)  # a template: _generic_entry rebinds it per kind
 
 
 @kernel
@@ -1239,14 +1258,14 @@ def _make_entry(ctl: int, lean_form: bool = False) -> Any:
             for lane in range(LANES):
                 for i in range(dev.io.shape[1]):
                     dev.io[lane, i] = 0.0
+                    _put(dev.iol, i, lane, 0.0)
                 for i in range(dev.carry.shape[1]):
                     dev.carry[lane, i] = 0.0
                 dev.carry[lane, C_TPREV] = -math.inf
-                for a in range(dev.cm.shape[1]):
-                    fill = math.nan if a == SHARED else 0.0
-                    for i in range(dev.cm.shape[2]):
-                        for j in range(dev.cm.shape[3]):
-                            dev.cm[lane, a, i, j] = fill
+                for i in range(75):  # matrix_scratch(): (3, 5, 5), the shared table NaN
+                    _put(dev.cml, i, lane, math.nan if i // 25 == SHARED else 0.0)
+                for i in range(cp.shape[1]):
+                    _put(dev.cpl, i, lane, cp[runs[lane], i])
         for lane in range(LANES):
             r = runs[lane]
             for i in range(4):
@@ -1432,13 +1451,47 @@ def _make_entry(ctl: int, lean_form: bool = False) -> Any:
     return run_lanes
 
 
-_ENTRIES = {
-    (ctl, lean): _make_entry(ctl, lean)
-    for ctl in (CTL_PD, CTL_RASMC, CTL_GENERIC)
-    for lean in (False, True)
-    if ctl != CTL_GENERIC or not lean
+_ENTRIES: dict[tuple[int, bool, int], Any] = {
+    (ctl, lean, -1): _make_entry(ctl, lean) for ctl in (CTL_PD, CTL_RASMC) for lean in (False, True)
 }
-"""The entry kernels by ``(ctl, lean)``; the generic path's under ``lean`` False."""
+"""The entry kernels by ``(ctl, lean, kind)``: the SIMD forms' under kind -1; the generic
+path's, one per controller kind, are made at a kind's first run (:func:`_generic_entry`)."""
+_generic_template = _make_entry(CTL_GENERIC)  # rebound per kind by _generic_entry
+
+
+def _rebound(fn: Any, tag: str, **names: Any) -> Any:
+    """A copy of kernel ``fn`` whose globals ``names`` are replaced (the callee it compiles
+    against), under a name of its own (``tag``): numba keys its on-disk cache by the name,
+    the code and the closure, not the globals, so each copy has its own cache entry."""
+    py = fn.py_func
+    glob = {**py.__globals__, **names}
+    copy = types.FunctionType(py.__code__, glob, py.__name__, py.__defaults__, py.__closure__)
+    copy.__qualname__ = f"{py.__qualname__}__{tag}"
+    copy.__module__ = py.__module__
+    copy.__doc__ = py.__doc__
+    return kernel(copy)
+
+
+def _generic_entry(kind: int) -> Any:
+    """The generic path's entry kernel for controller ``kind``: its stages call the kind's
+    lane form, generated from :func:`jibsway.controllers.dispatch.controller_eval` with the
+    kind written in (:func:`jibsway.engine.lanegen.lane_kernel`), so a run compiles the
+    kernel of its own kind only, and a new kind needs no line here."""
+    key = (CTL_GENERIC, False, kind)
+    if key not in _ENTRIES:
+        ctl = lane_kernel(controller_eval, CONTROLLER_SHAPES, {"kind": kind}, LANES)
+        tag = f"kind{kind}"
+        control = _rebound(_control_lanes, tag, _gen_controller=ctl)
+        stages = _rebound(_stages_generic, tag, _control_lanes=control)
+        _ENTRIES[key] = _rebound(
+            _generic_template, tag, _control_lanes=control, _stages_generic=stages
+        )
+    return _ENTRIES[key]
+
+
+CONTROLLER_SHAPES = (None, (None,), (None,), (3, 5, 5))
+"""One lane's shapes of :func:`~jibsway.controllers.dispatch.controller_eval`'s arguments
+``(kind, cp, io, cm)``: the kind a scalar (written in), ``cm`` the matrix scratch."""
 
 
 def run_lanes(
@@ -1468,8 +1521,10 @@ def run_lanes(
     Runs the entry kernel of the group's form (``mode.ctl``, and for the SIMD forms
     ``mode.lean``), compiled at its first call.
     """
-    lean = mode.lean and mode.ctl != CTL_GENERIC
-    _ENTRIES[(mode.ctl, lean)](n, dt, theta2_max, mode, runs, inp, dev, buf)
+    if mode.ctl == CTL_GENERIC:
+        _generic_entry(mode.kind)(n, dt, theta2_max, mode, runs, inp, dev, buf)
+    else:
+        _ENTRIES[(mode.ctl, mode.lean, -1)](n, dt, theta2_max, mode, runs, inp, dev, buf)
 
 
 def workspace_bytes(n: int) -> int:
@@ -1607,7 +1662,9 @@ def _devices(arrays: Sequence[Any]) -> LaneDevices:
     first = arrays[0]
     return LaneDevices(
         io=np.zeros((LANES, max(int(first.nio), 1))),
-        cm=np.zeros((LANES, 3, 5, 5)),
+        iol=np.zeros(max(int(first.nio), 1) * LANES),
+        cpl=np.zeros(first.cp.size * LANES),
+        cml=np.zeros(75 * LANES),
         carry=np.zeros((LANES, C_SIG)),
         noise=np.zeros((LANES, first.noise.shape[0], 10)),
         src=np.zeros((LANES, 3), dtype=np.int64),
