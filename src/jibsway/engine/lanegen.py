@@ -271,7 +271,7 @@ class _Function(ast.NodeTransformer):
             returns=None,
         )
         if hasattr(ast, "TypeVar"):  # Python 3.12 on: the field is there, and unparse reads it
-            fdef.type_params = []
+            setattr(fdef, "type_params", [])  # noqa: B010 (mypy knows 3.11's ast)
         ast.fix_missing_locations(fdef)
         origin = f"# lane form of {self.py.__module__}.{self.py.__qualname__}\n"
         return origin + ast.unparse(fdef)
