@@ -16,8 +16,13 @@ mode).  Measured after a warm-up that loads the compile cache:
    ``runs.parquet`` written as in real use;
 3. with ``--kinds``: the same per-run medians for every compiled controller kind (lanes
    against the single-run loop, one thread, 16 runs a chunk), ``pd`` and ``rasmc`` also
-   through the generic path (``policy="generic"``), and RASMC in sampled
-   mode (``control_dt`` = 10 ms) with sensor noise and saturation against continuous.
+   through the generic path (``policy="generic"``: the lane form generated from the
+   dispatch, engine/lanegen.py, against the hand-written SIMD forms), and RASMC in sampled
+   mode (``control_dt`` = 10 ms) with sensor noise and saturation against continuous;
+4. with ``--cold KIND``: the cold compile of a first batch (16 fig2 runs of kind ``KIND``
+   through the lanes, then the same through the single-run loop) in a fresh process with
+   an empty compile cache, for the package at ``--src`` (default this checkout's): run it
+   once for this checkout and once for another to compare the two builds.
 """
 
 from __future__ import annotations
@@ -129,13 +134,65 @@ def bench_sweep(runs: int) -> dict[str, Any]:
     }
 
 
+COLD = """
+import sys, time
+t0 = time.perf_counter()
+from jibsway.engine import batch
+from jibsway.scenario import load
+scs = [load(sys.argv[1], [f"controller.kind='{sys.argv[2]}'", f"plant.m={1.0 + 0.01 * i}"])
+       for i in range(16)]
+t1 = time.perf_counter()
+out = batch.run_many([s.system for s in scs], [s.options for s in scs], policy="auto")
+t2 = time.perf_counter()
+assert {o.engine for o in out} == {"lanes"}, {o.engine for o in out}
+batch.run_many([s.system for s in scs[:2]], [s.options for s in scs[:2]], policy="never")
+t3 = time.perf_counter()
+print(f"{t1 - t0:.2f} {t2 - t1:.2f} {t3 - t2:.2f}")
+"""
+
+
+def bench_cold(kind: str, src: Path) -> dict[str, Any]:
+    """Seconds of a fresh process with an empty cache: imports and loading, the first lane
+    batch (its compile), the first single runs (theirs)."""
+    import subprocess
+
+    with tempfile.TemporaryDirectory() as cache:
+        env = {**os.environ, "NUMBA_CACHE_DIR": cache, "PYTHONPATH": str(src)}
+        out = subprocess.run(
+            [sys.executable, "-c", COLD, str(FIG2), kind],
+            env=env,
+            capture_output=True,
+            text=True,
+            check=True,
+        ).stdout.split()
+    load_s, lanes_s, single_s = (float(v) for v in out[-3:])
+    print(
+        f"cold, kind {kind}, {src}: load {load_s:.1f} s, first lane batch {lanes_s:.1f} s, "
+        f"first single runs {single_s:.1f} s"
+    )
+    return {
+        "kind": kind,
+        "src": str(src),
+        "load_s": load_s,
+        "lanes_s": lanes_s,
+        "single_s": single_s,
+    }
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=5, help="chunks of 16 runs per engine")
     ap.add_argument("--sweep", type=int, default=0, help="also time a sweep of this many runs")
     ap.add_argument("--kinds", action="store_true", help="also every kind and the variants")
     ap.add_argument("--json", type=Path, help="write the results here")
+    ap.add_argument("--cold", help="time a cold first batch of this kind (and nothing else)")
+    ap.add_argument("--src", type=Path, default=ROOT / "src", help="the package for --cold")
     args = ap.parse_args(argv)
+    if args.cold:
+        res_cold = bench_cold(args.cold, args.src)
+        if args.json:
+            args.json.write_text(json.dumps(res_cold, indent=2))
+        return 0
     sys.path.insert(0, str(ROOT / "src"))
     lane = _chunk_ms(True, 16, args.repeats)
     single = _chunk_ms(False, 16, args.repeats)

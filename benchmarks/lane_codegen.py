@@ -1,125 +1,90 @@
-"""Experiment: generate the lane form of a controller kernel from its scalar source, and
-time it against the scalar kernel called once per lane (what engine/lanes.py's generic path
-does) on the same inputs.
+"""Benchmark of the generated lane forms (engine/lanegen.py): per compiled controller kind,
+the kind's lane form (generated from the dispatch with the kind written in) on a block of
+``LANES`` lanes against the scalar dispatch called once per lane (what the lanes' generic
+path did before), on the same inputs, one thread, CPU time, medians.
 
-The rewrite (:func:`lane_form`) takes the kernel's source, turns every ``a[i]`` of its
-array arguments into ``a[i * LANES + lane]`` (structure of arrays, an unsigned index as
-engine/lanes.py uses, so that LLVM vectorizes) and wraps the body in a loop over the lanes.
-It serves kernels that index only their array arguments (``lqr_eval``); kernels that call
-helpers on arrays (``cm`` matrices, the shared sine table) would need those rewritten too.
-
-Run from the repository root: ``python benchmarks/lane_codegen.py``.
+Run from the repository root: ``python benchmarks/lane_codegen.py [kind ...]``.
 """
 
 from __future__ import annotations
 
-import ast
-import inspect
 import statistics
-import textwrap
+import sys
 import time
+from pathlib import Path
 
 import numba
 import numpy as np
 
-LANES = 16
+ROOT = Path(__file__).resolve().parents[1]
+FIG2 = ROOT / "scenarios" / "paper" / "fig2.toml"
 
 
-class _ToLanes(ast.NodeTransformer):
-    def __init__(self, arrays: set[str]) -> None:
-        self.arrays = arrays
-
-    def visit_Subscript(self, node: ast.Subscript) -> ast.AST:
-        self.generic_visit(node)
-        if isinstance(node.value, ast.Name) and node.value.id in self.arrays:
-            flat = ast.BinOp(
-                ast.BinOp(node.slice, ast.Mult(), ast.Name("LANES", ast.Load())),
-                ast.Add(),
-                ast.Name("lane", ast.Load()),
-            )
-            node.slice = ast.Call(
-                ast.Attribute(ast.Name("np", ast.Load()), "uint64", ast.Load()), [flat], []
-            )
-        return node
-
-
-def lane_form(fn: object) -> object:
-    """The lane-loop form of the scalar kernel ``fn`` (a numba dispatcher): ``name(args...,
-    nl)`` evaluates lanes ``0 .. nl - 1`` of structure-of-arrays arguments."""
-    py = fn.py_func  # type: ignore[attr-defined]
-    tree = ast.parse(textwrap.dedent(inspect.getsource(py)))
-    func = tree.body[0]
-    assert isinstance(func, ast.FunctionDef)
-    func.decorator_list = []
-    func.returns = None
-    arrays = {a.arg for a in func.args.args}
-    for a in func.args.args:
-        a.annotation = None
-    func = _ToLanes(arrays).visit(func)
-    func.args.args.append(ast.arg("nl"))
-    loop = ast.For(
-        ast.Name("lane", ast.Store()),
-        ast.Call(ast.Name("range", ast.Load()), [ast.Name("nl", ast.Load())], []),
-        func.body,
-        [],
-    )
-    func.body = [loop]
-    func.name = py.__name__ + "_lanes"
-    ast.fix_missing_locations(tree)
-    scope = {**py.__globals__, "LANES": LANES, "np": np}
-    exec(compile(tree, f"<lanes of {py.__name__}>", "exec"), scope)
-    return numba.njit(error_model="numpy", nogil=True)(scope[func.name])
-
-
-def main() -> int:
-    from pathlib import Path
-
-    from jibsway.controllers.lqr import lqr_eval
+def main(argv: list[str]) -> int:
+    sys.path.insert(0, str(ROOT / "src"))
+    from jibsway.controllers import REGISTRY
+    from jibsway.controllers.dispatch import controller_eval
+    from jibsway.controllers.layout import IO_REF, IO_Y, IO_Z
+    from jibsway.controllers.registry import declared_kernel_name
+    from jibsway.engine import lanegen, lanes
+    from jibsway.engine.contract import make_model
+    from jibsway.model.kernels import matrix_scratch
     from jibsway.scenario import load
 
-    fig2 = Path(__file__).resolve().parents[1] / "scenarios" / "paper" / "fig2.toml"
-    sc = load(fig2, ["controller.kind='lqr'"])
-    ctrl = sc.system.controller
-    cp1 = ctrl.params_array()
-    nio = ctrl.io_length
-    rng = np.random.default_rng(1)
-    io_aos = rng.normal(size=(LANES, nio))
-    cp_aos = np.stack([cp1 * (1 + 0.01 * i) for i in range(LANES)])
-    io_soa = np.ascontiguousarray(io_aos.T).ravel()
-    cp_soa = np.ascontiguousarray(cp_aos.T).ravel()
-    lanes_fn = lane_form(lqr_eval)
+    L = lanes.LANES
+    names = argv or sorted(
+        k for k, c in REGISTRY.items() if declared_kernel_name(c) and k != "replay"
+    )
 
     @numba.njit(nogil=True)
-    def per_lane(reps: int, cp: np.ndarray, io: np.ndarray) -> None:
+    def per_lane(reps: int, kind: int, cp: np.ndarray, io: np.ndarray, cm: np.ndarray) -> None:
         for _ in range(reps):
             for lane in range(io.shape[0]):
-                lqr_eval(cp[lane], io[lane])
+                controller_eval(kind, cp[lane], io[lane], cm[lane])
 
-    @numba.njit(nogil=True)
-    def generated(reps: int, cp: np.ndarray, io: np.ndarray, nl: np.ndarray) -> None:
-        for _ in range(reps):
-            lanes_fn(cp, io, nl.shape[0])
+    rows = []
+    for name in names:
+        sc = load(FIG2, [f"controller.kind='{name}'"])
+        m = make_model(sc.system, sc.options)
+        kind = int(m.kind)
+        nz = int(m.z0.size)
+        rng = np.random.default_rng(1)
+        io = np.zeros((L, max(int(m.nio), 1)))
+        io[:, IO_Y : IO_Y + 10] = [0.2, 0.5, 0.9, 0.02, -0.03, 0.1, 0.2, -0.1, 0.05, 0.04]
+        io[:, IO_Y : IO_Y + 10] += 0.05 * rng.normal(size=(L, 10))
+        io[:, IO_REF : IO_REF + 9] = 0.3 * rng.normal(size=(L, 9))
+        io[:, IO_Z : IO_Z + nz] = m.z0
+        cp = np.stack([m.cp * (1.0 + 0.002 * i) for i in range(L)])
+        cm = np.stack([matrix_scratch() for _ in range(L)])
+        soa = [np.ascontiguousarray(a.reshape(L, -1).T).ravel() for a in (cp, io, cm)]
+        fn = lanegen.lane_kernel(controller_eval, lanes.CONTROLLER_SHAPES, {"kind": kind}, L)
 
-    nl = np.zeros(LANES)
-    per_lane(1, cp_aos, io_aos)
-    generated(1, cp_soa, io_soa, nl)
-    got = io_soa.reshape(nio, LANES).T
-    assert np.array_equal(got[:, 21:24], io_aos[:, 21:24]), "the two forms disagree"
-    reps = 200_000
-    a, b = [], []
-    for _ in range(5):
-        t0 = time.thread_time()
-        per_lane(reps, cp_aos, io_aos)
-        a.append(time.thread_time() - t0)
-        t0 = time.thread_time()
-        generated(reps, cp_soa, io_soa, nl)
-        b.append(time.thread_time() - t0)
-    ns_a = 1e9 * statistics.median(a) / (reps * LANES)
-    ns_b = 1e9 * statistics.median(b) / (reps * LANES)
-    print(f"lqr_eval, ns per lane and evaluation: scalar kernel per lane {ns_a:.1f}, "
-          f"generated lane form {ns_b:.1f} ({ns_a / ns_b:.1f}x)")  # fmt: skip
+        @numba.njit(nogil=True)
+        def generated(reps: int, cp: np.ndarray, io: np.ndarray, cm: np.ndarray, nl: int) -> None:
+            for _ in range(reps):
+                fn(cp, io, cm, nl)  # noqa: B023 (compiled in this iteration)
+
+        per_lane(1, kind, cp, io, cm)
+        generated(1, *soa, L)
+        reps = 20_000
+        a, b = [], []
+        for _ in range(5):
+            t0 = time.thread_time()
+            per_lane(reps, kind, cp, io, cm)
+            a.append(time.thread_time() - t0)
+            t0 = time.thread_time()
+            generated(reps, *soa, L)
+            b.append(time.thread_time() - t0)
+        ns_a = 1e9 * statistics.median(a) / (reps * L)
+        ns_b = 1e9 * statistics.median(b) / (reps * L)
+        rows.append((name, ns_a, ns_b))
+        print(
+            f"{name:6s} ns per lane and evaluation: scalar dispatch per lane {ns_a:7.1f}, "
+            f"generated lane form {ns_b:7.1f} ({ns_a / ns_b:4.1f}x)",
+            flush=True,
+        )
     return 0
 
 
 if __name__ == "__main__":
-    raise SystemExit(main())
+    raise SystemExit(main(sys.argv[1:]))

@@ -18,8 +18,9 @@ the limits are checked branch-free and only a lane that may have crossed one run
 scalar check (:func:`_event_flags`), and the new state is checked and taken by selects
 (:func:`_advance`).
 
-The arithmetic is the scalar kernel's, written out in the same order (the mass matrix and
-bias come from the same generated expressions, :mod:`jibsway.model._terms`), so a
+The arithmetic is the scalar kernel's, in the same order (the mass matrix and bias come
+from the same generated expressions, :mod:`jibsway.model._terms`; a controller of the
+generic path is its own kernel's source, rewritten), so a
 lane differs from :func:`jibsway.engine.simulate` only where vmath's sin, cos and tanh
 differ from the C library's (at most 1 ulp, on about one value in ten).  Built with
 ``JIBSWAY_LANES_EXACT=1`` (:data:`EXACT`) the lanes call the C library too and agree
@@ -42,11 +43,13 @@ Two forms of a stage (:func:`_make_stages`, :class:`LaneMode`):
 - the lane-loop controllers: ``pd`` and the published ``rasmc``, continuous, with no
   sensor effect, rate limit or wind, have a form of their kernel written for the lane loop
   (:func:`_lane_stage`, :func:`_rasmc_control`), so the whole stage is one SIMD loop;
-- the generic path, everything else: a stage is a SIMD loop (the stage state), a loop over
-  the lanes that runs the controller by its one scalar kernel
-  (:func:`jibsway.controllers.dispatch.controller_eval`) and the drives by
-  :func:`jibsway.engine.rk4.actuate` on each lane's own io array, matrix scratch and drive
-  carry (:func:`_control_lanes`), and a SIMD loop for the plant (:func:`_plant_lane`).
+- the generic path, every other kind and effect: a stage is a SIMD loop (the stage state),
+  the controller in lanes by its lane form generated from the one scalar source
+  (:func:`jibsway.engine.lanegen.lane_kernel` applied to
+  :func:`jibsway.controllers.dispatch.controller_eval` with the kind written in: the
+  kind's own kernel and helpers, rewritten for the structure of arrays, never copied by
+  hand), the drives by :func:`jibsway.engine.rk4.actuate` on each lane's command and
+  drive carry (:func:`_control_lanes`), and a SIMD loop for the plant (:func:`_plant_lane`).
   With wind the plant's loop is split where the generalized force is complete, and the
   wind force and drag are added per lane by the scalar kernels in between
   (:func:`_wind_lanes`).  Sampled mode evaluates the controller once per sample, holds its
@@ -54,10 +57,13 @@ Two forms of a stage (:func:`_make_stages`, :class:`LaneMode`):
   :func:`jibsway.engine.rk4.measure` per lane (:func:`_measure_lanes`), all as
   :func:`jibsway.engine.rk4.run_rk4` does, in its order.
 
-Each form has its own stage kernel and entry kernel (:func:`_make_entry`), chosen by
-:func:`run_lanes` from the group's :class:`LaneMode`: numba compiles a kernel at its first
-call, so a run compiles only its form's kernels (the generic path's, with the scalar
-controller kernel of every kind, take the longest), not all three.
+The SIMD forms have their stage and entry kernels (:func:`_make_stages`,
+:func:`_make_entry`); the generic path has one entry per controller kind, made at the
+kind's first run from a template whose callee (the kind's lane form) is rebound
+(:func:`_generic_entry`): numba compiles a kernel at its first call, so a run compiles
+only its form's kernels, and of the generic path only its own kind's controller.  A new
+compiled kind (a module of :mod:`jibsway.controllers` and its branch in the generated
+dispatch) runs in the lanes with no edit here.
 
 A disturbance shared by every run of a group is evaluated once for the group
 (:func:`disturbance_table`, like the reference); otherwise, and for the wind, once per
