@@ -101,7 +101,7 @@ def _temporary_kernel(tmp_path: Path, body: str, name: str) -> object:
     module = importlib.util.module_from_spec(spec)
     sys.modules[name] = module
     spec.loader.exec_module(module)
-    return getattr(module, "law_eval")
+    return module.law_eval
 
 
 def test_a_kernel_of_a_new_module_gets_its_lane_form(tmp_path: Path) -> None:
