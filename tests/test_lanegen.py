@@ -11,6 +11,7 @@ import pytest
 
 from jibsway.controllers import REGISTRY
 from jibsway.controllers.dispatch import controller_eval
+from jibsway.controllers.kinds import HOST_KIND_IDS
 from jibsway.controllers.layout import IO_REF, IO_Y, IO_Z
 from jibsway.controllers.registry import declared_kernel_name
 from jibsway.engine import lanegen, lanes
@@ -21,7 +22,11 @@ from jibsway.scenario import load
 FIG2 = Path(__file__).resolve().parents[1] / "scenarios" / "paper" / "fig2.toml"
 L = lanes.LANES
 SHAPES = lanes.CONTROLLER_SHAPES
-COMPILED = sorted(k for k, cls in REGISTRY.items() if declared_kernel_name(cls) and k != "replay")
+COMPILED = sorted(
+    k
+    for k, cls in REGISTRY.items()
+    if declared_kernel_name(cls) and k != "replay" and cls.kind_id not in HOST_KIND_IDS
+)
 
 
 def _soa(a: np.ndarray) -> np.ndarray:
