@@ -17,7 +17,12 @@ mode).  Measured after a warm-up that loads the compile cache:
 3. with ``--kinds``: the same per-run medians for every compiled controller kind (lanes
    against the single-run loop, one thread, 16 runs a chunk), ``pd`` and ``rasmc`` also
    through the generic path (``policy="generic"``), and RASMC in sampled
-   mode (``control_dt`` = 10 ms) with sensor noise and saturation against continuous.
+   mode (``control_dt`` = 10 ms) with sensor noise and saturation against continuous;
+4. with ``--memory``: a group of 16 runs through :func:`jibsway.engine.lanes.run_group`
+   with the metrics accumulated in the lane loop (no state trajectory kept), and the same
+   group with the trajectories asked for (``finish``: the lanes log every state and input,
+   as they did for every run before the metrics moved into the loop), interleaved in one
+   process: CPU time per run and the peak of the memory numpy allocates (tracemalloc).
 """
 
 from __future__ import annotations
@@ -99,6 +104,56 @@ def bench_kinds(repeats: int) -> list[dict[str, Any]]:
     return rows
 
 
+def bench_memory(repeats: int, duration: float = 15.0) -> dict[str, Any]:
+    """Metrics in the loop against trajectories kept, interleaved, fig2 RASMC."""
+    import tracemalloc
+
+    import numpy as np
+
+    from jibsway.engine import lanes
+    from jibsway.engine.contract import make_model
+    from jibsway.engine.metrics_kernel import N_METRICS, table2_metrics
+    from jibsway.scenario import load
+
+    scs = [load(FIG2, [f"duration={duration}", f"plant.m={1.0 + 0.01 * i}"]) for i in range(16)]
+    opt = scs[0].options
+    refs = [s.system.reference for s in scs]
+    goals = np.array([[*r.targets(), *r.starts(), r.end_time] for r in refs])
+    models = [make_model(s.system, s.options) for s in scs]
+    ev = np.stack([s.system.limits.table() for s in scs])
+    rows = np.zeros((16, N_METRICS))
+
+    def kept(r: int, last: int, x: Any, u: Any) -> None:
+        g = goals[r]
+        table2_metrics(opt.dt, last + 1, x, u, g[:3], g[3:6], g[6], rows[r])
+
+    def once(keep: bool) -> tuple[float, int]:
+        tracemalloc.start()
+        t0 = time.thread_time()
+        lanes.run_group(
+            models, ev, opt.n_steps, opt.dt, opt.theta2_limit, kept if keep else None, None, goals
+        )
+        ms = 1e3 * (time.thread_time() - t0) / 16
+        peak = tracemalloc.get_traced_memory()[1]
+        tracemalloc.stop()
+        return ms, peak
+
+    once(False), once(True)  # warm-up: compile or load
+    out: dict[str, list[float]] = {"loop_ms": [], "kept_ms": [], "loop_mib": [], "kept_mib": []}
+    for _ in range(repeats):
+        for keep, name in ((False, "loop"), (True, "kept")):
+            ms, peak = once(keep)
+            out[f"{name}_ms"].append(ms)
+            out[f"{name}_mib"].append(peak / 2**20)
+    res = {k: statistics.median(v) for k, v in out.items()}
+    print(
+        f"fig2 RASMC {duration:g} s, 16 runs: metrics in the loop {res['loop_ms']:.2f} ms/run, "
+        f"peak {res['loop_mib']:.1f} MiB; trajectories kept {res['kept_ms']:.2f} ms/run, "
+        f"peak {res['kept_mib']:.1f} MiB (medians of {repeats}, interleaved)"
+    )
+    return res
+
+
 def bench_sweep(runs: int) -> dict[str, Any]:
     from jibsway.campaign.runner import run_sweep
     from jibsway.campaign.spec import load_spec
@@ -134,6 +189,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--repeats", type=int, default=5, help="chunks of 16 runs per engine")
     ap.add_argument("--sweep", type=int, default=0, help="also time a sweep of this many runs")
     ap.add_argument("--kinds", action="store_true", help="also every kind and the variants")
+    ap.add_argument("--memory", action="store_true", help="also metrics in the loop vs kept")
     ap.add_argument("--json", type=Path, help="write the results here")
     args = ap.parse_args(argv)
     sys.path.insert(0, str(ROOT / "src"))
@@ -153,6 +209,8 @@ def main(argv: list[str] | None = None) -> int:
     )
     if args.kinds:
         res["kinds"] = bench_kinds(args.repeats)
+    if args.memory:
+        res["memory"] = bench_memory(args.repeats)
     if args.sweep:
         sw = bench_sweep(args.sweep)
         res["sweep"] = sw

@@ -292,7 +292,7 @@ def check_exact_failing_lanes_stop_as_the_scalar_kernel() -> None:
         for scs in ([fails[0]], fails[1:]):  # one shape per group
             arrays = [make_model(s.system, s.options) for s in scs]
             opt = scs[0].options
-            status, last, fail, ev_rec = lanes.run_group(
+            status, last, fail, ev_rec, _ = lanes.run_group(
                 arrays,
                 np.stack([s.system.limits.table() for s in scs]),
                 opt.n_steps,
@@ -351,3 +351,83 @@ def test_lean_lanes_agree_with_the_single_run_path(kind: str) -> None:
     assert lanes._lean(models, kind == "rasmc")
     out = _compare(scs)
     assert all(o.status.value == "completed" for o in out)
+
+
+# ---------------------------------------------------------------------------------------
+# the metrics accumulated in the lane loop
+
+from jibsway.engine.metrics_kernel import N_METRICS, table2_metrics  # noqa: E402
+
+
+def _goals(scs: list) -> np.ndarray:
+    refs = [s.system.reference for s in scs]
+    return np.array([[*r.targets(), *r.starts(), r.end_time] for r in refs])
+
+
+def _streamed_and_kept(scs: list, form: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """The metrics the lanes accumulate, and table2_metrics on the trajectories the same
+    lanes log when asked (``finish``)."""
+    opt = scs[0].options
+    goals = _goals(scs)
+    kept = np.zeros((len(scs), N_METRICS))
+
+    def finish(r: int, last: int, x: np.ndarray, u: np.ndarray) -> None:
+        assert x.shape == (last + 1, 10) and u.shape == (last + 1, 3)
+        table2_metrics(opt.dt, last + 1, x, u, goals[r, :3], goals[r, 3:6], goals[r, 6], kept[r])
+
+    out = lanes.run_group(
+        [make_model(s.system, s.options) for s in scs],
+        np.stack([s.system.limits.table() for s in scs]),
+        opt.n_steps,
+        opt.dt,
+        opt.theta2_limit,
+        finish,
+        form,
+        goals,
+    )
+    return out.metrics, kept
+
+
+@pytest.mark.parametrize("kind", ["rasmc", "pd"])
+def test_metrics_in_the_loop_are_those_of_the_trajectory_to_the_bit(kind: str) -> None:
+    """Every metric, for runs that complete (a full and a padded block, longer than the
+    tail ring) and runs that stop: the same expressions in the same order of samples."""
+    draws = _draws(kind, 2 * lanes.LANES + 6, seed=31)
+    plain, disturbed = draws[0::2], draws[1::2]  # one shape each
+    for scs in (plain, disturbed, _failing(kind)[1:]):
+        streamed, kept = _streamed_and_kept(scs)
+        np.testing.assert_array_equal(streamed, kept)
+        assert np.isfinite(streamed[:, 6:9]).all()  # every run has its final errors
+
+
+def test_metrics_in_the_loop_on_the_generic_path_with_a_delayed_sensor() -> None:
+    """Sampled smc with a delayed, noisy sensor (the lanes then log the states, which the
+    sensor reads), and runs shorter than HOLD and than the tail ring."""
+    sets = ["controller.kind='smc'", "mode='sampled'", "control_dt=0.01", "sensor.delay=0.02"]
+    sets += ["seed=4", "sensor.noise.x=0.001"]
+    long = [load(FIG2, [*sets, "duration=2.5", f"plant.m={1 + 0.1 * i}"]) for i in range(3)]
+    streamed, kept = _streamed_and_kept(long, lanes.CTL_GENERIC)
+    np.testing.assert_array_equal(streamed, kept)
+    short = [load(FIG2, [*sets, "duration=0.6", f"plant.m={1 + 0.1 * i}"]) for i in range(2)]
+    streamed, kept = _streamed_and_kept(short, lanes.CTL_GENERIC)
+    np.testing.assert_array_equal(streamed, kept)
+    assert (streamed[:, -3:] == 0.0).all()  # shorter than HOLD: not settled
+
+
+def test_a_lane_run_keeps_no_state_trajectory() -> None:
+    """Without ``finish`` the lanes log the inputs alone: a run's buffers stay below the
+    state and input trajectories of a block (what the lanes held before the metrics moved
+    into the loop)."""
+    import tracemalloc
+
+    sc = load(FIG2, ["duration=20.0"])
+    batch.run_many([sc.system], [sc.options], policy="auto")  # compiled or loaded first
+    tracemalloc.start()
+    try:
+        (out,) = batch.run_many([sc.system], [sc.options], policy="auto")
+        _, peak = tracemalloc.get_traced_memory()
+    finally:
+        tracemalloc.stop()
+    assert out.engine == "lanes" and out.status.value == "completed"
+    trajectories = lanes.LANES * (sc.options.n_steps + 1) * 13 * 8
+    assert peak < 0.6 * trajectories, (peak, trajectories)

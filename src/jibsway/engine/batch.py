@@ -251,24 +251,19 @@ def _run_group_lanes(
     form: int,
 ) -> list[RunOutcome]:
     """A group through the lane engine in its lane ``form``, with the metrics and outcomes
-    of :func:`_run_group`."""
+    of :func:`_run_group` (the metrics accumulated in the lane loop: no trajectory is
+    kept)."""
     opt = options[members[0]]
     refs = [systems[i].reference for i in members]
-    metrics = np.zeros((len(members), N_METRICS))
-    targets = [r.targets() for r in refs]
-    starts = [r.starts() for r in refs]
-
-    def finish(j: int, last: int, x: np.ndarray, u: np.ndarray) -> None:
-        table2_metrics(opt.dt, last + 1, x, u, targets[j], starts[j], refs[j].end_time, metrics[j])
-
-    status, last, fail, ev_rec = run_lane_group(
+    goals = np.array([[*r.targets(), *r.starts(), r.end_time] for r in refs], dtype=np.float64)
+    status, last, fail, ev_rec, metrics = run_lane_group(
         [models[i] for i in members],
         np.stack([systems[i].limits.table() for i in members]),
         opt.n_steps,
         opt.dt,
         opt.theta2_limit,
-        finish,
-        form,
+        form=form,
+        goals=goals,
     )
     outcomes = []
     for j, i in enumerate(members):

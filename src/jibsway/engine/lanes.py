@@ -83,7 +83,7 @@ from .._jit import kernel, lanes_exact
 from ..controllers import kinds
 from ..controllers.base import IO_REF, IO_T, IO_TS, IO_U, IO_Y, IO_Z
 from ..controllers.dispatch import controller_eval
-from ..controllers.layout import P_NOM
+from ..controllers.layout import P_NOM, Layout
 from ..controllers.pd import P_GRAVITY, P_KD, P_KP
 from ..controllers.rasmc import (
     P_ADAPT,
@@ -107,6 +107,8 @@ from ..model.reference import reference_eval
 from ..model.turbulence import add_drag, wind_velocity
 from ..model.vmath import vexp, vsincos, vtanh
 from .contract import C_SIG, C_TPREV, C_UCMD, C_UHOLD, C_UPREV
+from .metric_names import HOLD
+from .metrics_kernel import N_METRICS, SETTLED, band_of, input_metrics, settled_limit, time_after
 from .rk4 import actuate, measure
 from .status import (
     STATUS_EVENT,
@@ -1183,17 +1185,19 @@ class LaneInputs(NamedTuple):
 
 class LaneBuffers(NamedTuple):
     """What :func:`run_lanes` works in and writes: the lane workspace ``w``, each lane's
-    samples, scratch, and the per-run outcome records."""
+    samples, scratch, the per-run outcome records and the metrics accumulated as the
+    lanes run."""
 
-    w: np.ndarray
-    out_x: np.ndarray
-    out_u: np.ndarray
+    w: np.ndarray  # N_SLOTS * LANES
+    out_x: np.ndarray  # (LANES, n + 1, 10) when the states are logged, else (LANES, 1, 10)
+    out_u: np.ndarray  # (LANES, n + 1, 3): the applied inputs (t_c needs the whole series)
     buf9: np.ndarray
     buf5: np.ndarray
     status_out: np.ndarray
     last_out: np.ndarray
     fail_out: np.ndarray
     ev_rec: np.ndarray
+    met: LaneMetrics
 
 
 def _make_entry(ctl: int, lean_form: bool = False) -> Any:
@@ -1219,7 +1223,8 @@ def _make_entry(ctl: int, lean_form: bool = False) -> Any:
     ) -> None:
         """:func:`run_lanes` for one form of stage (``mode.ctl`` is this kernel's)."""
         x0, z0, p, fr, lim, cp, dparts, dcomp, rmoves, rcount, rstart, ev_def, rtab, dtab = inp
-        w, out_x, out_u, buf9, buf5, status_out, last_out, fail_out, ev_rec = buf
+        w, out_x, out_u, buf9, buf5, status_out, last_out, fail_out, ev_rec, met = buf
+        keep_x = out_x.shape[1] > n  # the states are logged (asked, or a delayed sensor)
         nz = z0.shape[1]
         # LANES, read from an array so that LLVM does not know it: with a known count it
         # inlines the stages here and unrolls their lane loops into scalar code (4x slower)
@@ -1346,6 +1351,7 @@ def _make_entry(ctl: int, lean_form: bool = False) -> Any:
                 _stages_generic(w, nl, s0, stage0, mode, runs, cp, dev)
             if precheck:
                 _event_flags(w, nl)
+            _accumulate(w, met, nl, k, dt)  # sample k of every live lane, for its metrics
             for lane in range(LANES):
                 if _get(w, S_LIVE, lane) == 0.0:
                     continue  # finished, or a padding copy of the previous lane
@@ -1424,8 +1430,9 @@ def _make_entry(ctl: int, lean_form: bool = False) -> Any:
                     _put(w, S_LIVE, lane, 0.0)
                     active -= 1
                     continue  # frozen: its state stays the last valid one (_advance kept it)
-                for i in range(10):
-                    out_x[lane, k + 1, i] = _get(w, S_X + i, lane)
+                if keep_x:
+                    for i in range(10):
+                        out_x[lane, k + 1, i] = _get(w, S_X + i, lane)
             if active == 0:
                 break
 
@@ -1456,8 +1463,11 @@ def run_lanes(
 
     Per run ``r``: ``status_out[r]``, ``last_out[r]``, ``fail_out[r]`` (``[t, quantity,
     value]``) and ``ev_rec[r]``, as :func:`jibsway.engine.batch.run_batch` records them.
-    ``w`` has :data:`N_SLOTS` ``* LANES`` floats; ``out_x`` (LANES, n + 1, 10) and ``out_u``
-    (LANES, n + 1, 3) receive each lane's state and applied input up to its last sample.
+    ``w`` has :data:`N_SLOTS` ``* LANES`` floats; ``out_u`` (LANES, n + 1, 3) receives each
+    lane's applied input up to its last sample, and ``out_x`` its state when it has the
+    rows for it (LANES, n + 1, 10; else one row, the initial state: no trajectory is kept).
+    ``buf.met`` accumulates what the metrics need of the states, sample by sample
+    (:func:`metrics_start` before, :func:`metrics_finish` after).
     ``mode`` says what runs (the SIMD controllers or the generic path); ``dev`` holds
     what the generic path keeps per lane and per run (its per-lane parts are reset here).
 
@@ -1472,22 +1482,29 @@ def run_lanes(
     _ENTRIES[(mode.ctl, lean)](n, dt, theta2_max, mode, runs, inp, dev, buf)
 
 
-def workspace_bytes(n: int) -> int:
+def workspace_bytes(n: int, dt: float | None = None, sensed: bool = True) -> int:
     """Memory of :func:`workspace`, the shared reference and disturbance tables and a
-    block's sensor noise for runs of ``n`` steps: a thread of the lane engine holds
-    ``LANES`` trajectories (and noise tables) at once."""
+    block's sensor noise for runs of ``n`` steps of ``dt`` (None: the metrics' tail counted
+    as long as the run): a thread of the lane engine holds ``LANES`` input series, and with
+    a sensor that adds anything (``sensed``; the default counts it) ``LANES`` noise tables
+    and state trajectories (a delayed sensor reads the logged states)."""
     table = min((2 * n + 1) * 9 * 8, TABLE_BYTES) + min((3 * n + 1) * 5 * 8, TABLE_BYTES)
-    return (N_SLOTS + LANES * (n + 1) * 23) * 8 + table
+    tail = tail_rows(n, dt) if dt is not None else n + 1
+    per_sample = 3 + (20 if sensed else 0)  # inputs; noise and states
+    slots = N_SLOTS + N_METRIC_SLOTS + tail * TAIL
+    return (slots * LANES + LANES * (n + 1) * per_sample) * 8 + table
 
 
-def workspace(n: int) -> tuple[np.ndarray, ...]:
-    """Buffers of :func:`run_lanes` for runs of ``n`` steps: ``(w, out_x, out_u, buf9, buf5)``."""
+def workspace(n: int, dt: float, keep_x: bool = False) -> tuple[Any, ...]:
+    """Buffers of :func:`run_lanes` for runs of ``n`` steps of ``dt``: ``(w, out_x, out_u,
+    buf9, buf5, met)``; ``out_x`` holds the states only with ``keep_x``."""
     return (
         np.zeros(N_SLOTS * LANES),
-        np.zeros((LANES, n + 1, 10)),
+        np.zeros((LANES, n + 1 if keep_x else 1, 10)),
         np.zeros((LANES, n + 1, 3)),
         np.zeros(9),
         np.zeros(5),
+        LaneMetrics(np.zeros(N_METRIC_SLOTS * LANES), np.zeros(tail_rows(n, dt) * TAIL * LANES)),
     )
 
 
@@ -1588,7 +1605,18 @@ def _shared_disturbance(arrays: Sequence[Any], n: int, dt: float) -> np.ndarray:
 
 Finish = Callable[[int, int, np.ndarray, np.ndarray], None]
 """Called as ``finish(run, last, x, u)`` once a run is done, with its state and applied
-input samples ``0 .. last`` (views into buffers reused by the next block)."""
+input samples ``0 .. last`` (views into buffers reused by the next block): a caller that
+passes one asks for the trajectories, which the lanes then log."""
+
+
+class GroupOutcome(NamedTuple):
+    """What :func:`run_group` records of each run (leading axis: the runs of the group)."""
+
+    status: np.ndarray  # kernel status code (int64)
+    last: np.ndarray  # last valid sample (int64)
+    fail: np.ndarray  # the failure record [t, quantity, value] (runs, 3)
+    ev_rec: np.ndarray  # limits crossed (runs, events, 3)
+    metrics: np.ndarray  # METRIC_NAMES, angles in rad (runs, N_METRICS); NaN without goals
 
 
 def _sources(keys: Sequence[bytes], block: Sequence[int]) -> np.ndarray:
@@ -1634,15 +1662,20 @@ def run_group(
     n: int,
     dt: float,
     theta2_max: float,
-    finish: Finish,
+    finish: Finish | None = None,
     form: int | None = None,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    goals: np.ndarray | None = None,
+) -> GroupOutcome:
     """Simulate runs of one shape (each with :func:`why_not` empty; one kind, one mode) in
     blocks of ``LANES``.
 
     ``arrays[i]`` are run ``i``'s kernel arrays and ``ev_def[i]`` its limits table.  Returns
-    ``(status, last, fail, ev_rec)`` as :func:`jibsway.engine.batch.run_batch` fills
-    them, and hands each run's samples to ``finish`` (for its metrics).  A group whose runs
+    the :class:`GroupOutcome`: ``status, last, fail, ev_rec`` as
+    :func:`jibsway.engine.batch.run_batch` fills them, and with ``goals`` (runs, 7: each
+    run's final reference ``[alpha, x, l]``, its starts and its end time [s]) the metrics
+    of :func:`jibsway.engine.metrics_kernel.table2_metrics`, accumulated as the lanes run
+    (equal to that kernel's on the trajectory, to the bit).  No trajectory is kept unless
+    ``finish`` asks for it: it is handed each run's samples.  A group whose runs
     have no Stribeck peak (and, for RASMC, a ``friction_epsilon`` equal to the plant's on
     every axis) runs the lean stages (:func:`_lean`), with the same numbers.  ``form``
     (``CTL_GENERIC``) sends a group through the generic path whatever its law (for
@@ -1698,7 +1731,9 @@ def run_group(
     last = np.zeros(count, dtype=np.int64)
     fail = np.zeros((count, 3))
     ev_rec = np.zeros((count, ev_def.shape[1], 3))
-    w, out_x, out_u, buf9, buf5 = workspace(n)
+    metrics = np.full((count, N_METRICS), math.nan)
+    delayed = any(int(a.delay) > 0 for a in arrays)  # the sensor reads the logged states
+    w, out_x, out_u, buf9, buf5, met = workspace(n, dt, finish is not None or delayed)
     for b in range(0, count, LANES):
         block = list(range(b, min(b + LANES, count)))
         block += [block[-1]] * (LANES - len(block))  # padding repeats the last run
@@ -1708,12 +1743,18 @@ def run_group(
         if mode.sensed:
             for lane, r in enumerate(block):
                 dev.noise[lane] = arrays[r].noise
-        buffers = LaneBuffers(w, out_x, out_u, buf9, buf5, status, last, fail, ev_rec)
+        buffers = LaneBuffers(w, out_x, out_u, buf9, buf5, status, last, fail, ev_rec, met)
+        if goals is not None:
+            metrics_start(met, runs, goals)
         run_lanes(n, dt, theta2_max, mode, runs, inputs, dev, buffers)
-        for lane, r in enumerate(block[: min(LANES, count - b)]):
-            m = int(last[r]) + 1
-            finish(r, int(last[r]), out_x[lane, :m], out_u[lane, :m])
-    return status, last, fail, ev_rec
+        real = min(LANES, count - b)
+        if goals is not None:
+            metrics_finish(met, out_u, runs, real, last, dt, metrics)
+        if finish is not None:
+            for lane, r in enumerate(block[:real]):
+                m = int(last[r]) + 1
+                finish(r, int(last[r]), out_x[lane, :m], out_u[lane, :m])
+    return GroupOutcome(status, last, fail, ev_rec, metrics)
 
 
 def lane_key(model: Any, generic: bool = False) -> tuple[int, bool, bool]:
@@ -1725,3 +1766,147 @@ def lane_key(model: Any, generic: bool = False) -> tuple[int, bool, bool]:
     batch-mates."""
     form = CTL_GENERIC if generic else _simd_controller([model])
     return form, _sensed(model), _windy(model)
+
+
+# ---------------------------------------------------------------------------------------
+# the metrics in the loop: what table2_metrics needs of the states, sample by sample
+
+METRIC_SLOTS = Layout(
+    "lanes.metrics",
+    ("target", 3, "the final reference of alpha, x, l (SI)"),
+    ("band", 3, "their 2 % settling bands (metrics_kernel.band_of)"),
+    ("direction", 3, "the sign of each move, 1 for none"),
+    ("ref_end", 1, "the reference's end time [s]"),
+    ("outside", 3, "the last sample outside each band (t_r), -1 for none yet"),
+    ("over", 3, "the largest excursion past each target along its move, from 0"),
+    ("big", 2, "the largest |theta1|, |theta2| [rad], from 0"),
+    ("late", 2, "the largest of them from ref_end on, -inf for none yet"),
+)
+"""The slots (each ``LANES`` floats, ``mw[slot * LANES + lane]``) of a block's running
+metrics: all that the metrics need of the state trajectory but its last ``HOLD`` seconds
+(the ring ``LaneMetrics.tail``).  The inputs are logged whole: ``t_c``'s band and final
+value are known only at the end, and the record staircases that would stand in for them
+(:mod:`jibsway.analysis.streaming`) hold most samples of a smooth input that decays to its
+final value (8,000 to 12,500 of fig2's 15,001 per input), more than the series itself."""
+M_TARGET = METRIC_SLOTS["target"]
+M_BAND = METRIC_SLOTS["band"]
+M_DIR = METRIC_SLOTS["direction"]
+M_REF_END = METRIC_SLOTS["ref_end"]
+M_OUTSIDE = METRIC_SLOTS["outside"]
+M_OVER = METRIC_SLOTS["over"]
+M_BIG = METRIC_SLOTS["big"]
+M_LATE = METRIC_SLOTS["late"]
+N_METRIC_SLOTS = METRIC_SLOTS.size
+TAIL = Layout(
+    "lanes.tail",
+    ("q", 3, "alpha, x, l of the sample"),
+    ("qd", 3, "their rates"),
+).size
+"""Floats per sample (per lane) of the tail ring: what ``settled`` reads."""
+
+
+class LaneMetrics(NamedTuple):
+    """A block's running metrics (:data:`METRIC_SLOTS`) and the ring of its last samples."""
+
+    mw: np.ndarray  # N_METRIC_SLOTS * LANES
+    tail: np.ndarray  # tail_rows * TAIL * LANES: sample k in row k % tail_rows, slot row * TAIL
+
+
+def tail_rows(n: int, dt: float) -> int:
+    """Rows of the tail ring: every sample of the last ``HOLD`` seconds (what
+    :func:`~jibsway.engine.metrics_kernel.table2_metrics`'s ``settled`` reads) and margin."""
+    return min(n + 1, math.ceil(HOLD / dt) + 3)
+
+
+@kernel
+def metrics_start(met: LaneMetrics, runs: np.ndarray, goals: np.ndarray) -> None:
+    """Set each lane's :data:`METRIC_SLOTS` from its run's ``goals`` (runs, 7: the final
+    reference, its starts, its end time), as ``table2_metrics`` starts."""
+    mw = met.mw
+    for lane in range(LANES):
+        g = goals[runs[lane]]
+        for i in range(3):
+            _put(mw, M_TARGET + i, lane, g[i])
+            _put(mw, M_BAND + i, lane, band_of(g[i], g[3 + i]))
+            _put(mw, M_DIR + i, lane, 1.0 if g[i] >= g[3 + i] else -1.0)
+            _put(mw, M_OUTSIDE + i, lane, -1.0)
+            _put(mw, M_OVER + i, lane, 0.0)
+        _put(mw, M_REF_END, lane, g[6])
+        for j in range(2):
+            _put(mw, M_BIG + j, lane, 0.0)
+            _put(mw, M_LATE + j, lane, -math.inf)
+
+
+@kernel
+def _accumulate(w: np.ndarray, met: LaneMetrics, nl: int, k: int, dt: float) -> None:
+    """Take sample ``k`` (the state ``S_X`` at the start of step ``k``) into every live
+    lane's running metrics, for all lanes at once (selects, no branch): the expressions of
+    :func:`~jibsway.engine.metrics_kernel.table2_metrics`, in its order of samples."""
+    mw = met.mw
+    tail = met.tail
+    row = (k % (tail.size // (TAIL * LANES))) * TAIL
+    late = k * dt
+    kf = float(k)
+    for lane in range(nl):
+        live = _get(w, S_LIVE, lane) != 0.0
+        for i in range(3):
+            xi = _get(w, S_X + i, lane)
+            target = _get(mw, M_TARGET + i, lane)
+            out = abs(xi - target) > _get(mw, M_BAND + i, lane)
+            _keep(mw, M_OUTSIDE + i, lane, kf, live & out)
+            ov = max(_get(mw, M_OVER + i, lane), _get(mw, M_DIR + i, lane) * (xi - target))
+            _keep(mw, M_OVER + i, lane, ov, live)
+            _keep(tail, row + i, lane, xi, live)
+            _keep(tail, row + 3 + i, lane, _get(w, S_X + 5 + i, lane), live)
+        after = late >= _get(mw, M_REF_END, lane) - 1e-12
+        for j in range(2):
+            a = abs(_get(w, S_X + 3 + j, lane))
+            _keep(mw, M_BIG + j, lane, max(_get(mw, M_BIG + j, lane), a), live)
+            _keep(mw, M_LATE + j, lane, max(_get(mw, M_LATE + j, lane), a), live & after)
+
+
+@kernel
+def metrics_finish(
+    met: LaneMetrics,
+    out_u: np.ndarray,
+    runs: np.ndarray,
+    count: int,
+    last_out: np.ndarray,
+    dt: float,
+    rows: np.ndarray,
+) -> None:
+    """``rows[r]`` (``N_METRICS``) of the runs of lanes ``0 .. count - 1``: the inputs'
+    metrics from ``out_u`` by :func:`~jibsway.engine.metrics_kernel.input_metrics`, the
+    states' from the running slots and the tail, as ``table2_metrics`` gives them."""
+    mw = met.mw
+    tail = met.tail
+    nrow = tail.size // (TAIL * LANES)
+    for lane in range(count):
+        r = runs[lane]
+        row = rows[r]
+        m = last_out[r] + 1
+        input_metrics(dt, m, out_u[lane], row)
+        t_end = (m - 1) * dt
+        end = ((m - 1) % nrow) * TAIL
+        for i in range(3):
+            row[i] = time_after(dt, m, int(_get(mw, M_OUTSIDE + i, lane)))  # t_r
+            x_end = _get(tail, end + i, lane)
+            es = abs(x_end - _get(mw, M_TARGET + i, lane))
+            row[6 + i] = es
+            row[13 + i] = _get(mw, M_OVER + i, lane)
+            band = _get(mw, M_BAND + i, lane)
+            limit = settled_limit(band, es)
+            ok = t_end >= HOLD - 1e-12
+            k = m - 1
+            while ok and k >= 0 and k * dt >= t_end - HOLD - 1e-12:
+                at = (k % nrow) * TAIL
+                if abs(_get(tail, at + i, lane) - x_end) > band:
+                    ok = False
+                if abs(_get(tail, at + 3 + i, lane)) > limit:
+                    ok = False
+                k -= 1
+            row[SETTLED + i] = 1.0 if ok else 0.0
+        for j in range(2):
+            row[9 + j] = _get(mw, M_BIG + j, lane)
+            late = _get(mw, M_LATE + j, lane)
+            row[11 + j] = late if late > -math.inf else math.nan

@@ -23,6 +23,17 @@ SETTLED = METRIC_NAMES.index("settled_alpha")  # then settled_x, settled_l
 
 
 @kernel
+def time_after(dt: float, m: int, last: int) -> float:
+    """:func:`~jibsway.analysis.metrics.settling_time` of ``m`` samples whose last one
+    outside the band is sample ``last`` (-1: none): the time of the sample after it."""
+    if last < 0:
+        return 0.0
+    if last + 1 >= m:
+        return math.nan
+    return (last + 1) * dt
+
+
+@kernel
 def _settling(dt: float, m: int, y: np.ndarray, col: int, final: float, band: float) -> float:
     """:func:`~jibsway.analysis.metrics.settling_time` on column ``col`` of ``y[:m]``."""
     last = -1
@@ -30,11 +41,48 @@ def _settling(dt: float, m: int, y: np.ndarray, col: int, final: float, band: fl
         if abs(y[k, col] - final) > band:
             last = k
             break
-    if last < 0:
-        return 0.0
-    if last + 1 >= m:
-        return math.nan
-    return (last + 1) * dt
+    return time_after(dt, m, last)
+
+
+@kernel
+def band_of(target: float, start: float) -> float:
+    """The 2 % settling band of an axis moved from ``start`` to ``target`` (SI)."""
+    move = abs(target - start)
+    return SETTLING_BAND * move if move > 0 else SETTLING_BAND
+
+
+@kernel
+def input_metrics(dt: float, m: int, u: np.ndarray, row: np.ndarray) -> None:
+    """The metrics of the inputs ``u[:m]`` (``t_c``, peak, rms, effort, chattering) into
+    their places in ``row``: what needs the whole input series (``t_c``'s band and final
+    value are known only at the end)."""
+    t_end = (m - 1) * dt
+    for i in range(3):
+        peak = 0.0
+        sq = 0.0
+        tv = 0.0
+        for k in range(m):
+            a = abs(u[k, i])
+            peak = max(peak, a)
+            if k > 0:
+                sq += 0.5 * dt * (u[k - 1, i] * u[k - 1, i] + u[k, i] * u[k, i])
+                tv += abs(u[k, i] - u[k - 1, i])
+        ts = _settling(dt, m, u, i, u[m - 1, i], SETTLING_BAND * max(peak, 1e-12))
+        row[3 + i] = ts if ts <= t_end - HOLD else math.nan  # t_c
+        row[16 + 4 * i] = peak
+        if t_end > 0.0:
+            row[17 + 4 * i] = math.sqrt(sq / t_end)
+        else:
+            row[17 + 4 * i] = math.sqrt(u[0, i] * u[0, i])
+        row[18 + 4 * i] = sq
+        row[19 + 4 * i] = tv
+
+
+@kernel
+def settled_limit(band: float, es: float) -> float:
+    """:func:`~jibsway.analysis.metrics.settled_speed`: the largest speed of a settled axis
+    of band ``band`` and final error ``es`` (axis units per s)."""
+    return SETTLED_SPEED * min(band, max(es, SETTLED_FLOOR * band))
 
 
 @kernel
@@ -53,21 +101,10 @@ def table2_metrics(
     Angles stay in radians here (see :data:`DEGREE_FIELDS` and :func:`to_row`).
     """
     t_end = (m - 1) * dt
+    input_metrics(dt, m, u, row)
     for i in range(3):
-        move = abs(targets[i] - starts[i])
-        band = SETTLING_BAND * move if move > 0 else SETTLING_BAND
+        band = band_of(targets[i], starts[i])
         row[i] = _settling(dt, m, x, i, targets[i], band)  # t_r
-        peak = 0.0
-        sq = 0.0
-        tv = 0.0
-        for k in range(m):
-            a = abs(u[k, i])
-            peak = max(peak, a)
-            if k > 0:
-                sq += 0.5 * dt * (u[k - 1, i] * u[k - 1, i] + u[k, i] * u[k, i])
-                tv += abs(u[k, i] - u[k - 1, i])
-        ts = _settling(dt, m, u, i, u[m - 1, i], SETTLING_BAND * max(peak, 1e-12))
-        row[3 + i] = ts if ts <= t_end - HOLD else math.nan  # t_c
         es = abs(x[m - 1, i] - targets[i])
         row[6 + i] = es
         d = 1.0 if targets[i] >= starts[i] else -1.0
@@ -75,16 +112,9 @@ def table2_metrics(
         for k in range(m):
             ov = max(ov, d * (x[k, i] - targets[i]))
         row[13 + i] = ov
-        row[16 + 4 * i] = peak
-        if t_end > 0.0:
-            row[17 + 4 * i] = math.sqrt(sq / t_end)
-        else:
-            row[17 + 4 * i] = math.sqrt(u[0, i] * u[0, i])
-        row[18 + 4 * i] = sq
-        row[19 + 4 * i] = tv
         # settled (metrics.settled): the last HOLD seconds within the band of the final
         # value, and slower than SETTLED_SPEED of the band and of the final error per second
-        limit = SETTLED_SPEED * min(band, max(es, SETTLED_FLOOR * band))
+        limit = settled_limit(band, es)
         ok = t_end >= HOLD - 1e-12
         k = m - 1
         while ok and k >= 0 and k * dt >= t_end - HOLD - 1e-12:
