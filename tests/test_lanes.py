@@ -431,3 +431,81 @@ def test_a_lane_run_keeps_no_state_trajectory() -> None:
     assert out.engine == "lanes" and out.status.value == "completed"
     trajectories = lanes.LANES * (sc.options.n_steps + 1) * 13 * 8
     assert peak < 0.6 * trajectories, (peak, trajectories)
+
+
+# ---------------------------------------------------------------------------------------
+# the lane workspace's slots: laid by a declaration, never numbered by hand
+
+import ast  # noqa: E402
+import itertools  # noqa: E402
+import re  # noqa: E402
+
+SLOT = re.compile(r"^(S_|M_|N_SLOTS$|N_METRIC_SLOTS$)")
+
+
+def hand_numbered_slots(tree: ast.Module) -> list[str]:
+    """Module-level slot constants not read from a layout (``LAYOUT["name"]``, or its
+    ``.size`` for a count)."""
+    found = []
+    for node in tree.body:
+        if isinstance(node, ast.Assign):
+            targets, value = node.targets, node.value
+        elif isinstance(node, ast.AnnAssign) and node.value is not None:
+            targets, value = [node.target], node.value
+        else:
+            continue
+        for target in targets:
+            names = target.elts if isinstance(target, ast.Tuple) else [target]
+            for name in names:
+                if not (isinstance(name, ast.Name) and SLOT.match(name.id)):
+                    continue
+                declared = isinstance(target, ast.Name) and (
+                    (
+                        isinstance(value, ast.Subscript)
+                        and isinstance(value.value, ast.Name)
+                        and isinstance(value.slice, ast.Constant)
+                        and isinstance(value.slice.value, str)
+                    )
+                    or (isinstance(value, ast.Attribute) and value.attr == "size")
+                )
+                if not declared:
+                    found.append(f"{name.id} = {ast.unparse(value)}")
+    return found
+
+
+def test_no_lane_slot_is_numbered_by_hand() -> None:
+    assert hand_numbered_slots(ast.parse(Path(lanes.__file__).read_text())) == []
+
+
+def test_the_slot_check_finds_hand_numbered_slots() -> None:
+    src = (
+        "S_P = 0\nS_X = S_CP + NCP\nS_A, S_B = range(2)\nM_T = S_X\nN_SLOTS = S_WS + 4\n"
+        "S_OK = SLOTS['ok']\nN_METRIC_SLOTS = METRIC_SLOTS.size\nNX = 27\n"
+    )
+    assert hand_numbered_slots(ast.parse(src)) == [
+        "S_P = 0",
+        "S_X = S_CP + NCP",
+        "S_A = range(2)",
+        "S_B = range(2)",
+        "M_T = S_X",
+        "N_SLOTS = S_WS + 4",
+    ]
+
+
+def test_the_slots_are_those_the_lanes_were_built_on() -> None:
+    """The computed addresses equal the hand-numbered ones they replace (each slot a
+    field of the declaration, in the order the hand-numbered list had them)."""
+    by_hand = {
+        "S_P": 0, "S_FR": 4, "S_LIM": 19, "S_CP": 22, "S_X": 70, "S_K": 97, "S_REF": 205,
+        "S_DIST": 232, "S_U": 247, "S_FRIC": 250, "S_OK": 253, "S_XN": 254, "S_QDD": 281,
+        "S_MINV": 286, "S_PX": 311, "S_V": 314, "S_Y": 349, "S_KD": 376, "S_RS": 403,
+        "S_DS": 412, "S_EVD": 417, "S_LIVE": 432, "S_HIT": 433, "S_ACC": 434, "S_FAIL": 435,
+        "S_UA": 436, "S_TAU": 439, "S_SC": 444, "S_MY": 448, "S_WIND": 458, "S_WS": 470,
+        "N_SLOTS": 474,
+    }  # fmt: skip
+    assert {k: getattr(lanes, k) for k in by_hand} == by_hand
+    assert lanes.SLOTS.size == lanes.N_SLOTS
+    # every slot of the table, in address order, with no gap or overlap
+    table = lanes.SLOTS.table()
+    for (_, a, shape, _), (_, b, _, _) in itertools.pairwise(table):
+        assert b == a + math.prod(shape)

@@ -131,40 +131,76 @@ NZ_MAX = 17  # rasmc's 17 states; pd has none
 NX = 10 + NZ_MAX
 NCP = 48  # controller parameter slots (rasmc uses 40)
 
-# slots of the lane workspace (each LANES floats)
-S_P = 0  # plant m, Mt, J0, g
-S_FR = 4  # friction (15)
-S_LIM = 19  # saturation (3)
-S_CP = 22  # controller parameters (NCP)
-S_X = S_CP + NCP  # state at the start of the step (NX)
-S_K = S_X + NX  # the four stage derivatives (4 NX)
-S_REF = S_K + 4 * NX  # references at t, t + dt/2, t + dt (3 x 9)
-S_DIST = S_REF + 27  # disturbances at t, t + dt/2, t + dt (3 x 5)
-S_U = S_DIST + 15  # applied input of stage 0 (3)
-S_FRIC = S_U + 3  # friction of stage 0 (3)
-S_OK = S_FRIC + 3  # 1.0 while every stage's mass matrix was positive definite
-S_XN = S_OK + 1  # the new state (NX)
-S_QDD = S_XN + NX  # accelerations of the last solve that succeeded (5)
-S_MINV = S_QDD + 5  # controller's M^-1, kept when an inversion fails (25)
-S_PX = S_MINV + 25  # controller's pseudo-inverse solution, kept likewise (3)
-S_V = S_PX + 3  # controller scratch: S (5), e (5), ed (5), rdd (5), gamma (5), h (5), v (5)
-S_Y = S_V + 35  # the stage state X + h K[s-1] (NX)
-S_KD = S_Y + NX  # the stage derivative (NX)
-S_RS = S_KD + NX  # the stage's reference (9)
-S_DS = S_RS + 9  # the stage's disturbance (5)
-S_EVD = S_DS + 5  # the limits table, [action, low, high] for each of the 5 events (15)
-S_LIVE = S_EVD + 15  # 1.0 while the lane runs (0: finished, or a padding copy)
-S_HIT = S_LIVE + 1  # 1.0 when a limit may be crossed at the start of this step
-S_ACC = S_HIT + 1  # sum of x - x over the new state: 0 when every entry is finite
-S_FAIL = S_ACC + 1  # 1.0 when the new state fails a check (the lane stops)
-# the generic path (any compiled controller, the devices, wind)
-S_UA = S_FAIL + 1  # the stage's applied input, after the drives (3)
-S_TAU = S_UA + 3  # the stage's generalized force, before wind (5)
-S_SC = S_TAU + 5  # the stage's sin theta1, cos theta1, sin theta2, cos theta2 (4)
-S_MY = S_SC + 4  # the measured state at the start of the step (10)
-S_WIND = S_MY + 10  # wind force magnitude and air velocity at t, t + dt/2, t + dt (3 x 4)
-S_WS = S_WIND + 12  # the stage's wind (4)
-N_SLOTS = S_WS + 4
+SLOTS = Layout(
+    "lanes.w",
+    ("plant", 4, "plant m, Mt, J0, g"),
+    ("friction", 15, "friction (15)"),
+    ("limit", 3, "saturation (3)"),
+    ("cp", NCP, "controller parameters (NCP)"),
+    ("x", NX, "state at the start of the step (NX)"),
+    ("k", (4, NX), "the four stage derivatives (4 NX)"),
+    ("ref", (3, 9), "references at t, t + dt/2, t + dt (3 x 9)"),
+    ("dist", (3, 5), "disturbances at t, t + dt/2, t + dt (3 x 5)"),
+    ("u", 3, "applied input of stage 0 (3)"),
+    ("fric", 3, "friction of stage 0 (3)"),
+    ("ok", 1, "1.0 while every stage's mass matrix was positive definite"),
+    ("xn", NX, "the new state (NX)"),
+    ("qdd", 5, "accelerations of the last solve that succeeded (5)"),
+    ("minv", 25, "controller's M^-1, kept when an inversion fails (25)"),
+    ("px", 3, "controller's pseudo-inverse solution, kept likewise (3)"),
+    ("v", (7, 5), "controller scratch: S, e, ed, rdd, gamma, h, v (5 each)"),
+    ("y", NX, "the stage state X + h K[s-1] (NX)"),
+    ("kd", NX, "the stage derivative (NX)"),
+    ("rs", 9, "the stage's reference (9)"),
+    ("ds", 5, "the stage's disturbance (5)"),
+    ("evd", (5, 3), "the limits table, [action, low, high] for each of the 5 events (15)"),
+    ("live", 1, "1.0 while the lane runs (0: finished, or a padding copy)"),
+    ("hit", 1, "1.0 when a limit may be crossed at the start of this step"),
+    ("acc", 1, "sum of x - x over the new state: 0 when every entry is finite"),
+    ("fail", 1, "1.0 when the new state fails a check (the lane stops)"),
+    # the generic path (any compiled controller, the devices, wind)
+    ("ua", 3, "the stage's applied input, after the drives (3)"),
+    ("tau", 5, "the stage's generalized force, before wind (5)"),
+    ("sc", 4, "the stage's sin theta1, cos theta1, sin theta2, cos theta2 (4)"),
+    ("my", 10, "the measured state at the start of the step (10)"),
+    ("wind", (3, 4), "wind force magnitude and air velocity at t, t + dt/2, t + dt (3 x 4)"),
+    ("ws", 4, "the stage's wind (4)"),
+)
+"""The slots of the lane workspace, each ``LANES`` floats (slot ``i`` of lane ``l`` is
+``w[i * LANES + l]``): named fields whose addresses are computed, never written by hand
+(``tests/test_lanes.py`` refuses a hand-numbered slot)."""
+S_P = SLOTS["plant"]
+S_FR = SLOTS["friction"]
+S_LIM = SLOTS["limit"]
+S_CP = SLOTS["cp"]
+S_X = SLOTS["x"]
+S_K = SLOTS["k"]
+S_REF = SLOTS["ref"]
+S_DIST = SLOTS["dist"]
+S_U = SLOTS["u"]
+S_FRIC = SLOTS["fric"]
+S_OK = SLOTS["ok"]
+S_XN = SLOTS["xn"]
+S_QDD = SLOTS["qdd"]
+S_MINV = SLOTS["minv"]
+S_PX = SLOTS["px"]
+S_V = SLOTS["v"]
+S_Y = SLOTS["y"]
+S_KD = SLOTS["kd"]
+S_RS = SLOTS["rs"]
+S_DS = SLOTS["ds"]
+S_EVD = SLOTS["evd"]
+S_LIVE = SLOTS["live"]
+S_HIT = SLOTS["hit"]
+S_ACC = SLOTS["acc"]
+S_FAIL = SLOTS["fail"]
+S_UA = SLOTS["ua"]
+S_TAU = SLOTS["tau"]
+S_SC = SLOTS["sc"]
+S_MY = SLOTS["my"]
+S_WIND = SLOTS["wind"]
+S_WS = SLOTS["ws"]
+N_SLOTS = SLOTS.size
 N_EVENTS = 5  # rows of the limits table the vector check knows (engine/events.py EVENTS)
 
 
