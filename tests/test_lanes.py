@@ -509,3 +509,68 @@ def test_the_slots_are_those_the_lanes_were_built_on() -> None:
     table = lanes.SLOTS.table()
     for (_, a, shape, _), (_, b, _, _) in itertools.pairwise(table):
         assert b == a + math.prod(shape)
+
+
+# ---------------------------------------------------------------------------------------
+# the per-step kernels give the bits they gave in their earlier form
+
+_L, _NX = lanes.LANES, lanes.NX
+S_K, S_X, S_XN, S_ACC = lanes.S_K, lanes.S_X, lanes.S_XN, lanes.S_ACC
+S_OK, S_LIVE, S_FAIL = lanes.S_OK, lanes.S_LIVE, lanes.S_FAIL
+
+
+@numba.njit(error_model="numpy")
+def _update_advance_as_before(w: np.ndarray, h6: float, theta2_max: float) -> None:
+    """_update and _advance as they were written first: the new state, then the finite
+    sum and the selects, each in loops of their own."""
+    for i in range(_NX):
+        for lane in range(_L):
+            k0 = w[(S_K + i) * _L + lane]
+            k1 = w[(S_K + _NX + i) * _L + lane]
+            k2 = w[(S_K + 2 * _NX + i) * _L + lane]
+            k3 = w[(S_K + 3 * _NX + i) * _L + lane]
+            x = w[(S_X + i) * _L + lane]
+            w[(S_XN + i) * _L + lane] = x + h6 * (k0 + 2.0 * k1 + 2.0 * k2 + k3)
+    for lane in range(_L):
+        w[S_ACC * _L + lane] = 0.0
+    for i in range(_NX):
+        for lane in range(_L):
+            v = w[(S_XN + i) * _L + lane]
+            w[S_ACC * _L + lane] += v - v
+    for lane in range(_L):
+        finite = w[S_ACC * _L + lane] == 0.0
+        ok = (w[S_OK * _L + lane] != 0.0) & (w[(S_XN + 2) * _L + lane] > 0.0)
+        ok = ok & (abs(w[(S_XN + 4) * _L + lane]) < theta2_max) & finite
+        live = w[S_LIVE * _L + lane] != 0.0
+        w[S_FAIL * _L + lane] = 1.0 if live & (not ok) else 0.0
+        w[S_ACC * _L + lane] = 1.0 if live & ok else 0.0
+    for i in range(_NX):
+        for lane in range(_L):
+            if w[S_ACC * _L + lane] != 0.0:
+                w[(S_X + i) * _L + lane] = w[(S_XN + i) * _L + lane]
+
+
+@numba.njit
+def _update_advance(w: np.ndarray, h6: float, theta2_max: float) -> None:
+    lanes._update(w, _L, h6)
+    lanes._advance(w, _L, theta2_max)
+
+
+def test_the_step_update_and_checks_give_the_bits_they_gave_before() -> None:
+    """Random workspaces with lanes that fail every check (non-finite, singular, rope,
+    swing), dead lanes and live ones: the same workspace to the bit."""
+    rng = np.random.default_rng(5)
+    for trial in range(40):
+        w = rng.standard_normal(lanes.N_SLOTS * _L)
+        slot = lambda s: slice(s * _L, (s + 1) * _L)  # noqa: E731
+        w[slot(S_LIVE)] = rng.integers(0, 2, _L)
+        w[slot(S_OK)] = rng.integers(0, 2, _L)
+        w[slot(S_XN + 2)] = rng.uniform(-0.2, 1.0, _L)
+        bad = rng.integers(0, _L, 3)
+        w[(S_K + rng.integers(0, 4 * _NX)) * _L + bad[0]] = math.nan
+        w[(S_K + rng.integers(0, 4 * _NX)) * _L + bad[1]] = math.inf
+        w[(S_X + rng.integers(0, _NX)) * _L + bad[2]] = -math.inf
+        a, b = w.copy(), w.copy()
+        _update_advance_as_before(a, 1e-3 / 6.0, 1.2 + 0.01 * trial)
+        _update_advance(b, 1e-3 / 6.0, 1.2 + 0.01 * trial)
+        np.testing.assert_array_equal(a.view(np.int64), b.view(np.int64))

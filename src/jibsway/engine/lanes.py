@@ -1022,14 +1022,20 @@ _stages_generic = _make_stages(CTL_GENERIC)
 
 @kernel
 def _update(w: np.ndarray, nl: int, h6: float) -> None:
-    """``XN = X + dt/6 (K0 + 2 K1 + 2 K2 + K3)`` in lanes ``0 .. nl - 1``."""
+    """``XN = X + dt/6 (K0 + 2 K1 + 2 K2 + K3)`` in lanes ``0 .. nl - 1``, and in ``S_ACC``
+    the sum of ``v - v`` over ``XN`` (0 when every entry is finite) for :func:`_advance`:
+    one pass over the new state instead of two."""
+    for lane in range(nl):
+        _put(w, S_ACC, lane, 0.0)
     for i in range(NX):
         for lane in range(nl):
             k0 = _get(w, S_K + i, lane)
             k1 = _get(w, S_K + NX + i, lane)
             k2 = _get(w, S_K + 2 * NX + i, lane)
             k3 = _get(w, S_K + 3 * NX + i, lane)
-            _put(w, S_XN + i, lane, _get(w, S_X + i, lane) + h6 * (k0 + 2.0 * k1 + 2.0 * k2 + k3))
+            v = _get(w, S_X + i, lane) + h6 * (k0 + 2.0 * k1 + 2.0 * k2 + k3)
+            _put(w, S_XN + i, lane, v)
+            _put(w, S_ACC, lane, _get(w, S_ACC, lane) + (v - v))  # NaN for inf or NaN
 
 
 @kernel(force_inline=True)
@@ -1104,24 +1110,21 @@ def _event_flags(w: np.ndarray, nl: int) -> None:
 @kernel
 def _advance(w: np.ndarray, nl: int, theta2_max: float) -> None:
     """The checks of the new state for all lanes at once: ``S_FAIL`` for a live lane whose
-    state is not finite, whose mass matrix was singular, or past the rope or swing limit;
-    every other live lane takes the new state (a select per slot, no branch)."""
-    for lane in range(nl):
-        _put(w, S_ACC, lane, 0.0)
-    for i in range(NX):
-        for lane in range(nl):
-            v = _get(w, S_XN + i, lane)
-            _put(w, S_ACC, lane, _get(w, S_ACC, lane) + (v - v))  # NaN for inf or NaN
+    state is not finite (``S_ACC`` from :func:`_update`), whose mass matrix was singular,
+    or past the rope or swing limit; every other live lane takes the new state (a select
+    per slot, no branch).  One loop over the lanes, the slots inside it: LLVM vectorizes
+    it across the lanes and keeps each lane's verdict in a register (measured: the two
+    kernels take 140 ns a step for a block, 245 ns with the finite sum and the selects in
+    loops of their own)."""
     for lane in range(nl):
         finite = _get(w, S_ACC, lane) == 0.0
         ok = (_get(w, S_OK, lane) != 0.0) & (_get(w, S_XN + 2, lane) > 0.0)
         ok = ok & (abs(_get(w, S_XN + 4, lane)) < theta2_max) & finite
         live = _get(w, S_LIVE, lane) != 0.0
+        new = live & ok
         _put(w, S_FAIL, lane, 1.0 if live & (not ok) else 0.0)
-        _put(w, S_ACC, lane, 1.0 if live & ok else 0.0)  # reused: the lane advances
-    for i in range(NX):
-        for lane in range(nl):
-            new = _get(w, S_ACC, lane) != 0.0
+        _put(w, S_ACC, lane, 1.0 if new else 0.0)  # reused: the lane advances
+        for i in range(NX):
             _keep(w, S_X + i, lane, _get(w, S_XN + i, lane), new)
 
 
