@@ -292,7 +292,7 @@ def check_exact_failing_lanes_stop_as_the_scalar_kernel() -> None:
         for scs in ([fails[0]], fails[1:]):  # one shape per group
             arrays = [make_model(s.system, s.options) for s in scs]
             opt = scs[0].options
-            status, last, fail, ev_rec = lanes.run_group(
+            status, last, fail, ev_rec, _ = lanes.run_group(
                 arrays,
                 np.stack([s.system.limits.table() for s in scs]),
                 opt.n_steps,
@@ -351,3 +351,226 @@ def test_lean_lanes_agree_with_the_single_run_path(kind: str) -> None:
     assert lanes._lean(models, kind == "rasmc")
     out = _compare(scs)
     assert all(o.status.value == "completed" for o in out)
+
+
+# ---------------------------------------------------------------------------------------
+# the metrics accumulated in the lane loop
+
+from jibsway.engine.metrics_kernel import N_METRICS, table2_metrics  # noqa: E402
+
+
+def _goals(scs: list) -> np.ndarray:
+    refs = [s.system.reference for s in scs]
+    return np.array([[*r.targets(), *r.starts(), r.end_time] for r in refs])
+
+
+def _streamed_and_kept(scs: list, form: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """The metrics the lanes accumulate, and table2_metrics on the trajectories the same
+    lanes log when asked (``finish``)."""
+    opt = scs[0].options
+    goals = _goals(scs)
+    kept = np.zeros((len(scs), N_METRICS))
+
+    def finish(r: int, last: int, x: np.ndarray, u: np.ndarray) -> None:
+        assert x.shape == (last + 1, 10) and u.shape == (last + 1, 3)
+        table2_metrics(opt.dt, last + 1, x, u, goals[r, :3], goals[r, 3:6], goals[r, 6], kept[r])
+
+    out = lanes.run_group(
+        [make_model(s.system, s.options) for s in scs],
+        np.stack([s.system.limits.table() for s in scs]),
+        opt.n_steps,
+        opt.dt,
+        opt.theta2_limit,
+        finish,
+        form,
+        goals,
+    )
+    return out.metrics, kept
+
+
+@pytest.mark.parametrize("kind", ["rasmc", "pd"])
+def test_metrics_in_the_loop_are_those_of_the_trajectory_to_the_bit(kind: str) -> None:
+    """Every metric, for runs that complete (a full and a padded block, longer than the
+    tail ring) and runs that stop: the same expressions in the same order of samples."""
+    draws = _draws(kind, 2 * lanes.LANES + 6, seed=31)
+    plain, disturbed = draws[0::2], draws[1::2]  # one shape each
+    for scs in (plain, disturbed, _failing(kind)[1:]):
+        streamed, kept = _streamed_and_kept(scs)
+        np.testing.assert_array_equal(streamed, kept)
+        assert np.isfinite(streamed[:, 6:9]).all()  # every run has its final errors
+
+
+def test_metrics_in_the_loop_on_the_generic_path_with_a_delayed_sensor() -> None:
+    """Sampled smc with a delayed, noisy sensor (the lanes then log the states, which the
+    sensor reads), and runs shorter than HOLD and than the tail ring."""
+    sets = ["controller.kind='smc'", "mode='sampled'", "control_dt=0.01", "sensor.delay=0.02"]
+    sets += ["seed=4", "sensor.noise.x=0.001"]
+    long = [load(FIG2, [*sets, "duration=2.5", f"plant.m={1 + 0.1 * i}"]) for i in range(3)]
+    streamed, kept = _streamed_and_kept(long, lanes.CTL_GENERIC)
+    np.testing.assert_array_equal(streamed, kept)
+    short = [load(FIG2, [*sets, "duration=0.6", f"plant.m={1 + 0.1 * i}"]) for i in range(2)]
+    streamed, kept = _streamed_and_kept(short, lanes.CTL_GENERIC)
+    np.testing.assert_array_equal(streamed, kept)
+    assert (streamed[:, -3:] == 0.0).all()  # shorter than HOLD: not settled
+
+
+def test_a_lane_run_keeps_no_state_trajectory() -> None:
+    """Without ``finish`` the lanes log the inputs alone: a run's buffers stay below the
+    state and input trajectories of a block (what the lanes held before the metrics moved
+    into the loop)."""
+    import tracemalloc
+
+    sc = load(FIG2, ["duration=20.0"])
+    batch.run_many([sc.system], [sc.options], policy="auto")  # compiled or loaded first
+    tracemalloc.start()
+    try:
+        (out,) = batch.run_many([sc.system], [sc.options], policy="auto")
+        _, peak = tracemalloc.get_traced_memory()
+    finally:
+        tracemalloc.stop()
+    assert out.engine == "lanes" and out.status.value == "completed"
+    trajectories = lanes.LANES * (sc.options.n_steps + 1) * 13 * 8
+    assert peak < 0.6 * trajectories, (peak, trajectories)
+
+
+# ---------------------------------------------------------------------------------------
+# the lane workspace's slots: laid by a declaration, never numbered by hand
+
+import ast  # noqa: E402
+import itertools  # noqa: E402
+import re  # noqa: E402
+
+SLOT = re.compile(r"^(S_|M_|N_SLOTS$|N_METRIC_SLOTS$)")
+
+
+def hand_numbered_slots(tree: ast.Module) -> list[str]:
+    """Module-level slot constants not read from a layout (``LAYOUT["name"]``, or its
+    ``.size`` for a count)."""
+    found = []
+    for node in tree.body:
+        if isinstance(node, ast.Assign):
+            targets, value = node.targets, node.value
+        elif isinstance(node, ast.AnnAssign) and node.value is not None:
+            targets, value = [node.target], node.value
+        else:
+            continue
+        for target in targets:
+            names = target.elts if isinstance(target, ast.Tuple) else [target]
+            for name in names:
+                if not (isinstance(name, ast.Name) and SLOT.match(name.id)):
+                    continue
+                declared = isinstance(target, ast.Name) and (
+                    (
+                        isinstance(value, ast.Subscript)
+                        and isinstance(value.value, ast.Name)
+                        and isinstance(value.slice, ast.Constant)
+                        and isinstance(value.slice.value, str)
+                    )
+                    or (isinstance(value, ast.Attribute) and value.attr == "size")
+                )
+                if not declared:
+                    found.append(f"{name.id} = {ast.unparse(value)}")
+    return found
+
+
+def test_no_lane_slot_is_numbered_by_hand() -> None:
+    assert hand_numbered_slots(ast.parse(Path(lanes.__file__).read_text())) == []
+
+
+def test_the_slot_check_finds_hand_numbered_slots() -> None:
+    src = (
+        "S_P = 0\nS_X = S_CP + NCP\nS_A, S_B = range(2)\nM_T = S_X\nN_SLOTS = S_WS + 4\n"
+        "S_OK = SLOTS['ok']\nN_METRIC_SLOTS = METRIC_SLOTS.size\nNX = 27\n"
+    )
+    assert hand_numbered_slots(ast.parse(src)) == [
+        "S_P = 0",
+        "S_X = S_CP + NCP",
+        "S_A = range(2)",
+        "S_B = range(2)",
+        "M_T = S_X",
+        "N_SLOTS = S_WS + 4",
+    ]
+
+
+def test_the_slots_are_those_the_lanes_were_built_on() -> None:
+    """The computed addresses equal the hand-numbered ones they replace (each slot a
+    field of the declaration, in the order the hand-numbered list had them)."""
+    by_hand = {
+        "S_P": 0, "S_FR": 4, "S_LIM": 19, "S_CP": 22, "S_X": 70, "S_K": 97, "S_REF": 205,
+        "S_DIST": 232, "S_U": 247, "S_FRIC": 250, "S_OK": 253, "S_XN": 254, "S_QDD": 281,
+        "S_MINV": 286, "S_PX": 311, "S_V": 314, "S_Y": 349, "S_KD": 376, "S_RS": 403,
+        "S_DS": 412, "S_EVD": 417, "S_LIVE": 432, "S_HIT": 433, "S_ACC": 434, "S_FAIL": 435,
+        "S_UA": 436, "S_TAU": 439, "S_SC": 444, "S_MY": 448, "S_WIND": 458, "S_WS": 470,
+        "N_SLOTS": 474,
+    }  # fmt: skip
+    assert {k: getattr(lanes, k) for k in by_hand} == by_hand
+    assert lanes.SLOTS.size == lanes.N_SLOTS
+    # every slot of the table, in address order, with no gap or overlap
+    table = lanes.SLOTS.table()
+    for (_, a, shape, _), (_, b, _, _) in itertools.pairwise(table):
+        assert b == a + math.prod(shape)
+
+
+# ---------------------------------------------------------------------------------------
+# the per-step kernels give the bits they gave in their earlier form
+
+_L, _NX = lanes.LANES, lanes.NX
+S_K, S_X, S_XN, S_ACC = lanes.S_K, lanes.S_X, lanes.S_XN, lanes.S_ACC
+S_OK, S_LIVE, S_FAIL = lanes.S_OK, lanes.S_LIVE, lanes.S_FAIL
+
+
+@numba.njit(error_model="numpy")
+def _update_advance_as_before(w: np.ndarray, h6: float, theta2_max: float) -> None:
+    """_update and _advance as they were written first: the new state, then the finite
+    sum and the selects, each in loops of their own."""
+    for i in range(_NX):
+        for lane in range(_L):
+            k0 = w[(S_K + i) * _L + lane]
+            k1 = w[(S_K + _NX + i) * _L + lane]
+            k2 = w[(S_K + 2 * _NX + i) * _L + lane]
+            k3 = w[(S_K + 3 * _NX + i) * _L + lane]
+            x = w[(S_X + i) * _L + lane]
+            w[(S_XN + i) * _L + lane] = x + h6 * (k0 + 2.0 * k1 + 2.0 * k2 + k3)
+    for lane in range(_L):
+        w[S_ACC * _L + lane] = 0.0
+    for i in range(_NX):
+        for lane in range(_L):
+            v = w[(S_XN + i) * _L + lane]
+            w[S_ACC * _L + lane] += v - v
+    for lane in range(_L):
+        finite = w[S_ACC * _L + lane] == 0.0
+        ok = (w[S_OK * _L + lane] != 0.0) & (w[(S_XN + 2) * _L + lane] > 0.0)
+        ok = ok & (abs(w[(S_XN + 4) * _L + lane]) < theta2_max) & finite
+        live = w[S_LIVE * _L + lane] != 0.0
+        w[S_FAIL * _L + lane] = 1.0 if live & (not ok) else 0.0
+        w[S_ACC * _L + lane] = 1.0 if live & ok else 0.0
+    for i in range(_NX):
+        for lane in range(_L):
+            if w[S_ACC * _L + lane] != 0.0:
+                w[(S_X + i) * _L + lane] = w[(S_XN + i) * _L + lane]
+
+
+@numba.njit
+def _update_advance(w: np.ndarray, h6: float, theta2_max: float) -> None:
+    lanes._update(w, _L, h6)
+    lanes._advance(w, _L, theta2_max)
+
+
+def test_the_step_update_and_checks_give_the_bits_they_gave_before() -> None:
+    """Random workspaces with lanes that fail every check (non-finite, singular, rope,
+    swing), dead lanes and live ones: the same workspace to the bit."""
+    rng = np.random.default_rng(5)
+    for trial in range(40):
+        w = rng.standard_normal(lanes.N_SLOTS * _L)
+        slot = lambda s: slice(s * _L, (s + 1) * _L)  # noqa: E731
+        w[slot(S_LIVE)] = rng.integers(0, 2, _L)
+        w[slot(S_OK)] = rng.integers(0, 2, _L)
+        w[slot(S_XN + 2)] = rng.uniform(-0.2, 1.0, _L)
+        bad = rng.integers(0, _L, 3)
+        w[(S_K + rng.integers(0, 4 * _NX)) * _L + bad[0]] = math.nan
+        w[(S_K + rng.integers(0, 4 * _NX)) * _L + bad[1]] = math.inf
+        w[(S_X + rng.integers(0, _NX)) * _L + bad[2]] = -math.inf
+        a, b = w.copy(), w.copy()
+        _update_advance_as_before(a, 1e-3 / 6.0, 1.2 + 0.01 * trial)
+        _update_advance(b, 1e-3 / 6.0, 1.2 + 0.01 * trial)
+        np.testing.assert_array_equal(a.view(np.int64), b.view(np.int64))
