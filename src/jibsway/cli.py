@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import gc
 import importlib
 import math
 import os
@@ -244,6 +245,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     with output_folder(out, "simulate", names) as folder:
         loaded = time.perf_counter()
         kernels = _warm_kernels(scenario.system, opts)
+        _resume_collector()  # the modules and kernels are loaded: they live to the end
         began = time.perf_counter()
         staged: Staged | None = None
         if streamed:
@@ -636,6 +638,47 @@ def make_parser() -> argparse.ArgumentParser:
     return parser
 
 
+_COLLECTOR_HELD = False
+"""Whether this process's cyclic garbage collector waits for the command to load its modules
+(:func:`_hold_collector`)."""
+
+
+def _hold_collector() -> None:
+    """Collect no cyclic garbage until :func:`_resume_collector` (the process's entry only).
+
+    A command's start imports numba, numpy, the scenario and the kernels' modules: some
+    150,000 objects that live until the process ends, which the collector would scan again
+    and again as they pile up, and once more at exit.  Measured on a warm
+    ``jibsway simulate paper/fig2`` (CPU time, 2-core AMD EPYC, 2026-12-24): of 2.0 s,
+    0.4 s in collections while importing and 0.4 s in the collection at exit.
+    """
+    global _COLLECTOR_HELD
+    if gc.isenabled():
+        gc.disable()
+        _COLLECTOR_HELD = True
+
+
+def _resume_collector() -> None:
+    """The command has what it needs loaded: keep every object made so far out of the
+    collector's scans (``gc.freeze``: they stay until the process ends) and collect what
+    comes after as usual.  Nothing when the collector was not held (``main`` called
+    with arguments: a test, or a program that goes on)."""
+    global _COLLECTOR_HELD
+    if _COLLECTOR_HELD:
+        _COLLECTOR_HELD = False
+        gc.freeze()
+        gc.enable()
+
+
+def _leave_to_exit() -> None:
+    """The process ends next: freeze what it holds, so that the interpreter's collection at
+    exit scans none of it (0.4 s of a warm ``simulate``, above).  Every file the command
+    wrote is closed by then; what is frozen is only not collected, its memory goes with the
+    process."""
+    _resume_collector()
+    gc.freeze()
+
+
 class Terminated(KeyboardInterrupt):
     """SIGTERM, raised in the main thread so that every ``finally`` cleans up."""
 
@@ -663,7 +706,16 @@ _SHOW_WARNING = warnings.showwarning
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of the ``jibsway`` command."""
+    """Entry point of the ``jibsway`` command.
+
+    Without ``argv`` (the console script) it is the process's entry, and the process ends
+    when it returns: the cyclic garbage collector then waits while the command loads its
+    modules, and what the process holds is frozen before the exit (:func:`_hold_collector`).
+    With ``argv`` (tests, programs) the collector is left as it is.
+    """
+    entry = argv is None
+    if entry:
+        _hold_collector()
     shown = warnings.showwarning
     warnings.showwarning = _one_line_warnings  # before the kernels are imported
     previous = None
@@ -681,6 +733,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             check_file_out(Path(out), args.command)
         from .compiling import watching
 
+        if args.func is not cmd_simulate:  # simulate resumes it once its kernels are loaded
+            _resume_collector()
         with watching(args.command, show=not getattr(args, "quiet", False)):
             return int(args.func(args))
     except InputError as err:
@@ -710,6 +764,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         warnings.showwarning = shown
         if previous is not None:
             signal.signal(signal.SIGTERM, previous)
+        if entry:
+            _leave_to_exit()
 
 
 if __name__ == "__main__":
