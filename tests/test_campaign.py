@@ -152,6 +152,26 @@ def test_lane_widths_follow_the_lane_engine(tmp_path):
     assert lane_widths(spec) == {"pd": LANES, "rasmc": LANES, "lqr": LANES, "pd-m": LANES}
 
 
+def test_lane_widths_give_a_refused_run_one_lane_and_raise_a_real_error(tmp_path, monkeypatch):
+    spec = load_spec(_league_like(tmp_path, 1))
+    real = runner.make_model
+
+    def refusing(system, options):  # the central run of rasmc refused by a model step
+        if system.controller.kind == "rasmc":
+            raise ValueError("a singular design")
+        return real(system, options)
+
+    monkeypatch.setattr(runner, "make_model", refusing)
+    assert lane_widths(spec) == {"pd": LANES, "rasmc": 1, "lqr": LANES, "pd-m": LANES}
+
+    def broken(system, options):
+        raise RuntimeError("a bug, not a refused run")
+
+    monkeypatch.setattr(runner, "make_model", broken)
+    with pytest.raises(RuntimeError, match="a bug"):
+        lane_widths(spec)
+
+
 def test_a_league_like_sweep_gives_the_lanes_full_blocks_and_the_rows_of_single_runs(
     tmp_path, monkeypatch
 ):

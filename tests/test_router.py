@@ -293,6 +293,25 @@ def test_a_runs_numbers_do_not_depend_on_its_batch():
     assert mixed == alone
 
 
+def test_the_batch_plan_routes_each_run_once(monkeypatch):
+    import jibsway.engine.plan as plan_module
+
+    routed: list[int] = []
+    real = plan_module.route
+
+    def counting(system, options=None, *args, **kwargs):
+        routed.append(id(system))
+        return real(system, options, *args, **kwargs)
+
+    monkeypatch.setattr(plan_module, "route", counting)
+    systems, options, models = _batch(["pd", "rasmc", "pd"])
+    more, more_opts, more_models = _batch(["lqr"], mode="sampled", control_dt=0.01)
+    batch = ([*systems, *more], [*options, *more_opts], [*models, *more_models])
+    plan = plan_module.route_batch(*batch)
+    assert sorted(routed) == sorted(id(s) for s in [*systems, *more])
+    assert sorted(plan.lanes) == [(0, 2), (1,), (3,)]  # the sampled run in lanes too
+
+
 def test_an_unknown_policy_is_refused():
     with pytest.raises(ValueError, match="policy"):
         route_batch(*_batch(["pd"]), policy="sometimes")

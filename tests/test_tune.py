@@ -308,6 +308,25 @@ penalty = 5000.0
     assert np.all(ev.values({"controller.kd.2": 10.0}, "train") < 5000.0)
 
 
+def test_lane_widths_are_worked_out_once_per_study(tmp_path, monkeypatch):
+    import jibsway.tune.study as study
+
+    calls: list[str] = []
+    real = study.lane_widths
+
+    def counted(sweep):  # type: ignore[no-untyped-def]
+        calls.append(sweep.controllers[0].name)
+        return real(sweep)
+
+    monkeypatch.setattr(study, "lane_widths", counted)
+    spec = load_spec(spec_file(tmp_path, KD1, samples=2))
+    ev = Evaluator(spec, 1)
+    first = ev.values({"controller.kd.1": 3.0}, "train")
+    again = ev.values({"controller.kd.1": 30.0}, "train")
+    assert calls == ["pd"] and ev.widths == real(spec.sweep)
+    assert first.shape == again.shape == (2,) and not np.array_equal(first, again)
+
+
 def _bad(tmp: Path, capsys, spec: Path) -> str:
     out = tmp / "never"
     code = main(["tune", str(spec), "--out", str(out)])

@@ -300,7 +300,10 @@ def lane_widths(spec: SweepSpec) -> dict[str, int]:
     :data:`~jibsway.engine.lanes.LANES` for a controller whose central run goes through
     the lanes, else 1.
 
-    A controller whose central run the scenario refuses gets 1 (its runs' rows say why).
+    A controller whose central run is refused gets 1 (its runs' rows say why): refused by
+    the scenario or the router (:class:`~jibsway.errors.InputError`), or by a model step,
+    as :func:`run_chunk` counts it (``ValueError``, ``ArithmeticError``: a singular
+    design, an overflow).  Any other error is raised as it is.
     """
     widths = {}
     central = spec.vary.central()
@@ -309,7 +312,7 @@ def lane_widths(spec: SweepSpec) -> dict[str, int]:
         try:
             sc = build(spec.document(run), str(spec.scenario_path), spec.scenario_path.parent)
             laned = covered_by_lanes(sc.system, sc.options, make_model(sc.system, sc.options))
-        except Exception:  # a refused run is its rows' status, not a chunking error
+        except (InputError, ValueError, ArithmeticError):  # its rows' status, not chunking's
             laned = False
         widths[ctrl.name] = LANES if laned else 1
     return widths

@@ -272,7 +272,7 @@ def route_batch(
     ValueError
         A run that does not step with RK4 (the batched engine runs that method only).
     """
-    from .lanes import lane_key  # its kernels load only for a batch
+    from .lanes import lane_key, why_not  # their kernels load only for a batch
 
     if policy not in LANE_POLICIES:
         raise ValueError(f"policy must be one of {LANE_POLICIES}, got {policy!r}")
@@ -287,7 +287,8 @@ def route_batch(
             alone.append(i)
             reasons.append(f"run {i} alone: {plan.reasons[0]}")
             continue
-        covered = policy != "never" and covered_by_lanes(systems[i], options[i], models[i])
+        # covered_by_lanes with the plan at hand (the fixed-step loop: its options are those given)
+        covered = policy != "never" and not why_not(models[i], plan.options.mode == "sampled")
         key = lane_key(models[i], policy == "generic") if covered else None
         groups[_signature(options[i], models[i], key)].append(i)
     single: list[tuple[int, ...]] = []

@@ -124,6 +124,9 @@ class Evaluator:
         runs = list(spec.sweep.runs())
         self.train = [r for r in runs if r.sample < spec.samples]
         self.validation = [r for r in runs if r.sample >= spec.samples]
+        # once per study: whether the lanes run the controller depends on its kind and the
+        # scenario, not on the gains a trial sets (and only the chunking follows from it)
+        self.widths = lane_widths(spec.sweep)
 
     def sweep_for(self, params: dict[str, float]) -> SweepSpec:
         """The draws' sweep spec with the controller's options at ``params``."""
@@ -142,7 +145,7 @@ class Evaluator:
         """Per-run objective values of ``params`` over ``which`` ("train" or "validation")."""
         runs = self.train if which == "train" else self.validation
         sweep = self.sweep_for(params)
-        widths = lane_widths(sweep)
+        widths = self.widths
         # a worker's share rounded up to whole lane blocks: one full block on one core
         # costs what a half-filled block costs on each of two, and the other core is free
         width = widths[self.spec.controller.name]
