@@ -21,6 +21,7 @@ from jibsway.engine.contract import (
     Workspace,
     make_data,
     make_model,
+    make_workspace,
     model_row,
     stack_models,
 )
@@ -354,3 +355,15 @@ def test_the_disturbance_kinds_are_named_in_kind_order():
     src = Path(d.__file__).read_text()
     body = src[src.index("def disturbance_eval(") :]
     assert re.search(r"kind (==|<=|<|>=|>) \d", body) is None  # no kind matched by number
+
+
+def test_the_interop_plant_takes_the_engines_scratch():
+    """The plant's scratch arrays are laid out in one place (``make_workspace``): the
+    python-control system and the FMU use the engine's workspace of a stateless controller."""
+    from jibsway.interop.plant import workspace
+
+    ws, engine = workspace(), make_workspace(0, 0)
+    assert type(ws) is type(engine)
+    assert [(f, a.shape) for f, a in zip(ws._fields, ws, strict=True)] == [
+        (f, a.shape) for f, a in zip(engine._fields, engine, strict=True)
+    ]

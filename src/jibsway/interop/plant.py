@@ -19,10 +19,10 @@ from typing import NamedTuple
 
 import numpy as np
 
+from ..engine.contract import Workspace, make_workspace
 from ..engine.system import CraneSystem
 from ..model.kernels import SHARED as SHARED_TABLE
-from ..model.kernels import matrix_scratch
-from ..model.rhs import N_LOADS, plant_loads, plant_rhs
+from ..model.rhs import plant_loads, plant_rhs
 
 ARRAY_NAMES = (
     "p",
@@ -110,39 +110,11 @@ class PlantArrays(NamedTuple):
         )
 
 
-class PlantScratch(NamedTuple):
-    """Scratch arrays of :func:`plant_derivative` (:func:`workspace`)."""
-
-    q: np.ndarray  # (5)
-    qd: np.ndarray  # (5)
-    fric: np.ndarray  # friction (3)
-    tau: np.ndarray  # generalized force (5)
-    rhs: np.ndarray  # right-hand side of the solve (5)
-    qdd: np.ndarray  # accelerations (5)
-    M: np.ndarray  # mass matrix (5, 5)
-    J: np.ndarray  # payload Jacobian (3, 5)
-    buf: np.ndarray  # a time function's value (5)
-    u: np.ndarray  # the saturated input (3)
-    loads: np.ndarray  # the loads of plant_rhs (1, N_LOADS)
-    table: np.ndarray  # the shared table of sines, cosines and tanh (5, 5), NaN: empty
-
-
-def workspace() -> PlantScratch:
-    """Scratch arrays for :func:`plant_derivative`."""
-    return PlantScratch(
-        q=np.empty(5),
-        qd=np.empty(5),
-        fric=np.empty(3),
-        tau=np.empty(5),
-        rhs=np.empty(5),
-        qdd=np.empty(5),
-        M=np.empty((5, 5)),
-        J=np.empty((3, 5)),
-        buf=np.empty(5),
-        u=np.empty(3),
-        loads=np.zeros((1, N_LOADS)),
-        table=matrix_scratch()[SHARED_TABLE],
-    )
+def workspace() -> Workspace:
+    """Scratch arrays for :func:`plant_derivative`: the engine's
+    (:func:`jibsway.engine.contract.make_workspace`) of a controller without states or io,
+    so that the plant's scratch is laid out and allocated in one place."""
+    return make_workspace(0, 0)
 
 
 def plant_derivative(
@@ -151,7 +123,7 @@ def plant_derivative(
     u: np.ndarray,
     plant: PlantArrays,
     left: bool,
-    ws: PlantScratch,
+    ws: Workspace,
     out: np.ndarray,
 ) -> bool:
     """``dx/dt`` of the plant into ``out`` (10); False when M is not positive definite.
@@ -160,8 +132,8 @@ def plant_derivative(
     the time functions take their limit from below at ``t`` (the end of a fixed step, where
     a window that opens at ``t`` belongs to the next step).  ``ws`` is :func:`workspace`.
     """
-    plant_loads(plant, t, left, ws.buf, ws.loads, 0)
+    plant_loads(plant, t, left, ws.buf5, ws.dists, 0)
     umax = plant.umax
     for i in range(3):
-        ws.u[i] = min(max(u[i], -umax[i]), umax[i])
-    return bool(plant_rhs(plant, ws, x, ws.u, ws.loads, 0, ws.table, out))
+        ws.u_app[i] = min(max(u[i], -umax[i]), umax[i])
+    return bool(plant_rhs(plant, ws, x, ws.u_app, ws.dists, 0, ws.cm[SHARED_TABLE], out))
