@@ -257,33 +257,50 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         ran = time.perf_counter()
         wall = ran - began
         metrics["wall_time_s"] = wall
+        from concurrent.futures import Future, ThreadPoolExecutor
+
         from .output import run_files
 
         describe = scenario.controller.describe()
         files: dict[str, Content] = {}
-        files.update(run_files(shown, resolved, describe, metrics, fmt, staged is None))
+        drawn: dict[str, Content] = {}
+        table: Future[bytes] | None = None
+        with ThreadPoolExecutor(1, thread_name_prefix="jibsway-csv") as pool:
+            if staged is None and fmt == "csv":
+                # pyarrow formats the CSV text with the GIL let go: in a thread it overlaps
+                # the view's figure and the PNGs, built in Python (fig2: about 0.1 s of CPU
+                # each), with the same bytes.  Its modules are imported first, here: a
+                # module half imported by one thread is what another's checks then see
+                import pyarrow.csv  # noqa: F401
+
+                table = pool.submit(tj.csv_bytes, shown.columns(), shown.table())
+            if not args.no_view:
+                from .view import ViewRun
+                from .view.html import view_pages
+
+                run = ViewRun.from_result(Path(args.scenario).stem, shown, scenario.resolved)
+                title = f"jibsway: {Path(args.scenario).name}"
+                drawn.update(view_pages({VIEW_FILE: ([run], title)}, args.plotly))
+            if args.plot:  # drawn before the write, so the marker lists the figures too
+                import tempfile
+
+                from .plotting import RunCurves, plot_runs
+
+                curves = RunCurves.from_result(
+                    Path(args.scenario).stem, shown, scenario.system.reference
+                )
+                with tempfile.TemporaryDirectory() as tmp:
+                    for path in plot_runs([curves], Path(tmp)):
+                        drawn[path.name] = path.read_bytes()
+                del curves
+        if table is not None:  # the trajectory first, as run_files gives it
+            files[traj] = table.result()
+        inline = staged is None and table is None
+        files.update(run_files(shown, resolved, describe, metrics, fmt, inline))
         if staged is not None:
             files[traj] = staged
-        if not args.no_view:
-            from .view import ViewRun
-            from .view.html import view_pages
-
-            run = ViewRun.from_result(Path(args.scenario).stem, shown, scenario.resolved)
-            title = f"jibsway: {Path(args.scenario).name}"
-            files.update(view_pages({VIEW_FILE: ([run], title)}, args.plotly))
-        if args.plot:  # drawn before the write, so the marker lists the figures too
-            import tempfile
-
-            from .plotting import RunCurves, plot_runs
-
-            curves = RunCurves.from_result(
-                Path(args.scenario).stem, shown, scenario.system.reference
-            )
-            with tempfile.TemporaryDirectory() as tmp:
-                for path in plot_runs([curves], Path(tmp)):
-                    files[path.name] = path.read_bytes()
-            del curves
-        del shown
+        files.update(drawn)
+        del shown, drawn, table
         written = sorted(files)
         # an earlier run's other trajectory file goes with the swap, and its shared plotly.js
         # when a new view.html (of another mode) replaces the page that loaded it
