@@ -227,9 +227,9 @@ def test_the_command_line_watches_and_shows_unless_quiet(monkeypatch, tmp_path):
     real = compiling.watching
 
     @contextlib.contextmanager
-    def recording(command, show, stream=None):
+    def recording(command, show, stream=None, **hooks):
         seen.append((command, show))
-        with real(command, show, stream) as watch:
+        with real(command, show, stream, **hooks) as watch:
             yield watch
 
     monkeypatch.setattr(compiling, "watching", recording)

@@ -108,3 +108,25 @@ def test_a_run_folder_is_the_same_written_by_the_command_process(tmp_path):
             assert ma == mb
         else:
             assert (a / name).read_bytes() == (b / name).read_bytes(), name
+
+
+def test_a_compile_resumes_the_collector():
+    """A compile makes garbage cycles by the million: the entry's collector, held while the
+    command loads, runs again once a compile begins (here a kernel of numba's, uncached)."""
+    out = run_child(
+        """
+        import gc, sys
+        from jibsway import cli
+        seen = []
+        def compiling(args):
+            import numba
+            seen.append(gc.isenabled())
+            numba.njit(lambda x: x + 1)(1)
+            seen.append(gc.isenabled())
+            return 0
+        cli.cmd_simulate = compiling  # the command's own: the collector held as it starts
+        sys.argv = ["jibsway", "simulate", "paper/fig2", "--out", "unused", "-q"]
+        print(cli.main(), seen)
+        """
+    )
+    assert out.splitlines()[-1] == "0 [False, True]"

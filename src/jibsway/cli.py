@@ -667,7 +667,8 @@ def _hold_collector() -> None:
     150,000 objects that live until the process ends, which the collector would scan again
     and again as they pile up, and once more at exit.  Measured on a warm
     ``jibsway simulate paper/fig2`` (CPU time, 2-core AMD EPYC, 2026-12-24): of 2.0 s,
-    0.4 s in collections while importing and 0.4 s in the collection at exit.
+    0.4 s in collections while importing and 0.4 s in the collection at exit.  A compile
+    is another matter (its garbage cycles are many): the collector resumes as one begins.
     """
     global _COLLECTOR_HELD
     if gc.isenabled():
@@ -752,7 +753,10 @@ def main(argv: Sequence[str] | None = None) -> int:
 
         if args.func is not cmd_simulate:  # simulate resumes it once its kernels are loaded
             _resume_collector()
-        with watching(args.command, show=not getattr(args, "quiet", False)):
+        # a compile makes garbage cycles by the million (a cold simulate held 0.5 GB more
+        # without collections): the collector runs again once one begins
+        quiet = getattr(args, "quiet", False)
+        with watching(args.command, show=not quiet, on_compile=_resume_collector):
             return int(args.func(args))
     except InputError as err:
         sys.stderr.write(f"jibsway: error: {err.line()}\n")

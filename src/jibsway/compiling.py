@@ -332,12 +332,17 @@ def write_record(path: Path | None, command: str, watch: CompileWatch) -> None:
 
 @contextlib.contextmanager
 def watching(
-    command: str, show: bool, stream: Any = None, draw_after: float = 1.0
+    command: str,
+    show: bool,
+    stream: Any = None,
+    draw_after: float = 1.0,
+    on_compile: Callable[[], None] | None = None,
 ) -> Iterator[CompileWatch]:
     """Watch numba's compiles while a command runs (see the module docstring).
 
     ``show``: draw the notice (:class:`Notice`, for compiles longer than ``draw_after``
-    seconds) on ``stream`` (default ``sys.stderr``) when it is a terminal.
+    seconds) on ``stream`` (default ``sys.stderr``) when it is a terminal.  ``on_compile``
+    is called as each burst of compiles begins (before the notice).
     """
     global _WATCH
     from numba.core import event
@@ -351,6 +356,15 @@ def watching(
         notice = Notice(watch, out, estimate(command, read_record(path)), draw_after)
         watch.on_begin = notice.begin
         watch.on_end = notice.end
+    if on_compile is not None:
+        shown = watch.on_begin
+
+        def begin() -> None:
+            on_compile()
+            if shown is not None:
+                shown()
+
+        watch.on_begin = begin
     listener = _listener(watch)
     event.register("numba:compile", listener)
     previous, _WATCH = _WATCH, watch
