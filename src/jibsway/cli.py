@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import gc
 import importlib
 import math
 import os
@@ -244,6 +245,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     with output_folder(out, "simulate", names) as folder:
         loaded = time.perf_counter()
         kernels = _warm_kernels(scenario.system, opts)
+        _resume_collector()  # the modules and kernels are loaded: they live to the end
         began = time.perf_counter()
         staged: Staged | None = None
         if streamed:
@@ -255,33 +257,50 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         ran = time.perf_counter()
         wall = ran - began
         metrics["wall_time_s"] = wall
+        from concurrent.futures import Future, ThreadPoolExecutor
+
         from .output import run_files
 
         describe = scenario.controller.describe()
         files: dict[str, Content] = {}
-        files.update(run_files(shown, resolved, describe, metrics, fmt, staged is None))
+        drawn: dict[str, Content] = {}
+        table: Future[bytes] | None = None
+        with ThreadPoolExecutor(1, thread_name_prefix="jibsway-csv") as pool:
+            if staged is None and fmt == "csv":
+                # pyarrow formats the CSV text with the GIL let go: in a thread it overlaps
+                # the view's figure and the PNGs, built in Python (fig2: about 0.1 s of CPU
+                # each), with the same bytes.  Its modules are imported first, here: a
+                # module half imported by one thread is what another's checks then see
+                import pyarrow.csv  # noqa: F401
+
+                table = pool.submit(tj.csv_bytes, shown.columns(), shown.table())
+            if not args.no_view:
+                from .view import ViewRun
+                from .view.html import view_pages
+
+                run = ViewRun.from_result(Path(args.scenario).stem, shown, scenario.resolved)
+                title = f"jibsway: {Path(args.scenario).name}"
+                drawn.update(view_pages({VIEW_FILE: ([run], title)}, args.plotly))
+            if args.plot:  # drawn before the write, so the marker lists the figures too
+                import tempfile
+
+                from .plotting import RunCurves, plot_runs
+
+                curves = RunCurves.from_result(
+                    Path(args.scenario).stem, shown, scenario.system.reference
+                )
+                with tempfile.TemporaryDirectory() as tmp:
+                    for path in plot_runs([curves], Path(tmp)):
+                        drawn[path.name] = path.read_bytes()
+                del curves
+        if table is not None:  # the trajectory first, as run_files gives it
+            files[traj] = table.result()
+        inline = staged is None and table is None
+        files.update(run_files(shown, resolved, describe, metrics, fmt, inline))
         if staged is not None:
             files[traj] = staged
-        if not args.no_view:
-            from .view import ViewRun
-            from .view.html import view_pages
-
-            run = ViewRun.from_result(Path(args.scenario).stem, shown, scenario.resolved)
-            title = f"jibsway: {Path(args.scenario).name}"
-            files.update(view_pages({VIEW_FILE: ([run], title)}, args.plotly))
-        if args.plot:  # drawn before the write, so the marker lists the figures too
-            import tempfile
-
-            from .plotting import RunCurves, plot_runs
-
-            curves = RunCurves.from_result(
-                Path(args.scenario).stem, shown, scenario.system.reference
-            )
-            with tempfile.TemporaryDirectory() as tmp:
-                for path in plot_runs([curves], Path(tmp)):
-                    files[path.name] = path.read_bytes()
-            del curves
-        del shown
+        files.update(drawn)
+        del shown, drawn, table
         written = sorted(files)
         # an earlier run's other trajectory file goes with the swap, and its shared plotly.js
         # when a new view.html (of another mode) replaces the page that loaded it
@@ -636,6 +655,48 @@ def make_parser() -> argparse.ArgumentParser:
     return parser
 
 
+_COLLECTOR_HELD = False
+"""Whether this process's cyclic garbage collector waits for the command to load its modules
+(:func:`_hold_collector`)."""
+
+
+def _hold_collector() -> None:
+    """Collect no cyclic garbage until :func:`_resume_collector` (the process's entry only).
+
+    A command's start imports numba, numpy, the scenario and the kernels' modules: some
+    150,000 objects that live until the process ends, which the collector would scan again
+    and again as they pile up, and once more at exit.  Measured on a warm
+    ``jibsway simulate paper/fig2`` (CPU time, 2-core AMD EPYC, 2026-12-24): of 2.0 s,
+    0.4 s in collections while importing and 0.4 s in the collection at exit.  A compile
+    is another matter (its garbage cycles are many): the collector resumes as one begins.
+    """
+    global _COLLECTOR_HELD
+    if gc.isenabled():
+        gc.disable()
+        _COLLECTOR_HELD = True
+
+
+def _resume_collector() -> None:
+    """The command has what it needs loaded: keep every object made so far out of the
+    collector's scans (``gc.freeze``: they stay until the process ends) and collect what
+    comes after as usual.  Nothing when the collector was not held (``main`` called
+    with arguments: a test, or a program that goes on)."""
+    global _COLLECTOR_HELD
+    if _COLLECTOR_HELD:
+        _COLLECTOR_HELD = False
+        gc.freeze()
+        gc.enable()
+
+
+def _leave_to_exit() -> None:
+    """The process ends next: freeze what it holds, so that the interpreter's collection at
+    exit scans none of it (0.4 s of a warm ``simulate``, above).  Every file the command
+    wrote is closed by then; what is frozen is only not collected, its memory goes with the
+    process."""
+    _resume_collector()
+    gc.freeze()
+
+
 class Terminated(KeyboardInterrupt):
     """SIGTERM, raised in the main thread so that every ``finally`` cleans up."""
 
@@ -663,7 +724,16 @@ _SHOW_WARNING = warnings.showwarning
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of the ``jibsway`` command."""
+    """Entry point of the ``jibsway`` command.
+
+    Without ``argv`` (the console script) it is the process's entry, and the process ends
+    when it returns: the cyclic garbage collector then waits while the command loads its
+    modules, and what the process holds is frozen before the exit (:func:`_hold_collector`).
+    With ``argv`` (tests, programs) the collector is left as it is.
+    """
+    entry = argv is None
+    if entry:
+        _hold_collector()
     shown = warnings.showwarning
     warnings.showwarning = _one_line_warnings  # before the kernels are imported
     previous = None
@@ -681,7 +751,12 @@ def main(argv: Sequence[str] | None = None) -> int:
             check_file_out(Path(out), args.command)
         from .compiling import watching
 
-        with watching(args.command, show=not getattr(args, "quiet", False)):
+        if args.func is not cmd_simulate:  # simulate resumes it once its kernels are loaded
+            _resume_collector()
+        # a compile makes garbage cycles by the million (a cold simulate held 0.5 GB more
+        # without collections): the collector runs again once one begins
+        quiet = getattr(args, "quiet", False)
+        with watching(args.command, show=not quiet, on_compile=_resume_collector):
             return int(args.func(args))
     except InputError as err:
         sys.stderr.write(f"jibsway: error: {err.line()}\n")
@@ -710,6 +785,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         warnings.showwarning = shown
         if previous is not None:
             signal.signal(signal.SIGTERM, previous)
+        if entry:
+            _leave_to_exit()
 
 
 if __name__ == "__main__":
