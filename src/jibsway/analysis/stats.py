@@ -15,6 +15,14 @@ resampled statistics bit for bit, and the same interval to within one unit in th
 place: scipy's quantile rounds differently from numpy's.  ``tests/test_stats.py`` checks
 both.)
 
+The resampling is done here rather than by :func:`scipy.stats.bootstrap`, on the same
+stream and with the same quantile call, so the intervals are scipy's bit for bit (a test
+compares them): a resample's median is an order statistic of the resampled *ranks* of
+``x``, found by counting them (``O(n)`` in a compiled kernel, :func:`_median_kernel`),
+where scipy gathers the values and partitions each resample (``O(n)`` too, but about
+five times as long, measured on the league's 400 values, 10,000 resamples).  The kernel
+releases the GIL, so intervals computed in threads run in parallel.
+
 **Paired comparisons** (:func:`paired_bootstrap`) work on the per-pair differences
 ``d = a - b``: the median of ``d`` (not the difference of the medians), its percentile
 bootstrap interval (resampling pairs), and the two-sided Wilcoxon signed-rank p of
@@ -53,6 +61,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import lru_cache
 from typing import Any, Literal
 
 import numpy as np
@@ -143,21 +152,48 @@ def _batch(n: int) -> int:
     return max(1, _BLOCK_VALUES // n)
 
 
-def _scipy_bootstrap(
-    x: np.ndarray, n_boot: int, level: float, seed: SeedLike, statistic: Statistic
-) -> Any:
-    from scipy.stats import bootstrap
+def _resample_medians(
+    rank: np.ndarray, ordered: np.ndarray, idx: np.ndarray, counts: np.ndarray, out: np.ndarray
+) -> None:
+    """``out[r]`` = ``numpy.median(x[idx[r]])`` for each row ``r`` of ``idx (m, n)``.
 
-    return bootstrap(
-        (x,),
-        np.median if statistic == "median" else np.mean,
-        n_resamples=n_boot,
-        batch=_batch(x.size),
-        confidence_level=level,
-        method="percentile",
-        vectorized=True,
-        rng=np.random.default_rng(seed),
-    )
+    ``ordered`` is ``x`` sorted, ``rank[i]`` the place of ``x[i]`` in it (a permutation of
+    ``0..n-1``), ``counts`` an ``(n,)`` scratch.  Sorting ``x[idx[r]]`` gives
+    ``ordered[sorted(rank[idx[r]])]`` (``ordered`` is non-decreasing), so the middle values
+    are ``ordered`` at the middle order statistics of the ranks, which counting finds.
+    numpy's median is the mean of the one or two middle values: ``(a + b) / 2`` for an
+    even ``n``, the same operations, hence the same bits.
+    """
+    m, n = idx.shape
+    lo = (n - 1) // 2
+    hi = n // 2
+    for r in range(m):
+        for j in range(n):
+            counts[j] = 0
+        for j in range(n):
+            counts[rank[idx[r, j]]] += 1
+        seen = 0
+        a = -1
+        b = n - 1
+        for v in range(n):
+            seen += counts[v]
+            if a < 0 and seen > lo:
+                a = v
+            if seen > hi:
+                b = v
+                break
+        if n % 2 == 1:
+            out[r] = ordered[a]
+        else:
+            out[r] = (ordered[a] + ordered[b]) / 2.0
+
+
+@lru_cache(maxsize=1)
+def _median_kernel() -> Any:
+    """:func:`_resample_medians` compiled (on first use: importing this module stays light)."""
+    from .._jit import kernel
+
+    return kernel(_resample_medians)
 
 
 def bootstrap_stats(
@@ -165,11 +201,39 @@ def bootstrap_stats(
 ) -> np.ndarray:
     """The statistic of each of ``n_boot`` resamples of ``x`` (finite, 1-D, ``n >= 2``).
 
-    The bootstrap distribution behind :func:`bootstrap_ci`'s interval, shape ``(n_boot,)``.
+    The bootstrap distribution behind :func:`bootstrap_ci`'s interval, shape ``(n_boot,)``:
+    scipy's resampling (``integers(0, n, (batch, n))`` from ``default_rng(seed)``, batches
+    of :func:`_batch` resamples), its statistics bit for bit (module docstring).
     """
-    return np.asarray(
-        _scipy_bootstrap(x, n_boot, 0.95, seed, statistic).bootstrap_distribution, dtype=float
-    )
+    rng = np.random.default_rng(seed)
+    n = x.size
+    batch = _batch(n)
+    out = np.empty(n_boot)
+    if statistic == "median":
+        order = np.argsort(x, kind="stable")
+        ordered = np.ascontiguousarray(x[order])
+        rank = np.empty(n, dtype=np.int64)
+        rank[order] = np.arange(n)
+        counts = np.empty(n, dtype=np.int64)
+        medians = _median_kernel()
+    for start in range(0, n_boot, batch):
+        stop = min(start + batch, n_boot)
+        idx = rng.integers(0, n, (stop - start, n), dtype=np.int64)
+        if statistic == "median":
+            medians(rank, ordered, idx, counts, out[start:stop])
+        else:
+            out[start:stop] = np.mean(x[idx], axis=-1)
+    return out
+
+
+def _percentile_interval(boot: np.ndarray, level: float) -> tuple[float, float]:
+    """The percentile interval of the bootstrap distribution ``boot``, as
+    :func:`scipy.stats.bootstrap` computes it (the same quantile call, the same bits)."""
+    from scipy.stats import quantile
+
+    alpha = np.asarray((1 - level) / 2, dtype=boot.dtype)
+    ci = quantile(boot, np.stack((alpha, 1 - alpha), axis=-1), axis=-1)
+    return float(ci[0]), float(ci[1])
 
 
 def bootstrap_ci(
@@ -200,10 +264,10 @@ def bootstrap_ci(
     estimate = float(np.median(v) if statistic == "median" else np.mean(v))
     if v.size == 1:  # every resample is the value itself (scipy refuses one value)
         return BootstrapCI(estimate, estimate, estimate, 1, statistic, level, int(n_boot))
-    ci = _scipy_bootstrap(v, int(n_boot), level, seed, statistic).confidence_interval
-    return BootstrapCI(
-        estimate, float(ci.low), float(ci.high), int(v.size), statistic, level, int(n_boot)
+    low, high = _percentile_interval(
+        bootstrap_stats(v, n_boot=int(n_boot), seed=seed, statistic=statistic), level
     )
+    return BootstrapCI(estimate, low, high, int(v.size), statistic, level, int(n_boot))
 
 
 def bootstrap_median_ci(

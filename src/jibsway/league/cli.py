@@ -116,7 +116,7 @@ def cmd_league(args: argparse.Namespace) -> int:
             )
             return 1
         try:
-            league = compute_league(spec, outcome.table)
+            league = compute_league(spec, outcome.table, args.workers)
         except UnpairedError as err:
             sys.stderr.write(f"jibsway: league: the runs in {out} are not paired: {err}\n")
             return 1

@@ -62,12 +62,17 @@ from __future__ import annotations
 
 import hashlib
 import math
+import os
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from ..analysis.stats import (
+    BootstrapCI,
+    EffectSizes,
+    PairedComparison,
     bootstrap_ci,
     bootstrap_median_ci,
     clopper_pearson,
@@ -296,10 +301,9 @@ def rank(names: tuple[str, ...], cost: np.ndarray) -> list[int]:
     return sorted(range(len(names)), key=key)
 
 
-def compute_league(spec: LeagueSpec, table: pd.DataFrame) -> League:
-    """Every statistic of the league from the sweep's ``table`` (see the module docstring)."""
-    import pandas as pd
-
+def compute_league(spec: LeagueSpec, table: pd.DataFrame, workers: int | None = None) -> League:
+    """Every statistic of the league from the sweep's ``table`` (see the module docstring),
+    the bootstraps on ``workers`` threads (default: every core; the results are the same)."""
     t = derived(paired_units(spec, table))
     names = spec.names
     k = len(names)
@@ -337,46 +341,89 @@ def compute_league(spec: LeagueSpec, table: pd.DataFrame) -> League:
         spec.cap,
         spec.failed,
     )
+    threads = workers or os.cpu_count() or 1
+    with ThreadPoolExecutor(threads, thread_name_prefix="jibsway-league") as pool:
+        masks = (failed, reached, causes)
+        return _statistics(spec, pool, t, keep, values, masks, censored, cost, scales)
+
+
+def _statistics(
+    spec: LeagueSpec,
+    pool: ThreadPoolExecutor,
+    t: pd.DataFrame,
+    keep: np.ndarray,
+    values: dict[str, np.ndarray],
+    masks: tuple[np.ndarray, np.ndarray, np.ndarray],
+    censored: dict[str, np.ndarray],
+    cost: np.ndarray,
+    scales: dict[str, tuple[float, str]],
+) -> League:
+    """The intervals and tests of :func:`compute_league`, the bootstraps on ``pool``'s
+    threads (each has its own stream, so the results do not depend on the threads).
+    ``masks`` are ``failed, reached, causes``."""
+    import pandas as pd
+
+    failed, reached, causes = masks
+    names = spec.names
+    k = len(names)
+
+    def grid(col: str) -> np.ndarray:
+        return t[col].to_numpy().reshape(-1, k).T  # (controllers, draws)
+
+    def row_of(m: str, i: int) -> np.ndarray:
+        return cost[i] if m == COST else values[m][i]
+
+    cells = [(i, m) for i in range(k) for m in (*spec.metrics, COST)]
+
+    def median_ci(cell: tuple[int, str]) -> BootstrapCI:
+        i, m = cell
+        v = row_of(m, i)
+        return bootstrap_median_ci(
+            v[np.isfinite(v)],
+            n_boot=spec.resamples,
+            level=spec.level,
+            seed=stream(spec.boot_seed, names[i], m),
+        )
+
+    cis = pool.map(median_ci, cells)
     rows: list[dict[str, Any]] = []
-    for i, name in enumerate(names):
-        for m in (*spec.metrics, COST):
-            v = cost[i] if m == COST else values[m][i]
-            ci = bootstrap_median_ci(
-                v[np.isfinite(v)],
-                n_boot=spec.resamples,
-                level=spec.level,
-                seed=stream(spec.boot_seed, name, m),
-            )
-            cens = censored.get(m)
-            rows.append(
-                {
-                    "controller": name,
-                    "metric": m,
-                    "median": ci.estimate,
-                    "ci_low": ci.low,
-                    "ci_high": ci.high,
-                    "n": ci.n,
-                    "n_excluded": int(v.size - ci.n),
-                    "n_failed": int(failed[i].sum()),
-                    "n_censored": int(cens[i].sum()) if cens is not None else 0,
-                }
-            )
+    for (i, m), ci in zip(cells, cis, strict=True):
+        cens = censored.get(m)
+        rows.append(
+            {
+                "controller": names[i],
+                "metric": m,
+                "median": ci.estimate,
+                "ci_low": ci.low,
+                "ci_high": ci.high,
+                "n": ci.n,
+                "n_excluded": int(row_of(m, i).size - ci.n),
+                "n_failed": int(failed[i].sum()),
+                "n_censored": int(cens[i].sum()) if cens is not None else 0,
+            }
+        )
+    pairs = [(m, i, j) for m in (*spec.metrics, COST) for i in range(k) for j in range(i + 1, k)]
+
+    def compare(pair: tuple[str, int, int]) -> tuple[PairedComparison, EffectSizes]:
+        m, i, j = pair
+        a, b = row_of(m, i), row_of(m, j)
+        both = np.isfinite(a) & np.isfinite(b)
+        res = paired_bootstrap(
+            a[both],
+            b[both],
+            n_boot=spec.resamples,
+            level=spec.level,
+            seed=stream(spec.boot_seed, names[i], names[j], m),
+        )
+        return res, effect_sizes(a[both] - b[both])
+
+    compared = dict(zip(pairs, pool.map(compare, pairs), strict=True))
     pair_rows: list[dict[str, Any]] = []
     for m in (*spec.metrics, COST):
         family: list[dict[str, Any]] = []
         for i in range(k):
             for j in range(i + 1, k):
-                a = cost[i] if m == COST else values[m][i]
-                b = cost[j] if m == COST else values[m][j]
-                both = np.isfinite(a) & np.isfinite(b)
-                res = paired_bootstrap(
-                    a[both],
-                    b[both],
-                    n_boot=spec.resamples,
-                    level=spec.level,
-                    seed=stream(spec.boot_seed, names[i], names[j], m),
-                )
-                eff = effect_sizes(a[both] - b[both])
+                res, eff = compared[(m, i, j)]
                 family.append(
                     {
                         "controller_a": names[i],
@@ -397,16 +444,19 @@ def compute_league(spec: LeagueSpec, table: pd.DataFrame) -> League:
                 )
         pair_rows += with_holm(family)
     order = rank(names, cost)
-    rank_rows = []
-    for place, i in enumerate(order, start=1):
-        v = cost[i][np.isfinite(cost[i])]
-        mean = bootstrap_ci(
-            v,
+    finite = [cost[i][np.isfinite(cost[i])] for i in order]
+    means = pool.map(
+        lambda iv: bootstrap_ci(
+            iv[1],
             statistic="mean",
             n_boot=spec.resamples,
             level=spec.level,
-            seed=stream(spec.boot_seed, names[i]),
-        )
+            seed=stream(spec.boot_seed, names[iv[0]]),
+        ),
+        zip(order, finite, strict=True),
+    )
+    rank_rows = []
+    for place, (i, v, mean) in enumerate(zip(order, finite, means, strict=True), start=1):
         rank_rows.append(
             {
                 "rank": place,
