@@ -23,9 +23,11 @@ CPU seconds of the process (every thread), and with ``--table PATH`` the runs' t
 compare two versions' results.  Run two versions interleaved (each with its own
 ``PYTHONPATH``) for a before/after.
 
-paired_bootstrap calls scipy.stats.bootstrap itself, on the league's own seeded streams and
-batches; the usual way here runs on a fresh generator, so the two intervals agree only to
-the bootstrap's own Monte Carlo error. The benchmark prints both.
+paired_bootstrap draws scipy.stats.bootstrap's resamples itself (the same stream and
+batches, scipy's intervals bit for bit on the same seed) and finds each resample's median
+by counting ranks; the usual way here runs on a fresh generator and scipy's default
+batches, so the two intervals agree only to the bootstrap's own Monte Carlo error. The
+benchmark prints both.
 """
 
 from __future__ import annotations

@@ -73,7 +73,7 @@ def _tune_into(folder: OutputFolder, spec: TuneSpec, args: argparse.Namespace) -
     from ..scenario import build, dumps
     from .figures import plot_history
     from .report import summary_md, tune_json
-    from .study import DB_FILE, run_tune
+    from .study import DB_FILE, close_study, run_tune
 
     out = folder.out
     started = time.perf_counter()
@@ -116,6 +116,7 @@ def _tune_into(folder: OutputFolder, spec: TuneSpec, args: argparse.Namespace) -
     with tempfile.TemporaryDirectory() as tmp:
         path = plot_history(spec, outcome, Path(tmp))
         files[path.name] = path.read_bytes()
+    close_study(outcome.study)  # the reports read it again: its log goes now
     folder.write(files)
     if not args.quiet:
         again = f", {outcome.resumed} were already done" if outcome.resumed else ""

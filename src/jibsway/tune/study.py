@@ -5,7 +5,13 @@ with ``optuna-dashboard sqlite:///DIR/study.db`` (optuna-dashboard takes the URL
 bare file name it asks for the URL) or ``optuna.load_study(study_name="tune",
 storage="sqlite:///DIR/study.db")``.  A trial is written when it is asked (its parameters)
 and when it is told (its value and the value of every training run), so a tune killed at any
-moment keeps every finished trial.
+moment keeps every finished trial.  The database is in SQLite's write-ahead-log mode with
+``synchronous = NORMAL`` (:class:`StudyConnection`): optuna commits about 18 times per
+trial, and in the default mode each commit waits for the disk (an fsync; measured, 18 ms a
+commit, a third of a tune's time).  A commit is then written to ``study.db-wal`` without
+waiting, which keeps it through a killed process (not through a power cut, which can lose
+the last trials but not damage the file); the log is folded back into ``study.db`` and
+removed when the tune ends.
 
 **Resume.**  Running the same command again opens the study, checks that it belongs to the
 same spec (a hash of everything but ``trials``; ``--fresh`` starts over), and continues until
@@ -46,6 +52,7 @@ from __future__ import annotations
 import copy
 import math
 import os
+import sqlite3
 import time
 from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor
@@ -92,9 +99,33 @@ class TuneOutcome:
     wall: float
 
 
+LOG_FILES = (f"{DB_FILE}-wal", f"{DB_FILE}-shm")
+"""SQLite's write-ahead log and its index beside the study, while a tune runs (or after a
+killed one: the next tune reads them back)."""
+
+
 def storage_url(out: Path) -> str:
     """The SQLAlchemy URL of ``out/study.db``."""
     return f"sqlite:///{(out / DB_FILE).resolve()}"
+
+
+class StudyConnection(sqlite3.Connection):
+    """The study's SQLite connection: write-ahead log, ``synchronous = NORMAL`` (a commit
+    does not wait for the disk; see the module docstring)."""
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        self.execute("PRAGMA journal_mode=WAL")
+        self.execute("PRAGMA synchronous=NORMAL")
+
+
+def close_study(study: Any) -> None:
+    """Close the study's connections, so that SQLite folds its log back into ``study.db``."""
+    backend = getattr(study._storage, "_backend", study._storage)
+    engine = getattr(backend, "engine", None)
+    if engine is not None:
+        backend.scoped_session.remove()
+        engine.dispose()
 
 
 def statistic(spec: TuneSpec, values: np.ndarray) -> float:
@@ -305,17 +336,23 @@ def open_study(spec: TuneSpec, out: Path, fresh: bool) -> tuple[Any, bool]:
 
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     db = out / DB_FILE
-    if fresh and (db.is_symlink() or db.exists()):
-        db.unlink()
-    if db.is_symlink() or (db.exists() and not db.is_file()):
-        raise InputError(
-            "--out",
-            f"{db} is a symbolic link or not a regular file; the study must be a file of the "
-            "folder (use --fresh to replace it)",
-            "command line",
-        )
+    files = (db, *(out / name for name in LOG_FILES))
+    if fresh:
+        for path in files:  # a killed tune's log goes with its study
+            if path.is_symlink() or path.exists():
+                path.unlink()
+    for path in files:
+        if path.is_symlink() or (path.exists() and not path.is_file()):
+            raise InputError(
+                "--out",
+                f"{path} is a symbolic link or not a regular file; the study must be a file "
+                "of the folder (use --fresh to replace it)",
+                "command line",
+            )
     try:
-        storage = optuna.storages.RDBStorage(storage_url(out))
+        storage = optuna.storages.RDBStorage(
+            storage_url(out), engine_kwargs={"connect_args": {"factory": StudyConnection}}
+        )
         summaries = {x.study_name: x for x in optuna.get_all_study_summaries(storage)}
         if summaries and STUDY_NAME not in summaries:
             other = next(iter(summaries))
@@ -423,6 +460,7 @@ def run_tune(
 
     started = time.perf_counter()
     client = None
+    study = None
     # the folder is held from before the study is opened until the tune ends (the command
     # holds it already, with its output files, and this gives that hold back)
     with output_folder(out, "tune", (*TUNE_FILES, DB_FILE)):
@@ -460,14 +498,17 @@ def run_tune(
             if not study.trials and all(r.inside for r in spec.ranges):
                 study.enqueue_trial(default, user_attrs={"default": True})
             replay = CmaReplay()
-            while _complete(study) < spec.trials:
-                study.sampler = make_sampler(spec, _complete(study), replay)
+            # counted here, not read back from the storage twice a trial (a query each)
+            complete = _complete(study)
+            while complete < spec.trials:
+                study.sampler = make_sampler(spec, complete, replay)
                 trial = study.ask(dists)
                 if trial.user_attrs.get("default"):  # the default's runs are known
                     trial.set_user_attr("train_values", default_train.tolist())
-                    study.tell(trial, statistic(spec, default_train))
+                    told = study.tell(trial, statistic(spec, default_train))
                 else:
-                    _finish(study, spec, ev, trial.number, trial.params)
+                    told = _finish(study, spec, ev, trial.number, trial.params)
+                complete += told.state == TrialState.COMPLETE
                 ran += 1
                 _report(progress, study, spec)
             best = study.best_trial
@@ -477,6 +518,8 @@ def run_tune(
         finally:
             if client is not None:
                 client.close()
+            if study is not None:
+                close_study(study)
     return TuneOutcome(
         study=study,
         default_params=default,
@@ -498,11 +541,12 @@ def _complete(study: Any) -> int:
     return len(study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,)))
 
 
-def _finish(study: Any, spec: TuneSpec, ev: Evaluator, number: int, params: dict[str, Any]) -> None:
+def _finish(study: Any, spec: TuneSpec, ev: Evaluator, number: int, params: dict[str, Any]) -> Any:
+    """Evaluate trial ``number`` and tell it; returns the told (frozen) trial."""
     values = ev.values({k: float(v) for k, v in params.items()}, "train")
     trial_id = study._storage.get_trial_id_from_study_id_trial_number(study._study_id, number)
     study._storage.set_trial_user_attr(trial_id, "train_values", values.tolist())
-    study.tell(number, statistic(spec, values))
+    return study.tell(number, statistic(spec, values))
 
 
 def _report(progress: Progress | None, study: Any, spec: TuneSpec) -> None:
