@@ -794,6 +794,7 @@ class LaneDevices(NamedTuple):
     iol: np.ndarray  # the controllers' io arrays in lanes (nio * LANES), kept over the run
     cpl: np.ndarray  # the block's controller parameters in lanes (ncp * LANES)
     cml: np.ndarray  # the controllers' matrix scratch in lanes (75 * LANES), kept likewise
+    cm: np.ndarray  # each lane's matrix scratch (LANES, 3, 5, 5) for LANE_BY_LANE kinds, kept
     carry: np.ndarray  # each lane's drive carry (LANES, C_SIG): the rk4 carry's C_* slots
     noise: np.ndarray  # each lane's sensor noise (LANES, n + 1, 10), or (LANES, 1, 10)
     src: np.ndarray  # per lane: the lane whose disturbance, wind force, gust it copies (LANES, 3)
@@ -886,6 +887,73 @@ def _control_lanes(
             continue
         for i in range(nz):
             _put(w, S_KD + 10 + i, lane, _get(iol, IO_Z + nz + i, lane))
+        if s == 0:
+            for i in range(3):
+                carry[C_UPREV + i] = u[i]
+                carry[C_UCMD + i] = io[IO_U + i]
+            carry[C_TPREV] = tsamp
+
+
+LANE_BY_LANE = frozenset({kinds.SMC, kinds.HSMC, kinds.RASMC})
+"""Kinds whose generic path calls the scalar kernel lane by lane (:func:`_control_lanes_scalar`)
+instead of their generated lane form: measured (benchmarks/bench_lanes.py --kinds, fig2,
+2026-12-24) the generated forms of the kinds built on ``affine_terms`` made a lane run
+slower, smc 17.6 ms against 13.4 ms lane by lane, hsmc 21.9 against 12.2 (its single run
+20.6): their early returns and conditional stores into the shared table keep LLVM from
+vectorizing them, and the lane layout then costs locality.  Residual kinds follow their base."""
+
+
+@kernel
+def _control_lanes_scalar(
+    w: np.ndarray,
+    s: int,
+    ts: float,
+    tsamp: float,
+    mode: LaneMode,
+    runs: np.ndarray,
+    cp: np.ndarray,
+    dev: LaneDevices,
+) -> None:
+    """:func:`_control_lanes` for the :data:`LANE_BY_LANE` kinds: the controller of each
+    live lane by the scalar :func:`~jibsway.controllers.dispatch.controller_eval` on the
+    lane's own io array (``dev.io[lane]``) and matrix scratch (``dev.cm[lane]``), kept over
+    the run; then the drives, as there."""
+    nz = mode.nz
+    sample = s < 0
+    ysrc = S_MY if (mode.sensed or sample) else S_Y
+    rsrc = S_REF if sample else S_RS
+    zsrc = S_X + 10 if sample else S_Y + 10
+    for lane in range(LANES):
+        if _get(w, S_LIVE, lane) == 0.0:
+            continue  # finished, or a padding copy
+        r = runs[lane]
+        io = dev.io[lane]
+        io[IO_T] = ts
+        io[IO_TS] = tsamp
+        for i in range(10):
+            io[IO_Y + i] = _get(w, ysrc + i, lane)
+        for i in range(9):
+            io[IO_REF + i] = _get(w, rsrc + i, lane)
+        for i in range(nz):
+            io[IO_Z + i] = _get(w, zsrc + i, lane)
+        controller_eval(mode.kind, cp[r], io, dev.cm[lane])
+        carry = dev.carry[lane]
+        u = dev.u
+        actuate(io, carry, ts - carry[C_TPREV], dev.act[r], u)
+        for i in range(3):
+            _put(w, S_UA + i, lane, u[i])
+        if sample:
+            for i in range(3):
+                carry[C_UHOLD + i] = u[i]
+                carry[C_UPREV + i] = u[i]
+                carry[C_UCMD + i] = io[IO_U + i]
+            carry[C_TPREV] = tsamp
+            for i in range(nz):
+                z = _get(w, S_X + 10 + i, lane)
+                _put(w, S_X + 10 + i, lane, z + mode.control_dt * io[IO_Z + nz + i])
+            continue
+        for i in range(nz):
+            _put(w, S_KD + 10 + i, lane, io[IO_Z + nz + i])
         if s == 0:
             for i in range(3):
                 carry[C_UPREV + i] = u[i]
@@ -1314,6 +1382,9 @@ def _make_entry(ctl: int, lean_form: bool = False) -> Any:
                 dev.carry[lane, C_TPREV] = -math.inf
                 for i in range(75):  # matrix_scratch(): (3, 5, 5), the shared table NaN
                     _put(dev.cml, i, lane, math.nan if i // 25 == SHARED else 0.0)
+                    dev.cm[lane, i // 25, (i // 5) % 5, i % 5] = (
+                        math.nan if i // 25 == SHARED else 0.0
+                    )
                 for i in range(cp.shape[1]):
                     _put(dev.cpl, i, lane, cp[runs[lane], i])
         for lane in range(LANES):
@@ -1531,9 +1602,13 @@ def _generic_entry(kind: int) -> Any:
     kernel of its own kind only, and a new kind needs no line here."""
     key = (CTL_GENERIC, False, kind)
     if key not in _ENTRIES:
-        ctl = lane_kernel(controller_eval, CONTROLLER_SHAPES, {"kind": kind}, LANES)
         tag = f"kind{kind}"
-        control = _rebound(_control_lanes, tag, _gen_controller=ctl)
+        base = kind - kinds.RESIDUAL_OFFSET if kind >= kinds.RESIDUAL_OFFSET else kind
+        if base in LANE_BY_LANE:
+            control = _rebound(_control_lanes_scalar, tag)
+        else:
+            ctl = lane_kernel(controller_eval, CONTROLLER_SHAPES, {"kind": kind}, LANES)
+            control = _rebound(_control_lanes, tag, _gen_controller=ctl)
         stages = _rebound(_stages_generic, tag, _control_lanes=control)
         _ENTRIES[key] = _rebound(
             _generic_template, tag, _control_lanes=control, _stages_generic=stages
@@ -1738,6 +1813,7 @@ def _devices(arrays: Sequence[Any]) -> LaneDevices:
         iol=np.zeros(max(int(first.nio), 1) * LANES),
         cpl=np.zeros(first.cp.size * LANES),
         cml=np.zeros(75 * LANES),
+        cm=np.zeros((LANES, 3, 5, 5)),
         carry=np.zeros((LANES, C_SIG)),
         noise=np.zeros((LANES, first.noise.shape[0], 10)),
         src=np.zeros((LANES, 3), dtype=np.int64),
