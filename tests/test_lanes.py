@@ -365,8 +365,9 @@ def _goals(scs: list) -> np.ndarray:
 
 
 def _streamed_and_kept(scs: list, form: int | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """The metrics the lanes accumulate, and table2_metrics on the trajectories the same
-    lanes log when asked (``finish``)."""
+    """The metrics the lanes accumulate (no trajectory asked for), and table2_metrics on
+    the trajectories the same lanes log when asked (``finish``; the metrics of that run,
+    which read their tail from the logged states, must be those too)."""
     opt = scs[0].options
     goals = _goals(scs)
     kept = np.zeros((len(scs), N_METRICS))
@@ -375,17 +376,21 @@ def _streamed_and_kept(scs: list, form: int | None = None) -> tuple[np.ndarray, 
         assert x.shape == (last + 1, 10) and u.shape == (last + 1, 3)
         table2_metrics(opt.dt, last + 1, x, u, goals[r, :3], goals[r, 3:6], goals[r, 6], kept[r])
 
-    out = lanes.run_group(
-        [make_model(s.system, s.options) for s in scs],
-        np.stack([s.system.limits.table() for s in scs]),
-        opt.n_steps,
-        opt.dt,
-        opt.theta2_limit,
-        finish,
-        form,
-        goals,
-    )
-    return out.metrics, kept
+    def run(keep: bool) -> np.ndarray:
+        return lanes.run_group(
+            [make_model(s.system, s.options) for s in scs],
+            np.stack([s.system.limits.table() for s in scs]),
+            opt.n_steps,
+            opt.dt,
+            opt.theta2_limit,
+            finish if keep else None,
+            form,
+            goals,
+        ).metrics
+
+    logged = run(True)
+    np.testing.assert_array_equal(logged, kept)
+    return run(False), kept
 
 
 @pytest.mark.parametrize("kind", ["rasmc", "pd"])

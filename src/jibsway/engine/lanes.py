@@ -1528,22 +1528,24 @@ def workspace_bytes(n: int, dt: float | None = None, sensed: bool = True) -> int
     a sensor that adds anything (``sensed``; the default counts it) ``LANES`` noise tables
     and state trajectories (a delayed sensor reads the logged states)."""
     table = min((2 * n + 1) * 9 * 8, TABLE_BYTES) + min((3 * n + 1) * 5 * 8, TABLE_BYTES)
-    tail = tail_rows(n, dt) if dt is not None else n + 1
-    per_sample = 3 + (20 if sensed else 0)  # inputs; noise and states
+    per_sample = 3 + (20 if sensed else 0)  # inputs; noise and states (or the tail, smaller)
+    tail = 0 if sensed else (tail_rows(n, dt) if dt is not None else n + 1)
     slots = N_SLOTS + N_METRIC_SLOTS + tail * TAIL
     return (slots * LANES + LANES * (n + 1) * per_sample) * 8 + table
 
 
 def workspace(n: int, dt: float, keep_x: bool = False) -> tuple[Any, ...]:
     """Buffers of :func:`run_lanes` for runs of ``n`` steps of ``dt``: ``(w, out_x, out_u,
-    buf9, buf5, met)``; ``out_x`` holds the states only with ``keep_x``."""
+    buf9, buf5, met)``; ``out_x`` holds the states only with ``keep_x`` (the metrics then
+    read their tail from it, and the tail ring has one row)."""
+    tail = 1 if keep_x else tail_rows(n, dt)
     return (
         np.zeros(N_SLOTS * LANES),
         np.zeros((LANES, n + 1 if keep_x else 1, 10)),
         np.zeros((LANES, n + 1, 3)),
         np.zeros(9),
         np.zeros(5),
-        LaneMetrics(np.zeros(N_METRIC_SLOTS * LANES), np.zeros(tail_rows(n, dt) * TAIL * LANES)),
+        LaneMetrics(np.zeros(N_METRIC_SLOTS * LANES), np.zeros(tail * TAIL * LANES)),
     )
 
 
@@ -1788,7 +1790,7 @@ def run_group(
         run_lanes(n, dt, theta2_max, mode, runs, inputs, dev, buffers)
         real = min(LANES, count - b)
         if goals is not None:
-            metrics_finish(met, out_u, runs, real, last, dt, metrics)
+            metrics_finish(met, out_x, out_u, runs, real, last, dt, metrics)
         if finish is not None:
             for lane, r in enumerate(block[:real]):
                 m = int(last[r]) + 1
@@ -1907,6 +1909,7 @@ def _accumulate(w: np.ndarray, met: LaneMetrics, nl: int, k: int, dt: float) -> 
 @kernel
 def metrics_finish(
     met: LaneMetrics,
+    out_x: np.ndarray,
     out_u: np.ndarray,
     runs: np.ndarray,
     count: int,
@@ -1916,10 +1919,12 @@ def metrics_finish(
 ) -> None:
     """``rows[r]`` (``N_METRICS``) of the runs of lanes ``0 .. count - 1``: the inputs'
     metrics from ``out_u`` by :func:`~jibsway.engine.metrics_kernel.input_metrics`, the
-    states' from the running slots and the tail, as ``table2_metrics`` gives them."""
+    states' from the running slots and the tail (the ring, or ``out_x`` when the states
+    are logged: it has as many rows as ``out_u``), as ``table2_metrics`` gives them."""
     mw = met.mw
     tail = met.tail
     nrow = tail.size // (TAIL * LANES)
+    logged = out_x.shape[1] == out_u.shape[1]
     for lane in range(count):
         r = runs[lane]
         row = rows[r]
@@ -1929,7 +1934,7 @@ def metrics_finish(
         end = ((m - 1) % nrow) * TAIL
         for i in range(3):
             row[i] = time_after(dt, m, int(_get(mw, M_OUTSIDE + i, lane)))  # t_r
-            x_end = _get(tail, end + i, lane)
+            x_end = out_x[lane, m - 1, i] if logged else _get(tail, end + i, lane)
             es = abs(x_end - _get(mw, M_TARGET + i, lane))
             row[6 + i] = es
             row[13 + i] = _get(mw, M_OVER + i, lane)
@@ -1939,9 +1944,9 @@ def metrics_finish(
             k = m - 1
             while ok and k >= 0 and k * dt >= t_end - HOLD - 1e-12:
                 at = (k % nrow) * TAIL
-                if abs(_get(tail, at + i, lane) - x_end) > band:
-                    ok = False
-                if abs(_get(tail, at + 3 + i, lane)) > limit:
+                q = out_x[lane, k, i] if logged else _get(tail, at + i, lane)
+                qd = out_x[lane, k, 5 + i] if logged else _get(tail, at + 3 + i, lane)
+                if abs(q - x_end) > band or abs(qd) > limit:
                     ok = False
                 k -= 1
             row[SETTLED + i] = 1.0 if ok else 0.0
