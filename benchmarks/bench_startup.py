@@ -22,7 +22,7 @@ system, from ``getrusage`` of the reaped child, which a loaded machine disturbs 
 ``floor``
     What any run of fig2 costs, with no command around it: import the scenario loader and
     the engine (numpy, numba), load fig2, run it for one step (the kernels load from the
-    cache), exit.
+    cache), exit; no collections (as ``new`` while it loads), none at exit.
 ``--src DIR``
     Another source tree's ``src/`` (a checkout of an older commit) the way ``new`` runs.
 
@@ -38,6 +38,7 @@ import json
 import os
 import platform
 import resource
+import shutil
 import statistics
 import subprocess
 import sys
@@ -47,16 +48,19 @@ from pathlib import Path
 from typing import Any
 
 ROOT = Path(__file__).resolve().parents[1]
-SCENARIO = "paper/fig2"
+SCENARIO = str(ROOT / "scenarios" / "paper" / "fig2.toml")  # one path for every tree
 
 ENTRY = "import sys; from jibsway.cli import main; sys.argv[0] = 'jibsway'; sys.exit(main())"
 WITH_ARGV = "import sys; from jibsway.cli import main; sys.exit(main(sys.argv[1:]))"
 FLOOR = (
+    "import gc\n"
+    "gc.disable()\n"
     "from dataclasses import replace\n"
     "from jibsway.scenario import load\n"
     "from jibsway.engine import simulate\n"
     f"sc = load({SCENARIO!r})\n"
     "simulate(sc.system, replace(sc.options, duration=sc.options.dt))\n"
+    "gc.freeze()\n"
 )
 
 
@@ -156,6 +160,7 @@ def main() -> int:
             print(f"files that differ from {name}: {', '.join(differ) or 'none'}")
     if args.json:
         args.json.write_text(json.dumps(result, indent=2) + "\n")
+    shutil.rmtree(tmp, ignore_errors=True)
     return 0
 
 
