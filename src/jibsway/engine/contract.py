@@ -143,7 +143,7 @@ def make_model(system: CraneSystem, options: SimulationOptions, noise: bool = Tr
         noise=c(system.sensor.noise_table(options.n_steps + 1)) if noise else np.zeros((1, 10)),
         delay=int(system.sensor.delay_steps),
         quant=np.asarray(system.sensor.quantization, dtype=np.float64),
-        ev_def=c(system.limits.table()),
+        ev_def=c(system.limits.table(system.plant, options.dt)),  # refuses a too coarse dt
         nsig=len(ctrl.signal_names),
         nio=int(ctrl.io_length),
     )

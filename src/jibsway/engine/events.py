@@ -25,6 +25,17 @@ stops the crane long before the load swings that far (the anti-sway controllers 
 few degrees), and a load at 30 deg on a 1 m rope is half a metre off the hook's vertical.
 ``warn`` keeps either run going, for study; such a run is never counted as reached
 (:mod:`jibsway.analysis.verdict`).
+
+Actions: ``off`` (not checked), ``warn`` (recorded, the run goes on), ``stop`` (recorded,
+the run stops there) and, for ``rope_length`` and ``trolley_range`` only, ``buffer``: the
+limit is a hard end stop, a unilateral spring-damper (:mod:`jibsway.model.endstops`) that
+pushes the trolley (or the hoist's rope length) back once it passes the limit; the event
+is recorded as ``warn`` records it (first time, value, count) and the run goes on.  A
+buffer's stiffness [N/m] and damping [N s/m] default to a buffer of natural frequency
+:data:`BUFFER_FREQUENCY` and damping ratio :data:`BUFFER_DAMPING_RATIO` on the mass it
+stops (trolley and payload, ``Mt + m``, for the trolley; the payload ``m`` for the rope).
+The stiff buffer is the run's fastest mode: :meth:`Limits.table` refuses a step ``dt``
+outside RK4's stability region for it (:func:`rk4_step_bound`).
 """
 
 from __future__ import annotations
@@ -34,12 +45,16 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .._validate import choice, positive, real
+from .._validate import choice, nonnegative, positive, real
 from ..errors import InputError
+from ..model import endstops
+from ..model.params import PlantParams
 
 EVENTS = ("slack_rope", "rope_length", "trolley_range", "swing", "diverged")
-ACTIONS = ("off", "warn", "stop")
+ACTIONS = ("off", "warn", "stop", "buffer")
 ACTION_ID = {a: i for i, a in enumerate(ACTIONS)}
+BUFFERED = ("rope_length", "trolley_range")
+"""The events whose limit can be a buffer (the others are not travel limits)."""
 # the rows of the events table (Limits.table) and of the kernels' record, by name
 EV_SLACK_ROPE = EVENTS.index("slack_rope")
 EV_ROPE_LENGTH = EVENTS.index("rope_length")
@@ -47,6 +62,21 @@ EV_TROLLEY_RANGE = EVENTS.index("trolley_range")
 EV_SWING = EVENTS.index("swing")
 EV_DIVERGED = EVENTS.index("diverged")
 ACTION_STOP = float(ACTION_ID["stop"])  # the action column of the table, as the kernels read it
+ACTION_BUFFER = float(ACTION_ID["buffer"])
+# the plant's buffer kernel (model/endstops.py) reads the same rows and action id
+assert ACTION_BUFFER == endstops.ACTION_BUFFER
+assert EV_ROPE_LENGTH == endstops.ROW_ROPE and EV_TROLLEY_RANGE == endstops.ROW_TROLLEY
+TABLE_COLUMNS = ("action", "low", "high", "stiffness", "damping")
+"""The columns of :meth:`Limits.table`; stiffness [N/m] and damping [N s/m] are 0 but in a
+row set to ``buffer``."""
+BUFFER_FREQUENCY = 10.0
+"""Default natural frequency of a buffer on the mass it stops [Hz].  Elastomer and cellular
+buffers of cranes stop the trolley in a contact of a few tens of milliseconds (a half
+period of 50 ms at 10 Hz): at the paper's 0.3 m/s a stroke of ``v / omega`` = 5 mm."""
+BUFFER_DAMPING_RATIO = 0.3
+"""Default damping ratio of a buffer: a rebound of ``exp(-pi zeta / sqrt(1 - zeta^2))``
+= 37 % of the impact speed (14 % of the energy), as elastomer buffers give back."""
+
 UNITS = {
     "slack_rope": "N",
     "rope_length": "m",
@@ -73,7 +103,15 @@ class Limits:
         A generalized speed above this means the run has diverged [m/s, rad/s]; default 100.
     actions
         Action per event, in the order of :data:`EVENTS`: ``stop`` for ``slack_rope``,
-        ``swing`` and ``diverged``, ``warn`` for ``rope_length`` and ``trolley_range``.
+        ``swing`` and ``diverged``, ``warn`` for ``rope_length`` and ``trolley_range``;
+        ``buffer`` is allowed for those two only.
+    trolley_stiffness, trolley_damping
+        The trolley's end buffers at ``x_min`` and ``x_max``: stiffness [N/m] (> 0) and
+        damping [N s/m] (>= 0); None: from the masses (the module docstring says how).
+        Used when ``trolley_range`` is ``buffer``.
+    rope_stiffness, rope_damping
+        The hoist's end buffers at ``l_min`` (the hook block at the trolley) and ``l_max``
+        (the drum's end), the same way; used when ``rope_length`` is ``buffer``.
     """
 
     l_min: float = 0.1
@@ -83,6 +121,10 @@ class Limits:
     swing_warn: float = math.radians(30.0)
     max_rate: float = 100.0
     actions: tuple[str, ...] = ("stop", "warn", "warn", "stop", "stop")
+    trolley_stiffness: float | None = None
+    trolley_damping: float | None = None
+    rope_stiffness: float | None = None
+    rope_damping: float | None = None
 
     def __post_init__(self) -> None:
         positive("l_min", self.l_min)
@@ -99,10 +141,47 @@ class Limits:
         if len(self.actions) != len(EVENTS):
             raise InputError("actions", f"needs one action per event: {', '.join(EVENTS)}")
         for name, a in zip(EVENTS, self.actions, strict=True):
-            choice(name, a, ACTIONS)
+            choice(name, a, ACTIONS if name in BUFFERED else ACTIONS[:-1])
+        for key in ("trolley_stiffness", "rope_stiffness"):
+            if getattr(self, key) is not None:
+                positive(key, getattr(self, key))
+        for key in ("trolley_damping", "rope_damping"):
+            if getattr(self, key) is not None:
+                nonnegative(key, getattr(self, key))
 
-    def table(self) -> np.ndarray:
-        """Kernel table (n_events, 3): ``[action, lower bound, upper bound]``."""
+    def buffer(self, event: str, plant: PlantParams) -> tuple[float, float]:
+        """Stiffness [N/m] and damping [N s/m] of the buffers of ``event``
+        (``rope_length`` or ``trolley_range``) on ``plant``: the given values, or those of
+        :data:`BUFFER_FREQUENCY` and :data:`BUFFER_DAMPING_RATIO` on the mass stopped."""
+        prefix = "rope" if event == "rope_length" else "trolley"
+        mass = plant.m if event == "rope_length" else plant.Mt + plant.m
+        k = getattr(self, f"{prefix}_stiffness")
+        if k is None:
+            k = mass * (2.0 * math.pi * BUFFER_FREQUENCY) ** 2
+        c = getattr(self, f"{prefix}_damping")
+        if c is None:
+            c = 2.0 * BUFFER_DAMPING_RATIO * math.sqrt(k * mass)
+        return float(k), float(c)
+
+    def buffer_modes(self, plant: PlantParams) -> dict[str, tuple[float, float, float]]:
+        """Per event set to ``buffer``: ``(stiffness, damping, fast mass)``; the fast mass
+        [kg] is the least mass the buffer's fast mode moves (the trolley alone, ``Mt``, as
+        the payload swings free of it in a short contact; the payload ``m`` on the rope)."""
+        out = {}
+        for name in BUFFERED:
+            if self.actions[EVENTS.index(name)] == "buffer":
+                k, c = self.buffer(name, plant)
+                out[name] = (k, c, plant.m if name == "rope_length" else plant.Mt)
+        return out
+
+    def table(self, plant: PlantParams | None = None, dt: float | None = None) -> np.ndarray:
+        """Kernel table (n_events, 5): ``[action, lower bound, upper bound, stiffness,
+        damping]`` (:data:`TABLE_COLUMNS`), the buffers' on ``plant`` (default: the paper's).
+
+        With ``dt`` [s], refuses (:class:`InputError`) a buffer for which the RK4 step is
+        outside the stability region (:func:`rk4_step_bound`).
+        """
+        plant = PlantParams() if plant is None else plant
         inf = math.inf
         bounds = [
             (0.0, inf),
@@ -111,10 +190,41 @@ class Limits:
             (-inf, self.swing_warn),
             (-inf, self.max_rate),
         ]
-        return np.array(
-            [(ACTION_ID[a], lo, hi) for a, (lo, hi) in zip(self.actions, bounds, strict=True)],
-            dtype=np.float64,
-        )
+        modes = self.buffer_modes(plant)
+        rows = []
+        for name, a, (lo, hi) in zip(EVENTS, self.actions, bounds, strict=True):
+            k, c, mass = modes.get(name, (0.0, 0.0, 1.0))
+            if dt is not None and name in modes:
+                bound = rk4_step_bound(k, c, mass)
+                if dt > bound:
+                    prefix = "rope" if name == "rope_length" else "trolley"
+                    raise InputError(
+                        f"{prefix}_stiffness",
+                        f"makes a mode of {math.sqrt(k / mass):.3g} rad/s that RK4 at dt = "
+                        f"{dt:g} s cannot step (stable for dt <= {bound:.3g} s): lower the "
+                        "stiffness or the step",
+                    )
+            rows.append((ACTION_ID[a], lo, hi, k, c))
+        return np.array(rows, dtype=np.float64)
+
+
+def rk4_step_bound(stiffness: float, damping: float, mass: float) -> float:
+    """The largest step [s] for which classic RK4 is stable on the buffer's mode
+    ``mass p'' + damping p' + stiffness p = 0`` (SI): both roots ``lambda`` have
+    ``|R(lambda dt)| <= 1``, ``R(z) = 1 + z + z^2/2 + z^3/6 + z^4/24``.  Undamped, it is
+    ``2 sqrt(2) / omega``."""
+    disc = complex(damping * damping - 4.0 * stiffness * mass)
+    roots = [(-damping + sgn * disc**0.5) / (2.0 * mass) for sgn in (1.0, -1.0)]
+    fastest = max(abs(r) for r in roots)
+    if fastest == 0.0:
+        return math.inf
+    h = np.linspace(0.0, 3.0 / fastest, 30001)[1:]
+    stable = np.ones(h.size, dtype=bool)
+    for lam in roots:
+        z = lam * h
+        stable &= np.abs(1 + z + z**2 / 2 + z**3 / 6 + z**4 / 24) <= 1.0 + 1e-12
+    first_bad = np.flatnonzero(~stable)
+    return float(h[first_bad[0] - 1]) if first_bad.size else float(h[-1])
 
 
 @dataclass(frozen=True)

@@ -1507,6 +1507,10 @@ def why_not(arrays: Any, sampled: bool) -> str:
     nz = int(arrays.z0.size)
     if nz > NZ_MAX:
         return f"{nz} controller states; the lanes hold at most {NZ_MAX}"
+    from .events import ACTION_BUFFER
+
+    if bool(np.any(np.asarray(arrays.ev_def)[:, 0] == ACTION_BUFFER)):
+        return "end-stop buffers (the lanes' stage has no buffer force)"
     return ""
 
 

@@ -2,8 +2,9 @@
 
 :func:`plant_rhs` turns a state, an applied drive input and the external loads of one
 instant into ``[qd, qdd]``: friction (9), the generalized force (drive input minus friction
-plus disturbance), the wind force on the payload ``J_p(q)^T F``, the turbulent wind's drag
-on payload and rope, then (10) ``qdd = M(q)^-1 (tau - C qd - G)``.  The compiled RK4 engine
+plus disturbance, plus the end stops' buffers), the wind force on the payload
+``J_p(q)^T F``, the turbulent wind's drag on payload and rope, then (10)
+``qdd = M(q)^-1 (tau - C qd - G)``.  The compiled RK4 engine
 (:func:`jibsway.engine.rk4.plant_derivative`, and through it the DOP853 reference path),
 the python-control system (:mod:`jibsway.interop.plant`) and the FMU (which carries this
 function's source, copied by :func:`jibsway.interop.codegen.closure_source`) all call it.
@@ -19,7 +20,9 @@ Both read their inputs by attribute, so each caller passes the records it alread
     disturbance tables, ``wparts``, ``wcomps`` the wind force's magnitude tables
     (:meth:`~jibsway.model.disturbance.Disturbance.tables`), ``fr`` friction (15,
     :meth:`~jibsway.model.friction.Friction.to_array`), ``wdir`` the wind's unit world
-    direction (3) and ``wtab`` the turbulent wind's table (:meth:`~jibsway.model.wind.Wind.table`);
+    direction (3), ``wtab`` the turbulent wind's table (:meth:`~jibsway.model.wind.Wind.table`)
+    and ``ev_def`` the events table (:meth:`~jibsway.engine.events.Limits.table`), whose
+    rows set to ``buffer`` add the end stops' forces (:mod:`jibsway.model.endstops`);
     the engine's :class:`~jibsway.engine.contract.CraneModel` is one.
 ``w``
     scratch arrays ``q``, ``qd`` (5), ``fric`` (3), ``tau``, ``rhs``, ``qdd`` (5), ``M``
@@ -38,6 +41,7 @@ import numpy as np
 
 from .._jit import kernel
 from .disturbance import disturbance_eval
+from .endstops import ACTION_BUFFER, ROW_ROPE, ROW_TROLLEY, buffer_force
 from .kernels import accelerations_shared, friction_shared, payload_jacobian
 from .turbulence import add_drag, wind_velocity
 
@@ -82,6 +86,12 @@ def plant_rhs(
         tau[i] = u[i] - fric[i] + loads[r, i]
     tau[3] = loads[r, 3]
     tau[4] = loads[r, 4]
+    # end stops set to "buffer": a spring-damper on x or l past its limit (model/endstops.py)
+    ev = m.ev_def
+    if ev[ROW_TROLLEY, 0] == ACTION_BUFFER:
+        tau[1] += buffer_force(q[1], qd[1], ev, ROW_TROLLEY)
+    if ev[ROW_ROPE, 0] == ACTION_BUFFER:
+        tau[2] += buffer_force(q[2], qd[2], ev, ROW_ROPE)
     wf = loads[r, 5]
     if wf != 0.0:
         payload_jacobian(q, J)

@@ -24,7 +24,7 @@ import numpy as np
 from .. import _validate as v
 from ..controllers import REGISTRY, make_controller
 from ..controllers.base import Controller
-from ..engine.events import ACTIONS, EVENTS, Limits
+from ..engine.events import ACTIONS, BUFFERED, EVENTS, Limits
 from ..engine.system import METHODS, MODES, CraneSystem, SimulationOptions
 from ..errors import InputError
 from ..model.devices import STATE_NAMES, Actuator, Sensor
@@ -190,7 +190,7 @@ def build_document(
     controller = _controller(top.table("controller"), nominal, base_dir, reference.targets(), make)
     actuator = _actuator(top.table("actuator"))
     sensor = _sensor(top.table("sensor"), dt, duration, seed)
-    limits = _limits(top.table("limits"), top.table("events"))
+    limits = _limits(top.table("limits"), top.table("events"), plant)
     wind = _wind(top.table("wind"), seed, duration)
     top.done()
     system = CraneSystem(
@@ -206,6 +206,10 @@ def build_document(
         wind=wind,
     )
     controller.check_run(dt, duration, control_dt)  # e.g. an MPC period the run cannot serve
+    try:  # a stiff end buffer is the run's fastest mode: dt must be inside RK4's region
+        limits.table(plant, dt)
+    except InputError as err:
+        raise InputError(f"limits.{err.key}", err.allowed) from None
     if method == "dop853":  # refused here, before anything runs, not halfway into the run
         from ..engine.simulate import check_reference_solver_support
 
@@ -438,7 +442,7 @@ def _controller(
     return ctrl
 
 
-def _limits(t: Table, ev: Table) -> Limits:
+def _limits(t: Table, ev: Table, plant: PlantParams) -> Limits:
     d = Limits()
     vals = {
         "l_min": t.get("l_min", d.l_min, pos),
@@ -448,15 +452,30 @@ def _limits(t: Table, ev: Table) -> Limits:
         "swing_warn": math.radians(t.get("swing_warn", math.degrees(d.swing_warn), pos)),
         "max_rate": t.get("max_rate", d.max_rate, pos),
     }
-    t.done()
     actions = tuple(
-        ev.get(name, a, str_choice(ACTIONS)) for name, a in zip(EVENTS, d.actions, strict=True)
+        ev.get(name, a, str_choice(ACTIONS if name in BUFFERED else ACTIONS[:-1]))
+        for name, a in zip(EVENTS, d.actions, strict=True)
     )
     ev.done()
+    # the end buffers' keys; absent, the defaults from the masses (written resolved when used)
+    given: dict[str, float] = {}
+    for prefix in ("trolley", "rope"):
+        for key, conv in ((f"{prefix}_stiffness", pos), (f"{prefix}_damping", nonneg)):
+            if t.has(key):
+                given[key] = t.get(key, None, conv)
+            else:
+                t.allowed.append(key)
+    t.done()
     try:
-        return Limits(**vals, actions=actions)
+        limits = Limits(**vals, actions=actions, **given)
     except InputError as err:
         raise InputError(t.name(err.key), err.allowed) from None
+    for event, prefix in (("trolley_range", "trolley"), ("rope_length", "rope")):
+        if actions[EVENTS.index(event)] == "buffer":
+            k, c = limits.buffer(event, plant)
+            t.out.setdefault(f"{prefix}_stiffness", k)
+            t.out.setdefault(f"{prefix}_damping", c)
+    return limits
 
 
 def _wind(t: Table, seed: int, duration: float) -> Wind:

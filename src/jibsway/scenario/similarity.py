@@ -387,6 +387,11 @@ _LIMITS = {
     "x_min": LENGTH,
     "x_max": LENGTH,
     "swing_warn": ONE,
+    # end buffers: stiffness N/m, damping N s/m (their natural frequency scales as 1/s)
+    "trolley_stiffness": _over(FORCE, LENGTH),
+    "rope_stiffness": _over(FORCE, LENGTH),
+    "trolley_damping": _over(FORCE, SPEED),
+    "rope_damping": _over(FORCE, SPEED),
 }
 _FORCE_WIND = {
     "enabled": None,
