@@ -333,12 +333,20 @@ def _simulate_streamed(
     from . import trajectory as tj
     from .analysis.streaming import RunningMetrics
     from .engine import simulate
+    from .engine.derived import Derived
     from .engine.stream import Collect, Tee
     from .output import Staged
 
     samples = options.n_steps + 1
     writer = tj.TrajectoryWriter(
-        path, fmt, tj.columns_of(system), options.dt, stride, system.actuator.enabled, resolved
+        path,
+        fmt,
+        tj.columns_of(system),
+        options.dt,
+        stride,
+        system.actuator.enabled,
+        resolved,
+        derive=Derived.of(system),
     )
     running = RunningMetrics(system.reference, options.dt)
     preview = Collect(-(-samples // tj.PREVIEW_ROWS), ("x", "u", "u_cmd"))  # what is drawn

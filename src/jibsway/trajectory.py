@@ -1,8 +1,9 @@
 """A run folder's trajectory file: ``trajectory.csv``, ``trajectory.parquet`` or ``.mat``.
 
 Every format holds the columns of ``trajectory.csv`` (``t``, the ten states, the applied
-inputs, the commanded inputs when an actuator model is on, the controller's signals), one
-row per logged sample, in SI units with angles in rad:
+inputs, the commanded inputs when an actuator model is on, the controller's signals, then
+the derived ``payload_x``, ``payload_y``, ``payload_z`` [m] and ``rope_tension`` [N] of
+:mod:`jibsway.engine.derived`), one row per logged sample, in SI units with angles in rad:
 
 ``csv``
     Text with a header; each float as the shortest decimal that reads back to the same
@@ -37,6 +38,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from ._io import check_readable
+from .engine.derived import DERIVED_NAMES, DERIVED_TEXT, Derived
 from .engine.memory import CSV_BLOCK_ROWS
 from .engine.stream import Block
 from .errors import InputError
@@ -77,7 +79,7 @@ def columns_of(system: CraneSystem) -> list[str]:
     cols = ["t", *STATE_NAMES, *INPUT_NAMES]
     if system.actuator.enabled:
         cols += [f"{n}_cmd" for n in INPUT_NAMES]
-    return cols + list(system.controller.signal_names)
+    return cols + list(system.controller.signal_names) + list(DERIVED_NAMES)
 
 
 def file_name(fmt: str) -> str:
@@ -218,8 +220,8 @@ _SIGNAL_PATTERNS = [
 def describe_column(name: str) -> tuple[str, str]:
     """The SI unit (``""``: none, or mixed) and the meaning of trajectory column ``name``.
 
-    Built-in columns (time, states, inputs, commanded inputs) and the built-in controllers'
-    signals are described; any other name is a signal of a user's controller.
+    Built-in columns (time, states, inputs, commanded inputs, the derived columns) and the
+    built-in controllers' signals are described; any other name is a signal of a user's controller.
     """
     from .model.devices import STATE_NAMES
 
@@ -232,6 +234,8 @@ def describe_column(name: str) -> tuple[str, str]:
     if name in _INPUT_TEXT:
         unit, text = _INPUT_TEXT[name]
         return unit, f"applied {text} (after the drive model, when there is one)"
+    if name in DERIVED_TEXT:
+        return DERIVED_TEXT[name]
     if name.endswith("_cmd") and name[:-4] in _INPUT_TEXT:
         unit, text = _INPUT_TEXT[name[:-4]]
         return unit, f"commanded {text} (the controller's output, before the drive model)"
@@ -258,6 +262,7 @@ def _mat_dict(columns: list[str], table: np.ndarray, scenario_toml: str) -> dict
     struct = {f: np.ascontiguousarray(table[:, i]) for i, f in enumerate(fields)}
     described = [describe_column(c) for c in columns]
     built_in = {"t", *STATE_NAMES, *INPUT_NAMES, *(f"{n}_cmd" for n in INPUT_NAMES)}
+    built_in.update(DERIVED_NAMES)
     return {
         "trajectory": struct,
         "columns": _cells(columns),
@@ -317,6 +322,9 @@ class TrajectoryWriter:
         Whether the commanded inputs are columns (an actuator model is on).
     scenario_toml
         The resolved scenario, kept in a MATLAB file (``scenario``).
+    derive
+        The run's derived columns (:class:`jibsway.engine.derived.Derived`), which then
+        follow the others (as ``columns`` names them: :func:`columns_of`); None: none.
     """
 
     def __init__(
@@ -328,8 +336,10 @@ class TrajectoryWriter:
         stride: int = 1,
         commanded: bool = False,
         scenario_toml: str = "",
+        derive: Derived | None = None,
     ) -> None:
         file_name(fmt)
+        self.derive = derive
         self.scenario_toml = scenario_toml
         self.path = Path(path)
         self.fmt = fmt
@@ -353,6 +363,8 @@ class TrajectoryWriter:
         if self.commanded:
             parts.append(block.u_cmd)
         parts.append(block.signals)
+        if self.derive is not None:
+            parts.append(self.derive(t, block.x, block.u))
         return np.hstack(parts)
 
     def write(self, k0: int, block: Block) -> None:

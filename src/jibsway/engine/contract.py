@@ -28,6 +28,7 @@ import numpy as np
 
 from .._jit import kernel
 from ..model.kernels import matrix_scratch
+from .derived import Derived
 from .result import SimulationResult, Status
 from .status import refine, status_message
 from .system import CraneSystem, SimulationOptions
@@ -317,4 +318,5 @@ def make_result(
         message=message,
         include_commanded=system.actuator.enabled,
         first=first,
+        derive=Derived.of(system),
     )

@@ -4,11 +4,13 @@ from __future__ import annotations
 
 import enum
 from dataclasses import dataclass, field
+from functools import cached_property
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from ..model.devices import INPUT_NAMES, STATE_NAMES
+from .derived import DERIVED_NAMES, Derived
 from .events import Event
 
 if TYPE_CHECKING:
@@ -66,6 +68,11 @@ class SimulationResult:
         with the scenario's reference there).  The file's two other entries are not
         here: ``jibsway_version`` (``jibsway.__version__``) and ``wall_time_s`` (a
         measurement of that run, not of its trajectory).
+    derive
+        What computes the derived columns (:mod:`jibsway.engine.derived`: ``payload_x``,
+        ``payload_y``, ``payload_z`` [m], ``rope_tension`` [N]) from ``t``, ``x`` and ``u``;
+        they follow the other columns.  Every run's result has it (None: a result put
+        together by hand, without them).
     """
 
     t: np.ndarray
@@ -84,6 +91,7 @@ class SimulationResult:
     host: dict[str, float] = field(default_factory=dict)
     first: int = 0
     metrics: dict[str, Any] = field(default_factory=dict, repr=False)
+    derive: Derived | None = field(default=None, repr=False)
 
     @property
     def ok(self) -> bool:
@@ -95,14 +103,23 @@ class SimulationResult:
         cols = ["t", *STATE_NAMES, *INPUT_NAMES]
         if self.include_commanded:
             cols += [f"{n}_cmd" for n in INPUT_NAMES]
-        return cols + list(self.signal_names)
+        cols += list(self.signal_names)
+        return cols + (list(DERIVED_NAMES) if self.derive is not None else [])
+
+    @cached_property
+    def derived(self) -> np.ndarray:
+        """The derived columns (N, 4) of :data:`~jibsway.engine.derived.DERIVED_NAMES`
+        (N, 0 without :attr:`derive`)."""
+        if self.derive is None:
+            return np.zeros((self.t.size, 0))
+        return self.derive(self.t, self.x, self.u)
 
     def table(self) -> np.ndarray:
         """All columns side by side, shape (N, len(columns()))."""
         parts: list[np.ndarray] = [self.t[:, None], self.x, self.u]
         if self.include_commanded:
             parts.append(self.u_cmd)
-        parts.append(self.signals)
+        parts += [self.signals, self.derived]
         return np.hstack(parts)
 
     def to_pandas(self) -> pd.DataFrame:

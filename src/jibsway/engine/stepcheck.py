@@ -6,6 +6,9 @@ past ``lambda dt = 0.5`` its error is no longer small.  The rates estimated here
 * the pendulum, ``sqrt(g / l (1 + m / Mt))`` at the shortest rope the run plans;
 * friction near standstill, ``(peak level / epsilon) / inertia`` per axis: tanh's slope is
   a viscous damping ``f / epsilon`` on the axis's inertia;
+* an end buffer (events set to ``buffer``): its spring-damper on the least mass it moves
+  (:meth:`jibsway.engine.events.Limits.buffer_modes`; a step outside RK4's stability
+  region for it is refused outright, :func:`jibsway.engine.events.rk4_step_bound`);
 * the controller's own fastest rate (:meth:`Controller.fastest_rate`), checked against
   ``dt`` in continuous mode, against ``control_dt`` in sampled mode, and against a host
   controller's own period (:mod:`jibsway.engine.host`).
@@ -33,6 +36,9 @@ def fastest_rates(system: CraneSystem) -> dict[str, float]:
             f = getattr(system.friction, axis)
             level = max(f.f1, f.fs if f.fs is not None else f.f1)
             rates[f"friction {axis}"] = level / f.epsilon / inertia[axis]
+    for event, (k, c, mass) in system.limits.buffer_modes(p).items():
+        # the end buffer's fastest root of mass s^2 + c s + k = 0
+        rates[f"{event} buffer"] = abs(-c - complex(c * c - 4.0 * k * mass) ** 0.5) / (2.0 * mass)
     rates["controller"] = system.controller.fastest_rate()
     return rates
 

@@ -18,8 +18,8 @@ from __future__ import annotations
 from jibsway.engine.checks import step_status
 from jibsway.engine.status import STATUS_NONFINITE, STATUS_OK, STATUS_ROPE, STATUS_SINGULAR
 from jibsway.engine.tableau import STAGES, combine, stage_state, stage_time
-from jibsway.interop.fmu import ARRAYS, STATES
-from jibsway.interop.plant import PlantArrays, plant_derivative, workspace
+from jibsway.interop.fmu import ARRAYS, OUTPUTS, STATES
+from jibsway.interop.plant import PlantArrays, plant_derivative, plant_outputs, workspace
 
 # --- FMU script ---
 import json
@@ -74,6 +74,13 @@ STATE_TEXT = (
     "rope length",
     "payload swing in the jib's vertical plane (theta1)",
     "payload swing across the jib (theta2)",
+)
+DERIVED = (
+    # the trajectory's derived columns (jibsway.engine.derived), after the states
+    ("payload_x", "Length", "payload's world position x (z up the slew axis)"),
+    ("payload_y", "Length", "payload's world position y"),
+    ("payload_z", "Length", "payload's world position z (0 at the jib, < 0 below)"),
+    ("rope_tension", "Force", "rope tension at the payload (the rigid rope's constraint force)"),
 )
 PLANT = (
     # the scenario's [plant]: tunable, a change applies from the next communication step
@@ -154,6 +161,17 @@ class JibswayCrane(Fmi2Slave):
                 variability=Fmi2Variability.continuous,
                 initial=Fmi2Initial.calculated,
             )
+        self._out = np.zeros(len(OUTPUTS))
+        for i, (name, kind, text) in enumerate(DERIVED):
+            self._register(
+                name,
+                kind,
+                text,
+                causality=Fmi2Causality.output,
+                variability=Fmi2Variability.continuous,
+                initial=Fmi2Initial.calculated,
+                getter=lambda i=i: float(self._out[i]),
+            )
         for name, kind, text in PLANT:
             self._register(
                 name,
@@ -224,6 +242,8 @@ class JibswayCrane(Fmi2Slave):
                     {"index": str(index[state]), "dependencies": str(index[initial_name(state)])},
                 )
             )
+        for name, _, _ in DERIVED:  # no dependencies given: they depend on every known
+            unknowns.append(Element("Unknown", {"index": str(index[name])}))
         root.find("ModelStructure").append(unknowns)
         return root
 
@@ -276,6 +296,14 @@ class JibswayCrane(Fmi2Slave):
         self._x = np.array(self._x0, dtype=np.float64)
         for i, name in enumerate(STATES):
             setattr(self, name, self._x0[i])
+        self._derive(0.0)
+
+    def _derive(self, t: float) -> None:
+        """The derived outputs at time ``t`` [s] from the state and the held inputs."""
+        p = np.array([self.m, self.Mt, self.J0, self.g])
+        u = np.array([self.T, self.Fx, self.Fl], dtype=np.float64)
+        plant = PlantArrays(p=p, x0=self._x, **self._arrays)
+        plant_outputs(t, self._x, u, plant, self._ws, self._out)
 
     def _check_step(self, current_time: float, step_size: float) -> str:
         """Why ``do_step(current_time, step_size)`` cannot be taken, or ``""``."""
@@ -360,4 +388,5 @@ class JibswayCrane(Fmi2Slave):
             self._x = X.copy()
         for i, name in enumerate(STATES):
             setattr(self, name, float(X[i]))
+        self._derive((k0 + n) * dt)
         return True

@@ -1,7 +1,9 @@
 """The plant of a scenario as an FMI 2.0 co-simulation FMU (``jibsway export-fmu``).
 
 The FMU has inputs ``T, Fx, Fl`` [N m, N, N], outputs the ten states of ``trajectory.csv``
-(``alpha, x, l, theta1, theta2`` and their rates, SI and rad), and parameters: the
+(``alpha, x, l, theta1, theta2`` and their rates, SI and rad) and its derived columns
+``payload_x``, ``payload_y``, ``payload_z`` [m] and ``rope_tension`` [N]
+(:func:`~jibsway.interop.plant.plant_outputs`), and parameters: the
 scenario's plant ``m, Mt, J0, g`` (tunable: a change applies from the next communication
 step), the internal step ``dt`` and the initial state ``initial.alpha`` ...
 ``initial.theta2_dot`` (fixed, SI and rad, unlike the scenario file's degrees), each with
@@ -40,7 +42,9 @@ What the FMU carries, and what it cannot:
   ``control_dt`` and ``duration`` (the importer chooses the stop time);
 * refused (exit 2), because the FMU's outputs are the true states and it has no
   controller side: sensor noise, quantization and delay, and drive rate limits;
-* dropped with a warning: ``[limits]``/``[events]`` other than the defaults (the importer
+* carried: the end buffers (``rope_length`` or ``trolley_range`` set to ``buffer``), as
+  forces of the plant;
+* dropped with a warning: the other ``[limits]``/``[events]`` settings (the importer
   sees the states and can watch them itself), and ``method = "dop853"`` (the FMU steps
   with RK4 at ``dt``).
 
@@ -72,12 +76,21 @@ from ..model.devices import STATE_NAMES
 from ..scenario import Scenario
 from ..scenario.toml_out import dumps
 from .codegen import closure_source
-from .plant import ARRAY_NAMES, PlantArrays, plant_derivative, workspace
+from .plant import (
+    ARRAY_NAMES,
+    OUTPUT_NAMES,
+    PlantArrays,
+    plant_derivative,
+    plant_outputs,
+    workspace,
+)
 
 MODEL_NAME = "JibswayCrane"
 SLAVE_MARKER = "# --- FMU script ---"
 STATES = STATE_NAMES
-"""The FMU's outputs, in the state order."""
+"""The FMU's outputs that are states, in the state order."""
+OUTPUTS = OUTPUT_NAMES
+"""The FMU's outputs after the states: the trajectory's derived columns."""
 ARRAYS = ARRAY_NAMES[1:-1]
 """The plant's arrays in :func:`~jibsway.interop.plant.plant_derivative`'s order after
 ``p`` (the FMU reads ``p`` into its parameters and ``x0`` into its outputs' start)."""
@@ -117,8 +130,9 @@ def check_representable(scenario: Scenario) -> list[str]:
     warnings = []
     if system.limits != Limits():
         warnings.append(
-            f"{source}: [limits]/[events] are not in the FMU: it stops only outside the "
-            "model's domain (l <= 0, |theta2| >= 89 deg, non-finite states)"
+            f"{source}: [limits]/[events] are not in the FMU but its end buffers (events "
+            "set to buffer): it stops only outside the model's domain (l <= 0, "
+            "|theta2| >= 89 deg, non-finite states)"
         )
     from ..engine.plan import fixed_step
 
@@ -143,9 +157,20 @@ def fmu_script() -> str:
     )
     # everything the slave calls, from the package's one source of each
     plant = closure_source(
-        [PlantArrays, plant_derivative, workspace, stage_time, stage_state, combine, step_status]
+        [
+            PlantArrays,
+            plant_derivative,
+            plant_outputs,
+            workspace,
+            stage_time,
+            stage_state,
+            combine,
+            step_status,
+        ]
     )
-    constants = f"STATES = {STATES!r}\nARRAYS = {ARRAYS!r}\nSTAGES = {STAGES!r}\n"
+    constants = (
+        f"STATES = {STATES!r}\nOUTPUTS = {OUTPUTS!r}\nARRAYS = {ARRAYS!r}\nSTAGES = {STAGES!r}\n"
+    )
     return header + plant + "\n" + constants + "\n\n" + tail.lstrip("\n")
 
 

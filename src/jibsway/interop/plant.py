@@ -10,6 +10,9 @@ compiles and that plain CPython runs with numpy arrays alike: the python-control
 calls it with the compiled kernels, and ``jibsway export-fmu`` copies its source, with the
 kernels' own source, into the FMU (:mod:`jibsway.interop.codegen`), so the FMU carries no
 second, hand-kept copy of the model.
+
+:func:`plant_outputs` gives the derived outputs of every trajectory
+(:mod:`jibsway.engine.derived`): the payload's world position and the rope tension.
 """
 
 from __future__ import annotations
@@ -20,8 +23,10 @@ from typing import NamedTuple
 import numpy as np
 
 from ..engine.system import CraneSystem
+from ..model.disturbance import disturbance_eval
+from ..model.endstops import ACTION_BUFFER, ROW_ROPE, buffer_force
 from ..model.kernels import SHARED as SHARED_TABLE
-from ..model.kernels import matrix_scratch
+from ..model.kernels import friction, matrix_scratch, payload_position
 from ..model.rhs import N_LOADS, plant_loads, plant_rhs
 
 ARRAY_NAMES = (
@@ -34,6 +39,7 @@ ARRAY_NAMES = (
     "wdir",
     "wtab",
     "umax",
+    "ev_def",
     "x0",
 )
 """The fields of :class:`PlantArrays`, in order (``x0`` last: :func:`plant_derivative`
@@ -58,6 +64,10 @@ class PlantArrays(NamedTuple):
         The turbulent wind's table (still air when the wind is not turbulent).
     umax
         Saturation of ``[T, Fx, Fl]`` (``inf``: none).
+    ev_def
+        The events table (:meth:`jibsway.engine.events.Limits.table`): its rows set to
+        ``buffer`` are end stops that push back (:mod:`jibsway.model.endstops`); the other
+        events are the engine's, not the plant's, and are not checked here.
     x0
         Initial state (10).
     """
@@ -71,6 +81,7 @@ class PlantArrays(NamedTuple):
     wdir: np.ndarray
     wtab: np.ndarray
     umax: np.ndarray
+    ev_def: np.ndarray
     x0: np.ndarray
 
     @classmethod
@@ -106,6 +117,7 @@ class PlantArrays(NamedTuple):
             wdir=w.unit(),
             wtab=w.table(duration),
             umax=np.asarray(umax, dtype=np.float64),
+            ev_def=system.limits.table(system.plant),
             x0=system.initial.to_array(),
         )
 
@@ -165,3 +177,30 @@ def plant_derivative(
     for i in range(3):
         ws.u[i] = min(max(u[i], -umax[i]), umax[i])
     return bool(plant_rhs(plant, ws, x, ws.u, ws.loads, 0, ws.table, out))
+
+
+OUTPUT_NAMES = ("payload_x", "payload_y", "payload_z", "rope_tension")
+"""The outputs of :func:`plant_outputs`: the trajectory's derived columns
+(:data:`jibsway.engine.derived.DERIVED_NAMES`)."""
+
+
+def plant_outputs(
+    t: float, x: np.ndarray, u: np.ndarray, plant: PlantArrays, ws: PlantScratch, out: np.ndarray
+) -> None:
+    """The payload's world position [m] (model frame) and the rope tension [N] at time
+    ``t`` [s], state ``x`` (10) and drive command ``u`` (3, saturated at ``plant.umax``)
+    into ``out`` (4): ``T = -(Fl - F_l + D_l + B_l)``, the hoist side's generalized force
+    on ``l`` (:mod:`jibsway.engine.derived` derives it).  ``ws`` is :func:`workspace`."""
+    payload_position(x, out)
+    for i in range(5):
+        ws.qd[i] = x[5 + i]
+    friction(ws.qd, plant.fr, ws.fric)
+    fl = min(max(u[2], -plant.umax[2]), plant.umax[2])
+    d = 0.0
+    if plant.dparts.shape[0] > 0:
+        disturbance_eval(t, plant.dparts, plant.dcomp, ws.buf, False)
+        d = ws.buf[2]
+    b = 0.0
+    if plant.ev_def[ROW_ROPE, 0] == ACTION_BUFFER:
+        b = buffer_force(x[2], x[7], plant.ev_def, ROW_ROPE)
+    out[3] = -(fl - ws.fric[2] + d + b)

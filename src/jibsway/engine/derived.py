@@ -1,0 +1,116 @@
+"""Columns every trajectory derives from its states and inputs: the payload's position and
+the rope tension.
+
+``payload_x``, ``payload_y``, ``payload_z`` [m]
+    The payload's world position in the model's frame (the frame of the 3-D view,
+    :mod:`jibsway.view`): the slew axis is the z axis, z = 0 the jib's height, so a
+    hanging payload has z < 0 (the expression of ``model/_generated.py``'s
+    ``payload_position``, vectorized).
+``rope_tension`` [N]
+    The force the rope pulls the payload with, along the rope; for the rigid rope the
+    constraint force.  From the model's equations: the payload's position depends on
+    ``l`` through ``dp/dl = e``, the unit vector from the trolley down the rope, and ``l``
+    carries no inertia but the payload's (the drum is massless), so Lagrange's ``l``
+    equation is the payload's Newton equation along the rope,
+    ``m a_p . e = m g . e + F_p . e + Q_l``, where ``F_p`` is what acts on the payload
+    itself (wind, drag; the rope's drag acts across the rope, so not along ``l``) and
+    ``Q_l = Fl - F_l(l_dot) + D_l + B_l`` is the generalized force of the hoist side: the
+    applied hoist force, its friction (9), the disturbance on ``l`` and the rope's end
+    buffer (:mod:`jibsway.model.endstops`).  The rope pulls the payload with ``-T e``, so
+    ``T = -Q_l`` exactly, at any acceleration (not a quasi-static ``m g cos``): at rest
+    ``T = m g``, and ``T = m e_up . (a_p - g)`` along the motion, which
+    ``tests/test_trajectory_columns.py`` checks against finite differences of the
+    payload's position.  ``T < 0`` means the rigid rope pushes (the ``slack_rope`` event).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from ..model.disturbance import disturbance_eval
+from ..model.endstops import ROW_ROPE, buffer_forces
+
+if TYPE_CHECKING:
+    from .system import CraneSystem
+
+DERIVED_NAMES = ("payload_x", "payload_y", "payload_z", "rope_tension")
+"""The derived columns, in their order (after a trajectory's other columns)."""
+DERIVED_TEXT = {
+    "payload_x": ("m", "payload's world position, x (model frame: z up the slew axis)"),
+    "payload_y": ("m", "payload's world position, y (model frame: z up the slew axis)"),
+    "payload_z": ("m", "payload's world position, z (0 at the jib's height, < 0 below)"),
+    "rope_tension": ("N", "rope tension at the payload (the rigid rope's constraint force)"),
+}
+"""Unit and meaning of each derived column."""
+
+
+def payload_positions(q: np.ndarray) -> np.ndarray:
+    """Payload positions [m] for rows ``alpha, x, l, theta1, theta2`` (N, >= 5), shape (N, 3).
+
+    The same expression as the compiled ``payload_position`` kernel, vectorized in numpy.
+    """
+    alpha, x, l, th1, th2 = (q[:, i] for i in range(5))
+    along = x + l * np.sin(th1) * np.cos(th2)
+    across = l * np.sin(th2)
+    ca, sa = np.cos(alpha), np.sin(alpha)
+    return np.column_stack(
+        [ca * along - sa * across, sa * along + ca * across, -l * np.cos(th1) * np.cos(th2)]
+    )
+
+
+def hoist_friction(v: np.ndarray, fr: np.ndarray) -> np.ndarray:
+    """Friction (9) of the hoist [N] at rope speeds ``v`` [m/s] (the kernel's
+    ``_friction_of`` for axis 2, vectorized); ``fr`` is ``Friction.to_array()``."""
+    level = fr[2] + (fr[11] - fr[2]) * np.exp(-((v / fr[14]) ** 2))
+    return level * np.tanh(v / fr[8]) + fr[5] * np.abs(v) * v
+
+
+@dataclass(frozen=True, eq=False)
+class Derived:
+    """What the derived columns need of a run: friction (``Friction.to_array``), the
+    disturbance's tables and the events table (its rope buffer)."""
+
+    fr: np.ndarray
+    dparts: np.ndarray
+    dcomp: np.ndarray
+    ev_def: np.ndarray
+
+    @classmethod
+    def of(cls, system: CraneSystem) -> Derived:
+        """The derived columns of ``system``'s runs."""
+        dparts, dcomp = system.disturbance.tables()
+        dparts = np.ascontiguousarray(dparts[dparts[:, 0] == 2.0])  # the parts on l alone
+        return cls(
+            fr=system.friction.to_array(),
+            dparts=dparts,
+            dcomp=dcomp,
+            ev_def=system.limits.table(system.plant),
+        )
+
+    def rope_tension(self, t: np.ndarray, x: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """``T = -(Fl - F_l + D_l + B_l)`` [N] (see the module) at times ``t`` (N) [s],
+        states ``x`` (N, 10) and applied inputs ``u`` (N, 3)."""
+        ld = x[:, 7]
+        buffer = buffer_forces(x[:, 2], ld, self.ev_def, ROW_ROPE)
+        q_l = u[:, 2] - hoist_friction(ld, self.fr) + buffer
+        if self.dparts.shape[0] > 0:
+            buf = np.empty(5)
+            d_l = np.empty(t.size)
+            for i in range(t.size):
+                disturbance_eval(float(t[i]), self.dparts, self.dcomp, buf, False)
+                d_l[i] = buf[2]
+            q_l = q_l + d_l
+        return -q_l
+
+    def __call__(self, t: np.ndarray, x: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """The derived columns (N, 4) of :data:`DERIVED_NAMES` for times ``t`` (N) [s],
+        states ``x`` (N, 10) and applied inputs ``u`` (N, 3)."""
+        out = np.empty((t.shape[0], len(DERIVED_NAMES)))
+        if t.shape[0] == 0:
+            return out
+        out[:, :3] = payload_positions(x)
+        out[:, 3] = self.rope_tension(t, x, u)
+        return out

@@ -1,0 +1,145 @@
+"""Every trajectory's derived columns: the payload's world position and the rope tension,
+after the other columns (whose order stays), in the result, the files and the stream."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from jibsway.cli import main
+from jibsway.controllers import NoController
+from jibsway.engine import CraneSystem, SimulationOptions, simulate
+from jibsway.engine.derived import DERIVED_NAMES, Derived
+from jibsway.engine.events import Limits
+from jibsway.model import kernels
+from jibsway.model.devices import INPUT_NAMES, STATE_NAMES
+from jibsway.model.friction import Friction
+from jibsway.model.reference import AxisReference, Reference
+from jibsway.model.state import CraneState
+from jibsway.trajectory import TrajectoryWriter, columns_of, describe_column, read_table
+from jibsway.view.data import payload_positions
+
+
+def fd_tension(result, m: float, g: float) -> tuple[np.ndarray, slice]:
+    """``m e_up . (a_p - g)`` from central second differences of the payload's position
+    columns, with ``e_up`` the unit vector from the payload to the trolley: the tension a
+    point mass on a massless rope needs, computed from the trajectory alone."""
+    cols = result.columns()
+    tab = result.table()
+    p = tab[:, [cols.index(n) for n in ("payload_x", "payload_y", "payload_z")]]
+    dt = result.t[1] - result.t[0]
+    acc = (p[2:] - 2.0 * p[1:-1] + p[:-2]) / dt**2
+    alpha, x = result.x[1:-1, 0], result.x[1:-1, 1]
+    trolley = np.column_stack([x * np.cos(alpha), x * np.sin(alpha), np.zeros_like(x)])
+    up = trolley - p[1:-1]
+    up /= np.linalg.norm(up, axis=1)[:, None]
+    gravity = np.array([0.0, 0.0, -g])
+    return m * np.einsum("ij,ij->i", up, acc - gravity), slice(1, -1)
+
+
+def test_the_new_columns_follow_the_old_ones_in_their_order():
+    result = simulate(CraneSystem(), SimulationOptions(duration=0.05))
+    old = ["t", *STATE_NAMES, *INPUT_NAMES, *result.signal_names]
+    assert result.columns() == [*old, *DERIVED_NAMES]
+    assert columns_of(CraneSystem()) == result.columns()
+    tab = result.table()
+    assert tab.shape == (result.t.size, len(old) + 4)
+    assert np.array_equal(tab[:, 1:11], result.x)  # the state columns are the states, bitwise
+    for name, unit in zip(DERIVED_NAMES, ("m", "m", "m", "N"), strict=True):
+        assert describe_column(name)[0] == unit
+
+
+def test_payload_columns_are_the_kinematics_kernels_position():
+    initial = CraneState(alpha=0.7, x=0.9, l=0.8, theta1=0.3, theta2=-0.4, theta1_dot=1.0)
+    system = CraneSystem(controller=NoController(), initial=initial)
+    result = simulate(system, SimulationOptions(duration=0.5))
+    got = np.column_stack([result.column(n) for n in DERIVED_NAMES[:3]])
+    out = np.empty(3)
+    for i in range(0, result.t.size, 25):
+        kernels.payload_position(result.x[i, :5].copy(), out)
+        np.testing.assert_allclose(got[i], out, rtol=0, atol=1e-14)
+    np.testing.assert_allclose(got, payload_positions(result.x[:, :5]), rtol=0, atol=1e-14)
+    assert got[0, 2] < 0  # hangs below the jib: the view's frame
+
+
+def test_a_crane_at_rest_holds_its_payload_with_m_g():
+    """The PD controller holding the start: once settled, the rope carries the weight."""
+    s = CraneState()
+    hold = Reference(AxisReference(s.alpha), AxisReference(s.x), AxisReference(s.l))
+    system = CraneSystem(reference=hold)
+    result = simulate(system, SimulationOptions(duration=3.0))
+    assert result.ok
+    m, g = system.plant.m, system.plant.g
+    np.testing.assert_allclose(result.column("rope_tension")[-500:], m * g, rtol=1e-6)
+
+
+@pytest.mark.parametrize("friction", [True, False])
+def test_rope_tension_is_m_times_g_plus_the_acceleration_along_the_rope(friction):
+    """The paper's task (PD, 5 s moves, with or without friction): the tension column
+    against ``m e_up . (a_p - g)`` by finite differences of the payload position, to
+    1e-4 of m g (the differences' own error at dt = 1 ms is ~1e-6 m g); the quasi-static
+    ``m g cos(theta1) cos(theta2)`` misses it by far more."""
+    system = CraneSystem(friction=Friction(enabled=friction))
+    result = simulate(system, SimulationOptions(duration=8.0))
+    assert result.ok
+    m, g = system.plant.m, system.plant.g
+    fd, inner = fd_tension(result, m, g)
+    tension = result.column("rope_tension")[inner]
+    assert np.ptp(tension) > 0.05 * m * g  # the moves load the rope: not a test at rest
+    assert np.abs(tension - fd).max() < 1e-4 * m * g
+    quasi = m * g * np.cos(result.x[inner, 3]) * np.cos(result.x[inner, 4])
+    assert np.abs(quasi - fd).max() > 100 * np.abs(tension - fd).max()
+
+
+def test_rope_tension_through_a_free_fall_onto_the_rope_buffer():
+    """No hoist force: zero tension in free fall, then the rope's end buffer (at l_max)
+    catches the payload and the tension is the buffer's push, as the payload's
+    acceleration says."""
+    initial = CraneState(l=1.8, l_dot=0.5, theta1=0.05)
+    hold = Reference(AxisReference(initial.alpha), AxisReference(initial.x), AxisReference(1.8))
+    system = CraneSystem(
+        controller=NoController(),
+        initial=initial,
+        reference=hold,
+        friction=Friction(enabled=False),
+        limits=Limits(actions=("warn", "buffer", "warn", "stop", "stop")),
+    )
+    result = simulate(system, SimulationOptions(duration=0.6, dt=1e-4))
+    assert result.ok, result.message
+    m, g = system.plant.m, system.plant.g
+    fd, inner = fd_tension(result, m, g)
+    tension = result.column("rope_tension")[inner]
+    falling = result.x[inner, 2] < 2.0
+    assert falling[0] and not falling.all()
+    assert np.abs(tension[falling]).max() == 0.0  # slack: the drive pushes nothing
+    assert tension.max() > 3 * m * g  # the catch
+    assert np.abs(tension - fd).max() < 2e-3 * tension.max()
+
+
+def test_files_and_the_stream_have_the_columns(tmp_path: Path):
+    scen = tmp_path / "s.toml"
+    scen.write_text("duration = 0.3\n")
+    for fmt in ("csv", "parquet", "mat"):
+        out = tmp_path / fmt
+        assert main(["simulate", str(scen), "--out", str(out), "--format", fmt, "-q"]) == 0
+        header, table = read_table(out / f"trajectory.{fmt}")
+        assert header[-4:] == list(DERIVED_NAMES)
+        if fmt == "csv":
+            first = table
+        else:
+            np.testing.assert_array_equal(table, first)
+    system = CraneSystem()
+    options = SimulationOptions(duration=0.3)
+    whole = simulate(system, options)
+    assert header == whole.columns()
+    np.testing.assert_array_equal(first, whole.table())
+    path = tmp_path / "streamed.csv"
+    writer = TrajectoryWriter(
+        path, "csv", columns_of(system), options.dt, derive=Derived.of(system)
+    )
+    simulate(system, options, sink=writer)
+    streamed_header, streamed = read_table(path)
+    assert streamed_header == whole.columns()
+    np.testing.assert_array_equal(streamed, whole.table())
