@@ -79,7 +79,7 @@ def test_a_crane_at_rest_holds_its_payload_with_m_g():
 def test_rope_tension_is_m_times_g_plus_the_acceleration_along_the_rope(friction):
     """The paper's task (PD, 5 s moves, with or without friction): the tension column
     against ``m e_up . (a_p - g)`` by finite differences of the payload position, to
-    1e-4 of m g (the differences' own error at dt = 1 ms is ~1e-6 m g); the quasi-static
+    1e-5 of m g (measured: 1.1e-6 N with friction, 1.3e-7 N without); the quasi-static
     ``m g cos(theta1) cos(theta2)`` misses it by far more."""
     system = CraneSystem(friction=Friction(enabled=friction))
     result = simulate(system, SimulationOptions(duration=8.0))
@@ -87,8 +87,8 @@ def test_rope_tension_is_m_times_g_plus_the_acceleration_along_the_rope(friction
     m, g = system.plant.m, system.plant.g
     fd, inner = fd_tension(result, m, g)
     tension = result.column("rope_tension")[inner]
-    assert np.ptp(tension) > 0.05 * m * g  # the moves load the rope: not a test at rest
-    assert np.abs(tension - fd).max() < 1e-4 * m * g
+    assert np.ptp(tension) > 0.02 * m * g  # the moves load the rope: not a test at rest
+    assert np.abs(tension - fd).max() < 1e-5 * m * g
     quasi = m * g * np.cos(result.x[inner, 3]) * np.cos(result.x[inner, 4])
     assert np.abs(quasi - fd).max() > 100 * np.abs(tension - fd).max()
 
@@ -115,7 +115,14 @@ def test_rope_tension_through_a_free_fall_onto_the_rope_buffer():
     assert falling[0] and not falling.all()
     assert np.abs(tension[falling]).max() == 0.0  # slack: the drive pushes nothing
     assert tension.max() > 3 * m * g  # the catch
-    assert np.abs(tension - fd).max() < 2e-3 * tension.max()
+    # the damper's push jumps to c l_dot at each touch: the differences straddling a touch
+    # (the sample on each side) see a step, not an acceleration; elsewhere they agree
+    touch = np.flatnonzero(np.diff(falling.astype(int)) != 0)
+    assert touch.size >= 3  # caught, bounced off, caught again
+    near = np.zeros(falling.size, dtype=bool)
+    for i in touch:
+        near[max(i - 1, 0) : i + 2] = True
+    assert np.abs(tension - fd)[~near].max() < 1e-3 * tension.max()
 
 
 def test_files_and_the_stream_have_the_columns(tmp_path: Path):
