@@ -16,6 +16,7 @@ import pytest
 
 from jibsway.cli import main
 from jibsway.engine import simulate
+from jibsway.engine.derived import DERIVED_NAMES
 from jibsway.model.devices import STATE_NAMES
 from jibsway.scenario import load
 
@@ -67,7 +68,7 @@ def run_fmu(fmu: Path, table: np.ndarray, stop: float, **kw) -> np.ndarray:
         step_size=ROW_DT,
         output_interval=ROW_DT,
         input=signal,
-        output=list(STATE_NAMES),
+        output=[*STATE_NAMES, *DERIVED_NAMES],
         **kw,
     )
     return res
@@ -94,6 +95,13 @@ def test_fmu_through_fmpy_equals_simulate_of_a_replay(tmp_path, extra, duration)
     # the same RK4 on the same grid: every communication point agrees to rounding
     assert np.max(np.abs(X - ref.x[rows])) < 1e-12
     assert np.max(np.abs(X[:, :3] - X[0, :3])) > 2e-3  # the commands moved the crane
+    # the derived outputs: fmpy reads them after each step, before it sets the next input,
+    # so the tension there feeds through the input of the step just taken
+    D = np.array([res[n] for n in DERIVED_NAMES]).T
+    held = ref.u[np.maximum(rows - 1, 0)]
+    want = ref.derive(ref.t[rows], ref.x[rows], held)
+    assert np.max(np.abs(D[1:] - want[1:])) < 1e-9
+    assert np.ptp(D[:, 3]) > 0.5  # the hoist's commands load the rope
 
 
 def test_fmu_parameters_reach_the_plant_and_the_initial_state(tmp_path):
@@ -142,7 +150,8 @@ def model_description_text(fmu: Path) -> str:
 
 # SI units of every variable, and each unit in SI base units (kg, m, s, rad)
 UNITS = {"T": "N.m", "Fx": "N", "Fl": "N", "m": "kg", "Mt": "kg", "J0": "kg.m2", "g": "m/s2",
-         "dt": "s"}  # fmt: skip
+         "dt": "s", "payload_x": "m", "payload_y": "m", "payload_z": "m",
+         "rope_tension": "N"}  # fmt: skip
 for _i, _n in enumerate(STATE_NAMES):
     UNITS[_n] = UNITS[f"initial.{_n}"] = ("rad", "m", "m", "rad", "rad")[_i % 5] + (
         "/s" if _i >= 5 else ""

@@ -162,6 +162,7 @@ class JibswayCrane(Fmi2Slave):
                 initial=Fmi2Initial.calculated,
             )
         self._out = np.zeros(len(OUTPUTS))
+        self._time = 0.0  # the communication time the state is at
         for i, (name, kind, text) in enumerate(DERIVED):
             self._register(
                 name,
@@ -170,7 +171,7 @@ class JibswayCrane(Fmi2Slave):
                 causality=Fmi2Causality.output,
                 variability=Fmi2Variability.continuous,
                 initial=Fmi2Initial.calculated,
-                getter=lambda i=i: float(self._out[i]),
+                getter=lambda i=i: self._derived(i),
             )
         for name, kind, text in PLANT:
             self._register(
@@ -296,14 +297,20 @@ class JibswayCrane(Fmi2Slave):
         self._x = np.array(self._x0, dtype=np.float64)
         for i, name in enumerate(STATES):
             setattr(self, name, self._x0[i])
-        self._derive(0.0)
 
-    def _derive(self, t: float) -> None:
-        """The derived outputs at time ``t`` [s] from the state and the held inputs."""
+    def setup_experiment(self, start_time: float, stop_time: Any = None, tolerance: Any = None):
+        """Keep the start time: the derived outputs' time before the first step."""
+        self._time = float(start_time)
+        return super().setup_experiment(start_time, stop_time, tolerance)
+
+    def _derived(self, i: int) -> float:
+        """Derived output ``i`` (:data:`OUTPUTS`) now: from the state at the communication
+        time and the inputs as they are set (the tension feeds the hoist force through)."""
         p = np.array([self.m, self.Mt, self.J0, self.g])
         u = np.array([self.T, self.Fx, self.Fl], dtype=np.float64)
         plant = PlantArrays(p=p, x0=self._x, **self._arrays)
-        plant_outputs(t, self._x, u, plant, self._ws, self._out)
+        plant_outputs(self._time, self._x, u, plant, self._ws, self._out)
+        return float(self._out[i])
 
     def _check_step(self, current_time: float, step_size: float) -> str:
         """Why ``do_step(current_time, step_size)`` cannot be taken, or ``""``."""
@@ -388,5 +395,5 @@ class JibswayCrane(Fmi2Slave):
             self._x = X.copy()
         for i, name in enumerate(STATES):
             setattr(self, name, float(X[i]))
-        self._derive((k0 + n) * dt)
+        self._time = (k0 + n) * dt
         return True
