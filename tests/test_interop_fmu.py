@@ -45,6 +45,16 @@ start = 0.2
 """
 
 
+BUFFERS = """
+[events]
+trolley_range = "buffer"
+rope_length = "buffer"
+[limits]
+x_max = 0.32
+l_max = 0.501
+"""
+
+
 def export(tmp_path: Path, extra: str, duration: float, *sets: str) -> tuple[Path, Path]:
     write_replay(tmp_path, duration)
     scen = tmp_path / "s.toml"
@@ -76,8 +86,8 @@ def run_fmu(fmu: Path, table: np.ndarray, stop: float, **kw) -> np.ndarray:
 
 @pytest.mark.parametrize(
     ("extra", "duration"),
-    [(FORCE_WIND + PULSE, 3.0), (TURBULENT_WIND, 2.0), (SATURATION, 2.0)],
-    ids=["force-wind-and-pulses", "turbulent-wind", "saturation"],
+    [(FORCE_WIND + PULSE, 3.0), (TURBULENT_WIND, 2.0), (SATURATION, 2.0), (BUFFERS, 2.0)],
+    ids=["force-wind-and-pulses", "turbulent-wind", "saturation", "end-buffers"],
 )
 def test_fmu_through_fmpy_equals_simulate_of_a_replay(tmp_path, extra, duration):
     scen, fmu = export(tmp_path, extra, duration)
@@ -102,6 +112,9 @@ def test_fmu_through_fmpy_equals_simulate_of_a_replay(tmp_path, extra, duration)
     want = ref.derive(ref.t[rows], ref.x[rows], held)
     assert np.max(np.abs(D[1:] - want[1:])) < 1e-9
     assert np.ptp(D[:, 3]) > 0.5  # the hoist's commands load the rope
+    if extra == BUFFERS:  # the trolley and the rope ran into their buffers on the way
+        assert {e.name for e in ref.events} == {"trolley_range", "rope_length"}
+        assert X[:, 1].max() > 0.32 and X[:, 2].max() > 0.501
 
 
 def test_fmu_parameters_reach_the_plant_and_the_initial_state(tmp_path):
