@@ -16,7 +16,9 @@ the rope tension.
     itself (wind, drag; the rope's drag acts across the rope, so not along ``l``) and
     ``Q_l = Fl - F_l(l_dot) + D_l + B_l`` is the generalized force of the hoist side: the
     applied hoist force, its friction (9), the disturbance on ``l`` and the rope's end
-    buffer (:mod:`jibsway.model.endstops`).  The rope pulls the payload with ``-T e``, so
+    buffer (:mod:`jibsway.model.endstops`: at ``l_max`` the drum's end adds to the pull, at
+    ``l_min`` the hook block pressed against the trolley takes its push off it, so the
+    column is the net pull on the payload from above).  The rope pulls the payload with ``-T e``, so
     ``T = -Q_l`` exactly, at any acceleration (not a quasi-static ``m g cos``): at rest
     ``T = m g``, and ``T = m e_up . (a_p - g)`` along the motion, which
     ``tests/test_trajectory_columns.py`` checks against finite differences of the

@@ -113,7 +113,8 @@ def initial_name(state: str) -> str:
 
 
 class JibswayCrane(Fmi2Slave):
-    """The tower crane's plant: inputs T, Fx, Fl; outputs the ten states; RK4 inside."""
+    """The tower crane's plant: inputs T, Fx, Fl; outputs the ten states, the payload's
+    position and the rope tension; RK4 inside."""
 
     author = "jibsway"
     description = "Tower crane plant exported by jibsway (RK4 at a fixed internal step)"
