@@ -236,3 +236,28 @@ def test_buffered_runs_go_to_the_single_path_and_a_batch_gives_the_same_numbers(
     assert out.engine != "lanes"
     assert out.status == single.status and out.events == tuple(e.name for e in single.events)
     assert "trolley_range" in out.events and out.t_end == single.t[-1]
+
+
+def test_a_rescaled_crane_gets_the_buffer_its_masses_give(tmp_path):
+    """Froude similarity: stiffness N/m scales as mu / lam and damping N s/m as
+    mu / sqrt(lam), so the rescaled buffer is the similar image of the lab's: on the
+    rescaled masses its frequency is 10 / sqrt(lam) Hz (as every frequency scales) and its
+    damping ratio stays 0.3."""
+    from jibsway.scenario import build
+    from jibsway.scenario.similarity import rescale_scenario
+
+    sc = load(write(tmp_path, '[events]\ntrolley_range = "buffer"\nrope_length = "buffer"\n'))
+    lam, mu = 4.0, 8.0
+    big = rescale_scenario(sc.resolved, lam, mu)
+    got = big.data["limits"]
+    for prefix, event in (("trolley", "trolley_range"), ("rope", "rope_length")):
+        k, c = sc.system.limits.buffer(event, sc.system.plant)
+        assert got[f"{prefix}_stiffness"] == pytest.approx(k * mu / lam, rel=1e-12)
+        assert got[f"{prefix}_damping"] == pytest.approx(c * mu / math.sqrt(lam), rel=1e-12)
+    rebuilt = build(big.data)
+    plant = rebuilt.system.plant
+    for event in ("trolley_range", "rope_length"):
+        k, c = rebuilt.system.limits.buffer(event, plant)
+        mass = plant.m if event == "rope_length" else plant.Mt + plant.m
+        assert math.sqrt(k / mass) / (2 * math.pi) == pytest.approx(10.0 / math.sqrt(lam))
+        assert c / (2 * math.sqrt(k * mass)) == pytest.approx(0.3)
