@@ -16,6 +16,7 @@ import pytest
 
 from jibsway.cli import main
 from jibsway.engine import simulate
+from jibsway.engine.derived import DERIVED_NAMES
 from jibsway.model.devices import STATE_NAMES
 from jibsway.scenario import load
 
@@ -44,6 +45,16 @@ start = 0.2
 """
 
 
+BUFFERS = """
+[events]
+trolley_range = "buffer"
+rope_length = "buffer"
+[limits]
+x_max = 0.32
+l_max = 0.501
+"""
+
+
 def export(tmp_path: Path, extra: str, duration: float, *sets: str) -> tuple[Path, Path]:
     write_replay(tmp_path, duration)
     scen = tmp_path / "s.toml"
@@ -67,7 +78,7 @@ def run_fmu(fmu: Path, table: np.ndarray, stop: float, **kw) -> np.ndarray:
         step_size=ROW_DT,
         output_interval=ROW_DT,
         input=signal,
-        output=list(STATE_NAMES),
+        output=[*STATE_NAMES, *DERIVED_NAMES],
         **kw,
     )
     return res
@@ -75,8 +86,8 @@ def run_fmu(fmu: Path, table: np.ndarray, stop: float, **kw) -> np.ndarray:
 
 @pytest.mark.parametrize(
     ("extra", "duration"),
-    [(FORCE_WIND + PULSE, 3.0), (TURBULENT_WIND, 2.0), (SATURATION, 2.0)],
-    ids=["force-wind-and-pulses", "turbulent-wind", "saturation"],
+    [(FORCE_WIND + PULSE, 3.0), (TURBULENT_WIND, 2.0), (SATURATION, 2.0), (BUFFERS, 2.0)],
+    ids=["force-wind-and-pulses", "turbulent-wind", "saturation", "end-buffers"],
 )
 def test_fmu_through_fmpy_equals_simulate_of_a_replay(tmp_path, extra, duration):
     scen, fmu = export(tmp_path, extra, duration)
@@ -94,6 +105,16 @@ def test_fmu_through_fmpy_equals_simulate_of_a_replay(tmp_path, extra, duration)
     # the same RK4 on the same grid: every communication point agrees to rounding
     assert np.max(np.abs(X - ref.x[rows])) < 1e-12
     assert np.max(np.abs(X[:, :3] - X[0, :3])) > 2e-3  # the commands moved the crane
+    # the derived outputs: fmpy reads them after each step, before it sets the next input,
+    # so the tension there feeds through the input of the step just taken
+    D = np.array([res[n] for n in DERIVED_NAMES]).T
+    held = ref.u[np.maximum(rows - 1, 0)]
+    want = ref.derive(ref.t[rows], ref.x[rows], held)
+    assert np.max(np.abs(D[1:] - want[1:])) < 1e-9
+    assert np.ptp(D[:, 3]) > 0.5  # the hoist's commands load the rope
+    if extra == BUFFERS:  # the trolley and the rope ran into their buffers on the way
+        assert {e.name for e in ref.events} == {"trolley_range", "rope_length"}
+        assert X[:, 1].max() > 0.32 and X[:, 2].max() > 0.501
 
 
 def test_fmu_parameters_reach_the_plant_and_the_initial_state(tmp_path):
@@ -142,7 +163,8 @@ def model_description_text(fmu: Path) -> str:
 
 # SI units of every variable, and each unit in SI base units (kg, m, s, rad)
 UNITS = {"T": "N.m", "Fx": "N", "Fl": "N", "m": "kg", "Mt": "kg", "J0": "kg.m2", "g": "m/s2",
-         "dt": "s"}  # fmt: skip
+         "dt": "s", "payload_x": "m", "payload_y": "m", "payload_z": "m",
+         "rope_tension": "N"}  # fmt: skip
 for _i, _n in enumerate(STATE_NAMES):
     UNITS[_n] = UNITS[f"initial.{_n}"] = ("rad", "m", "m", "rad", "rad")[_i % 5] + (
         "/s" if _i >= 5 else ""

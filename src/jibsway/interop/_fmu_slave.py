@@ -18,8 +18,8 @@ from __future__ import annotations
 from jibsway.engine.checks import step_status
 from jibsway.engine.status import STATUS_NONFINITE, STATUS_OK, STATUS_ROPE, STATUS_SINGULAR
 from jibsway.engine.tableau import STAGES, combine, stage_state, stage_time
-from jibsway.interop.fmu import ARRAYS, STATES
-from jibsway.interop.plant import PlantArrays, plant_derivative, workspace
+from jibsway.interop.fmu import ARRAYS, OUTPUTS, STATES
+from jibsway.interop.plant import PlantArrays, plant_derivative, plant_outputs, workspace
 
 # --- FMU script ---
 import json
@@ -75,6 +75,13 @@ STATE_TEXT = (
     "payload swing in the jib's vertical plane (theta1)",
     "payload swing across the jib (theta2)",
 )
+DERIVED = (
+    # the trajectory's derived columns (jibsway.engine.derived), after the states
+    ("payload_x", "Length", "payload's world position x (z up the slew axis)"),
+    ("payload_y", "Length", "payload's world position y"),
+    ("payload_z", "Length", "payload's world position z (0 at the jib, < 0 below)"),
+    ("rope_tension", "Force", "rope tension at the payload (the rigid rope's constraint force)"),
+)
 PLANT = (
     # the scenario's [plant]: tunable, a change applies from the next communication step
     ("m", "Mass", "payload mass"),
@@ -106,7 +113,8 @@ def initial_name(state: str) -> str:
 
 
 class JibswayCrane(Fmi2Slave):
-    """The tower crane's plant: inputs T, Fx, Fl; outputs the ten states; RK4 inside."""
+    """The tower crane's plant: inputs T, Fx, Fl; outputs the ten states, the payload's
+    position and the rope tension; RK4 inside."""
 
     author = "jibsway"
     description = "Tower crane plant exported by jibsway (RK4 at a fixed internal step)"
@@ -153,6 +161,18 @@ class JibswayCrane(Fmi2Slave):
                 causality=Fmi2Causality.output,
                 variability=Fmi2Variability.continuous,
                 initial=Fmi2Initial.calculated,
+            )
+        self._out = np.zeros(len(OUTPUTS))
+        self._time = 0.0  # the communication time the state is at
+        for i, (name, kind, text) in enumerate(DERIVED):
+            self._register(
+                name,
+                kind,
+                text,
+                causality=Fmi2Causality.output,
+                variability=Fmi2Variability.continuous,
+                initial=Fmi2Initial.calculated,
+                getter=lambda i=i: self._derived(i),
             )
         for name, kind, text in PLANT:
             self._register(
@@ -224,6 +244,8 @@ class JibswayCrane(Fmi2Slave):
                     {"index": str(index[state]), "dependencies": str(index[initial_name(state)])},
                 )
             )
+        for name, _, _ in DERIVED:  # no dependencies given: they depend on every known
+            unknowns.append(Element("Unknown", {"index": str(index[name])}))
         root.find("ModelStructure").append(unknowns)
         return root
 
@@ -276,6 +298,20 @@ class JibswayCrane(Fmi2Slave):
         self._x = np.array(self._x0, dtype=np.float64)
         for i, name in enumerate(STATES):
             setattr(self, name, self._x0[i])
+
+    def setup_experiment(self, start_time: float, stop_time: Any = None, tolerance: Any = None):
+        """Keep the start time: the derived outputs' time before the first step."""
+        self._time = float(start_time)
+        return super().setup_experiment(start_time, stop_time, tolerance)
+
+    def _derived(self, i: int) -> float:
+        """Derived output ``i`` (:data:`OUTPUTS`) now: from the state at the communication
+        time and the inputs as they are set (the tension feeds the hoist force through)."""
+        p = np.array([self.m, self.Mt, self.J0, self.g])
+        u = np.array([self.T, self.Fx, self.Fl], dtype=np.float64)
+        plant = PlantArrays(p=p, x0=self._x, **self._arrays)
+        plant_outputs(self._time, self._x, u, plant, self._ws, self._out)
+        return float(self._out[i])
 
     def _check_step(self, current_time: float, step_size: float) -> str:
         """Why ``do_step(current_time, step_size)`` cannot be taken, or ``""``."""
@@ -360,4 +396,5 @@ class JibswayCrane(Fmi2Slave):
             self._x = X.copy()
         for i, name in enumerate(STATES):
             setattr(self, name, float(X[i]))
+        self._time = (k0 + n) * dt
         return True
