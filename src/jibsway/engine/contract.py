@@ -27,12 +27,14 @@ from typing import NamedTuple
 import numpy as np
 
 from .._jit import kernel
+from ..model.drives import N_DRIVE_CARRY
 from ..model.kernels import matrix_scratch
 from .result import SimulationResult, Status
 from .status import refine, status_message
 from .system import CraneSystem, SimulationOptions
 
 # carry layout: u_prev (3), t_prev, u_hold (3), u_cmd held (3), then the held signals
+# (nsig), then the drive trains' state (N_DRIVE_CARRY, from drive_offset)
 C_UPREV = 0
 C_TPREV = 3
 C_UHOLD = 4
@@ -149,6 +151,12 @@ def make_model(system: CraneSystem, options: SimulationOptions, noise: bool = Tr
     )
 
 
+@kernel(inline=True)
+def drive_offset(m: CraneModel) -> int:
+    """Where the drive trains' state starts in the carry (after the held signals)."""
+    return C_SIG + m.nsig
+
+
 def make_workspace(nz: int, nio: int) -> Workspace:
     """A fresh :class:`Workspace` for a controller with ``nz`` states and ``nio`` io entries."""
     nx = 10 + nz
@@ -199,7 +207,7 @@ def make_data(model: CraneModel, n_samples: int) -> CraneData:
     if model.x0.ndim == 1:  # a batch's first sample is set per run (reset_data)
         out_x[0] = model.x0
         out_z[0] = model.z0
-    carry = np.zeros(C_SIG + model.nsig)
+    carry = np.zeros(C_SIG + model.nsig + N_DRIVE_CARRY)
     carry[C_TPREV] = -math.inf
     return CraneData(
         carry=carry,

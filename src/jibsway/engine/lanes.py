@@ -1504,6 +1504,8 @@ def why_not(arrays: Any, sampled: bool) -> str:
         return "host controller"
     if base == kinds.NUMBA:
         return "own loop"
+    if bool(np.any(np.asarray(arrays.act)[:, 2] != 0.0)):
+        return "drive trains (the single path models them)"
     nz = int(arrays.z0.size)
     if nz > NZ_MAX:
         return f"{nz} controller states; the lanes hold at most {NZ_MAX}"

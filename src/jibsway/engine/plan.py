@@ -131,6 +131,8 @@ def check_reference_solver_support(system: CraneSystem) -> None:
         )
     if any(math.isfinite(r) for r in system.actuator.max_rate):
         raise InputError("method", '"dop853" does not model rate limits; use "rk4"')
+    if system.actuator.driven:
+        raise InputError("method", '"dop853" does not model drive trains; use "rk4"')
     if is_host(system.controller):
         raise InputError("method", '"dop853" does not run host (Python) controllers; use "rk4"')
     if system.controller.kind_id == NUMBA_KIND_ID:

@@ -32,11 +32,22 @@ from .._jit import kernel
 from ..controllers.base import IO_REF, IO_T, IO_TS, IO_U, IO_Y, IO_Z
 from ..controllers.dispatch import controller_eval
 from ..model.disturbance import disturbance_eval
+from ..model.drives import drive_input, has_drives
 from ..model.kernels import SHARED, friction_shared
 from ..model.reference import reference_eval
-from ..model.rhs import plant_loads, plant_rhs
+from ..model.rhs import plant_loads, plant_rhs, plant_rhs_driven
 from .checks import check_events, step_status
-from .contract import C_SIG, C_TPREV, C_UCMD, C_UHOLD, C_UPREV, CraneData, CraneModel, Workspace
+from .contract import (
+    C_SIG,
+    C_TPREV,
+    C_UCMD,
+    C_UHOLD,
+    C_UPREV,
+    CraneData,
+    CraneModel,
+    Workspace,
+    drive_offset,
+)
 from .status import (
     STATUS_EVENT,
     STATUS_NONFINITE,
@@ -62,6 +73,7 @@ __all__ = [
     "actuate",
     "check_events",
     "control",
+    "driven_derivative",
     "log_final",
     "measure",
     "plant_derivative",
@@ -79,7 +91,9 @@ def actuate(
     out: np.ndarray,
 ) -> None:
     """Applied input from the command ``io[IO_U:]``: rate limit relative to the previous
-    applied input (kept in ``carry``) over ``elapsed`` seconds, then saturation."""
+    applied input (kept in ``carry``) over ``elapsed`` seconds, then saturation.  A drive
+    train (``act``'s further columns) acts after this, in :func:`stage_input`: the
+    limits here are the command's (a speed-mode axis has none)."""
     for i in range(3):
         v = io[IO_U + i]
         rate = act[i, 1]
@@ -119,6 +133,15 @@ def plant_derivative(m: CraneModel, w: Workspace, X: np.ndarray, r: int, dX: np.
 
 
 @kernel(inline=True)
+def driven_derivative(m: CraneModel, d: CraneData, X: np.ndarray, r: int, dX: np.ndarray) -> bool:
+    """:func:`plant_derivative` of a run with drive trains
+    (:func:`jibsway.model.rhs.plant_rhs_driven`, their brakes' state in ``d.carry``)."""
+    w = d.ws
+    off = drive_offset(m)
+    return plant_rhs_driven(m, w, X, w.u_app, w.dists, r, w.cm[SHARED], d.carry, off, dX)
+
+
+@kernel(inline=True)
 def stage_input(
     m: CraneModel,
     d: CraneData,
@@ -132,6 +155,9 @@ def stage_input(
 
     Continuous: evaluate the controller (on ``d.ws.y``) and integrate its state.  Sampled:
     hold the input of the last sample, and the controller state does not move between samples.
+    Drive trains then turn the command into their forces
+    (:func:`jibsway.model.drives.drive_input`; a speed loop advances at the step's first
+    stage, ``r == 0``).
     """
     w = d.ws
     carry = d.carry
@@ -146,6 +172,8 @@ def stage_input(
             w.u_app[i] = carry[C_UHOLD + i]
         for i in range(nz):
             dX[10 + i] = 0.0
+    if has_drives(m.act):
+        drive_input(m.act, carry, drive_offset(m), X, r == 0, m.dt, w.u_app)
 
 
 @kernel(inline=True)
@@ -218,6 +246,7 @@ def run_rk4(k_begin: int, k_end: int, m: CraneModel, d: CraneData) -> tuple[int,
         quantized = quantized or quant[i] > 0.0
     exact = continuous and m.delay == 0 and noise.shape[0] <= 1 and not quantized
     control_dt = dt * control_every
+    driven = has_drives(m.act)
     for k in range(k_begin, k_end):
         t = k * dt
         t_next = (k + 1) * dt
@@ -273,7 +302,10 @@ def run_rk4(k_begin: int, k_end: int, m: CraneModel, d: CraneData) -> tuple[int,
                     d.out_ucmd[k, i] = carry[C_UCMD + i]
                 for i in range(nsig):
                     out_sig[k, i] = carry[C_SIG + i]
-            ok = plant_derivative(m, w, Xs, r, kd) and ok
+            if driven:
+                ok = driven_derivative(m, d, Xs, r, kd) and ok
+            else:
+                ok = plant_derivative(m, w, Xs, r, kd) and ok
             for i in range(nx):
                 K[s, i] = kd[i]
             if s == 0:
@@ -309,13 +341,16 @@ def log_final(k: int, m: CraneModel, d: CraneData) -> int:
     t = k * m.dt
     if m.sampled and k % m.control_every != 0:
         for i in range(3):
-            d.out_u[k, i] = carry[C_UHOLD + i]
+            u_app[i] = carry[C_UHOLD + i]
             d.out_ucmd[k, i] = carry[C_UCMD + i]
-            u_app[i] = d.out_u[k, i]
-        for i in range(nsig):
-            d.out_sig[k, i] = carry[C_SIG + i]
         for i in range(10):
             X[i] = d.out_x[k, i]
+        if has_drives(m.act):
+            drive_input(m.act, carry, drive_offset(m), X, True, m.dt, u_app)
+        for i in range(3):
+            d.out_u[k, i] = u_app[i]
+        for i in range(nsig):
+            d.out_sig[k, i] = carry[C_SIG + i]
         return _final_events(t, m, d)
     for i in range(10):
         X[i] = d.out_x[k, i]
@@ -327,6 +362,8 @@ def log_final(k: int, m: CraneModel, d: CraneData) -> int:
         w.refs[0, i] = w.buf9[i]
     control(m, w, t, t, 0, X)
     actuate(io, carry, t - carry[C_TPREV], m.act, u_app)
+    if has_drives(m.act):  # the last sample's drive step: the run ends, the carry is spent
+        drive_input(m.act, carry, drive_offset(m), X, True, m.dt, u_app)
     for i in range(3):
         d.out_u[k, i] = u_app[i]
         d.out_ucmd[k, i] = io[IO_U + i]

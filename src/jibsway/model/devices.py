@@ -1,4 +1,5 @@
-"""Drives and sensors between controller and plant: saturation, rate limits, noise, delay.
+"""Drives and sensors between controller and plant: saturation, rate limits, drive trains
+(:mod:`jibsway.model.drives`), noise, delay.
 
 All are off by default.  The controller is told nothing about them, as on a real drive.
 """
@@ -11,6 +12,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from .._validate import integer, nonnegative, positive
+from ..errors import InputError
+from .drives import DRIVE_AXES, N_ACT, Drive
 
 STATE_NAMES = (
     "alpha",
@@ -38,10 +41,16 @@ class Actuator:
     max_rate
         Rate limit ``|du_i/dt| <= max_rate_i`` (N m/s, N/s, N/s); ``inf`` means none.  The
         drive starts at the first command (as if it were already holding the load).
+    drives
+        The drive train of each axis (:class:`~jibsway.model.drives.Drive`), or ``None`` for
+        an ideal force/torque source (today's model).  Saturation and rate limit act on
+        the command before the drive; a speed-mode axis takes neither (its drive has a
+        torque limit and a ramp).
     """
 
     max_abs: tuple[float, float, float] = (math.inf, math.inf, math.inf)
     max_rate: tuple[float, float, float] = (math.inf, math.inf, math.inf)
+    drives: tuple[Drive | None, Drive | None, Drive | None] = (None, None, None)
 
     def __post_init__(self) -> None:
         for name in ("max_abs", "max_rate"):
@@ -51,15 +60,50 @@ class Actuator:
                 name,
                 tuple(positive(f"{name}[{i}]", x, allow_inf=True) for i, x in enumerate(v)),
             )
+        drives = tuple(self.drives)
+        if len(drives) != 3:
+            raise ValueError("drives needs 3 entries (alpha, x, l)")
+        for axis, drive, lim, rate in zip(
+            DRIVE_AXES, drives, self.max_abs, self.max_rate, strict=True
+        ):
+            if drive is None:
+                continue
+            if drive.axis != axis:
+                raise ValueError(f"drives[{axis}] is the drive of axis {drive.axis}")
+            if drive.mode == "speed" and (math.isfinite(lim) or math.isfinite(rate)):
+                name = INPUT_NAMES[DRIVE_AXES.index(axis)]
+                raise InputError(
+                    f"actuator.{name}_max" if math.isfinite(lim) else f"actuator.{name}_rate",
+                    f"limits a force; drives.{axis} is in speed mode (use its torque_max and ramp)",
+                )
+        object.__setattr__(self, "drives", drives)
 
     @property
     def enabled(self) -> bool:
-        """True when any limit is finite."""
-        return any(math.isfinite(v) for v in (*self.max_abs, *self.max_rate))
+        """True when any limit is finite or any axis has a drive train (the commanded
+        input then differs from the applied one)."""
+        return any(math.isfinite(v) for v in (*self.max_abs, *self.max_rate)) or self.driven
+
+    @property
+    def driven(self) -> bool:
+        """True when any axis has a drive train."""
+        return any(d is not None for d in self.drives)
+
+    @property
+    def speed_mode(self) -> bool:
+        """True when any axis's drive takes speed set-points."""
+        return any(d is not None and d.mode == "speed" for d in self.drives)
 
     def to_array(self) -> np.ndarray:
-        """Kernel table (3, 2): ``[max_abs, max_rate]`` per axis."""
-        return np.array([self.max_abs, self.max_rate], dtype=np.float64).T.copy()
+        """Kernel table (3, N_ACT): ``[max_abs, max_rate]`` per axis, then the drive's
+        columns (:mod:`jibsway.model.drives`; zeros: an ideal source)."""
+        out = np.zeros((3, N_ACT), dtype=np.float64)
+        out[:, 0] = self.max_abs
+        out[:, 1] = self.max_rate
+        for i, drive in enumerate(self.drives):
+            if drive is not None:
+                out[i, 2:] = drive.row()
+        return out
 
 
 @dataclass(frozen=True)

@@ -38,7 +38,14 @@ import numpy as np
 
 from .._jit import kernel
 from .disturbance import disturbance_eval
-from .kernels import accelerations_shared, friction_shared, payload_jacobian
+from .drives import A_INERTIA, drive_loads
+from .kernels import (
+    accelerations_shared,
+    crane_solve,
+    friction_shared,
+    mass_and_bias_shared,
+    payload_jacobian,
+)
 from .turbulence import add_drag, wind_velocity
 
 N_LOADS = 9
@@ -67,6 +74,20 @@ def plant_rhs(
     ``loads[r, 6:9]`` drags only when ``m.wtab`` has a drag coefficient.  Returns False when
     M is not positive definite (``dX[5:10]`` is then undefined).
     """
+    generalized_force(m, w, X, u, loads, r, table)
+    ok = accelerations_shared(w.q, w.qd, w.tau, m.p, table, w.M, w.rhs, w.qdd)
+    for i in range(5):
+        dX[i] = w.qd[i]
+        dX[5 + i] = w.qdd[i]
+    return ok
+
+
+@kernel(inline=True)
+def generalized_force(
+    m: Any, w: Any, X: np.ndarray, u: np.ndarray, loads: np.ndarray, r: int, table: np.ndarray
+) -> None:
+    """``w.q``, ``w.qd`` (5) from ``X`` and the generalized force ``w.tau`` (5) of
+    :func:`plant_rhs` (drive input minus friction plus the loads)."""
     q = w.q
     qd = w.qd
     fric = w.fric
@@ -89,9 +110,40 @@ def plant_rhs(
             tau[i] += wf * (J[0, i] * wdir[0] + J[1, i] * wdir[1] + J[2, i] * wdir[2])
     if wtab[1, 0] != 0.0 or wtab[1, 1] != 0.0:
         add_drag(q, qd, loads[r, 6], loads[r, 7], loads[r, 8], wtab, J, tau)
-    ok = accelerations_shared(q, qd, tau, m.p, table, w.M, w.rhs, w.qdd)
+
+
+@kernel(inline=True)
+def plant_rhs_driven(
+    m: Any,
+    w: Any,
+    X: np.ndarray,
+    u: np.ndarray,
+    loads: np.ndarray,
+    r: int,
+    table: np.ndarray,
+    carry: np.ndarray,
+    off: int,
+    dX: np.ndarray,
+) -> bool:
+    """:func:`plant_rhs` with drive trains (:mod:`jibsway.model.drives`): ``u`` holds each
+    driven axis's force ``k tau_m`` before losses, ``m.act`` (3, N_ACT) the drives and
+    ``carry[off:]`` their brakes' state.
+
+    The drive block: each driven axis's gear loss and brake force join the generalized
+    force, and its reflected inertia ``J_m k^2`` joins the mass matrix's diagonal entry
+    (exact for a rigid gear, see :mod:`jibsway.model.drives`).  With zero rotor inertia,
+    ``k = 1`` and efficiency 1 every added term is an exact zero: :func:`plant_rhs` to the bit.
+    """
+    generalized_force(m, w, X, u, loads, r, table)
+    drive_loads(m.act, carry, off, w.qd, u, w.tau)
+    mass_and_bias_shared(w.q, w.qd, m.p, table, w.M, w.rhs)
+    for i in range(3):
+        w.M[i, i] += m.act[i, A_INERTIA]
     for i in range(5):
-        dX[i] = qd[i]
+        w.rhs[i] = w.tau[i] - w.rhs[i]
+    ok = crane_solve(w.M, w.rhs, w.qdd)
+    for i in range(5):
+        dX[i] = w.qd[i]
         dX[5 + i] = w.qdd[i]
     return ok
 

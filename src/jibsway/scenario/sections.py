@@ -35,6 +35,8 @@ from ..model.disturbance import (
     Disturbance,
     DisturbancePart,
 )
+from ..model.drives import DRIVE_AXES, Drive
+from ..model.drives import MODES as DRIVE_MODES
 from ..model.friction import AxisFriction, Friction
 from ..model.params import PlantParams
 from ..model.reference import AxisReference, Move, Reference
@@ -188,7 +190,7 @@ def build_document(
     disturbance = _disturbance(top.table("disturbance"), seed, duration)
     reference = _reference(top.table("reference"), init_file, nominal.g, duration)
     controller = _controller(top.table("controller"), nominal, base_dir, reference.targets(), make)
-    actuator = _actuator(top.table("actuator"))
+    actuator = _actuator(top.table("actuator"), top)
     sensor = _sensor(top.table("sensor"), dt, duration, seed)
     limits = _limits(top.table("limits"), top.table("events"))
     wind = _wind(top.table("wind"), seed, duration)
@@ -534,11 +536,53 @@ def _turbulent_wind(t: Table, seed: int, duration: float, enabled: bool) -> Wind
     return wind
 
 
-def _actuator(t: Table) -> Actuator:
+def _actuator(t: Table, top: Table) -> Actuator:
     T, Fx, Fl = (t.get(f"{n}_max", math.inf, pos_inf) for n in ("T", "Fx", "Fl"))
     dT, dFx, dFl = (t.get(f"{n}_rate", math.inf, pos_inf) for n in ("T", "Fx", "Fl"))
     t.done()
-    return Actuator(max_abs=(T, Fx, Fl), max_rate=(dT, dFx, dFl))
+    drives = _drives(top)
+    return Actuator(max_abs=(T, Fx, Fl), max_rate=(dT, dFx, dFl), drives=drives)
+
+
+def _drives(top: Table) -> tuple[Drive | None, Drive | None, Drive | None]:
+    """``[drives.alpha]``, ``[drives.x]``, ``[drives.l]`` (:mod:`jibsway.model.drives`); an
+    absent axis is an ideal source, and an absent ``[drives]`` writes nothing to the
+    resolved file."""
+    if not top.has("drives"):
+        top.allowed.append("drives")
+        return (None, None, None)
+    t = top.table("drives")
+    out: list[Drive | None] = []
+    for axis in DRIVE_AXES:
+        if not t.has(axis):
+            t.allowed.append(axis)
+            out.append(None)
+            continue
+        a = t.table(axis)
+        kw: dict[str, Any] = {"mode": a.get("mode", "force", str_choice(DRIVE_MODES))}
+        kw["rotor_inertia"] = a.get("rotor_inertia", 0.0, nonneg)
+        kw["gear_ratio"] = a.get("gear_ratio", 1.0, pos)
+        if axis != "alpha":  # the slewing ring's ratio is part of the slew's gear_ratio
+            kw["radius"] = a.get("radius", 1.0, pos)
+        kw["efficiency"] = a.get("efficiency", 1.0, pos)
+        kw["torque_max"] = a.get("torque_max", math.inf, pos_inf)
+        kw["speed_max"] = a.get("speed_max", math.inf, pos_inf)
+        if kw["mode"] == "speed":
+            if not a.has("kp"):
+                raise InputError(
+                    a.name("kp"), 'is required with mode = "speed" (N m s/rad at the motor, > 0)'
+                )
+            kw["kp"] = a.get("kp", None, pos)
+            kw["ki"] = a.get("ki", 0.0, nonneg)
+            ramp = a.get("ramp", math.inf, pos_inf)
+            kw["ramp"] = math.radians(ramp) if axis == "alpha" else ramp
+            kw["brake_torque"] = a.get("brake_torque", 0.0, nonneg)
+            kw["brake_speed"] = a.get("brake_speed", 0.0, nonneg)
+            kw["brake_slip"] = a.get("brake_slip", 1.0, pos)
+        a.done()
+        out.append(Drive(axis=axis, **kw))
+    t.done()
+    return (out[0], out[1], out[2])
 
 
 def _sensor(t: Table, dt: float, duration: float, seed: int) -> Sensor:

@@ -1,0 +1,275 @@
+"""Drive trains between the inverter and the crane's axes, and the speed-controlled inverter.
+
+A drive of axis ``i`` (``alpha``, ``x`` or ``l``) is a motor of rotor inertia ``J_m``
+[kg m^2] behind a rigid gear of ratio ``n`` (motor turns per drum or pinion turn; for the
+slew, motor turns per jib turn, the slewing ring's ratio included) and a drum or pinion of
+radius ``r`` [m] (none for the slew).  The motor's angle is then ``phi = k q_i`` with
+``k = n / r`` (slew: ``k = n``), one holonomic relation, so its kinetic energy
+``J_m phi_dot^2 / 2 = (J_m k^2) q_i_dot^2 / 2`` is a function of ``q_i_dot`` alone: it adds
+the constant ``J_m k^2`` (the reflected inertia) to the mass matrix's diagonal entry
+``M[i, i]`` and nothing elsewhere, and being constant it adds no Coriolis or centrifugal
+term.  That is exact for a rigid, backlash-free gear (the gear's own inertia can be folded
+into ``J_m``).
+
+A motor torque ``tau_m`` [N m] gives the force ``F = k tau_m`` at the axis before losses
+(what the trajectory logs as the applied input).  The gear's efficiency ``eta`` is a loss
+on the power that crosses it, in both directions: motoring (``F q_i_dot >= 0``, the motor
+drives the load) the axis receives ``eta F``; generating (``F q_i_dot < 0``, the load drives
+the motor back, as when lowering or braking) it receives ``F / eta``.  The loss power is
+then ``(1 - eta) F q_i_dot`` or ``(1 / eta - 1) |F q_i_dot|``, never negative.
+
+Modes: ``"force"`` (the controller commands the force at the axis, as today; the inverter
+turns it into the motor torque ``F / k`` and clips it at the torque limit, and no torque
+drives the motor further past its speed limit) and ``"speed"`` (the controller commands a
+speed at the axis [m/s, rad/s]; a discrete PI speed loop at the integration step, with a
+set-point ramp, a torque limit and conditional-integration anti-windup, as a crane VFD's,
+makes the motor torque, held over the step).  In speed mode a brake of holding torque
+``brake_torque`` [N m at the motor] closes when the ramped set-point is zero and the
+motor's speed is at most ``brake_speed``; it opens at the next non-zero set-point.  While
+closed the inverter gives no torque and its integrator keeps its value (the torque memory
+that lets a hoist take its load back when the brake opens); the brake's torque is
+``-brake_torque tanh(omega / brake_slip)``, a Coulomb law made smooth at ``brake_slip``.
+
+The engine takes a drive as extra columns of its ``act`` table (:data:`N_ACT`), so a run
+without drives keeps today's arrays and code path.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .._jit import kernel
+from .._validate import choice, nonnegative, positive, real
+from ..errors import InputError
+
+DRIVE_AXES = ("alpha", "x", "l")
+MODES = ("force", "speed")
+
+# columns of the engine's act table (3, N_ACT); A_MAX, A_RATE are the Actuator's limits
+A_MAX = 0
+A_RATE = 1
+A_MODE = 2  # 0: ideal source (no drive), 1: drive in force mode, 2: drive in speed mode
+A_INERTIA = 3  # reflected inertia J_m k^2 [kg, kg m^2]
+A_K = 4  # k = n / r: motor rad per axis unit [rad/m, rad/rad]
+A_ETA = 5  # efficiency
+A_TMAX = 6  # motor torque limit [N m]
+A_WMAX = 7  # motor speed limit [rad/s]
+A_KP = 8  # speed loop proportional gain [N m s/rad at the motor]
+A_KI = 9  # speed loop integral gain [N m/rad at the motor]
+A_RAMP = 10  # set-point ramp [m/s^2, rad/s^2 at the axis]
+A_BRAKE = 11  # brake holding torque [N m at the motor], 0: none
+A_BSPEED = 12  # motor speed at or below which the brake closes [rad/s]
+A_BSLIP = 13  # the brake law's smoothing speed [rad/s]
+N_ACT = 14
+
+MODE_IDEAL = 0
+MODE_FORCE = 1
+MODE_SPEED = 2
+
+
+@dataclass(frozen=True)
+class Drive:
+    """One axis's drive train and inverter (see the module for the model).
+
+    Parameters
+    ----------
+    axis
+        ``"alpha"``, ``"x"`` or ``"l"`` (names the keys in messages).
+    mode
+        ``"force"`` or ``"speed"``.
+    rotor_inertia
+        Motor rotor (and gear) inertia at the motor shaft [kg m^2], >= 0.
+    gear_ratio
+        Motor turns per drum/pinion turn (slew: per jib turn), > 0.
+    radius
+        Drum or pinion radius [m], > 0 (the slew has none: 1).
+    efficiency
+        Gear efficiency in (0, 1].
+    torque_max, speed_max
+        Motor torque [N m] and speed [rad/s] limits, > 0 (``inf``: none).
+    kp, ki
+        Speed loop gains at the motor [N m s/rad], [N m/rad] (speed mode; kp > 0, ki >= 0).
+    ramp
+        Set-point ramp at the axis [m/s^2, rad/s^2], > 0 (``inf``: none; speed mode).
+    brake_torque
+        Brake holding torque at the motor [N m], >= 0 (0: no brake; speed mode).
+    brake_speed
+        Motor speed at or below which the brake closes [rad/s], >= 0.
+    brake_slip
+        Smoothing speed of the brake's Coulomb law [rad/s], > 0.
+    """
+
+    axis: str = "x"
+    mode: str = "force"
+    rotor_inertia: float = 0.0
+    gear_ratio: float = 1.0
+    radius: float = 1.0
+    efficiency: float = 1.0
+    torque_max: float = math.inf
+    speed_max: float = math.inf
+    kp: float = 0.0
+    ki: float = 0.0
+    ramp: float = math.inf
+    brake_torque: float = 0.0
+    brake_speed: float = 0.0
+    brake_slip: float = 1.0
+
+    def __post_init__(self) -> None:
+        choice("axis", self.axis, DRIVE_AXES)
+        key = f"drives.{self.axis}."
+        choice(key + "mode", self.mode, MODES)
+        object.__setattr__(
+            self, "rotor_inertia", nonnegative(key + "rotor_inertia", self.rotor_inertia)
+        )
+        for name in ("gear_ratio", "radius", "brake_slip"):
+            object.__setattr__(self, name, positive(key + name, getattr(self, name)))
+        for name in ("torque_max", "speed_max", "ramp"):
+            object.__setattr__(
+                self, name, positive(key + name, getattr(self, name), allow_inf=True)
+            )
+        for name in ("brake_torque", "brake_speed", "ki"):
+            object.__setattr__(self, name, nonnegative(key + name, getattr(self, name)))
+        eta = real(key + "efficiency", self.efficiency)
+        if not 0.0 < eta <= 1.0:
+            raise InputError(key + "efficiency", f"must be in (0, 1], got {eta:g}")
+        object.__setattr__(self, "efficiency", eta)
+        kp = real(key + "kp", self.kp)
+        if self.mode == "speed":
+            if not kp > 0.0:
+                raise InputError(key + "kp", f"must be > 0 in speed mode, got {kp:g}")
+        else:
+            for name, idle in (("kp", 0.0), ("ki", 0.0), ("ramp", math.inf), ("brake_torque", 0.0)):
+                if getattr(self, name) != idle:
+                    raise InputError(key + name, 'is a speed-mode key; set mode = "speed"')
+        object.__setattr__(self, "kp", kp)
+
+    @property
+    def k(self) -> float:
+        """Motor radians per axis unit, ``gear_ratio / radius`` [rad/m or rad/rad]."""
+        return self.gear_ratio / self.radius
+
+    @property
+    def reflected_inertia(self) -> float:
+        """``rotor_inertia k^2``, added to the axis's mass [kg] or inertia [kg m^2]."""
+        return self.rotor_inertia * self.k**2
+
+    def row(self) -> np.ndarray:
+        """Columns ``A_MODE ..`` of the axis's row of the act table."""
+        return np.array(
+            [
+                MODE_SPEED if self.mode == "speed" else MODE_FORCE,
+                self.reflected_inertia,
+                self.k,
+                self.efficiency,
+                self.torque_max,
+                self.speed_max,
+                self.kp,
+                self.ki,
+                self.ramp,
+                self.brake_torque,
+                self.brake_speed,
+                self.brake_slip,
+            ],
+            dtype=np.float64,
+        )
+
+
+# carry entries per axis used by drive_input, from its offset: ramped set-point, PI
+# integrator, held motor torque, brake closed (1) or open (0)
+D_RAMPED = 0
+D_INTEG = 3
+D_TORQUE = 6
+D_BRAKE = 9
+N_DRIVE_CARRY = 12
+
+
+@kernel(inline=True)
+def has_drives(act: np.ndarray) -> bool:
+    """Whether any axis of the act table (3, N_ACT) has a drive train."""
+    return act[0, A_MODE] + act[1, A_MODE] + act[2, A_MODE] != 0.0
+
+
+@kernel(inline=True)
+def drive_input(
+    act: np.ndarray,
+    carry: np.ndarray,
+    off: int,
+    X: np.ndarray,
+    first: bool,
+    dt: float,
+    u: np.ndarray,
+) -> None:
+    """Turn the applied command ``u`` (3) into each driven axis's force ``k tau_m`` before
+    losses, in place, at the stage state ``X`` (>= 10).
+
+    Force mode: ``tau_m = u / k`` clipped at the torque limit, and zero when it would drive
+    the motor further past its speed limit.  Speed mode: ``u`` is the speed set-point; at
+    the step's first stage (``first``) the PI loop advances one step of ``dt`` [s] on the
+    step's start state (``carry[off:off + N_DRIVE_CARRY]`` holds its state); every stage
+    applies the torque held over the step.
+    """
+    for i in range(3):
+        mode = act[i, A_MODE]
+        if mode == MODE_IDEAL:
+            continue
+        k = act[i, A_K]
+        tmax = act[i, A_TMAX]
+        wmax = act[i, A_WMAX]
+        if mode == MODE_FORCE:
+            tau = u[i] / k
+            tau = min(max(tau, -tmax), tmax)
+            w = k * X[5 + i]
+            if abs(w) >= wmax and tau * w > 0.0:
+                tau = 0.0
+            u[i] = k * tau
+            continue
+        if first:
+            sp = min(max(u[i], -wmax / k), wmax / k)
+            prev = carry[off + D_RAMPED + i]
+            dmax = act[i, A_RAMP] * dt
+            ramped = min(max(sp, prev - dmax), prev + dmax)
+            carry[off + D_RAMPED + i] = ramped
+            w = k * X[5 + i]
+            braked = carry[off + D_BRAKE + i] != 0.0
+            if act[i, A_BRAKE] > 0.0:
+                if ramped == 0.0 and abs(w) <= act[i, A_BSPEED]:
+                    braked = True
+                elif ramped != 0.0:
+                    braked = False
+            carry[off + D_BRAKE + i] = 1.0 if braked else 0.0
+            if braked:
+                carry[off + D_TORQUE + i] = 0.0
+            else:
+                e = k * ramped - w
+                integ = carry[off + D_INTEG + i]
+                raw = act[i, A_KP] * e + integ
+                tau = min(max(raw, -tmax), tmax)
+                # conditional integration: no winding up against the torque limit
+                if raw == tau or raw * e < 0.0:
+                    integ = min(max(integ + act[i, A_KI] * e * dt, -tmax), tmax)
+                carry[off + D_INTEG + i] = integ
+                carry[off + D_TORQUE + i] = tau
+        u[i] = k * carry[off + D_TORQUE + i]
+
+
+@kernel(inline=True)
+def drive_loads(
+    act: np.ndarray, carry: np.ndarray, off: int, qd: np.ndarray, u: np.ndarray, tau: np.ndarray
+) -> None:
+    """Add to the generalized force ``tau`` (5), which holds ``u`` (3) on the driven axes,
+    each drive's gear loss and brake torque at the velocities ``qd`` (5), so that a driven
+    axis receives ``eta F`` motoring, ``F / eta`` generating, plus the brake's force."""
+    for i in range(3):
+        if act[i, A_MODE] == MODE_IDEAL:
+            continue
+        f = u[i]
+        v = qd[i]
+        eta = act[i, A_ETA]
+        eff = eta * f if f * v >= 0.0 else f / eta
+        tau[i] += eff - f
+        if carry[off + D_BRAKE + i] != 0.0:
+            k = act[i, A_K]
+            tau[i] -= k * act[i, A_BRAKE] * math.tanh(k * v / act[i, A_BSLIP])
