@@ -19,6 +19,7 @@ from .lqr import LQR
 from .mpc import MPC
 from .njit import NumbaController
 from .none import NoController
+from .operator import OperatorController
 from .pd import PDController
 from .python import PythonController
 from .rasmc import RASMC
@@ -66,6 +67,7 @@ __all__ = [
     "HostRun",
     "NoController",
     "NumbaController",
+    "OperatorController",
     "PDController",
     "PythonController",
     "ReplayController",

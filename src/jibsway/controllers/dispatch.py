@@ -25,6 +25,7 @@ from .layout import IO_U
 from .lqi import lqi_eval
 from .lqr import lqr_eval
 from .none import none_eval
+from .operator import operator_eval
 from .pd import pd_eval
 from .rasmc import rasmc_variant_eval
 from .replay import replay_eval
@@ -42,6 +43,7 @@ DISPATCHED = (
     kinds.MPC,
     kinds.PYTHON,
     kinds.GSLQI,
+    kinds.OPERATOR,
     kinds.NONE,
 )
 """The kind ids with a branch in :func:`controller_eval`."""
@@ -76,6 +78,8 @@ def controller_eval(kind: int, cp: np.ndarray, io: np.ndarray, cm: np.ndarray) -
         host_eval(cp, io)
     elif base == kinds.GSLQI:
         gslqi_eval(cp, io)
+    elif base == kinds.OPERATOR:
+        operator_eval(cp, io)
     elif base == kinds.NONE:
         none_eval(cp, io)
     else:  # a kind this file has no branch for: regenerate it

@@ -22,6 +22,7 @@ id    kind          kernel
 10    ``python``    host controller: :func:`~jibsway.controllers.hosted.host_eval`
 11    ``numba``     compiled into a copy of the loop (:mod:`jibsway.engine.userloop`)
 12    ``gslqi``     :func:`~jibsway.controllers.gslqi.gslqi_eval`
+13    ``operator``  :func:`~jibsway.controllers.operator.operator_eval`
 64+k  residual      kind ``k`` plus a residual input (:mod:`jibsway.controllers.residual`)
 ====  ============  ==============================================================
 """
@@ -41,6 +42,7 @@ MPC = 9
 PYTHON = 10
 NUMBA = 11
 GSLQI = 12
+OPERATOR = 13
 RESIDUAL_OFFSET = 64  # kind RESIDUAL_OFFSET + k: kind k plus the residual in cp's last three
 
 KIND_IDS: dict[str, int] = {

@@ -32,7 +32,7 @@ from .._jit import kernel
 from ..controllers.base import IO_REF, IO_T, IO_TS, IO_U, IO_Y, IO_Z
 from ..controllers.dispatch import controller_eval
 from ..model.disturbance import disturbance_eval
-from ..model.drives import drive_input, has_drives
+from ..model.drives import A_INERTIA, drive_input, has_drives
 from ..model.kernels import SHARED, friction_shared
 from ..model.reference import reference_eval
 from ..model.rhs import plant_loads, plant_rhs, plant_rhs_driven
@@ -309,7 +309,11 @@ def run_rk4(k_begin: int, k_end: int, m: CraneModel, d: CraneData) -> tuple[int,
             for i in range(nx):
                 K[s, i] = kd[i]
             if s == 0:
-                hit = check_events(t, X, u_app, w.fric, dists, m.ev_def, d.ev_out)
+                seen = u_app
+                if driven:  # the hoist's pull at the rope, after the drive train
+                    rope_side_input(m, w, kd, dists)
+                    seen = w.buf5
+                hit = check_events(t, X, seen, w.fric, dists, m.ev_def, d.ev_out)
                 if hit >= 0:
                     fail[0] = t
                     fail[1] = float(hit)
@@ -382,4 +386,22 @@ def _final_events(t: float, m: CraneModel, d: CraneData) -> int:
     disturbance_eval(t, m.dparts, m.dcomp, w.buf5, False)
     for i in range(5):
         w.dists[0, i] = w.buf5[i]
+    if has_drives(m.act):
+        plant_loads(m, t, False, w.buf5, w.dists, 0)
+        driven_derivative(m, d, w.X, 0, w.kd)
+        rope_side_input(m, w, w.kd, w.dists)
+        return check_events(t, w.X, w.buf5, w.fric, w.dists, m.ev_def, d.ev_out)
     return check_events(t, w.X, w.u_app, w.fric, w.dists, m.ev_def, d.ev_out)
+
+
+@kernel(inline=True)
+def rope_side_input(m: CraneModel, w: Workspace, dX: np.ndarray, loads: np.ndarray) -> None:
+    """``w.buf5[:3]``: the applied input as the limit checks read it in a run with drive
+    trains, from the stage just evaluated (``w.tau``, ``w.fric`` and its derivative
+    ``dX``).  On the hoist that is the force the rope feels from the drum: the drive's
+    force after its losses, the brake's, minus what the drum's reflected inertia takes,
+    ``tau_l + fric_l - D_l - J_r l_ddot``, so that the slack-rope check's tension
+    ``-(u_l - fric_l + D_l)`` is the rope's."""
+    w.buf5[0] = w.u_app[0]
+    w.buf5[1] = w.u_app[1]
+    w.buf5[2] = w.tau[2] + w.fric[2] - loads[0, 2] - m.act[2, A_INERTIA] * dX[7]

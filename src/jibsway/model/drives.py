@@ -27,8 +27,11 @@ makes the motor torque, held over the step).  In speed mode a brake of holding t
 ``brake_torque`` [N m at the motor] closes when the ramped set-point is zero and the
 motor's speed is at most ``brake_speed``; it opens at the next non-zero set-point.  While
 closed the inverter gives no torque and its integrator keeps its value (the torque memory
-that lets a hoist take its load back when the brake opens); the brake's torque is
-``-brake_torque tanh(omega / brake_slip)``, a Coulomb law made smooth at ``brake_slip``.
+that lets a hoist take its load back when the brake opens).  A closed brake holds the
+motor at the angle ``phi_b`` where it closed as a stiff spring-damper,
+``-(brake_stiffness (phi - phi_b) + brake_damping omega)``, up to its holding torque: past
+that it slips (the torque is clipped at ``brake_torque``).  An explicit step needs the
+spring resolved: ``dt sqrt(brake_stiffness k^2 / M_ii)`` well below 1.
 
 The engine takes a drive as extra columns of its ``act`` table (:data:`N_ACT`), so a run
 without drives keeps today's arrays and code path.
@@ -62,8 +65,9 @@ A_KI = 9  # speed loop integral gain [N m/rad at the motor]
 A_RAMP = 10  # set-point ramp [m/s^2, rad/s^2 at the axis]
 A_BRAKE = 11  # brake holding torque [N m at the motor], 0: none
 A_BSPEED = 12  # motor speed at or below which the brake closes [rad/s]
-A_BSLIP = 13  # the brake law's smoothing speed [rad/s]
-N_ACT = 14
+A_BSTIFF = 13  # closed brake's stiffness [N m/rad at the motor]
+A_BDAMP = 14  # closed brake's damping [N m s/rad at the motor]
+N_ACT = 15
 
 MODE_IDEAL = 0
 MODE_FORCE = 1
@@ -98,8 +102,9 @@ class Drive:
         Brake holding torque at the motor [N m], >= 0 (0: no brake; speed mode).
     brake_speed
         Motor speed at or below which the brake closes [rad/s], >= 0.
-    brake_slip
-        Smoothing speed of the brake's Coulomb law [rad/s], > 0.
+    brake_stiffness, brake_damping
+        Closed brake's stiffness [N m/rad] and damping [N m s/rad] at the motor, > 0 and
+        >= 0.
     """
 
     axis: str = "x"
@@ -115,7 +120,8 @@ class Drive:
     ramp: float = math.inf
     brake_torque: float = 0.0
     brake_speed: float = 0.0
-    brake_slip: float = 1.0
+    brake_stiffness: float = 1.0
+    brake_damping: float = 0.0
 
     def __post_init__(self) -> None:
         choice("axis", self.axis, DRIVE_AXES)
@@ -124,13 +130,13 @@ class Drive:
         object.__setattr__(
             self, "rotor_inertia", nonnegative(key + "rotor_inertia", self.rotor_inertia)
         )
-        for name in ("gear_ratio", "radius", "brake_slip"):
+        for name in ("gear_ratio", "radius", "brake_stiffness"):
             object.__setattr__(self, name, positive(key + name, getattr(self, name)))
         for name in ("torque_max", "speed_max", "ramp"):
             object.__setattr__(
                 self, name, positive(key + name, getattr(self, name), allow_inf=True)
             )
-        for name in ("brake_torque", "brake_speed", "ki"):
+        for name in ("brake_torque", "brake_speed", "brake_damping", "ki"):
             object.__setattr__(self, name, nonnegative(key + name, getattr(self, name)))
         eta = real(key + "efficiency", self.efficiency)
         if not 0.0 < eta <= 1.0:
@@ -171,19 +177,22 @@ class Drive:
                 self.ramp,
                 self.brake_torque,
                 self.brake_speed,
-                self.brake_slip,
+                self.brake_stiffness,
+                self.brake_damping,
             ],
             dtype=np.float64,
         )
 
 
 # carry entries per axis used by drive_input, from its offset: ramped set-point, PI
-# integrator, held motor torque, brake closed (1) or open (0)
+# integrator, held motor torque, brake closed (1) or open (0), the axis's position where
+# the brake closed
 D_RAMPED = 0
 D_INTEG = 3
 D_TORQUE = 6
 D_BRAKE = 9
-N_DRIVE_CARRY = 12
+D_LOCK = 12
+N_DRIVE_CARRY = 15
 
 
 @kernel(inline=True)
@@ -236,6 +245,8 @@ def drive_input(
             braked = carry[off + D_BRAKE + i] != 0.0
             if act[i, A_BRAKE] > 0.0:
                 if ramped == 0.0 and abs(w) <= act[i, A_BSPEED]:
+                    if not braked:
+                        carry[off + D_LOCK + i] = X[i]
                     braked = True
                 elif ramped != 0.0:
                     braked = False
@@ -257,11 +268,18 @@ def drive_input(
 
 @kernel(inline=True)
 def drive_loads(
-    act: np.ndarray, carry: np.ndarray, off: int, qd: np.ndarray, u: np.ndarray, tau: np.ndarray
+    act: np.ndarray,
+    carry: np.ndarray,
+    off: int,
+    q: np.ndarray,
+    qd: np.ndarray,
+    u: np.ndarray,
+    tau: np.ndarray,
 ) -> None:
     """Add to the generalized force ``tau`` (5), which holds ``u`` (3) on the driven axes,
-    each drive's gear loss and brake torque at the velocities ``qd`` (5), so that a driven
-    axis receives ``eta F`` motoring, ``F / eta`` generating, plus the brake's force."""
+    each drive's gear loss and brake torque at the positions ``q`` and velocities ``qd``
+    (5), so that a driven axis receives ``eta F`` motoring, ``F / eta`` generating, plus
+    the brake's force."""
     for i in range(3):
         if act[i, A_MODE] == MODE_IDEAL:
             continue
@@ -272,4 +290,6 @@ def drive_loads(
         tau[i] += eff - f
         if carry[off + D_BRAKE + i] != 0.0:
             k = act[i, A_K]
-            tau[i] -= k * act[i, A_BRAKE] * math.tanh(k * v / act[i, A_BSLIP])
+            hold = act[i, A_BSTIFF] * k * (q[i] - carry[off + D_LOCK + i]) + act[i, A_BDAMP] * k * v
+            cap = act[i, A_BRAKE]
+            tau[i] -= k * min(max(hold, -cap), cap)

@@ -8,6 +8,13 @@ It satisfies (4)-(6): zero velocity and acceleration at both ends.  A sequence o
 (Remark 2, continuous positioning tasks) chains moves, each starting where the previous
 one ended, no earlier than the previous one finished.
 
+An axis may instead follow an operator's joystick: its ``speeds``, knots ``(t_k, v_k)``
+of a piecewise-linear speed (zero before the first knot, held after the last), with
+``r`` its exact integral from ``start`` and ``r_ddot`` its slope.  That is the reference
+mode of an operator driving speed-mode drives (:mod:`jibsway.controllers.operator`);
+:func:`operator_profile` makes the knots of an accelerate, hold, stop command with the
+operator's reaction delays.
+
 An axis may carry an input shaper (:mod:`jibsway.model.shaper`): its reference is then
 ``sum_i A_i r(t - t_i)``, the convolution of the sequence above with the impulse train,
 and so are its velocity and acceleration.
@@ -67,10 +74,23 @@ class AxisReference:
     start: float
     moves: tuple[Move, ...] = field(default_factory=tuple)
     impulses: tuple[tuple[float, float], ...] = UNSHAPED
+    speeds: tuple[tuple[float, float], ...] = ()
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "start", real("start", self.start))
         object.__setattr__(self, "moves", tuple(self.moves))
+        knots = tuple(
+            (nonnegative(f"speeds[{i}].t", t), real(f"speeds[{i}].v", v))
+            for i, (t, v) in enumerate(self.speeds)
+        )
+        object.__setattr__(self, "speeds", knots)
+        if knots and self.moves:
+            raise InputError("speeds", "an axis follows either moves or speeds, not both")
+        for i, (a, b) in enumerate(itertools.pairwise(k[0] for k in knots)):
+            if not b > a:
+                raise InputError(
+                    f"speeds[{i + 1}].t", f"times must increase, got {b:g} after {a:g}"
+                )
         imp = tuple((float(t), float(a)) for t, a in self.impulses)
         object.__setattr__(self, "impulses", imp)
         times = [t for t, _ in imp]
@@ -97,14 +117,31 @@ class AxisReference:
             prev = mv.target
         return np.array(rows, dtype=np.float64).reshape(-1, 4)
 
+    def knot_table(self) -> np.ndarray:
+        """Rows ``[t_k, v_k, r(t_k)]`` of the speed knots (the kernel's columns 6-8)."""
+        rows = []
+        r = self.start
+        for i, (t, v) in enumerate(self.speeds):
+            if i > 0:
+                t0, v0 = self.speeds[i - 1]
+                r += 0.5 * (v0 + v) * (t - t0)
+            rows.append((t, v, r))
+        return np.array(rows, dtype=np.float64).reshape(-1, 3)
+
     @property
     def final(self) -> float:
-        """Value after the last move."""
+        """Value after the last move (or the last speed knot; a last speed that is not zero
+        keeps the axis moving, and this is its value at that knot)."""
+        if self.speeds:
+            return float(self.knot_table()[-1, 2])
         return self.moves[-1].target if self.moves else self.start
 
     @property
     def end_time(self) -> float:
-        """Time the last move ends, the shaper's duration included (0 without moves)."""
+        """Time the last move ends (or the last speed knot), the shaper's duration included
+        (0 without moves)."""
+        if self.speeds:
+            return self.speeds[-1][0] + self.impulses[-1][0]
         if not self.moves:
             return 0.0
         return self.moves[-1].t_start + self.moves[-1].t_d + self.impulses[-1][0]
@@ -119,21 +156,30 @@ class Reference:
     l: AxisReference
 
     def tables(self) -> tuple[np.ndarray, np.ndarray]:
-        """``(moves (3, K, 6), counts (3,))`` for :func:`reference_eval`.
+        """``(moves (3, K, 10), counts (3,))`` for :func:`reference_eval`.
 
         Row ``k`` of axis ``a`` holds move ``k`` (``[t_start, t_d, from, to]``, the first
-        ``counts[a]`` rows) and, in columns 4-5, impulse ``k`` of the axis's shaper
-        (``[t_k, A_k]``; ``A = 0`` past the last impulse).
+        ``counts[a]`` rows), in columns 4-5 impulse ``k`` of the axis's shaper
+        (``[t_k, A_k]``; ``A = 0`` past the last impulse) and in columns 6-9 speed knot
+        ``k`` (``[t_k, v_k, r(t_k), 1]``; column 9 is 0 past the last knot).
         """
         axes = (self.alpha, self.x, self.l)
         tabs = [ax.table() for ax in axes]
-        k = max(1, *(t.shape[0] for t in tabs), *(len(ax.impulses) for ax in axes))
-        moves = np.zeros((3, k, 6), dtype=np.float64)
+        knots = [ax.knot_table() for ax in axes]
+        k = max(
+            1,
+            *(t.shape[0] for t in tabs),
+            *(len(ax.impulses) for ax in axes),
+            *(kn.shape[0] for kn in knots),
+        )
+        moves = np.zeros((3, k, 10), dtype=np.float64)
         counts = np.zeros(3, dtype=np.int64)
         for i, (t, ax) in enumerate(zip(tabs, axes, strict=True)):
             moves[i, : t.shape[0], :4] = t
             counts[i] = t.shape[0]
-            moves[i, : len(ax.impulses), 4:] = ax.impulses
+            moves[i, : len(ax.impulses), 4:6] = ax.impulses
+            moves[i, : knots[i].shape[0], 6:9] = knots[i]
+            moves[i, : knots[i].shape[0], 9] = 1.0
         return moves, counts
 
     def starts(self) -> np.ndarray:
@@ -221,4 +267,48 @@ def _cycloids(
             r = dq * (tau / td - math.sin(w) / two_pi) + q0
             rd = dq * (1.0 - math.cos(w)) / td
             rdd = dq * two_pi * math.sin(w) / (td * td)
+    if moves[a, 0, 9] != 0.0:
+        return _speed_knots(t, moves, a)
     return r, rd, rdd
+
+
+@kernel(inline=True)
+def _speed_knots(t: float, moves: np.ndarray, a: int) -> tuple[float, float, float]:
+    """The speed knots of axis ``a`` (columns 6-9 of :meth:`Reference.tables`):
+    ``(r, r_dot, r_ddot)`` at time ``t``, the speed linear between knots."""
+    if t < moves[a, 0, 6]:
+        return moves[a, 0, 8], 0.0, 0.0
+    j = 0
+    n = moves.shape[1]
+    while j + 1 < n and moves[a, j + 1, 9] != 0.0 and t >= moves[a, j + 1, 6]:
+        j += 1
+    tau = t - moves[a, j, 6]
+    v0 = moves[a, j, 7]
+    if j + 1 < n and moves[a, j + 1, 9] != 0.0:
+        slope = (moves[a, j + 1, 7] - v0) / (moves[a, j + 1, 6] - moves[a, j, 6])
+    else:
+        slope = 0.0
+    return moves[a, j, 8] + v0 * tau + 0.5 * slope * tau * tau, v0 + slope * tau, slope
+
+
+def operator_profile(
+    speed: float, t_start: float, hold: float, push: float = 0.5, reaction: float = 0.3
+) -> tuple[tuple[float, float], ...]:
+    """Speed knots of an operator's command: at ``t_start + reaction`` [s] the joystick is
+    pushed to ``speed`` [m/s, rad/s] over ``push`` [s], held ``hold`` [s] (from when the
+    push began), and released over ``push`` seconds ``reaction`` late (an operator stops
+    when they see the payload arrive, a reaction time after)."""
+    real("speed", speed)
+    nonnegative("t_start", t_start)
+    positive("hold", hold)
+    positive("push", push)
+    nonnegative("reaction", reaction)
+    if hold < push:
+        raise InputError("hold", f"must be >= push ({push:g} s), got {hold:g}")
+    t0 = t_start + reaction
+    t1 = t0 + push
+    t2 = t0 + hold + reaction
+    knots = [(t0, 0.0), (t1, speed), (t2, speed), (t2 + push, 0.0)]
+    if t0 > 0.0:
+        knots.insert(0, (0.0, 0.0))
+    return tuple(knots)

@@ -135,7 +135,7 @@ def plant_rhs_driven(
     ``k = 1`` and efficiency 1 every added term is an exact zero: :func:`plant_rhs` to the bit.
     """
     generalized_force(m, w, X, u, loads, r, table)
-    drive_loads(m.act, carry, off, w.qd, u, w.tau)
+    drive_loads(m.act, carry, off, w.q, w.qd, u, w.tau)
     mass_and_bias_shared(w.q, w.qd, m.p, table, w.M, w.rhs)
     for i in range(3):
         w.M[i, i] += m.act[i, A_INERTIA]

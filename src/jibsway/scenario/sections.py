@@ -39,7 +39,7 @@ from ..model.drives import DRIVE_AXES, Drive
 from ..model.drives import MODES as DRIVE_MODES
 from ..model.friction import AxisFriction, Friction
 from ..model.params import PlantParams
-from ..model.reference import AxisReference, Move, Reference
+from ..model.reference import AxisReference, Move, Reference, operator_profile
 from ..model.shaper import SHAPERS, Shaper, swing_frequency
 from ..model.state import CraneState
 from ..model.turbulence import BLOCK, SPECTRA
@@ -305,6 +305,11 @@ def _reference(t: Table, init: dict[str, float], g: float, duration: float) -> R
         angle = axis == "alpha"
         start = a.get("start", init[axis], real)
         shaping[axis] = _shaper_keys(a, shaping[""])
+        if a.has("speeds") or a.has("operator"):
+            axes[axis] = _speed_reference(a, start, angle)
+            t.out[axis] = a.out
+            continue
+        a.allowed += ["speeds", "operator"]
         if a.has("moves") and (a.has("target") or a.has("t_d") or a.has("t_start")):
             raise InputError(
                 a.name("moves"), "give either moves = [...] or target/t_d/t_start, not both"
@@ -349,6 +354,53 @@ def _reference(t: Table, init: dict[str, float], g: float, duration: float) -> R
         t.out[axis] = a.out
     t.done()
     return _shaped(Reference(**axes), shaping, g, duration)
+
+
+def _speed_reference(a: Table, start: float, angle: bool) -> AxisReference:
+    """An axis driven by an operator's speeds: ``speeds = [[t, v], ...]`` (knots of a
+    piecewise-linear speed, m/s or deg/s) or ``operator = {speed, t_start, hold, push,
+    reaction}`` (:func:`jibsway.model.reference.operator_profile`)."""
+    for key in ("moves", "target", "t_d", "t_start"):
+        if a.has(key):
+            raise InputError(a.name(key), "an axis takes speeds or operator, or moves/target")
+    if a.has("speeds") and a.has("operator"):
+        raise InputError(a.name("operator"), "give either speeds = [...] or operator, not both")
+    scale = math.radians(1.0) if angle else 1.0
+    if a.has("speeds"):
+        raw = a.raw("speeds")
+        if not isinstance(raw, list) or not raw:
+            raise InputError(
+                a.name("speeds"), f"must be a non-empty array of [t, v], got {tname(raw)}"
+            )
+        knots = []
+        for i, kn in enumerate(raw):
+            if not isinstance(kn, list) or len(kn) != 2:
+                raise InputError(f"{a.name('speeds')}[{i}]", f"must be [t, v], got {v.shown(kn)}")
+            knots.append(
+                (
+                    nonneg(f"{a.name('speeds')}[{i}][0]", kn[0]),
+                    real(f"{a.name('speeds')}[{i}][1]", kn[1]),
+                )
+            )
+        a.out["speeds"] = [list(k) for k in knots]
+        speeds = tuple((t, scale * s) for t, s in knots)
+    else:
+        op = a.table("operator")
+        speed = op.get("speed", None, real)
+        t_start = op.get("t_start", 0.0, nonneg)
+        hold = op.get("hold", None, pos)
+        push = op.get("push", 0.5, pos)
+        reaction = op.get("reaction", 0.3, nonneg)
+        op.done()
+        try:
+            speeds = operator_profile(scale * speed, t_start, hold, push, reaction)
+        except InputError as err:
+            raise InputError(op.name(err.key), err.allowed) from None
+    a.done()
+    try:
+        return AxisReference(scale * start if angle else start, speeds=speeds)
+    except InputError as err:
+        raise InputError(a.name(err.key), err.allowed) from None
 
 
 SHAPER_DEFAULTS: dict[str, Any] = {
@@ -399,7 +451,7 @@ def _shaped(
         ax = getattr(ref, axis)
         spec = shaping[axis]
         kind, kind_key = spec["shaper"]
-        if kind == "none" or not ax.moves:
+        if kind == "none" or not (ax.moves or ax.speeds):
             axes[axis] = ax
             continue
         if "shaper_frequency" in spec:
@@ -578,7 +630,8 @@ def _drives(top: Table) -> tuple[Drive | None, Drive | None, Drive | None]:
             kw["ramp"] = math.radians(ramp) if axis == "alpha" else ramp
             kw["brake_torque"] = a.get("brake_torque", 0.0, nonneg)
             kw["brake_speed"] = a.get("brake_speed", 0.0, nonneg)
-            kw["brake_slip"] = a.get("brake_slip", 1.0, pos)
+            kw["brake_stiffness"] = a.get("brake_stiffness", 1.0, pos)
+            kw["brake_damping"] = a.get("brake_damping", 0.0, nonneg)
         a.done()
         out.append(Drive(axis=axis, **kw))
     t.done()
