@@ -320,6 +320,7 @@ def test_the_registry_is_every_kind_of_the_package_in_the_listed_order():
         "hsmc",
         "lqi",
         "gslqi",
+        "operator",
         "mpc",
         "python",
         "numba",
@@ -346,7 +347,7 @@ SIG_Q = KERNEL_IO.sig["q"]
 @dataclass(frozen=True)
 class TmpController(Controller):
     kind = "tmp"
-    kind_id = 13
+    kind_id = 14
     kernel = "tmp_eval"
 
     @property
@@ -381,7 +382,7 @@ def test_a_kind_in_a_module_of_its_own_runs_through_a_generated_dispatch(tmp_pat
     package takes ``python -m jibsway.controllers.registry`` to get its branch; until then
     a scenario's controller of that kind is refused, and the dispatch commands NaN for an id
     it has no branch for (the run stops as non-finite, never runs as kind none)."""
-    monkeypatch.setattr(kinds, "TMP", 13, raising=False)
+    monkeypatch.setattr(kinds, "TMP", 14, raising=False)
     monkeypatch.delitem(sys.modules, "jibsway.controllers.tmp_kind", raising=False)
     monkeypatch.delitem(sys.modules, "jibsway.controllers.tmp_dispatch", raising=False)
     (tmp_path / "tmp_kind.py").write_text(textwrap.dedent(TMP_KIND))
@@ -400,7 +401,7 @@ def test_a_kind_in_a_module_of_its_own_runs_through_a_generated_dispatch(tmp_pat
     ctrl = cls()
     cp = ctrl.params_array()
     io = distinct_io(ctrl.io_length)
-    dispatch.controller_eval(13, cp, io, matrix_scratch())  # type: ignore[attr-defined]
+    dispatch.controller_eval(14, cp, io, matrix_scratch())  # type: ignore[attr-defined]
     q = io[2:5]
     np.testing.assert_array_equal(io[21:24], -np.array([1.0, 2.0, 3.0]) * q)
     np.testing.assert_array_equal(io[24:27], q)
@@ -409,7 +410,7 @@ def test_a_kind_in_a_module_of_its_own_runs_through_a_generated_dispatch(tmp_pat
     residual = distinct_io(ctrl.io_length)
     with_residual = np.concatenate([cp, [0.5, -0.25, 2.0]])
     dispatch.controller_eval(  # type: ignore[attr-defined]
-        kinds.RESIDUAL_OFFSET + 13, with_residual, residual, matrix_scratch()
+        kinds.RESIDUAL_OFFSET + 14, with_residual, residual, matrix_scratch()
     )
     np.testing.assert_array_equal(residual[21:24], io[21:24] + np.array([0.5, -0.25, 2.0]))
     unknown = distinct_io(ctrl.io_length)  # pd has no branch in this dispatch
