@@ -177,13 +177,15 @@ def test_speed_loop_step_settles_within_its_limits():
 def test_torque_limit_holds_and_antiwindup_limits_overshoot():
     """A torque limit too small for the ramp saturates the loop for a while; conditional
     integration keeps the overshoot small (a wound-up integrator would carry it far)."""
-    v_set, tmax = 0.3, 0.012  # 6 N at the trolley (4 N of friction): under what 2 m/s^2 asks
+    # 15 N at the trolley: with its 4 N of friction, under the 18 N that 2 m/s^2 asks of
+    # its 7.1 kg (payload and reflected inertia included), over twice the 8 N it needs at speed
+    v_set, tmax = 0.3, 0.03
     drive = speed_drive(torque_max=tmax, ramp=2.0, ki=3e-2)
     r = trolley_run(drive, v_set, duration=6.0)
     assert r.ok
     F = r.u[:, 1]
     sat = np.abs(np.abs(F) - drive.k * tmax) < 1e-9
-    assert sat.sum() * 1e-3 > 0.3  # saturated for more than 0.3 s
+    assert sat.sum() * 1e-3 > 0.1  # saturated for more than 0.1 s
     assert np.abs(F).max() <= drive.k * tmax * (1 + 1e-12)
     v = r.x[:, 6]
     assert v.max() < 1.05 * v_set
@@ -262,11 +264,13 @@ def test_drive_runs_do_not_go_to_the_lanes():
         ({"torque_max": 0.0}, "drives.x.torque_max"),
         ({"kp": 1.0}, "drives.x.kp"),  # a speed-mode key in force mode
         ({"mode": "torque"}, "drives.x.mode"),
+        ({"axis": "alpha", "radius": 0.5}, "drives.alpha.radius"),
     ],
 )
 def test_bad_drive_parameters_are_refused(kw: dict, key: str):
+    kw = {"axis": "x", **kw}
     with pytest.raises(InputError) as err:
-        Drive("x", **kw)
+        Drive(**kw)
     assert err.value.key == key
 
 
@@ -292,6 +296,7 @@ def test_dop853_refuses_drive_trains():
         ("[drives.l]\nrotor_inertia = -1e-5", "drives.l.rotor_inertia"),
         ('[drives.x]\nmode = "speed"', "drives.x.kp"),
         ("[drives.alpha]\nradius = 0.5", "drives.alpha.radius"),
+        ("[drives.x]\nefficiency = 1.5", "drives.x.efficiency"),
         ("[drives.y]\ngear_ratio = 2.0", "drives.y"),
         ('[drives.x]\nmode = "speed"\nkp = 1.0\n[actuator]\nFx_max = 3.0', "actuator.Fx_max"),
     ],

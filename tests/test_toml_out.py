@@ -98,5 +98,11 @@ def test_any_table_reads_back_bit_for_bit(doc):
 
 def test_spec_groups_are_not_scenarios():
     assert set(COMMANDS) == {"sweeps", "league", "tune", "identify"}
-    assert {s.name.split("/")[0] for s in SCENARIOS} == {"paper", "effects", "gym", "cranes", "operator"}
+    assert {s.name.split("/")[0] for s in SCENARIOS} == {
+        "paper",
+        "effects",
+        "gym",
+        "cranes",
+        "operator",
+    }
     assert all(Path(s.path).is_file() for s in SCENARIOS)

@@ -89,11 +89,6 @@ class Actuator:
         """True when any axis has a drive train."""
         return any(d is not None for d in self.drives)
 
-    @property
-    def speed_mode(self) -> bool:
-        """True when any axis's drive takes speed set-points."""
-        return any(d is not None and d.mode == "speed" for d in self.drives)
-
     def to_array(self) -> np.ndarray:
         """Kernel table (3, N_ACT): ``[max_abs, max_rate]`` per axis, then the drive's
         columns (:mod:`jibsway.model.drives`; zeros: an ideal source)."""

@@ -138,6 +138,8 @@ class Drive:
             )
         for name in ("brake_torque", "brake_speed", "brake_damping", "ki"):
             object.__setattr__(self, name, nonnegative(key + name, getattr(self, name)))
+        if self.axis == "alpha" and self.radius != 1.0:
+            raise InputError(key + "radius", "the slew has none: its gear_ratio is per jib turn")
         eta = real(key + "efficiency", self.efficiency)
         if not 0.0 < eta <= 1.0:
             raise InputError(key + "efficiency", f"must be in (0, 1], got {eta:g}")
