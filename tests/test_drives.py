@@ -175,12 +175,13 @@ def test_speed_loop_step_settles_within_its_limits():
 
 
 def test_torque_limit_holds_and_antiwindup_limits_overshoot():
-    """A torque limit too small for the ramp saturates the loop for a while; conditional
-    integration keeps the overshoot small (a wound-up integrator would carry it far)."""
-    # 15 N at the trolley: with its 4 N of friction, under the 18 N that 2 m/s^2 asks of
-    # its 7.1 kg (payload and reflected inertia included), over twice the 8 N it needs at speed
+    """A set-point step saturates the loop at its torque limit until the trolley is up to
+    speed; conditional integration keeps the integrator from winding up meanwhile, so the
+    speed does not overshoot (a wound-up integrator carries it past by about a fifth)."""
+    # 15 N at the trolley: 4 N of friction, 11 N for its 7.1 kg (payload and reflected
+    # inertia included); the step asks for more until 0.3 m/s is reached
     v_set, tmax = 0.3, 0.03
-    drive = speed_drive(torque_max=tmax, ramp=2.0, ki=3e-2)
+    drive = speed_drive(torque_max=tmax)
     r = trolley_run(drive, v_set, duration=6.0)
     assert r.ok
     F = r.u[:, 1]
