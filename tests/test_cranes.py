@@ -250,3 +250,88 @@ def test_disturbances_drives_sensor_and_sampling_rescale_exactly():
     np.testing.assert_allclose(b.u / [LAM * MU, MU, MU], a.u, rtol=1e-9, atol=1e-9)
     _, theta, rel = _dimensionless_error(a, b, LAM)
     assert theta < THETA_TOL and rel < STATE_RTOL
+
+
+# ------------------------------------------------ a campaign at scale: `similarity = {...}`
+
+LEAGUE = "scenarios/league/mdt178.toml"
+LEAGUE_KEYS = frozenset({"cost", "bootstrap", "metrics"})
+
+
+def _spec_text(tmp_path, body: str):
+    from jibsway.scenario.shipped import locate
+
+    base = locate("cranes/potain_mdt178_gslqi", "scenario")
+    p = tmp_path / "spec.toml"
+    p.write_text(f'scenario = "{base}"\nsamples = 1\n' + body)
+    return p
+
+
+def test_a_league_at_scale_runs_the_cranes_own_controllers():
+    """The league's gslqi and rasmc are the crane files' controllers: the same lab defaults
+    rescaled, resolved against the lab's task (an LQI's operating point is the crane's
+    targets, 48 m and 60 m, not the lab's default scaled twice)."""
+    from jibsway.campaign.spec import load_spec
+
+    spec = load_spec(LEAGUE, extra_keys=LEAGUE_KEYS)
+    for name in ("gslqi", "rasmc"):
+        own = load(f"cranes/potain_mdt178_{name}").resolved["controller"]
+        got = spec.controller(name).table()
+        assert got == own, name
+    for name in ("lqr", "lqi", "gslqi"):
+        assert spec.controller(name).options["operating_point"][1:] == [48.0, 60.0]
+
+
+def test_a_pd_rescales_by_the_dimensions_of_its_gains(tmp_path):
+    """kp [N m/rad, N/m, N/m] and kd [N m s/rad, N s/m, N s/m] under Froude similarity
+    (force ~ mu, length ~ lam, time ~ sqrt(lam)): kp ~ (mu lam, mu / lam, mu / lam),
+    kd ~ (mu lam^1.5, mu / sqrt(lam), mu / sqrt(lam)); an entry's own option scales too."""
+    from jibsway.campaign.spec import load_spec
+    from jibsway.controllers import PDController
+
+    lam, mu = 4.0, 9.0
+    p = _spec_text(
+        tmp_path,
+        f"similarity = {{ length = {lam}, mass = {mu} }}\n"
+        'controllers = ["pd", { name = "stiff", kind = "pd", kp = [2.0, 3.0, 5.0] }]\n',
+    )
+    spec = load_spec(p)
+    lab = PDController()
+    kp_f = np.array([mu * lam, mu / lam, mu / lam])
+    kd_f = np.array([mu * lam**1.5, mu / lam**0.5, mu / lam**0.5])
+    got = spec.controller("pd").options
+    np.testing.assert_allclose(got["kp"], np.asarray(lab.kp) * kp_f, rtol=1e-14)
+    np.testing.assert_allclose(got["kd"], np.asarray(lab.kd) * kd_f, rtol=1e-14)
+    np.testing.assert_allclose(spec.controller("stiff").options["kp"], [2.0, 3.0, 5.0] * kp_f)
+
+
+@pytest.mark.parametrize(
+    ("body", "start"),
+    [
+        ('controllers = [{ kind = "pd", given = { kp = [1, 1, 1] } }]\n', "controllers[0].given"),
+        ('similarity = { length = 0.0, mass = 1.0 }\ncontrollers = ["pd"]\n', "similarity.length"),
+        ('similarity = { length = 2.0 }\ncontrollers = ["pd"]\n', "similarity"),
+        ('similarity = { length = 2.0, mass = 1.0 }\ncontrollers = ["smc"]\n', "controller.kind"),
+        (
+            'similarity = { length = 2.0, mass = 1.0 }\ncontrollers = ["pd"]\n'
+            '[vary]\n"controller.kp" = { uniform = [1.0, 2.0] }\n',
+            "similarity",
+        ),
+    ],
+)
+def test_a_bad_similarity_table_is_refused_in_one_line(tmp_path, body, start):
+    from jibsway.campaign.spec import load_spec
+
+    p = _spec_text(tmp_path, body)
+    with pytest.raises(InputError) as err:
+        load_spec(p)
+    line = err.value.line()
+    assert f"{p}: {start}" in line and "\n" not in line, line
+
+
+def test_a_sweep_at_scale_refuses_bad_similarity_with_status_2(tmp_path, capsys):
+    p = _spec_text(tmp_path, 'similarity = { length = -1.0, mass = 1.0 }\ncontrollers = ["pd"]\n')
+    assert main(["sweep", str(p), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "similarity.length" in err[0]
+    assert not (tmp_path / "o").exists()

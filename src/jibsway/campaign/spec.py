@@ -36,6 +36,15 @@ that runs in the lane engine, as many whole blocks of lanes as fit
 equal probability, each value mapped through the key's inverse CDF
 (:meth:`jibsway.scenario.vary.Distribution.at`).  The scenario seeds stay those of the
 random design; ``design = "random"`` (the default) draws each sample on its own, as above.
+
+``similarity = { length = LAM, mass = MU }`` runs the controllers on a crane ``LAM`` times
+the laboratory's size and ``MU`` times its payload (a real crane as base scenario, e.g.
+``../cranes/potain_mdt178_gslqi.toml``): each entry's controller, its kind's defaults and
+its own options alike, is rescaled by dynamic similarity
+(:func:`jibsway.scenario.similarity.rescale_controller`) before any run, so every run's
+resolved scenario holds the crane's gains.  An entry's ``given = { key = value }`` holds
+values for the crane taken as they are (RASMC's ``epsilon`` and ``friction_epsilon`` have no
+similarity rule and must be given).
 """
 
 from __future__ import annotations
@@ -59,6 +68,7 @@ from ..scenario import build, read_toml
 from ..scenario.keys import KeyIndex, dotted, get_path, parse_key, parse_override, set_path
 from ..scenario.loader import culprit
 from ..scenario.shipped import locate, name_of
+from ..scenario.similarity import check_scale, rescale_controller, rescale_scenario
 from ..scenario.toml_out import toml_value
 from ..scenario.vary import DESIGNS, Vary
 
@@ -74,6 +84,7 @@ _TOP_KEYS = {
     "set",
     "description",
     "design",
+    "similarity",
 }
 DESIGN_STREAM = int.from_bytes(b"latin hypercube")
 """The spawn key of the sequence that draws a Latin-hypercube design (``SeedSequence(seed,
@@ -93,6 +104,8 @@ class ControllerChoice:
     options: dict[str, Any] = field(default_factory=dict)
     settings: dict[str, Any] = field(default_factory=dict)
     """The entry's own scenario keys (its ``set`` table), dotted."""
+    given: dict[str, Any] = field(default_factory=dict)
+    """Controller keys taken as they are when the spec rescales (its ``given`` table)."""
 
     def table(self) -> dict[str, Any]:
         """The scenario ``[controller]`` table."""
@@ -276,9 +289,12 @@ def controller_choices(raw: Any) -> tuple[ControllerChoice, ...]:
         check_name(name, f"{key}.name")  # it names the kept run's folder: kept/NAME-runN/
         if len(name.encode("utf-8")) > MAX_NAME_BYTES:
             raise InputError(f"{key}.name", f"must be at most {MAX_NAME_BYTES} bytes")
-        options = {k: v for k, v in item.items() if k not in ("kind", "name", "set")}
+        options = {k: v for k, v in item.items() if k not in ("kind", "name", "set", "given")}
         settings = fixed_keys(item.get("set"), f"{key}.set")
-        out.append(ControllerChoice(name, kind, options, settings))
+        given = item.get("given", {})
+        if not isinstance(given, dict):
+            raise InputError(f"{key}.given", "must be a table of controller keys")
+        out.append(ControllerChoice(name, kind, options, settings, dict(given)))
     names = [c.name for c in out]
     if len(set(names)) != len(names):
         raise InputError("controllers", "names must differ; give tables a distinct name")
@@ -431,6 +447,7 @@ def spec_from_table(
         scen = base_scenario(raw, p)
         controllers = controller_choices(raw.get("controllers", ["rasmc"]))
         vary = Vary.from_table(raw.get("vary"))
+        scale = _similarity(raw.get("similarity"), controllers, vary)
         _check_vary_names(vary)
         _check_settings(controllers, vary)
         fixed = fixed_keys(raw.get("set"))
@@ -453,6 +470,8 @@ def spec_from_table(
     for key, value in fixed.items():
         set_path(base, parse_key(key, src), copy.deepcopy(value), src)
     scenario = build(base, str(scen), scen.parent)
+    if scale is not None:
+        controllers = tuple(_rescaled(c, base, scen, src, scale) for c in controllers)
     if not fixed_step(scenario.options):
         raise InputError(
             "method",
@@ -488,6 +507,61 @@ def spec_from_table(
     )
     _check_draws(spec)
     return spec
+
+
+def _similarity(
+    raw: Any, controllers: tuple[ControllerChoice, ...], vary: Vary
+) -> tuple[float, float] | None:
+    """The ``similarity`` table's ``(length, mass)`` scales, or None without one."""
+    if raw is None:
+        for i, c in enumerate(controllers):
+            if c.given:
+                raise InputError(f"controllers[{i}].given", "needs a similarity table")
+        return None
+    if not isinstance(raw, dict) or set(raw) != {"length", "mass"}:
+        raise InputError("similarity", "must be a table { length = LAM, mass = MU }")
+    varied = [k for d in vary.distributions for k in d.keys if k.startswith("controller.")]
+    if varied:
+        raise InputError(
+            "similarity",
+            f"[vary] varies {varied[0]}, which would not be rescaled; vary it by entry",
+        )
+    try:
+        return check_scale(raw["length"], raw["mass"])
+    except InputError as err:
+        key = {"lam": "length", "mu": "mass"}.get(err.key, err.key)
+        raise InputError(f"similarity.{key}", err.allowed) from None
+
+
+def _rescaled(
+    choice: ControllerChoice,
+    base: dict[str, Any],
+    scen: Path,
+    src: str,
+    scale: tuple[float, float],
+) -> ControllerChoice:
+    """``choice`` with its whole controller table rescaled by ``scale``; its ``given`` keys
+    taken as they are.
+
+    The defaults are the laboratory's: the table is resolved on the base scenario scaled
+    back to the laboratory (a default that follows the scenario, as an LQR's operating
+    point follows the targets, is the lab's), then scaled up with its options.
+    """
+    lam, mu = scale
+    doc = choice.apply(copy.deepcopy(base), src)
+    try:
+        crane = build(doc, str(scen), scen.parent).resolved
+        plant = {k: v for k, v in crane.items() if k != "controller"}
+        lab = rescale_scenario(plant, 1.0 / lam, 1.0 / mu).data
+        lab["controller"] = choice.table()
+        table = build(lab, str(scen), scen.parent).resolved["controller"]
+        data = rescale_controller(table, lam, mu, given=choice.given).data
+    except InputError as err:
+        raise InputError(
+            err.key, f"{err.allowed} (rescaling controller {choice.name!r})", src
+        ) from None
+    options = {k: v for k, v in data.items() if k != "kind"}
+    return replace(choice, options=options, given={})
 
 
 def _design(raw: Any, vary: Vary) -> str:
