@@ -46,15 +46,15 @@ def main(argv: list[str]) -> int:
     for name in names:
         sc = load(FIG2, [f"controller.kind='{name}'"])
         m = make_model(sc.system, sc.options)
-        kind = int(m.kind)
-        nz = int(m.z0.size)
+        kind = int(m.ctrl_kind)
+        nz = int(m.init_z.size)
         rng = np.random.default_rng(1)
-        io = np.zeros((L, max(int(m.nio), 1)))
+        io = np.zeros((L, max(int(m.ctrl_nio), 1)))
         io[:, IO_Y : IO_Y + 10] = [0.2, 0.5, 0.9, 0.02, -0.03, 0.1, 0.2, -0.1, 0.05, 0.04]
         io[:, IO_Y : IO_Y + 10] += 0.05 * rng.normal(size=(L, 10))
         io[:, IO_REF : IO_REF + 9] = 0.3 * rng.normal(size=(L, 9))
-        io[:, IO_Z : IO_Z + nz] = m.z0
-        cp = np.stack([m.cp * (1.0 + 0.002 * i) for i in range(L)])
+        io[:, IO_Z : IO_Z + nz] = m.init_z
+        cp = np.stack([m.ctrl_params * (1.0 + 0.002 * i) for i in range(L)])
         cm = np.stack([matrix_scratch() for _ in range(L)])
         soa = [np.ascontiguousarray(a.reshape(L, -1).T).ravel() for a in (cp, io, cm)]
         fn = lanegen.lane_kernel(controller_eval, lanes.CONTROLLER_SHAPES, {"kind": kind}, L)

@@ -229,8 +229,8 @@ def test_make_model_and_make_data_give_a_run_its_records():
     options = SimulationOptions(duration=0.05)
     model = make_model(system, options)
     assert isinstance(model, CraneModel)
-    assert model.kind == RASMC.kind_id and model.dt == options.dt and not model.sampled
-    assert model.nsig == len(RASMC().signal_names)
+    assert model.ctrl_kind == RASMC.kind_id and model.opt_dt == options.dt and not model.opt_sampled
+    assert model.ctrl_nsig == len(RASMC().signal_names)
     data = make_data(model, options.n_steps + 1)
     assert isinstance(data, CraneData) and isinstance(data.ws, Workspace)
     np.testing.assert_array_equal(data.out_x[0], system.initial.to_array())
@@ -261,11 +261,39 @@ def test_a_batch_row_is_the_runs_own_model():
         for m, delay in ((0.5, 0), (1.0, 2), (2.0, 1))
     ]
     batch = stack_models(models)
-    assert batch.p.shape == (3, models[0].p.size)
-    assert batch.kind == models[0].kind and batch.dt == options.dt
+    assert batch.plant_params.shape == (3, models[0].plant_params.size)
+    assert batch.ctrl_kind == models[0].ctrl_kind and batch.opt_dt == options.dt
     for r, model in enumerate(models):
         p0, delay, nx0, nact = _row_probe(batch, r)
-        assert (p0, delay, nx0, nact) == (model.p[0], model.delay, 10, model.act.size)
+        assert (p0, delay, nx0, nact) == (
+            model.plant_params[0],
+            model.sensor_delay,
+            10,
+            model.drive_table.size,
+        )
+
+
+def test_a_batch_row_names_every_field_and_indexes_the_per_run_ones():
+    """model_row builds the run's model by keyword, each field from the batch: a field of
+    :data:`_SHARED` as it is, every other one at the run's index."""
+    import ast
+    import inspect
+
+    from jibsway.engine import contract
+
+    tree = ast.parse(inspect.getsource(contract.model_row.py_func))
+    call = next(
+        n
+        for n in ast.walk(tree)
+        if isinstance(n, ast.Call) and isinstance(n.func, ast.Name) and n.func.id == "CraneModel"
+    )
+    assert not call.args
+    assert [k.arg for k in call.keywords] == list(CraneModel._fields)
+    for k in call.keywords:
+        shared = isinstance(k.value, ast.Attribute)
+        assert shared == (k.arg in contract._SHARED), k.arg
+        source = k.value if shared else k.value.value  # b.<field>[r]
+        assert isinstance(source, ast.Attribute) and source.attr == k.arg, k.arg
 
 
 def _row_probe(batch: CraneModel, r: int) -> tuple[float, int, int, int]:
@@ -274,7 +302,12 @@ def _row_probe(batch: CraneModel, r: int) -> tuple[float, int, int, int]:
     @kernel
     def probe(b: CraneModel, i: int) -> tuple[float, int, int, int]:
         m = model_row(b, i)
-        return m.p[0], m.delay, m.x0.shape[0], m.act.shape[0] * m.act.shape[1]
+        return (
+            m.plant_params[0],
+            m.sensor_delay,
+            m.init_x.shape[0],
+            m.drive_table.shape[0] * m.drive_table.shape[1],
+        )
 
     return probe(batch, r)
 

@@ -40,16 +40,16 @@ def _lane_inputs(sets: list[str]) -> tuple[int, np.ndarray, np.ndarray, np.ndarr
     sc = load(FIG2, ["duration=1.0", *sets])
     m = make_model(sc.system, sc.options)
     rng = np.random.default_rng(7)
-    nz = int(m.z0.size)
-    io = np.zeros((L, max(int(m.nio), 1)))
+    nz = int(m.init_z.size)
+    io = np.zeros((L, max(int(m.ctrl_nio), 1)))
     for lane in range(L):
         io[lane, IO_Y : IO_Y + 10] = [0.2, 0.5, 0.9, 0.02, -0.03, 0.1, 0.2, -0.1, 0.05, 0.04]
         io[lane, IO_Y : IO_Y + 10] += 0.05 * rng.normal(size=10)
         io[lane, IO_REF : IO_REF + 9] = 0.3 * rng.normal(size=9)
-        io[lane, IO_Z : IO_Z + nz] = m.z0 + 0.01 * rng.normal(size=nz)
-    cp = np.stack([m.cp * (1.0 + 0.002 * lane) for lane in range(L)])
+        io[lane, IO_Z : IO_Z + nz] = m.init_z + 0.01 * rng.normal(size=nz)
+    cp = np.stack([m.ctrl_params * (1.0 + 0.002 * lane) for lane in range(L)])
     cm = np.stack([matrix_scratch() for _ in range(L)])
-    return int(m.kind), cp, io, cm
+    return int(m.ctrl_kind), cp, io, cm
 
 
 def _check(kind: int, cp: np.ndarray, io: np.ndarray, cm: np.ndarray) -> None:

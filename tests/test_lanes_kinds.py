@@ -172,8 +172,8 @@ def test_why_not_names_what_stays_outside() -> None:
     assert lanes.why_not(make_model(host.system, host.options), False) == "host controller"
     sc = load(FIG2, ["duration=1.0"])
     model = make_model(sc.system, sc.options)
-    assert lanes.why_not(model._replace(kind=11), False) == "own loop"
-    assert "states" in lanes.why_not(model._replace(z0=np.zeros(18)), False)
+    assert lanes.why_not(model._replace(ctrl_kind=11), False) == "own loop"
+    assert "states" in lanes.why_not(model._replace(init_z=np.zeros(18)), False)
     dop = dataclasses.replace(sc.options, method="dop853")
     assert not covered_by_lanes(sc.system, dop, model)
     assert covered_by_lanes(sc.system, sc.options, model)

@@ -219,7 +219,7 @@ def test_the_rhs_under_cpython_is_the_compiled_one_to_the_bit(tmp_path: Path) ->
     """The FMU's copy of the right-hand side, run by CPython on numpy arrays, against the
     compiled engine's, on the engine's own records, with every effect on."""
     sc, model, data = _engine_case(tmp_path)
-    assert model.wtab[1, 0] != 0.0 and model.dparts.shape[0] > 0  # drag and a disturbance
+    assert model.wind_table[1, 0] != 0.0 and model.dist_parts.shape[0] > 0  # drag and a disturbance
     ns: dict = {}
     exec(compile(codegen.closure_source([rhs.plant_rhs]), "rhs", "exec"), ns)
     rng = np.random.default_rng(11)
@@ -250,14 +250,14 @@ def test_the_loads_are_the_time_functions_and_exact_zeros_for_what_is_absent(
 
     plant_loads = rhs.plant_loads if compiled else rhs.plant_loads.py_func
     _, model, _ = _engine_case(tmp_path)
-    assert model.wparts.shape[0] == 0  # a turbulent wind has no force parts
+    assert model.wind_parts.shape[0] == 0  # a turbulent wind has no force parts
     buf = np.empty(5)
     for t, left in ((0.1, False), (0.37, True), (1.25, False)):
         loads = np.full((3, rhs.N_LOADS), math.nan)  # stale values must not survive
         plant_loads(model, t, left, buf, loads, 1)
         want = np.zeros(rhs.N_LOADS)
-        disturbance_eval(t, model.dparts, model.dcomp, want[:5], left)
-        wind_velocity(t, model.wtab, left, want[6:9])
+        disturbance_eval(t, model.dist_parts, model.dist_comps, want[:5], left)
+        wind_velocity(t, model.wind_table, left, want[6:9])
         np.testing.assert_array_equal(loads[1], want)
         assert np.isnan(loads[0]).all() and np.isnan(loads[2]).all()
         assert np.any(want[6:9] != 0.0) and np.any(want[:5] != 0.0)

@@ -132,7 +132,7 @@ def test_the_ast_check_sees_each_form_of_routing():
     for code, what in forms.items():
         assert what in {w for _, _, w in routing_reads(ast.parse(code))}, code
     # what is not routing: a path asserting the type it is handed, a kind's name printed
-    quiet = "assert isinstance(c, HostController)\nprint(o.method.upper())\nk = m.kind"
+    quiet = "assert isinstance(c, HostController)\nprint(o.method.upper())\nk = m.ctrl_kind"
     assert routing_reads(ast.parse(quiet)) == []
 
 

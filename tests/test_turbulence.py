@@ -91,7 +91,7 @@ def test_welch_spectrum_matches_the_kaimal_target(hour, component):
 
 def table_of(*sets: str) -> np.ndarray:
     sc = load(TURBULENCE, ['controller.kind="pd"', *sets])
-    return make_model(sc.system, sc.options).wtab
+    return make_model(sc.system, sc.options).wind_table
 
 
 def air(table: np.ndarray, times: np.ndarray) -> np.ndarray:

@@ -87,7 +87,7 @@ def run_batch(n: int, batch: CraneModel, data: CraneData, rec: BatchRecord) -> N
     ``data`` (:func:`make_data` of ``batch``) is shared by the runs: it is reset for each
     run and holds the last run's trajectory afterwards.
     """
-    for r in range(batch.x0.shape[0]):
+    for r in range(batch.init_x.shape[0]):
         m = model_row(batch, r)
         reset_data(m, data)
         status, last = run_rk4(0, n, m, data)
@@ -95,7 +95,7 @@ def run_batch(n: int, batch: CraneModel, data: CraneData, rec: BatchRecord) -> N
         fail = data.fail
         if hit >= 0 and status == STATUS_OK:
             status = STATUS_EVENT
-            fail[0] = last * m.dt
+            fail[0] = last * m.opt_dt
             fail[1] = float(hit)
             fail[2] = data.ev_out[hit, 1]
         rec.status[r] = status
@@ -106,7 +106,7 @@ def run_batch(n: int, batch: CraneModel, data: CraneData, rec: BatchRecord) -> N
             for j in range(3):
                 rec.events[r, e, j] = data.ev_out[e, j]
         table2_metrics(
-            m.dt,
+            m.opt_dt,
             last + 1,
             data.out_x,
             data.out_u,

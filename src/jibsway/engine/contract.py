@@ -44,34 +44,43 @@ C_SIG = 10
 
 
 class CraneModel(NamedTuple):
-    """The constants of one run (see the module).  Arrays are float64 and C-contiguous."""
+    """The constants of one run (see the module).  Arrays are float64 and C-contiguous.
 
-    dt: float  # step [s]
-    sampled: bool  # sampled mode (else continuous)
-    control_every: int  # steps per control sample (sampled mode)
-    theta2_max: float  # the model's swing limit |theta2| < theta2_max [rad]
-    x0: np.ndarray  # initial state [q (5), qd (5)]
-    z0: np.ndarray  # initial controller state (nz)
-    p: np.ndarray  # plant parameters (PlantParams.to_array)
-    fr: np.ndarray  # friction (Friction.to_array)
-    dparts: np.ndarray  # disturbance parts and components (Disturbance.tables)
-    dcomp: np.ndarray
-    wparts: np.ndarray  # wind-force magnitude parts and components
-    wcomps: np.ndarray
-    wdir: np.ndarray  # unit wind direction (3)
-    wtab: np.ndarray  # turbulent wind and drag table (Wind.table)
-    rmoves: np.ndarray  # reference moves, counts and starts (Reference.tables, starts)
-    rcount: np.ndarray
-    rstart: np.ndarray
-    kind: int  # controller kind id (jibsway.controllers.kinds)
-    cp: np.ndarray  # controller parameters (Controller.params_array)
-    act: np.ndarray  # drives: [max_abs, max_rate] per input (3, 2)
-    noise: np.ndarray  # sensor noise per sample (n + 1, 10), or (1, 10) for none
-    delay: int  # sensor delay [steps]
-    quant: np.ndarray  # sensor resolution (10), 0: none
-    ev_def: np.ndarray  # events table (Limits.table)
-    nsig: int  # logged controller signals
-    nio: int  # length of the controller's io array
+    Each field's name starts with its owner, as in MuJoCo's ``mjModel``: ``opt_`` the
+    simulation options, ``limit_`` and ``event_`` the model's limits, ``init_`` the initial
+    state, ``plant_``, ``friction_``, ``dist_``, ``wind_`` and ``ref_`` the plant and its
+    inputs, ``ctrl_`` the controller, ``drive_`` the drives, ``sensor_`` the sensor.  The
+    comment after each field gives its unit or source and its shape (``nz`` controller
+    states, ``n`` steps; a batch model, :func:`stack_models`, has a leading run axis on every
+    field outside :data:`_SHARED`).
+    """
+
+    opt_dt: float  # step [s]
+    opt_sampled: bool  # sampled mode (else continuous)
+    opt_control_every: int  # steps per control sample (sampled mode)
+    limit_theta2: float  # the model's swing limit |theta2| < limit_theta2 [rad]
+    init_x: np.ndarray  # initial state [q, qd] (10)
+    init_z: np.ndarray  # initial controller state (nz)
+    plant_params: np.ndarray  # plant parameters, PlantParams.to_array (4)
+    friction_params: np.ndarray  # friction, Friction.to_array (15)
+    dist_parts: np.ndarray  # disturbance parts (parts, 8), Disturbance.tables
+    dist_comps: np.ndarray  # disturbance components (components, 3)
+    wind_parts: np.ndarray  # wind-force magnitude parts (parts, 8)
+    wind_comps: np.ndarray  # wind-force magnitude components (components, 3)
+    wind_dir: np.ndarray  # unit wind direction (3)
+    wind_table: np.ndarray  # turbulent wind and drag table, Wind.table (2 + samples, 3)
+    ref_moves: np.ndarray  # reference moves per axis (3, moves, 6), Reference.tables
+    ref_count: np.ndarray  # moves per axis (3)
+    ref_start: np.ndarray  # start of each axis's reference (3), Reference.starts
+    ctrl_kind: int  # controller kind id (jibsway.controllers.kinds)
+    ctrl_params: np.ndarray  # controller parameters, Controller.params_array (ncp)
+    drive_table: np.ndarray  # drives, Actuator.to_array (3, N_ACT): [max_abs, max_rate], the train
+    sensor_noise: np.ndarray  # sensor noise per sample (n + 1, 10), or (1, 10) for none
+    sensor_delay: int  # sensor delay [steps]
+    sensor_quant: np.ndarray  # sensor resolution (10), 0: none
+    event_table: np.ndarray  # events table, Limits.table (5, 5): action, low, high, buffer k, c
+    ctrl_nsig: int  # logged controller signals
+    ctrl_nio: int  # length of the controller's io array
 
 
 class Workspace(NamedTuple):
@@ -123,39 +132,41 @@ def make_model(system: CraneSystem, options: SimulationOptions, noise: bool = Tr
     rmoves, rcount = system.reference.tables()
     c = np.ascontiguousarray  # one array layout for every run: one compiled specialization
     return CraneModel(
-        dt=float(options.dt),
-        sampled=options.mode == "sampled",
-        control_every=int(options.control_every),
-        theta2_max=float(options.theta2_limit),
-        x0=c(system.initial.to_array()),
-        z0=np.asarray(ctrl.init(), dtype=np.float64).copy(),
-        p=c(system.plant.to_array()),
-        fr=c(system.friction.to_array()),
-        dparts=c(dparts),
-        dcomp=c(dcomp),
-        wparts=c(wparts),
-        wcomps=c(wcomps),
-        wdir=c(system.wind.unit()),
-        wtab=c(system.wind.table(options.duration)),
-        rmoves=c(rmoves),
-        rcount=c(rcount),
-        rstart=c(system.reference.starts()),
-        kind=int(ctrl.kind_id),
-        cp=np.ascontiguousarray(ctrl.params_array(), dtype=np.float64),
-        act=c(system.actuator.to_array()),
-        noise=c(system.sensor.noise_table(options.n_steps + 1)) if noise else np.zeros((1, 10)),
-        delay=int(system.sensor.delay_steps),
-        quant=np.asarray(system.sensor.quantization, dtype=np.float64),
-        ev_def=c(system.limits.table(system.plant, options.dt)),  # refuses a too coarse dt
-        nsig=len(ctrl.signal_names),
-        nio=int(ctrl.io_length),
+        opt_dt=float(options.dt),
+        opt_sampled=options.mode == "sampled",
+        opt_control_every=int(options.control_every),
+        limit_theta2=float(options.theta2_limit),
+        init_x=c(system.initial.to_array()),
+        init_z=np.asarray(ctrl.init(), dtype=np.float64).copy(),
+        plant_params=c(system.plant.to_array()),
+        friction_params=c(system.friction.to_array()),
+        dist_parts=c(dparts),
+        dist_comps=c(dcomp),
+        wind_parts=c(wparts),
+        wind_comps=c(wcomps),
+        wind_dir=c(system.wind.unit()),
+        wind_table=c(system.wind.table(options.duration)),
+        ref_moves=c(rmoves),
+        ref_count=c(rcount),
+        ref_start=c(system.reference.starts()),
+        ctrl_kind=int(ctrl.kind_id),
+        ctrl_params=np.ascontiguousarray(ctrl.params_array(), dtype=np.float64),
+        drive_table=c(system.actuator.to_array()),
+        sensor_noise=c(system.sensor.noise_table(options.n_steps + 1))
+        if noise
+        else np.zeros((1, 10)),
+        sensor_delay=int(system.sensor.delay_steps),
+        sensor_quant=np.asarray(system.sensor.quantization, dtype=np.float64),
+        event_table=c(system.limits.table(system.plant, options.dt)),  # refuses a too coarse dt
+        ctrl_nsig=len(ctrl.signal_names),
+        ctrl_nio=int(ctrl.io_length),
     )
 
 
 @kernel(inline=True)
 def drive_offset(m: CraneModel) -> int:
     """Where the drive trains' state starts in the carry (after the held signals)."""
-    return C_SIG + m.nsig
+    return C_SIG + m.ctrl_nsig
 
 
 def make_workspace(nz: int, nio: int) -> Workspace:
@@ -203,12 +214,12 @@ def _one_block(rows: int, widths: Sequence[int]) -> list[np.ndarray]:
 def make_data(model: CraneModel, n_samples: int) -> CraneData:
     """A fresh :class:`CraneData` for ``n_samples`` samples (``n_steps + 1``), the first
     sample holding the model's initial state."""
-    nz = model.z0.shape[-1]
-    out_x, out_z, out_u, out_ucmd, out_sig = _one_block(n_samples, (10, nz, 3, 3, model.nsig))
-    if model.x0.ndim == 1:  # a batch's first sample is set per run (reset_data)
-        out_x[0] = model.x0
-        out_z[0] = model.z0
-    carry = np.zeros(C_SIG + model.nsig + N_DRIVE_CARRY)
+    nz = model.init_z.shape[-1]
+    out_x, out_z, out_u, out_ucmd, out_sig = _one_block(n_samples, (10, nz, 3, 3, model.ctrl_nsig))
+    if model.init_x.ndim == 1:  # a batch's first sample is set per run (reset_data)
+        out_x[0] = model.init_x
+        out_z[0] = model.init_z
+    carry = np.zeros(C_SIG + model.ctrl_nsig + N_DRIVE_CARRY)
     carry[C_TPREV] = -math.inf
     return CraneData(
         carry=carry,
@@ -218,28 +229,36 @@ def make_data(model: CraneModel, n_samples: int) -> CraneData:
         out_ucmd=out_ucmd,
         out_sig=out_sig,
         fail=np.zeros(3),
-        ev_out=np.zeros((model.ev_def.shape[-2], 3)),
-        ws=make_workspace(nz, model.nio),
+        ev_out=np.zeros((model.event_table.shape[-2], 3)),
+        ws=make_workspace(nz, model.ctrl_nio),
     )
 
 
 # ---------------------------------------------------------------------------------------
 # batches: one model whose per-run fields have a leading run axis
 
-_SHARED = ("dt", "sampled", "control_every", "theta2_max", "kind", "nsig", "nio")
+_SHARED = (
+    "opt_dt",
+    "opt_sampled",
+    "opt_control_every",
+    "limit_theta2",
+    "ctrl_kind",
+    "ctrl_nsig",
+    "ctrl_nio",
+)
 """The fields that all runs of a batch share (the batch's shape); the others are stacked."""
 
 
 def stack_models(models: Sequence[CraneModel]) -> CraneModel:
     """One batch model of ``models`` (which share :data:`_SHARED` and their array shapes):
-    the per-run fields stacked along a leading axis (``delay`` as an int64 array)."""
+    the per-run fields stacked along a leading axis (``sensor_delay`` as an int64 array)."""
     first = models[0]
     fields: dict[str, object] = {}
     for name in CraneModel._fields:
         if name in _SHARED:
             fields[name] = getattr(first, name)
-        elif name == "delay":
-            fields[name] = np.array([m.delay for m in models], dtype=np.int64)
+        elif name == "sensor_delay":
+            fields[name] = np.array([m.sensor_delay for m in models], dtype=np.int64)
         else:
             fields[name] = np.ascontiguousarray(np.stack([getattr(m, name) for m in models]))
     return CraneModel(**fields)  # type: ignore[arg-type]
@@ -247,34 +266,38 @@ def stack_models(models: Sequence[CraneModel]) -> CraneModel:
 
 @kernel(inline=True)
 def model_row(b: CraneModel, r: int) -> CraneModel:
-    """Run ``r`` of the batch model ``b`` (:func:`stack_models`), as a single-run model."""
+    """Run ``r`` of the batch model ``b`` (:func:`stack_models`), as a single-run model.
+
+    Every field by name: ``tests/test_contract.py`` holds this to :data:`_SHARED` and
+    ``CraneModel._fields`` (a field added to the model and not here fails it).
+    """
     return CraneModel(
-        b.dt,
-        b.sampled,
-        b.control_every,
-        b.theta2_max,
-        b.x0[r],
-        b.z0[r],
-        b.p[r],
-        b.fr[r],
-        b.dparts[r],
-        b.dcomp[r],
-        b.wparts[r],
-        b.wcomps[r],
-        b.wdir[r],
-        b.wtab[r],
-        b.rmoves[r],
-        b.rcount[r],
-        b.rstart[r],
-        b.kind,
-        b.cp[r],
-        b.act[r],
-        b.noise[r],
-        b.delay[r],  # type: ignore[index]  # a batch holds one delay per run
-        b.quant[r],
-        b.ev_def[r],
-        b.nsig,
-        b.nio,
+        opt_dt=b.opt_dt,
+        opt_sampled=b.opt_sampled,
+        opt_control_every=b.opt_control_every,
+        limit_theta2=b.limit_theta2,
+        init_x=b.init_x[r],
+        init_z=b.init_z[r],
+        plant_params=b.plant_params[r],
+        friction_params=b.friction_params[r],
+        dist_parts=b.dist_parts[r],
+        dist_comps=b.dist_comps[r],
+        wind_parts=b.wind_parts[r],
+        wind_comps=b.wind_comps[r],
+        wind_dir=b.wind_dir[r],
+        wind_table=b.wind_table[r],
+        ref_moves=b.ref_moves[r],
+        ref_count=b.ref_count[r],
+        ref_start=b.ref_start[r],
+        ctrl_kind=b.ctrl_kind,
+        ctrl_params=b.ctrl_params[r],
+        drive_table=b.drive_table[r],
+        sensor_noise=b.sensor_noise[r],
+        sensor_delay=b.sensor_delay[r],  # type: ignore[index]  # a batch holds one delay per run
+        sensor_quant=b.sensor_quant[r],
+        event_table=b.event_table[r],
+        ctrl_nsig=b.ctrl_nsig,
+        ctrl_nio=b.ctrl_nio,
     )
 
 
@@ -294,9 +317,9 @@ def reset_data(m: CraneModel, d: CraneData) -> None:
         for j in range(3):
             d.ev_out[e, j] = 0.0
     for i in range(10):
-        d.out_x[0, i] = m.x0[i]
-    for i in range(m.z0.shape[0]):
-        d.out_z[0, i] = m.z0[i]
+        d.out_x[0, i] = m.init_x[i]
+    for i in range(m.init_z.shape[0]):
+        d.out_z[0, i] = m.init_z[i]
 
 
 def make_result(
@@ -314,7 +337,7 @@ def make_result(
     status = refine(status, int(fail[1]))
     message = status_message(status, float(fail[0]), int(fail[1]), float(fail[2]), ctrl.state_names)
     return SimulationResult(
-        t=np.arange(first, first + m) * model.dt,
+        t=np.arange(first, first + m) * model.opt_dt,
         x=data.out_x[:m],
         u=data.out_u[:m],
         u_cmd=data.out_ucmd[:m],

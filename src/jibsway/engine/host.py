@@ -49,8 +49,8 @@ def host_sample(k: int, t: float, m: CraneModel, d: CraneData) -> None:
     w = d.ws
     for i in range(10):
         w.X[i] = d.out_x[k, i]
-    measure(k, w.X, d.out_x, m.noise, m.delay, m.quant, w.y)
-    reference_eval(t, m.rmoves, m.rcount, m.rstart, w.buf9)
+    measure(k, w.X, d.out_x, m.sensor_noise, m.sensor_delay, m.sensor_quant, w.y)
+    reference_eval(t, m.ref_moves, m.ref_count, m.ref_start, w.buf9)
 
 
 def host_period(controller: HostController, options: SimulationOptions) -> float:
@@ -99,8 +99,10 @@ def simulate_host(
     dt = options.dt
     every = max(1, round(host_period(ctrl, options) / dt))
     # sampled mode every `every` steps; cp is the command the host writes each period
-    model = model._replace(sampled=True, control_every=every, cp=np.zeros_like(model.cp))
-    cp = model.cp
+    model = model._replace(
+        opt_sampled=True, opt_control_every=every, ctrl_params=np.zeros_like(model.ctrl_params)
+    )
+    cp = model.ctrl_params
     data = make_data(model, n + 1)
     y, ref = data.ws.y, data.ws.buf9
     failure: tuple[float, str] | None = None

@@ -1692,47 +1692,51 @@ def why_not(arrays: Any, sampled: bool) -> str:
     its mode (both modes run in lanes).  The method (RK4 only) is the router's to check.
     """
     del sampled  # both modes: the generic path samples as run_rk4 does
-    kind = int(arrays.kind)
+    kind = int(arrays.ctrl_kind)
     base = kind - kinds.RESIDUAL_OFFSET if kind >= kinds.RESIDUAL_OFFSET else kind
     if base in kinds.HOST_KIND_IDS:
         return "host controller"
     if base == kinds.NUMBA:
         return "own loop"
-    if bool(np.any(np.asarray(arrays.act)[:, 2] != 0.0)):
+    if bool(np.any(np.asarray(arrays.drive_table)[:, 2] != 0.0)):
         return "drive trains (the single path models them)"
-    nz = int(arrays.z0.size)
+    nz = int(arrays.init_z.size)
     if nz > NZ_MAX:
         return f"{nz} controller states; the lanes hold at most {NZ_MAX}"
     from .events import ACTION_BUFFER
 
-    if bool(np.any(np.asarray(arrays.ev_def)[:, 0] == ACTION_BUFFER)):
+    if bool(np.any(np.asarray(arrays.event_table)[:, 0] == ACTION_BUFFER)):
         return "end-stop buffers (the lanes' stage has no buffer force)"
     return ""
 
 
 def _sensed(a: Any) -> bool:
     """Whether a model's sensor adds noise, delay or quantization."""
-    return a.noise.shape[0] > 1 or a.delay > 0 or bool(np.any(np.asarray(a.quant) > 0.0))
+    return (
+        a.sensor_noise.shape[0] > 1
+        or a.sensor_delay > 0
+        or bool(np.any(np.asarray(a.sensor_quant) > 0.0))
+    )
 
 
 def _windy(a: Any) -> bool:
     """Whether a model has a wind force or drag (turbulent wind, or drag in still air)."""
-    return a.wparts.shape[0] > 0 or bool(np.any(a.wtab[1, :2] != 0.0))
+    return a.wind_parts.shape[0] > 0 or bool(np.any(a.wind_table[1, :2] != 0.0))
 
 
 def _simd_controller(arrays: Sequence[Any]) -> int:
     """``CTL_PD`` or ``CTL_RASMC`` when every run of a group fits the controller written
     for the lane loop (continuous, no sensor effect, no rate limit, no wind; RASMC's
     published variant), else ``CTL_GENERIC``."""
-    kind = arrays[0].kind
-    if kind not in (KIND_PD, KIND_RASMC) or arrays[0].sampled:
+    kind = arrays[0].ctrl_kind
+    if kind not in (KIND_PD, KIND_RASMC) or arrays[0].opt_sampled:
         return CTL_GENERIC
     for a in arrays:
-        if kind == KIND_RASMC and (a.cp.size > NCP or a.cp[P_VARIANT] != 0.0):
+        if kind == KIND_RASMC and (a.ctrl_params.size > NCP or a.ctrl_params[P_VARIANT] != 0.0):
             return CTL_GENERIC
-        if a.z0.size != (NZ_MAX if kind == KIND_RASMC else 0):
+        if a.init_z.size != (NZ_MAX if kind == KIND_RASMC else 0):
             return CTL_GENERIC
-        if _sensed(a) or _windy(a) or bool(np.any(np.isfinite(a.act[:, 1]))):
+        if _sensed(a) or _windy(a) or bool(np.any(np.isfinite(a.drive_table[:, 1]))):
             return CTL_GENERIC
     return CTL_RASMC if kind == KIND_RASMC else CTL_PD
 
@@ -1743,9 +1747,9 @@ def _lean(arrays: Sequence[Any], rasmc: bool) -> bool:
     tanh when every run's ``friction_epsilon`` is the plant's epsilon on every axis (its
     argument is then the plant friction's, bit for bit)."""
     for a in arrays:
-        if not np.array_equal(a.fr[9:12], a.fr[0:3]):
+        if not np.array_equal(a.friction_params[9:12], a.friction_params[0:3]):
             return False
-        if rasmc and not bool(np.all(a.fr[6:9] == a.cp[P_EPSF])):
+        if rasmc and not bool(np.all(a.friction_params[6:9] == a.ctrl_params[P_EPSF])):
             return False
     return True
 
@@ -1759,15 +1763,15 @@ def _shared_table(arrays: Sequence[Any], n: int, dt: float) -> np.ndarray:
     """The reference table of a group whose runs all have one reference, or (0, 9)."""
     first = arrays[0]
     same = all(
-        np.array_equal(a.rmoves, first.rmoves)
-        and np.array_equal(a.rcount, first.rcount)
-        and np.array_equal(a.rstart, first.rstart)
+        np.array_equal(a.ref_moves, first.ref_moves)
+        and np.array_equal(a.ref_count, first.ref_count)
+        and np.array_equal(a.ref_start, first.ref_start)
         for a in arrays[1:]
     )
     if not same or (2 * n + 1) * 9 * 8 > TABLE_BYTES:
         return np.zeros((0, 9))
     out = np.zeros((2 * n + 1, 9))
-    reference_table(n, dt, first.rmoves, first.rcount, first.rstart, np.zeros(9), out)
+    reference_table(n, dt, first.ref_moves, first.ref_count, first.ref_start, np.zeros(9), out)
     return out
 
 
@@ -1775,14 +1779,15 @@ def _shared_disturbance(arrays: Sequence[Any], n: int, dt: float) -> np.ndarray:
     """The disturbance table of a group whose runs all have one disturbance (with parts),
     or (0, 5)."""
     first = arrays[0]
-    same = first.dparts.shape[0] > 0 and all(
-        np.array_equal(a.dparts, first.dparts) and np.array_equal(a.dcomp, first.dcomp)
+    same = first.dist_parts.shape[0] > 0 and all(
+        np.array_equal(a.dist_parts, first.dist_parts)
+        and np.array_equal(a.dist_comps, first.dist_comps)
         for a in arrays[1:]
     )
     if not same or (3 * n + 1) * 5 * 8 > TABLE_BYTES:
         return np.zeros((0, 5))
     out = np.zeros((3 * n + 1, 5))
-    disturbance_table(n, dt, first.dparts, first.dcomp, np.zeros(5), out)
+    disturbance_table(n, dt, first.dist_parts, first.dist_comps, np.zeros(5), out)
     return out
 
 
@@ -1817,21 +1822,21 @@ def _devices(arrays: Sequence[Any]) -> LaneDevices:
 
     first = arrays[0]
     return LaneDevices(
-        io=np.zeros((LANES, max(int(first.nio), 1))),
-        iol=np.zeros(max(int(first.nio), 1) * LANES),
-        cpl=np.zeros(first.cp.size * LANES),
+        io=np.zeros((LANES, max(int(first.ctrl_nio), 1))),
+        iol=np.zeros(max(int(first.ctrl_nio), 1) * LANES),
+        cpl=np.zeros(first.ctrl_params.size * LANES),
         cml=np.zeros(75 * LANES),
         cm=np.zeros((LANES, 3, 5, 5)),
         carry=np.zeros((LANES, C_SIG)),
-        noise=np.zeros((LANES, first.noise.shape[0], 10)),
+        noise=np.zeros((LANES, first.sensor_noise.shape[0], 10)),
         src=np.zeros((LANES, 3), dtype=np.int64),
-        act=stack("act"),
-        delay=np.array([a.delay for a in arrays], dtype=np.int64),
-        quant=stack("quant"),
-        wparts=stack("wparts"),
-        wcomps=stack("wcomps"),
-        wdir=stack("wdir"),
-        wtab=stack("wtab"),
+        act=stack("drive_table"),
+        delay=np.array([a.sensor_delay for a in arrays], dtype=np.int64),
+        quant=stack("sensor_quant"),
+        wparts=stack("wind_parts"),
+        wcomps=stack("wind_comps"),
+        wdir=stack("wind_dir"),
+        wtab=stack("wind_table"),
         x=np.zeros(10),
         y=np.zeros(10),
         u=np.zeros(3),
@@ -1873,52 +1878,52 @@ def run_group(
         return np.ascontiguousarray(np.stack([getattr(a, name) for a in arrays]))
 
     first = arrays[0]
-    kind = int(first.kind)
-    ncp = first.cp.size
+    kind = int(first.ctrl_kind)
+    ncp = first.ctrl_params.size
     cp = np.zeros((count, ncp))
     for i, a in enumerate(arrays):
-        cp[i] = a.cp
+        cp[i] = a.ctrl_params
     ctl = _simd_controller(arrays) if form is None else form
     mode = LaneMode(
         ctl=ctl,
         lean=_lean(arrays, ctl == CTL_RASMC),
         kind=kind,
-        sampled=bool(first.sampled),
-        control_every=int(first.control_every),
-        control_dt=float(first.dt * first.control_every),
+        sampled=bool(first.opt_sampled),
+        control_every=int(first.opt_control_every),
+        control_dt=float(first.opt_dt * first.opt_control_every),
         sensed=any(_sensed(a) for a in arrays),
         windy=ctl == CTL_GENERIC and any(_windy(a) for a in arrays),
-        nz=int(first.z0.size),
+        nz=int(first.init_z.size),
     )
-    lim = np.ascontiguousarray(stack("act")[:, :, 0])
+    lim = np.ascontiguousarray(stack("drive_table")[:, :, 0])
     inputs = LaneInputs(
-        stack("x0"),
-        stack("z0").reshape(count, -1),
-        stack("p"),
-        stack("fr"),
+        stack("init_x"),
+        stack("init_z").reshape(count, -1),
+        stack("plant_params"),
+        stack("friction_params"),
         lim,
         cp,
-        stack("dparts"),
-        stack("dcomp"),
-        stack("rmoves"),
-        stack("rcount"),
-        stack("rstart"),
+        stack("dist_parts"),
+        stack("dist_comps"),
+        stack("ref_moves"),
+        stack("ref_count"),
+        stack("ref_start"),
         np.ascontiguousarray(ev_def),
         _shared_table(arrays, n, dt),
         _shared_disturbance(arrays, n, dt),
     )
     dev = _devices(arrays)
     keys = [
-        [a.dparts.tobytes() + a.dcomp.tobytes() for a in arrays],
-        [a.wparts.tobytes() + a.wcomps.tobytes() for a in arrays],
-        [a.wtab.tobytes() for a in arrays],
+        [a.dist_parts.tobytes() + a.dist_comps.tobytes() for a in arrays],
+        [a.wind_parts.tobytes() + a.wind_comps.tobytes() for a in arrays],
+        [a.wind_table.tobytes() for a in arrays],
     ]
     status = np.zeros(count, dtype=np.int64)
     last = np.zeros(count, dtype=np.int64)
     fail = np.zeros((count, 3))
     ev_rec = np.zeros((count, ev_def.shape[1], 3))
     metrics = np.full((count, N_METRICS), math.nan)
-    delayed = any(int(a.delay) > 0 for a in arrays)  # the sensor reads the logged states
+    delayed = any(int(a.sensor_delay) > 0 for a in arrays)  # the sensor reads the logged states
     w, out_x, out_u, buf9, buf5, met = workspace(n, dt, finish is not None or delayed)
     for b in range(0, count, LANES):
         block = list(range(b, min(b + LANES, count)))
@@ -1928,7 +1933,7 @@ def run_group(
             dev.src[:, j] = _sources(keys[j], block)
         if mode.sensed:
             for lane, r in enumerate(block):
-                dev.noise[lane] = arrays[r].noise
+                dev.noise[lane] = arrays[r].sensor_noise
         buffers = LaneBuffers(w, out_x, out_u, buf9, buf5, status, last, fail, ev_rec, met)
         if goals is not None:
             metrics_start(met, runs, goals)

@@ -32,8 +32,8 @@ def controller_outputs(
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Controller command, state derivative and signals at one instant (a fresh workspace)."""
     nz = z.size
-    w = make_workspace(nz, model.nio)
-    reference_eval(t, model.rmoves, model.rcount, model.rstart, w.refs[0])
+    w = make_workspace(nz, model.ctrl_nio)
+    reference_eval(t, model.ref_moves, model.ref_count, model.ref_start, w.refs[0])
     X = np.concatenate([x[:10], z])
     w.y[:] = X[:10]
     control(model, w, t, t, 0, X)
@@ -41,7 +41,7 @@ def controller_outputs(
     return (
         io[IO_U : IO_U + 3].copy(),
         io[IO_Z + nz : IO_Z + 2 * nz].copy(),
-        io[IO_Z + 2 * nz : IO_Z + 2 * nz + model.nsig].copy(),
+        io[IO_Z + 2 * nz : IO_Z + 2 * nz + model.ctrl_nsig].copy(),
     )
 
 
@@ -66,7 +66,7 @@ def simulate_dop853(
     )
     carry = data.carry
     w = data.ws
-    sampled = model.sampled
+    sampled = model.opt_sampled
     limit = options.theta2_limit
 
     dist = w.dists
@@ -77,14 +77,14 @@ def simulate_dop853(
     def rhs(t: float, X: np.ndarray) -> np.ndarray:
         X = np.ascontiguousarray(X)
         dX = np.empty_like(X)
-        reference_eval(t, a.rmoves, a.rcount, a.rstart, w.refs[0])
+        reference_eval(t, a.ref_moves, a.ref_count, a.ref_start, w.refs[0])
         # inside a piece every jump is behind us: left limit at its end, hold from its start
         left = t >= segment[1]
-        disturbance_eval(t, a.dparts, a.dcomp, wbuf, left)
+        disturbance_eval(t, a.dist_parts, a.dist_comps, wbuf, left)
         dist[0, :5] = wbuf
-        disturbance_eval(t, a.wparts, a.wcomps, wbuf, left)
+        disturbance_eval(t, a.wind_parts, a.wind_comps, wbuf, left)
         dist[0, 5] = wbuf[0]
-        wind_velocity(t, a.wtab, left, wbuf)
+        wind_velocity(t, a.wind_table, left, wbuf)
         dist[0, 6:9] = wbuf[:3]
         w.y[:] = X[:10]
         stage_input(model, data, t, segment[0], 0, X, dX)
@@ -100,7 +100,7 @@ def simulate_dop853(
     rope.terminal = True  # type: ignore[attr-defined]
     swing.terminal = True  # type: ignore[attr-defined]
 
-    X = np.concatenate([a.x0, a.z0])
+    X = np.concatenate([a.init_x, a.init_z])
     grid = np.arange(n + 1) * dt
     t_end = grid[-1]
     # Integrate piecewise between the instants where an input jumps (replay rows,
@@ -130,7 +130,7 @@ def simulate_dop853(
             k = round(ta / dt)
             u, zdot, s = controller_outputs(a, ta, X[:10], X[10:])
             app = np.empty(3)
-            actuate(_io_with(u), carry, math.inf, a.act, app)
+            actuate(_io_with(u), carry, math.inf, a.drive_table, app)
             carry[C_UHOLD : C_UHOLD + 3] = app
             k_end = min(n, k + every)
             out_u[k:k_end] = app
@@ -182,13 +182,13 @@ def simulate_dop853(
     if not sampled:
         for i in range(m):
             u, _, s = controller_outputs(a, i * dt, out_x[i], out_z[i])
-            actuate(_io_with(u), carry, math.inf, a.act, out_u[i])
+            actuate(_io_with(u), carry, math.inf, a.drive_table, out_u[i])
             out_ucmd[i] = u
             out_sig[i] = s
     elif last == n:
         u, _, s = controller_outputs(a, n * dt, out_x[n], out_z[n])
         if n % options.control_every == 0:
-            actuate(_io_with(u), carry, math.inf, a.act, out_u[n])
+            actuate(_io_with(u), carry, math.inf, a.drive_table, out_u[n])
             out_ucmd[n] = u
             out_sig[n] = s
         else:
@@ -196,12 +196,12 @@ def simulate_dop853(
             out_ucmd[n] = out_ucmd[n - 1]
             out_sig[n] = out_sig[n - 1]
     # the limits, checked on the output grid as the RK4 engine checks them at each step
-    ev_def = model.ev_def
+    ev_def = model.event_table
     ev_out = data.ev_out
     fric = np.empty(3)
     for i in range(m):
-        friction(np.ascontiguousarray(out_x[i, 5:8]), a.fr, fric)
-        disturbance_eval(i * dt, a.dparts, a.dcomp, wbuf, False)
+        friction(np.ascontiguousarray(out_x[i, 5:8]), a.friction_params, fric)
+        disturbance_eval(i * dt, a.dist_parts, a.dist_comps, wbuf, False)
         dist[0, :5] = wbuf
         hit = check_events(i * dt, out_x[i], out_u[i], fric, dist, ev_def, ev_out)
         if hit >= 0:

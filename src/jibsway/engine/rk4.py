@@ -119,7 +119,7 @@ def control(m: CraneModel, w: Workspace, t: float, t_sample: float, r: int, X: n
         io[IO_REF + i] = w.refs[r, i]
     for i in range(nz):
         io[IO_Z + i] = X[10 + i]
-    controller_eval(m.kind, m.cp, io, w.cm)
+    controller_eval(m.ctrl_kind, m.ctrl_params, io, w.cm)
 
 
 @kernel(inline=True)
@@ -162,9 +162,9 @@ def stage_input(
     w = d.ws
     carry = d.carry
     nz = X.shape[0] - 10
-    if not m.sampled:
+    if not m.opt_sampled:
         control(m, w, t, t_sample, r, X)
-        actuate(w.io, carry, t - carry[C_TPREV], m.act, w.u_app)
+        actuate(w.io, carry, t - carry[C_TPREV], m.drive_table, w.u_app)
         for i in range(nz):
             dX[10 + i] = w.io[IO_Z + nz + i]
     else:
@@ -172,8 +172,8 @@ def stage_input(
             w.u_app[i] = carry[C_UHOLD + i]
         for i in range(nz):
             dX[10 + i] = 0.0
-    if has_drives(m.act):
-        drive_input(m.act, carry, drive_offset(m), X, r == 0, m.dt, w.u_app)
+    if has_drives(m.drive_table):
+        drive_input(m.drive_table, carry, drive_offset(m), X, r == 0, m.opt_dt, w.u_app)
 
 
 @kernel(inline=True)
@@ -219,9 +219,9 @@ def run_rk4(k_begin: int, k_end: int, m: CraneModel, d: CraneData) -> tuple[int,
     out_z = d.out_z
     out_sig = d.out_sig
     fail = d.fail
-    dt = m.dt
-    noise = m.noise
-    quant = m.quant
+    dt = m.opt_dt
+    noise = m.sensor_noise
+    quant = m.sensor_quant
     nz = out_z.shape[1]
     nx = 10 + nz
     nsig = out_sig.shape[1]
@@ -238,15 +238,15 @@ def run_rk4(k_begin: int, k_end: int, m: CraneModel, d: CraneData) -> tuple[int,
     buf9 = w.buf9
     buf5 = w.buf5
     t_cached = math.nan
-    sampled = m.sampled
+    sampled = m.opt_sampled
     continuous = not sampled
-    control_every = m.control_every
+    control_every = m.opt_control_every
     quantized = False
     for i in range(10):
         quantized = quantized or quant[i] > 0.0
-    exact = continuous and m.delay == 0 and noise.shape[0] <= 1 and not quantized
+    exact = continuous and m.sensor_delay == 0 and noise.shape[0] <= 1 and not quantized
     control_dt = dt * control_every
-    driven = has_drives(m.act)
+    driven = has_drives(m.drive_table)
     for k in range(k_begin, k_end):
         t = k * dt
         t_next = (k + 1) * dt
@@ -256,7 +256,7 @@ def run_rk4(k_begin: int, k_end: int, m: CraneModel, d: CraneData) -> tuple[int,
                 for i in range(9):
                     refs[0, i] = refs[2, i]
             else:
-                reference_eval(tr, m.rmoves, m.rcount, m.rstart, buf9)
+                reference_eval(tr, m.ref_moves, m.ref_count, m.ref_start, buf9)
                 for i in range(9):
                     refs[r, i] = buf9[i]
             # the end of a step sees D(t-): a jump on the boundary belongs to the next step
@@ -266,10 +266,10 @@ def run_rk4(k_begin: int, k_end: int, m: CraneModel, d: CraneData) -> tuple[int,
             X[i] = out_x[k, i]
         for i in range(nz):
             X[10 + i] = out_z[k, i]
-        measure(k, X, out_x, noise, m.delay, quant, y)
+        measure(k, X, out_x, noise, m.sensor_delay, quant, y)
         if sampled and k % control_every == 0:
             control(m, w, t, t, 0, X)
-            actuate(io, carry, t - carry[C_TPREV], m.act, u_app)
+            actuate(io, carry, t - carry[C_TPREV], m.drive_table, u_app)
             for i in range(3):
                 carry[C_UHOLD + i] = u_app[i]
                 carry[C_UPREV + i] = u_app[i]
@@ -313,14 +313,14 @@ def run_rk4(k_begin: int, k_end: int, m: CraneModel, d: CraneData) -> tuple[int,
                 if driven:  # the hoist's pull at the rope, after the drive train
                     rope_side_input(m, w, kd, dists)
                     seen = w.buf5
-                hit = check_events(t, X, seen, w.fric, dists, m.ev_def, d.ev_out)
+                hit = check_events(t, X, seen, w.fric, dists, m.event_table, d.ev_out)
                 if hit >= 0:
                     fail[0] = t
                     fail[1] = float(hit)
                     fail[2] = d.ev_out[hit, 1]
                     return STATUS_EVENT, k
         combine(X, K, dt, nx)
-        status = step_status(X, nx, ok, m.theta2_max, t_next, fail)
+        status = step_status(X, nx, ok, m.limit_theta2, t_next, fail)
         if status != STATUS_OK:
             return status, k
         for i in range(10):
@@ -342,15 +342,15 @@ def log_final(k: int, m: CraneModel, d: CraneData) -> int:
     io = w.io
     nz = d.out_z.shape[1]
     nsig = d.out_sig.shape[1]
-    t = k * m.dt
-    if m.sampled and k % m.control_every != 0:
+    t = k * m.opt_dt
+    if m.opt_sampled and k % m.opt_control_every != 0:
         for i in range(3):
             u_app[i] = carry[C_UHOLD + i]
             d.out_ucmd[k, i] = carry[C_UCMD + i]
         for i in range(10):
             X[i] = d.out_x[k, i]
-        if has_drives(m.act):
-            drive_input(m.act, carry, drive_offset(m), X, True, m.dt, u_app)
+        if has_drives(m.drive_table):
+            drive_input(m.drive_table, carry, drive_offset(m), X, True, m.opt_dt, u_app)
         for i in range(3):
             d.out_u[k, i] = u_app[i]
         for i in range(nsig):
@@ -360,14 +360,14 @@ def log_final(k: int, m: CraneModel, d: CraneData) -> int:
         X[i] = d.out_x[k, i]
     for i in range(nz):
         X[10 + i] = d.out_z[k, i]
-    measure(k, X, d.out_x, m.noise, m.delay, m.quant, w.y)
-    reference_eval(t, m.rmoves, m.rcount, m.rstart, w.buf9)
+    measure(k, X, d.out_x, m.sensor_noise, m.sensor_delay, m.sensor_quant, w.y)
+    reference_eval(t, m.ref_moves, m.ref_count, m.ref_start, w.buf9)
     for i in range(9):
         w.refs[0, i] = w.buf9[i]
     control(m, w, t, t, 0, X)
-    actuate(io, carry, t - carry[C_TPREV], m.act, u_app)
-    if has_drives(m.act):  # the last sample's drive step: the run ends, the carry is spent
-        drive_input(m.act, carry, drive_offset(m), X, True, m.dt, u_app)
+    actuate(io, carry, t - carry[C_TPREV], m.drive_table, u_app)
+    if has_drives(m.drive_table):  # the last sample's drive step: the run ends, the carry is spent
+        drive_input(m.drive_table, carry, drive_offset(m), X, True, m.opt_dt, u_app)
     for i in range(3):
         d.out_u[k, i] = u_app[i]
         d.out_ucmd[k, i] = io[IO_U + i]
@@ -382,16 +382,16 @@ def _final_events(t: float, m: CraneModel, d: CraneData) -> int:
     w = d.ws
     for i in range(5):
         w.qd[i] = w.X[5 + i]
-    friction_shared(w.qd, m.fr, w.cm[SHARED], w.fric)
-    disturbance_eval(t, m.dparts, m.dcomp, w.buf5, False)
+    friction_shared(w.qd, m.friction_params, w.cm[SHARED], w.fric)
+    disturbance_eval(t, m.dist_parts, m.dist_comps, w.buf5, False)
     for i in range(5):
         w.dists[0, i] = w.buf5[i]
-    if has_drives(m.act):
+    if has_drives(m.drive_table):
         plant_loads(m, t, False, w.buf5, w.dists, 0)
         driven_derivative(m, d, w.X, 0, w.kd)
         rope_side_input(m, w, w.kd, w.dists)
-        return check_events(t, w.X, w.buf5, w.fric, w.dists, m.ev_def, d.ev_out)
-    return check_events(t, w.X, w.u_app, w.fric, w.dists, m.ev_def, d.ev_out)
+        return check_events(t, w.X, w.buf5, w.fric, w.dists, m.event_table, d.ev_out)
+    return check_events(t, w.X, w.u_app, w.fric, w.dists, m.event_table, d.ev_out)
 
 
 @kernel(inline=True)
@@ -404,4 +404,4 @@ def rope_side_input(m: CraneModel, w: Workspace, dX: np.ndarray, loads: np.ndarr
     ``-(u_l - fric_l + D_l)`` is the rope's."""
     w.buf5[0] = w.u_app[0]
     w.buf5[1] = w.u_app[1]
-    w.buf5[2] = w.tau[2] + w.fric[2] - loads[0, 2] - m.act[2, A_INERTIA] * dX[7]
+    w.buf5[2] = w.tau[2] + w.fric[2] - loads[0, 2] - m.drive_table[2, A_INERTIA] * dX[7]

@@ -107,7 +107,9 @@ def _simulate_rk4(
         data = make_data(model, 1)  # the kernels' carry and workspace; rows from the store
         sensor = system.sensor
         rows = NoiseRows(sensor.seed, sensor.noise_std) if sensor.noisy else None
-        store = Store(model.x0, model.z0, n, model.nsig, model.delay, rows, sink)
+        store = Store(
+            model.init_x, model.init_z, n, model.ctrl_nsig, model.sensor_delay, rows, sink
+        )
     # bounded chunks even without progress: SIGTERM and Ctrl-C are seen between them
     chunk = min(n, 200_000) if progress is None else max(1000, min(n, 20000))
     kern = loop_kernels(system.controller)  # rk4, or its copy with a numba controller inside
@@ -124,7 +126,7 @@ def _simulate_rk4(
             data = data._replace(
                 out_x=out_x, out_z=out_z, out_u=out_u, out_ucmd=out_ucmd, out_sig=out_sig
             )
-            model = model._replace(noise=noise)
+            model = model._replace(sensor_noise=noise)
         status, last = kern.run_rk4(k, k_end, model, data)
         if status != STATUS_OK:
             break

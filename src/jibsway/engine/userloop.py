@@ -116,7 +116,7 @@ class GuardedLoop:
     def run_rk4(self, k_begin: int, k_end: int, m: CraneModel, d: CraneData) -> tuple[int, int]:
         try:
             status, last = self._copies.run_rk4(k_begin, k_end, m, d)
-            if status == STATUS_OK and k_end % m.control_every == 0:
+            if status == STATUS_OK and k_end % m.opt_control_every == 0:
                 self._sample(k_end, m, d)
         except KeyboardInterrupt:
             raise
@@ -130,14 +130,14 @@ class GuardedLoop:
     def _sample(self, k: int, m: CraneModel, d: CraneData) -> None:
         """Evaluate the function at sample ``k`` with the inputs :func:`.rk4.control` gives
         it there (the next evaluation at ``k`` gets this command back)."""
-        t = k * m.dt
+        t = k * m.opt_dt
         host_sample(k, t, m, d)
         io = d.ws.io
         io[IO_T] = t
         io[IO_TS] = t
         io[IO_Y : IO_Y + 10] = d.ws.y
         io[IO_REF : IO_REF + 9] = d.ws.buf9
-        self._copies.user_eval(m.cp, io)
+        self._copies.user_eval(m.ctrl_params, io)
 
     def _failed(self, exc: BaseException, m: CraneModel, d: CraneData) -> tuple[int, int]:
         io = d.ws.io
@@ -150,7 +150,7 @@ class GuardedLoop:
         what = f"{type(exc).__name__}: {text[:300]}" if text else type(exc).__name__
         ticket = note_controller_failure(f"controller {self._label} failed: {what}")
         d.fail[0], d.fail[1], d.fail[2] = t, float(ticket), math.nan
-        return STATUS_CONTROLLER, round(t / m.dt)
+        return STATUS_CONTROLLER, round(t / m.opt_dt)
 
 
 def loop_kernels(controller: Any) -> Any:

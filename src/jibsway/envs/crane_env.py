@@ -397,7 +397,7 @@ class TowerCraneEnv(gymnasium.Env[np.ndarray, np.ndarray]):
         self._model = model
         self._data = data
         self._limits = system.limits
-        self._cp = model.cp  # the engine reads the residual from its last three entries
+        self._cp = model.ctrl_params  # the engine reads the residual from its last three entries
         every = opts.control_every
         out_x = data.out_x
         out_u = data.out_u

@@ -129,7 +129,7 @@ class JibswayCrane(Fmi2Slave):
         self._theta2_limit = float(info["theta2_limit"])
         # the plant's arrays but the parameter vector p, which do_step takes from m ... g
         self._arrays = {k: arrays[k] for k in ARRAYS}
-        self._x0 = [float(v) for v in arrays["x0"]]
+        self._x0 = [float(v) for v in arrays["init_x"]]
         self._x = np.array(self._x0)
         self._ws = workspace()
         self._k = np.zeros((STAGES, 10))
@@ -137,7 +137,7 @@ class JibswayCrane(Fmi2Slave):
         self._record = np.zeros(3)  # the failure record of step_status
         self._failed = ""
         self._types: dict[str, str] = {}
-        self.m, self.Mt, self.J0, self.g = (float(v) for v in arrays["p"])
+        self.m, self.Mt, self.J0, self.g = (float(v) for v in arrays["plant_params"])
         self.dt = float(info["dt"])
         # the scenario's run as the default experiment; one communication step per dt
         self.default_experiment = DefaultExperiment(0.0, float(info["duration"]), self.dt)
@@ -309,7 +309,7 @@ class JibswayCrane(Fmi2Slave):
         time and the inputs as they are set (the tension feeds the hoist force through)."""
         p = np.array([self.m, self.Mt, self.J0, self.g])
         u = np.array([self.T, self.Fx, self.Fl], dtype=np.float64)
-        plant = PlantArrays(p=p, x0=self._x, **self._arrays)
+        plant = PlantArrays(plant_params=p, init_x=self._x, **self._arrays)
         plant_outputs(self._time, self._x, u, plant, self._ws, self._out)
         return float(self._out[i])
 
@@ -368,7 +368,7 @@ class JibswayCrane(Fmi2Slave):
         k0 = round(current_time / dt)
         p = np.array([self.m, self.Mt, self.J0, self.g])
         u = np.array([self.T, self.Fx, self.Fl], dtype=np.float64)
-        plant = PlantArrays(p=p, x0=self._x, **self._arrays)
+        plant = PlantArrays(plant_params=p, init_x=self._x, **self._arrays)
         X = self._x.copy()
         K = self._k
         Xs = self._xs

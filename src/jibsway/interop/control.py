@@ -123,7 +123,7 @@ def plant_iosystem(
         saturation=saturation,
     )
     ws = workspace()
-    defaults = dict(zip(PARAM_NAMES, arrays.p.tolist(), strict=True))
+    defaults = dict(zip(PARAM_NAMES, arrays.plant_params.tolist(), strict=True))
     index = [STATE_NAMES.index(n) for n in names]
 
     def updfcn(t: float, x: np.ndarray, u: np.ndarray, params: dict[str, Any]) -> np.ndarray:
@@ -131,7 +131,7 @@ def plant_iosystem(
         xs = np.ascontiguousarray(x, dtype=np.float64)
         us = np.ascontiguousarray(u, dtype=np.float64)
         out = np.empty(10)
-        ok = plant_derivative(float(t), xs, us, arrays._replace(p=p), False, ws, out)
+        ok = plant_derivative(float(t), xs, us, arrays._replace(plant_params=p), False, ws, out)
         if not ok:
             out[:] = math.nan  # M not positive definite: outside the model's domain
         return out

@@ -93,7 +93,8 @@ OUTPUTS = OUTPUT_NAMES
 """The FMU's outputs after the states: the trajectory's derived columns."""
 ARRAYS = ARRAY_NAMES[1:-1]
 """The plant's arrays in :func:`~jibsway.interop.plant.plant_derivative`'s order after
-``p`` (the FMU reads ``p`` into its parameters and ``x0`` into its outputs' start)."""
+``plant_params`` (the FMU reads ``plant_params`` into its parameters and ``init_x`` into its
+outputs' start)."""
 
 
 def check_representable(scenario: Scenario) -> list[str]:

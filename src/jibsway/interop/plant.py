@@ -30,22 +30,6 @@ from ..model.kernels import SHARED as SHARED_TABLE
 from ..model.kernels import friction, payload_position
 from ..model.rhs import plant_loads, plant_rhs
 
-ARRAY_NAMES = (
-    "p",
-    "fr",
-    "dparts",
-    "dcomp",
-    "wparts",
-    "wcomps",
-    "wdir",
-    "wtab",
-    "umax",
-    "ev_def",
-    "x0",
-)
-"""The fields of :class:`PlantArrays`, in order (``x0`` last: :func:`plant_derivative`
-does not read it)."""
-
 
 class PlantArrays(NamedTuple):
     """A plant as the arrays :func:`plant_derivative` reads (a ``NamedTuple``, which numba
@@ -53,37 +37,40 @@ class PlantArrays(NamedTuple):
 
     Attributes
     ----------
-    p
-        ``[m, Mt, J0, g]``.
-    fr
-        Friction (9) with the Stribeck terms (:meth:`jibsway.model.friction.Friction.to_array`).
-    dparts, dcomp
+    The names are :class:`jibsway.engine.contract.CraneModel`'s, whose plant fields these are
+    (the plant's kernels in :mod:`jibsway.model.rhs` read either).
+
+    plant_params
+        ``[m, Mt, J0, g]`` (4).
+    friction_params
+        Friction (15) with the Stribeck terms (:meth:`jibsway.model.friction.Friction.to_array`).
+    dist_parts, dist_comps
         Disturbance tables (:meth:`jibsway.model.disturbance.Disturbance.tables`).
-    wparts, wcomps, wdir
-        The wind force's magnitude as a disturbance table, and its world direction.
-    wtab
+    wind_parts, wind_comps, wind_dir
+        The wind force's magnitude as a disturbance table, and its world direction (3).
+    wind_table
         The turbulent wind's table (still air when the wind is not turbulent).
-    umax
-        Saturation of ``[T, Fx, Fl]`` (``inf``: none).
-    ev_def
+    drive_max
+        Saturation of ``[T, Fx, Fl]`` (3; ``inf``: none).
+    event_table
         The events table (:meth:`jibsway.engine.events.Limits.table`): its rows set to
         ``buffer`` are end stops that push back (:mod:`jibsway.model.endstops`); the other
         events are the engine's, not the plant's, and are not checked here.
-    x0
+    init_x
         Initial state (10).
     """
 
-    p: np.ndarray
-    fr: np.ndarray
-    dparts: np.ndarray
-    dcomp: np.ndarray
-    wparts: np.ndarray
-    wcomps: np.ndarray
-    wdir: np.ndarray
-    wtab: np.ndarray
-    umax: np.ndarray
-    ev_def: np.ndarray
-    x0: np.ndarray
+    plant_params: np.ndarray
+    friction_params: np.ndarray
+    dist_parts: np.ndarray
+    dist_comps: np.ndarray
+    wind_parts: np.ndarray
+    wind_comps: np.ndarray
+    wind_dir: np.ndarray
+    wind_table: np.ndarray
+    drive_max: np.ndarray
+    event_table: np.ndarray
+    init_x: np.ndarray
 
     @classmethod
     def from_system(
@@ -109,18 +96,23 @@ class PlantArrays(NamedTuple):
         wparts, wcomps = w.magnitude().tables()
         umax = system.actuator.max_abs if saturation else (math.inf,) * 3
         return cls(
-            p=system.plant.to_array(),
-            fr=fr.to_array(),
-            dparts=dparts,
-            dcomp=dcomp,
-            wparts=wparts,
-            wcomps=wcomps,
-            wdir=w.unit(),
-            wtab=w.table(duration),
-            umax=np.asarray(umax, dtype=np.float64),
-            ev_def=system.limits.table(system.plant),
-            x0=system.initial.to_array(),
+            plant_params=system.plant.to_array(),
+            friction_params=fr.to_array(),
+            dist_parts=dparts,
+            dist_comps=dcomp,
+            wind_parts=wparts,
+            wind_comps=wcomps,
+            wind_dir=w.unit(),
+            wind_table=w.table(duration),
+            drive_max=np.asarray(umax, dtype=np.float64),
+            event_table=system.limits.table(system.plant),
+            init_x=system.initial.to_array(),
         )
+
+
+ARRAY_NAMES = PlantArrays._fields
+"""The fields of :class:`PlantArrays`, in order (``init_x`` last: :func:`plant_derivative`
+does not read it)."""
 
 
 def workspace() -> Workspace:
@@ -141,12 +133,12 @@ def plant_derivative(
 ) -> bool:
     """``dx/dt`` of the plant into ``out`` (10); False when M is not positive definite.
 
-    ``u`` is the drive command ``[T, Fx, Fl]``, saturated at ``plant.umax``.  With ``left``
+    ``u`` is the drive command ``[T, Fx, Fl]``, saturated at ``plant.drive_max``.  With ``left``
     the time functions take their limit from below at ``t`` (the end of a fixed step, where
     a window that opens at ``t`` belongs to the next step).  ``ws`` is :func:`workspace`.
     """
     plant_loads(plant, t, left, ws.buf5, ws.dists, 0)
-    umax = plant.umax
+    umax = plant.drive_max
     for i in range(3):
         ws.u_app[i] = min(max(u[i], -umax[i]), umax[i])
     return bool(plant_rhs(plant, ws, x, ws.u_app, ws.dists, 0, ws.cm[SHARED_TABLE], out))
@@ -161,19 +153,19 @@ def plant_outputs(
     t: float, x: np.ndarray, u: np.ndarray, plant: PlantArrays, ws: Workspace, out: np.ndarray
 ) -> None:
     """The payload's world position [m] (model frame) and the rope tension [N] at time
-    ``t`` [s], state ``x`` (10) and drive command ``u`` (3, saturated at ``plant.umax``)
+    ``t`` [s], state ``x`` (10) and drive command ``u`` (3, saturated at ``plant.drive_max``)
     into ``out`` (4): ``T = -(Fl - F_l + D_l + B_l)``, the hoist side's generalized force
     on ``l`` (:mod:`jibsway.engine.derived` derives it).  ``ws`` is :func:`workspace`."""
     payload_position(x, out)
     for i in range(5):
         ws.qd[i] = x[5 + i]
-    friction(ws.qd, plant.fr, ws.fric)
-    fl = min(max(u[2], -plant.umax[2]), plant.umax[2])
+    friction(ws.qd, plant.friction_params, ws.fric)
+    fl = min(max(u[2], -plant.drive_max[2]), plant.drive_max[2])
     d = 0.0
-    if plant.dparts.shape[0] > 0:
-        disturbance_eval(t, plant.dparts, plant.dcomp, ws.buf5, False)
+    if plant.dist_parts.shape[0] > 0:
+        disturbance_eval(t, plant.dist_parts, plant.dist_comps, ws.buf5, False)
         d = ws.buf5[2]
     b = 0.0
-    if plant.ev_def[ROW_ROPE, 0] == ACTION_BUFFER:
-        b = buffer_force(x[2], x[7], plant.ev_def, ROW_ROPE)
+    if plant.event_table[ROW_ROPE, 0] == ACTION_BUFFER:
+        b = buffer_force(x[2], x[7], plant.event_table, ROW_ROPE)
     out[3] = -(fl - ws.fric[2] + d + b)

@@ -16,12 +16,13 @@ callers.
 Both read their inputs by attribute, so each caller passes the records it already has:
 
 ``m``
-    the plant's constant arrays: ``p`` ``[m, Mt, J0, g]``, ``dparts``, ``dcomp`` the
-    disturbance tables, ``wparts``, ``wcomps`` the wind force's magnitude tables
-    (:meth:`~jibsway.model.disturbance.Disturbance.tables`), ``fr`` friction (15,
-    :meth:`~jibsway.model.friction.Friction.to_array`), ``wdir`` the wind's unit world
-    direction (3), ``wtab`` the turbulent wind's table (:meth:`~jibsway.model.wind.Wind.table`)
-    and ``ev_def`` the events table (:meth:`~jibsway.engine.events.Limits.table`), whose
+    the plant's constant arrays: ``plant_params`` ``[m, Mt, J0, g]``, ``dist_parts``,
+    ``dist_comps`` the disturbance tables, ``wind_parts``, ``wind_comps`` the wind force's
+    magnitude tables (:meth:`~jibsway.model.disturbance.Disturbance.tables`),
+    ``friction_params`` friction (15, :meth:`~jibsway.model.friction.Friction.to_array`),
+    ``wind_dir`` the wind's unit world direction (3), ``wind_table`` the turbulent wind's
+    table (:meth:`~jibsway.model.wind.Wind.table`) and ``event_table`` the events table
+    (:meth:`~jibsway.engine.events.Limits.table`), whose
     rows set to ``buffer`` add the end stops' forces (:mod:`jibsway.model.endstops`);
     the engine's :class:`~jibsway.engine.contract.CraneModel` is one.
 ``w``
@@ -74,12 +75,12 @@ def plant_rhs(
     ``m`` and ``w`` are the plant's arrays and scratch (see the module).  ``table`` is the
     shared table of sines, cosines and tanh (:data:`jibsway.model.kernels.SHARED`; NaN
     for a fresh one): what a controller computed of this state is reused, to the bit.
-    The wind force ``loads[r, 5]`` acts along ``m.wdir``; the turbulent air velocity
-    ``loads[r, 6:9]`` drags only when ``m.wtab`` has a drag coefficient.  Returns False when
+    The wind force ``loads[r, 5]`` acts along ``m.wind_dir``; the turbulent air velocity
+    ``loads[r, 6:9]`` drags only when ``m.wind_table`` has a drag coefficient.  Returns False when
     M is not positive definite (``dX[5:10]`` is then undefined).
     """
     generalized_force(m, w, X, u, loads, r, table)
-    ok = accelerations_shared(w.q, w.qd, w.tau, m.p, table, w.M, w.rhs, w.qdd)
+    ok = accelerations_shared(w.q, w.qd, w.tau, m.plant_params, table, w.M, w.rhs, w.qdd)
     for i in range(5):
         dX[i] = w.qd[i]
         dX[5 + i] = w.qdd[i]
@@ -97,18 +98,18 @@ def generalized_force(
     fric = w.fric
     tau = w.tau
     J = w.J
-    wdir = m.wdir
-    wtab = m.wtab
+    wdir = m.wind_dir
+    wtab = m.wind_table
     for i in range(5):
         q[i] = X[i]
         qd[i] = X[5 + i]
-    friction_shared(qd, m.fr, table, fric)
+    friction_shared(qd, m.friction_params, table, fric)
     for i in range(3):
         tau[i] = u[i] - fric[i] + loads[r, i]
     tau[3] = loads[r, 3]
     tau[4] = loads[r, 4]
     # end stops set to "buffer": a spring-damper on x or l past its limit (model/endstops.py)
-    ev = m.ev_def
+    ev = m.event_table
     if ev[ROW_TROLLEY, 0] == ACTION_BUFFER:
         tau[1] += buffer_force(q[1], qd[1], ev, ROW_TROLLEY)
     if ev[ROW_ROPE, 0] == ACTION_BUFFER:
@@ -136,7 +137,7 @@ def plant_rhs_driven(
     dX: np.ndarray,
 ) -> bool:
     """:func:`plant_rhs` with drive trains (:mod:`jibsway.model.drives`): ``u`` holds each
-    driven axis's force ``k tau_m`` before losses, ``m.act`` (3, N_ACT) the drives and
+    driven axis's force ``k tau_m`` before losses, ``m.drive_table`` (3, N_ACT) the drives and
     ``carry[off:]`` their brakes' state.
 
     The drive block: each driven axis's gear loss and brake force join the generalized
@@ -145,10 +146,10 @@ def plant_rhs_driven(
     ``k = 1`` and efficiency 1 every added term is an exact zero: :func:`plant_rhs` to the bit.
     """
     generalized_force(m, w, X, u, loads, r, table)
-    drive_loads(m.act, carry, off, w.q, w.qd, u, w.tau)
-    mass_and_bias_shared(w.q, w.qd, m.p, table, w.M, w.rhs)
+    drive_loads(m.drive_table, carry, off, w.q, w.qd, u, w.tau)
+    mass_and_bias_shared(w.q, w.qd, m.plant_params, table, w.M, w.rhs)
     for i in range(3):
-        w.M[i, i] += m.act[i, A_INERTIA]
+        w.M[i, i] += m.drive_table[i, A_INERTIA]
     for i in range(5):
         w.rhs[i] = w.tau[i] - w.rhs[i]
     ok = crane_solve(w.M, w.rhs, w.qdd)
@@ -167,20 +168,20 @@ def plant_loads(m: Any, t: float, left: bool, buf: np.ndarray, loads: np.ndarray
     A part of the loads that ``m`` does not have is written as exact zeros without
     evaluating it: a still-air run costs no call for the wind.
     """
-    if m.dparts.shape[0] > 0:
-        disturbance_eval(t, m.dparts, m.dcomp, buf, left)
+    if m.dist_parts.shape[0] > 0:
+        disturbance_eval(t, m.dist_parts, m.dist_comps, buf, left)
         for i in range(5):
             loads[r, i] = buf[i]
     else:
         for i in range(5):
             loads[r, i] = 0.0
-    if m.wparts.shape[0] > 0:
-        disturbance_eval(t, m.wparts, m.wcomps, buf, left)
+    if m.wind_parts.shape[0] > 0:
+        disturbance_eval(t, m.wind_parts, m.wind_comps, buf, left)
         loads[r, 5] = buf[0]
     else:
         loads[r, 5] = 0.0
-    if int(m.wtab[0, 1]) != 0:
-        wind_velocity(t, m.wtab, left, buf)
+    if int(m.wind_table[0, 1]) != 0:
+        wind_velocity(t, m.wind_table, left, buf)
         for i in range(3):
             loads[r, 6 + i] = buf[i]
     else:
