@@ -140,7 +140,7 @@ def test_residual_kinds_in_lanes() -> None:
     for i, sc in enumerate(_runs(["controller.kind='pd'"])):
         ctrl = ResidualController(base=sc.system.controller, residual=(0.1 * i, 0.3, -0.2))
         scs.append(dataclasses.replace(sc, system=dataclasses.replace(sc.system, controller=ctrl)))
-    assert make_model(scs[0].system, scs[0].options).kind >= 64
+    assert make_model(scs[0].system, scs[0].options).ctrl_kind >= 64
     _compare(scs)
 
 
