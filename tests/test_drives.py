@@ -329,3 +329,20 @@ def test_pd_in_force_mode_through_a_geared_drive_sees_the_torque_limit():
     assert r.ok
     assert np.abs(r.u[:, 1]).max() == pytest.approx(2.0, rel=1e-12)
     assert np.abs(r.u_cmd[:, 1]).max() > 4.0  # the PD asked for more
+
+
+def test_the_fmu_and_the_control_plant_refuse_drive_trains(tmp_path, capsys):
+    """Their plant is the ideal-source one: a drive train would be dropped without a word."""
+    from jibsway.cli import main
+    from jibsway.interop.control import plant_iosystem
+    from jibsway.scenario.loader import load
+
+    sc = load("operator/operator")
+    with pytest.raises(InputError) as err:
+        plant_iosystem(sc)
+    assert err.value.line().startswith(f"{sc.source}: drives.alpha:")
+    out = tmp_path / "crane.fmu"
+    assert main(["export-fmu", "operator/operator", "--out", str(out)]) == 2
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert len(lines) == 1 and "drives.alpha" in lines[0] and "the FMU" in lines[0], lines
+    assert not out.exists()

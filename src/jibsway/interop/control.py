@@ -36,7 +36,7 @@ import numpy as np
 from ..errors import InputError, install_hint
 from ..model.devices import INPUT_NAMES, STATE_NAMES
 from ..scenario import Scenario
-from .plant import PlantArrays, plant_derivative, workspace
+from .plant import PlantArrays, plant_derivative, refuse_drives, workspace
 
 PARAM_NAMES = ("m", "Mt", "J0", "g")
 """The ``params`` of the system, in the order of the kernels' parameter vector."""
@@ -106,6 +106,7 @@ def plant_iosystem(
             )
     if len(set(names)) != len(names) or not names:
         raise InputError("outputs", "must name each state at most once, and at least one")
+    refuse_drives(system, sc.source, "the python-control plant")
     if saturation and any(math.isfinite(r) for r in system.actuator.max_rate):
         axis = next(i for i, r in enumerate(system.actuator.max_rate) if math.isfinite(r))
         raise InputError(

@@ -82,6 +82,7 @@ from .plant import (
     PlantArrays,
     plant_derivative,
     plant_outputs,
+    refuse_drives,
     workspace,
 )
 
@@ -120,6 +121,7 @@ def check_representable(scenario: Scenario) -> list[str]:
             f"a measurement delay is not part of the plant ({why}); set it to 0",
             source,
         )
+    refuse_drives(system, source, "the FMU")
     for axis, rate in zip(("T", "Fx", "Fl"), system.actuator.max_rate, strict=True):
         if math.isfinite(rate):
             raise InputError(

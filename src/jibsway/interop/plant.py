@@ -24,7 +24,9 @@ import numpy as np
 
 from ..engine.contract import Workspace, make_workspace
 from ..engine.system import CraneSystem
+from ..errors import InputError
 from ..model.disturbance import disturbance_eval
+from ..model.drives import DRIVE_AXES
 from ..model.endstops import ACTION_BUFFER, ROW_ROPE, buffer_force
 from ..model.kernels import SHARED as SHARED_TABLE
 from ..model.kernels import friction, payload_position
@@ -108,6 +110,20 @@ class PlantArrays(NamedTuple):
             event_table=system.limits.table(system.plant),
             init_x=system.initial.to_array(),
         )
+
+
+def refuse_drives(system: CraneSystem, source: str, what: str) -> None:
+    """:class:`InputError` when ``system`` has a drive train: its reflected inertia, losses,
+    inverter and brake are not in :class:`PlantArrays`, and ``what`` (the FMU, the
+    python-control plant) would silently run ideal drives instead."""
+    for axis, drive in zip(DRIVE_AXES, system.actuator.drives, strict=True):
+        if drive is not None:
+            raise InputError(
+                f"drives.{axis}",
+                f"a drive train is not in {what} (it models ideal force and torque sources); "
+                f"remove [drives.{axis}]",
+                source,
+            )
 
 
 ARRAY_NAMES = PlantArrays._fields

@@ -33,8 +33,9 @@ motor at the angle ``phi_b`` where it closed as a stiff spring-damper,
 that it slips (the torque is clipped at ``brake_torque``).  An explicit step needs the
 spring resolved: ``dt sqrt(brake_stiffness k^2 / M_ii)`` well below 1.
 
-The engine takes a drive as extra columns of its ``act`` table (:data:`N_ACT`), so a run
-without drives keeps today's arrays and code path.
+The engine takes a drive as extra columns of its drive table (``drive_table`` of
+:class:`~jibsway.engine.contract.CraneModel`, :data:`N_ACT` columns), so a run without
+drives keeps today's arrays and code path.
 """
 
 from __future__ import annotations
