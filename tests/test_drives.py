@@ -4,15 +4,13 @@ reflected inertia, the gear losses' energy balance, the speed loop, the brake, b
 from __future__ import annotations
 
 import math
-import os
-import subprocess
-import sys
 from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 import pytest
 
+from jibsway.cli import main
 from jibsway.controllers import NoController, PDController
 from jibsway.controllers.python import PythonController
 from jibsway.engine import CraneSystem, SimulationOptions, simulate
@@ -302,20 +300,14 @@ def test_dop853_refuses_drive_trains():
         ('[drives.x]\nmode = "speed"\nkp = 1.0\n[actuator]\nFx_max = 3.0', "actuator.Fx_max"),
     ],
 )
-def test_cli_refuses_bad_drive_keys_in_one_line(tmp_path: Path, section: str, key: str):
+def test_cli_refuses_bad_drive_keys_in_one_line(tmp_path: Path, capsys, section: str, key: str):
     scen = tmp_path / "s.toml"
     scen.write_text(f"duration = 0.1\n{section}\n")
-    proc = subprocess.run(
-        [sys.executable, "-m", "jibsway.cli", "simulate", str(scen), "--out", str(tmp_path / "o")],
-        capture_output=True,
-        text=True,
-        timeout=300,
-        env={**os.environ, "PYTHONWARNINGS": "ignore"},
-    )
-    assert proc.returncode == 2
-    lines = proc.stderr.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith("jibsway: error:")
+    assert main(["simulate", str(scen), "--out", str(tmp_path / "o")]) == 2
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("jibsway: error:"), lines
     assert str(scen) in lines[0] and key in lines[0]
+    assert not (tmp_path / "o").exists()
     assert not (tmp_path / "o").exists()
 
 
@@ -333,7 +325,6 @@ def test_pd_in_force_mode_through_a_geared_drive_sees_the_torque_limit():
 
 def test_the_fmu_and_the_control_plant_refuse_drive_trains(tmp_path, capsys):
     """Their plant is the ideal-source one: a drive train would be dropped without a word."""
-    from jibsway.cli import main
     from jibsway.interop.control import plant_iosystem
     from jibsway.scenario.loader import load
 

@@ -4,15 +4,13 @@ assists on speed-mode drives (scenarios/operator/)."""
 from __future__ import annotations
 
 import math
-import os
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 from jibsway.api import load, simulate
+from jibsway.cli import main
 from jibsway.controllers import OperatorController
 from jibsway.errors import InputError
 from jibsway.model.reference import AxisReference, Reference, operator_profile
@@ -113,19 +111,16 @@ def test_the_hoist_brake_holds_the_payload(runs):
         ("speeds = [[0.0]]", "reference.x.speeds[0]"),
     ],
 )
-def test_bad_operator_references_are_refused_in_one_line(tmp_path: Path, axis: str, key: str):
+def test_bad_operator_references_are_refused_in_one_line(
+    tmp_path: Path, capsys, axis: str, key: str
+):
     scen = tmp_path / "s.toml"
     scen.write_text(f"duration = 0.1\n[reference.x]\n{axis}\n")
-    proc = subprocess.run(
-        [sys.executable, "-m", "jibsway.cli", "simulate", str(scen), "--out", str(tmp_path / "o")],
-        capture_output=True,
-        text=True,
-        timeout=300,
-        env={**os.environ, "PYTHONWARNINGS": "ignore"},
-    )
-    assert proc.returncode == 2
-    lines = proc.stderr.strip().splitlines()
-    assert len(lines) == 1 and str(scen) in lines[0] and key in lines[0], lines
+    assert main(["simulate", str(scen), "--out", str(tmp_path / "o")]) == 2
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("jibsway: error:"), lines
+    assert str(scen) in lines[0] and key in lines[0]
+    assert not (tmp_path / "o").exists()
 
 
 def test_speed_knots_refuse_moves_on_the_same_axis():

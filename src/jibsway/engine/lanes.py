@@ -866,32 +866,52 @@ def _control_lanes(
     for lane in range(LANES):
         if _get(w, S_LIVE, lane) == 0.0:
             continue  # finished, or a padding copy
-        r = runs[lane]
         io = dev.io[lane]
         for i in range(3):
             io[IO_U + i] = _get(iol, IO_U + i, lane)
-        carry = dev.carry[lane]
-        u = dev.u
-        actuate(io, carry, ts - carry[C_TPREV], dev.act[r], u)
-        for i in range(3):
-            _put(w, S_UA + i, lane, u[i])
-        if sample:
-            for i in range(3):
-                carry[C_UHOLD + i] = u[i]
-                carry[C_UPREV + i] = u[i]
-                carry[C_UCMD + i] = io[IO_U + i]
-            carry[C_TPREV] = tsamp
-            for i in range(nz):
-                z = _get(w, S_X + 10 + i, lane)
-                _put(w, S_X + 10 + i, lane, z + mode.control_dt * _get(iol, IO_Z + nz + i, lane))
-            continue
         for i in range(nz):
-            _put(w, S_KD + 10 + i, lane, _get(iol, IO_Z + nz + i, lane))
-        if s == 0:
-            for i in range(3):
-                carry[C_UPREV + i] = u[i]
-                carry[C_UCMD + i] = io[IO_U + i]
-            carry[C_TPREV] = tsamp
+            io[IO_Z + nz + i] = _get(iol, IO_Z + nz + i, lane)
+        _drive_lane(w, s, ts, tsamp, mode, lane, runs[lane], dev)
+
+
+@kernel(force_inline=True)
+def _drive_lane(
+    w: np.ndarray,
+    s: int,
+    ts: float,
+    tsamp: float,
+    mode: LaneMode,
+    lane: int,
+    r: int,
+    dev: LaneDevices,
+) -> None:
+    """After a lane's controller (its command and state derivative in ``dev.io[lane]``):
+    its drives by :func:`jibsway.engine.rk4.actuate` into ``S_UA``, its carry, and its
+    controller state advanced (a sample, ``s = -1``) or its derivative into ``S_KD``."""
+    nz = mode.nz
+    io = dev.io[lane]
+    carry = dev.carry[lane]
+    u = dev.u
+    actuate(io, carry, ts - carry[C_TPREV], dev.act[r], u)
+    for i in range(3):
+        _put(w, S_UA + i, lane, u[i])
+    if s < 0:
+        for i in range(3):
+            carry[C_UHOLD + i] = u[i]
+            carry[C_UPREV + i] = u[i]
+            carry[C_UCMD + i] = io[IO_U + i]
+        carry[C_TPREV] = tsamp
+        for i in range(nz):
+            z = _get(w, S_X + 10 + i, lane)
+            _put(w, S_X + 10 + i, lane, z + mode.control_dt * io[IO_Z + nz + i])
+        return
+    for i in range(nz):
+        _put(w, S_KD + 10 + i, lane, io[IO_Z + nz + i])
+    if s == 0:
+        for i in range(3):
+            carry[C_UPREV + i] = u[i]
+            carry[C_UCMD + i] = io[IO_U + i]
+        carry[C_TPREV] = tsamp
 
 
 LANE_BY_LANE = frozenset({kinds.SMC, kinds.HSMC, kinds.RASMC})
@@ -937,28 +957,7 @@ def _control_lanes_scalar(
         for i in range(nz):
             io[IO_Z + i] = _get(w, zsrc + i, lane)
         controller_eval(mode.kind, cp[r], io, dev.cm[lane])
-        carry = dev.carry[lane]
-        u = dev.u
-        actuate(io, carry, ts - carry[C_TPREV], dev.act[r], u)
-        for i in range(3):
-            _put(w, S_UA + i, lane, u[i])
-        if sample:
-            for i in range(3):
-                carry[C_UHOLD + i] = u[i]
-                carry[C_UPREV + i] = u[i]
-                carry[C_UCMD + i] = io[IO_U + i]
-            carry[C_TPREV] = tsamp
-            for i in range(nz):
-                z = _get(w, S_X + 10 + i, lane)
-                _put(w, S_X + 10 + i, lane, z + mode.control_dt * io[IO_Z + nz + i])
-            continue
-        for i in range(nz):
-            _put(w, S_KD + 10 + i, lane, io[IO_Z + nz + i])
-        if s == 0:
-            for i in range(3):
-                carry[C_UPREV + i] = u[i]
-                carry[C_UCMD + i] = io[IO_U + i]
-            carry[C_TPREV] = tsamp
+        _drive_lane(w, s, ts, tsamp, mode, lane, r, dev)
 
 
 @kernel
