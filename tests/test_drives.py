@@ -337,3 +337,23 @@ def test_the_fmu_and_the_control_plant_refuse_drive_trains(tmp_path, capsys):
     lines = capsys.readouterr().err.strip().splitlines()
     assert len(lines) == 1 and "drives.alpha" in lines[0] and "the FMU" in lines[0], lines
     assert not out.exists()
+
+
+@pytest.mark.parametrize(
+    ("text", "key"),
+    [
+        ('[controller]\nkind = "operator"\n', "drives.alpha.mode"),
+        (
+            '[controller]\nkind = "pd"\n[drives.x]\nmode = "speed"\nkp = 1.0\n',
+            "controller.kind",
+        ),
+    ],
+)
+def test_a_speed_command_meets_only_a_speed_drive(tmp_path: Path, capsys, text: str, key: str):
+    """The operator's speeds on a force drive would act as newtons, a force law's newtons on
+    a speed drive as a set-point: both refused in one line."""
+    scen = tmp_path / "s.toml"
+    scen.write_text("duration = 0.1\n" + text)
+    assert main(["simulate", str(scen), "--out", str(tmp_path / "o")]) == 2
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert len(lines) == 1 and f"{scen}: {key}:" in lines[0], lines

@@ -204,3 +204,24 @@ def check_exact_generic_lanes_are_the_scalar_kernel_to_the_bit() -> None:
             res = simulate(sc.system, sc.options)
             np.testing.assert_array_equal(got[r][0], res.x, err_msg=str(sets))
             np.testing.assert_array_equal(got[r][1], res.u, err_msg=str(sets))
+
+
+def test_speed_references_that_differ_only_in_their_knots_stay_apart_in_a_block() -> None:
+    """Operator speed profiles differ only in the speed knots' columns of the reference
+    table: each lane must follow its own, whatever its block-mates."""
+    scs = [
+        load(
+            FIG2,
+            [
+                "duration=3.0",
+                "controller.kind='pd'",
+                f"reference.x={{ operator = {{ speed = {speed}, t_start = 0.2, hold = 1.0 }} }}",
+            ],
+        )
+        for speed in (0.1, 0.15, 0.2)
+    ]
+    models = [make_model(s.system, s.options) for s in scs]
+    first = models[0].ref_moves
+    assert all(np.array_equal(m.ref_moves[..., :6], first[..., :6]) for m in models)
+    assert not np.array_equal(models[1].ref_moves, first)
+    _compare(scs)

@@ -150,3 +150,39 @@ def test_files_and_the_stream_have_the_columns(tmp_path: Path):
     streamed_header, streamed = read_table(path)
     assert streamed_header == whole.columns()
     np.testing.assert_array_equal(streamed, whole.table())
+
+
+def test_the_slack_rope_check_sees_the_rope_buffers_pull():
+    """A payload resting on the rope's end buffer while a 2 N disturbance pushes it down the
+    rope and the hoist gives nothing: the rope pulls (the buffer holds it), so the
+    slack-rope check must not fire, though the hoist side alone, -(0 + 2 N), would push."""
+    from jibsway.model.disturbance import Disturbance, DisturbancePart
+
+    initial = CraneState(l=2.0, theta1=0.0)
+    hold = Reference(AxisReference(initial.alpha), AxisReference(initial.x), AxisReference(2.0))
+    system = CraneSystem(
+        controller=NoController(),
+        initial=initial,
+        reference=hold,
+        friction=Friction(enabled=False),
+        disturbance=Disturbance((DisturbancePart("l", "constant", value=2.0),)),
+        limits=Limits(actions=("stop", "buffer", "warn", "stop", "stop")),
+    )
+    result = simulate(system, SimulationOptions(duration=0.5, dt=1e-4))
+    assert result.ok, result.message
+    assert not [e for e in result.events if e.name == "slack_rope"], result.events
+    m, g = system.plant.m, system.plant.g
+    tension = result.column("rope_tension")
+    assert tension[-1000:] == pytest.approx(m * g + 0.0, rel=0.05)
+
+
+def test_a_driven_hoists_tension_column_is_nan():
+    """With a hoist drive train the column cannot be formed from the trajectory (its brake
+    and losses are not in it): NaN, not a wrong number."""
+    from jibsway.scenario.loader import load
+
+    sc = load("operator/operator", ["duration=0.2"])
+    assert sc.system.actuator.drives[2] is not None
+    result = simulate(sc.system, sc.options)
+    assert np.isnan(result.column("rope_tension")).all()
+    assert np.isfinite(result.column("payload_z")).all()

@@ -23,6 +23,12 @@ the rope tension.
     ``T = m g``, and ``T = m e_up . (a_p - g)`` along the motion, which
     ``tests/test_trajectory_columns.py`` checks against finite differences of the
     payload's position.  ``T < 0`` means the rigid rope pushes (the ``slack_rope`` event).
+
+    With a drive train on the hoist (:mod:`jibsway.model.drives`) the column is NaN: the
+    pull on the rope then holds the gear's losses, the brake's force and what the drum's
+    reflected inertia takes, and the trajectory holds neither the brake's state nor the
+    drive's force after its losses.  The ``slack_rope`` event sees that tension during the
+    run (:func:`jibsway.engine.rk4.rope_side_input`).
 """
 
 from __future__ import annotations
@@ -79,6 +85,7 @@ class Derived:
     dparts: np.ndarray
     dcomp: np.ndarray
     ev_def: np.ndarray
+    hoist_driven: bool = False  # a drive train on the hoist: no tension column (see the module)
 
     @classmethod
     def of(cls, system: CraneSystem) -> Derived:
@@ -90,11 +97,14 @@ class Derived:
             dparts=dparts,
             dcomp=dcomp,
             ev_def=system.limits.table(system.plant),
+            hoist_driven=system.actuator.drives[2] is not None,
         )
 
     def rope_tension(self, t: np.ndarray, x: np.ndarray, u: np.ndarray) -> np.ndarray:
         """``T = -(Fl - F_l + D_l + B_l)`` [N] (see the module) at times ``t`` (N) [s],
-        states ``x`` (N, 10) and applied inputs ``u`` (N, 3)."""
+        states ``x`` (N, 10) and applied inputs ``u`` (N, 3); NaN with a hoist drive train."""
+        if self.hoist_driven:
+            return np.full(t.shape[0], np.nan)
         ld = x[:, 7]
         buffer = buffer_forces(x[:, 2], ld, self.ev_def, ROW_ROPE)
         q_l = u[:, 2] - hoist_friction(ld, self.fr) + buffer

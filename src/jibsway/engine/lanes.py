@@ -1171,7 +1171,7 @@ def _same_reference(
         if rcount[a, i] != rcount[b, i] or rstart[a, i] != rstart[b, i]:
             return False
         for j in range(rmoves.shape[2]):
-            for c in range(6):
+            for c in range(rmoves.shape[3]):  # every column: a speed reference's knots too
                 if rmoves[a, i, j, c] != rmoves[b, i, j, c]:
                     return False
     return True

@@ -33,6 +33,7 @@ from ..controllers.base import IO_REF, IO_T, IO_TS, IO_U, IO_Y, IO_Z
 from ..controllers.dispatch import controller_eval
 from ..model.disturbance import disturbance_eval
 from ..model.drives import A_INERTIA, drive_input, has_drives
+from ..model.endstops import ACTION_BUFFER, ROW_ROPE, buffer_force
 from ..model.kernels import SHARED, friction_shared
 from ..model.reference import reference_eval
 from ..model.rhs import plant_loads, plant_rhs, plant_rhs_driven
@@ -400,8 +401,12 @@ def rope_side_input(m: CraneModel, w: Workspace, dX: np.ndarray, loads: np.ndarr
     trains, from the stage just evaluated (``w.tau``, ``w.fric`` and its derivative
     ``dX``).  On the hoist that is the force the rope feels from the drum: the drive's
     force after its losses, the brake's, minus what the drum's reflected inertia takes,
-    ``tau_l + fric_l - D_l - J_r l_ddot``, so that the slack-rope check's tension
-    ``-(u_l - fric_l + D_l)`` is the rope's."""
+    ``tau_l + fric_l - D_l - B_l - J_r l_ddot`` (``tau_l`` holds the rope buffer ``B_l``,
+    which the check adds itself), so that the slack-rope check's tension
+    ``-(u_l - fric_l + D_l + B_l)`` is the rope's."""
     w.buf5[0] = w.u_app[0]
     w.buf5[1] = w.u_app[1]
-    w.buf5[2] = w.tau[2] + w.fric[2] - loads[0, 2] - m.drive_table[2, A_INERTIA] * dX[7]
+    b = 0.0
+    if m.event_table[ROW_ROPE, 0] == ACTION_BUFFER:
+        b = buffer_force(w.q[2], w.qd[2], m.event_table, ROW_ROPE)
+    w.buf5[2] = w.tau[2] + w.fric[2] - loads[0, 2] - b - m.drive_table[2, A_INERTIA] * dX[7]

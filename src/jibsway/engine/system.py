@@ -12,6 +12,7 @@ from ..controllers.pd import PDController
 from ..errors import InputError
 from ..model.devices import Actuator, Sensor
 from ..model.disturbance import Disturbance
+from ..model.drives import DRIVE_AXES
 from ..model.friction import Friction
 from ..model.params import PlantParams
 from ..model.reference import AxisReference, Move, Reference
@@ -54,6 +55,29 @@ class CraneSystem:
     sensor: Sensor = field(default_factory=Sensor)
     limits: Limits = field(default_factory=Limits)
     wind: Wind = field(default_factory=Wind)
+
+    def __post_init__(self) -> None:
+        # a speed command is not a force: the operator's speeds need speed-mode drives, and a
+        # force law's output would be taken for a speed set-point by one
+        speed = [d is not None and d.mode == "speed" for d in self.actuator.drives]
+        kind = self.controller.kind
+        if kind == "operator" and not all(speed):
+            axis = DRIVE_AXES[speed.index(False)]
+            raise InputError(
+                f"drives.{axis}.mode",
+                'must be "speed" for controller kind "operator" (it commands speeds)',
+            )
+        if kind in FORCE_LAWS and any(speed):
+            axis = DRIVE_AXES[speed.index(True)]
+            raise InputError(
+                "controller.kind",
+                f'{kind!r} commands forces and torques; drives.{axis} is in mode "speed" '
+                '(use kind "operator", or mode = "force")',
+            )
+
+
+FORCE_LAWS = frozenset({"pd", "rasmc", "smc", "lqr", "asrc", "hsmc", "lqi", "gslqi", "mpc"})
+"""Controller kinds whose command is a force or torque (refused on a speed-mode drive)."""
 
 
 @dataclass(frozen=True)

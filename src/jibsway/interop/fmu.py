@@ -122,6 +122,10 @@ def check_representable(scenario: Scenario) -> list[str]:
             source,
         )
     refuse_drives(system, source, "the FMU")
+    try:  # the end buffers' RK4 bound at the FMU's default step (make_model checks it alike)
+        system.limits.table(system.plant, scenario.options.dt)
+    except InputError as err:
+        raise err.with_source(source) from None
     for axis, rate in zip(("T", "Fx", "Fl"), system.actuator.max_rate, strict=True):
         if math.isfinite(rate):
             raise InputError(
