@@ -41,9 +41,16 @@ def keys(table: dict, prefix: str = "") -> set[str]:
 
 
 def every_kind() -> dict:
-    """A scenario whose resolved form holds every disturbance kind's keys."""
+    """A scenario whose resolved form holds every disturbance kind's keys, the end
+    buffers', a speed-mode drive train's and the operator references'."""
     kinds = ("constant", "step", "sine", "pulse", "noise")
-    return {"disturbance": {"parts": [{"dof": "x", "kind": k} for k in kinds]}}
+    return {
+        "disturbance": {"parts": [{"dof": "x", "kind": k} for k in kinds]},
+        "events": {"trolley_range": "buffer", "rope_length": "buffer"},
+        "drives": {"x": {"mode": "speed", "kp": 1.0}, "l": {}},
+        "reference": {"x": {"operator": {"speed": 0.2, "hold": 2.0}}, "l": {"speeds": [[0, 0]]}},
+        "controller": {"kind": "operator"},
+    }
 
 
 def test_every_scenario_key_is_in_the_reference():
