@@ -193,12 +193,14 @@ def run_bytes(
     """
     import numpy as np
 
+    from .derived import DERIVED_NAMES
+
     ctrl = system.controller
     nz = int(np.asarray(ctrl.init()).size)
     nsig = len(ctrl.signal_names)
     samples = options.n_steps + 1
     commanded = 3 if system.actuator.enabled else 0
-    table = 1 + 10 + 3 + commanded + nsig
+    table = 1 + 10 + 3 + commanded + nsig + len(DERIVED_NAMES)  # the derived columns too
     columns = 10 + nz + 3 + 3 + nsig
     if streamed:
         sensor = system.sensor
