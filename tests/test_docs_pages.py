@@ -47,7 +47,7 @@ def every_kind() -> dict:
     return {
         "disturbance": {"parts": [{"dof": "x", "kind": k} for k in kinds]},
         "events": {"trolley_range": "buffer", "rope_length": "buffer"},
-        "drives": {"x": {"mode": "speed", "kp": 1.0}, "l": {}},
+        "drives": {a: {"mode": "speed", "kp": 1.0} for a in ("alpha", "x", "l")},
         "reference": {"x": {"operator": {"speed": 0.2, "hold": 2.0}}, "l": {"speeds": [[0, 0]]}},
         "controller": {"kind": "operator"},
     }

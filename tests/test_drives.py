@@ -247,7 +247,8 @@ def test_brake_holds_the_hoist_and_slips_when_too_weak():
 
 def test_drive_runs_do_not_go_to_the_lanes():
     act = Actuator(drives=(None, speed_drive(), None))
-    model = make_model(CraneSystem(actuator=act), SimulationOptions(duration=1.0))
+    system = CraneSystem(controller=NoController(), actuator=act)
+    model = make_model(system, SimulationOptions(duration=1.0))
     assert "drive" in why_not(model, False)
     assert why_not(make_model(CraneSystem(), SimulationOptions(duration=1.0)), False) == ""
 

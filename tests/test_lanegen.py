@@ -70,7 +70,9 @@ def _check(kind: int, cp: np.ndarray, io: np.ndarray, cm: np.ndarray) -> None:
 
 @pytest.mark.parametrize("kind", COMPILED)
 def test_generated_lane_form_agrees_with_the_scalar_kernel(kind: str) -> None:
-    _check(*_lane_inputs([f"controller.kind='{kind}'"]))
+    # the operator commands speeds: its scenario needs speed-mode drives on every axis
+    drives = [f"drives.{a}={{ mode = 'speed', kp = 1.0 }}" for a in ("alpha", "x", "l")]
+    _check(*_lane_inputs([f"controller.kind='{kind}'", *(drives if kind == "operator" else [])]))
 
 
 def test_generated_lane_forms_of_variants_and_residuals() -> None:

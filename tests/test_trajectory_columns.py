@@ -158,7 +158,9 @@ def test_the_slack_rope_check_sees_the_rope_buffers_pull():
     slack-rope check must not fire, though the hoist side alone, -(0 + 2 N), would push."""
     from jibsway.model.disturbance import Disturbance, DisturbancePart
 
-    initial = CraneState(l=2.0, theta1=0.0)
+    # resting 3 mm into the buffer at l_max = 2 m: about its static compression under
+    # m g + 2 N at the default 3.9 kN/m (the buffer is engaged from the first step)
+    initial = CraneState(l=2.003, theta1=0.0)
     hold = Reference(AxisReference(initial.alpha), AxisReference(initial.x), AxisReference(2.0))
     system = CraneSystem(
         controller=NoController(),
