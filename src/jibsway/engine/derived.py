@@ -47,10 +47,10 @@ if TYPE_CHECKING:
 DERIVED_NAMES = ("payload_x", "payload_y", "payload_z", "rope_tension")
 """The derived columns, in their order (after a trajectory's other columns)."""
 DERIVED_TEXT = {
-    "payload_x": ("m", "payload's world position, x (model frame: z up the slew axis)"),
-    "payload_y": ("m", "payload's world position, y (model frame: z up the slew axis)"),
-    "payload_z": ("m", "payload's world position, z (0 at the jib's height, < 0 below)"),
-    "rope_tension": ("N", "rope tension at the payload (the rigid rope's constraint force)"),
+    "payload_x": ("m", "world position of the payload, x (z up the slew axis)"),
+    "payload_y": ("m", "world position of the payload, y (z up the slew axis)"),
+    "payload_z": ("m", "world position of the payload, z (0 at the jib, < 0 below)"),
+    "rope_tension": ("N", "tension at the payload (rigid rope: the constraint force)"),
 }
 """Unit and meaning of each derived column."""
 
