@@ -691,11 +691,13 @@ def test_without_a_home_the_cache_is_the_users_own_temporary_folder(tmp_path, mo
     assert sorted(p.name for p in folder.iterdir()) == ["planted.nbi"]
 
 
-@pytest.mark.slow
 def test_the_command_line_says_a_broken_cache_in_one_line(tmp_path):
+    # linearize compiles the plant's kernels (the mass matrix, gravity) in memory, as simulate
+    # does the whole engine's: the same warning, at the same import, in a few seconds instead
+    # of simulate's two minutes; the tiny kernel above proves the in-memory run's result
     blocker = tmp_path / "blocker"
     blocker.write_text("")
-    args = ["simulate", QUICK, "--out", str(tmp_path / "o"), "-q", "--set", "duration=0.05"]
+    args = ["linearize", QUICK, "--out", str(tmp_path / "o"), "-q"]
     proc = subprocess.run(
         [sys.executable, "-m", "jibsway.cli", *args],
         capture_output=True,
@@ -707,6 +709,7 @@ def test_the_command_line_says_a_broken_cache_in_one_line(tmp_path):
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("jibsway: warning: compile cache"), lines
     assert str(blocker) in lines[0]
+    assert (tmp_path / "o" / "A.csv").is_file()  # the command ran, on kernels built in memory
 
 
 # ---------------------------------------- out-of-range arguments
