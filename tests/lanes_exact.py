@@ -1,8 +1,24 @@
 """Run with ``JIBSWAY_LANES_EXACT=1``: the lane engine built with the C library's sin,
 cos, tanh and exp repeats the scalar kernel's arithmetic to the bit.
 
-tests/test_lanes.py starts this in a process of its own (the flag is read when the lanes
-are compiled), and checks that it prints ``ok`` after each check.
+    JIBSWAY_LANES_EXACT=1 python tests/lanes_exact.py                 # every form and kind
+    JIBSWAY_LANES_EXACT=1 python tests/lanes_exact.py --one-per-form  # what the suite runs
+
+The flag is read when the lanes are compiled, so the build is a process of its own, with
+its own cache folder: each lane entry it meets compiles there, and so does the scalar
+engine.  The flag changes the sin, cos, tanh and exp of the stages, the plant and the
+controllers' lane code.  The full check builds eight entries: both SIMD controllers (pd,
+rasmc) in their lean and full stages, and the generic path of smc, lqi, hsmc and rasmc
+(rasmc under every effect).  ``--one-per-form`` builds four, one per way the lanes compute
+a controller: the hand-written SIMD form of rasmc (lean and full stages, its failing runs
+too; its controller has a tanh, pd's none), the generated lane form of lqi (the only
+generated kind of the full check) and the scalar controller called lane by lane (rasmc,
+under every effect).  What it leaves out: pd's SIMD form, and smc and hsmc lane by lane,
+whose entries are rasmc's lane-by-lane code under another name, calling the scalar
+controller the flag does not change.
+
+tests/test_lanes.py starts this with ``--one-per-form`` and checks that it prints ``ok``
+after each check.
 """
 
 from __future__ import annotations
@@ -20,9 +36,15 @@ if not lanes.EXACT:
 import test_lanes
 import test_lanes_kinds
 
-test_lanes.check_exact_lanes_are_the_scalar_kernel_to_the_bit()
+one_per_form = sys.argv[1:] == ["--one-per-form"]
+if sys.argv[1:] and not one_per_form:
+    raise SystemExit("usage: lanes_exact.py [--one-per-form]")
+simd = ("rasmc",) if one_per_form else ("rasmc", "pd")
+generic = ("lqi",) if one_per_form else ("smc", "lqi", "hsmc")
+
+test_lanes.check_exact_lanes_are_the_scalar_kernel_to_the_bit(simd)
 print("exact-bits ok", flush=True)
-test_lanes.check_exact_failing_lanes_stop_as_the_scalar_kernel()
+test_lanes.check_exact_failing_lanes_stop_as_the_scalar_kernel(simd)
 print("exact-failing ok", flush=True)
-test_lanes_kinds.check_exact_generic_lanes_are_the_scalar_kernel_to_the_bit()
+test_lanes_kinds.check_exact_generic_lanes_are_the_scalar_kernel_to_the_bit(generic)
 print("exact-generic ok", flush=True)

@@ -236,15 +236,15 @@ def test_failing_lanes_stop_as_single_runs_do(kind: str) -> None:
     assert all(o.t_end < 4.0 for o in out[:3])
 
 
-def check_exact_lanes_are_the_scalar_kernel_to_the_bit() -> None:
+def check_exact_lanes_are_the_scalar_kernel_to_the_bit(kinds: tuple[str, ...]) -> None:
     """With the C library's sin, cos, tanh and exp the lanes repeat the scalar arithmetic:
     every state and input sample equals simulate's.  What the lane engine changes is
-    vmath's rounding, nothing else.  The plain draws run the lean stages, the shaped ones
-    (a Stribeck peak) the full ones."""
+    vmath's rounding, nothing else.  Per SIMD form in ``kinds`` ("rasmc", "pd"): the plain
+    draw runs the lean stages, the shaped one (a Stribeck peak) the full ones."""
     assert lanes._lean([make_model(s.system, s.options) for s in _draws("rasmc", 1, 11)], True)
-    plain_r, shaped_r = _draws("rasmc", 2, seed=11)  # the second: disturbances, Stribeck
-    plain_p, shaped_p = _draws("pd", 2, seed=12)
-    for group in ([plain_r], [shaped_r], [plain_p], [shaped_p]):
+    seeds = {"rasmc": 11, "pd": 12}
+    groups = [[sc] for kind in kinds for sc in _draws(kind, 2, seed=seeds[kind])]
+    for group in groups:  # per kind: plain, then disturbances and a Stribeck peak
         got: dict[int, tuple[np.ndarray, np.ndarray]] = {}
 
         def keep(r: int, last: int, x: np.ndarray, u: np.ndarray) -> None:
@@ -281,13 +281,13 @@ def test_groups_outside_the_lane_loop_controllers_take_the_generic_path() -> Non
     assert [o.engine for o in out] == ["lanes"] * 3 + ["host"]
 
 
-def check_exact_failing_lanes_stop_as_the_scalar_kernel() -> None:
-    """The failing runs, with the C library in the lanes: the same status, stop time,
-    failure record and limits as the single-run path, to the bit."""
+def check_exact_failing_lanes_stop_as_the_scalar_kernel(kinds: tuple[str, ...]) -> None:
+    """The failing runs of ``kinds``, with the C library in the lanes: the same status, stop
+    time, failure record and limits as the single-run path, to the bit."""
     from jibsway.engine.events import collect
     from jibsway.engine.status import STATUS_OF_CODE, status_message
 
-    for kind in ("rasmc", "pd"):
+    for kind in kinds:
         fails = _failing(kind)
         for scs in ([fails[0]], fails[1:]):  # one shape per group
             arrays = [make_model(s.system, s.options) for s in scs]
@@ -315,8 +315,13 @@ def check_exact_failing_lanes_stop_as_the_scalar_kernel() -> None:
 
 
 def test_lanes_built_with_the_c_library_are_the_scalar_kernel_to_the_bit() -> None:
-    """The two checks above, in a process whose lanes call the C library (lanes.EXACT,
-    a compile-time constant: this builds the lane engine once more, in its own cache)."""
+    """The two checks above and the generic path's, in a process whose lanes call the C
+    library (lanes.EXACT, a compile-time constant: this builds the lane engine once more, in
+    its own cache).  On one kind per way a controller runs in the lanes, the forms whose code
+    the flag changes (stages, plant, a controller's lane code): rasmc's SIMD form, lqi's
+    generated one and rasmc's scalar controller lane by lane under every effect
+    (lanes_exact.py says what that leaves out).  Every kind:
+    ``JIBSWAY_LANES_EXACT=1 python tests/lanes_exact.py``."""
     import os
     import subprocess
     import sys
@@ -324,7 +329,11 @@ def test_lanes_built_with_the_c_library_are_the_scalar_kernel_to_the_bit() -> No
     script = Path(__file__).with_name("lanes_exact.py")
     env = {**os.environ, "JIBSWAY_LANES_EXACT": "1"}
     done = subprocess.run(
-        [sys.executable, str(script)], env=env, capture_output=True, text=True, timeout=900
+        [sys.executable, str(script), "--one-per-form"],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=900,
     )
     assert done.returncode == 0, done.stderr[-3000:]
     assert done.stdout.split() == [

@@ -179,10 +179,11 @@ def test_why_not_names_what_stays_outside() -> None:
     assert covered_by_lanes(sc.system, sc.options, model)
 
 
-def check_exact_generic_lanes_are_the_scalar_kernel_to_the_bit() -> None:
+def check_exact_generic_lanes_are_the_scalar_kernel_to_the_bit(kinds: tuple[str, ...]) -> None:
     """With the C library in the lanes, the generic path repeats the scalar arithmetic: every
-    state and input sample of a kind or an effect equals simulate's (lanes_exact.py)."""
-    cases = [[f"controller.kind='{k}'"] for k in ("smc", "lqi", "hsmc")]
+    state and input sample of each of ``kinds`` and of rasmc under every effect equals
+    simulate's (lanes_exact.py)."""
+    cases = [[f"controller.kind='{k}'"] for k in kinds]
     cases += [["controller.kind='rasmc'", *EFFECTS[e]] for e in sorted(EFFECTS)]
     for sets in cases:
         group = _runs(sets, 2, 2.5)
