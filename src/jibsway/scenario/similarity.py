@@ -40,6 +40,23 @@ axis's term (the diagonal of ``M^-1``), ``gamma`` as the switching term's accele
 result says ``exact = False``.  At ``lam = 1`` (a mass scaling alone) every RASMC law is
 exactly similar.
 
+Drive trains (``[drives.alpha|x|l]``, :mod:`jibsway.model.drives`) scale as the similar
+image of the lab's drive, motor included: the gear ratio is a ratio (1) and the drum or
+pinion radius a length (lam), so ``k = n / r`` (motor rad per axis unit) scales as
+``1 / lam`` on the trolley and hoist and 1 on the slew, and the motor's angle is the same
+number on both cranes.  The motor's quantities then follow from their units at the motor
+shaft: rotor inertia [kg m^2] ``mu lam^2`` (so the reflected inertia ``J_m k^2`` scales as
+the axis's mass ``mu``, or as the slew's inertia ``mu lam^2``), torque limit, brake torque,
+the brake's stiffness [N m/rad] and the speed loop's ``ki`` [N m/rad: torque per radian of
+integrated speed error] ``mu lam``, speed limit and brake speed [rad/s] ``lam^(-1/2)``,
+``kp`` and the brake's damping [N m s/rad] ``mu lam^(3/2)``, the efficiency 1, and the
+set-point ramp, an acceleration at the axis, 1 (m/s^2) or ``lam^-1`` (deg/s^2).  The
+speed loop runs at the integration step ``dt``, which scales as a time, so the discrete
+loop is similar too, step for step.  An operator's speed reference scales its knots
+``speeds = [[t, v], ...]`` as (time, axis speed) and its ``operator = {speed, t_start,
+hold, push, reaction}`` as a speed and four times; the ``operator`` controller's
+``sway_damping`` is a ratio and ``x_min`` a length.  Every such run is exactly similar.
+
 The plant's dimensionless groups (``Mt / m``, ``J0 / (m lam^2)``, friction over weight) are
 what make two cranes similar.  A real crane has its own, so its scenario takes its plant
 from its datasheet and only its controller from :func:`rescale_controller`.
@@ -154,6 +171,10 @@ CONTROLLER_RULES: dict[str, dict[str, Any]] = {
         "gravity_feedforward": None,
         "reference_feedforward": None,
         "u_max": _INPUTS,
+    },
+    "operator": {
+        "sway_damping": ONE,  # a damping ratio: 2 zeta sqrt(g l) theta1 is a speed
+        "x_min": LENGTH,
     },
     "rasmc": {
         "k": (FREQUENCY,) * 5,  # lambda_hat is a ratio: k lambda_hat is 1/s in (15)
@@ -405,6 +426,31 @@ _FORCE_WIND = {
     "start": TIME,
     "seed": None,
 }
+
+
+def _drive_rules(axis: str) -> dict[str, Rule]:
+    """The rule of every key of ``[drives.<axis>]`` (see the module docstring)."""
+    acceleration = _over(_AXES_DIM[axis], (1.0, 0.0))  # axis unit / T^2, T^2 = lam
+    rules: dict[str, Rule] = {
+        "mode": None,
+        "rotor_inertia": INERTIA,
+        "gear_ratio": ONE,
+        "efficiency": ONE,
+        "torque_max": TORQUE,
+        "speed_max": FREQUENCY,
+        "kp": _over(TORQUE, FREQUENCY),
+        "ki": TORQUE,
+        "ramp": acceleration,
+        "brake_torque": TORQUE,
+        "brake_speed": FREQUENCY,
+        "brake_stiffness": TORQUE,
+        "brake_damping": _over(TORQUE, FREQUENCY),
+    }
+    if axis != "alpha":  # the slew has no radius: its gear ratio is per jib turn
+        rules["radius"] = LENGTH
+    return rules
+
+
 _PART_TIME = {"start": TIME, "end": TIME, "period": TIME, "width": TIME}
 _PART_RATE = {"frequency": FREQUENCY, "f_low": FREQUENCY, "f_high": FREQUENCY}
 
@@ -446,14 +492,41 @@ def _friction(t: Mapping[str, Any], lam: float, mu: float) -> dict[str, Any]:
     return out
 
 
+def _speed_knots(key: str, value: Any, rate: Dim, lam: float, mu: float) -> list[list[float]]:
+    """An operator's ``speeds = [[t, v], ...]`` scaled as (time, axis speed) per knot."""
+    if not isinstance(value, list | tuple) or not all(
+        isinstance(kn, list | tuple) and len(kn) == 2 for kn in value
+    ):
+        raise InputError(key, "must be an array of [t, v] knots to be rescaled", SOURCE)
+    return [
+        [
+            _real(f"{key}[{i}][0]", t) * factor(TIME, lam, mu),
+            _real(f"{key}[{i}][1]", v) * factor(rate, lam, mu),
+        ]
+        for i, (t, v) in enumerate(value)
+    ]
+
+
 def _reference(t: Mapping[str, Any], lam: float, mu: float) -> dict[str, Any]:
     out: dict[str, Any] = {}
     for key, value in t.items():
         if key in _AXES_DIM:
             dim = _AXES_DIM[key]
+            rate = _over(dim, TIME)
             axis: dict[str, Any] = {}
             for k, v in value.items():
-                if k == "moves":
+                if k == "speeds":
+                    axis[k] = _speed_knots(f"reference.{key}.speeds", v, rate, lam, mu)
+                elif k == "operator":
+                    op_rules: dict[str, Rule] = {
+                        "speed": rate,
+                        **{n: TIME for n in ("t_start", "hold", "push", "reaction")},
+                    }
+                    name = f"reference.{key}.operator"
+                    if not isinstance(v, Mapping):
+                        raise InputError(name, "must be a table", SOURCE)
+                    axis[k] = _table(name, v, op_rules, lam, mu)
+                elif k == "moves":
                     move_rules = {"target": dim, "t_d": TIME, "t_start": TIME}
                     axis[k] = [
                         _table(f"reference.{key}.moves[{i}]", m, move_rules, lam, mu)
@@ -500,6 +573,15 @@ def _disturbance(t: Mapping[str, Any], lam: float, mu: float) -> dict[str, Any]:
             out[key] = parts
         else:
             raise InputError(f"disturbance.{key}", "has no similarity rule", SOURCE)
+    return out
+
+
+def _drives(t: Mapping[str, Any], lam: float, mu: float) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for key in t:
+        if key not in _AXES_DIM:
+            raise InputError(f"drives.{key}", "has no similarity rule (not an axis)", SOURCE)
+        out[key] = _table(f"drives.{key}", _sub(t, key), _drive_rules(key), lam, mu)
     return out
 
 
@@ -558,6 +640,7 @@ def rescale_scenario(
         "disturbance": lambda t: _disturbance(t, lam, mu),
         "reference": lambda t: _reference(t, lam, mu),
         "actuator": lambda t: _table("actuator", t, _ACTUATOR, lam, mu),
+        "drives": lambda t: _drives(t, lam, mu),
         "sensor": lambda t: _sensor(t, lam, mu),
         "wind": lambda t: _wind(t, lam, mu),
         "events": lambda t: copy.deepcopy(dict(t)),
