@@ -682,3 +682,116 @@ def test_actions_of_no_array_kind_are_refused_in_one_line(action):
 def test_make_keywords_of_the_wrong_type_are_refused_in_one_line(kwargs, key):
     with pytest.raises(InputError, match=f"^{key}: "):
         TowerCraneEnv(None, **kwargs)
+
+
+# ----------------------------------------------------------------------------- speed mode
+
+SPEED_SCENARIO = "operator/operator_assist"  # speed drives on all three axes
+
+
+def _speed_doc(**top) -> dict:
+    from jibsway.scenario.shipped import locate
+
+    doc = read_toml(locate(SPEED_SCENARIO, "scenario"))
+    doc.update(top)
+    return doc
+
+
+def test_speed_mode_action_bounds_are_the_drives_speed_limits():
+    doc = _speed_doc()
+    d = doc["drives"]
+    env = TowerCraneEnv(doc)
+    # speed_max [rad/s at the motor] over k = gear_ratio / radius [motor rad per axis unit]
+    expected = [
+        d["alpha"]["speed_max"] / d["alpha"]["gear_ratio"],  # 100 / 100 = 1 rad/s
+        d["x"]["speed_max"] * d["x"]["radius"] / d["x"]["gear_ratio"],  # 0.6 m/s
+        d["l"]["speed_max"] * d["l"]["radius"] / d["l"]["gear_ratio"],
+    ]
+    assert expected[0] == 1.0 and expected[1] == pytest.approx(0.6, rel=1e-15)
+    assert env.action_names == ("v_alpha", "v_x", "v_l")
+    np.testing.assert_allclose(env.action_space.high, expected, rtol=1e-7)  # float32 rounding
+    np.testing.assert_allclose(env.action_space.low, -np.array(expected), rtol=1e-7)
+    # a mixed crane: ideal slew and hoist keep their actuator limits, a force-mode trolley
+    # drive too; only the speed-mode axis changes units
+    mixed = _speed_doc(actuator={"T_max": 3.0, "Fl_max": 11.0})
+    del mixed["drives"]["alpha"], mixed["drives"]["l"]
+    env = TowerCraneEnv(mixed, dtype=np.float64)
+    assert env.action_names == ("T", "v_x", "Fl")
+    assert env.action_space.high.tolist() == [3.0, expected[1], 11.0]
+    forced = _speed_doc(actuator={"T_max": 3.0, "Fx_max": 4.5, "Fl_max": 11.0})
+    forced["drives"] = {"x": {"mode": "force", "gear_ratio": 10.0, "radius": 0.02}}
+    env = TowerCraneEnv(forced, dtype=np.float64)
+    assert env.action_names == ("T", "Fx", "Fl")
+    assert env.action_space.high.tolist() == [3.0, 4.5, 11.0]
+    env = TowerCraneEnv(doc, action_limit=[0.5, 0.2, 0.1], dtype=np.float64)
+    assert env.action_space.high.tolist() == [0.5, 0.2, 0.1]
+
+
+def test_a_speed_mode_axis_without_a_speed_limit_is_refused_in_one_line():
+    doc = _speed_doc()
+    del doc["drives"]["x"]["speed_max"]
+    with pytest.raises(InputError) as err:
+        TowerCraneEnv(doc)
+    line = err.value.line()
+    assert "drives.x.speed_max: " in line and "action_limit" in line and "\n" not in line
+    TowerCraneEnv(doc, action_limit=[1.0, 0.6, 0.6])  # bounds given: accepted
+    doc = _speed_doc()
+    del doc["drives"]["l"]["torque_max"]  # the effort term has nothing to divide by
+    with pytest.raises(InputError, match=r"drives\.l\.torque_max: .*effort"):
+        TowerCraneEnv(doc)
+    TowerCraneEnv(doc, reward={"effort": 0.0})
+
+
+SPEED_STEPS = 150  # 1.5 s at 10 ms
+
+
+@pytest.fixture(scope="module")
+def speed_episode(tmp_path_factory):
+    """Random speed set-points on every axis through the env (float64), and the same
+    set-points replayed as a command file through simulate(): an independent path."""
+    rng = np.random.default_rng(7)
+    actions = rng.uniform(-1, 1, (SPEED_STEPS, 3)) * [0.2, 0.3, 0.05]
+    actions[50:] = [0.0, 0.1, 0.0]  # the last 1 s at one trolley speed, the rest braked
+    dt, every = 1e-3, 10
+    rows = "".join(
+        ",".join(f"{v:.17g}" for v in ((j * every) * dt, *a)) + "\n" for j, a in enumerate(actions)
+    )
+    path = tmp_path_factory.mktemp("speed") / "v.csv"
+    path.write_text("t,T,Fx,Fl\n" + rows)
+    doc = _speed_doc(duration=SPEED_STEPS * every * dt)
+    sc = build({**doc, "controller": {"kind": "replay", "file": str(path)}})
+    expected = simulate(sc.system, sc.options)
+    weights = {"tracking": 0.0, "swing": 0.0, "effort": 1.0, "stop": 0.0}
+    env = TowerCraneEnv(doc, reward=weights, dtype=np.float64)
+    env.reset(seed=0)
+    rewards = [env.step(a)[1] for a in actions]
+    return doc, actions, expected, env, np.array(rewards)
+
+
+def test_a_speed_mode_action_is_the_drives_speed_set_point(speed_episode):
+    doc, actions, expected, env, _ = speed_episode
+    assert expected.ok
+    assert np.array_equal(env.trajectory(), expected.x)
+    # and it is a speed: the trolley runs at the commanded 0.1 m/s once the loop has settled
+    # (measured: within 8.3e-4 m/s over the last 0.4 s, the swing of 0.02 rad pulling on it)
+    x_dot = env.trajectory()[-400:, 6]
+    assert np.max(np.abs(x_dot - 0.1)) < 2e-3
+    # normalized actions are scaled by the speed limits (a / high * high: measured exact
+    # here; allowed an ulp's worth of difference in the set-point's rounding)
+    norm = TowerCraneEnv(doc, normalize_actions=True, dtype=np.float64)
+    norm.reset(seed=0)
+    for a in actions[:20]:
+        norm.step(a / env.action_space.high)
+    assert np.allclose(norm.trajectory(), expected.x[:201], rtol=0, atol=1e-12)
+
+
+def test_speed_mode_effort_is_the_drives_force_over_its_limit(speed_episode):
+    doc, _, expected, _, rewards = speed_episode
+    d = doc["drives"]
+    # the largest force at each axis: k torque_max, k = gear_ratio / radius
+    f_max = np.array([d[a]["gear_ratio"] / d[a].get("radius", 1.0) * d[a]["torque_max"] for a in d])
+    assert list(d) == ["alpha", "x", "l"]
+    u = expected.u[: SPEED_STEPS * 10 : 10]  # the force applied at the start of each step
+    want = -0.01 * np.sum((u / f_max) ** 2, axis=1)
+    np.testing.assert_allclose(rewards, want, rtol=1e-12, atol=0)
+    assert np.max(np.abs(u[:, 1])) > 0.1 * f_max[1]  # the trolley's drive did work

@@ -28,8 +28,9 @@ episodes pass ``max_episode_steps=env.unwrapped.max_episode_steps`` (or ``-1``, 
 ``TimeLimit``) to ``gymnasium.make``.  The registered id normalizes actions to
 ``[-1, 1]^3`` (``normalize_actions=True``, what RL libraries expect, so ``check_env`` does
 not warn); :class:`~jibsway.envs.crane_env.TowerCraneEnv` itself takes physical units
-(N m, N) unless told otherwise, and ``gymnasium.make(..., normalize_actions=False)`` does
-too (then both checkers recommend a normalized Box, and say nothing else).  Both spaces and
+(N m, N; rad/s, m/s on a speed-mode drive's axis) unless told otherwise, and
+``gymnasium.make(..., normalize_actions=False)`` does too (then both checkers recommend a
+normalized Box, and say nothing else).  Both spaces and
 the observations are float32 (``dtype=numpy.float32``, what stable-baselines3 asks for; its
 ``check_env`` is then silent on the registered id); ``dtype=numpy.float64`` hands out the
 engine's numbers unrounded.  The engine integrates in float64 either way.

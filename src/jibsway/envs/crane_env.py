@@ -28,6 +28,7 @@ from ..engine.status import STATUS_EVENT, STATUS_OF_CODE, STATUS_OK, refine
 from ..engine.system import CraneSystem
 from ..errors import InputError
 from ..model.devices import INPUT_NAMES, STATE_NAMES
+from ..model.drives import DRIVE_AXES
 from ..scenario import Scenario, build, read_toml
 from ..scenario.shipped import locate
 from ..scenario.vary import Vary
@@ -108,11 +109,75 @@ def _dtype(dtype: Any) -> np.dtype[Any]:
     return got
 
 
-def _action(action: Any) -> np.ndarray:
+SPEED_NAMES = ("v_alpha", "v_x", "v_l")
+"""The action's entry on a speed-mode axis: the speed set-point [rad/s, m/s, m/s]."""
+
+
+def _action_names(system: CraneSystem) -> tuple[str, str, str]:
+    """Each axis's action: its input (``T``, ``Fx``, ``Fl``) or, on a speed-mode drive, its
+    speed set-point (:data:`SPEED_NAMES`)."""
+    names = [
+        SPEED_NAMES[i] if d is not None and d.mode == "speed" else INPUT_NAMES[i]
+        for i, d in enumerate(system.actuator.drives)
+    ]
+    return (names[0], names[1], names[2])
+
+
+def _default_limit(system: CraneSystem, source: str) -> tuple[float, ...]:
+    """The action bounds a scenario implies: the actuator's saturation on a force axis, the
+    drive's speed limit at the axis (``speed_max / k``) on a speed-mode one; each finite."""
+    out = []
+    for i, drive in enumerate(system.actuator.drives):
+        if drive is not None and drive.mode == "speed":
+            v = drive.speed_max / drive.k
+            if not math.isfinite(v):
+                raise InputError(
+                    f"drives.{DRIVE_AXES[i]}.speed_max",
+                    "a speed-mode action space needs a finite speed limit; set it or "
+                    "pass action_limit=[...]",
+                    source,
+                )
+        else:
+            v = system.actuator.max_abs[i]
+            if not math.isfinite(v):
+                raise InputError(
+                    f"actuator.{INPUT_NAMES[i]}_max",
+                    "the action space needs finite actuator limits; set them or "
+                    "pass action_limit=[T, Fx, Fl]",
+                    source,
+                )
+        out.append(v)
+    return tuple(out)
+
+
+def _effort_scale(system: CraneSystem, limit: np.ndarray, weight: float, source: str) -> np.ndarray:
+    """What the reward's effort term divides the applied input by: the action bound on a
+    force axis; on a speed-mode axis (whose action is a speed) the drive's largest force at
+    the axis, ``k torque_max`` [N m, N] (any finite number when the effort weighs 0)."""
+    out = limit.copy()
+    for i, drive in enumerate(system.actuator.drives):
+        if drive is None or drive.mode != "speed":
+            continue
+        f = drive.k * drive.torque_max
+        if not math.isfinite(f):
+            if weight > 0.0:
+                raise InputError(
+                    f"drives.{DRIVE_AXES[i]}.torque_max",
+                    "the reward's effort term divides the drive's force by its limit; "
+                    "set it or reward effort = 0",
+                    source,
+                )
+            f = 1.0
+        out[i] = f
+    return out
+
+
+def _action(action: Any, names: tuple[str, ...] = INPUT_NAMES) -> np.ndarray:
     """``action`` as 3 finite float64 numbers, or the one-line refusal (no traceback for a
     dict, a string or a complex number; shown without the value's own line breaks)."""
     refused = InputError(
-        "action", f"must be 3 finite real numbers [T, Fx, Fl], got {shown(action, 80)}"
+        "action",
+        f"must be 3 finite real numbers [{', '.join(names)}], got {shown(action, 80)}",
     )
     try:
         a = np.asarray(action)
@@ -143,7 +208,9 @@ class TowerCraneEnv(gymnasium.Env[np.ndarray, np.ndarray]):
         Two extra top-level tables are read and removed before the scenario is built:
         ``[vary]`` (see below) and ``[reward]`` (weights, see below).
     base_controller
-        ``None``: the action is the drive command ``[T, Fx, Fl]`` (N m, N, N).  A
+        ``None``: the action is the drive command ``[T, Fx, Fl]`` (N m, N, N), with a
+        speed set-point in place of the input on each axis whose drive is in
+        ``mode = "speed"`` (``[drives.*]``: ``v_alpha`` [rad/s], ``v_x``, ``v_l`` [m/s]).  A
         controller kind (``"rasmc"``, ``"pd"``, ``"lqr"``, ...): the action is a residual
         added to that controller's command, before saturation and rate limits.  The
         controller's options are the scenario's ``[controller]`` table when its ``kind``
@@ -161,8 +228,10 @@ class TowerCraneEnv(gymnasium.Env[np.ndarray, np.ndarray]):
         Reward weights, over the scenario's ``[reward]`` table, over
         :data:`REWARD_WEIGHTS`.
     action_limit
-        Bounds ``[T, Fx, Fl]`` of the action Box; default the scenario's actuator
-        saturation ``[T_max, Fx_max, Fl_max]``, which must then be finite.
+        Bounds of the action Box, one per axis in that axis's action units; default the
+        scenario's actuator saturation ``[T_max, Fx_max, Fl_max]`` on a force axis and the
+        drive's speed limit at the axis, ``speed_max / k`` (``k = gear_ratio / radius``;
+        rad/s, m/s), on a speed-mode axis, each of which must then be finite.
     normalize_actions
         Actions in ``[-1, 1]^3``, scaled by the bounds (what most RL libraries expect).
     dtype
@@ -180,10 +249,11 @@ class TowerCraneEnv(gymnasium.Env[np.ndarray, np.ndarray]):
 
     Notes
     -----
-    *Action*: a Box of shape (3,), ``[T, Fx, Fl]`` or their residuals, bounded by
-    ``action_limit`` (or ``[-1, 1]^3`` with ``normalize_actions``); values outside are clipped
-    to the bounds in float64 (not to their float32 roundings).  The actuator's saturation and
-    rate limits still act on the sum.
+    *Action*: a Box of shape (3,), :attr:`action_names`: ``[T, Fx, Fl]`` (a speed-mode
+    axis's speed set-point in its place) or their residuals, bounded by ``action_limit`` (or
+    ``[-1, 1]^3`` with ``normalize_actions``); values outside are clipped to the bounds in
+    float64 (not to their float32 roundings).  The actuator's saturation and rate limits
+    still act on the sum, and a speed-mode drive its ramp, speed loop and torque limit.
 
     *Observation*: 19 numbers of ``dtype``, :data:`OBSERVATION_NAMES`: the measured state
     ``[q (5), qd (5)]`` through the scenario's sensor model (noise, quantization, delay; SI,
@@ -196,9 +266,11 @@ class TowerCraneEnv(gymnasium.Env[np.ndarray, np.ndarray]):
         - w_stop  (only on the step that terminates)
 
     with ``q_a = [alpha, x, l]`` and the swing angles the *true* state at ``k`` (rad, m),
-    ``u`` the input applied at the start of the step (after saturation) and ``u_lim`` the
-    action bounds.  The return of an episode is thus a time integral that does not depend
-    on ``control_dt``.
+    ``u`` the input applied at the start of the step (after saturation; on a driven axis the
+    drive's force ``k tau_m`` at the axis) and ``u_lim`` the action bounds on a force axis,
+    the drive's largest force ``k torque_max`` on a speed-mode axis (whose action is a
+    speed: the effort stays a force over its limit).  The return of an episode is thus a
+    time integral that does not depend on ``control_dt``.
 
     *Episode end*: ``terminated`` when the engine stops the run (a limit configured to
     ``stop`` in ``[events]``, a non-finite state, the rope or swing domain), checked as
@@ -291,25 +363,21 @@ class TowerCraneEnv(gymnasium.Env[np.ndarray, np.ndarray]):
         self.control_dt = positive("control_dt", control_dt)
         replace(base.options, control_dt=self.control_dt)  # a whole multiple of dt?
 
+        self.action_names = _action_names(base.system)
         if action_limit is None:
-            limit = tuple(base.system.actuator.max_abs)
-            for name, v in zip(INPUT_NAMES, limit, strict=True):
-                if not math.isfinite(v):
-                    raise InputError(
-                        f"actuator.{name}_max",
-                        "the action space needs finite actuator limits; set them or "
-                        "pass action_limit=[T, Fx, Fl]",
-                        source,
-                    )
+            limit = _default_limit(base.system, source)
         else:
             if (
                 not isinstance(action_limit, Sequence | np.ndarray)
                 or getattr(action_limit, "ndim", 1) != 1
                 or len(action_limit) != 3
             ):
-                raise InputError("action_limit", "needs 3 entries [T, Fx, Fl]")
+                raise InputError(
+                    "action_limit", f"needs 3 entries [{', '.join(self.action_names)}]"
+                )
             limit = tuple(positive(f"action_limit[{i}]", v) for i, v in enumerate(action_limit))
         self._u_scale = np.array(limit, dtype=np.float64)
+        self._effort_scale = _effort_scale(base.system, self._u_scale, w["effort"], source)
         if not isinstance(normalize_actions, bool):
             raise InputError(
                 "normalize_actions", f"must be True or False, got {normalize_actions!r}"
@@ -415,7 +483,7 @@ class TowerCraneEnv(gymnasium.Env[np.ndarray, np.ndarray]):
             run = HostRun(dt, self.control_dt, n * dt, system.reference)
             self._host[1].reset(run)  # a failing reset is the caller's error, as at build
         obs = np.empty(N_OBS)
-        observe(0, 0, 0.0, model, data, obs, self._u_scale, self._weights)
+        observe(0, 0, 0.0, model, data, obs, self._effort_scale, self._weights)
         return self._handed(obs), {"t": 0.0, "vary": values}
 
     def _base_command(self, k: int) -> str | None:
@@ -435,7 +503,7 @@ class TowerCraneEnv(gymnasium.Env[np.ndarray, np.ndarray]):
         """Hold ``action`` for ``control_dt`` (or until the run stops)."""
         if self._done:
             raise gymnasium.error.ResetNeeded("the episode has ended: call reset()")
-        a = _action(action)
+        a = _action(action, self.action_names)
         u = np.minimum(np.maximum(a, self._low), self._high)
         if self._normalize:
             u = u * self._u_scale
@@ -445,7 +513,9 @@ class TowerCraneEnv(gymnasium.Env[np.ndarray, np.ndarray]):
         if failed is not None:  # the base controller gave no command: the episode ends
             self._done = True
             obs = np.empty(N_OBS)
-            observe(k, k, k * self._dt, self._model, self._data, obs, self._u_scale, self._weights)
+            observe(
+                k, k, k * self._dt, self._model, self._data, obs, self._effort_scale, self._weights
+            )
             stop = {"t": k * self._dt, "status": "controller_failed", "message": failed}
             return self._handed(obs), -self._stop_penalty, True, False, stop
         k_end = min(self._n, k + self._every)
@@ -463,7 +533,7 @@ class TowerCraneEnv(gymnasium.Env[np.ndarray, np.ndarray]):
                 truncated = True
         t = last * self._dt
         obs = np.empty(N_OBS)
-        rate = observe(last, k, t, self._model, self._data, obs, self._u_scale, self._weights)
+        rate = observe(last, k, t, self._model, self._data, obs, self._effort_scale, self._weights)
         reward = -rate * (last - k) * self._dt
         if terminated:
             reward -= self._stop_penalty
