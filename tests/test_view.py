@@ -272,6 +272,138 @@ def test_simulate_writes_one_shared_copy_or_a_single_file(tmp_path):
     assert shared.is_file() and (out / "view.html").is_file()
 
 
+# --- end stops and a slack rope ------------------------------------------------------------
+
+# A replayed command that pushes the rigid rope for 0.2 s (Fl = +6 N: the rope would push,
+# rope_tension < 0, slack_rope set to warn), drives the trolley into its buffer at x_max and
+# then hoists hard, so the rope's length reaches its buffer at l_min.
+SLACK_COMMANDS = """t,T,Fx,Fl
+0,0,12,-9.81
+0.3,0,12,-9.81
+0.31,0,12,6.0
+0.5,0,12,6.0
+0.51,0,-4,-14.0
+1.5,0,-4,-14.0
+"""
+SLACK_SCENARIO = """duration = 1.5
+[controller]
+kind = "replay"
+file = "u.csv"
+[events]
+slack_rope = "warn"
+swing = "warn"
+trolley_range = "buffer"
+rope_length = "buffer"
+[limits]
+x_max = 0.5
+l_max = 1.0
+"""
+
+
+@pytest.fixture(scope="module")
+def slack_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    root = tmp_path_factory.mktemp("slack")
+    (root / "u.csv").write_text(SLACK_COMMANDS)
+    (root / "s.toml").write_text(SLACK_SCENARIO)
+    assert tc("simulate", str(root / "s.toml"), "--out", str(root / "run"), "-q") == 0
+    return root / "run"
+
+
+def _curve_length(xyz: np.ndarray) -> float:
+    return float(np.sum(np.linalg.norm(np.diff(xyz, axis=0), axis=1)))
+
+
+def test_buffers_and_a_slack_rope_are_read_from_the_run(slack_dir):
+    run = load_view_run(slack_dir)
+    cols = read_csv(slack_dir / "trajectory.csv")
+    # the scenario's buffers: x_min's default 0.05 m, l_min's 0.1 m, the file's maxima
+    assert run.trolley_stops == (0.05, 0.5) and run.rope_stops == (0.1, 1.0)
+    np.testing.assert_array_equal(run.tension, cols["rope_tension"])
+    slack = cols["rope_tension"] <= 0.0
+    np.testing.assert_array_equal(run.slack(), slack)
+    # the run does what the test needs: slack for the 0.2 s of push, both buffers reached
+    assert 150 < slack.sum() < 250
+    assert cols["x"].max() > 0.5 and cols["l"].max() > 1.0
+
+
+def test_the_page_draws_the_stops_and_the_slack_rope(slack_dir):
+    run = load_view_run(slack_dir)
+    cols = read_csv(slack_dir / "trajectory.csv")
+    data = page_data(view_html([run]))
+    r = data["runs"][0]
+    t = np.array(r["t"])
+    rows = [int(np.argmin(np.abs(cols["t"] - ti))) for ti in t]
+    slack_rows = {i for i, row in enumerate(rows) if cols["rope_tension"][row] <= 0.0}
+    assert {int(k) for k in r["slack"]} == slack_rows and len(slack_rows) >= 8
+    for key, (xs, ys, zs) in r["slack"].items():
+        i = int(key)
+        curve = np.column_stack([xs, ys, zs])
+        trolley = np.array([r["tx"][i], r["ty"][i], 0.0])
+        payload = np.array([r["px"][i], r["py"][i], r["pz"][i]])
+        # from the trolley to the payload (to the page's rounding of 1 um) ...
+        np.testing.assert_allclose(curve[0], trolley, atol=2e-6)
+        np.testing.assert_allclose(curve[-1], payload, atol=2e-6)
+        # ... sagging: longer than the chord, its middle off the chord's line (a hanging
+        # rope's chord is near vertical: it bulges sideways) by 5 % of the chord at least
+        chord_v = payload - trolley
+        chord = float(np.linalg.norm(chord_v))
+        assert _curve_length(curve) > 1.01 * chord
+        off = np.linalg.norm(np.cross(curve[len(curve) // 2] - trolley, chord_v)) / chord
+        assert off > 0.05 * chord
+    # the trolley's buffers on the jib, turning with it: Rz(alpha) [x_min or x_max, 0, 0]
+    alpha = cols["alpha"][rows]
+    np.testing.assert_allclose(r["tbx"], [0.05 * np.cos(alpha), 0.5 * np.cos(alpha)], atol=2e-6)
+    np.testing.assert_allclose(r["tby"], [0.05 * np.sin(alpha), 0.5 * np.sin(alpha)], atol=2e-6)
+    # the rope's end stops on the rope's line, l_min and l_max from the trolley
+    for j, length in enumerate((0.1, 1.0)):
+        stop = np.column_stack([r["rbx"][j], r["rby"][j], r["rbz"][j]])
+        trolley = np.column_stack([r["tx"], r["ty"], np.zeros(t.size)])
+        rope = np.column_stack([r["px"], r["py"], r["pz"]]) - trolley
+        along = stop - trolley
+        np.testing.assert_allclose(np.linalg.norm(along, axis=1), length, atol=5e-6)
+        cross = np.linalg.norm(np.cross(along, rope), axis=1) / np.linalg.norm(rope, axis=1)
+        # on the line [m]: the page rounds each coordinate to 1 um, and the rope's direction
+        # from a payload as near as 0.11 m carries that 9-fold to l_max (measured 5.3e-6)
+        assert np.max(cross) < 2e-5
+    names = [tr.get("name", "") for tr in data["figure"]["data"]]
+    assert any("trolley buffers at 0.05 m, 0.5 m" in n for n in names)
+    assert any("rope end stops at 0.1 m, 1 m" in n for n in names)
+
+
+def test_a_run_without_buffers_or_slack_draws_neither(runs_dir):
+    run = load_view_run(runs_dir / "pd")
+    assert run.trolley_stops is None and run.rope_stops is None
+    assert run.tension is not None and np.all(run.tension > 0)  # the quickstart's rope is taut
+    data = page_data(view_html([run]))
+    r = data["runs"][0]
+    assert r["slack"] == {} and not {"tbx", "tby", "rbx", "rby", "rbz"} & set(r)
+    names = [tr.get("name", "") for tr in data["figure"]["data"]]
+    assert not any("buffers" in n or "end stops" in n for n in names)
+
+
+def test_a_slack_rope_curve_has_the_ropes_length():
+    from jibsway.view.data import ROPE_POINTS, slack_rope_curve
+
+    trolley, payload = np.array([0.5, 0.0, 0.0]), np.array([0.9, 0.0, -0.3])
+    radial = np.array([1.0, 0.0, 0.0])
+    chord = 0.5
+    for length in (0.52, 0.6, 1.0):
+        curve = slack_rope_curve(trolley, payload, length, radial)
+        assert curve.shape == (ROPE_POINTS, 3)
+        assert np.array_equal(curve[0], trolley) and np.allclose(curve[-1], payload, atol=1e-15)
+        # the parabola's arc drawn as 12 chords falls a little short of it: measured
+        # 0.5199, 0.5995, 0.9982 m (0.2 % at most)
+        assert _curve_length(curve) == pytest.approx(length, rel=5e-3)
+        assert np.all(curve[1:-1, 1] == 0.0)  # in the vertical plane of the chord
+    # a rope no longer than its chord (a rigid rope that would push) still sags, visibly
+    curve = slack_rope_curve(trolley, payload, chord, radial)
+    assert _curve_length(curve) > 1.01 * chord
+    # a vertical chord bulges towards the jib's tip
+    below = np.array([0.5, 0.0, -0.5])
+    curve = slack_rope_curve(trolley, below, 0.6, radial)
+    assert np.all(curve[1:-1, 0] > 0.5) and np.allclose(curve[:, 1], 0.0)
+
+
 # --- animate -------------------------------------------------------------------------------
 
 
@@ -485,4 +617,39 @@ def test_a_shared_page_moved_alone_says_what_it_needs(browser, runs_dir, tmp_pat
     page.goto(alone.as_uri(), timeout=180_000)
     page.wait_for_selector("#plot:has-text('--plotly inline')", timeout=30_000)
     assert "plotly-" in page.inner_text("#plot")
+    page.close()
+
+
+@pytest.mark.slow
+def test_slack_rope_and_end_stops_in_chromium(browser, slack_dir, tmp_path):
+    from jibsway.view.data import ROPE_POINTS
+
+    out = tmp_path / "view.html"
+    assert tc("view", str(slack_dir), "--out", str(out), "-q") == 0
+    page = browser.new_page(viewport={"width": 1280, "height": 760})
+    problems: list[str] = []
+    page.on("console", lambda m: problems.append(m.text) if m.type == "error" else None)
+    page.on("pageerror", lambda e: problems.append(str(e)))
+    page.goto(out.as_uri())
+    page.wait_for_function("() => window.jibswayView && window.jibswayView.ready", timeout=60_000)
+    view = "window.jibswayView"
+    r = page_data(out.read_text())["runs"][0]
+    slack = sorted(int(k) for k in r["slack"])
+    mid = slack[len(slack) // 2]
+    # a slack frame: the straight rope keeps its markers only, the dashed curve is drawn
+    page.evaluate(f"{view}.setTime({r['t'][mid]!r})")
+    rope = page.evaluate(f"{view}.rope(0)")
+    assert rope == {"mode": "markers", "slackPoints": ROPE_POINTS, "slackDash": "dash"}
+    # and the end stops are where the frame's data puts them
+    got = np.array(page.evaluate(f"{view}.stops(0, 'trolley_stops')"))
+    want = [[r["tbx"][j][mid], r["tby"][j][mid], 0.0] for j in (0, 1)]
+    np.testing.assert_allclose(got, want, atol=1e-9)
+    got = np.array(page.evaluate(f"{view}.stops(0, 'rope_stops')"))
+    want = [[r["rbx"][j][mid], r["rby"][j][mid], r["rbz"][j][mid]] for j in (0, 1)]
+    np.testing.assert_allclose(got, want, atol=1e-9)
+    # a taut frame: the rope is a line again and the curve is empty
+    page.evaluate(f"{view}.setTime(0)")
+    rope = page.evaluate(f"{view}.rope(0)")
+    assert rope["mode"] == "lines+markers" and rope["slackPoints"] == 0
+    assert problems == []
     page.close()

@@ -24,6 +24,15 @@ if TYPE_CHECKING:
 
 Q_NAMES = ("alpha", "x", "l", "theta1", "theta2")
 U_NAMES = ("T", "Fx", "Fl")
+PAYLOAD_NAMES = ("payload_x", "payload_y", "payload_z")
+TENSION_NAME = "rope_tension"
+"""The derived columns the view reads when a trajectory has them
+(:mod:`jibsway.engine.derived`): the payload's world position and the rope tension."""
+ROPE_POINTS = 13
+"""Points of a slack rope's drawn curve, ends included."""
+RIGID_SAG = 0.1
+"""A slack rope's sag as a fraction of the chord where the rope is no longer than the chord
+(a rigid rope that would push): only a mark that the rope is slack."""
 TRAJECTORY_FILES = ("trajectory.csv", "trajectory.parquet", "trajectory.mat", "trajectory_10ms.csv")
 """A run folder's trajectory: the first of these it has (jibsway.trajectory's formats)."""
 
@@ -72,6 +81,18 @@ class ViewRun:
         The trolley's travel limit [m] from the scenario (drawn as the jib's length), or None.
     source
         Where the run came from (a folder, or ``"<result>"``).
+    payload_xyz
+        The payload's world position [m], shape (N, 3), from the trajectory's derived
+        columns ``payload_x, payload_y, payload_z``; None: computed from ``q`` (the rigid
+        rope's geometry).  A row that is not finite falls back to ``q``'s.
+    tension
+        The rope tension [N], shape (N,), the derived column ``rope_tension``; NaN where the
+        trajectory does not know it (a hoist drive train), None without the column.
+    trolley_stops
+        ``(x_min, x_max)`` [m] where the scenario's trolley limits are end-stop buffers
+        (``events.trolley_range = "buffer"``), else None.
+    rope_stops
+        ``(l_min, l_max)`` [m] where the rope limits are buffers (``events.rope_length``).
     """
 
     name: str
@@ -82,6 +103,10 @@ class ViewRun:
     target: np.ndarray | None = None
     x_max: float | None = None
     source: str = "<result>"
+    payload_xyz: np.ndarray | None = None
+    tension: np.ndarray | None = None
+    trolley_stops: tuple[float, float] | None = None
+    rope_stops: tuple[float, float] | None = None
 
     @classmethod
     def from_result(
@@ -104,7 +129,11 @@ class ViewRun:
         t = np.asarray(result.t, dtype=np.float64)
         q = np.asarray(result.x, dtype=np.float64)[:, :5]
         u = np.asarray(result.u, dtype=np.float64)
-        return _with_scenario(cls(name, t, q, u), resolved, "<result>")
+        run = cls(name, t, q, u)
+        derived = np.asarray(result.derived, dtype=np.float64)
+        if derived.shape == (t.size, 4):  # DERIVED_NAMES: payload_x, _y, _z, rope_tension
+            run = replace(run, payload_xyz=derived[:, :3].copy(), tension=derived[:, 3].copy())
+        return _with_scenario(run, resolved, "<result>")
 
     @property
     def duration(self) -> float:
@@ -112,8 +141,34 @@ class ViewRun:
         return float(self.t[-1])
 
     def payload(self) -> np.ndarray:
-        """Payload positions, shape (N, 3): ``Rz(alpha) [x + l S1 C2, l S2, -l C1 C2]``."""
-        return payload_positions(self.q)
+        """Payload positions, shape (N, 3): the trajectory's ``payload_x, _y, _z`` where it
+        has them, else ``Rz(alpha) [x + l S1 C2, l S2, -l C1 C2]``."""
+        rigid = payload_positions(self.q)
+        if self.payload_xyz is None:
+            return rigid
+        known = np.all(np.isfinite(self.payload_xyz), axis=1)
+        return np.where(known[:, None], self.payload_xyz, rigid)
+
+    def slack(self) -> np.ndarray:
+        """Where the rope is slack, shape (N,) bool: a known ``rope_tension`` <= 0 N (an
+        elastic rope's tension is 0 while slack; a rigid rope's below 0 where it would
+        push).  All False without the column."""
+        if self.tension is None:
+            return np.zeros(self.t.size, dtype=bool)
+        with np.errstate(invalid="ignore"):
+            return np.isfinite(self.tension) & (self.tension <= 0.0)
+
+    def rope_stop_positions(self) -> np.ndarray | None:
+        """Where the rope's end stops sit on the rope's line, shape (N, 2, 3): ``l_min`` and
+        ``l_max`` from the trolley towards the payload; None without rope buffers."""
+        if self.rope_stops is None:
+            return None
+        trolley = self.trolley()
+        chord = self.payload() - trolley
+        d = np.linalg.norm(chord, axis=1, keepdims=True)
+        down = np.array([0.0, 0.0, -1.0])
+        e = np.where(d > 1e-12, chord / np.where(d > 1e-12, d, 1.0), down)
+        return np.stack([trolley + e * s for s in self.rope_stops], axis=1)
 
     def trolley(self) -> np.ndarray:
         """Trolley positions ``Rz(alpha) [x, 0, 0]``, shape (N, 3)."""
@@ -146,7 +201,57 @@ class ViewRun:
         if idx.size >= n:
             return self
         ref = None if self.reference is None else self.reference[idx]
-        return replace(self, t=self.t[idx], q=self.q[idx], u=self.u[idx], reference=ref)
+        p = None if self.payload_xyz is None else self.payload_xyz[idx]
+        tension = None if self.tension is None else self.tension[idx]
+        return replace(
+            self,
+            t=self.t[idx],
+            q=self.q[idx],
+            u=self.u[idx],
+            reference=ref,
+            payload_xyz=p,
+            tension=tension,
+        )
+
+
+def slack_rope_curve(
+    trolley: np.ndarray, payload: np.ndarray, length: float, radial: np.ndarray
+) -> np.ndarray:
+    """A slack rope drawn as a parabola from ``trolley`` to ``payload`` (3 each) [m], shape
+    (:data:`ROPE_POINTS`, 3).
+
+    Its sag ``s`` at the middle gives the parabola over the chord ``d`` the arc length of the
+    rope's ``length``: with ``k = 4 s / d`` the arc is ``(d / 2) (sqrt(1 + k^2) + asinh(k) /
+    k)``, solved for ``k`` by bisection; the sag is :data:`RIGID_SAG` of the chord at
+    least (a rope no longer than its chord, a rigid one that would push, shows slack too).
+    It sags downwards, across the chord in the vertical plane
+    that holds it; along ``radial`` (the jib's direction) where the chord is nearly
+    vertical."""
+    chord = payload - trolley
+    d = float(np.linalg.norm(chord))
+    u = np.linspace(0.0, 1.0, ROPE_POINTS)
+    line = trolley[None, :] + u[:, None] * chord[None, :]
+    if d < 1e-9:
+        return line
+    c = chord / d
+    sag = RIGID_SAG * d
+    if length > (1.0 + 1e-12) * d:
+        lo, hi = 0.0, 2.0 * length / d + 1.0  # the arc grows with k, past d k / 2
+        for _ in range(60):
+            k = 0.5 * (lo + hi)
+            if 0.5 * d * (math.sqrt(1.0 + k * k) + math.asinh(k) / k) < length:
+                lo = k
+            else:
+                hi = k
+        sag = max(sag, 0.25 * d * 0.5 * (lo + hi))
+    down = np.array([0.0, 0.0, -1.0])
+    n = down - (down @ c) * c
+    if np.linalg.norm(n) < 0.2:  # a nearly vertical chord: bulge towards the jib's tip
+        n = radial - (radial @ c) * c
+    norm = float(np.linalg.norm(n))
+    if norm < 1e-12:
+        return line
+    return line + (4.0 * sag * u * (1.0 - u))[:, None] * (n / norm)[None, :]
 
 
 def scene_geometry(runs: Sequence[ViewRun]) -> dict[str, float]:
@@ -240,7 +345,26 @@ def _with_scenario(run: ViewRun, resolved: Mapping[str, Any] | None, source: str
         target=reference.targets(),
         x_max=x_max,
         source=source,
+        trolley_stops=_stops(resolved, "trolley_range", ("x_min", "x_max")),
+        rope_stops=_stops(resolved, "rope_length", ("l_min", "l_max")),
     )
+
+
+def _stops(
+    resolved: Mapping[str, Any], event: str, keys: tuple[str, str]
+) -> tuple[float, float] | None:
+    """The limits ``keys`` of ``[limits]`` [m] where ``[events]`` makes ``event`` a buffer."""
+    events, limits = resolved.get("events"), resolved.get("limits")
+    if not (isinstance(events, Mapping) and events.get(event) == "buffer"):
+        return None
+    if not isinstance(limits, Mapping):
+        return None
+    lo, hi = (limits.get(k) for k in keys)
+    if not (isinstance(lo, int | float) and isinstance(hi, int | float)):
+        return None
+    if not (math.isfinite(lo) and math.isfinite(hi)):
+        return None
+    return (float(lo), float(hi))
 
 
 def find_trajectory(folder: Path) -> Path | None:
@@ -279,8 +403,16 @@ def load_view_run(folder: Path, name: str | None = None) -> ViewRun:
             f"no {trajectory_names()} here; give a run folder written by simulate",
             str(folder),
         )
-    t, q, u = _read_trajectory(path)
-    run = ViewRun(name or resolve(folder, "DIR").name, t, q, u, source=str(folder))
+    t, q, u, derived = _read_trajectory(path)
+    run = ViewRun(
+        name or resolve(folder, "DIR").name,
+        t,
+        q,
+        u,
+        source=str(folder),
+        payload_xyz=derived.get("payload_xyz"),
+        tension=derived.get("tension"),
+    )
     scenario = folder / "scenario.resolved.toml"
     if not scenario.is_file():
         return run
@@ -291,8 +423,13 @@ def load_view_run(folder: Path, name: str | None = None) -> ViewRun:
     return _with_scenario(run, resolved, str(scenario))
 
 
-def _read_trajectory(path: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """``t, q, u`` from a trajectory CSV; every way it can be malformed is one InputError."""
+Columns = tuple[np.ndarray, np.ndarray, np.ndarray, dict[str, np.ndarray]]
+"""``t, q, u`` and the derived columns the view reads (``payload_xyz``, ``tension``)."""
+
+
+def _read_trajectory(path: Path) -> Columns:
+    """``t, q, u`` and the derived columns present from a trajectory file; every way it can
+    be malformed is one InputError."""
     import warnings
 
     src = str(path)
@@ -300,7 +437,7 @@ def _read_trajectory(path: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     if path.suffix != ".csv":  # Parquet or MATLAB: only the columns drawn are read
         from ..trajectory import read_table
 
-        header, table = read_table(path, ("t", *Q_NAMES, *U_NAMES))
+        header, table = read_table(path, ("t", *Q_NAMES, *U_NAMES, *PAYLOAD_NAMES, TENSION_NAME))
         return _checked(header, table, src)
     try:
         with path.open(encoding="utf-8", newline="") as fh:
@@ -316,10 +453,9 @@ def _read_trajectory(path: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return _checked(header, table, src)
 
 
-def _checked(
-    header: list[str], table: np.ndarray, src: str
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """``t, q, u`` of a trajectory table read from ``src``, checked."""
+def _checked(header: list[str], table: np.ndarray, src: str) -> Columns:
+    """``t, q, u`` and the derived columns of a trajectory table read from ``src``, checked
+    (the derived ones may hold NaN: a quantity the run does not know)."""
     missing = [c for c in ("t", *Q_NAMES, *U_NAMES) if c not in header]
     if missing:
         raise InputError("(header)", f"missing columns {', '.join(missing)}", src)
@@ -340,4 +476,9 @@ def _checked(
         if bad.any():  # the engine never writes these; a hand-edited file might
             row, c = (int(i) for i in np.argwhere(bad)[0])
             raise InputError(names[c], f"must be finite; row {row + 1} has {block[row, c]!r}", src)
-    return t, q, u
+    derived: dict[str, np.ndarray] = {}
+    if all(c in col for c in PAYLOAD_NAMES):
+        derived["payload_xyz"] = table[:, [col[c] for c in PAYLOAD_NAMES]]
+    if TENSION_NAME in col:
+        derived["tension"] = table[:, col[TENSION_NAME]].copy()
+    return t, q, u, derived

@@ -1,8 +1,13 @@
 """The 3-D browser view: an HTML page, with plotly.js shared, from its CDN, or inlined.
 
 The page holds a plotly figure, a 3-D scene with one crane per run and time plots of the
-swing angles and inputs, and the frames of every run as JSON.  A few lines of script move
-the cranes and the time cursor with ``Plotly.update``; plotly does all the drawing.
+swing angles and inputs, and the frames of every run as JSON.  Where the scenario makes the
+trolley or rope limits end-stop buffers (``[events]``: ``"buffer"``) the scene marks them:
+on the jib at ``x_min`` and ``x_max``, and on the rope's line at ``l_min`` and ``l_max``
+from the trolley.  Where the trajectory's ``rope_tension`` is 0 or below (slack) the rope
+is drawn as a sagging dashed curve (:func:`~jibsway.view.data.slack_rope_curve`).  A few
+lines of script move the cranes and the time cursor with ``Plotly.update``; plotly does all
+the drawing.
 
 plotly.js is about 4.8 MB, the data of a page a few hundred kB.  Where the page gets it
 (:data:`PLOTLY_MODES`):
@@ -30,7 +35,15 @@ from typing import Any
 import numpy as np
 
 from ..errors import InputError
-from .data import COLORS, COUNTER_JIB, DEFAULT_FPS, TOWER_TOP, ViewRun, scene_geometry
+from .data import (
+    COLORS,
+    COUNTER_JIB,
+    DEFAULT_FPS,
+    TOWER_TOP,
+    ViewRun,
+    scene_geometry,
+    slack_rope_curve,
+)
 
 PLOTLY_MODES = ("shared", "cdn", "inline")
 """Where a page gets plotly.js (the module docstring); ``shared`` is the commands' default."""
@@ -61,7 +74,7 @@ def _frames(run: ViewRun, jib: float) -> dict[str, Any]:
     ca, sa = np.cos(a), np.sin(a)
     trolley = run.trolley()
     p = run.payload()
-    return {
+    out: dict[str, Any] = {
         "name": run.name,
         "t": _nums(run.t),
         "jx": _nums(jib * ca),
@@ -73,7 +86,26 @@ def _frames(run: ViewRun, jib: float) -> dict[str, Any]:
         "px": _nums(p[:, 0]),
         "py": _nums(p[:, 1]),
         "pz": _nums(p[:, 2]),
+        # frame index -> the slack rope's curve [xs, ys, zs]; taut frames are not listed
+        "slack": {
+            str(i): [_nums(c) for c in slack_rope_curve(trolley[i], p[i], run.q[i, 2], r).T]
+            for i, r in zip(
+                np.flatnonzero(run.slack()),
+                np.column_stack([ca, sa, np.zeros_like(ca)])[run.slack()],
+                strict=True,
+            )
+        },
     }
+    if run.trolley_stops is not None:  # [[x at x_min, x at x_max], [y ...]] per frame
+        lo, hi = run.trolley_stops
+        out["tbx"] = [_nums(lo * ca), _nums(hi * ca)]
+        out["tby"] = [_nums(lo * sa), _nums(hi * sa)]
+    stops = run.rope_stop_positions()
+    if stops is not None:  # (N, 2, 3): l_min, l_max along the rope
+        out["rbx"] = [_nums(stops[:, 0, 0]), _nums(stops[:, 1, 0])]
+        out["rby"] = [_nums(stops[:, 0, 1]), _nums(stops[:, 1, 1])]
+        out["rbz"] = [_nums(stops[:, 0, 2]), _nums(stops[:, 1, 2])]
+    return out
 
 
 def _figure(runs: Sequence[ViewRun], geo: dict[str, float]) -> tuple[Any, list[dict[str, int]]]:
@@ -188,6 +220,45 @@ def _figure(runs: Sequence[ViewRun], geo: dict[str, float]) -> tuple[Any, list[d
             row=1,
             col=1,
         )
+        idx["slack"] = len(fig.data)
+        # the rope where it is slack: a sagging dashed curve, empty while the rope is taut
+        fig.add_trace(
+            go.Scatter3d(
+                x=[],
+                y=[],
+                z=[],
+                mode="lines",
+                line={"color": "#333333", "width": 3, "dash": "dash"},
+                name=f"{run.name} slack rope",
+                legendgroup=group,
+                showlegend=False,
+                hoverinfo="skip",
+            ),
+            row=1,
+            col=1,
+        )
+        for key, stops, symbol, what in (
+            ("trolley_stops", run.trolley_stops, "square-open", "trolley buffers"),
+            ("rope_stops", run.rope_stops, "x", "rope end stops"),
+        ):
+            if stops is None:
+                continue
+            idx[key] = len(fig.data)
+            fig.add_trace(
+                go.Scatter3d(
+                    x=[0.0, 0.0],
+                    y=[0.0, 0.0],
+                    z=[0.0, 0.0],
+                    mode="markers",
+                    marker={"size": 6, "color": "#000000", "symbol": symbol},
+                    name=f"{run.name} {what} at {stops[0]:g} m, {stops[1]:g} m",
+                    legendgroup=group,
+                    showlegend=True,
+                    hovertemplate=f"{what}<extra></extra>",
+                ),
+                row=1,
+                col=1,
+            )
         for row, (label, which, col, scale) in enumerate(PLOTS, start=1):
             series = (run.q if which == "q" else run.u)[:, col] * scale
             fig.add_trace(
@@ -312,13 +383,32 @@ _SCRIPT = r"""
   }
 
   function draw() {
-    const upd = {x: [], y: [], z: []}, traces = [];
+    const upd = {x: [], y: [], z: [], mode: []}, traces = [];
     D.runs.forEach(function (r, k) {
       const i = frameIndex(r.t, time), m = D.moving[k];
-      traces.push(m.trail, m.jib, m.rope);
-      upd.x.push(r.px.slice(0, i + 1), [r.cx[i], r.jx[i], 0, r.cx[i]], [r.tx[i], r.px[i]]);
-      upd.y.push(r.py.slice(0, i + 1), [r.cy[i], r.jy[i], 0, r.cy[i]], [r.ty[i], r.py[i]]);
-      upd.z.push(r.pz.slice(0, i + 1), [0, 0, D.top, 0], [0, r.pz[i]]);
+      const slack = r.slack[String(i)] || [[], [], []];
+      traces.push(m.trail, m.jib, m.rope, m.slack);
+      upd.x.push(r.px.slice(0, i + 1), [r.cx[i], r.jx[i], 0, r.cx[i]], [r.tx[i], r.px[i]],
+                 slack[0]);
+      upd.y.push(r.py.slice(0, i + 1), [r.cy[i], r.jy[i], 0, r.cy[i]], [r.ty[i], r.py[i]],
+                 slack[1]);
+      upd.z.push(r.pz.slice(0, i + 1), [0, 0, D.top, 0], [0, r.pz[i]], slack[2]);
+      // a slack rope: the straight rope keeps its trolley and payload markers only
+      upd.mode.push("lines", "lines", slack[0].length ? "markers" : "lines+markers", "lines");
+      if (m.trolley_stops !== undefined) {
+        traces.push(m.trolley_stops);
+        upd.x.push([r.tbx[0][i], r.tbx[1][i]]);
+        upd.y.push([r.tby[0][i], r.tby[1][i]]);
+        upd.z.push([0, 0]);
+        upd.mode.push("markers");
+      }
+      if (m.rope_stops !== undefined) {
+        traces.push(m.rope_stops);
+        upd.x.push([r.rbx[0][i], r.rbx[1][i]]);
+        upd.y.push([r.rby[0][i], r.rby[1][i]]);
+        upd.z.push([r.rbz[0][i], r.rbz[1][i]]);
+        upd.mode.push("markers");
+      }
     });
     slider.value = time;
     readout.textContent = "t = " + time.toFixed(2) + " s / " + D.duration.toFixed(2) + " s";
@@ -367,6 +457,17 @@ _SCRIPT = r"""
     payload: function (k) {
       const tr = gd.data[D.moving[k].rope];
       return [tr.x[1], tr.y[1], tr.z[1]];
+    },
+    rope: function (k) {  // how the rope is drawn now: taut (a line) or slack (a curve)
+      const m = D.moving[k], curve = gd.data[m.slack];
+      return {mode: gd.data[m.rope].mode, slackPoints: curve.x.length,
+              slackDash: curve.line.dash};
+    },
+    stops: function (k, which) {  // "trolley_stops" or "rope_stops": the markers as drawn
+      const j = D.moving[k][which];
+      if (j === undefined) return null;
+      const tr = gd.data[j];
+      return [[tr.x[0], tr.y[0], tr.z[0]], [tr.x[1], tr.y[1], tr.z[1]]];
     },
     play: play, pause: pause, playing: function () { return playing; },
     setSpeed: setSpeed, speed: function () { return speed; },
