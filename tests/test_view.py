@@ -423,6 +423,40 @@ def test_animate_writes_a_gif_whose_frames_move(runs_dir, tmp_path):
     assert [p.name for p in tmp_path.iterdir()] == ["run.gif"]
 
 
+def test_the_animation_draws_the_stops_and_the_slack_rope(slack_dir):
+    from jibsway.view.animate import CraneFigure
+    from jibsway.view.data import ROPE_POINTS
+
+    run = load_view_run(slack_dir)
+    cols = read_csv(slack_dir / "trajectory.csv")
+    fig = CraneFigure([run], "slack", (0.0, run.duration))
+    try:
+        art = fig._artists[0]
+        i = int(np.flatnonzero(cols["rope_tension"] <= 0.0)[100])  # inside the push
+        fig.frame(float(cols["t"][i]))
+        xs, ys, zs = art["rope"].get_data_3d()
+        assert len(xs) == ROPE_POINTS and art["rope"].get_linestyle() == "--"
+        trolley = [
+            cols["x"][i] * math.cos(cols["alpha"][i]),
+            cols["x"][i] * math.sin(cols["alpha"][i]),
+            0.0,
+        ]
+        payload = [cols[f"payload_{c}"][i] for c in "xyz"]
+        np.testing.assert_allclose([xs[0], ys[0], zs[0]], trolley, atol=1e-12)
+        np.testing.assert_allclose([xs[-1], ys[-1], zs[-1]], payload, atol=1e-12)
+        tx, ty, _ = art["trolley_stops"].get_data_3d()
+        a = cols["alpha"][i]
+        np.testing.assert_allclose(tx, [0.05 * math.cos(a), 0.5 * math.cos(a)], atol=1e-12)
+        np.testing.assert_allclose(ty, [0.05 * math.sin(a), 0.5 * math.sin(a)], atol=1e-12)
+        rx, ry, rz = art["rope_stops"].get_data_3d()
+        along = np.column_stack([rx, ry, rz]) - np.array(trolley)
+        np.testing.assert_allclose(np.linalg.norm(along, axis=1), [0.1, 1.0], atol=1e-12)
+        fig.frame(0.0)  # taut: a straight line again
+        assert len(art["rope"].get_data_3d()[0]) == 2 and art["rope"].get_linestyle() == "-"
+    finally:
+        fig.close()
+
+
 def test_animate_refuses_bad_output(runs_dir, tmp_path, capsys, monkeypatch):
     assert tc("animate", str(runs_dir / "pd"), "--out", str(tmp_path / "run.avi")) == 2
     assert "must end in .gif or .mp4" in capsys.readouterr().err

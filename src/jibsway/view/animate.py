@@ -4,7 +4,8 @@ MP4 needs an ffmpeg: imageio-ffmpeg's bundled binary (``pip install ".[view]"`` 
 or one on PATH (:func:`find_ffmpeg`).
 
 The crane is drawn as in the browser view (mast, slewing jib, trolley, rope, payload and
-target), beside the swing angles with a moving time cursor.
+target; end-stop buffers where the scenario has them, a slack rope as a dashed sagging
+curve), beside the swing angles with a moving time cursor.
 """
 
 from __future__ import annotations
@@ -20,7 +21,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import InputError
-from .data import COLORS, COUNTER_JIB, TOWER_TOP, ViewRun, scene_geometry
+from .data import COLORS, COUNTER_JIB, TOWER_TOP, ViewRun, scene_geometry, slack_rope_curve
 
 FORMATS = (".gif", ".mp4")
 
@@ -192,14 +193,17 @@ class CraneFigure:
         self._curves: list[tuple[Any, Any, Any]] = []
         for k, run in enumerate(runs):
             color = COLORS[k % len(COLORS)]
-            self._artists.append(
-                {
-                    "jib": ax3.plot([], [], [], color=color, lw=2)[0],
-                    "rope": ax3.plot([], [], [], color="#333333", lw=1)[0],
-                    "ball": ax3.plot([], [], [], "o", color=color, ms=7)[0],
-                    "trail": ax3.plot([], [], [], ":", color=color, lw=1)[0],
-                }
-            )
+            art = {
+                "jib": ax3.plot([], [], [], color=color, lw=2)[0],
+                "rope": ax3.plot([], [], [], color="#333333", lw=1)[0],
+                "ball": ax3.plot([], [], [], "o", color=color, ms=7)[0],
+                "trail": ax3.plot([], [], [], ":", color=color, lw=1)[0],
+            }
+            if run.trolley_stops is not None:  # open squares on the jib at x_min, x_max
+                art["trolley_stops"] = ax3.plot([], [], [], "s", mfc="none", mec="k", ms=5)[0]
+            if run.rope_stops is not None:  # crosses on the rope's line at l_min, l_max
+                art["rope_stops"] = ax3.plot([], [], [], "x", color="k", ms=5)[0]
+            self._artists.append(art)
             self._curves.append(
                 (
                     axs.plot([], [], color=color, lw=1, label=f"{run.name} θ1")[0],
@@ -230,8 +234,18 @@ class CraneFigure:
 
         The environment calls it as its episode grows; an animation once.
         """
-        self._cache = [
-            {"p": run.payload(), "tr": run.trolley(), "a": run.q[:, 0], "t": run.t} for run in runs
+        self._cache: list[dict[str, Any]] = [
+            {
+                "p": run.payload(),
+                "tr": run.trolley(),
+                "a": run.q[:, 0],
+                "l": run.q[:, 2],
+                "t": run.t,
+                "slack": run.slack(),
+                "tstops": run.trolley_stops,
+                "rstops": run.rope_stop_positions(),
+            }
+            for run in runs
         ]
         for (th1, th2, fx), run in zip(self._curves, runs, strict=True):
             th1.set_data(run.t, np.degrees(run.q[:, 3]))
@@ -253,7 +267,19 @@ class CraneFigure:
             cx, cy = -COUNTER_JIB * L * ca, -COUNTER_JIB * L * sa
             art["jib"].set_data_3d([cx, L * ca, 0, cx], [cy, L * sa, 0, cy], [0, 0, TOWER_TOP, 0])
             p, tr = c["p"], c["tr"]
-            art["rope"].set_data_3d([tr[i, 0], p[i, 0]], [tr[i, 1], p[i, 1]], [0, p[i, 2]])
+            if c["slack"][i]:
+                curve = slack_rope_curve(tr[i], p[i], float(c["l"][i]), np.array([ca, sa, 0.0]))
+                art["rope"].set_data_3d(curve[:, 0], curve[:, 1], curve[:, 2])
+                art["rope"].set_linestyle("--")
+            else:
+                art["rope"].set_data_3d([tr[i, 0], p[i, 0]], [tr[i, 1], p[i, 1]], [0, p[i, 2]])
+                art["rope"].set_linestyle("-")
+            if "trolley_stops" in art and c["tstops"] is not None:
+                lo, hi = c["tstops"]
+                art["trolley_stops"].set_data_3d([lo * ca, hi * ca], [lo * sa, hi * sa], [0, 0])
+            if "rope_stops" in art and c["rstops"] is not None:
+                st = c["rstops"][i]
+                art["rope_stops"].set_data_3d(st[:, 0], st[:, 1], st[:, 2])
             art["ball"].set_data_3d([p[i, 0]], [p[i, 1]], [p[i, 2]])
             art["trail"].set_data_3d(p[: i + 1, 0], p[: i + 1, 1], p[: i + 1, 2])
         for cur in self._cursors:
