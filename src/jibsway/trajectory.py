@@ -79,7 +79,10 @@ def columns_of(system: CraneSystem) -> list[str]:
     cols = ["t", *STATE_NAMES, *INPUT_NAMES]
     if system.actuator.enabled:
         cols += [f"{n}_cmd" for n in INPUT_NAMES]
-    return cols + list(system.controller.signal_names) + list(DERIVED_NAMES)
+    from .model.plants import state_names
+
+    cols += list(system.controller.signal_names) + list(state_names(system.rope.plant_model))
+    return cols + list(DERIVED_NAMES)
 
 
 def file_name(fmt: str) -> str:
@@ -363,8 +366,10 @@ class TrajectoryWriter:
         if self.commanded:
             parts.append(block.u_cmd)
         parts.append(block.signals)
+        p = block.p if block.p.shape[0] == block.x.shape[0] else np.zeros((t.size, 0))
+        parts.append(p)
         if self.derive is not None:
-            parts.append(self.derive(t, block.x, block.u))
+            parts.append(self.derive(t, block.x, block.u, p))
         return np.hstack(parts)
 
     def write(self, k0: int, block: Block) -> None:

@@ -29,6 +29,7 @@ import numpy as np
 from .._jit import kernel
 from ..model.drives import N_DRIVE_CARRY
 from ..model.kernels import matrix_scratch
+from ..model.plants import scratch_size, state_names
 from .derived import Derived
 from .result import SimulationResult, Status
 from .status import refine, status_message
@@ -81,13 +82,17 @@ class CraneModel(NamedTuple):
     event_table: np.ndarray  # events table, Limits.table (5, 5): action, low, high, buffer k, c
     ctrl_nsig: int  # logged controller signals
     ctrl_nio: int  # length of the controller's io array
+    plant_model: int  # which plant runs, an id of jibsway.model.plants (0: the rigid rope)
+    plant_np: int  # the plant's own states at the end of X (np), plants.n_states
+    plant_init: np.ndarray  # their initial values (np)
+    rope_params: np.ndarray  # the rope's parameters, plants.ROPE_PARAMS (N_ROPE_PARAMS)
 
 
 class Workspace(NamedTuple):
     """Scratch arrays of the kernels, allocated once per run (the kernels cannot allocate:
     they are compiled without numba's reference-counted runtime, see :mod:`jibsway._jit`)."""
 
-    X: np.ndarray  # state [q, qd, z] (nx)
+    X: np.ndarray  # state [q, qd, z, p] (nx = 10 + nz + np)
     Xs: np.ndarray  # stage state (nx)
     kd: np.ndarray  # stage derivative (nx)
     K: np.ndarray  # the four stage derivatives (4, nx)
@@ -107,6 +112,7 @@ class Workspace(NamedTuple):
     buf5: np.ndarray  # (5)
     J: np.ndarray  # payload Jacobian (3, 5)
     cm: np.ndarray  # the controllers' matrix scratch and the shared table (3, 5, 5)
+    plant_scratch: np.ndarray  # the plant model's own scratch (plants.scratch_size)
 
 
 class CraneData(NamedTuple):
@@ -118,6 +124,7 @@ class CraneData(NamedTuple):
     out_u: np.ndarray  # applied input (n + 1, 3)
     out_ucmd: np.ndarray  # commanded input (n + 1, 3)
     out_sig: np.ndarray  # controller signals (n + 1, nsig)
+    out_p: np.ndarray  # the plant's own states (n + 1, np): zero columns for the rigid rope
     fail: np.ndarray  # failure record [t, quantity index, value]
     ev_out: np.ndarray  # per event: [first time, value there, count]
     ws: Workspace
@@ -160,6 +167,10 @@ def make_model(system: CraneSystem, options: SimulationOptions, noise: bool = Tr
         event_table=c(system.limits.table(system.plant, options.dt)),  # refuses a too coarse dt
         ctrl_nsig=len(ctrl.signal_names),
         ctrl_nio=int(ctrl.io_length),
+        plant_model=int(system.rope.plant_model),
+        plant_np=int(system.rope.n_states),
+        plant_init=c(system.rope_initial()),
+        rope_params=c(system.rope.to_array(system.initial.l)),
     )
 
 
@@ -169,9 +180,10 @@ def drive_offset(m: CraneModel) -> int:
     return C_SIG + m.ctrl_nsig
 
 
-def make_workspace(nz: int, nio: int) -> Workspace:
-    """A fresh :class:`Workspace` for a controller with ``nz`` states and ``nio`` io entries."""
-    nx = 10 + nz
+def make_workspace(nz: int, nio: int, n_p: int = 0, plant_model: int = 0) -> Workspace:
+    """A fresh :class:`Workspace` for a controller with ``nz`` states and ``nio`` io entries,
+    on the plant ``plant_model`` with ``n_p`` states of its own (:mod:`jibsway.model.plants`)."""
+    nx = 10 + nz + n_p
     return Workspace(
         X=np.empty(nx),
         Xs=np.empty(nx),
@@ -193,6 +205,7 @@ def make_workspace(nz: int, nio: int) -> Workspace:
         buf5=np.empty(5),
         J=np.empty((3, 5)),
         cm=matrix_scratch(),
+        plant_scratch=np.zeros(scratch_size(plant_model)),
     )
 
 
@@ -215,10 +228,13 @@ def make_data(model: CraneModel, n_samples: int) -> CraneData:
     """A fresh :class:`CraneData` for ``n_samples`` samples (``n_steps + 1``), the first
     sample holding the model's initial state."""
     nz = model.init_z.shape[-1]
-    out_x, out_z, out_u, out_ucmd, out_sig = _one_block(n_samples, (10, nz, 3, 3, model.ctrl_nsig))
+    n_p = model.plant_np
+    widths = (10, nz, 3, 3, model.ctrl_nsig, n_p)
+    out_x, out_z, out_u, out_ucmd, out_sig, out_p = _one_block(n_samples, widths)
     if model.init_x.ndim == 1:  # a batch's first sample is set per run (reset_data)
         out_x[0] = model.init_x
         out_z[0] = model.init_z
+        out_p[0] = model.plant_init
     carry = np.zeros(C_SIG + model.ctrl_nsig + N_DRIVE_CARRY)
     carry[C_TPREV] = -math.inf
     return CraneData(
@@ -228,9 +244,10 @@ def make_data(model: CraneModel, n_samples: int) -> CraneData:
         out_u=out_u,
         out_ucmd=out_ucmd,
         out_sig=out_sig,
+        out_p=out_p,
         fail=np.zeros(3),
         ev_out=np.zeros((model.event_table.shape[-2], 3)),
-        ws=make_workspace(nz, model.ctrl_nio),
+        ws=make_workspace(nz, model.ctrl_nio, n_p, model.plant_model),
     )
 
 
@@ -245,6 +262,8 @@ _SHARED = (
     "ctrl_kind",
     "ctrl_nsig",
     "ctrl_nio",
+    "plant_model",
+    "plant_np",
 )
 """The fields that all runs of a batch share (the batch's shape); the others are stacked."""
 
@@ -298,6 +317,10 @@ def model_row(b: CraneModel, r: int) -> CraneModel:
         event_table=b.event_table[r],
         ctrl_nsig=b.ctrl_nsig,
         ctrl_nio=b.ctrl_nio,
+        plant_model=b.plant_model,
+        plant_np=b.plant_np,
+        plant_init=b.plant_init[r],
+        rope_params=b.rope_params[r],
     )
 
 
@@ -320,6 +343,8 @@ def reset_data(m: CraneModel, d: CraneData) -> None:
         d.out_x[0, i] = m.init_x[i]
     for i in range(m.init_z.shape[0]):
         d.out_z[0, i] = m.init_z[i]
+    for i in range(m.plant_init.shape[0]):
+        d.out_p[0, i] = m.plant_init[i]
 
 
 def make_result(
@@ -343,6 +368,8 @@ def make_result(
         u_cmd=data.out_ucmd[:m],
         z=data.out_z[:m],
         signals=data.out_sig[:m],
+        p=data.out_p[:m],
+        p_names=state_names(model.plant_model),
         signal_names=ctrl.signal_names,
         state_names=ctrl.state_names,
         status=status,

@@ -29,6 +29,11 @@ the rope tension.
     reflected inertia takes, and the trajectory holds neither the brake's state nor the
     drive's force after its losses.  The ``slack_rope`` event sees that tension during the
     run (:func:`jibsway.engine.rk4.rope_side_input`).
+
+    With the elastic rope (:mod:`jibsway.model.rope`) the column is the rope's own tension
+    ``T = max(0, k (r - l) + c (r_dot - l_dot))`` (0 while slack), drive trains or not, and
+    the payload's position is at the distance ``r`` from the trolley (the trajectory's
+    ``payload_r`` column), not ``l``.
 """
 
 from __future__ import annotations
@@ -40,6 +45,8 @@ import numpy as np
 
 from ..model.disturbance import disturbance_eval
 from ..model.endstops import ROW_ROPE, buffer_forces
+from ..model.plants import P_R, P_RD, PLANT_ELASTIC
+from ..model.rope import rope_tensions
 
 if TYPE_CHECKING:
     from .system import CraneSystem
@@ -86,6 +93,9 @@ class Derived:
     dcomp: np.ndarray
     ev_def: np.ndarray
     hoist_driven: bool = False  # a drive train on the hoist: no tension column (see the module)
+    plant_model: int = 0  # jibsway.model.plants: the elastic rope's columns use its states
+    rope_params: np.ndarray | None = None  # plants.ROPE_PARAMS
+    m: float = 0.0  # payload mass [kg]
 
     @classmethod
     def of(cls, system: CraneSystem) -> Derived:
@@ -98,6 +108,9 @@ class Derived:
             dcomp=dcomp,
             ev_def=system.limits.table(system.plant),
             hoist_driven=system.actuator.drives[2] is not None,
+            plant_model=system.rope.plant_model,
+            rope_params=system.rope.to_array(system.initial.l),
+            m=system.plant.m,
         )
 
     def rope_tension(self, t: np.ndarray, x: np.ndarray, u: np.ndarray) -> np.ndarray:
@@ -117,11 +130,22 @@ class Derived:
             q_l = q_l + d_l
         return -q_l
 
-    def __call__(self, t: np.ndarray, x: np.ndarray, u: np.ndarray) -> np.ndarray:
+    def __call__(
+        self, t: np.ndarray, x: np.ndarray, u: np.ndarray, p: np.ndarray | None = None
+    ) -> np.ndarray:
         """The derived columns (N, 4) of :data:`DERIVED_NAMES` for times ``t`` (N) [s],
-        states ``x`` (N, 10) and applied inputs ``u`` (N, 3)."""
+        states ``x`` (N, 10), applied inputs ``u`` (N, 3) and the plant's own states ``p``
+        (N, np; needed for the elastic rope)."""
         out = np.empty((t.shape[0], len(DERIVED_NAMES)))
         if t.shape[0] == 0:
+            return out
+        if self.plant_model == PLANT_ELASTIC:
+            assert p is not None and self.rope_params is not None
+            q = x[:, :5].copy()
+            q[:, 2] = p[:, P_R]
+            out[:, :3] = payload_positions(q)
+            r, rd = p[:, P_R], p[:, P_RD]
+            out[:, 3] = rope_tensions(x[:, 2], x[:, 7], r, rd, self.rope_params, self.m)
             return out
         out[:, :3] = payload_positions(x)
         out[:, 3] = self.rope_tension(t, x, u)

@@ -38,7 +38,7 @@ CSV_BLOCK_BYTES_PER_VALUE = 96
 def engine_bytes(samples: int, columns: int, noisy: bool = False) -> int:
     """The engine's output arrays: states, controller states, inputs, commands, signals.
 
-    ``columns`` is their total width per sample (10 + nz + 3 + 3 + nsig).
+    ``columns`` is their total width per sample (10 + nz + 3 + 3 + nsig + np).
     """
     per = 8 * columns + (80 if noisy else 0)  # sensor noise: 10 values per sample
     return samples * per
@@ -200,8 +200,9 @@ def run_bytes(
     nsig = len(ctrl.signal_names)
     samples = options.n_steps + 1
     commanded = 3 if system.actuator.enabled else 0
-    table = 1 + 10 + 3 + commanded + nsig + len(DERIVED_NAMES)  # the derived columns too
-    columns = 10 + nz + 3 + 3 + nsig
+    n_p = system.rope.n_states  # the plant's own states: logged and trajectory columns
+    table = 1 + 10 + 3 + commanded + nsig + n_p + len(DERIVED_NAMES)  # the derived columns too
+    columns = 10 + nz + 3 + 3 + nsig + n_p
     if streamed:
         sensor = system.sensor
         return stream_bytes(columns, sensor.delay_steps, sensor.noisy, kept_rows, table)

@@ -68,6 +68,10 @@ class SimulationResult:
         with the scenario's reference there).  The file's two other entries are not
         here: ``jibsway_version`` (``jibsway.__version__``) and ``wall_time_s`` (a
         measurement of that run, not of its trajectory).
+    p, p_names
+        The plant's own states (N, np) (:mod:`jibsway.model.plants`; the elastic rope's
+        ``payload_r`` [m], ``payload_r_dot`` [m/s]) and their column names; None or zero
+        columns for the rigid rope.  Their columns follow the signals.
     derive
         What computes the derived columns (:mod:`jibsway.engine.derived`: ``payload_x``,
         ``payload_y``, ``payload_z`` [m], ``rope_tension`` [N]) from ``t``, ``x`` and ``u``;
@@ -92,6 +96,8 @@ class SimulationResult:
     first: int = 0
     metrics: dict[str, Any] = field(default_factory=dict, repr=False)
     derive: Derived | None = field(default=None, repr=False)
+    p: np.ndarray | None = field(default=None, repr=False)
+    p_names: tuple[str, ...] = ()
 
     @property
     def ok(self) -> bool:
@@ -104,6 +110,7 @@ class SimulationResult:
         if self.include_commanded:
             cols += [f"{n}_cmd" for n in INPUT_NAMES]
         cols += list(self.signal_names)
+        cols += list(self.p_names)
         return cols + (list(DERIVED_NAMES) if self.derive is not None else [])
 
     @cached_property
@@ -112,14 +119,21 @@ class SimulationResult:
         (N, 0 without :attr:`derive`)."""
         if self.derive is None:
             return np.zeros((self.t.size, 0))
-        return self.derive(self.t, self.x, self.u)
+        return self.derive(self.t, self.x, self.u, self.plant_states)
+
+    @property
+    def plant_states(self) -> np.ndarray:
+        """:attr:`p` as an (N, np) array (N, 0 when the result has none)."""
+        if self.p is None:
+            return np.zeros((self.t.size, 0))
+        return self.p
 
     def table(self) -> np.ndarray:
         """All columns side by side, shape (N, len(columns()))."""
         parts: list[np.ndarray] = [self.t[:, None], self.x, self.u]
         if self.include_commanded:
             parts.append(self.u_cmd)
-        parts += [self.signals, self.derived]
+        parts += [self.signals, self.plant_states[:, : len(self.p_names)], self.derived]
         return np.hstack(parts)
 
     def to_pandas(self) -> pd.DataFrame:

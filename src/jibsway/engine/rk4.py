@@ -109,9 +109,10 @@ def actuate(
 @kernel(inline=True)
 def control(m: CraneModel, w: Workspace, t: float, t_sample: float, r: int, X: np.ndarray) -> None:
     """Fill ``w.io`` with time, measurement ``w.y``, reference ``w.refs[r]`` and the controller
-    state ``X[10:]``; evaluate the controller."""
+    state ``X[10 : 10 + nz]`` (the plant's own ``m.plant_np`` states follow it); evaluate the
+    controller."""
     io = w.io
-    nz = X.shape[0] - 10
+    nz = X.shape[0] - 10 - m.plant_np
     io[IO_T] = t
     io[IO_TS] = t_sample
     for i in range(10):
@@ -162,7 +163,7 @@ def stage_input(
     """
     w = d.ws
     carry = d.carry
-    nz = X.shape[0] - 10
+    nz = X.shape[0] - 10 - m.plant_np
     if not m.opt_sampled:
         control(m, w, t, t_sample, r, X)
         actuate(w.io, carry, t - carry[C_TPREV], m.drive_table, w.u_app)
@@ -219,12 +220,15 @@ def run_rk4(k_begin: int, k_end: int, m: CraneModel, d: CraneData) -> tuple[int,
     out_x = d.out_x
     out_z = d.out_z
     out_sig = d.out_sig
+    out_p = d.out_p
     fail = d.fail
     dt = m.opt_dt
     noise = m.sensor_noise
     quant = m.sensor_quant
     nz = out_z.shape[1]
-    nx = 10 + nz
+    n_p = out_p.shape[1]
+    p0 = 10 + nz  # the plant's own states, integrated with it (model/plants.py)
+    nx = p0 + n_p
     nsig = out_sig.shape[1]
     sig0 = IO_Z + 2 * nz
     X = w.X
@@ -267,6 +271,8 @@ def run_rk4(k_begin: int, k_end: int, m: CraneModel, d: CraneData) -> tuple[int,
             X[i] = out_x[k, i]
         for i in range(nz):
             X[10 + i] = out_z[k, i]
+        for i in range(n_p):
+            X[p0 + i] = out_p[k, i]
         measure(k, X, out_x, noise, m.sensor_delay, quant, y)
         if sampled and k % control_every == 0:
             control(m, w, t, t, 0, X)
@@ -328,6 +334,8 @@ def run_rk4(k_begin: int, k_end: int, m: CraneModel, d: CraneData) -> tuple[int,
             out_x[k + 1, i] = X[i]
         for i in range(nz):
             out_z[k + 1, i] = X[10 + i]
+        for i in range(n_p):
+            out_p[k + 1, i] = X[p0 + i]
     return STATUS_OK, k_end
 
 
@@ -350,6 +358,8 @@ def log_final(k: int, m: CraneModel, d: CraneData) -> int:
             d.out_ucmd[k, i] = carry[C_UCMD + i]
         for i in range(10):
             X[i] = d.out_x[k, i]
+        for i in range(d.out_p.shape[1]):
+            X[10 + nz + i] = d.out_p[k, i]
         if has_drives(m.drive_table):
             drive_input(m.drive_table, carry, drive_offset(m), X, True, m.opt_dt, u_app)
         for i in range(3):
@@ -361,6 +371,8 @@ def log_final(k: int, m: CraneModel, d: CraneData) -> int:
         X[i] = d.out_x[k, i]
     for i in range(nz):
         X[10 + i] = d.out_z[k, i]
+    for i in range(d.out_p.shape[1]):
+        X[10 + nz + i] = d.out_p[k, i]
     measure(k, X, d.out_x, m.sensor_noise, m.sensor_delay, m.sensor_quant, w.y)
     reference_eval(t, m.ref_moves, m.ref_count, m.ref_start, w.buf9)
     for i in range(9):

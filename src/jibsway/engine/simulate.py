@@ -67,7 +67,8 @@ def simulate(
     else:
         result = _simulate_rk4(system, plan, model, progress, sink)
     if sink is not None and not plan.streamed:  # kept whole: hand it over whole
-        sink.write(0, Block(result.x, result.z, result.u, result.u_cmd, result.signals))
+        p = result.plant_states
+        sink.write(0, Block(result.x, result.z, result.u, result.u_cmd, result.signals, p))
         sink.close()
         result = _last_only(result)
     warnings = step_warnings(system, options) if plan.fixed_step else []
@@ -86,6 +87,7 @@ def _last_only(result: SimulationResult) -> SimulationResult:
         u_cmd=result.u_cmd[tail].copy(),
         z=result.z[tail].copy(),
         signals=result.signals[tail].copy(),
+        p=result.plant_states[tail].copy(),
         first=m - 1,
     )
 
@@ -108,7 +110,14 @@ def _simulate_rk4(
         sensor = system.sensor
         rows = NoiseRows(sensor.seed, sensor.noise_std) if sensor.noisy else None
         store = Store(
-            model.init_x, model.init_z, n, model.ctrl_nsig, model.sensor_delay, rows, sink
+            model.init_x,
+            model.init_z,
+            n,
+            model.ctrl_nsig,
+            model.sensor_delay,
+            rows,
+            sink,
+            p0=model.plant_init,
         )
     # bounded chunks even without progress: SIGTERM and Ctrl-C are seen between them
     chunk = min(n, 200_000) if progress is None else max(1000, min(n, 20000))
@@ -122,9 +131,14 @@ def _simulate_rk4(
     while k < n:
         k_end = min(n, k + chunk)
         if store is not None:
-            out_x, out_z, out_u, out_ucmd, out_sig, noise = store.window(k, k_end)
+            out_x, out_z, out_u, out_ucmd, out_sig, out_p, noise = store.window(k, k_end)
             data = data._replace(
-                out_x=out_x, out_z=out_z, out_u=out_u, out_ucmd=out_ucmd, out_sig=out_sig
+                out_x=out_x,
+                out_z=out_z,
+                out_u=out_u,
+                out_ucmd=out_ucmd,
+                out_sig=out_sig,
+                out_p=out_p,
             )
             model = model._replace(sensor_noise=noise)
         status, last = kern.run_rk4(k, k_end, model, data)
@@ -142,8 +156,8 @@ def _simulate_rk4(
         fail[0], fail[1], fail[2] = last * dt, float(hit), ev_out[hit, 1]
     first = 0
     if store is not None:  # the sink has the samples; the result keeps the last one
-        x, z, u, ucmd, sig = store.finish(last)
-        data = data._replace(out_x=x, out_z=z, out_u=u, out_ucmd=ucmd, out_sig=sig)
+        x, z, u, ucmd, sig, p = store.finish(last)
+        data = data._replace(out_x=x, out_z=z, out_u=u, out_ucmd=ucmd, out_sig=sig, out_p=p)
         first = last
     result = make_result(system, model, data, last + 1 - first, STATUS_OF_CODE[status], first)
     return replace(result, events=collect(system.limits, ev_out))

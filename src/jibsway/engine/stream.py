@@ -44,6 +44,8 @@ class Block(NamedTuple):
     u: np.ndarray
     u_cmd: np.ndarray
     signals: np.ndarray
+    p: np.ndarray = np.zeros((0, 0))
+    """The plant's own states (rows, np); zero columns (or none given) for the rigid rope."""
 
 
 class Sink(Protocol):
@@ -113,7 +115,8 @@ class Collect:
         if not parts:
             return
         self.k = np.concatenate([p[0] for p in parts])
-        self.arrays = Block(*(np.concatenate([p[1][i] for p in parts]) for i in range(5)))
+        n = len(Block._fields)
+        self.arrays = Block(*(np.concatenate([p[1][i] for p in parts]) for i in range(n)))
 
 
 def thinning(dt: float, log_dt: float | None) -> int:
@@ -177,6 +180,8 @@ class Store:
         Number of steps (samples ``0 .. n``).
     nsig
         Controller signals per sample.
+    p0
+        The plant's own initial states (np; empty for the rigid rope).
     delay
         Sensor delay [samples]: the rows kept from one chunk to the next.
     noise
@@ -197,6 +202,7 @@ class Store:
         noise: NoiseRows | None,
         sink: Sink,
         chunk: int | None = None,
+        p0: np.ndarray | None = None,
     ) -> None:
         self.n = n
         self.chunk = max(1, min(n, chunk or STREAM_CHUNK))
@@ -207,8 +213,11 @@ class Store:
         self.u = np.zeros((rows, 3))
         self.ucmd = np.zeros((rows, 3))
         self.sig = np.zeros((rows, nsig))
+        p0 = np.zeros(0) if p0 is None else p0
+        self.p = np.zeros((rows, p0.size))
         self.x[0] = x0
         self.z[0] = z0
+        self.p[0] = p0
         self.lo = 0  # the sample in row 0 of the buffers
         self.hi = 0  # the newest sample with a state in the buffers
         self.sink = sink
@@ -222,12 +231,12 @@ class Store:
 
     def window(self, k_begin: int, k_end: int) -> tuple[np.ndarray, ...]:
         """Arrays for ``run_rk4(k_begin, k_end, ...)`` and ``log_final``, addressed by sample:
-        ``out_x, out_z, out_u, out_ucmd, out_sig, noise``."""
+        ``out_x, out_z, out_u, out_ucmd, out_sig, out_p, noise``."""
         assert k_begin == self.hi and k_end - k_begin <= self.chunk
         lo = max(k_begin - self.delay, 0)
         if lo != self.lo:  # keep the rows the next chunk reads: the delay's history
             keep = slice(lo - self.lo, k_begin - self.lo + 1)
-            for a in (self.x, self.z):
+            for a in (self.x, self.z, self.p):
                 a[: keep.stop - keep.start] = a[keep]
             self.lo = lo
         assert k_end - self.lo < self.x.shape[0]
@@ -249,6 +258,7 @@ class Store:
             _addressed(self.u, self.lo),
             _addressed(self.ucmd, self.lo),
             _addressed(self.sig, self.lo),
+            _addressed(self.p, self.lo),
             noise,
         )
 
@@ -259,17 +269,25 @@ class Store:
         rows = slice(self.handed - self.lo, k_stop - self.lo)
         self.sink.write(
             self.handed,
-            Block(self.x[rows], self.z[rows], self.u[rows], self.ucmd[rows], self.sig[rows]),
+            Block(
+                self.x[rows],
+                self.z[rows],
+                self.u[rows],
+                self.ucmd[rows],
+                self.sig[rows],
+                self.p[rows],
+            ),
         )
         self.handed = k_stop
 
     def finish(self, last: int) -> tuple[np.ndarray, ...]:
         """Hand the samples up to ``last`` (the last valid one) and close the sink; return the
-        last sample's rows ``out_x, out_z, out_u, out_ucmd, out_sig`` (one row each)."""
+        last sample's rows ``out_x, out_z, out_u, out_ucmd, out_sig, out_p`` (one row each)."""
         self.hand(last + 1)
         self.sink.close()
         r = last - self.lo
-        return tuple(a[r : r + 1].copy() for a in (self.x, self.z, self.u, self.ucmd, self.sig))
+        arrays = (self.x, self.z, self.u, self.ucmd, self.sig, self.p)
+        return tuple(a[r : r + 1].copy() for a in arrays)
 
 
 def rows_in_memory(samples: int, stride: int) -> int:

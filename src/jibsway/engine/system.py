@@ -6,6 +6,8 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
+import numpy as np
+
 from .._validate import choice, positive
 from ..controllers.base import Controller
 from ..controllers.pd import PDController
@@ -16,6 +18,7 @@ from ..model.drives import DRIVE_AXES
 from ..model.friction import Friction
 from ..model.params import PlantParams
 from ..model.reference import AxisReference, Move, Reference
+from ..model.rope import Rope
 from ..model.state import THETA2_LIMIT, CraneState
 from ..model.wind import Wind
 from .events import Limits
@@ -55,6 +58,7 @@ class CraneSystem:
     sensor: Sensor = field(default_factory=Sensor)
     limits: Limits = field(default_factory=Limits)
     wind: Wind = field(default_factory=Wind)
+    rope: Rope = field(default_factory=Rope)
 
     def __post_init__(self) -> None:
         # a speed command is not a force: the operator's speeds need speed-mode drives, and a
@@ -74,6 +78,12 @@ class CraneSystem:
                 f'{kind!r} commands forces and torques; drives.{axis} is in mode "speed" '
                 '(use kind "operator", or mode = "force")',
             )
+
+    def rope_initial(self) -> np.ndarray:
+        """The rope's own initial states ``p`` (np; none for the rigid rope): the hanging
+        payload in static equilibrium (:meth:`jibsway.model.rope.Rope.initial`)."""
+        s = self.initial
+        return self.rope.initial(s.l, s.l_dot, self.plant.m, self.plant.g)
 
 
 FORCE_LAWS = frozenset({"pd", "rasmc", "smc", "lqr", "asrc", "hsmc", "lqi", "gslqi", "mpc"})

@@ -1,0 +1,109 @@
+"""Which plant a run integrates, and the layout of the plant's own states and parameters.
+
+Every plant keeps the meaning of the state's first ten entries, ``[q (5), qd (5)]`` with
+``q = [alpha, x, l, theta1, theta2]`` (``l`` the hoist drum's paid-out length, the angles
+the payload's direction from the trolley), so the sensor, the controllers, the references
+and the limit checks read ``X[:10]`` whatever the plant.  A plant with more degrees of
+freedom puts its own states at the end of the integrated state::
+
+    X = [q (5), qd (5), z (nz), p (np)]
+
+(``z`` the controller's states).  The engine's record
+:class:`~jibsway.engine.contract.CraneModel` says which plant runs (``plant_model``, one of
+:data:`PLANT_IDS`), how many states it adds (``plant_np``, :func:`n_states`) and its
+parameters (``rope_params``, laid out by :data:`ROPE_PARAMS`); the engine's workspace has
+a scratch array of :func:`scratch_size` floats (``plant_scratch``) for a plant's own
+matrices.  Addresses come from the :class:`Fields` declarations here, never from
+hand-numbered offsets (the model layer's small form of
+:class:`~jibsway.controllers.layout.Layout`, which it sits below and cannot import).
+"""
+
+from __future__ import annotations
+
+
+class Fields:
+    """Named 1-D fields ``(name, size, doc)`` of a float array, in order from address 0:
+    ``fields[name]`` is the field's address, ``size`` the region's length."""
+
+    def __init__(self, owner: str, *fields: tuple[str, int, str]) -> None:
+        self.owner = owner
+        self.offsets: dict[str, int] = {}
+        self.docs: dict[str, str] = {}
+        address = 0
+        for name, size, doc in fields:
+            if name in self.offsets or size < 1:
+                raise ValueError(f"{owner}: field {name!r} repeated or empty")
+            self.offsets[name] = address
+            self.docs[name] = doc
+            address += size
+        self.size = address
+
+    def __getitem__(self, name: str) -> int:
+        """Address of field ``name``."""
+        return self.offsets[name]
+
+
+PLANT_RIGID = 0
+"""The rigid, massless rope of length ``l`` (the paper's model): no states of its own."""
+PLANT_ELASTIC = 1
+"""An elastic rope that only pulls (:mod:`jibsway.model.rope`): ``p = [r, r_dot]``."""
+PLANT_HOOK = 2
+"""Reserved: a hook block and a payload on their own ropes (its states are its own)."""
+
+PLANT_IDS = {"rigid": PLANT_RIGID, "elastic": PLANT_ELASTIC}
+"""The plant models a scenario names (``[rope] model``), by id."""
+
+ELASTIC_STATES = Fields(
+    "p",
+    ("r", 1, "the payload's distance from the trolley [m]"),
+    ("r_dot", 1, "its rate [m/s]"),
+)
+"""The elastic rope's states ``p``, from the start of ``p`` (``X[10 + nz:]``)."""
+P_R = ELASTIC_STATES["r"]
+P_RD = ELASTIC_STATES["r_dot"]
+
+ROPE_PARAMS = Fields(
+    "rope_params",
+    ("stiffness_EA", 1, "the rope's axial stiffness EA [N]: k = EA / l"),
+    ("damping_ratio", 1, "damping ratio of the payload's axial mode: c = 2 zeta sqrt(k m)"),
+    ("drum_mass", 1, "the hoist drum's inertia reflected to the rope [kg]"),
+    ("r_min", 1, "the payload's least distance from the trolley [m]"),
+)
+"""The elastic rope's parameters, ``CraneModel.rope_params`` (zeros for the rigid rope).
+A plant that needs more adds its fields after these (same array, one shape for every run)."""
+R_EA = ROPE_PARAMS["stiffness_EA"]
+R_ZETA = ROPE_PARAMS["damping_ratio"]
+R_DRUM = ROPE_PARAMS["drum_mass"]
+R_RMIN = ROPE_PARAMS["r_min"]
+N_ROPE_PARAMS = ROPE_PARAMS.size
+
+ELASTIC_SCRATCH = Fields(
+    "plant_scratch",
+    ("x_payload", 10, "the payload's [q', qd'] with r for l"),
+    ("u_payload", 3, "the input the payload's generalized force sees (none on l)"),
+    ("tau_drive", 5, "the drive trains' losses and brakes"),
+)
+"""How the elastic rope uses ``Workspace.plant_scratch``."""
+S_XP = ELASTIC_SCRATCH["x_payload"]
+S_UP = ELASTIC_SCRATCH["u_payload"]
+S_TD = ELASTIC_SCRATCH["tau_drive"]
+
+_STATES = {PLANT_RIGID: 0, PLANT_ELASTIC: ELASTIC_STATES.size}
+_SCRATCH = {PLANT_RIGID: 0, PLANT_ELASTIC: ELASTIC_SCRATCH.size}
+
+
+def n_states(plant_model: int) -> int:
+    """``np``: the states the plant ``plant_model`` adds at the end of ``X``."""
+    return _STATES[plant_model]
+
+
+def scratch_size(plant_model: int) -> int:
+    """The floats of ``Workspace.plant_scratch`` the plant ``plant_model`` uses."""
+    return _SCRATCH[plant_model]
+
+
+def state_names(plant_model: int) -> tuple[str, ...]:
+    """The trajectory columns of the plant's own states (empty for the rigid rope)."""
+    if plant_model == PLANT_ELASTIC:
+        return ("payload_r", "payload_r_dot")
+    return ()
