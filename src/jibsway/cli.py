@@ -368,7 +368,8 @@ def _simulate_streamed(
         derive=Derived.of(system),
     )
     running = RunningMetrics(system.reference, options.dt)
-    preview = Collect(-(-samples // tj.PREVIEW_ROWS), ("x", "u", "u_cmd"))  # what is drawn
+    # what is drawn (the plant's own states: the payload's position of the elastic rope)
+    preview = Collect(-(-samples // tj.PREVIEW_ROWS), ("x", "u", "u_cmd", "p"))
     try:
         result = simulate(system, options, progress=progress, sink=Tee(writer, running, preview))
     finally:
@@ -384,6 +385,7 @@ def _simulate_streamed(
         u_cmd=kept.u_cmd,
         signals=kept.signals,
         signal_names=(),
+        p=kept.p,
         first=0,
     )
     return result, shown, running.metrics(result), Staged(path)

@@ -71,6 +71,8 @@ _OF_STATUS = {
     Status.SWING_LIMIT.value: "swing",
     Status.ROPE_LENGTH.value: "limits",
     Status.SINGULAR.value: "model_domain",
+    Status.AT_TROLLEY.value: "model_domain",
+    Status.ABOVE_JIB.value: "model_domain",
     "invalid_input": "invalid_input",
 }
 # a completed run's events, first that applies; for a stop by event, ``diverged`` decides

@@ -23,6 +23,7 @@ import numpy as np
 
 from .._jit import kernel
 from ..model.endstops import ACTION_BUFFER, ROW_ROPE, buffer_force
+from ..model.plants import N_ELASTIC_STATES, P_R, PLANT_ELASTIC, R_RMIN
 from .events import (
     ACTION_STOP,
     EV_DIVERGED,
@@ -31,9 +32,17 @@ from .events import (
     EV_SWING,
     EV_TROLLEY_RANGE,
 )
-from .status import STATUS_NONFINITE, STATUS_OK, STATUS_ROPE, STATUS_SINGULAR, STATUS_SWING
+from .status import (
+    STATUS_ABOVE_JIB,
+    STATUS_AT_TROLLEY,
+    STATUS_NONFINITE,
+    STATUS_OK,
+    STATUS_ROPE,
+    STATUS_SINGULAR,
+    STATUS_SWING,
+)
 
-__all__ = ["check_events", "step_status"]
+__all__ = ["check_events", "plant_status", "step_status"]
 
 
 @kernel(inline=True)
@@ -66,6 +75,36 @@ def step_status(
         status = STATUS_SWING
         fail[1] = 4.0
         fail[2] = X[4]
+    if status != STATUS_OK:
+        fail[0] = t
+    return status
+
+
+@kernel(inline=True)
+def plant_status(
+    plant_model: int, rp: np.ndarray, X: np.ndarray, n: int, t: float, fail: np.ndarray
+) -> int:
+    """The status of a plant's own part of the state ``X[:n]`` reached at time ``t`` [s],
+    after :func:`step_status` found the rest valid (``plant_model``: an id of
+    :mod:`jibsway.model.plants`, ``rp`` its ``rope_params``).
+
+    The elastic rope cannot push, so the slack-rope status does not apply to it; what
+    leaves its model is the payload reaching the trolley (``r`` at or below ``r_min``:
+    ``fail`` gets ``r``'s index and value) or rising to the jib's height or above it
+    (``cos theta1 cos theta2 <= 0``: ``fail`` gets theta1, index 3).
+    """
+    if plant_model != PLANT_ELASTIC:
+        return STATUS_OK
+    ip = n - N_ELASTIC_STATES + P_R
+    status = STATUS_OK
+    if not X[ip] > rp[R_RMIN]:
+        status = STATUS_AT_TROLLEY
+        fail[1] = float(ip)
+        fail[2] = X[ip]
+    elif not math.cos(X[3]) * math.cos(X[4]) > 0.0:
+        status = STATUS_ABOVE_JIB
+        fail[1] = 3.0
+        fail[2] = X[3]
     if status != STATUS_OK:
         fail[0] = t
     return status

@@ -27,10 +27,11 @@ from typing import NamedTuple
 import numpy as np
 
 from .._jit import kernel
-from ..model.drives import N_DRIVE_CARRY
+from ..model.drives import A_INERTIA, N_DRIVE_CARRY
 from ..model.kernels import matrix_scratch
 from ..model.plants import scratch_size, state_names
 from .derived import Derived
+from .events import EV_SLACK_ROPE
 from .result import SimulationResult, Status
 from .status import refine, status_message
 from .system import CraneSystem, SimulationOptions
@@ -164,7 +165,7 @@ def make_model(system: CraneSystem, options: SimulationOptions, noise: bool = Tr
         else np.zeros((1, 10)),
         sensor_delay=int(system.sensor.delay_steps),
         sensor_quant=np.asarray(system.sensor.quantization, dtype=np.float64),
-        event_table=c(system.limits.table(system.plant, options.dt)),  # refuses a too coarse dt
+        event_table=c(_event_table(system, options)),
         ctrl_nsig=len(ctrl.signal_names),
         ctrl_nio=int(ctrl.io_length),
         plant_model=int(system.rope.plant_model),
@@ -172,6 +173,38 @@ def make_model(system: CraneSystem, options: SimulationOptions, noise: bool = Tr
         plant_init=c(system.rope_initial()),
         rope_params=c(system.rope.to_array(system.initial.l)),
     )
+
+
+def _event_table(system: CraneSystem, options: SimulationOptions) -> np.ndarray:
+    """The events table (refuses a buffer too stiff for ``dt``), and for the elastic rope
+    the check of ``dt`` on its axial mode (:func:`check_rope_step`) and no ``slack_rope``
+    event: that rope cannot push (its tension is 0 while slack)."""
+    table = system.limits.table(system.plant, options.dt)
+    if system.rope.elastic:
+        check_rope_step(system, options)
+        table[EV_SLACK_ROPE, 0] = 0.0
+    return table
+
+
+def check_rope_step(system: CraneSystem, options: SimulationOptions) -> None:
+    """Refuse (:class:`~jibsway.errors.InputError` on ``dt``) a step too long for the
+    elastic rope's axial mode at the run's shortest paid-out length
+    (:meth:`jibsway.model.rope.Rope.check_step`; the drum's inertia is the rope's
+    ``drum_mass`` plus a ``[drives.l]`` train's reflected inertia).  Nothing for the rigid
+    rope."""
+    rope = system.rope
+    if not rope.elastic:
+        return
+    assert rope.drum_mass is not None
+    drum = rope.drum_mass + float(system.actuator.to_array()[2, A_INERTIA])
+    rope.check_step(options.dt, shortest_rope(system), system.plant.m, drum)
+
+
+def shortest_rope(system: CraneSystem) -> float:
+    """The shortest paid-out length [m] of ``system``'s run as planned: the least of the
+    initial length and the hoist reference's start and targets."""
+    ref = system.reference.l
+    return min(system.initial.l, ref.start, *(mv.target for mv in ref.moves))
 
 
 @kernel(inline=True)

@@ -30,6 +30,8 @@ class Status(enum.Enum):
     SLACK_ROPE = "slack_rope"  # the rope would have pushed (event slack_rope set to stop)
     SWING = "swing"  # the swing passed the scenario's limit (event swing set to stop)
     CONTROLLER_FAILED = "controller_failed"  # a host (Python) controller gave no command
+    AT_TROLLEY = "payload_at_trolley"  # the elastic rope's payload reached the trolley
+    ABOVE_JIB = "payload_above_jib"  # the elastic rope's payload rose to the jib's height
 
 
 @dataclass(frozen=True)

@@ -35,9 +35,11 @@ from ..model.disturbance import disturbance_eval
 from ..model.drives import A_INERTIA, drive_input, has_drives
 from ..model.endstops import ACTION_BUFFER, ROW_ROPE, buffer_force
 from ..model.kernels import SHARED, friction_shared
+from ..model.plants import PLANT_ELASTIC, PLANT_RIGID
 from ..model.reference import reference_eval
 from ..model.rhs import plant_loads, plant_rhs, plant_rhs_driven
-from .checks import check_events, step_status
+from ..model.rope import elastic_rhs
+from .checks import check_events, plant_status, step_status
 from .contract import (
     C_SIG,
     C_TPREV,
@@ -130,7 +132,13 @@ def plant_derivative(m: CraneModel, w: Workspace, X: np.ndarray, r: int, dX: np.
     ``w.dists[r]`` (:func:`jibsway.model.rhs.plant_rhs`), with the table the controller
     shares (``w.cm[SHARED]``, :mod:`jibsway.model.kernels`).  Returns False when M is not
     positive definite.
+
+    The plant is ``m.plant_model`` (:mod:`jibsway.model.plants`): the elastic rope's
+    right-hand side (:func:`jibsway.model.rope.elastic_rhs`) also writes its own states'
+    part of dX, at the end.
     """
+    if m.plant_model == PLANT_ELASTIC:
+        return elastic_rhs(m, w, X, w.u_app, w.dists, r, w.cm[SHARED], w.buf5, 0, False, dX)
     return plant_rhs(m, w, X, w.u_app, w.dists, r, w.cm[SHARED], dX)
 
 
@@ -140,6 +148,8 @@ def driven_derivative(m: CraneModel, d: CraneData, X: np.ndarray, r: int, dX: np
     (:func:`jibsway.model.rhs.plant_rhs_driven`, their brakes' state in ``d.carry``)."""
     w = d.ws
     off = drive_offset(m)
+    if m.plant_model == PLANT_ELASTIC:
+        return elastic_rhs(m, w, X, w.u_app, w.dists, r, w.cm[SHARED], d.carry, off, True, dX)
     return plant_rhs_driven(m, w, X, w.u_app, w.dists, r, w.cm[SHARED], d.carry, off, dX)
 
 
@@ -328,6 +338,8 @@ def run_rk4(k_begin: int, k_end: int, m: CraneModel, d: CraneData) -> tuple[int,
                     return STATUS_EVENT, k
         combine(X, K, dt, nx)
         status = step_status(X, nx, ok, m.limit_theta2, t_next, fail)
+        if status == STATUS_OK and m.plant_model != PLANT_RIGID:
+            status = plant_status(m.plant_model, m.rope_params, X, nx, t_next, fail)
         if status != STATUS_OK:
             return status, k
         for i in range(10):

@@ -20,6 +20,8 @@ STATUS_ROPE = 2
 STATUS_SWING = 3
 STATUS_SINGULAR = 4
 STATUS_EVENT = 5  # a limit configured to stop the run (see events.py)
+STATUS_AT_TROLLEY = 6  # the elastic rope's payload reached the trolley (checks.plant_status)
+STATUS_ABOVE_JIB = 7  # the elastic rope's payload rose to the jib's height
 STATUS_CONTROLLER = 64  # set on the Python side (userloop.py), never by a kernel
 
 STATUS_OF_CODE: dict[int, Status] = {
@@ -29,6 +31,8 @@ STATUS_OF_CODE: dict[int, Status] = {
     STATUS_SWING: Status.SWING_LIMIT,
     STATUS_SINGULAR: Status.SINGULAR,
     STATUS_EVENT: Status.EVENT_STOP,
+    STATUS_AT_TROLLEY: Status.AT_TROLLEY,
+    STATUS_ABOVE_JIB: Status.ABOVE_JIB,
     STATUS_CONTROLLER: Status.CONTROLLER_FAILED,
 }
 """The :class:`~jibsway.engine.result.Status` of each kernel status code."""
@@ -91,6 +95,16 @@ def status_message(
         return where + f"the rope would push (tension {value:.6g} N): the rope can only pull"
     if status is Status.SWING:
         return where + f"swing {math.degrees(value):.3f} deg past the scenario's swing limit"
+    if status is Status.AT_TROLLEY:
+        return where + (
+            f"the payload came within r = {value:.6g} m of the trolley (the elastic rope's "
+            "model has no hook block to meet it with)"
+        )
+    if status is Status.ABOVE_JIB:
+        return where + (
+            f"the payload rose to the jib's height (theta1 = {math.degrees(value):.3f} deg): "
+            "the elastic rope's payload flew over"
+        )
     if status is Status.SINGULAR:
         return where + f"mass matrix not positive definite (theta2 = {math.degrees(value):.3f} deg)"
     return where + "solver failed"

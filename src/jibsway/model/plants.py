@@ -61,6 +61,7 @@ ELASTIC_STATES = Fields(
 """The elastic rope's states ``p``, from the start of ``p`` (``X[10 + nz:]``)."""
 P_R = ELASTIC_STATES["r"]
 P_RD = ELASTIC_STATES["r_dot"]
+N_ELASTIC_STATES = ELASTIC_STATES.size  # a plain int: what compiled code reads
 
 ROPE_PARAMS = Fields(
     "rope_params",
