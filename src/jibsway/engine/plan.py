@@ -34,6 +34,7 @@ from typing import TYPE_CHECKING
 from ..controllers.hosted import HostController, is_host
 from ..controllers.njit import NUMBA_KIND_ID, sampled_options
 from ..errors import InputError
+from ..model.plants import PLANT_RIGID
 from .memory import check_fits, run_bytes
 from .system import CraneSystem, SimulationOptions
 
@@ -133,6 +134,8 @@ def check_reference_solver_support(system: CraneSystem) -> None:
         raise InputError("method", '"dop853" does not model rate limits; use "rk4"')
     if system.actuator.driven:
         raise InputError("method", '"dop853" does not model drive trains; use "rk4"')
+    if system.rope.elastic:
+        raise InputError("method", '"dop853" does not model the elastic rope; use "rk4"')
     if is_host(system.controller):
         raise InputError("method", '"dop853" does not run host (Python) controllers; use "rk4"')
     if system.controller.kind_id == NUMBA_KIND_ID:
@@ -245,17 +248,28 @@ def _signature(options: SimulationOptions, a: CraneModel, key: tuple | None) -> 
         a.wind_table.shape,
         a.ref_moves.shape,
         a.sensor_noise.shape,
+        a.plant_model,
+        a.plant_np,
     )
 
 
 def covered_by_lanes(system: CraneSystem, options: SimulationOptions, model: CraneModel) -> bool:
     """Whether the lanes can run this run: its plan is the fixed-step loop and the lane
     engine covers its model (a batch then runs it in a block of lanes)."""
-    from .lanes import why_not  # its kernels load only for a batch
-
-    return route(system, options).path == FIXED_STEP and not why_not(
+    return route(system, options).path == FIXED_STEP and not lanes_refuse(
         model, options.mode == "sampled"
     )
+
+
+def lanes_refuse(model: CraneModel, sampled: bool) -> str:
+    """Why the lanes cannot run ``model`` (:func:`jibsway.engine.lanes.why_not`, and a
+    plant other than the rigid rope, :mod:`jibsway.model.plants`, whose right-hand side
+    the lanes' stage does not have), or ``""`` when they can."""
+    from .lanes import why_not  # its kernels load only for a batch
+
+    if model.plant_model != PLANT_RIGID:
+        return "the elastic rope (the single-run loop models it; the lanes' stage does not)"
+    return why_not(model, sampled)
 
 
 def route_batch(
@@ -274,7 +288,7 @@ def route_batch(
     ValueError
         A run that does not step with RK4 (the batched engine runs that method only).
     """
-    from .lanes import lane_key, why_not  # their kernels load only for a batch
+    from .lanes import lane_key  # its kernels load only for a batch
 
     if policy not in LANE_POLICIES:
         raise ValueError(f"policy must be one of {LANE_POLICIES}, got {policy!r}")
@@ -284,13 +298,15 @@ def route_batch(
     alone: list[int] = []
     reasons: list[str] = []
     groups: dict[tuple, list[int]] = defaultdict(list)
+    refused: dict[int, str] = {}
     for i, plan in enumerate(plans):
         if plan.path != FIXED_STEP:
             alone.append(i)
             reasons.append(f"run {i} alone: {plan.reasons[0]}")
             continue
         # covered_by_lanes with the plan at hand (the fixed-step loop: its options are those given)
-        covered = policy != "never" and not why_not(models[i], plan.options.mode == "sampled")
+        refused[i] = lanes_refuse(models[i], plan.options.mode == "sampled")
+        covered = policy != "never" and not refused[i]
         key = lane_key(models[i], policy == "generic") if covered else None
         groups[_signature(options[i], models[i], key)].append(i)
     single: list[tuple[int, ...]] = []
@@ -301,7 +317,12 @@ def route_batch(
         lane = signature[0]  # the runs' lane_key, or None off the lanes
         if lane is None:
             single.append(tuple(members))
-            why = "lanes switched off" if policy == "never" else "not covered by the lanes"
+            whys = sorted({refused[i] for i in members})
+            why = (
+                "lanes switched off"
+                if policy == "never"
+                else "not covered by the lanes (" + "; ".join(whys) + ")"
+            )
             reasons.append(f"{len(members)} runs on the single-run loop: {why}")
         else:
             lane_groups.append(tuple(members))
@@ -325,6 +346,7 @@ __all__ = [
     "Plan",
     "check_reference_solver_support",
     "fixed_step",
+    "lanes_refuse",
     "route",
     "route_batch",
 ]

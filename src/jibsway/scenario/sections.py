@@ -24,6 +24,7 @@ import numpy as np
 from .. import _validate as v
 from ..controllers import REGISTRY, make_controller
 from ..controllers.base import Controller
+from ..engine.contract import check_rope_step as rope_step
 from ..engine.events import ACTIONS, BUFFERED, EVENTS, Limits
 from ..engine.system import METHODS, MODES, CraneSystem, SimulationOptions
 from ..errors import InputError
@@ -40,6 +41,7 @@ from ..model.drives import MODES as DRIVE_MODES
 from ..model.friction import AxisFriction, Friction
 from ..model.params import PlantParams
 from ..model.reference import AxisReference, Move, Reference, operator_profile
+from ..model.rope import ROPE_MODELS, Rope
 from ..model.shaper import SHAPERS, Shaper, swing_frequency
 from ..model.state import CraneState
 from ..model.turbulence import BLOCK, SPECTRA
@@ -194,6 +196,7 @@ def build_document(
     sensor = _sensor(top.table("sensor"), dt, duration, seed)
     limits = _limits(top.table("limits"), top.table("events"), plant)
     wind = _wind(top.table("wind"), seed, duration)
+    rope = _rope(top)
     top.done()
     system = CraneSystem(
         plant=plant,
@@ -206,12 +209,15 @@ def build_document(
         sensor=sensor,
         limits=limits,
         wind=wind,
+        rope=rope,
     )
     controller.check_run(dt, duration, control_dt)  # e.g. an MPC period the run cannot serve
     try:  # a stiff end buffer is the run's fastest mode: dt must be inside RK4's region
         limits.table(plant, dt)
     except InputError as err:
         raise InputError(f"limits.{err.key}", err.allowed) from None
+    if rope.elastic:  # the rope's axial mode is the run's fastest: dt must resolve it
+        rope_step(system, options)
     if method == "dop853":  # refused here, before anything runs, not halfway into the run
         from ..engine.simulate import check_reference_solver_support
 
@@ -655,6 +661,27 @@ def _drives(top: Table) -> tuple[Drive | None, Drive | None, Drive | None]:
         out.append(Drive(axis=axis, **kw))
     t.done()
     return (out[0], out[1], out[2])
+
+
+def _rope(top: Table) -> Rope:
+    """``[rope]`` (:class:`~jibsway.model.rope.Rope`); absent, the rigid rope, and nothing
+    written to the resolved file."""
+    if not top.has("rope"):
+        top.allowed.append("rope")
+        return Rope()
+    t = top.table("rope")
+    model = t.get("model", "rigid", str_choice(ROPE_MODELS))
+    if model == "rigid":
+        t.done()
+        return Rope()
+    kw: dict[str, Any] = {}
+    for key in ("stiffness_EA", "drum_mass"):
+        if not t.has(key):
+            raise InputError(t.name(key), 'is required with model = "elastic" (> 0)')
+        kw[key] = t.get(key, None, pos)
+    kw["damping_ratio"] = t.get("damping_ratio", 0.0, nonneg)
+    t.done()
+    return Rope(model=model, **kw)
 
 
 def _sensor(t: Table, dt: float, duration: float, seed: int) -> Sensor:
