@@ -42,7 +42,7 @@ def keys(table: dict, prefix: str = "") -> set[str]:
 
 def every_kind() -> dict:
     """A scenario whose resolved form holds every disturbance kind's keys, the end
-    buffers', a speed-mode drive train's and the operator references'."""
+    buffers', a speed-mode drive train's, the operator references' and the elastic rope's."""
     kinds = ("constant", "step", "sine", "pulse", "noise")
     return {
         "disturbance": {"parts": [{"dof": "x", "kind": k} for k in kinds]},
@@ -50,6 +50,7 @@ def every_kind() -> dict:
         "drives": {a: {"mode": "speed", "kp": 1.0} for a in ("alpha", "x", "l")},
         "reference": {"x": {"operator": {"speed": 0.2, "hold": 2.0}}, "l": {"speeds": [[0, 0]]}},
         "controller": {"kind": "operator"},
+        "rope": {"model": "elastic", "stiffness_EA": 1e4, "drum_mass": 1.0},
     }
 
 

@@ -332,3 +332,58 @@ def test_the_rigid_rope_is_the_default_and_writes_nothing_new():
     a, b = simulate(default.system, default.options), simulate(named.system, named.options)
     assert np.array_equal(a.table(), b.table()) and a.columns() == b.columns()
     assert "payload_r" not in a.columns()
+
+
+# --- the FMU, python-control, similarity, the gym environment -------------------------
+
+ELASTIC = ["dt=5e-4", "rope.model=elastic", "rope.stiffness_EA=1e5", "rope.drum_mass=1.0"]
+
+
+def test_the_fmu_and_the_control_plant_refuse_the_elastic_rope_in_one_line():
+    from jibsway.interop.fmu import check_representable
+    from jibsway.interop.plant import refuse_drives
+
+    sc = load("paper/fig2", ELASTIC)
+    with pytest.raises(InputError, match=r"rope\.model: the elastic rope is not in the FMU"):
+        check_representable(sc)
+    with pytest.raises(InputError, match=r"rope\.model: the elastic rope is not in the py"):
+        refuse_drives(sc.system, sc.source, "the python-control plant")
+
+
+def test_similarity_scales_the_rope_as_a_force_and_a_mass():
+    from jibsway.scenario.similarity import rescale_scenario
+
+    lam, mu = 4.0, 8.0  # lengths x4, masses x8: times x2
+    base = load("paper/fig2", [*ELASTIC, "controller.kind=pd"]).resolved
+    out = rescale_scenario(base, lam, mu).data
+    assert out["rope"]["stiffness_EA"] == pytest.approx(mu * base["rope"]["stiffness_EA"])
+    assert out["rope"]["drum_mass"] == pytest.approx(mu * base["rope"]["drum_mass"])
+    assert out["rope"]["damping_ratio"] == base["rope"]["damping_ratio"]
+    assert out["rope"]["model"] == "elastic"
+    # the axial mode's frequency scales as 1/sqrt(lam) like every other: dt x2 still fits
+    assert build(out).options.dt == pytest.approx(2.0 * 5e-4)
+
+
+def test_the_gym_environment_steps_the_elastic_rope():
+    """The environment's engine is run_rk4: with a stiff rope and a light drum its episode
+    is the rigid one's nearly, but not to the bit (the rope is in it)."""
+    pytest.importorskip("gymnasium")
+    from jibsway.envs.crane_env import TowerCraneEnv
+
+    limits = {"T_max": 10.0, "Fx_max": 15.0, "Fl_max": 30.0}
+    doc = {"duration": 0.5, "dt": 1e-4, "actuator": limits}
+    rope = {"model": "elastic", "stiffness_EA": 1e5, "drum_mass": 0.01}
+    runs = []
+    for d in (doc, {**doc, "rope": rope}):
+        env = TowerCraneEnv(d, base_controller="pd")
+        obs, _ = env.reset(seed=1)
+        observations = [obs]
+        for _ in range(25):
+            obs, _, term, _, _ = env.step(np.array([0.5, 1.0, -2.0], dtype=np.float32))
+            assert not term
+            observations.append(obs)
+        runs.append(np.array(observations, dtype=np.float64))
+    rigid, elastic = runs
+    gap = np.abs(elastic - rigid).max()
+    print(gap, np.abs(rigid).max())
+    assert 0.0 < gap < 1e-3 * np.abs(rigid).max()

@@ -113,9 +113,10 @@ class PlantArrays(NamedTuple):
 
 
 def refuse_drives(system: CraneSystem, source: str, what: str) -> None:
-    """:class:`InputError` when ``system`` has a drive train: its reflected inertia, losses,
-    inverter and brake are not in :class:`PlantArrays`, and ``what`` (the FMU, the
-    python-control plant) would silently run ideal drives instead."""
+    """:class:`InputError` when ``system`` has a drive train or the elastic rope: a drive's
+    reflected inertia, losses, inverter and brake and the rope's own states are not in
+    :class:`PlantArrays`, and ``what`` (the FMU, the python-control plant) would silently
+    run ideal drives on the rigid rope instead."""
     for axis, drive in zip(DRIVE_AXES, system.actuator.drives, strict=True):
         if drive is not None:
             raise InputError(
@@ -124,6 +125,12 @@ def refuse_drives(system: CraneSystem, source: str, what: str) -> None:
                 f"remove [drives.{axis}]",
                 source,
             )
+    if system.rope.elastic:
+        raise InputError(
+            "rope.model",
+            f'the elastic rope is not in {what} (it models the rigid rope); use "rigid"',
+            source,
+        )
 
 
 ARRAY_NAMES = PlantArrays._fields

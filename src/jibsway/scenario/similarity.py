@@ -393,6 +393,12 @@ _LIMITS = {
     "trolley_damping": _over(FORCE, SPEED),
     "rope_damping": _over(FORCE, SPEED),
 }
+_ROPE = {  # the elastic rope: EA a force (k = EA / l then scales as force per length)
+    "model": None,
+    "stiffness_EA": FORCE,
+    "damping_ratio": ONE,
+    "drum_mass": MASS,
+}
 _FORCE_WIND = {
     "enabled": None,
     "model": None,
@@ -561,6 +567,7 @@ def rescale_scenario(
         "sensor": lambda t: _sensor(t, lam, mu),
         "wind": lambda t: _wind(t, lam, mu),
         "events": lambda t: copy.deepcopy(dict(t)),
+        "rope": lambda t: _table("rope", t, _ROPE, lam, mu),
     }
     for key, value in resolved.items():
         if key in sections:
