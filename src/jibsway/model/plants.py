@@ -89,18 +89,22 @@ S_XP = ELASTIC_SCRATCH["x_payload"]
 S_UP = ELASTIC_SCRATCH["u_payload"]
 S_TD = ELASTIC_SCRATCH["tau_drive"]
 
-_STATES = {PLANT_RIGID: 0, PLANT_ELASTIC: ELASTIC_STATES.size}
-_SCRATCH = {PLANT_RIGID: 0, PLANT_ELASTIC: ELASTIC_SCRATCH.size}
+N_ELASTIC_SCRATCH = ELASTIC_SCRATCH.size
 
 
+# plain branches on plain ints, no tables: the FMU's generated source copies these
 def n_states(plant_model: int) -> int:
     """``np``: the states the plant ``plant_model`` adds at the end of ``X``."""
-    return _STATES[plant_model]
+    if plant_model == PLANT_ELASTIC:
+        return N_ELASTIC_STATES
+    return 0
 
 
 def scratch_size(plant_model: int) -> int:
     """The floats of ``Workspace.plant_scratch`` the plant ``plant_model`` uses."""
-    return _SCRATCH[plant_model]
+    if plant_model == PLANT_ELASTIC:
+        return N_ELASTIC_SCRATCH
+    return 0
 
 
 def state_names(plant_model: int) -> tuple[str, ...]:
