@@ -387,3 +387,20 @@ def test_the_gym_environment_steps_the_elastic_rope():
     gap = np.abs(elastic - rigid).max()
     print(gap, np.abs(rigid).max())
     assert 0.0 < gap < 1e-3 * np.abs(rigid).max()
+
+
+def test_a_payload_hoisted_into_the_trolley_leaves_the_model():
+    """A heavy drum hoisting at 3 m/s, braked at 3 m/s^2: the payload, flung up with it,
+    reaches the trolley; the run stops there (no hook block to meet it with), not as a
+    success."""
+    doc = slack_case()
+    doc["initial"].update({"theta1": 0.0, "theta2": 0.0, "l_dot": -3.0})
+    doc["rope"]["drum_mass"] = 1e4
+    doc["disturbance"] = {"parts": [{"dof": "l", "kind": "constant", "value": 3e4}]}
+    sc = build(doc)
+    result = simulate(sc.system, sc.options)
+    assert result.status.value == "payload_at_trolley", result.message
+    r_min = 0.01 * doc["initial"]["l"]  # model/rope.py's R_MIN_FRACTION of the initial l
+    assert result.column("payload_r")[-1] > r_min  # the last valid sample is inside
+    assert "within r = 0.0099" in result.message and "trolley" in result.message
+    assert result.t[-1] < doc["duration"]
