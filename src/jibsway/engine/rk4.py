@@ -35,9 +35,11 @@ from ..model.disturbance import disturbance_eval
 from ..model.drives import A_INERTIA, drive_input, has_drives
 from ..model.endstops import ACTION_BUFFER, ROW_ROPE, buffer_force
 from ..model.kernels import SHARED, friction_shared
+from ..model.plants import PLANT_ELASTIC, PLANT_RIGID
 from ..model.reference import reference_eval
 from ..model.rhs import plant_loads, plant_rhs, plant_rhs_driven
-from .checks import check_events, step_status
+from ..model.rope import elastic_rhs
+from .checks import check_events, plant_status, step_status
 from .contract import (
     C_SIG,
     C_TPREV,
@@ -109,9 +111,10 @@ def actuate(
 @kernel(inline=True)
 def control(m: CraneModel, w: Workspace, t: float, t_sample: float, r: int, X: np.ndarray) -> None:
     """Fill ``w.io`` with time, measurement ``w.y``, reference ``w.refs[r]`` and the controller
-    state ``X[10:]``; evaluate the controller."""
+    state ``X[10 : 10 + nz]`` (the plant's own ``m.plant_np`` states follow it); evaluate the
+    controller."""
     io = w.io
-    nz = X.shape[0] - 10
+    nz = X.shape[0] - 10 - m.plant_np
     io[IO_T] = t
     io[IO_TS] = t_sample
     for i in range(10):
@@ -129,7 +132,13 @@ def plant_derivative(m: CraneModel, w: Workspace, X: np.ndarray, r: int, dX: np.
     ``w.dists[r]`` (:func:`jibsway.model.rhs.plant_rhs`), with the table the controller
     shares (``w.cm[SHARED]``, :mod:`jibsway.model.kernels`).  Returns False when M is not
     positive definite.
+
+    The plant is ``m.plant_model`` (:mod:`jibsway.model.plants`): the elastic rope's
+    right-hand side (:func:`jibsway.model.rope.elastic_rhs`) also writes its own states'
+    part of dX, at the end.
     """
+    if m.plant_model == PLANT_ELASTIC:
+        return elastic_rhs(m, w, X, w.u_app, w.dists, r, w.cm[SHARED], w.buf5, 0, False, dX)
     return plant_rhs(m, w, X, w.u_app, w.dists, r, w.cm[SHARED], dX)
 
 
@@ -139,6 +148,8 @@ def driven_derivative(m: CraneModel, d: CraneData, X: np.ndarray, r: int, dX: np
     (:func:`jibsway.model.rhs.plant_rhs_driven`, their brakes' state in ``d.carry``)."""
     w = d.ws
     off = drive_offset(m)
+    if m.plant_model == PLANT_ELASTIC:
+        return elastic_rhs(m, w, X, w.u_app, w.dists, r, w.cm[SHARED], d.carry, off, True, dX)
     return plant_rhs_driven(m, w, X, w.u_app, w.dists, r, w.cm[SHARED], d.carry, off, dX)
 
 
@@ -162,7 +173,7 @@ def stage_input(
     """
     w = d.ws
     carry = d.carry
-    nz = X.shape[0] - 10
+    nz = X.shape[0] - 10 - m.plant_np
     if not m.opt_sampled:
         control(m, w, t, t_sample, r, X)
         actuate(w.io, carry, t - carry[C_TPREV], m.drive_table, w.u_app)
@@ -219,12 +230,15 @@ def run_rk4(k_begin: int, k_end: int, m: CraneModel, d: CraneData) -> tuple[int,
     out_x = d.out_x
     out_z = d.out_z
     out_sig = d.out_sig
+    out_p = d.out_p
     fail = d.fail
     dt = m.opt_dt
     noise = m.sensor_noise
     quant = m.sensor_quant
     nz = out_z.shape[1]
-    nx = 10 + nz
+    n_p = out_p.shape[1]
+    p0 = 10 + nz  # the plant's own states, integrated with it (model/plants.py)
+    nx = p0 + n_p
     nsig = out_sig.shape[1]
     sig0 = IO_Z + 2 * nz
     X = w.X
@@ -267,6 +281,8 @@ def run_rk4(k_begin: int, k_end: int, m: CraneModel, d: CraneData) -> tuple[int,
             X[i] = out_x[k, i]
         for i in range(nz):
             X[10 + i] = out_z[k, i]
+        for i in range(n_p):
+            X[p0 + i] = out_p[k, i]
         measure(k, X, out_x, noise, m.sensor_delay, quant, y)
         if sampled and k % control_every == 0:
             control(m, w, t, t, 0, X)
@@ -322,12 +338,16 @@ def run_rk4(k_begin: int, k_end: int, m: CraneModel, d: CraneData) -> tuple[int,
                     return STATUS_EVENT, k
         combine(X, K, dt, nx)
         status = step_status(X, nx, ok, m.limit_theta2, t_next, fail)
+        if status == STATUS_OK and m.plant_model != PLANT_RIGID:
+            status = plant_status(m.plant_model, m.rope_params, X, nx, t_next, fail)
         if status != STATUS_OK:
             return status, k
         for i in range(10):
             out_x[k + 1, i] = X[i]
         for i in range(nz):
             out_z[k + 1, i] = X[10 + i]
+        for i in range(n_p):
+            out_p[k + 1, i] = X[p0 + i]
     return STATUS_OK, k_end
 
 
@@ -350,6 +370,8 @@ def log_final(k: int, m: CraneModel, d: CraneData) -> int:
             d.out_ucmd[k, i] = carry[C_UCMD + i]
         for i in range(10):
             X[i] = d.out_x[k, i]
+        for i in range(d.out_p.shape[1]):
+            X[10 + nz + i] = d.out_p[k, i]
         if has_drives(m.drive_table):
             drive_input(m.drive_table, carry, drive_offset(m), X, True, m.opt_dt, u_app)
         for i in range(3):
@@ -361,6 +383,8 @@ def log_final(k: int, m: CraneModel, d: CraneData) -> int:
         X[i] = d.out_x[k, i]
     for i in range(nz):
         X[10 + i] = d.out_z[k, i]
+    for i in range(d.out_p.shape[1]):
+        X[10 + nz + i] = d.out_p[k, i]
     measure(k, X, d.out_x, m.sensor_noise, m.sensor_delay, m.sensor_quant, w.y)
     reference_eval(t, m.ref_moves, m.ref_count, m.ref_start, w.buf9)
     for i in range(9):
