@@ -41,6 +41,7 @@ MAX_PARAMETERS = 12
 GENERATED = {  # not written by hand: by model/derive.py
     "model/_generated.py",
     "model/_terms.py",
+    "model/_generated_rigging.py",
 }
 
 

@@ -205,3 +205,10 @@ def test_generated_module_is_what_the_derivation_produces():
     from jibsway.model import derive
 
     assert derive.GENERATED_PATH.read_text() == derive.generate()
+
+
+@pytest.mark.slow
+def test_generated_rigging_module_is_what_the_derivation_produces():
+    from jibsway.model import derive
+
+    assert derive.RIGGING_PATH.read_text() == derive.generate_rigging()

@@ -4,9 +4,10 @@ The equations of motion (8) are derived once from the Lagrangian of the kinemati
 the paper's Fig. 1 and written to ``_generated.py`` as plain-``math`` Python that numba
 compiles, and its ``mass_and_bias`` once more to ``_terms.py`` as a function of scalars
 (:func:`terms_source`: the same expressions in the same order, rewritten mechanically).
-This module is the one generator of both: ``python -m jibsway.model.derive`` rewrites
-them (``--check`` compares); tests check that the files in the repository are exactly what
-it produces.
+The hook-and-payload model (a hook on the rope, the payload on a sling below it,
+:func:`derive_rigging`) goes to ``_generated_rigging.py`` the same way.  This module is the
+one generator of all three: ``python -m jibsway.model.derive`` rewrites them (``--check``
+compares); tests check that the files in the repository are exactly what it produces.
 
 The kinematics (jib slewed by ``alpha`` about the vertical)::
 
@@ -30,6 +31,10 @@ TERMS_PATH = Path(__file__).with_name("_terms.py")
 
 COORDINATES = ("alpha", "x", "l", "theta1", "theta2")
 PARAMETERS = ("m", "Mt", "J0", "g")
+
+RIGGING_PATH = Path(__file__).with_name("_generated_rigging.py")
+RIGGING_COORDINATES = ("alpha", "x", "l", "theta1", "theta2", "phi1", "phi2")
+RIGGING_PARAMETERS = ("m", "Mt", "J0", "g", "m_hook", "s")
 
 
 def _reduce_trig(expr: Any, angles: tuple[Any, ...]) -> Any:
@@ -274,6 +279,196 @@ def generate() -> str:
     return header + "\n\n".join(funcs)
 
 
+def derive_rigging() -> dict[str, Any]:
+    """Derive M, the bias vector and the energies of the hook-and-payload model.
+
+    The hook (mass ``m_hook``) hangs on the hoist rope as the rigid model's payload does;
+    the payload (mass ``m``) hangs below it on a sling of length ``s`` whose direction
+    ``(phi1, phi2)`` is absolute, in the jib frame, in the rope angles' convention::
+
+        hook     = Rz(alpha) [x + l S1 C2,  l S2,  -l C1 C2]
+        payload  = hook + Rz(alpha) [s sin(phi1) cos(phi2),  s sin(phi2),  -s cos(phi1) cos(phi2)]
+        V        = -g (m_hook + m) l C1 C2 - g m s cos(phi1) cos(phi2)
+
+    Returns
+    -------
+    dict
+        Keys ``q``, ``qd`` (7), ``params`` (6) (sympy symbols) and ``M`` (7, 7), ``h``
+        (``C qd + G``, 7), ``T``, ``V``, ``hook`` and ``payload`` (world positions, 3).
+    """
+    import sympy as sp
+
+    q = sp.symbols(" ".join(RIGGING_COORDINATES), real=True)
+    qd = sp.symbols(" ".join(f"{name}_dot" for name in RIGGING_COORDINATES), real=True)
+    m, Mt, J0, g, m_hook, s = sp.symbols(" ".join(RIGGING_PARAMETERS), positive=True)
+    alpha, x, l, th1, th2, ph1, ph2 = q
+    t = sp.Symbol("t")
+
+    qt = [sp.Function(f"{name}_t")(t) for name in RIGGING_COORDINATES]
+    sub_path = dict(zip(q, qt, strict=True))
+    sub_back = {}
+    for qi_t, qi, qdi in zip(qt, q, qd, strict=True):
+        sub_back[sp.Derivative(qi_t, t)] = qdi
+        sub_back[qi_t] = qi
+
+    trolley = sp.Matrix([x, 0, 0])
+    hook = sp.Matrix(
+        [
+            x + l * sp.sin(th1) * sp.cos(th2),
+            l * sp.sin(th2),
+            -l * sp.cos(th1) * sp.cos(th2),
+        ]
+    )
+    sling = sp.Matrix(
+        [
+            s * sp.sin(ph1) * sp.cos(ph2),
+            s * sp.sin(ph2),
+            -s * sp.cos(ph1) * sp.cos(ph2),
+        ]
+    )
+    payload = hook + sling
+    omega = sp.Matrix([0, 0, qd[0]])
+
+    def velocity(p: Any) -> Any:
+        return p.subs(sub_path).diff(t).subs(sub_back) + omega.cross(p)
+
+    v_trolley = velocity(trolley)
+    v_hook = velocity(hook)
+    v_payload = velocity(payload)
+    rz = sp.Matrix(
+        [
+            [sp.cos(alpha), -sp.sin(alpha), 0],
+            [sp.sin(alpha), sp.cos(alpha), 0],
+            [0, 0, 1],
+        ]
+    )
+    kinetic = (
+        sp.Rational(1, 2) * J0 * qd[0] ** 2
+        + sp.Rational(1, 2) * Mt * (v_trolley.T * v_trolley)[0]
+        + sp.Rational(1, 2) * m_hook * (v_hook.T * v_hook)[0]
+        + sp.Rational(1, 2) * m * (v_payload.T * v_payload)[0]
+    )
+    potential = g * (m_hook * hook[2] + m * payload[2])
+
+    def reduce(e: Any) -> Any:
+        return _reduce_trig(e, (th1, th2, ph1, ph2))
+
+    n = len(q)
+    M = sp.zeros(n, n)
+    for i in range(n):
+        for j in range(i, n):
+            entry = reduce(sp.diff(kinetic, qd[i], qd[j]))
+            M[i, j] = entry
+            M[j, i] = entry
+    # C qd from the Christoffel symbols: (C qd)_k = sum_ij (dM_kj/dq_i - dM_ij/dq_k / 2) qd_i qd_j
+    qdv = sp.Matrix(qd)
+    Mdot = sum((sp.diff(M, q[i]) * qd[i] for i in range(n)), sp.zeros(n, n))
+    quad = (qdv.T * M * qdv)[0]
+    G = [sp.diff(potential, qi) for qi in q]
+    h = sp.Matrix(
+        [reduce((Mdot * qdv)[k] - sp.Rational(1, 2) * sp.diff(quad, q[k]) + G[k]) for k in range(n)]
+    )
+    kinetic_quadratic = reduce(sp.Rational(1, 2) * quad)
+    return {
+        "q": q,
+        "qd": qd,
+        "params": (m, Mt, J0, g, m_hook, s),
+        "M": M,
+        "h": h,
+        "T": kinetic_quadratic,
+        "V": reduce(potential),
+        "hook": (rz * hook).applyfunc(sp.expand),
+        "payload": (rz * payload).applyfunc(sp.expand),
+    }
+
+
+def generate_rigging() -> str:
+    """Return the source text of ``_generated_rigging.py``."""
+    import sympy as sp
+
+    d = derive_rigging()
+    n = len(RIGGING_COORDINATES)
+    q_unpack = [f"{name} = q[{i}]" for i, name in enumerate(RIGGING_COORDINATES)]
+    qd_unpack = [f"{name}_dot = qd[{i}]" for i, name in enumerate(RIGGING_COORDINATES)]
+    p_unpack = [f"{name} = p[{i}]" for i, name in enumerate(RIGGING_PARAMETERS)]
+
+    def used(exprs: list[Any], lines: list[str]) -> list[str]:
+        names = {str(s) for e in exprs for s in sp.sympify(e).free_symbols}
+        return [ln for ln in lines if ln.split(" = ")[0] in names]
+
+    def all_unpack(exprs: list[Any]) -> list[str]:
+        return used(exprs, q_unpack + qd_unpack + p_unpack)
+
+    M, h = d["M"], d["h"]
+    m_out = [(f"out[{i}, {j}]", M[i, j]) for i in range(n) for j in range(n)]
+    h_out = [(f"out[{i}]", h[i]) for i in range(n)]
+    jac = d["payload"].jacobian(sp.Matrix(d["q"]))
+    funcs = [
+        _emit_function(
+            "mass_matrix",
+            "Inertia matrix M(q), written into out (7, 7).",
+            ["q", "p", "out"],
+            all_unpack(list(M)),
+            m_out,
+        ),
+        _emit_function(
+            "bias",
+            "C(q, qd) qd + G(q), into out (7,).",
+            ["q", "qd", "p", "out"],
+            all_unpack(list(h)),
+            h_out,
+        ),
+        _emit_function(
+            "mass_and_bias",
+            "M(q) into M (7, 7) and C(q, qd) qd + G(q) into h (7,), sharing subexpressions.",
+            ["q", "qd", "p", "M", "h"],
+            all_unpack(list(M) + list(h)),
+            [(t.replace("out", "M"), e) for t, e in m_out]
+            + [(t.replace("out", "h"), e) for t, e in h_out],
+        ),
+        _emit_function(
+            "energy",
+            "Total mechanical energy T + V [J].",
+            ["q", "qd", "p"],
+            all_unpack([d["T"], d["V"]]),
+            [("kinetic", d["T"]), ("potential", d["V"])],
+            returns="kinetic + potential",
+        ),
+        _emit_function(
+            "hook_position",
+            "World position of the hook relative to the slew axis at jib height, into out (3,).",
+            ["q", "out"],
+            used(list(d["hook"]), q_unpack),
+            [(f"out[{i}]", d["hook"][i]) for i in range(3)],
+        ),
+        _emit_function(
+            "payload_position",
+            "World position of the payload relative to the slew axis at jib height, into out (3,).",
+            ["q", "p", "out"],
+            used(list(d["payload"]), q_unpack + p_unpack),
+            [(f"out[{i}]", d["payload"][i]) for i in range(3)],
+        ),
+        _emit_function(
+            "payload_jacobian",
+            "d(payload position)/dq (3, 7): maps a force on the payload to generalized forces.",
+            ["q", "p", "out"],
+            used(list(jac), q_unpack + p_unpack),
+            [(f"out[{i}, {j}]", jac[i, j]) for i in range(3) for j in range(n)],
+        ),
+    ]
+    header = (
+        '"""Generated by jibsway.model.derive from the hook-and-payload Lagrangian. '
+        "Do not edit.\n\n"
+        "Parameter vector p = [m, Mt, J0, g, m_hook, s];\n"
+        "q = [alpha, x, l, theta1, theta2, phi1, phi2].\n"
+        '"""\n\n'
+        "# fmt: off\n"
+        "# ruff: noqa\n"
+        "import math\n\n\n"
+    )
+    return header + "\n\n".join(funcs)
+
+
 TERMS_ARGS = "x, l, s1, c1, s2, c2, alpha_dot, x_dot, l_dot, theta1_dot, theta2_dot, m, Mt, J0, g"
 TERMS_OUTS = ("M00", "M01", "M02", "M03", "M04", "M11", "M12", "M13", "M14", "M22", "M33", "M44")
 
@@ -336,10 +531,15 @@ def terms_source(generated: str) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Write ``_generated.py`` and ``_terms.py`` (or compare them with ``--check``)."""
+    """Write ``_generated.py``, ``_terms.py`` and ``_generated_rigging.py`` (or compare them
+    with ``--check``)."""
     argv = sys.argv[1:] if argv is None else argv
     text = generate()
-    files = ((GENERATED_PATH, text), (TERMS_PATH, terms_source(text)))
+    files = (
+        (GENERATED_PATH, text),
+        (TERMS_PATH, terms_source(text)),
+        (RIGGING_PATH, generate_rigging()),
+    )
     if "--check" in argv:
         stale = [path for path, want in files if path.read_text() != want]
         for path in stale:

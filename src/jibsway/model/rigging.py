@@ -1,0 +1,317 @@
+"""The hook and its payload: a double pendulum below the trolley, written once for every path.
+
+A hook of mass ``hook_mass`` hangs on the hoist rope (length ``l``, direction
+``theta1, theta2`` from the trolley, as the rigid model's payload does) and the payload
+(the plant's ``m``) hangs on a sling of length ``sling_length`` below it, the sling's
+direction ``phi1, phi2`` absolute in the jib frame and in the rope angles' convention::
+
+    hook     = Rz(alpha) [x + l S1 C2,  l S2,  -l C1 C2]
+    payload  = hook + Rz(alpha) s [sin(phi1) cos(phi2),  sin(phi2),  -cos(phi1) cos(phi2)]
+
+Coordinates ``q = [alpha, x, l, theta1, theta2, phi1, phi2]``, parameters
+``p = [m, Mt, J0, g, m_hook, s]``; M, C qd + G, the energy and the positions are derived
+by :func:`jibsway.model.derive.derive_rigging` into ``_generated_rigging.py``.
+
+:func:`rigging_rhs` is the right-hand side: friction (9) and the drives' inputs on alpha,
+x, l; the disturbance on the first five coordinates (the rope's angles, as in the rigid
+model); the end stops' buffers; the wind force on the payload through its Jacobian
+``J_p(q)^T F``; the turbulent wind's drag on the payload (through ``J_p``) and on the
+hoist rope (its midpoint, between the trolley and the hook; the sling's own drag is
+neglected); then ``qdd = M(q)^-1 (tau - C qd - G)`` by
+:func:`~jibsway.model.kernels.cholesky_solve`.
+
+The rope tension at the hook is ``T = -(Fl - F_l + D_l + B_l)``, the same expression as
+the rigid model's (:mod:`jibsway.engine.derived`): ``dp/dl = e`` for both hook and
+payload (the sling's angles are absolute), so Lagrange's ``l`` equation is the two
+masses' Newton equation along the rope, in which only the rope's pull ``-T e``, gravity
+and the loads on the payload appear.  :func:`rope_tension` evaluates it.
+
+Written in the subset of Python that numba compiles and that CPython runs on numpy arrays
+alike; the kernel allocates nothing (its matrices are views of ``scratch``).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from .._jit import kernel
+from .._validate import positive, real
+from ..errors import InputError
+from . import _generated_rigging as _gen
+from .endstops import ACTION_BUFFER, ROW_ROPE, ROW_TROLLEY, buffer_force
+from .kernels import _friction_of, cholesky_solve, friction
+from .kernels import payload_jacobian as hook_jacobian
+
+mass_matrix = kernel(_gen.mass_matrix)
+bias = kernel(_gen.bias)
+mass_and_bias = kernel(_gen.mass_and_bias, inline=True)
+energy = kernel(_gen.energy)
+hook_position = kernel(_gen.hook_position)
+payload_position = kernel(_gen.payload_position)
+payload_jacobian = kernel(_gen.payload_jacobian, inline=True)
+
+N_DOF = 7
+N_P = 4
+"""The model's extra states after the hook's ten: ``[phi1, phi2, phi1_dot, phi2_dot]``."""
+
+
+def _offsets(*fields: tuple[str, int]) -> tuple[dict[str, int], int]:
+    at: dict[str, int] = {}
+    address = 0
+    for name, size in fields:
+        at[name] = address
+        address += size
+    return at, address
+
+
+_AT, N_SCRATCH = _offsets(
+    ("p", 6),  # [m, Mt, J0, g, m_hook, s]
+    ("q", N_DOF),
+    ("qd", N_DOF),
+    ("tau", N_DOF),
+    ("rhs", N_DOF),
+    ("qdd", N_DOF),
+    ("M", N_DOF * N_DOF),
+    ("L", N_DOF * N_DOF),
+    ("J", 3 * N_DOF),  # the payload's Jacobian
+    ("Jh", 3 * 5),  # the hook's (the rigid model's payload Jacobian of the first five)
+    ("fric", 3),
+)
+"""Floats of :func:`rigging_rhs`'s scratch (``N_SCRATCH``), and where each part starts."""
+S_P = _AT["p"]
+S_Q = _AT["q"]
+S_QD = _AT["qd"]
+S_TAU = _AT["tau"]
+S_RHS = _AT["rhs"]
+S_QDD = _AT["qdd"]
+S_M = _AT["M"]
+S_L = _AT["L"]
+S_J = _AT["J"]
+S_JH = _AT["Jh"]
+S_FRIC = _AT["fric"]
+
+
+def scratch() -> np.ndarray:
+    """A fresh scratch array for :func:`rigging_rhs` (``N_SCRATCH``,)."""
+    return np.zeros(N_SCRATCH)
+
+
+@dataclass(frozen=True)
+class Rigging:
+    """A hook on the hoist rope and the payload on a sling below it.
+
+    Parameters
+    ----------
+    hook_mass
+        The hook's (hook block's) mass [kg], > 0.
+    sling_length
+        The sling's length from the hook to the payload's centre [m], >= 0; 0 is no
+        rigging: the payload hangs on the rope itself (the rigid single pendulum).
+    """
+
+    hook_mass: float = 1.0
+    sling_length: float = 0.0
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "hook_mass", positive("rigging.hook_mass", self.hook_mass))
+        s = real("rigging.sling_length", self.sling_length)
+        if not s >= 0.0:
+            raise InputError("rigging.sling_length", f"must be >= 0 m (0: no sling), got {s:g}")
+        object.__setattr__(self, "sling_length", s)
+
+    @property
+    def active(self) -> bool:
+        """Whether there is a sling (else the plant is the single pendulum)."""
+        return self.sling_length > 0.0
+
+    def to_array(self) -> np.ndarray:
+        """``[hook_mass, sling_length]``, the ``rig`` argument of :func:`rigging_rhs`."""
+        return np.array([self.hook_mass, self.sling_length], dtype=np.float64)
+
+
+def parameters(plant: np.ndarray, rig: np.ndarray) -> np.ndarray:
+    """The generated code's parameter vector ``[m, Mt, J0, g, m_hook, s]`` (6) from the
+    plant's ``[m, Mt, J0, g]`` and :meth:`Rigging.to_array`."""
+    return np.concatenate([np.asarray(plant, dtype=np.float64)[:4], rig[:2]])
+
+
+@kernel(inline=True)
+def _load(m: Any, X: np.ndarray, rig: np.ndarray, ip: int, sc: np.ndarray) -> None:
+    """The parameters and ``q``, ``qd`` (7) into ``sc`` from ``X`` (the hook's ten at 0,
+    ``[phi1, phi2, phi1_dot, phi2_dot]`` at ``ip``)."""
+    for i in range(4):
+        sc[S_P + i] = m.plant_params[i]
+    sc[S_P + 4] = rig[0]
+    sc[S_P + 5] = rig[1]
+    for i in range(5):
+        sc[S_Q + i] = X[i]
+        sc[S_QD + i] = X[5 + i]
+    for i in range(2):
+        sc[S_Q + 5 + i] = X[ip + i]
+        sc[S_QD + 5 + i] = X[ip + 2 + i]
+
+
+@kernel(inline=True)
+def _rope_drag(
+    q: np.ndarray,
+    qd: np.ndarray,
+    w0: float,
+    w1: float,
+    w2: float,
+    kr: float,
+    Jh: np.ndarray,
+    tau: np.ndarray,
+) -> None:
+    """The hoist rope's drag, at its midpoint between the trolley and the hook, into ``tau``.
+
+    ``Jh`` (3, 5) is the hook's Jacobian on the first five coordinates; column 2 (``dp/dl``)
+    is the rope's unit vector.  The force on the rope is across it,
+    ``kr l |n| n`` with ``n`` the midpoint's air velocity without its part along the rope
+    (the model of :func:`jibsway.model.turbulence.add_drag`, with the hook for the payload).
+    """
+    x = q[1]
+    ta0 = -x * Jh[1, 1]  # d(trolley)/d(alpha) = [-x sin(alpha), x cos(alpha), 0]
+    ta1 = x * Jh[0, 1]
+    m0 = w0 - 0.5 * (ta0 * qd[0] + Jh[0, 1] * qd[1])
+    m1 = w1 - 0.5 * (ta1 * qd[0] + Jh[1, 1] * qd[1])
+    m2 = w2
+    for i in range(5):
+        m0 -= 0.5 * Jh[0, i] * qd[i]
+        m1 -= 0.5 * Jh[1, i] * qd[i]
+        m2 -= 0.5 * Jh[2, i] * qd[i]
+    along = m0 * Jh[0, 2] + m1 * Jh[1, 2] + m2 * Jh[2, 2]
+    n0 = m0 - along * Jh[0, 2]
+    n1 = m1 - along * Jh[1, 2]
+    n2 = m2 - along * Jh[2, 2]
+    f = kr * q[2] * math.sqrt(n0 * n0 + n1 * n1 + n2 * n2)
+    f0 = f * n0
+    f1 = f * n1
+    f2 = f * n2
+    tau[0] += 0.5 * (ta0 * f0 + ta1 * f1)
+    tau[1] += 0.5 * (Jh[0, 1] * f0 + Jh[1, 1] * f1)
+    for i in range(5):
+        tau[i] += 0.5 * (Jh[0, i] * f0 + Jh[1, i] * f1 + Jh[2, i] * f2)
+
+
+@kernel(inline=True)
+def rigging_force(
+    m: Any,
+    X: np.ndarray,
+    u: np.ndarray,
+    loads: np.ndarray,
+    r: int,
+    rig: np.ndarray,
+    ip: int,
+    sc: np.ndarray,
+) -> None:
+    """The generalized force ``tau`` (7) of :func:`rigging_rhs` into ``sc`` (with ``q``,
+    ``qd`` and the parameters): drive input minus friction plus the loads."""
+    _load(m, X, rig, ip, sc)
+    q = sc[S_Q : S_Q + N_DOF]
+    qd = sc[S_QD : S_QD + N_DOF]
+    tau = sc[S_TAU : S_TAU + N_DOF]
+    fric = sc[S_FRIC : S_FRIC + 3]
+    friction(qd, m.friction_params, fric)
+    for i in range(3):
+        tau[i] = u[i] - fric[i] + loads[r, i]
+    tau[3] = loads[r, 3]
+    tau[4] = loads[r, 4]
+    tau[5] = 0.0
+    tau[6] = 0.0
+    ev = m.event_table
+    if ev[ROW_TROLLEY, 0] == ACTION_BUFFER:
+        tau[1] += buffer_force(q[1], qd[1], ev, ROW_TROLLEY)
+    if ev[ROW_ROPE, 0] == ACTION_BUFFER:
+        tau[2] += buffer_force(q[2], qd[2], ev, ROW_ROPE)
+    wf = loads[r, 5]
+    wtab = m.wind_table
+    kp = wtab[1, 0]
+    kr = wtab[1, 1]
+    if wf == 0.0 and kp == 0.0 and kr == 0.0:
+        return
+    p = sc[S_P : S_P + 6]
+    J = sc[S_J : S_J + 3 * N_DOF].reshape((3, N_DOF))
+    payload_jacobian(q, p, J)
+    if wf != 0.0:
+        wdir = m.wind_dir
+        for i in range(N_DOF):
+            tau[i] += wf * (J[0, i] * wdir[0] + J[1, i] * wdir[1] + J[2, i] * wdir[2])
+    if kp != 0.0:
+        # the payload's drag kp |v| v, v the air's velocity relative to the payload
+        v0 = loads[r, 6]
+        v1 = loads[r, 7]
+        v2 = loads[r, 8]
+        for i in range(N_DOF):
+            v0 -= J[0, i] * qd[i]
+            v1 -= J[1, i] * qd[i]
+            v2 -= J[2, i] * qd[i]
+        k = kp * math.sqrt(v0 * v0 + v1 * v1 + v2 * v2)
+        for i in range(N_DOF):
+            tau[i] += k * (J[0, i] * v0 + J[1, i] * v1 + J[2, i] * v2)
+    if kr != 0.0:
+        Jh = sc[S_JH : S_JH + 15].reshape((3, 5))
+        hook_jacobian(q, Jh)
+        _rope_drag(q, qd, loads[r, 6], loads[r, 7], loads[r, 8], kr, Jh, tau)
+
+
+@kernel(inline=True)
+def rigging_rhs(
+    m: Any,
+    X: np.ndarray,
+    u: np.ndarray,
+    loads: np.ndarray,
+    r: int,
+    rig: np.ndarray,
+    ip: int,
+    sc: np.ndarray,
+    dX: np.ndarray,
+) -> bool:
+    """``dX`` of the hook-and-payload plant at state ``X`` under the applied input ``u``
+    ``[T, Fx, Fl]`` (3) and the loads ``loads[r]`` (see :data:`jibsway.model.rhs.N_LOADS`).
+
+    ``X[:10]`` is the hook's ``[alpha, x, l, theta1, theta2]`` and their rates, and
+    ``X[ip : ip + 4]`` the sling's ``[phi1, phi2, phi1_dot, phi2_dot]``; the same entries
+    of ``dX`` receive their derivatives (nothing else is written).  ``m`` holds the
+    plant's arrays (``plant_params``, ``friction_params``, ``event_table``, ``wind_dir``,
+    ``wind_table``: see :mod:`jibsway.model.rhs`), ``rig`` is :meth:`Rigging.to_array`
+    (with a sling longer than 0) and ``sc`` (:data:`N_SCRATCH`) the scratch.  Returns False
+    when M is not positive definite (the accelerations are then undefined).
+    """
+    rigging_force(m, X, u, loads, r, rig, ip, sc)
+    q = sc[S_Q : S_Q + N_DOF]
+    qd = sc[S_QD : S_QD + N_DOF]
+    p = sc[S_P : S_P + 6]
+    tau = sc[S_TAU : S_TAU + N_DOF]
+    rhs = sc[S_RHS : S_RHS + N_DOF]
+    qdd = sc[S_QDD : S_QDD + N_DOF]
+    M = sc[S_M : S_M + N_DOF * N_DOF].reshape((N_DOF, N_DOF))
+    L = sc[S_L : S_L + N_DOF * N_DOF].reshape((N_DOF, N_DOF))
+    mass_and_bias(q, qd, p, M, rhs)
+    for i in range(N_DOF):
+        rhs[i] = tau[i] - rhs[i]
+    ok = cholesky_solve(M, rhs, L, qdd)
+    for i in range(5):
+        dX[i] = qd[i]
+        dX[5 + i] = qdd[i]
+    dX[ip] = qd[5]
+    dX[ip + 1] = qd[6]
+    dX[ip + 2] = qdd[5]
+    dX[ip + 3] = qdd[6]
+    return ok
+
+
+@kernel(inline=True)
+def rope_tension(m: Any, X: np.ndarray, u: np.ndarray, loads: np.ndarray, r: int) -> float:
+    """The hoist rope's pull on the hook [N], ``-(Fl - F_l(l_dot) + D_l + B_l)`` (see the
+    module), at state ``X`` (the hook's ten first), input ``u`` and loads ``loads[r]``."""
+    v = X[7]
+    q_l = u[2] - _friction_of(v, m.friction_params, 2, math.tanh(v / m.friction_params[8]))
+    q_l += loads[r, 2]
+    ev = m.event_table
+    if ev[ROW_ROPE, 0] == ACTION_BUFFER:
+        q_l += buffer_force(X[2], v, ev, ROW_ROPE)
+    return -q_l
