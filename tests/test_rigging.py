@@ -18,6 +18,8 @@ from __future__ import annotations
 import itertools
 import math
 from collections.abc import Callable
+from dataclasses import replace
+from pathlib import Path
 from typing import NamedTuple
 
 import mujoco
@@ -25,12 +27,17 @@ import numpy as np
 import pytest
 
 from jibsway.engine.events import Limits
+from jibsway.engine.result import SimulationResult, Status
+from jibsway.engine.simulate import simulate
 from jibsway.errors import InputError
+from jibsway.interop.plant import refuse_drives
 from jibsway.model import kernels, rigging
 from jibsway.model.friction import AxisFriction, Friction
 from jibsway.model.params import PlantParams
+from jibsway.model.rope import Rope
 from jibsway.model.turbulence import add_drag, wind_table
 from jibsway.model.wind import Wind
+from jibsway.scenario import build
 
 TINY = 1e-12  # MuJoCo's bodies' rotational inertia [kg m^2] (it refuses exact zeros)
 N_STATES = 300
@@ -463,15 +470,16 @@ def test_wind_and_drag_on_a_vanishing_sling_are_the_rigid_models() -> None:
 @pytest.mark.parametrize(
     ("kwargs", "key"),
     [
-        ({"hook_mass": 0.0}, "rigging.hook_mass"),
-        ({"hook_mass": -2.0}, "rigging.hook_mass"),
-        ({"hook_mass": math.nan}, "rigging.hook_mass"),
-        ({"hook_mass": math.inf}, "rigging.hook_mass"),
-        ({"hook_mass": "50"}, "rigging.hook_mass"),
-        ({"sling_length": -0.5}, "rigging.sling_length"),
-        ({"sling_length": math.nan}, "rigging.sling_length"),
-        ({"sling_length": math.inf}, "rigging.sling_length"),
-        ({"sling_length": True}, "rigging.sling_length"),
+        ({"hook_mass": 0.0, "sling_length": 1.0}, "rigging.hook_mass"),
+        ({"hook_mass": -2.0, "sling_length": 1.0}, "rigging.hook_mass"),
+        ({"hook_mass": math.nan, "sling_length": 1.0}, "rigging.hook_mass"),
+        ({"hook_mass": math.inf, "sling_length": 1.0}, "rigging.hook_mass"),
+        ({"hook_mass": "50", "sling_length": 1.0}, "rigging.hook_mass"),
+        ({"hook_mass": 50.0}, "rigging.hook_mass"),  # a hook without a sling
+        ({"hook_mass": 1.0, "sling_length": -0.5}, "rigging.sling_length"),
+        ({"hook_mass": 1.0, "sling_length": math.nan}, "rigging.sling_length"),
+        ({"hook_mass": 1.0, "sling_length": math.inf}, "rigging.sling_length"),
+        ({"hook_mass": 1.0, "sling_length": True}, "rigging.sling_length"),
     ],
 )
 def test_bad_rigging_parameters_are_refused_in_one_line(kwargs: dict, key: str) -> None:
@@ -484,4 +492,112 @@ def test_bad_rigging_parameters_are_refused_in_one_line(kwargs: dict, key: str) 
 def test_rigging_parameters() -> None:
     r = rigging.Rigging(hook_mass=50.0, sling_length=4.0)
     assert r.active and r.to_array().tolist() == [50.0, 4.0]
-    assert not rigging.Rigging(hook_mass=50.0).active
+    assert not rigging.Rigging().active
+    assert not rigging.Rigging(hook_mass=0.0, sling_length=0.0).active
+
+
+# --------------------------------------------------------------------------- the engine
+
+M_PAYLOAD = 1.0
+M_HOOK = 0.3
+
+
+def run(doc: dict) -> SimulationResult:
+    """A 6 s run of the paper's task under RASMC (nominal payload 1 kg) with ``doc``'s keys."""
+    base = {"duration": 6.0, "controller": {"kind": "rasmc"}, "nominal": {"m": M_PAYLOAD}}
+    sc = build({**base, **doc})
+    return simulate(sc.system, sc.options)
+
+
+def test_a_rigging_scenario_runs_end_to_end_under_rasmc() -> None:
+    s = 0.4
+    r = run({"rigging": {"hook_mass": M_HOOK, "sling_length": s}})
+    assert r.status == Status.COMPLETED, r.message
+    cols = r.columns()
+    for name in ("phi1", "phi2", "phi1_dot", "phi2_dot", "payload_x", "rope_tension"):
+        assert name in cols
+    table = r.table()
+    at = {name: i for i, name in enumerate(cols)}
+    p = rigging.parameters(np.array([M_PAYLOAD, 3.6, 6.8, 9.8]), np.array([M_HOOK, s]))
+    for i in range(0, r.t.size, 500):
+        q = np.concatenate([r.x[i, :5], r.p[i, :2]])
+        want = np.zeros(3)
+        rigging.payload_position(q, p, want)
+        got = table[i, [at["payload_x"], at["payload_y"], at["payload_z"]]]
+        np.testing.assert_allclose(got, want, rtol=0, atol=1e-12)  # two roundings apart
+    # the sling did swing on its own: not on the rope's line all along (measured 6.4e-5
+    # rad: RASMC keeps the hook within 0.23 deg)
+    assert np.max(np.abs(r.p[:, 0] - r.x[:, 3])) > 3e-5
+    # at the end the move is done and the two hang still: the rope holds hook and payload
+    weight = (M_PAYLOAD + M_HOOK) * 9.8
+    assert abs(table[-1, at["rope_tension"]] - weight) < 0.01 * weight
+
+
+def test_a_vanishing_sling_through_the_engine_is_the_rigid_run_of_both_masses() -> None:
+    rigid = run({"plant": {"m": M_PAYLOAD + M_HOOK}})
+    assert rigid.status == Status.COMPLETED
+    errors = []
+    for s in (2e-3, 1e-3):
+        r = run({"rigging": {"hook_mass": M_HOOK, "sling_length": s}})
+        assert r.status == Status.COMPLETED, r.message
+        errors.append(float(np.max(np.abs(r.x - rigid.x))))
+    # the difference falls in proportion to the sling: measured 8.8e-6 and 4.4e-6 (alpha,
+    # rad; ratio 2.000), so 1e-5 at 1 mm is the first-order term with room to spare
+    assert errors[0] / errors[1] > 1.8, errors
+    assert errors[1] < 1e-5, errors
+
+
+def test_no_sling_is_the_single_pendulum_bit_for_bit() -> None:
+    base = build({"duration": 1.0})
+    zero = build({"duration": 1.0, "rigging": {"hook_mass": 0.0, "sling_length": 0.0}})
+    assert zero.system.plant_model == base.system.plant_model == 0
+    a = simulate(base.system, base.options)
+    b = simulate(zero.system, zero.options)
+    assert a.columns() == b.columns()
+    assert np.array_equal(a.table(), b.table())
+
+
+@pytest.mark.parametrize(
+    ("doc", "key", "says"),
+    [
+        ({"rigging": {"hook_mass": -1.0, "sling_length": 0.5}}, "rigging.hook_mass", ">= 0"),
+        ({"rigging": {"hook_mass": 0.0, "sling_length": 0.5}}, "rigging.hook_mass", "> 0 kg"),
+        ({"rigging": {"hook_mass": 50.0}}, "rigging.hook_mass", "plant.m"),
+        ({"rigging": {"hook_mass": 1.0, "sling_length": -0.5}}, "rigging.sling_length", ">= 0"),
+        ({"rigging": {"hook_mass": 1.0, "sling_length": 2.5}}, "rigging.sling_length", "l_max"),
+        ({"rigging": {"hook_mass": 1.0, "sling": 0.5}}, "rigging.sling", "allowed here"),
+        (
+            {"rigging": {"hook_mass": 1.0, "sling_length": 0.5}, "drives": {"x": {}}},
+            "rigging.sling_length",
+            "drives.x",
+        ),
+        (
+            {"rigging": {"hook_mass": 1.0, "sling_length": 0.5}, "method": "dop853"},
+            "method",
+            "hook and sling",
+        ),
+    ],
+)
+def test_bad_rigging_in_a_scenario_is_refused_in_one_line(doc: dict, key: str, says: str) -> None:
+    with pytest.raises(InputError) as info:
+        build(doc, "s.toml")
+    line = info.value.line()
+    assert line.startswith(f"s.toml: {key}: ") and says in line, line
+    assert "\n" not in line
+
+
+def test_a_sling_is_refused_on_the_elastic_rope_and_by_the_fmu() -> None:
+    sc = build({"rigging": {"hook_mass": 1.0, "sling_length": 0.5}})
+    with pytest.raises(InputError) as info:
+        replace(sc.system, rope=Rope(model="elastic", stiffness_EA=1e5, drum_mass=1.0))
+    assert info.value.key == "rigging.sling_length"
+    with pytest.raises(InputError) as info:  # the FMU's plant is the single pendulum
+        refuse_drives(sc.system, "s.toml", "the FMU")
+    assert info.value.key == "rigging.sling_length" and "\n" not in info.value.line()
+
+
+def test_the_rigging_keys_are_in_the_scenario_reference() -> None:
+    reference = (Path(__file__).resolve().parents[1] / "docs/reference/scenario.md").read_text()
+    resolved = build({"rigging": {"hook_mass": 1.0, "sling_length": 0.5}}).resolved["rigging"]
+    assert "`[rigging]`" in reference
+    assert all(f"`{k}`" in reference for k in resolved), resolved

@@ -81,7 +81,7 @@ def columns_of(system: CraneSystem) -> list[str]:
         cols += [f"{n}_cmd" for n in INPUT_NAMES]
     from .model.plants import state_names
 
-    cols += list(system.controller.signal_names) + list(state_names(system.rope.plant_model))
+    cols += list(system.controller.signal_names) + list(state_names(system.plant_model))
     return cols + list(DERIVED_NAMES)
 
 

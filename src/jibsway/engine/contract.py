@@ -167,10 +167,10 @@ def make_model(system: CraneSystem, options: SimulationOptions, noise: bool = Tr
         event_table=c(system.limits.table(system.plant, options.dt)),  # refuses a too coarse dt
         ctrl_nsig=len(ctrl.signal_names),
         ctrl_nio=int(ctrl.io_length),
-        plant_model=int(system.rope.plant_model),
-        plant_np=int(system.rope.n_states),
+        plant_model=int(system.plant_model),
+        plant_np=int(system.plant_states),
         plant_init=c(system.rope_initial()),
-        rope_params=c(system.rope.to_array(system.initial.l)),
+        rope_params=c(system.rope_params()),
     )
 
 

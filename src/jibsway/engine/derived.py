@@ -34,6 +34,12 @@ the rope tension.
     ``T = max(0, k (r - l) + c (r_dot - l_dot))`` (0 while slack), drive trains or not, and
     the payload's position is at the distance ``r`` from the trolley (the trajectory's
     ``payload_r`` column), not ``l``.
+
+    With a hook and sling (:mod:`jibsway.model.rigging`, the hook plant) the position is
+    the payload's at the sling's end, below the hook (the trajectory's ``phi1``, ``phi2``
+    columns), and the tension is the rope's at the hook: the same ``T = -Q_l``, since
+    ``dp/dl = e`` for hook and payload alike (the sling's angles are absolute), so ``l``'s
+    equation is the two masses' Newton equation along the rope.
 """
 
 from __future__ import annotations
@@ -45,7 +51,7 @@ import numpy as np
 
 from ..model.disturbance import disturbance_eval
 from ..model.endstops import ROW_ROPE, buffer_forces
-from ..model.plants import P_R, P_RD, PLANT_ELASTIC
+from ..model.plants import P_PHI1, P_PHI2, P_R, P_RD, PLANT_ELASTIC, PLANT_HOOK, R_SLING
 from ..model.rope import rope_tensions
 
 if TYPE_CHECKING:
@@ -73,6 +79,19 @@ def payload_positions(q: np.ndarray) -> np.ndarray:
     ca, sa = np.cos(alpha), np.sin(alpha)
     return np.column_stack(
         [ca * along - sa * across, sa * along + ca * across, -l * np.cos(th1) * np.cos(th2)]
+    )
+
+
+def sling_offsets(alpha: np.ndarray, phi1: np.ndarray, phi2: np.ndarray, s: float) -> np.ndarray:
+    """The payload's position from the hook [m] (N, 3) at slew angles ``alpha`` and sling
+    angles ``phi1``, ``phi2`` (N) [rad] on a sling of length ``s`` [m]: the generated
+    ``payload_position`` minus ``hook_position`` (:mod:`jibsway.model.rigging`), vectorized,
+    ``Rz(alpha) s [sin(phi1) cos(phi2), sin(phi2), -cos(phi1) cos(phi2)]``."""
+    along = s * np.sin(phi1) * np.cos(phi2)
+    across = s * np.sin(phi2)
+    ca, sa = np.cos(alpha), np.sin(alpha)
+    return np.column_stack(
+        [ca * along - sa * across, sa * along + ca * across, -s * np.cos(phi1) * np.cos(phi2)]
     )
 
 
@@ -108,8 +127,8 @@ class Derived:
             dcomp=dcomp,
             ev_def=system.limits.table(system.plant),
             hoist_driven=system.actuator.drives[2] is not None,
-            plant_model=system.rope.plant_model,
-            rope_params=system.rope.to_array(system.initial.l),
+            plant_model=system.plant_model,
+            rope_params=system.rope_params(),
             m=system.plant.m,
         )
 
@@ -148,5 +167,10 @@ class Derived:
             out[:, 3] = rope_tensions(x[:, 2], x[:, 7], r, rd, self.rope_params, self.m)
             return out
         out[:, :3] = payload_positions(x)
+        if self.plant_model == PLANT_HOOK:
+            assert p is not None and self.rope_params is not None
+            out[:, :3] += sling_offsets(
+                x[:, 0], p[:, P_PHI1], p[:, P_PHI2], self.rope_params[R_SLING]
+            )
         out[:, 3] = self.rope_tension(t, x, u)
         return out

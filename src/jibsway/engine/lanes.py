@@ -110,6 +110,7 @@ from ..controllers.rasmc import (
 from ..model._terms import mass_and_bias
 from ..model.disturbance import disturbance_eval
 from ..model.kernels import SHARED, payload_jacobian
+from ..model.plants import PLANT_HOOK
 from ..model.reference import reference_eval
 from ..model.turbulence import add_drag, wind_velocity
 from ..model.vmath import vexp, vsincos, vtanh
@@ -1699,6 +1700,8 @@ def why_not(arrays: Any, sampled: bool) -> str:
         return "own loop"
     if bool(np.any(np.asarray(arrays.drive_table)[:, 2] != 0.0)):
         return "drive trains (the single path models them)"
+    if int(arrays.plant_model) == PLANT_HOOK:
+        return "a hook and sling (the single path models them)"
     nz = int(arrays.init_z.size)
     if nz > NZ_MAX:
         return f"{nz} controller states; the lanes hold at most {NZ_MAX}"

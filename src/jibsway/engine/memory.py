@@ -200,7 +200,7 @@ def run_bytes(
     nsig = len(ctrl.signal_names)
     samples = options.n_steps + 1
     commanded = 3 if system.actuator.enabled else 0
-    n_p = system.rope.n_states  # the plant's own states: logged and trajectory columns
+    n_p = system.plant_states  # the plant's own states: logged and trajectory columns
     table = 1 + 10 + 3 + commanded + nsig + n_p + len(DERIVED_NAMES)  # the derived columns too
     columns = 10 + nz + 3 + 3 + nsig + n_p
     if streamed:

@@ -133,6 +133,8 @@ def check_reference_solver_support(system: CraneSystem) -> None:
         raise InputError("method", '"dop853" does not model rate limits; use "rk4"')
     if system.actuator.driven:
         raise InputError("method", '"dop853" does not model drive trains; use "rk4"')
+    if system.rigging.active:
+        raise InputError("method", '"dop853" does not model a hook and sling; use "rk4"')
     if is_host(system.controller):
         raise InputError("method", '"dop853" does not run host (Python) controllers; use "rk4"')
     if system.controller.kind_id == NUMBA_KIND_ID:
@@ -177,6 +179,11 @@ def route(
     else:
         path = "rk4"
         reasons.append("the compiled RK4 loop")
+    if system.rigging.active and path != "rk4":
+        raise InputError(
+            "rigging.sling_length",
+            f"a sling runs in the compiled RK4 loop only, not here: {reasons[0]}",
+        )
     if not fixed_step(options):
         check_reference_solver_support(system)  # refuses the host and numba kinds too
     streamed = stream and path in ("rk4", "userloop")
@@ -229,6 +236,7 @@ def _signature(options: SimulationOptions, a: CraneModel, key: tuple | None) -> 
     return (
         key,
         a.ctrl_kind,
+        a.plant_model,  # the plant's own states and right-hand side (model/plants.py)
         a.init_z.size,
         a.ctrl_nsig,
         a.ctrl_nio,

@@ -35,8 +35,10 @@ from ..model.disturbance import disturbance_eval
 from ..model.drives import A_INERTIA, drive_input, has_drives
 from ..model.endstops import ACTION_BUFFER, ROW_ROPE, buffer_force
 from ..model.kernels import SHARED, friction_shared
+from ..model.plants import PLANT_HOOK
 from ..model.reference import reference_eval
 from ..model.rhs import plant_loads, plant_rhs, plant_rhs_driven
+from ..model.rigging import hook_rhs
 from .checks import check_events, step_status
 from .contract import (
     C_SIG,
@@ -129,8 +131,11 @@ def plant_derivative(m: CraneModel, w: Workspace, X: np.ndarray, r: int, dX: np.
     """Plant part of dX: ``[qd, qdd]`` under the applied input ``w.u_app`` and the loads
     ``w.dists[r]`` (:func:`jibsway.model.rhs.plant_rhs`), with the table the controller
     shares (``w.cm[SHARED]``, :mod:`jibsway.model.kernels`).  Returns False when M is not
-    positive definite.
+    positive definite.  The hook plant (``m.plant_model``, :mod:`jibsway.model.plants`)
+    runs :func:`jibsway.model.rigging.hook_rhs` instead.
     """
+    if m.plant_model == PLANT_HOOK:
+        return hook_rhs(m, w, X, w.u_app, w.dists, r, dX)
     return plant_rhs(m, w, X, w.u_app, w.dists, r, w.cm[SHARED], dX)
 
 

@@ -17,7 +17,9 @@ from ..model.disturbance import Disturbance
 from ..model.drives import DRIVE_AXES
 from ..model.friction import Friction
 from ..model.params import PlantParams
+from ..model.plants import PLANT_HOOK, n_states
 from ..model.reference import AxisReference, Move, Reference
+from ..model.rigging import Rigging
 from ..model.rope import Rope
 from ..model.state import THETA2_LIMIT, CraneState
 from ..model.wind import Wind
@@ -59,8 +61,11 @@ class CraneSystem:
     limits: Limits = field(default_factory=Limits)
     wind: Wind = field(default_factory=Wind)
     rope: Rope = field(default_factory=Rope)
+    rigging: Rigging = field(default_factory=Rigging)
 
     def __post_init__(self) -> None:
+        if self.rigging.active:
+            self._check_rigging()
         # a speed command is not a force: the operator's speeds need speed-mode drives, and a
         # force law's output would be taken for a speed set-point by one
         speed = [d is not None and d.mode == "speed" for d in self.actuator.drives]
@@ -79,10 +84,48 @@ class CraneSystem:
                 '(use kind "operator", or mode = "force")',
             )
 
+    def _check_rigging(self) -> None:
+        """A hook and sling run on the rigid rope, without drive trains (what is modelled),
+        with a sling no longer than the longest rope (``limits.l_max``)."""
+        s = self.rigging.sling_length
+        if self.rope.elastic:
+            raise InputError("rigging.sling_length", 'a sling needs [rope] model = "rigid"')
+        if any(d is not None for d in self.actuator.drives):
+            axis = DRIVE_AXES[[d is not None for d in self.actuator.drives].index(True)]
+            raise InputError(
+                "rigging.sling_length",
+                f"a sling runs with ideal drives only (drives.{axis} is set)",
+            )
+        if not s <= self.limits.l_max:
+            raise InputError(
+                "rigging.sling_length",
+                f"must be <= limits.l_max = {self.limits.l_max:g} m (the longest rope), got {s:g}",
+            )
+
+    @property
+    def plant_model(self) -> int:
+        """The plant that runs (:mod:`jibsway.model.plants`): the hook plant with a sling,
+        else the rope's."""
+        return PLANT_HOOK if self.rigging.active else self.rope.plant_model
+
+    @property
+    def plant_states(self) -> int:
+        """The plant's own states at the end of the state (``np``)."""
+        return n_states(self.plant_model)
+
+    def rope_params(self) -> np.ndarray:
+        """``CraneModel.rope_params`` (:data:`jibsway.model.plants.ROPE_PARAMS`): the rope's
+        and, with a sling, the hook's."""
+        out = self.rope.to_array(self.initial.l)
+        return self.rigging.write_params(out) if self.rigging.active else out
+
     def rope_initial(self) -> np.ndarray:
-        """The rope's own initial states ``p`` (np; none for the rigid rope): the hanging
-        payload in static equilibrium (:meth:`jibsway.model.rope.Rope.initial`)."""
+        """The plant's own initial states ``p`` (np; none for the rigid rope): the elastic
+        rope's payload hanging in static equilibrium (:meth:`jibsway.model.rope.Rope.initial`),
+        the sling on the rope's line (:meth:`jibsway.model.rigging.Rigging.initial`)."""
         s = self.initial
+        if self.rigging.active:
+            return self.rigging.initial(s.theta1, s.theta2, s.theta1_dot, s.theta2_dot)
         return self.rope.initial(s.l, s.l_dot, self.plant.m, self.plant.g)
 
 

@@ -124,6 +124,12 @@ def refuse_drives(system: CraneSystem, source: str, what: str) -> None:
                 f"remove [drives.{axis}]",
                 source,
             )
+    if system.rigging.active:  # nor is the hook plant's double pendulum
+        raise InputError(
+            "rigging.sling_length",
+            f"a hook and sling are not in {what} (it models the single pendulum); remove [rigging]",
+            source,
+        )
 
 
 ARRAY_NAMES = PlantArrays._fields

@@ -48,7 +48,8 @@ PLANT_RIGID = 0
 PLANT_ELASTIC = 1
 """An elastic rope that only pulls (:mod:`jibsway.model.rope`): ``p = [r, r_dot]``."""
 PLANT_HOOK = 2
-"""Reserved: a hook block and a payload on their own ropes (its states are its own)."""
+"""A hook on the rigid rope and the payload on a sling below it (:mod:`jibsway.model.rigging`):
+``p = [phi1, phi2, phi1_dot, phi2_dot]``, the sling's direction; ``X[:10]`` is the hook's."""
 
 PLANT_IDS = {"rigid": PLANT_RIGID, "elastic": PLANT_ELASTIC}
 """The plant models a scenario names (``[rope] model``), by id."""
@@ -62,12 +63,27 @@ ELASTIC_STATES = Fields(
 P_R = ELASTIC_STATES["r"]
 P_RD = ELASTIC_STATES["r_dot"]
 
+HOOK_STATES = Fields(
+    "p",
+    ("phi1", 1, "the sling's angle in the jib's vertical plane, as theta1 [rad]"),
+    ("phi2", 1, "its angle out of that plane, as theta2 [rad]"),
+    ("phi1_dot", 1, "the rate of phi1 [rad/s]"),
+    ("phi2_dot", 1, "the rate of phi2 [rad/s]"),
+)
+"""The hook plant's states ``p``: the sling's absolute direction (the payload's from the hook)."""
+P_PHI1 = HOOK_STATES["phi1"]
+P_PHI2 = HOOK_STATES["phi2"]
+P_PHI1D = HOOK_STATES["phi1_dot"]
+P_PHI2D = HOOK_STATES["phi2_dot"]
+
 ROPE_PARAMS = Fields(
     "rope_params",
     ("stiffness_EA", 1, "the rope's axial stiffness EA [N]: k = EA / l"),
     ("damping_ratio", 1, "damping ratio of the payload's axial mode: c = 2 zeta sqrt(k m)"),
     ("drum_mass", 1, "the hoist drum's inertia reflected to the rope [kg]"),
     ("r_min", 1, "the payload's least distance from the trolley [m]"),
+    ("hook_mass", 1, "the hook's mass [kg] (the hook plant)"),
+    ("sling_length", 1, "the sling's length from the hook to the payload [m] (the hook plant)"),
 )
 """The elastic rope's parameters, ``CraneModel.rope_params`` (zeros for the rigid rope).
 A plant that needs more adds its fields after these (same array, one shape for every run)."""
@@ -75,6 +91,8 @@ R_EA = ROPE_PARAMS["stiffness_EA"]
 R_ZETA = ROPE_PARAMS["damping_ratio"]
 R_DRUM = ROPE_PARAMS["drum_mass"]
 R_RMIN = ROPE_PARAMS["r_min"]
+R_HOOK = ROPE_PARAMS["hook_mass"]
+R_SLING = ROPE_PARAMS["sling_length"]
 N_ROPE_PARAMS = ROPE_PARAMS.size
 
 ELASTIC_SCRATCH = Fields(
@@ -88,8 +106,24 @@ S_XP = ELASTIC_SCRATCH["x_payload"]
 S_UP = ELASTIC_SCRATCH["u_payload"]
 S_TD = ELASTIC_SCRATCH["tau_drive"]
 
-_STATES = {PLANT_RIGID: 0, PLANT_ELASTIC: ELASTIC_STATES.size}
-_SCRATCH = {PLANT_RIGID: 0, PLANT_ELASTIC: ELASTIC_SCRATCH.size}
+HOOK_SCRATCH = Fields(
+    "plant_scratch",
+    ("p", 6, "the generated code's parameters [m, Mt, J0, g, m_hook, s]"),
+    ("q", 7, "q = [alpha, x, l, theta1, theta2, phi1, phi2]"),
+    ("qd", 7, "its rates"),
+    ("tau", 7, "the generalized force"),
+    ("rhs", 7, "C qd + G, then tau - C qd - G"),
+    ("qdd", 7, "the accelerations"),
+    ("M", 49, "the mass matrix (7, 7)"),
+    ("L", 49, "its Cholesky factor (7, 7)"),
+    ("J", 21, "the payload's Jacobian (3, 7)"),
+    ("Jh", 15, "the hook's Jacobian on the first five coordinates (3, 5)"),
+    ("fric", 3, "the friction (9) on alpha, x, l"),
+)
+"""How the hook plant (:func:`jibsway.model.rigging.rigging_rhs`) uses the plant scratch."""
+
+_STATES = {PLANT_RIGID: 0, PLANT_ELASTIC: ELASTIC_STATES.size, PLANT_HOOK: HOOK_STATES.size}
+_SCRATCH = {PLANT_RIGID: 0, PLANT_ELASTIC: ELASTIC_SCRATCH.size, PLANT_HOOK: HOOK_SCRATCH.size}
 
 
 def n_states(plant_model: int) -> int:
@@ -106,4 +140,6 @@ def state_names(plant_model: int) -> tuple[str, ...]:
     """The trajectory columns of the plant's own states (empty for the rigid rope)."""
     if plant_model == PLANT_ELASTIC:
         return ("payload_r", "payload_r_dot")
+    if plant_model == PLANT_HOOK:
+        return tuple(HOOK_STATES.offsets)
     return ()

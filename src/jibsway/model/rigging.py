@@ -39,12 +39,13 @@ from typing import Any
 import numpy as np
 
 from .._jit import kernel
-from .._validate import positive, real
+from .._validate import nonnegative
 from ..errors import InputError
 from . import _generated_rigging as _gen
 from .endstops import ACTION_BUFFER, ROW_ROPE, ROW_TROLLEY, buffer_force
 from .kernels import _friction_of, cholesky_solve, friction
 from .kernels import payload_jacobian as hook_jacobian
+from .plants import HOOK_SCRATCH, HOOK_STATES, P_PHI1, R_HOOK, R_SLING
 
 mass_matrix = kernel(_gen.mass_matrix)
 bias = kernel(_gen.bias)
@@ -55,44 +56,23 @@ payload_position = kernel(_gen.payload_position)
 payload_jacobian = kernel(_gen.payload_jacobian, inline=True)
 
 N_DOF = 7
-N_P = 4
-"""The model's extra states after the hook's ten: ``[phi1, phi2, phi1_dot, phi2_dot]``."""
+N_P = HOOK_STATES.size
+"""The model's extra states after the hook's ten: ``[phi1, phi2, phi1_dot, phi2_dot]``
+(:data:`jibsway.model.plants.HOOK_STATES`)."""
 
-
-def _offsets(*fields: tuple[str, int]) -> tuple[dict[str, int], int]:
-    at: dict[str, int] = {}
-    address = 0
-    for name, size in fields:
-        at[name] = address
-        address += size
-    return at, address
-
-
-_AT, N_SCRATCH = _offsets(
-    ("p", 6),  # [m, Mt, J0, g, m_hook, s]
-    ("q", N_DOF),
-    ("qd", N_DOF),
-    ("tau", N_DOF),
-    ("rhs", N_DOF),
-    ("qdd", N_DOF),
-    ("M", N_DOF * N_DOF),
-    ("L", N_DOF * N_DOF),
-    ("J", 3 * N_DOF),  # the payload's Jacobian
-    ("Jh", 3 * 5),  # the hook's (the rigid model's payload Jacobian of the first five)
-    ("fric", 3),
-)
-"""Floats of :func:`rigging_rhs`'s scratch (``N_SCRATCH``), and where each part starts."""
-S_P = _AT["p"]
-S_Q = _AT["q"]
-S_QD = _AT["qd"]
-S_TAU = _AT["tau"]
-S_RHS = _AT["rhs"]
-S_QDD = _AT["qdd"]
-S_M = _AT["M"]
-S_L = _AT["L"]
-S_J = _AT["J"]
-S_JH = _AT["Jh"]
-S_FRIC = _AT["fric"]
+N_SCRATCH = HOOK_SCRATCH.size
+"""Floats of :func:`rigging_rhs`'s scratch (:data:`jibsway.model.plants.HOOK_SCRATCH`)."""
+S_P = HOOK_SCRATCH["p"]
+S_Q = HOOK_SCRATCH["q"]
+S_QD = HOOK_SCRATCH["qd"]
+S_TAU = HOOK_SCRATCH["tau"]
+S_RHS = HOOK_SCRATCH["rhs"]
+S_QDD = HOOK_SCRATCH["qdd"]
+S_M = HOOK_SCRATCH["M"]
+S_L = HOOK_SCRATCH["L"]
+S_J = HOOK_SCRATCH["J"]
+S_JH = HOOK_SCRATCH["Jh"]
+S_FRIC = HOOK_SCRATCH["fric"]
 
 
 def scratch() -> np.ndarray:
@@ -102,26 +82,35 @@ def scratch() -> np.ndarray:
 
 @dataclass(frozen=True)
 class Rigging:
-    """A hook on the hoist rope and the payload on a sling below it.
+    """A hook on the hoist rope and the payload on a sling below it (scenario ``[rigging]``).
 
     Parameters
     ----------
     hook_mass
-        The hook's (hook block's) mass [kg], > 0.
+        The hook's (hook block's) mass [kg]: > 0 with a sling; 0 without one.
     sling_length
-        The sling's length from the hook to the payload's centre [m], >= 0; 0 is no
-        rigging: the payload hangs on the rope itself (the rigid single pendulum).
+        The sling's length from the hook to the payload's centre [m], >= 0; 0 (the
+        default) is no rigging: the payload hangs on the rope itself, the paper's single
+        pendulum, and ``hook_mass`` must be 0 too (a hook without a sling is part of the
+        payload: its mass belongs in ``plant.m``).
     """
 
-    hook_mass: float = 1.0
+    hook_mass: float = 0.0
     sling_length: float = 0.0
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "hook_mass", positive("rigging.hook_mass", self.hook_mass))
-        s = real("rigging.sling_length", self.sling_length)
-        if not s >= 0.0:
-            raise InputError("rigging.sling_length", f"must be >= 0 m (0: no sling), got {s:g}")
+        s = nonnegative("rigging.sling_length", self.sling_length)
+        mh = nonnegative("rigging.hook_mass", self.hook_mass)
+        if s > 0.0 and not mh > 0.0:
+            raise InputError("rigging.hook_mass", "must be > 0 kg with a sling (sling_length > 0)")
+        if s == 0.0 and mh > 0.0:
+            raise InputError(
+                "rigging.hook_mass",
+                f"must be 0 without a sling (sling_length = 0), got {mh:g} kg: "
+                "a hook on the rope itself is part of the payload (add it to plant.m)",
+            )
         object.__setattr__(self, "sling_length", s)
+        object.__setattr__(self, "hook_mass", mh)
 
     @property
     def active(self) -> bool:
@@ -131,6 +120,24 @@ class Rigging:
     def to_array(self) -> np.ndarray:
         """``[hook_mass, sling_length]``, the ``rig`` argument of :func:`rigging_rhs`."""
         return np.array([self.hook_mass, self.sling_length], dtype=np.float64)
+
+    def write_params(self, rope_params: np.ndarray) -> np.ndarray:
+        """``rope_params`` (:data:`jibsway.model.plants.ROPE_PARAMS`) with the hook's
+        fields set (a copy)."""
+        out = np.array(rope_params, dtype=np.float64)
+        out[R_HOOK] = self.hook_mass
+        out[R_SLING] = self.sling_length
+        return out
+
+    @staticmethod
+    def initial(theta1: float, theta2: float, theta1_dot: float, theta2_dot: float) -> np.ndarray:
+        """The hook plant's initial states ``p`` (4): the sling on the rope's line, turning
+        with it (``phi = theta``, ``phi_dot = theta_dot``) [rad], [rad/s]."""
+        return np.array([theta1, theta2, theta1_dot, theta2_dot], dtype=np.float64)
+
+    def to_dict(self) -> dict[str, float]:
+        """The section as a scenario writes it."""
+        return {"hook_mass": self.hook_mass, "sling_length": self.sling_length}
 
 
 def parameters(plant: np.ndarray, rig: np.ndarray) -> np.ndarray:
@@ -315,3 +322,25 @@ def rope_tension(m: Any, X: np.ndarray, u: np.ndarray, loads: np.ndarray, r: int
     if ev[ROW_ROPE, 0] == ACTION_BUFFER:
         q_l += buffer_force(X[2], v, ev, ROW_ROPE)
     return -q_l
+
+
+@kernel(inline=True)
+def hook_rhs(
+    m: Any, w: Any, X: np.ndarray, u: np.ndarray, loads: np.ndarray, r: int, dX: np.ndarray
+) -> bool:
+    """:func:`rigging_rhs` as the engine runs it: ``m`` the run's
+    :class:`~jibsway.engine.contract.CraneModel` (the hook's parameters in ``m.rope_params``,
+    its states the last ``m.plant_np`` of ``X``), ``w`` its workspace (the scratch
+    ``w.plant_scratch``; the friction is left in ``w.fric`` for the limit checks).
+
+    Returns False when M is not positive definite or the sling's ``|phi2|`` reaches the
+    swing limit ``m.limit_theta2`` (the angles' chart, like the rope's, is singular at
+    ``|phi2| = pi/2``): the run then stops as for the rope's own swing.
+    """
+    ip = X.shape[0] - m.plant_np + P_PHI1
+    rig = m.rope_params[R_HOOK : R_SLING + 1]
+    sc = w.plant_scratch
+    ok = rigging_rhs(m, X, u, loads, r, rig, ip, sc, dX)
+    for i in range(3):
+        w.fric[i] = sc[S_FRIC + i]
+    return ok and abs(X[ip + 1]) < m.limit_theta2

@@ -40,6 +40,7 @@ from ..model.drives import MODES as DRIVE_MODES
 from ..model.friction import AxisFriction, Friction
 from ..model.params import PlantParams
 from ..model.reference import AxisReference, Move, Reference, operator_profile
+from ..model.rigging import Rigging
 from ..model.shaper import SHAPERS, Shaper, swing_frequency
 from ..model.state import CraneState
 from ..model.turbulence import BLOCK, SPECTRA
@@ -194,6 +195,7 @@ def build_document(
     sensor = _sensor(top.table("sensor"), dt, duration, seed)
     limits = _limits(top.table("limits"), top.table("events"), plant)
     wind = _wind(top.table("wind"), seed, duration)
+    rigging = _rigging(top.table("rigging"))
     top.done()
     system = CraneSystem(
         plant=plant,
@@ -206,6 +208,7 @@ def build_document(
         sensor=sensor,
         limits=limits,
         wind=wind,
+        rigging=rigging,
     )
     controller.check_run(dt, duration, control_dt)  # e.g. an MPC period the run cannot serve
     try:  # a stiff end buffer is the run's fastest mode: dt must be inside RK4's region
@@ -530,6 +533,15 @@ def _limits(t: Table, ev: Table, plant: PlantParams) -> Limits:
             t.out.setdefault(f"{prefix}_stiffness", k)
             t.out.setdefault(f"{prefix}_damping", c)
     return limits
+
+
+def _rigging(t: Table) -> Rigging:
+    """``[rigging]``: the hook and the sling; absent or a zero sling, none (the single
+    pendulum).  The sling's bound by the rope's range is the system's check."""
+    mh = t.get("hook_mass", 0.0, nonneg)
+    s = t.get("sling_length", 0.0, nonneg)
+    t.done()
+    return Rigging(hook_mass=mh, sling_length=s)
 
 
 def _wind(t: Table, seed: int, duration: float) -> Wind:
