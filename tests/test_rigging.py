@@ -26,7 +26,9 @@ import mujoco
 import numpy as np
 import pytest
 
+from jibsway.engine.contract import make_model
 from jibsway.engine.events import Limits
+from jibsway.engine.plan import route, route_batch
 from jibsway.engine.result import SimulationResult, Status
 from jibsway.engine.simulate import simulate
 from jibsway.errors import InputError
@@ -594,6 +596,28 @@ def test_a_sling_is_refused_on_the_elastic_rope_and_by_the_fmu() -> None:
     with pytest.raises(InputError) as info:  # the FMU's plant is the single pendulum
         refuse_drives(sc.system, "s.toml", "the FMU")
     assert info.value.key == "rigging.sling_length" and "\n" not in info.value.line()
+
+
+def test_a_sling_runs_in_the_compiled_rk4_loop_only() -> None:
+    rig = {"rigging": {"hook_mass": 1.0, "sling_length": 0.5}}
+    assert route(build(rig).system).path == "rk4"
+    sc = build({**rig, "controller": {"kind": "mpc"}})  # a host kind: the host path
+    with pytest.raises(InputError) as info:
+        route(sc.system, sc.options)
+    assert info.value.key == "rigging.sling_length" and "host path" in info.value.line()
+
+
+def test_a_batch_runs_a_sling_apart_and_off_the_lanes() -> None:
+    from jibsway.engine.lanes import why_not
+
+    plain = build({"duration": 1.0})
+    rig = build({"duration": 1.0, "rigging": {"hook_mass": 1.0, "sling_length": 0.5}})
+    systems = [plain.system, rig.system, plain.system]
+    options = [plain.options] * 3
+    models = [make_model(s, o) for s, o in zip(systems, options, strict=True)]
+    assert "hook" in why_not(models[1], False) and why_not(models[0], False) == ""
+    # stacked with the single pendulum, the sling would run the first run's plant
+    assert route_batch(systems, options, models, policy="never").single == ((0, 2), (1,))
 
 
 def test_the_rigging_keys_are_in_the_scenario_reference() -> None:
