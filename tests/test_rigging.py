@@ -40,6 +40,7 @@ from jibsway.model.rope import Rope
 from jibsway.model.turbulence import add_drag, wind_table
 from jibsway.model.wind import Wind
 from jibsway.scenario import build
+from jibsway.scenario.similarity import rescale_scenario
 
 TINY = 1e-12  # MuJoCo's bodies' rotational inertia [kg m^2] (it refuses exact zeros)
 N_STATES = 300
@@ -618,6 +619,13 @@ def test_a_batch_runs_a_sling_apart_and_off_the_lanes() -> None:
     assert "hook" in why_not(models[1], False) and why_not(models[0], False) == ""
     # stacked with the single pendulum, the sling would run the first run's plant
     assert route_batch(systems, options, models, policy="never").single == ((0, 2), (1,))
+
+
+def test_similarity_scales_the_hook_as_a_mass_and_the_sling_as_a_length() -> None:
+    sc = build({"rigging": {"hook_mass": 1.5, "sling_length": 0.5}})
+    scaled = rescale_scenario(sc.resolved, 4.0, 8.0)  # lengths x 4, masses x 8
+    assert scaled.data["rigging"] == {"hook_mass": 12.0, "sling_length": 2.0}
+    assert build(scaled.data).system.rigging.sling_length == 2.0
 
 
 def test_the_rigging_keys_are_in_the_scenario_reference() -> None:

@@ -113,9 +113,10 @@ class PlantArrays(NamedTuple):
 
 
 def refuse_drives(system: CraneSystem, source: str, what: str) -> None:
-    """:class:`InputError` when ``system`` has a drive train: its reflected inertia, losses,
-    inverter and brake are not in :class:`PlantArrays`, and ``what`` (the FMU, the
-    python-control plant) would silently run ideal drives instead."""
+    """:class:`InputError` when ``system`` has a drive train or a sling: a drive's reflected
+    inertia, losses, inverter and brake are not in :class:`PlantArrays`, nor is the hook
+    plant, and ``what`` (the FMU, the python-control plant) would silently run ideal drives
+    and the single pendulum instead."""
     for axis, drive in zip(DRIVE_AXES, system.actuator.drives, strict=True):
         if drive is not None:
             raise InputError(

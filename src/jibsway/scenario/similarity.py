@@ -366,6 +366,7 @@ _TOP = {
     "seed": None,
 }
 _PLANT = {"m": MASS, "Mt": MASS, "J0": INERTIA, "g": ONE}
+_RIGGING = {"hook_mass": MASS, "sling_length": LENGTH}
 _SHAPER = {
     "shaper": None,
     "shaper_damping": ONE,
@@ -534,7 +535,7 @@ def rescale_scenario(
 ) -> Rescaled:
     """A resolved scenario (``Scenario.resolved``: every key given) rescaled by
     ``(lam, mu)``: plant, nominal model, initial state, friction, references, times,
-    limits, drives, sensor, disturbances, force wind and controller alike.
+    limits, drives, sensor, disturbances, force wind, rigging and controller alike.
 
     ``limits.max_rate`` (a divergence catch on speeds of mixed units) is scaled by the
     larger of the two speed factors, so that it stops no similar run the original kept;
@@ -560,6 +561,7 @@ def rescale_scenario(
         "actuator": lambda t: _table("actuator", t, _ACTUATOR, lam, mu),
         "sensor": lambda t: _sensor(t, lam, mu),
         "wind": lambda t: _wind(t, lam, mu),
+        "rigging": lambda t: _table("rigging", t, _RIGGING, lam, mu),
         "events": lambda t: copy.deepcopy(dict(t)),
     }
     for key, value in resolved.items():
