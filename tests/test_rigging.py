@@ -26,6 +26,7 @@ import mujoco
 import numpy as np
 import pytest
 
+from jibsway.cli import main
 from jibsway.engine.contract import make_model
 from jibsway.engine.events import Limits
 from jibsway.engine.plan import route, route_batch
@@ -587,6 +588,17 @@ def test_bad_rigging_in_a_scenario_is_refused_in_one_line(doc: dict, key: str, s
     line = info.value.line()
     assert line.startswith(f"s.toml: {key}: ") and says in line, line
     assert "\n" not in line
+
+
+def test_the_command_refuses_a_bad_sling_with_status_2(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    scen = tmp_path / "bad.toml"
+    scen.write_text("[rigging]\nhook_mass = 20.0\nsling_length = 3.0\n")
+    assert main(["simulate", str(scen), "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1, err
+    assert f"{scen}: rigging.sling_length: must be <= limits.l_max = 2 m" in err, err
 
 
 def test_a_sling_is_refused_on_the_elastic_rope_and_by_the_fmu() -> None:
