@@ -122,18 +122,29 @@ HOOK_SCRATCH = Fields(
 )
 """How the hook plant (:func:`jibsway.model.rigging.rigging_rhs`) uses the plant scratch."""
 
-_STATES = {PLANT_RIGID: 0, PLANT_ELASTIC: ELASTIC_STATES.size, PLANT_HOOK: HOOK_STATES.size}
-_SCRATCH = {PLANT_RIGID: 0, PLANT_ELASTIC: ELASTIC_SCRATCH.size, PLANT_HOOK: HOOK_SCRATCH.size}
+N_ELASTIC_STATES = ELASTIC_STATES.size
+N_HOOK_STATES = HOOK_STATES.size
+N_ELASTIC_SCRATCH = ELASTIC_SCRATCH.size
+N_HOOK_SCRATCH = HOOK_SCRATCH.size
+# numbers, not a table by id: the FMU's script (interop/codegen.py) carries numbers only
 
 
 def n_states(plant_model: int) -> int:
     """``np``: the states the plant ``plant_model`` adds at the end of ``X``."""
-    return _STATES[plant_model]
+    if plant_model == PLANT_ELASTIC:
+        return N_ELASTIC_STATES
+    if plant_model == PLANT_HOOK:
+        return N_HOOK_STATES
+    return 0
 
 
 def scratch_size(plant_model: int) -> int:
     """The floats of ``Workspace.plant_scratch`` the plant ``plant_model`` uses."""
-    return _SCRATCH[plant_model]
+    if plant_model == PLANT_ELASTIC:
+        return N_ELASTIC_SCRATCH
+    if plant_model == PLANT_HOOK:
+        return N_HOOK_SCRATCH
+    return 0
 
 
 def state_names(plant_model: int) -> tuple[str, ...]:
