@@ -35,9 +35,10 @@ from ..model.disturbance import disturbance_eval
 from ..model.drives import A_INERTIA, drive_input, has_drives
 from ..model.endstops import ACTION_BUFFER, ROW_ROPE, buffer_force
 from ..model.kernels import SHARED, friction_shared
-from ..model.plants import PLANT_ELASTIC, PLANT_RIGID
+from ..model.plants import PLANT_ELASTIC, PLANT_HOOK, PLANT_RIGID
 from ..model.reference import reference_eval
 from ..model.rhs import plant_loads, plant_rhs, plant_rhs_driven
+from ..model.rigging import hook_rhs
 from ..model.rope import elastic_rhs
 from .checks import check_events, plant_status, step_status
 from .contract import (
@@ -134,11 +135,14 @@ def plant_derivative(m: CraneModel, w: Workspace, X: np.ndarray, r: int, dX: np.
     positive definite.
 
     The plant is ``m.plant_model`` (:mod:`jibsway.model.plants`): the elastic rope's
-    right-hand side (:func:`jibsway.model.rope.elastic_rhs`) also writes its own states'
-    part of dX, at the end.
+    right-hand side (:func:`jibsway.model.rope.elastic_rhs`) and the hook plant's
+    (:func:`jibsway.model.rigging.hook_rhs`) also write their own states' part of dX, at
+    the end.
     """
     if m.plant_model == PLANT_ELASTIC:
         return elastic_rhs(m, w, X, w.u_app, w.dists, r, w.cm[SHARED], w.buf5, 0, False, dX)
+    if m.plant_model == PLANT_HOOK:
+        return hook_rhs(m, w, X, w.u_app, w.dists, r, dX)
     return plant_rhs(m, w, X, w.u_app, w.dists, r, w.cm[SHARED], dX)
 
 

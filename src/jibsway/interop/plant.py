@@ -113,10 +113,10 @@ class PlantArrays(NamedTuple):
 
 
 def refuse_drives(system: CraneSystem, source: str, what: str) -> None:
-    """:class:`InputError` when ``system`` has a drive train or the elastic rope: a drive's
-    reflected inertia, losses, inverter and brake and the rope's own states are not in
-    :class:`PlantArrays`, and ``what`` (the FMU, the python-control plant) would silently
-    run ideal drives on the rigid rope instead."""
+    """:class:`InputError` when ``system`` has a drive train, the elastic rope or a sling:
+    a drive's reflected inertia, losses, inverter and brake, the rope's own states and the
+    hook plant are not in :class:`PlantArrays`, and ``what`` (the FMU, the python-control
+    plant) would silently run ideal drives on the rigid single pendulum instead."""
     for axis, drive in zip(DRIVE_AXES, system.actuator.drives, strict=True):
         if drive is not None:
             raise InputError(
@@ -129,6 +129,12 @@ def refuse_drives(system: CraneSystem, source: str, what: str) -> None:
         raise InputError(
             "rope.model",
             f'the elastic rope is not in {what} (it models the rigid rope); use "rigid"',
+            source,
+        )
+    if system.rigging.active:  # nor is the hook plant's double pendulum
+        raise InputError(
+            "rigging.sling_length",
+            f"a hook and sling are not in {what} (it models the single pendulum); remove [rigging]",
             source,
         )
 

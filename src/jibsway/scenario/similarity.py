@@ -387,6 +387,7 @@ _TOP = {
     "seed": None,
 }
 _PLANT = {"m": MASS, "Mt": MASS, "J0": INERTIA, "g": ONE}
+_RIGGING = {"hook_mass": MASS, "sling_length": LENGTH}
 _SHAPER = {
     "shaper": None,
     "shaper_damping": ONE,
@@ -622,7 +623,7 @@ def rescale_scenario(
 ) -> Rescaled:
     """A resolved scenario (``Scenario.resolved``: every key given) rescaled by
     ``(lam, mu)``: plant, nominal model, initial state, friction, references, times,
-    limits, drives, sensor, disturbances, force wind and controller alike.
+    limits, drives, sensor, disturbances, force wind, rigging and controller alike.
 
     ``limits.max_rate`` (a divergence catch on speeds of mixed units) is scaled by the
     larger of the two speed factors, so that it stops no similar run the original kept;
@@ -649,6 +650,7 @@ def rescale_scenario(
         "drives": lambda t: _drives(t, lam, mu),
         "sensor": lambda t: _sensor(t, lam, mu),
         "wind": lambda t: _wind(t, lam, mu),
+        "rigging": lambda t: _table("rigging", t, _RIGGING, lam, mu),
         "events": lambda t: copy.deepcopy(dict(t)),
         "rope": lambda t: _table("rope", t, _ROPE, lam, mu),
     }
