@@ -159,3 +159,215 @@ def test_what_the_rewrite_does_not_know_is_refused(tmp_path: Path) -> None:
     )
     with pytest.raises(lanegen.LaneFormError, match=r"law_eval \(line \d+\): the global 'TABLE'"):
         lanegen.lane_source(fn, ((None,), (None,)))
+
+
+# ---------------------------------------------------------------------------------------
+# records and predication: the lane form of model/rhs.py's plant_rhs
+
+from jibsway.engine.contract import make_workspace  # noqa: E402
+from jibsway.model.rhs import N_LOADS, plant_rhs  # noqa: E402
+
+MODEL = lanegen.record(
+    plant_params=(4,), friction_params=(15,), wind_dir=(3,), wind_table=(2, 3), event_table=(5, 5)
+)
+WORK = lanegen.record(q=(5,), qd=(5,), fric=(3,), tau=(5,), rhs=(5,), qdd=(5,), M=(5, 5), J=(3, 5))
+PLANT = (MODEL, WORK, (10,), (3,), (1, N_LOADS), None, (5, 5), (10,))  # (m, w, X, u, loads, r, ...)
+FIELDS = {"X": 10, "u": 3, "loads": N_LOADS, "table": 25, "dX": 10}
+FIELDS.update({f"m.{f}": int(np.prod(shape)) for f, shape in MODEL})
+FIELDS.update({f"w.{f}": int(np.prod(shape)) for f, shape in WORK})
+ROOTS = {}  # every array of plant_rhs in one lane buffer "lw", one after the other
+for _name, _size in FIELDS.items():
+    ROOTS[_name] = ("lw", sum(n for k, n in FIELDS.items() if k in ROOTS))
+EFFECT_TESTS = {  # the tests of model/rhs.py's kernels that an effect's lanes take
+    "stribeck": "fr[9 + i] != fr[i]",
+    "force_wind": "wf != 0.0",
+    "turbulent": "wtab[1, 0] != 0.0 or wtab[1, 1] != 0.0",
+    "buffers_x": "ev[ROW_TROLLEY, 0] == ACTION_BUFFER",
+    "buffers_l": "ev[ROW_ROPE, 0] == ACTION_BUFFER",
+}
+TURBULENT = [
+    "seed=12",
+    "wind.enabled=true",
+    "wind.model='turbulent'",
+    "wind.speed=9.0",
+    "wind.turbulence_intensity=0.2",
+    "wind.length_scale=11.3",
+    "wind.f_max=10.0",
+    "wind.payload_cd=1.05",
+    "wind.payload_area=0.0025",
+    "wind.rope_cd=1.2",
+    "wind.rope_diameter=0.002",
+]
+PLANT_CASES = {
+    "plain": [],
+    "stribeck": ["friction.x.fs=8.0", "friction.alpha.fs=4.0"],
+    "force_wind": ["seed=12", "wind.enabled=true", "wind.mean=0.3", "wind.gust_rms=0.2"],
+    "turbulent": TURBULENT,
+    "buffers": ["events.trolley_range='buffer'", "events.rope_length='buffer'"],
+}
+
+
+def _plant_form(dropped: tuple[str, ...] = ()) -> object:
+    """The plant's form of one lane, ``ok = form(lw, lane)``, on the buffer of ROOTS,
+    predicated, with the tests of the effects ``dropped`` taken as false."""
+    assume = {EFFECT_TESTS[e]: False for e in dropped}
+    return lanegen.lane_kernel(
+        plant_rhs, PLANT, {"r": 0}, L, roots=ROOTS, predicate=True, assume=assume, per_lane=True
+    )
+
+
+def _plant_lanes(cases: list[str], seed: int) -> tuple[list, np.ndarray, np.ndarray, np.ndarray]:
+    """L lanes of the plant: each lane's model (cycling through ``cases``), stage state X
+    (10), applied input u (3) and loads (N_LOADS), drawn so that every branch of the
+    plant is taken in some lane: buffer lanes past their trolley and rope limits, a lane
+    at l = 0 (M singular, the solve fails), wind only where the model has it."""
+    rng = np.random.default_rng(seed)
+    models, X, u, loads = [], np.zeros((L, 10)), np.zeros((L, 3)), np.zeros((L, N_LOADS))
+    for lane in range(L):
+        case = cases[lane % len(cases)]
+        sc = load(FIG2, ["duration=1.0", f"plant.m={0.8 + 0.05 * lane}", *PLANT_CASES[case]])
+        m = make_model(sc.system, sc.options)
+        models.append(m)
+        X[lane] = [0.3, 0.5, 0.8, 0.05, -0.04, 0.2, 0.3, -0.1, 0.1, 0.05]
+        X[lane] += 0.1 * rng.normal(size=10)
+        X[lane, 5:8] *= rng.choice([1.0, 1e-3])  # near-zero speeds: friction's steep tanh
+        if case == "buffers":  # past the trolley's high and the rope's low limit
+            ev = np.asarray(m.event_table)
+            X[lane, 1] = ev[1, 2] + 0.01 * (lane + 1)
+            X[lane, 2] = ev[2, 1] - 0.002 * (lane + 1)
+        u[lane] = rng.normal(size=3) * [2.0, 5.0, 10.0]
+        loads[lane, :5] = rng.normal(size=5)
+        if m.wind_parts.shape[0] > 0:
+            loads[lane, 5] = rng.uniform(0.5, 3.0)
+        if case == "turbulent":
+            loads[lane, 6:9] = rng.normal(size=3) * 5.0
+    X[L - 1, 2] = 0.0  # l = 0: M33 = M44 = 0, not positive definite
+    return models, X, u, loads
+
+
+def _plant_on_lanes(
+    form: object, models: list, X: np.ndarray, u: np.ndarray, loads: np.ndarray, qdd0: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """``(ok, dX)`` of the plant's lane form in every lane, evaluated twice on one lane
+    buffer (the second time it finds its arguments in the shared table)."""
+    lw = np.zeros(sum(FIELDS.values()) * L)
+
+    def put(name: str, lane: int, values: np.ndarray) -> None:
+        flat = np.ravel(values)
+        lw[(ROOTS[name][1] + np.arange(flat.size)) * L + lane] = flat
+
+    for lane, m in enumerate(models):
+        put("X", lane, X[lane])
+        put("u", lane, u[lane])
+        put("loads", lane, loads[lane])
+        put("table", lane, np.full(25, np.nan))
+        put("w.qdd", lane, qdd0[lane])
+        for f in ("plant_params", "friction_params", "wind_dir", "event_table"):
+            put(f"m.{f}", lane, getattr(m, f))
+        put("m.wind_table", lane, np.asarray(m.wind_table)[:2])
+    for _ in range(2):
+        ok = np.array([form(lw, lane) for lane in range(L)])  # type: ignore[operator]
+    dX = np.stack([lw[(ROOTS["dX"][1] + np.arange(10)) * L + lane] for lane in range(L)])
+    return ok, dX
+
+
+def _plant_scalar(
+    models: list, X: np.ndarray, u: np.ndarray, loads: np.ndarray, qdd0: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """``(ok, dX)`` of model/rhs.py's plant_rhs, one run at a time, on fresh scratch."""
+    oks, dXs = [], []
+    for lane, m in enumerate(models):
+        w = make_workspace(int(m.init_z.size), int(m.ctrl_nio))
+        w.qdd[:] = qdd0[lane]
+        dX = np.zeros(10)
+        row = loads[lane : lane + 1].copy()
+        oks.append(
+            plant_rhs(m, w, X[lane].copy(), u[lane].copy(), row, 0, np.full((5, 5), np.nan), dX)
+        )
+        dXs.append(dX)
+    return np.array(oks), np.stack(dXs)
+
+
+# vmath's sin, cos, tanh and exp are within a few ulp of the C library's (test_lanes.py);
+# measured on ten draws of these lanes, the largest relative difference of a derivative is
+# 1.0e-15 (most lanes to the bit): 1e-12 leaves margin for other draws
+PLANT_REL = 1e-12
+
+
+def test_the_plants_lane_form_is_plant_rhs_in_every_lane() -> None:
+    """Every effect in some lane of one block (the full form), and a plain block in the
+    form with every effect's test dropped: the derivative and the positive-definiteness
+    flag of the scalar kernel, lane by lane (a failed solve keeps the last accelerations)."""
+    models, X, u, loads = _plant_lanes(sorted(PLANT_CASES), seed=5)
+    qdd0 = np.random.default_rng(9).normal(size=(L, 5))
+    want_ok, want = _plant_scalar(models, X, u, loads, qdd0)
+    assert not want_ok[L - 1] and want_ok[: L - 1].all()
+    ok, got = _plant_on_lanes(_plant_form(), models, X, u, loads, qdd0)
+    np.testing.assert_array_equal(ok, want_ok)
+    np.testing.assert_allclose(got, want, rtol=PLANT_REL, atol=1e-14)
+    np.testing.assert_array_equal(got[L - 1, 5:], qdd0[L - 1])
+    plain, X, u, loads = _plant_lanes(["plain"], seed=6)
+    want_ok, want = _plant_scalar(plain, X, u, loads, qdd0)
+    ok, got = _plant_on_lanes(_plant_form(tuple(EFFECT_TESTS)), plain, X, u, loads, qdd0)
+    np.testing.assert_array_equal(ok, want_ok)
+    np.testing.assert_allclose(got, want, rtol=PLANT_REL, atol=1e-14)
+
+
+def test_each_effect_moves_the_plant_and_only_its_own_test_keeps_it() -> None:
+    """For each effect's lanes: the form that drops every other effect's test is
+    plant_rhs; the one that drops its own is not (so the test above could not pass with
+    the effects dropped)."""
+    own = {
+        "stribeck": ("stribeck",),
+        "force_wind": ("force_wind",),
+        "turbulent": ("turbulent",),
+        "buffers": ("buffers_x", "buffers_l"),
+    }
+    for case, tests in own.items():
+        models, X, u, loads = _plant_lanes([case], seed=7)
+        X[:, 5:8] = np.abs(X[:, 5:8]) + 1e-3  # a Stribeck peak matters at low speed
+        qdd0 = np.zeros((L, 5))
+        _, want = _plant_scalar(models, X, u, loads, qdd0)
+        others = tuple(e for e in EFFECT_TESTS if e not in tests)
+        _, kept = _plant_on_lanes(_plant_form(others), models, X, u, loads, qdd0)
+        _, dropped = _plant_on_lanes(_plant_form(tuple(EFFECT_TESTS)), models, X, u, loads, qdd0)
+        np.testing.assert_allclose(kept[: L - 1], want[: L - 1], rtol=PLANT_REL, atol=1e-14)
+        assert np.abs(dropped[: L - 1] - want[: L - 1]).max() > 1e-6, case
+
+
+def test_the_plants_form_has_no_branch_that_differs_between_lanes() -> None:
+    """Predicated: the tests that differ between lanes are masks (stores are selects, an
+    early return a flag); the records' fields are views of the lane buffer at constant
+    offsets; the effects assumed absent are gone from the text."""
+    import ast
+
+    full = lanegen.lane_source(plant_rhs, PLANT, {"r": 0}, L, roots=ROOTS, predicate=True)
+    assert "done__" in full and "ret__" in full  # crane_solve's early return, predicated
+    assert "payload_jacobian__l" in full and "add_drag__l" in full and "buffer_force__l" in full
+    assert "_lexp(-" in full  # the Stribeck peak
+    assert "def plant_rhs__lanes(lw, nl):" in full  # one buffer, no other argument
+    for fn in ast.parse(full).body:
+        if isinstance(fn, ast.FunctionDef) and "__l" in fn.name:
+            ifs = [n for n in ast.walk(fn) if isinstance(n, ast.If | ast.While)]
+            assert not ifs, (fn.name, [ast.unparse(n.test) for n in ifs])
+    branchy = lanegen.lane_source(plant_rhs, PLANT, {"r": 0}, L, roots=ROOTS)
+    assert "if not ok:" in branchy  # without predication the branches stay
+    every = dict.fromkeys(EFFECT_TESTS.values(), False)
+    every["shared_tanh: not _same(table[row, 0], x)"] = False  # the table holds the tanh
+    lean = lanegen.lane_source(
+        plant_rhs, PLANT, {"r": 0}, L, roots=ROOTS, predicate=True, assume=every
+    )
+    for name in (
+        "payload_jacobian__l",
+        "add_drag__l",
+        "buffer_force__l",
+        "_lexp(-",
+        "_ltanh(x) if",
+    ):
+        assert name not in lean, name
+    assert "_lsin(x) if" in lean  # shared_sincos keeps its test: the assumption was tanh's
+    with pytest.raises(lanegen.LaneFormError, match="assumptions that match no test"):
+        lanegen.lane_source(plant_rhs, PLANT, {"r": 0}, L, predicate=True, assume={"x > 1": True})
+    short = (lanegen.record(plant_params=(4,)), *PLANT[1:])  # a record missing fields
+    with pytest.raises(lanegen.LaneFormError, match=r"the field m\.\w+, given no shape"):
+        lanegen.lane_source(plant_rhs, short, {"r": 0}, L)

@@ -41,6 +41,7 @@ from __future__ import annotations
 
 import ast
 import builtins
+import copy
 import hashlib
 import importlib.util
 import inspect
@@ -56,6 +57,34 @@ import numpy as np
 
 Shape = tuple[int | None, ...]
 """The shape of an array argument, one lane's; ``None``: a length not known (1-D only)."""
+
+
+class Record(tuple):
+    """A record argument (a named tuple of arrays read by attribute, such as the plant's
+    ``m`` and ``w``): its fields' one-lane shapes as sorted ``(field, shape)`` pairs
+    (:func:`record`).  In the lane form each field is an array argument of its own."""
+
+    __slots__ = ()
+
+
+def record(**fields: Shape) -> Record:
+    """The :class:`Record` of a record argument whose fields ``fields`` (name: one lane's
+    shape) the kernel reads; a field it reads that is not named is refused."""
+    return Record(tuple(sorted(fields.items())))
+
+
+ArgShape = Shape | Record | None
+"""One argument's lane shape: an array's, a record's, or ``None`` for a scalar."""
+Roots = Mapping[str, tuple[str, int]]
+"""Where arrays of the entry live: an argument (``"X"``) or a record's field (``"m.plant_params"``)
+mapped to ``(buffer, offset)``, a lane buffer argument of the lane form and the view's offset in
+it (entries of one lane), written in as a constant."""
+
+
+class _UnpredicableError(Exception):
+    """A statement that predication cannot express (a loop or a raise under a condition,
+    a return inside a loop): the function keeps its branches."""
+
 
 _LIB = {
     ("math", "sin"): "_lsin",
@@ -180,25 +209,55 @@ def _is_kernel(obj: Any) -> bool:
 class _Generator:
     """The lane forms of one entry kernel and everything it calls, as module source."""
 
-    def __init__(self, lanes: int) -> None:
+    def __init__(
+        self, lanes: int, predicate: bool = False, assume: Mapping[str, bool] | None = None
+    ) -> None:
         self.lanes = lanes
+        self.predicate = predicate
+        self.assume = dict(assume or {})
+        self.assumed: set[str] = set()
         self.defs: list[str] = []
         self.done: dict[tuple[Any, ...], str] = {}
         self.imports: dict[str, tuple[str, str]] = {}  # alias -> (module, name)
         self.names: list[str] = []
+        self.signature: dict[str, list[tuple[str, bool]]] = {}  # name -> (param, is offset)
+        self.count = 0
 
     def lane_name(
-        self, fn: Any, shapes: tuple[Shape | None, ...], consts: Mapping[str, Any]
+        self,
+        fn: Any,
+        shapes: tuple[ArgShape, ...],
+        consts: Mapping[str, Any],
+        guarded: bool = False,
+        roots: Roots | None = None,
     ) -> str:
         """The name of ``fn``'s lane form for these argument shapes (``None``: a scalar),
-        generated on first use."""
-        key = (fn, shapes, tuple(sorted(consts.items())))
+        generated on first use.  ``guarded``: the form that takes a last argument
+        ``guard__`` and stores only where it is true (a call under a condition, when
+        predicating); ``roots``: the entry's arrays in lane buffers (:data:`Roots`)."""
+        root_key = tuple(sorted((roots or {}).items()))
+        key = (fn, shapes, tuple(sorted(consts.items())), guarded, root_key)
         if key in self.done:
             return self.done[key]
         py = fn.py_func
-        name = f"{py.__name__}__l{len(self.done)}"
+        name = f"{py.__name__}__l{self.count}"
+        self.count += 1
         self.done[key] = name
-        self.defs.append(_Function(self, py, shapes, dict(consts), name).source())
+        try:
+            made = _Function(self, py, shapes, dict(consts), name, guarded, roots, self.predicate)
+            text = made.source()
+        except _UnpredicableError:
+            if guarded or not self.predicate:
+                del self.done[key]
+                raise
+            # branches kept: the function is not vectorized, but it is right
+            made = _Function(self, py, shapes, dict(consts), name, False, roots, False)
+            text = made.source()
+        except BaseException:
+            del self.done[key]
+            raise
+        self.defs.append(text)
+        self.signature[name] = made.signature()
         self.names.append(f"{py.__module__}.{py.__qualname__}")
         return name
 
@@ -217,11 +276,21 @@ class _Function(ast.NodeTransformer):
         self,
         gen: _Generator,
         py: Callable[..., Any],
-        shapes: tuple[Shape | None, ...],
+        shapes: tuple[ArgShape, ...],
         consts: dict[str, Any],
         name: str,
+        guarded: bool = False,
+        roots: Roots | None = None,
+        predicate: bool = False,
     ) -> None:
         self.gen = gen
+        self.pred = predicate or guarded
+        self.guard: ast.expr | None = ast.Name("guard__", ast.Load()) if guarded else None
+        self.guarded = guarded
+        self.returned = False  # a return under a guard was taken: done__ says where
+        self.ret = False  # ret__ holds the value of a return under a guard
+        self.loops = 0
+        self.fresh_count = 0
         self.py = py
         self.glob = py.__globals__
         self.name = name
@@ -234,23 +303,60 @@ class _Function(ast.NodeTransformer):
         if len(params) != len(shapes):
             raise LaneFormError(f"{py.__qualname__}: {len(params)} arguments, {len(shapes)} shapes")
         self.arrays: dict[str, _View] = {}
+        self.records: dict[str, dict[str, _View]] = {}
         self.consts: dict[str, Any] = {}
         self.params: list[str] = []
+        self.offsets: set[str] = set()
+        self.buffers: list[str] = []
+        self.locals = {
+            n.id for n in ast.walk(fdef) if isinstance(n, ast.Name) and isinstance(n.ctx, ast.Store)
+        } | set(params)
+        roots = dict(roots or {})
         for p, shape in zip(params, shapes, strict=True):
             if p in consts:
                 self.consts[p] = consts[p]
             elif shape is None:
                 self.params.append(p)
+            elif isinstance(shape, Record):
+                self.records[p] = {
+                    f: self.array_param(f"{p}.{f}", f"{p}__{f}", fs, roots) for f, fs in shape
+                }
             else:
-                self.arrays[p] = _view(p, ast.Name(f"{p}__o", ast.Load()), shape)
-                self.params += [p, f"{p}__o"]
-        self.locals = {
-            n.id for n in ast.walk(fdef) if isinstance(n, ast.Name) and isinstance(n.ctx, ast.Store)
-        } | set(params)
+                self.arrays[p] = self.array_param(p, p, shape, roots)
+        fields = {f"{r}.{f}" for r, fs in self.records.items() for f in fs}
+        unknown = set(roots) - {*self.arrays, *fields}
+        if unknown:
+            raise LaneFormError(f"{py.__qualname__}: roots of no array argument: {sorted(unknown)}")
+        self.defined: set[str] = set(params)
         self.assigned: dict[str, int] = {}
         for n in ast.walk(fdef):
             if isinstance(n, ast.Name) and isinstance(n.ctx, ast.Store):
                 self.assigned[n.id] = self.assigned.get(n.id, 0) + 1
+
+    def array_param(
+        self, path: str, name: str, shape: Shape, roots: dict[str, tuple[str, int]]
+    ) -> _View:
+        """The view of an array argument (or a record's field): in a lane buffer of the
+        roots at a constant offset, else an argument of its own with its offset."""
+        if path in roots:
+            buf, off = roots[path]
+            if buf in self.locals:
+                raise LaneFormError(f"{self.py.__qualname__}: the buffer name {buf!r} is taken")
+            if buf not in self.buffers:
+                self.buffers.append(buf)
+            return _view(buf, ast.Constant(int(off)), shape)
+        self.params += [name, f"{name}__o"]
+        self.offsets.add(f"{name}__o")
+        return _view(name, ast.Name(f"{name}__o", ast.Load()), shape)
+
+    def signature(self) -> list[tuple[str, bool]]:
+        """The lane form's arguments but the lane: ``(name, is an offset)``."""
+        names = [*self.buffers, *self.params, *(["guard__"] if self.guarded else [])]
+        return [(n, n in self.offsets) for n in names]
+
+    def fresh(self, stem: str) -> str:
+        self.fresh_count += 1
+        return f"{stem}__{self.fresh_count}"
 
     def fail(self, node: ast.AST, why: str) -> LaneFormError:
         line = getattr(node, "lineno", 0) + self.py.__code__.co_firstlineno - 1
@@ -258,9 +364,11 @@ class _Function(ast.NodeTransformer):
 
     def source(self) -> str:
         body = self.statements(self.fdef.body)
+        if self.ret:
+            body.append(ast.Return(ast.Name("ret__", ast.Load())))
         if not body:
             body = [ast.Pass()]
-        args = [ast.arg(p) for p in [*self.params, "lane"]]
+        args = [ast.arg(p) for p, _ in [*self.signature(), ("lane", False)]]
         fdef = ast.FunctionDef(
             name=self.name,
             args=ast.arguments(
@@ -282,11 +390,19 @@ class _Function(ast.NodeTransformer):
         out: list[ast.stmt] = []
         for s in stmts:
             out += self.statement(s)
+            if self.pred and isinstance(s, ast.Return):
+                break  # what follows a return in its block is never run
         return out
 
     def statement(self, s: ast.stmt) -> list[ast.stmt]:
         if isinstance(s, ast.Expr) and isinstance(s.value, ast.Constant):
             return []  # a docstring
+        if isinstance(s, ast.If):
+            text = ast.unparse(s.test)
+            for key in (f"{self.py.__name__}: {text}", text):
+                if key in self.gen.assume:  # the caller knows the test's value in every lane
+                    self.gen.assumed.add(key)
+                    return self.statements(s.body if self.gen.assume[key] else s.orelse)
         if isinstance(s, ast.Assign) and len(s.targets) == 1 and isinstance(s.targets[0], ast.Name):
             target = s.targets[0].id
             view = self.view_of(s.value)
@@ -299,35 +415,145 @@ class _Function(ast.NodeTransformer):
             if ok and _const(v) and self.assigned.get(target) == 1 and self.top(s):
                 self.consts[target] = v
                 return []
-            return [ast.Assign([ast.Name(target, ast.Store())], value)]
+            return [self.assign(target, value)]
         if isinstance(s, ast.If):
             test = self.visit(s.test)
             ok, v = _value(test)
             if ok:
                 return self.statements(s.body if v else s.orelse)
+            if self.pred:
+                return self.predicated_if(test, s)
             return [
                 ast.If(test, self.statements(s.body) or [ast.Pass()], self.statements(s.orelse))
             ]
         if isinstance(s, ast.For):
-            return [
-                ast.For(
-                    self.visit(s.target),
-                    self.visit(s.iter),
-                    self.statements(s.body) or [ast.Pass()],
-                    self.statements(s.orelse),
-                )
-            ]
+            self.loops += 1
+            target = self.visit(s.target)
+            self.define(s.target)
+            loop = ast.For(
+                target,
+                self.visit(s.iter),
+                self.statements(s.body) or [ast.Pass()],
+                self.statements(s.orelse),
+            )
+            self.loops -= 1
+            return [loop]
         if isinstance(s, ast.While):
-            return [ast.While(self.visit(s.test), self.statements(s.body) or [ast.Pass()], [])]
+            if self.guard is not None:
+                raise _UnpredicableError
+            self.loops += 1
+            wloop = ast.While(self.visit(s.test), self.statements(s.body) or [ast.Pass()], [])
+            self.loops -= 1
+            return [wloop]
         if isinstance(s, ast.Return):
             if s.value is not None and self.view_of(s.value) is not None:
                 raise self.fail(s, "returns an array")
-            return [ast.Return(None if s.value is None else self.visit(s.value))]
+            value = None if s.value is None else self.visit(s.value)
+            if self.guard is None:
+                return [ast.Return(value)]
+            return self.predicated_return(value)
+        if isinstance(s, ast.Raise | ast.Break | ast.Continue) and self.guard is not None:
+            raise _UnpredicableError
         if isinstance(s, ast.Raise | ast.Pass | ast.Break | ast.Continue):
             return [self.visit(s)]
+        if self.guard is not None and isinstance(s, ast.Assign | ast.AugAssign):
+            return self.predicated_store(s)
+        if isinstance(s, ast.Assign):
+            for t in s.targets:
+                self.define(t)
         if isinstance(s, ast.Assign | ast.AugAssign | ast.Expr | ast.AnnAssign):
             return [self.visit(s)]
         raise self.fail(s, f"a {type(s).__name__} statement")
+
+    # predication: a condition that differs between lanes becomes a mask ---------------
+    #
+    # LLVM's loop vectorizer gives up on a loop whose body branches around a store or
+    # returns early.  Predicated, both sides of a test run in every lane and each store
+    # keeps the old value where the lane's guard is false (a select); a value returned
+    # under a guard goes to ret__ and done__ marks the lanes that returned.  The numbers
+    # of a lane are those of the branch it would have taken.
+
+    def define(self, target: ast.expr) -> None:
+        for n in ast.walk(target):
+            if isinstance(n, ast.Name):
+                self.defined.add(n.id)
+
+    def assign(self, target: str, value: ast.expr) -> ast.stmt:
+        """``target = value``, under the guard a select when the local had a value."""
+        store = ast.Name(target, ast.Store())
+        if self.guard is not None and target in self.defined:
+            value = ast.IfExp(self.guard, value, ast.Name(target, ast.Load()))
+        self.defined.add(target)
+        return ast.Assign([store], value)
+
+    def predicated_store(self, s: ast.Assign | ast.AugAssign) -> list[ast.stmt]:
+        assert self.guard is not None
+        if isinstance(s, ast.AugAssign):
+            target = self.visit(s.target)
+            old = _load(target)
+            value = ast.BinOp(old, s.op, self.visit(s.value))
+            if isinstance(target, ast.Name):
+                return [self.assign(target.id, value)]
+            return [ast.Assign([target], ast.IfExp(self.guard, value, _load(target)))]
+        value = self.visit(s.value)
+        if len(s.targets) != 1:
+            raise _UnpredicableError
+        target = s.targets[0]
+        if isinstance(target, ast.Tuple):
+            names = [t.id for t in target.elts if isinstance(t, ast.Name)]
+            if len(names) != len(target.elts):
+                raise _UnpredicableError
+            if not any(n in self.defined for n in names):
+                self.define(target)
+                return [ast.Assign([self.visit(target)], value)]
+            tmp = self.fresh("t")
+            out: list[ast.stmt] = [ast.Assign([ast.Name(tmp, ast.Store())], value)]
+            for k, n in enumerate(names):
+                item = ast.Subscript(ast.Name(tmp, ast.Load()), ast.Constant(k), ast.Load())
+                out.append(self.assign(n, item))
+            return out
+        target = self.visit(target)
+        return [ast.Assign([target], ast.IfExp(self.guard, value, _load(target)))]
+
+    def predicated_if(self, test: ast.expr, s: ast.If) -> list[ast.stmt]:
+        outer = self.guard
+        c = self.fresh("c")
+        out: list[ast.stmt] = [ast.Assign([ast.Name(c, ast.Store())], _branchless(test))]
+
+        def guard(cond: ast.expr) -> ast.Name:
+            name = self.fresh("g")
+            value = cond if outer is None else ast.BinOp(outer, ast.BitAnd(), cond)
+            out.append(ast.Assign([ast.Name(name, ast.Store())], value))
+            return ast.Name(name, ast.Load())
+
+        self.guard = guard(ast.Name(c, ast.Load()))
+        out += self.statements(s.body)
+        if s.orelse:
+            self.guard = guard(ast.UnaryOp(ast.Not(), ast.Name(c, ast.Load())))
+            out += self.statements(s.orelse)
+        self.guard = outer
+        if self.returned:
+            # what follows runs in the lanes that have not returned
+            alive = ast.UnaryOp(ast.Not(), ast.Name("done__", ast.Load()))
+            self.guard = guard(alive)
+        return out
+
+    def predicated_return(self, value: ast.expr | None) -> list[ast.stmt]:
+        if self.loops:
+            raise _UnpredicableError
+        assert self.guard is not None
+        out: list[ast.stmt] = []
+        if value is not None:
+            if self.ret:
+                value = ast.IfExp(self.guard, value, ast.Name("ret__", ast.Load()))
+            out.append(ast.Assign([ast.Name("ret__", ast.Store())], value))
+            self.ret = True
+        done: ast.expr = self.guard
+        if self.returned:
+            done = ast.BinOp(ast.Name("done__", ast.Load()), ast.BitOr(), self.guard)
+        out.append(ast.Assign([ast.Name("done__", ast.Store())], done))
+        self.returned = True
+        return out
 
     def top(self, s: ast.stmt) -> bool:
         """Whether ``s`` is a statement of the function's own body (not in a loop)."""
@@ -339,6 +565,15 @@ class _Function(ast.NodeTransformer):
         """The view an expression is, or None when it is not an array."""
         if isinstance(node, ast.Name):
             return self.arrays.get(node.id)
+        if (
+            isinstance(node, ast.Attribute)
+            and isinstance(node.value, ast.Name)
+            and node.value.id in self.records
+        ):
+            fields = self.records[node.value.id]
+            if node.attr not in fields:
+                raise self.fail(node, f"the field {node.value.id}.{node.attr}, given no shape")
+            return fields[node.attr]
         if not isinstance(node, ast.Subscript):
             return None
         base = self.view_of(node.value)
@@ -394,6 +629,8 @@ class _Function(ast.NodeTransformer):
         return ast.Subscript(ast.Name(base.root, ast.Load()), unsigned, node.ctx)
 
     def visit_Attribute(self, node: ast.Attribute) -> ast.AST:
+        if isinstance(node.value, ast.Name) and node.value.id in self.records:
+            raise self.fail(node, f"the field {node.value.id}.{node.attr} used as a value")
         if node.attr == "shape" and isinstance(node.value, ast.Name):
             view = self.arrays.get(node.value.id)
             if view is not None:
@@ -432,7 +669,7 @@ class _Function(ast.NodeTransformer):
         if isinstance(node.ctx, ast.Load):
             if node.id in self.consts:
                 return _number(self.consts[node.id])
-            if node.id in self.arrays:
+            if node.id in self.arrays or node.id in self.records:
                 raise self.fail(node, f"the array {node.id} used as a value")
             if node.id not in self.locals and node.id not in _KEEP:
                 if node.id not in self.glob and hasattr(builtins, node.id):
@@ -471,9 +708,15 @@ class _Function(ast.NodeTransformer):
     def kernel_call(self, node: ast.Call, obj: Any) -> ast.expr:
         """A call of a package kernel: its lane form on the views, or the kernel itself
         when it takes no array and calls no C library function."""
-        shapes: list[Shape | None] = []
+        shapes: list[ArgShape] = []
         args: list[ast.expr] = []
         for a in node.args:
+            if isinstance(a, ast.Name) and a.id in self.records:
+                fields = sorted(self.records[a.id].items())
+                shapes.append(Record(tuple((f, v.shape) for f, v in fields)))
+                for _, v in fields:
+                    args += [ast.Name(v.root, ast.Load()), v.off]
+                continue
             view = self.view_of(a)
             if view is None:
                 shapes.append(None)
@@ -483,7 +726,10 @@ class _Function(ast.NodeTransformer):
                 args += [ast.Name(view.root, ast.Load()), view.off]
         if all(s is None for s in shapes) and not _calls_library(obj.py_func):
             return ast.Call(ast.Name(self.gen.import_name(obj), ast.Load()), args, [])
-        name = self.gen.lane_name(obj, tuple(shapes), {})
+        guarded = self.guard is not None  # its stores, if any, only where the guard is true
+        if guarded:
+            args.append(self.guard)  # type: ignore[arg-type]
+        name = self.gen.lane_name(obj, tuple(shapes), {}, guarded)
         return ast.Call(ast.Name(name, ast.Load()), [*args, ast.Name("lane", ast.Load())], [])
 
     def visit_BinOp(self, node: ast.BinOp) -> ast.AST:
@@ -493,7 +739,8 @@ class _Function(ast.NodeTransformer):
         return _fold(self.generic_visit(node))
 
     def visit_BoolOp(self, node: ast.BoolOp) -> ast.AST:
-        return _fold(self.generic_visit(node))
+        out = _fold(self.generic_visit(node))
+        return _branchless(out) if self.pred and isinstance(out, ast.BoolOp) else out
 
     def visit_UnaryOp(self, node: ast.UnaryOp) -> ast.AST:
         return _fold(self.generic_visit(node))
@@ -504,6 +751,42 @@ class _Function(ast.NodeTransformer):
         if ok:
             return self.visit(node.body if v else node.orelse)
         return ast.IfExp(test, self.visit(node.body), self.visit(node.orelse))
+
+
+def _load(node: ast.expr) -> ast.expr:
+    """A copy of an assignment target that reads it."""
+    out = copy.deepcopy(node)
+    out.ctx = ast.Load()  # type: ignore[attr-defined]
+    return out
+
+
+def _branchless(test: ast.expr) -> ast.expr:
+    """A test of comparisons joined by ``and``, ``or``, ``not`` with ``&``, ``|``: the same
+    truth value in every lane, with no branch for the short circuit (comparisons have no
+    effect to skip)."""
+
+    def plain(n: ast.expr) -> bool:
+        if isinstance(n, ast.Compare):
+            return True
+        if isinstance(n, ast.UnaryOp) and isinstance(n.op, ast.Not):
+            return plain(n.operand)
+        return isinstance(n, ast.BoolOp) and all(plain(v) for v in n.values)
+
+    if not plain(test):
+        return test
+
+    def rewrite(n: ast.expr) -> ast.expr:
+        if isinstance(n, ast.BoolOp):
+            op: ast.operator = ast.BitAnd() if isinstance(n.op, ast.And) else ast.BitOr()
+            out = rewrite(n.values[0])
+            for v in n.values[1:]:
+                out = ast.BinOp(out, op, rewrite(v))
+            return out
+        if isinstance(n, ast.UnaryOp):
+            return ast.UnaryOp(ast.Not(), rewrite(n.operand))
+        return n
+
+    return rewrite(test)
 
 
 def _fold(node: Any) -> ast.expr:
@@ -551,26 +834,44 @@ def _decorator(force_inline: bool) -> ast.expr:
 
 def lane_source(
     fn: Any,
-    shapes: tuple[Shape | None, ...],
+    shapes: tuple[ArgShape, ...],
     consts: Mapping[str, Any] | None = None,
     lanes: int = 16,
+    *,
+    roots: Roots | None = None,
+    predicate: bool = False,
+    assume: Mapping[str, bool] | None = None,
 ) -> str:
     """The source of the module that holds the lane form of kernel ``fn``.
 
-    ``shapes`` gives one lane's shape of each argument in order (``None``: a scalar);
-    ``consts`` scalar arguments to write in as constants (they are then not arguments).
-    The module's entry is ``<fn name>__lanes(args..., nl)``: array arguments as flat lane
-    buffers of ``size * lanes`` entries, then the scalars not in ``consts``, then ``nl``.
+    ``shapes`` gives one lane's shape of each argument in order (``None``: a scalar, a
+    :class:`Record` for a record read by attribute); ``consts`` scalar arguments to write in
+    as constants (they are then not arguments).  ``roots`` puts arrays of the entry in lane
+    buffers at constant offsets (:data:`Roots`).  With ``predicate``, a test that differs
+    between lanes becomes a mask (both sides run, stores are selects, an early return sets
+    a flag), so that LLVM can vectorize the loop over the lanes; a function that cannot be
+    predicated keeps its branches.  ``assume`` maps the source text of a test (``"wf !=
+    0.0"``, or ``"<function name>: <test>"`` for that function's only) to its value in every
+    lane, known to the caller: the other side is dropped (an assumption that matches no test
+    raises :class:`LaneFormError`).
+
+    The module's entry is ``<fn name>__lanes(args..., nl)``: the lane buffers, then the array
+    arguments not rooted as flat lane buffers of ``size * lanes`` entries, then the scalars
+    not in ``consts``, then ``nl``; ``PER_LANE`` is the form of one lane, which takes the
+    same arguments, each array with its offset after it, and the lane instead of ``nl``.
     """
     consts = dict(consts or {})
-    gen = _Generator(lanes)
-    inner = gen.lane_name(fn, shapes, consts)
+    gen = _Generator(lanes, predicate, assume)
+    inner = gen.lane_name(fn, shapes, consts, roots=roots)
+    unused = set(gen.assume) - gen.assumed
+    if unused:
+        raise LaneFormError(
+            f"{fn.py_func.__qualname__}: assumptions that match no test: {sorted(unused)}"
+        )
     py = fn.py_func
-    params = [a for a in inspect.signature(py).parameters if a not in consts]
-    arrays = {
-        p for p, s in zip(inspect.signature(py).parameters, shapes, strict=True) if s is not None
-    }
-    call = ", ".join(f"{p}, 0" if p in arrays else p for p in params)
+    sig = gen.signature[inner]
+    params = [n for n, off in sig if not off]
+    call = ", ".join("0" if off else n for n, off in sig)
     entry = (
         f"@kernel\ndef {py.__name__}__lanes({', '.join(params)}, nl):\n"
         f"    for lane in range(nl):\n        {inner}({call}, lane)\n"
@@ -580,7 +881,7 @@ def lane_source(
     )
     named = ", ".join(sorted(set(gen.names)))
     head = HEADER.format(lanes=lanes).replace("the kernels named below", named)
-    return "\n\n".join([head + "\n" + imports, *reversed(gen.defs), entry])
+    return "\n\n".join([head + "\n" + imports, *reversed(gen.defs), entry, f"PER_LANE = {inner}\n"])
 
 
 def entry_name(fn: Any) -> str:
@@ -588,27 +889,38 @@ def entry_name(fn: Any) -> str:
     return f"{fn.py_func.__name__}__lanes"
 
 
-_LOADED: dict[str, Any] = {}
+_LOADED: dict[tuple[str, bool], Any] = {}
 
 
 def lane_kernel(
     fn: Any,
-    shapes: tuple[Shape | None, ...],
+    shapes: tuple[ArgShape, ...],
     consts: Mapping[str, Any] | None = None,
     lanes: int = 16,
+    *,
+    roots: Roots | None = None,
+    predicate: bool = False,
+    assume: Mapping[str, bool] | None = None,
+    per_lane: bool = False,
 ) -> Any:
-    """The compiled lane form of ``fn`` (:func:`lane_source`'s entry), from a module written
-    into the compile cache folder and imported, so that numba caches it across processes;
-    in memory when that folder cannot be written.  Compiled at its first call."""
+    """The compiled lane form of ``fn`` (:func:`lane_source`'s entry, or with ``per_lane``
+    its form of one lane, to call inside a caller's own loop over the lanes), from a module
+    written into the compile cache folder and imported, so that numba caches it across
+    processes; in memory when that folder cannot be written.  Compiled at its first call."""
     from .._jit import cache_dir
 
-    src = lane_source(fn, shapes, consts, lanes)
+    src = lane_source(fn, shapes, consts, lanes, roots=roots, predicate=predicate, assume=assume)
     digest = hashlib.sha256(src.encode()).hexdigest()[:20]
     modname = f"jibsway_lanes_{fn.py_func.__name__}_{digest}"
-    if modname in _LOADED:
-        return _LOADED[modname]
+    if (modname, per_lane) in _LOADED:
+        return _LOADED[modname, per_lane]
     folder = Path(cache_dir()) / "lanegen"
     path = folder / f"{modname}.py"
+    module = sys.modules.get(modname)
+    if module is not None:  # the other entry of a module already imported
+        out = getattr(module, "PER_LANE" if per_lane else entry_name(fn))
+        _LOADED[modname, per_lane] = out
+        return out
     try:
         folder.mkdir(mode=0o700, parents=True, exist_ok=True)
         if not path.exists() or path.read_text() != src:
@@ -625,6 +937,6 @@ def lane_kernel(
         module = ModuleType(modname)
         sys.modules[modname] = module
         exec(compile(src, f"<{modname}>", "exec"), module.__dict__)
-    out = getattr(module, entry_name(fn))
-    _LOADED[modname] = out
+    out = getattr(module, "PER_LANE" if per_lane else entry_name(fn))
+    _LOADED[modname, per_lane] = out
     return out
