@@ -18,6 +18,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from numba_law import LAW, NO_FAILURE
 
 from jibsway.cli import main
 from jibsway.engine import Status, simulate
@@ -544,42 +545,15 @@ def test_a_python_controller_is_the_gym_environments_base_controller(tmp_path):
 # ----------------------------------------------------------------------------------------
 # kind = "numba"
 
-LAW = """
-import numba
-
-
-def pi_law(t, y, ref, p, s, u):
-    # PD on each axis, and an integral of the trolley error kept in s[0]
-    e_x = ref[1] - y[1]
-    s[0] = s[0] + p[6] * e_x
-    u[0] = p[0] * (ref[0] - y[0]) + p[1] * (ref[3] - y[5])
-    u[1] = p[2] * e_x + p[3] * (ref[4] - y[6]) + s[0]
-    u[2] = -9.8 + p[4] * (ref[2] - y[2]) + p[5] * (ref[5] - y[7])
-
-
-pi_njit = numba.njit(pi_law)
-
-
-class PIPython:
-    def __init__(self, p, s0):
-        self.p, self.s0 = list(p), list(s0)
-
-    def reset(self, run):
-        self.s = list(self.s0)
-
-    def step(self, t, y, ref):
-        u = [0.0, 0.0, 0.0]
-        pi_law(t, y, ref, self.p, self.s, u)
-        return u
-"""
-GAINS = [8.0, 4.0, 20.0, 6.0, 30.0, 8.0, 0.01]
+# numba_law.LAW: PD on each axis and an integral of the trolley error kept in s[0]
+GAINS = [8.0, 4.0, 20.0, 6.0, 30.0, 8.0, 0.01, *NO_FAILURE]
 
 
 def numba_scenario(tmp: Path, extra: str = "", duration: float = 2.0) -> Path:
     write(tmp / "law.py", LAW)
     return write(
         tmp / "n.toml",
-        f'duration = {duration}\n{extra}\n[controller]\nkind = "numba"\nentry = "law:pi_njit"\n'
+        f'duration = {duration}\n{extra}\n[controller]\nkind = "numba"\nentry = "law:compiled"\n'
         f"params = {GAINS}\nstate = [0.5]\n",
     )
 
@@ -592,11 +566,13 @@ def test_the_numba_path_equals_the_python_path_bit_for_bit(tmp_path):
     assert compiled.ok, compiled.message
     namespace: dict[str, object] = {}
     exec(LAW, namespace)
-    hosted = jibsway.simulate(sc, controller=namespace["PIPython"](GAINS, [0.5]))
+    hosted = jibsway.simulate(sc, controller=namespace["Hosted"](GAINS, [0.5]))
     assert_same_run(compiled, hosted)
     assert compiled.host == {} and hosted.host["samples"] == 201  # no Python per sample
     # the state integrates: without it the trolley ends elsewhere
-    no_state = jibsway.simulate(sc, controller=namespace["PIPython"]([*GAINS[:6], 0.0], [0.5]))
+    no_state = jibsway.simulate(
+        sc, controller=namespace["Hosted"]([*GAINS[:6], 0.0, *NO_FAILURE], [0.5])
+    )
     assert abs(no_state.x[-1, 1] - compiled.x[-1, 1]) > 1e-4
     # continuous mode is run sampled every control_dt, as kind python is
     cont = jibsway.load(numba_scenario(tmp_path, "control_dt = 0.01"))
@@ -649,7 +625,7 @@ def test_a_numba_controller_runs_in_a_sweep_as_it_runs_alone(tmp_path):
     import pandas as pd
 
     numba_scenario(tmp_path)
-    entry = f'name = "law", kind = "numba", entry = "law:pi_njit", params = {GAINS}, state = [0.5]'
+    entry = f'name = "law", kind = "numba", entry = "law:compiled", params = {GAINS}, state = [0.5]'
     spec = write(
         tmp_path / "spec.toml",
         f"""

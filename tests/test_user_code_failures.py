@@ -15,69 +15,14 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from numba_law import LAW, NO_FAILURE
 
 from jibsway.cli import main
 from jibsway.engine import Status
 from jibsway.errors import InputError
 
-LAW = """
-import numba
-
-
-@numba.njit
-def helper_writes_two(s):
-    s[1] = 1.0  # compiled without bounds checks: only the sentinels see this
-
-
-def law(t, y, ref, p, s, u):
-    # a PD on the trolley, the payload held; p = [mode, t_fail, divisor, index]
-    s[0] = s[0] + 1.0
-    u[1] = 20.0 * (ref[1] - y[1]) + 6.0 * (ref[4] - y[6])
-    u[2] = -9.8
-    if t >= p[1]:
-        mode = int(p[0])
-        if mode == 1:
-            raise ValueError("gain schedule ran out")
-        if mode == 2:
-            u[0] = 1 // int(p[2])
-        if mode == 3:
-            s[int(p[3])] = 1.0
-
-
-failing = numba.njit(law)
-
-
-@numba.njit
-def writes_s0(t, y, ref, p, s, u):
-    s[0] = s[0] + 1.0
-    u[2] = -9.8
-
-
-@numba.njit
-def reads_p3(t, y, ref, p, s, u):
-    u[2] = -9.8 + p[3]
-
-
-@numba.njit
-def calls_a_helper(t, y, ref, p, s, u):
-    helper_writes_two(s)
-    u[2] = -9.8
-
-
-class Failing:
-    '''The same law on the host path.'''
-
-    def __init__(self, p):
-        self.p = list(p)
-
-    def reset(self, run):
-        self.s = [0.0]
-
-    def step(self, t, y, ref):
-        u = [0.0, 0.0, 0.0]
-        law(t, y, ref, self.p, self.s, u)
-        return u
-"""
+# numba_law.LAW's gains for a PD on the trolley, the payload held (u[2] = -9.8 exactly)
+PD = [0.0, 0.0, 20.0, 6.0, 0.0, 0.0, 0.0]
 
 
 def write(path: Path, text: str) -> Path:
@@ -86,6 +31,7 @@ def write(path: Path, text: str) -> Path:
 
 
 def scenario(tmp: Path, entry: str, params: list[float], state: str = "[0.0]") -> Path:
+    """A run of ``entry`` in ``law.py`` (numba_law.LAW); ``params`` is its ``p``."""
     write(tmp / "law.py", LAW)
     return write(
         tmp / "n.toml",
@@ -97,10 +43,10 @@ def scenario(tmp: Path, entry: str, params: list[float], state: str = "[0.0]") -
 @pytest.mark.parametrize(
     ("params", "t_fail", "what"),
     [
-        ([1.0, 0.5, 0.0, 0.0], 0.5, "ValueError: gain schedule ran out"),
-        ([2.0, 0.25, 0.0, 0.0], 0.25, "ZeroDivisionError"),
-        ([3.0, 0.3, 0.0, 1.0], 0.3, "IndexError"),  # past s after the first call: checked
-        ([1.0, 1.0, 0.0, 0.0], 1.0, "ValueError: gain schedule ran out"),  # the final sample
+        ([*PD, 1.0, 0.5, 0.0, 0.0], 0.5, "ValueError: gain schedule ran out"),
+        ([*PD, 2.0, 0.25, 0.0, 0.0], 0.25, "ZeroDivisionError"),
+        ([*PD, 3.0, 0.3, 0.0, 1.0], 0.3, "IndexError"),  # past s after the first call: checked
+        ([*PD, 1.0, 1.0, 0.0, 0.0], 1.0, "ValueError: gain schedule ran out"),  # the final one
     ],
     ids=["raise", "integer-division-by-zero", "index-later-in-the-run", "at-the-final-sample"],
 )
@@ -109,10 +55,10 @@ def test_a_failing_numba_function_stops_the_run_as_the_python_one_does(
 ):
     import jibsway
 
-    sc = jibsway.load(scenario(tmp_path, "failing", params))
+    sc = jibsway.load(scenario(tmp_path, "compiled", params))
     r = jibsway.simulate(sc)
     assert r.status is Status.CONTROLLER_FAILED
-    entry = f"{tmp_path / 'law.py'}:failing"
+    entry = f"{tmp_path / 'law.py'}:compiled"
     assert r.message.startswith(
         f"stopped at t = {t_fail:.4f} s: controller 'numba' ({entry}) failed: {what}"
     ), r.message
@@ -121,7 +67,7 @@ def test_a_failing_numba_function_stops_the_run_as_the_python_one_does(
     # previous command (the drives hold it)
     namespace: dict[str, object] = {}
     exec(LAW, namespace)
-    hosted = jibsway.simulate(sc, controller=namespace["Failing"](params))
+    hosted = jibsway.simulate(sc, controller=namespace["Hosted"](params, [0.0]))
     assert hosted.status is Status.CONTROLLER_FAILED
     np.testing.assert_array_equal(r.t, hosted.t)
     np.testing.assert_array_equal(r.x, hosted.x)
@@ -130,7 +76,7 @@ def test_a_failing_numba_function_stops_the_run_as_the_python_one_does(
 
 
 def test_simulate_reports_a_failing_numba_function_and_writes_the_run(tmp_path, capsys):
-    src = scenario(tmp_path, "failing", [1.0, 0.5, 0.0, 0.0])
+    src = scenario(tmp_path, "compiled", [*PD, 1.0, 0.5, 0.0, 0.0])
     out = tmp_path / "run"
     assert main(["simulate", str(src), "--out", str(out), "-q", "--no-view"]) == 0
     err = capsys.readouterr().err
@@ -141,15 +87,15 @@ def test_simulate_reports_a_failing_numba_function_and_writes_the_run(tmp_path, 
 def test_a_sweep_goes_on_past_a_failing_numba_function(tmp_path):
     import pandas as pd
 
-    scenario(tmp_path, "failing", [0.0, 0.0, 0.0, 0.0])
-    entry = 'kind = "numba", entry = "law:failing", state = [0.0]'
+    scenario(tmp_path, "compiled", [*PD, *NO_FAILURE])
+    entry = 'kind = "numba", entry = "law:compiled", state = [0.0]'
     spec = write(
         tmp_path / "spec.toml",
         f"""
         scenario = "n.toml"
         controllers = [
-            {{ name = "fails", {entry}, params = [1.0, 0.5, 0.0, 0.0] }},
-            {{ name = "works", {entry}, params = [0.0, 0.0, 0.0, 0.0] }},
+            {{ name = "fails", {entry}, params = {[*PD, 1.0, 0.5, 0.0, 0.0]} }},
+            {{ name = "works", {entry}, params = {[*PD, *NO_FAILURE]} }},
         ]
         samples = 2
         seed = 3
