@@ -404,3 +404,27 @@ def test_a_payload_hoisted_into_the_trolley_leaves_the_model():
     assert result.column("payload_r")[-1] > r_min  # the last valid sample is inside
     assert "within r = 0.0099" in result.message and "trolley" in result.message
     assert result.t[-1] < doc["duration"]
+
+
+def test_a_payload_thrown_over_the_jib_leaves_the_model_and_counts_as_failed():
+    """The payload struck sideways at 6 m/s on 1 m of rope (theta1_dot = 6 rad/s, the drum
+    held by a pull of m g): its kinetic energy m v^2 / 2 = 18 J is more than the m g l =
+    9.8 J that lifts it to the jib's height, so it swings up to theta1 = 90 deg; the run
+    stops there as having left the model (the payload would fly over the jib), and the
+    verdict counts it as a failure whatever the axes' settling times."""
+    from jibsway.analysis.verdict import cause, failed
+
+    doc = slack_case()
+    doc["initial"].update({"theta1": 0.0, "theta2": 0.0, "theta1_dot": math.degrees(6.0)})
+    doc["disturbance"] = {"parts": [{"dof": "l", "kind": "constant", "value": -M * G}]}
+    sc = build(doc)
+    result = simulate(sc.system, sc.options)
+    assert result.status.value == "payload_above_jib", result.message
+    assert "rose to the jib's height" in result.message
+    assert result.t[-1] < doc["duration"]
+    # the samples kept are all inside the model: below the jib (z < 0), swung out to
+    # nearly 90 deg at the last one
+    assert np.all(result.column("payload_z") < 0.0)
+    assert 80.0 < math.degrees(result.column("theta1")[-1]) < 90.0
+    why = cause(result.status.value, [], [1.0, 1.0, 1.0])  # as if every axis had settled
+    assert why == "model_domain" and failed(why)
