@@ -303,6 +303,27 @@ def test_a_step_too_long_for_the_axial_mode_is_refused_naming_dt():
     load("paper/fig2", [*rope, "dt=7.5e-5"])
 
 
+def test_a_speed_mode_hoist_is_checked_at_the_shortest_rope_the_limits_allow(capsys):
+    """Speed set-points, not the reference, say how far a speed-mode hoist pays in, so the
+    axial mode is checked at ``limits.l_min`` (0.1 m), not at fig2's shortest planned rope
+    (its initial 0.5 m).  EA 1e6 N with 1 kg on both ends: omega = sqrt(EA / l * 2), 2000
+    rad/s at 0.5 m (dt <= 2.5e-4 s) but 4472 rad/s at 0.1 m (dt <= 1.118e-4 s)."""
+    rope = ["rope.model=elastic", "rope.stiffness_EA=1e6", "rope.drum_mass=1.0"]
+    speed = ["controller.kind=none", 'drives.l.mode="speed"', "drives.l.kp=50.0"]
+    dt_max = 0.5 / math.sqrt(1e6 / 0.1 * (1.0 / M + 1.0 / 1.0))
+    load("paper/fig2", [*rope, "dt=2e-4"])  # the ideal hoist follows the plan: 0.5 m
+    load("paper/fig2", [*rope, "dt=2e-4", 'drives.l.mode="force"'])
+    load("paper/fig2", [*rope, *speed, "dt=1e-4"])  # within 1.118e-4 s
+    args = ["simulate", "paper/fig2", "--out", "/nonexistent/never-written", "-q"]
+    for s in [*rope, *speed, "dt=2e-4"]:
+        args += ["--set", s]
+    assert main(args) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1, err
+    assert "paper/fig2" in err and "dt: must be <=" in err and "limits.l_min" in err, err
+    assert f"{dt_max:.3g}" in err, err  # 0.000112
+
+
 def test_the_rope_keys_are_in_the_scenario_reference():
     from pathlib import Path
 

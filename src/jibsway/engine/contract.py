@@ -190,14 +190,24 @@ def check_rope_step(system: CraneSystem, options: SimulationOptions) -> None:
     """Refuse (:class:`~jibsway.errors.InputError` on ``dt``) a step too long for the
     elastic rope's axial mode at the run's shortest paid-out length
     (:meth:`jibsway.model.rope.Rope.check_step`; the drum's inertia is the rope's
-    ``drum_mass`` plus a ``[drives.l]`` train's reflected inertia).  Nothing for the rigid
+    ``drum_mass`` plus a ``[drives.l]`` train's reflected inertia).  With the hoist's drive
+    in speed mode the shortest length is ``limits.l_min`` when that is shorter: speed
+    set-points can take the rope past the reference's targets.  Nothing for the rigid
     rope."""
     rope = system.rope
     if not rope.elastic:
         return
     assert rope.drum_mass is not None
     drum = rope.drum_mass + float(system.actuator.to_array()[2, A_INERTIA])
-    rope.check_step(options.dt, shortest_rope(system), system.plant.m, drum)
+    l_short = shortest_rope(system)
+    why = ""
+    hoist = system.actuator.drives[2]
+    if hoist is not None and hoist.mode == "speed" and system.limits.l_min < l_short:
+        # speed set-points, not the reference, say how far the hoist goes: any rope the
+        # limits allow
+        l_short = system.limits.l_min
+        why = "limits.l_min, the shortest rope a speed-mode hoist may reach"
+    rope.check_step(options.dt, l_short, system.plant.m, drum, why)
 
 
 def shortest_rope(system: CraneSystem) -> float:

@@ -162,17 +162,19 @@ class Rope:
         disc = complex(c * c - 4.0 * mu * k)
         return max(abs((-c + sgn * disc**0.5) / (2.0 * mu)) for sgn in (1.0, -1.0))
 
-    def check_step(self, dt: float, l_short: float, m: float, drum: float) -> None:
+    def check_step(self, dt: float, l_short: float, m: float, drum: float, why: str = "") -> None:
         """Refuse (:class:`InputError` on ``dt``) a step that RK4 would integrate badly on
         the rope's axial mode (:func:`fastest_mode` at the shortest paid-out length of the
-        run ``l_short`` [m]): ``|lambda| dt`` must stay within :data:`LAMBDA_DT_MAX`."""
+        run ``l_short`` [m]): ``|lambda| dt`` must stay within :data:`LAMBDA_DT_MAX`.
+        ``why``: where ``l_short`` comes from, for the message (default: the plan)."""
         fastest = self.fastest_mode(l_short, m, drum)
         if fastest * dt <= LAMBDA_DT_MAX:
             return
+        where = f" ({why})" if why else ""
         raise InputError(
             "dt",
             f"must be <= {LAMBDA_DT_MAX / fastest:.3g} s with the elastic rope (its axial mode "
-            f"at l = {l_short:.4g} m is {fastest:.4g} rad/s, RK4 needs |lambda| dt <= "
+            f"at l = {l_short:.4g} m{where} is {fastest:.4g} rad/s, RK4 needs |lambda| dt <= "
             f"{LAMBDA_DT_MAX:g}), got {dt:g} s: lower dt or rope.stiffness_EA, or raise "
             "rope.drum_mass",
         )
