@@ -795,3 +795,34 @@ def test_speed_mode_effort_is_the_drives_force_over_its_limit(speed_episode):
     want = -0.01 * np.sum((u / f_max) ** 2, axis=1)
     np.testing.assert_allclose(rewards, want, rtol=1e-12, atol=0)
     assert np.max(np.abs(u[:, 1])) > 0.1 * f_max[1]  # the trolley's drive did work
+
+
+def test_a_drawn_speed_limit_scales_the_normalized_action_and_clips_the_raw_one():
+    """``[vary]`` draws the trolley drive's ``speed_max`` (50-150 rad/s at the motor, k =
+    gear_ratio / radius = 500 rad/m: 0.1-0.3 m/s at the trolley, the base's 300 rad/s is
+    0.6 m/s).  Normalized, half the action is half the drawn limit; raw, a command of the
+    base's limit is clipped at the drawn one.  The Box is the same every episode."""
+    doc = _speed_doc(duration=2.0, friction={"enabled": False})
+    d = doc["drives"]["x"]
+    k = d["gear_ratio"] / d["radius"]
+    vary = {"drives.x.speed_max": {"uniform": [50.0, 150.0]}}
+    cases = [(True, 0.5, 0.5), (False, 0.6, 1.0)]  # normalized?, action, share of the limit
+    for normalize, action, share in cases:
+        env = TowerCraneEnv(doc, vary=vary, normalize_actions=normalize, dtype=np.float64)
+        space = (env.action_space.low.copy(), env.action_space.high.copy())
+        drawn = []
+        for seed in (1, 2, 3):
+            _, info = env.reset(seed=seed)
+            assert np.array_equal(env.action_space.low, space[0])
+            assert np.array_equal(env.action_space.high, space[1])
+            v_max = info["vary"]["drives.x.speed_max"] / k  # the drawn limit [m/s]
+            drawn.append(v_max)
+            for _ in range(200):
+                env.step(np.array([0.0, action, 0.0]))
+            # the trolley at share * v_max once ramp (0.5 m/s^2: 0.6 s at most) and loop
+            # have settled (measured over the last 0.4 s, the payload's swing pulling on
+            # it: within 6.9e-4 m/s normalized, 1.8e-3 m/s raw at the limit); the base's
+            # scale would give min(0.3 m/s, v_max), 0.06-0.1 m/s off
+            x_dot = env.trajectory()[-400:, 6]
+            assert np.max(np.abs(x_dot - share * v_max)) < 4e-3, (normalize, v_max)
+        assert max(drawn) - min(drawn) > 0.02  # the draws differed

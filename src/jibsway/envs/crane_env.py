@@ -234,6 +234,14 @@ class TowerCraneEnv(gymnasium.Env[np.ndarray, np.ndarray]):
         rad/s, m/s), on a speed-mode axis, each of which must then be finite.
     normalize_actions
         Actions in ``[-1, 1]^3``, scaled by the bounds (what most RL libraries expect).
+        Without ``action_limit`` the bounds that scale are the episode's: with ``[vary]``
+        drawing a drive's ``speed_max`` (or ``gear_ratio``, ``radius``, an actuator
+        saturation), action 1 is the drawn scenario's limit, so the Box stays
+        ``[-1, 1]^3`` and every draw's whole range is reachable.  Unnormalized, the Box
+        is the base scenario's bounds (a Gymnasium space cannot change between episodes)
+        and a command is clipped at the drawn limit within it: a draw above the base's
+        limit is then not reachable beyond it; pass ``action_limit`` (the widest draw) or
+        use ``normalize_actions``.
     dtype
         The dtype of both spaces and of the observations: ``numpy.float32`` (default; what
         stable-baselines3 and most RL libraries train in, so their checkers are silent) or
@@ -376,6 +384,8 @@ class TowerCraneEnv(gymnasium.Env[np.ndarray, np.ndarray]):
                     "action_limit", f"needs 3 entries [{', '.join(self.action_names)}]"
                 )
             limit = tuple(positive(f"action_limit[{i}]", v) for i, v in enumerate(action_limit))
+        # without action_limit the scale follows each episode's drawn scenario (reset)
+        self._drawn_limit = action_limit is None
         self._u_scale = np.array(limit, dtype=np.float64)
         self._effort_scale = _effort_scale(base.system, self._u_scale, w["effort"], source)
         if not isinstance(normalize_actions, bool):
@@ -451,6 +461,11 @@ class TowerCraneEnv(gymnasium.Env[np.ndarray, np.ndarray]):
             doc = {**doc, "seed": int(rng.integers(0, 2**31))}
         sc = self._episode_scenario(doc)
         self._scenario = sc
+        if self._drawn_limit and values:
+            # [vary] may move a speed limit or a saturation: the Box stays, the scale moves
+            self._u_scale = np.array(_default_limit(sc.system, self._source), dtype=np.float64)
+            effort = self.reward_weights["effort"]
+            self._effort_scale = _effort_scale(sc.system, self._u_scale, effort, self._source)
         opts = replace(sc.options, control_dt=self.control_dt)
         base = host = sc.system.controller
         hosted = route(sc.system, opts).path == "host"
@@ -507,6 +522,8 @@ class TowerCraneEnv(gymnasium.Env[np.ndarray, np.ndarray]):
         u = np.minimum(np.maximum(a, self._low), self._high)
         if self._normalize:
             u = u * self._u_scale
+        elif self._drawn_limit:  # the episode's own limit, within the Box's
+            u = np.minimum(np.maximum(u, -self._u_scale), self._u_scale)
         self._cp[-3:] = u
         k = self._k
         failed = self._base_command(k) if self._host is not None else None
