@@ -303,6 +303,27 @@ def test_a_step_too_long_for_the_axial_mode_is_refused_naming_dt():
     load("paper/fig2", [*rope, "dt=7.5e-5"])
 
 
+def test_a_speed_mode_hoist_is_checked_at_the_shortest_rope_the_limits_allow(capsys):
+    """Speed set-points, not the reference, say how far a speed-mode hoist pays in, so the
+    axial mode is checked at ``limits.l_min`` (0.1 m), not at fig2's shortest planned rope
+    (its initial 0.5 m).  EA 1e6 N with 1 kg on both ends: omega = sqrt(EA / l * 2), 2000
+    rad/s at 0.5 m (dt <= 2.5e-4 s) but 4472 rad/s at 0.1 m (dt <= 1.118e-4 s)."""
+    rope = ["rope.model=elastic", "rope.stiffness_EA=1e6", "rope.drum_mass=1.0"]
+    speed = ["controller.kind=none", 'drives.l.mode="speed"', "drives.l.kp=50.0"]
+    dt_max = 0.5 / math.sqrt(1e6 / 0.1 * (1.0 / M + 1.0 / 1.0))
+    load("paper/fig2", [*rope, "dt=2e-4"])  # the ideal hoist follows the plan: 0.5 m
+    load("paper/fig2", [*rope, "dt=2e-4", 'drives.l.mode="force"'])
+    load("paper/fig2", [*rope, *speed, "dt=1e-4"])  # within 1.118e-4 s
+    args = ["simulate", "paper/fig2", "--out", "/nonexistent/never-written", "-q"]
+    for s in [*rope, *speed, "dt=2e-4"]:
+        args += ["--set", s]
+    assert main(args) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1, err
+    assert "paper/fig2" in err and "dt: must be <=" in err and "limits.l_min" in err, err
+    assert f"{dt_max:.3g}" in err, err  # 0.000112
+
+
 def test_the_rope_keys_are_in_the_scenario_reference():
     from pathlib import Path
 
@@ -404,3 +425,27 @@ def test_a_payload_hoisted_into_the_trolley_leaves_the_model():
     assert result.column("payload_r")[-1] > r_min  # the last valid sample is inside
     assert "within r = 0.0099" in result.message and "trolley" in result.message
     assert result.t[-1] < doc["duration"]
+
+
+def test_a_payload_thrown_over_the_jib_leaves_the_model_and_counts_as_failed():
+    """The payload struck sideways at 6 m/s on 1 m of rope (theta1_dot = 6 rad/s, the drum
+    held by a pull of m g): its kinetic energy m v^2 / 2 = 18 J is more than the m g l =
+    9.8 J that lifts it to the jib's height, so it swings up to theta1 = 90 deg; the run
+    stops there as having left the model (the payload would fly over the jib), and the
+    verdict counts it as a failure whatever the axes' settling times."""
+    from jibsway.analysis.verdict import cause, failed
+
+    doc = slack_case()
+    doc["initial"].update({"theta1": 0.0, "theta2": 0.0, "theta1_dot": math.degrees(6.0)})
+    doc["disturbance"] = {"parts": [{"dof": "l", "kind": "constant", "value": -M * G}]}
+    sc = build(doc)
+    result = simulate(sc.system, sc.options)
+    assert result.status.value == "payload_above_jib", result.message
+    assert "rose to the jib's height" in result.message
+    assert result.t[-1] < doc["duration"]
+    # the samples kept are all inside the model: below the jib (z < 0), swung out to
+    # nearly 90 deg at the last one
+    assert np.all(result.column("payload_z") < 0.0)
+    assert 80.0 < math.degrees(result.column("theta1")[-1]) < 90.0
+    why = cause(result.status.value, [], [1.0, 1.0, 1.0])  # as if every axis had settled
+    assert why == "model_domain" and failed(why)
