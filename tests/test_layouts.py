@@ -135,19 +135,6 @@ def test_the_addresses_are_those_the_engine_was_built_on():
     )
 
 
-def test_a_layout_computes_addresses_from_shapes_and_refuses_bad_fields():
-    layout = lay.Layout("owner", ("a", 2), ("m", (3, 4), "a matrix"), ("b", 1), start=10)
-    assert (layout["a"], layout["m"], layout["b"]) == (10, 12, 24)
-    assert (layout.size, layout.end) == (15, 25)
-    assert layout.slot("m") == slice(12, 24)
-    assert layout.table()[1] == ("owner.m", 12, (3, 4), "a matrix")
-    assert layout.shifted("copy", 0)["b"] == 14
-    with pytest.raises(ValueError, match="repeated"):
-        lay.Layout("owner", ("a", 2), ("a", 1))
-    with pytest.raises(ValueError, match="empty"):
-        lay.Layout("owner", ("a", (3, 0)))
-
-
 def test_a_kernel_io_puts_state_derivative_signals_and_scratch_in_order():
     io = lay.KernelIo("k", state=[("s", 2)], signals=[("g", 3)], scratch=[("w", (2, 2))])
     assert (io.z["s"], io.dz["s"], io.sig["g"], io.scratch["w"]) == (24, 26, 28, 31)

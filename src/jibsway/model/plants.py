@@ -13,35 +13,13 @@ freedom puts its own states at the end of the integrated state::
 :data:`PLANT_IDS`), how many states it adds (``plant_np``, :func:`n_states`) and its
 parameters (``rope_params``, laid out by :data:`ROPE_PARAMS`); the engine's workspace has
 a scratch array of :func:`scratch_size` floats (``plant_scratch``) for a plant's own
-matrices.  Addresses come from the :class:`Fields` declarations here, never from
-hand-numbered offsets (the model layer's small form of
-:class:`~jibsway.controllers.layout.Layout`, which it sits below and cannot import).
+matrices.  Addresses come from the :class:`~jibsway.model.layout.Layout` declarations
+here (the class the controllers' layouts use), never from hand-numbered offsets.
 """
 
 from __future__ import annotations
 
-
-class Fields:
-    """Named 1-D fields ``(name, size, doc)`` of a float array, in order from address 0:
-    ``fields[name]`` is the field's address, ``size`` the region's length."""
-
-    def __init__(self, owner: str, *fields: tuple[str, int, str]) -> None:
-        self.owner = owner
-        self.offsets: dict[str, int] = {}
-        self.docs: dict[str, str] = {}
-        address = 0
-        for name, size, doc in fields:
-            if name in self.offsets or size < 1:
-                raise ValueError(f"{owner}: field {name!r} repeated or empty")
-            self.offsets[name] = address
-            self.docs[name] = doc
-            address += size
-        self.size = address
-
-    def __getitem__(self, name: str) -> int:
-        """Address of field ``name``."""
-        return self.offsets[name]
-
+from .layout import Layout
 
 PLANT_RIGID = 0
 """The rigid, massless rope of length ``l`` (the paper's model): no states of its own."""
@@ -54,7 +32,7 @@ PLANT_HOOK = 2
 PLANT_IDS = {"rigid": PLANT_RIGID, "elastic": PLANT_ELASTIC}
 """The plant models a scenario names (``[rope] model``), by id."""
 
-ELASTIC_STATES = Fields(
+ELASTIC_STATES = Layout(
     "p",
     ("r", 1, "the payload's distance from the trolley [m]"),
     ("r_dot", 1, "its rate [m/s]"),
@@ -64,7 +42,7 @@ P_R = ELASTIC_STATES["r"]
 P_RD = ELASTIC_STATES["r_dot"]
 N_ELASTIC_STATES = ELASTIC_STATES.size  # a plain int: what compiled code reads
 
-HOOK_STATES = Fields(
+HOOK_STATES = Layout(
     "p",
     ("phi1", 1, "the sling's angle in the jib's vertical plane, as theta1 [rad]"),
     ("phi2", 1, "its angle out of that plane, as theta2 [rad]"),
@@ -77,7 +55,7 @@ P_PHI2 = HOOK_STATES["phi2"]
 P_PHI1D = HOOK_STATES["phi1_dot"]
 P_PHI2D = HOOK_STATES["phi2_dot"]
 
-ROPE_PARAMS = Fields(
+ROPE_PARAMS = Layout(
     "rope_params",
     ("stiffness_EA", 1, "the rope's axial stiffness EA [N]: k = EA / l"),
     ("damping_ratio", 1, "damping ratio of the payload's axial mode: c = 2 zeta sqrt(k m)"),
@@ -96,7 +74,7 @@ R_HOOK = ROPE_PARAMS["hook_mass"]
 R_SLING = ROPE_PARAMS["sling_length"]
 N_ROPE_PARAMS = ROPE_PARAMS.size
 
-ELASTIC_SCRATCH = Fields(
+ELASTIC_SCRATCH = Layout(
     "plant_scratch",
     ("x_payload", 10, "the payload's [q', qd'] with r for l"),
     ("u_payload", 3, "the input the payload's generalized force sees (none on l)"),
@@ -107,7 +85,7 @@ S_XP = ELASTIC_SCRATCH["x_payload"]
 S_UP = ELASTIC_SCRATCH["u_payload"]
 S_TD = ELASTIC_SCRATCH["tau_drive"]
 
-HOOK_SCRATCH = Fields(
+HOOK_SCRATCH = Layout(
     "plant_scratch",
     ("p", 6, "the generated code's parameters [m, Mt, J0, g, m_hook, s]"),
     ("q", 7, "q = [alpha, x, l, theta1, theta2, phi1, phi2]"),
@@ -115,10 +93,10 @@ HOOK_SCRATCH = Fields(
     ("tau", 7, "the generalized force"),
     ("rhs", 7, "C qd + G, then tau - C qd - G"),
     ("qdd", 7, "the accelerations"),
-    ("M", 49, "the mass matrix (7, 7)"),
-    ("L", 49, "its Cholesky factor (7, 7)"),
-    ("J", 21, "the payload's Jacobian (3, 7)"),
-    ("Jh", 15, "the hook's Jacobian on the first five coordinates (3, 5)"),
+    ("M", (7, 7), "the mass matrix"),
+    ("L", (7, 7), "its Cholesky factor"),
+    ("J", (3, 7), "the payload's Jacobian"),
+    ("Jh", (3, 5), "the hook's Jacobian on the first five coordinates"),
     ("fric", 3, "the friction (9) on alpha, x, l"),
 )
 """How the hook plant (:func:`jibsway.model.rigging.rigging_rhs`) uses the plant scratch."""
