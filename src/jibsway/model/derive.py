@@ -157,17 +157,29 @@ def derive() -> dict[str, Any]:
     }
 
 
-def _emit_function(
-    name: str,
-    doc: str,
-    args: list[str],
-    unpack: list[str],
-    outputs: list[tuple[str, Any]],
-    returns: str | None = None,
-) -> str:
+Outputs = list[tuple[str, Any]]
+"""``(target, expression)`` pairs of a generated function: ``out[i, j] = ...``."""
+Function = tuple[str, str, list[str], Outputs, str | None]
+"""A generated function: ``(name, doc, arguments, outputs, returned expression or None)``."""
+
+
+def _matrix(target: str, A: Any, rows: int, cols: int) -> Outputs:
+    """``target[i, j]`` for every entry of the ``(rows, cols)`` matrix ``A``, row-major."""
+    return [(f"{target}[{i}, {j}]", A[i, j]) for i in range(rows) for j in range(cols)]
+
+
+def _vector(target: str, v: Any, n: int) -> Outputs:
+    """``target[i]`` for the ``n`` entries of ``v``."""
+    return [(f"{target}[{i}]", v[i]) for i in range(n)]
+
+
+def _emit_function(fn: Function, unpack: list[str]) -> str:
+    """The source of the generated function ``fn``: the lines ``unpack`` (its arguments'
+    entries it uses), then the common subexpressions of its outputs and the outputs."""
     import sympy as sp
     from sympy.printing.pycode import PythonCodePrinter
 
+    name, doc, args, outputs, returns = fn
     printer = PythonCodePrinter({"fully_qualified_modules": True, "standard": "python3"})
     exprs = [expr for _, expr in outputs]
     replacements, reduced = sp.cse(exprs, symbols=sp.numbered_symbols("t"), optimizations="basic")
@@ -182,101 +194,103 @@ def _emit_function(
     return "\n".join(lines) + "\n"
 
 
+def _emit_module(
+    docstring: str,
+    coordinates: tuple[str, ...],
+    parameters: tuple[str, ...],
+    table: list[Function],
+) -> str:
+    """The source of a generated module: its ``docstring``, then one function per row of
+    ``table``, each unpacking from its arguments ``q``, ``qd`` and ``p`` (named by
+    ``coordinates`` and ``parameters``) the entries its expressions use, in that order."""
+    import sympy as sp
+
+    unpack = {
+        "q": [f"{name} = q[{i}]" for i, name in enumerate(coordinates)],
+        "qd": [f"{name}_dot = qd[{i}]" for i, name in enumerate(coordinates)],
+        "p": [f"{name} = p[{i}]" for i, name in enumerate(parameters)],
+    }
+    funcs = []
+    for fn in table:
+        args, outputs = fn[2], fn[3]
+        names = {str(sym) for _, e in outputs for sym in sp.sympify(e).free_symbols}
+        lines = [ln for arg in ("q", "qd", "p") if arg in args for ln in unpack[arg]]
+        funcs.append(_emit_function(fn, [ln for ln in lines if ln.split(" = ")[0] in names]))
+    header = f'"""{docstring}\n"""\n\n# fmt: off\n# ruff: noqa\nimport math\n\n\n'
+    return header + "\n\n".join(funcs)
+
+
 def generate() -> str:
     """Return the source text of ``_generated.py``."""
     import sympy as sp
 
     d = derive()
-    q_unpack = [f"{name} = q[{i}]" for i, name in enumerate(COORDINATES)]
-    qd_unpack = [f"{name}_dot = qd[{i}]" for i, name in enumerate(COORDINATES)]
-    p_unpack = [f"{name} = p[{i}]" for i, name in enumerate(PARAMETERS)]
-
-    def used(exprs: list[Any], lines: list[str]) -> list[str]:
-        names = {str(s) for e in exprs for s in sp.sympify(e).free_symbols}
-        return [ln for ln in lines if ln.split(" = ")[0] in names]
-
     n = len(COORDINATES)
     M, C, G, h = d["M"], d["C"], d["G"], d["h"]
-    m_out = [(f"out[{i}, {j}]", M[i, j]) for i in range(n) for j in range(n)]
-    c_out = [(f"out[{i}, {j}]", C[i, j]) for i in range(n) for j in range(n)]
-    g_out = [(f"out[{i}]", G[i]) for i in range(n)]
-    h_out = [(f"out[{i}]", h[i]) for i in range(n)]
-    pay_out = [(f"out[{i}]", d["payload"][i]) for i in range(3)]
     jac = d["payload"].jacobian(sp.Matrix(d["q"]))
-    jac_out = [(f"out[{i}, {j}]", jac[i, j]) for i in range(3) for j in range(n)]
-
-    def all_unpack(exprs: list[Any]) -> list[str]:
-        return used(exprs, q_unpack + qd_unpack + p_unpack)
-
-    funcs = [
-        _emit_function(
+    table: list[Function] = [
+        (
             "mass_matrix",
             "(8) inertia matrix M(q), written into out (5, 5).",
             ["q", "p", "out"],
-            all_unpack(list(M)),
-            m_out,
+            _matrix("out", M, n, n),
+            None,
         ),
-        _emit_function(
+        (
             "coriolis_matrix",
             "(8) Coriolis/centripetal matrix C(q, qd) from Christoffel symbols, into out (5, 5).",
             ["q", "qd", "p", "out"],
-            all_unpack(list(C)),
-            c_out,
+            _matrix("out", C, n, n),
+            None,
         ),
-        _emit_function(
+        (
             "gravity",
             "(8) gravity vector G(q), into out (5,).",
             ["q", "p", "out"],
-            all_unpack(list(G)),
-            g_out,
+            _vector("out", G, n),
+            None,
         ),
-        _emit_function(
+        (
             "bias",
             "C(q, qd) qd + G(q), into out (5,).",
             ["q", "qd", "p", "out"],
-            all_unpack(list(h)),
-            h_out,
+            _vector("out", h, n),
+            None,
         ),
-        _emit_function(
+        (
             "mass_and_bias",
             "M(q) into M (5, 5) and C(q, qd) qd + G(q) into h (5,), sharing subexpressions.",
             ["q", "qd", "p", "M", "h"],
-            all_unpack(list(M) + list(h)),
-            [(t.replace("out", "M"), e) for t, e in m_out]
-            + [(t.replace("out", "h"), e) for t, e in h_out],
+            _matrix("M", M, n, n) + _vector("h", h, n),
+            None,
         ),
-        _emit_function(
+        (
             "energy",
             "Total mechanical energy T + V.",
             ["q", "qd", "p"],
-            all_unpack([d["T"], d["V"]]),
             [("kinetic", d["T"]), ("potential", d["V"])],
-            returns="kinetic + potential",
+            "kinetic + potential",
         ),
-        _emit_function(
+        (
             "payload_position",
             "World position of the payload relative to the slew axis at jib height, into out (3,).",
             ["q", "out"],
-            used(list(d["payload"]), q_unpack),
-            pay_out,
+            _vector("out", d["payload"], 3),
+            None,
         ),
-        _emit_function(
+        (
             "payload_jacobian",
             "d(payload position)/dq (3, 5): maps a force on the payload to generalized forces.",
             ["q", "out"],
-            used(list(jac), q_unpack),
-            jac_out,
+            _matrix("out", jac, 3, n),
+            None,
         ),
     ]
-    header = (
-        '"""Generated by jibsway.model.derive from the Lagrangian. Do not edit.\n\n'
-        "Parameter vector p = [m, Mt, J0, g]; q = [alpha, x, l, theta1, theta2].\n"
-        '"""\n\n'
-        "# fmt: off\n"
-        "# ruff: noqa\n"
-        "import math\n\n\n"
+    docstring = (
+        "Generated by jibsway.model.derive from the Lagrangian. Do not edit.\n\n"
+        "Parameter vector p = [m, Mt, J0, g]; q = [alpha, x, l, theta1, theta2]."
     )
-    return header + "\n\n".join(funcs)
+    return _emit_module(docstring, COORDINATES, PARAMETERS, table)
 
 
 def derive_rigging() -> dict[str, Any]:
@@ -388,85 +402,65 @@ def generate_rigging() -> str:
 
     d = derive_rigging()
     n = len(RIGGING_COORDINATES)
-    q_unpack = [f"{name} = q[{i}]" for i, name in enumerate(RIGGING_COORDINATES)]
-    qd_unpack = [f"{name}_dot = qd[{i}]" for i, name in enumerate(RIGGING_COORDINATES)]
-    p_unpack = [f"{name} = p[{i}]" for i, name in enumerate(RIGGING_PARAMETERS)]
-
-    def used(exprs: list[Any], lines: list[str]) -> list[str]:
-        names = {str(s) for e in exprs for s in sp.sympify(e).free_symbols}
-        return [ln for ln in lines if ln.split(" = ")[0] in names]
-
-    def all_unpack(exprs: list[Any]) -> list[str]:
-        return used(exprs, q_unpack + qd_unpack + p_unpack)
-
     M, h = d["M"], d["h"]
-    m_out = [(f"out[{i}, {j}]", M[i, j]) for i in range(n) for j in range(n)]
-    h_out = [(f"out[{i}]", h[i]) for i in range(n)]
     jac = d["payload"].jacobian(sp.Matrix(d["q"]))
-    funcs = [
-        _emit_function(
+    table: list[Function] = [
+        (
             "mass_matrix",
             "Inertia matrix M(q), written into out (7, 7).",
             ["q", "p", "out"],
-            all_unpack(list(M)),
-            m_out,
+            _matrix("out", M, n, n),
+            None,
         ),
-        _emit_function(
+        (
             "bias",
             "C(q, qd) qd + G(q), into out (7,).",
             ["q", "qd", "p", "out"],
-            all_unpack(list(h)),
-            h_out,
+            _vector("out", h, n),
+            None,
         ),
-        _emit_function(
+        (
             "mass_and_bias",
             "M(q) into M (7, 7) and C(q, qd) qd + G(q) into h (7,), sharing subexpressions.",
             ["q", "qd", "p", "M", "h"],
-            all_unpack(list(M) + list(h)),
-            [(t.replace("out", "M"), e) for t, e in m_out]
-            + [(t.replace("out", "h"), e) for t, e in h_out],
+            _matrix("M", M, n, n) + _vector("h", h, n),
+            None,
         ),
-        _emit_function(
+        (
             "energy",
             "Total mechanical energy T + V [J].",
             ["q", "qd", "p"],
-            all_unpack([d["T"], d["V"]]),
             [("kinetic", d["T"]), ("potential", d["V"])],
-            returns="kinetic + potential",
+            "kinetic + potential",
         ),
-        _emit_function(
+        (
             "hook_position",
             "World position of the hook relative to the slew axis at jib height, into out (3,).",
             ["q", "out"],
-            used(list(d["hook"]), q_unpack),
-            [(f"out[{i}]", d["hook"][i]) for i in range(3)],
+            _vector("out", d["hook"], 3),
+            None,
         ),
-        _emit_function(
+        (
             "payload_position",
             "World position of the payload relative to the slew axis at jib height, into out (3,).",
             ["q", "p", "out"],
-            used(list(d["payload"]), q_unpack + p_unpack),
-            [(f"out[{i}]", d["payload"][i]) for i in range(3)],
+            _vector("out", d["payload"], 3),
+            None,
         ),
-        _emit_function(
+        (
             "payload_jacobian",
             "d(payload position)/dq (3, 7): maps a force on the payload to generalized forces.",
             ["q", "p", "out"],
-            used(list(jac), q_unpack + p_unpack),
-            [(f"out[{i}, {j}]", jac[i, j]) for i in range(3) for j in range(n)],
+            _matrix("out", jac, 3, n),
+            None,
         ),
     ]
-    header = (
-        '"""Generated by jibsway.model.derive from the hook-and-payload Lagrangian. '
-        "Do not edit.\n\n"
+    docstring = (
+        "Generated by jibsway.model.derive from the hook-and-payload Lagrangian. Do not edit.\n\n"
         "Parameter vector p = [m, Mt, J0, g, m_hook, s];\n"
-        "q = [alpha, x, l, theta1, theta2, phi1, phi2].\n"
-        '"""\n\n'
-        "# fmt: off\n"
-        "# ruff: noqa\n"
-        "import math\n\n\n"
+        "q = [alpha, x, l, theta1, theta2, phi1, phi2]."
     )
-    return header + "\n\n".join(funcs)
+    return _emit_module(docstring, RIGGING_COORDINATES, RIGGING_PARAMETERS, table)
 
 
 TERMS_ARGS = "x, l, s1, c1, s2, c2, alpha_dot, x_dot, l_dot, theta1_dot, theta2_dot, m, Mt, J0, g"
