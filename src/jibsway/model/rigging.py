@@ -147,9 +147,12 @@ def parameters(plant: np.ndarray, rig: np.ndarray) -> np.ndarray:
 
 
 @kernel(inline=True)
-def _load(m: Any, X: np.ndarray, rig: np.ndarray, ip: int, sc: np.ndarray) -> None:
+def _load(
+    m: Any, X: np.ndarray, rig: np.ndarray, ip: int, sc: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """The parameters and ``q``, ``qd`` (7) into ``sc`` from ``X`` (the hook's ten at 0,
-    ``[phi1, phi2, phi1_dot, phi2_dot]`` at ``ip``)."""
+    ``[phi1, phi2, phi1_dot, phi2_dot]`` at ``ip``); returns the views of ``sc``
+    ``(p (6), q (7), qd (7), tau (7))``."""
     for i in range(4):
         sc[S_P + i] = m.plant_params[i]
     sc[S_P + 4] = rig[0]
@@ -160,6 +163,11 @@ def _load(m: Any, X: np.ndarray, rig: np.ndarray, ip: int, sc: np.ndarray) -> No
     for i in range(2):
         sc[S_Q + 5 + i] = X[ip + i]
         sc[S_QD + 5 + i] = X[ip + 2 + i]
+    p = sc[S_P : S_P + 6]
+    q = sc[S_Q : S_Q + N_DOF]
+    qd = sc[S_QD : S_QD + N_DOF]
+    tau = sc[S_TAU : S_TAU + N_DOF]
+    return p, q, qd, tau
 
 
 @kernel(inline=True)
@@ -214,13 +222,12 @@ def rigging_force(
     rig: np.ndarray,
     ip: int,
     sc: np.ndarray,
-) -> None:
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """The generalized force ``tau`` (7) of :func:`rigging_rhs` into ``sc`` (with ``q``,
-    ``qd`` and the parameters): drive input minus friction plus the loads."""
-    _load(m, X, rig, ip, sc)
-    q = sc[S_Q : S_Q + N_DOF]
-    qd = sc[S_QD : S_QD + N_DOF]
-    tau = sc[S_TAU : S_TAU + N_DOF]
+    ``qd`` and the parameters): drive input minus friction plus the loads.  Returns the
+    views of ``sc`` ``(p (6), q (7), qd (7), tau (7))``."""
+    views = _load(m, X, rig, ip, sc)
+    p, q, qd, tau = views
     fric = sc[S_FRIC : S_FRIC + 3]
     friction(qd, m.friction_params, fric)
     for i in range(3):
@@ -239,8 +246,7 @@ def rigging_force(
     kp = wtab[1, 0]
     kr = wtab[1, 1]
     if wf == 0.0 and kp == 0.0 and kr == 0.0:
-        return
-    p = sc[S_P : S_P + 6]
+        return views
     J = sc[S_J : S_J + 3 * N_DOF].reshape((3, N_DOF))
     payload_jacobian(q, p, J)
     if wf != 0.0:
@@ -263,6 +269,7 @@ def rigging_force(
         Jh = sc[S_JH : S_JH + 15].reshape((3, 5))
         hook_jacobian(q, Jh)
         _rope_drag(q, qd, loads[r, 6], loads[r, 7], loads[r, 8], kr, Jh, tau)
+    return views
 
 
 @kernel(inline=True)
@@ -288,11 +295,7 @@ def rigging_rhs(
     (with a sling longer than 0) and ``sc`` (:data:`N_SCRATCH`) the scratch.  Returns False
     when M is not positive definite (the accelerations are then undefined).
     """
-    rigging_force(m, X, u, loads, r, rig, ip, sc)
-    q = sc[S_Q : S_Q + N_DOF]
-    qd = sc[S_QD : S_QD + N_DOF]
-    p = sc[S_P : S_P + 6]
-    tau = sc[S_TAU : S_TAU + N_DOF]
+    p, q, qd, tau = rigging_force(m, X, u, loads, r, rig, ip, sc)
     rhs = sc[S_RHS : S_RHS + N_DOF]
     qdd = sc[S_QDD : S_QDD + N_DOF]
     M = sc[S_M : S_M + N_DOF * N_DOF].reshape((N_DOF, N_DOF))
