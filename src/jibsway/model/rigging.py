@@ -44,8 +44,8 @@ from ..errors import InputError
 from . import _generated_rigging as _gen
 from .endstops import ACTION_BUFFER, ROW_ROPE, ROW_TROLLEY, buffer_force
 from .kernels import _friction_of, cholesky_solve, friction
-from .kernels import payload_jacobian as hook_jacobian
 from .plants import HOOK_SCRATCH, HOOK_STATES, P_PHI1, R_HOOK, R_SLING
+from .turbulence import add_drag
 
 mass_matrix = kernel(_gen.mass_matrix)
 bias = kernel(_gen.bias)
@@ -73,6 +73,7 @@ S_L = HOOK_SCRATCH["L"]
 S_J = HOOK_SCRATCH["J"]
 S_JH = HOOK_SCRATCH["Jh"]
 S_FRIC = HOOK_SCRATCH["fric"]
+S_DRAG = HOOK_SCRATCH["drag"]
 
 
 def scratch() -> np.ndarray:
@@ -171,48 +172,6 @@ def _load(
 
 
 @kernel(inline=True)
-def _rope_drag(
-    q: np.ndarray,
-    qd: np.ndarray,
-    w0: float,
-    w1: float,
-    w2: float,
-    kr: float,
-    Jh: np.ndarray,
-    tau: np.ndarray,
-) -> None:
-    """The hoist rope's drag, at its midpoint between the trolley and the hook, into ``tau``.
-
-    ``Jh`` (3, 5) is the hook's Jacobian on the first five coordinates; column 2 (``dp/dl``)
-    is the rope's unit vector.  The force on the rope is across it,
-    ``kr l |n| n`` with ``n`` the midpoint's air velocity without its part along the rope
-    (the model of :func:`jibsway.model.turbulence.add_drag`, with the hook for the payload).
-    """
-    x = q[1]
-    ta0 = -x * Jh[1, 1]  # d(trolley)/d(alpha) = [-x sin(alpha), x cos(alpha), 0]
-    ta1 = x * Jh[0, 1]
-    m0 = w0 - 0.5 * (ta0 * qd[0] + Jh[0, 1] * qd[1])
-    m1 = w1 - 0.5 * (ta1 * qd[0] + Jh[1, 1] * qd[1])
-    m2 = w2
-    for i in range(5):
-        m0 -= 0.5 * Jh[0, i] * qd[i]
-        m1 -= 0.5 * Jh[1, i] * qd[i]
-        m2 -= 0.5 * Jh[2, i] * qd[i]
-    along = m0 * Jh[0, 2] + m1 * Jh[1, 2] + m2 * Jh[2, 2]
-    n0 = m0 - along * Jh[0, 2]
-    n1 = m1 - along * Jh[1, 2]
-    n2 = m2 - along * Jh[2, 2]
-    f = kr * q[2] * math.sqrt(n0 * n0 + n1 * n1 + n2 * n2)
-    f0 = f * n0
-    f1 = f * n1
-    f2 = f * n2
-    tau[0] += 0.5 * (ta0 * f0 + ta1 * f1)
-    tau[1] += 0.5 * (Jh[0, 1] * f0 + Jh[1, 1] * f1)
-    for i in range(5):
-        tau[i] += 0.5 * (Jh[0, i] * f0 + Jh[1, i] * f1 + Jh[2, i] * f2)
-
-
-@kernel(inline=True)
 def rigging_force(
     m: Any,
     X: np.ndarray,
@@ -266,9 +225,14 @@ def rigging_force(
         for i in range(N_DOF):
             tau[i] += k * (J[0, i] * v0 + J[1, i] * v1 + J[2, i] * v2)
     if kr != 0.0:
+        # the hoist rope's drag is the rigid model's (add_drag) with the hook for the
+        # payload: on the first five coordinates, the hook having no drag of its own (the
+        # table's payload coefficient 0; the sling's drag is neglected)
+        table = sc[S_DRAG : S_DRAG + 4].reshape((2, 2))
+        table[1, 0] = 0.0
+        table[1, 1] = kr
         Jh = sc[S_JH : S_JH + 15].reshape((3, 5))
-        hook_jacobian(q, Jh)
-        _rope_drag(q, qd, loads[r, 6], loads[r, 7], loads[r, 8], kr, Jh, tau)
+        add_drag(q, qd, loads[r, 6], loads[r, 7], loads[r, 8], table, Jh, tau)
     return views
 
 
