@@ -60,6 +60,55 @@ def _reduce_trig(expr: Any, angles: tuple[Any, ...]) -> Any:
     return sp.expand(rem.xreplace(back))
 
 
+def _kinematics(coordinates: tuple[str, ...]) -> tuple[Any, Any, Any, Any]:
+    """Symbols ``q`` and ``qd`` of ``coordinates`` (``alpha`` first), the jib-frame velocity
+    of a point given in the jib frame as a function of ``q``, and ``Rz(alpha)``."""
+    import sympy as sp
+
+    q = sp.symbols(" ".join(coordinates), real=True)
+    qd = sp.symbols(" ".join(f"{name}_dot" for name in coordinates), real=True)
+    t = sp.Symbol("t")
+
+    # Differentiate positions along a path q(t), then replace q(t) by symbols.
+    qt = [sp.Function(f"{name}_t")(t) for name in coordinates]
+    sub_path = dict(zip(q, qt, strict=True))
+    sub_back = {}
+    for qi_t, qi, qdi in zip(qt, q, qd, strict=True):
+        sub_back[sp.Derivative(qi_t, t)] = qdi
+        sub_back[qi_t] = qi
+
+    # Velocities in the jib frame: v = d/dt p_local + omega x p_local, omega = [0, 0, alpha_dot];
+    # the rotation Rz(alpha) preserves |v|, so alpha drops out of the energy as it should.
+    omega = sp.Matrix([0, 0, qd[0]])
+
+    def velocity(p: Any) -> Any:
+        return p.subs(sub_path).diff(t).subs(sub_back) + omega.cross(p)
+
+    alpha = q[0]
+    rz = sp.Matrix(
+        [
+            [sp.cos(alpha), -sp.sin(alpha), 0],
+            [sp.sin(alpha), sp.cos(alpha), 0],
+            [0, 0, 1],
+        ]
+    )
+    return q, qd, velocity, rz
+
+
+def _hanging(length: Any, a1: Any, a2: Any) -> Any:
+    """``length`` along the direction ``(a1, a2)`` in the rope angles' convention (3, 1):
+    ``length [sin(a1) cos(a2), sin(a2), -cos(a1) cos(a2)]``."""
+    import sympy as sp
+
+    return sp.Matrix(
+        [
+            length * sp.sin(a1) * sp.cos(a2),
+            length * sp.sin(a2),
+            -length * sp.cos(a1) * sp.cos(a2),
+        ]
+    )
+
+
 def derive() -> dict[str, Any]:
     """Derive M, C, G, the bias vector and the energies symbolically.
 
@@ -72,44 +121,14 @@ def derive() -> dict[str, Any]:
     """
     import sympy as sp
 
-    q = sp.symbols("alpha x l theta1 theta2", real=True)
-    qd = sp.symbols("alpha_dot x_dot l_dot theta1_dot theta2_dot", real=True)
+    q, qd, velocity, rz = _kinematics(COORDINATES)
     m, Mt, J0, g = sp.symbols("m Mt J0 g", positive=True)
-    alpha, x, l, th1, th2 = q
-    t = sp.Symbol("t")
+    x, l, th1, th2 = q[1:]
 
-    # Differentiate positions along a path q(t), then replace q(t) by symbols.
-    qt = [sp.Function(f"{name}_t")(t) for name in COORDINATES]
-    sub_path = dict(zip(q, qt, strict=True))
-    sub_back = {}
-    for qi_t, qi, qdi in zip(qt, q, qd, strict=True):
-        sub_back[sp.Derivative(qi_t, t)] = qdi
-        sub_back[qi_t] = qi
-
-    # Velocities in the jib frame: v = d/dt p_local + omega x p_local, omega = [0, 0, alpha_dot];
-    # the rotation Rz(alpha) preserves |v|, so alpha drops out of the energy as it should.
     trolley = sp.Matrix([x, 0, 0])
-    payload = sp.Matrix(
-        [
-            x + l * sp.sin(th1) * sp.cos(th2),
-            l * sp.sin(th2),
-            -l * sp.cos(th1) * sp.cos(th2),
-        ]
-    )
-    omega = sp.Matrix([0, 0, qd[0]])
-
-    def velocity(p: Any) -> Any:
-        return p.subs(sub_path).diff(t).subs(sub_back) + omega.cross(p)
-
+    payload = trolley + _hanging(l, th1, th2)
     v_trolley = velocity(trolley)
     v_payload = velocity(payload)
-    rz = sp.Matrix(
-        [
-            [sp.cos(alpha), -sp.sin(alpha), 0],
-            [sp.sin(alpha), sp.cos(alpha), 0],
-            [0, 0, 1],
-        ]
-    )
     kinetic = (
         sp.Rational(1, 2) * J0 * qd[0] ** 2
         + sp.Rational(1, 2) * Mt * (v_trolley.T * v_trolley)[0]
@@ -312,50 +331,16 @@ def derive_rigging() -> dict[str, Any]:
     """
     import sympy as sp
 
-    q = sp.symbols(" ".join(RIGGING_COORDINATES), real=True)
-    qd = sp.symbols(" ".join(f"{name}_dot" for name in RIGGING_COORDINATES), real=True)
+    q, qd, velocity, rz = _kinematics(RIGGING_COORDINATES)
     m, Mt, J0, g, m_hook, s = sp.symbols(" ".join(RIGGING_PARAMETERS), positive=True)
-    alpha, x, l, th1, th2, ph1, ph2 = q
-    t = sp.Symbol("t")
-
-    qt = [sp.Function(f"{name}_t")(t) for name in RIGGING_COORDINATES]
-    sub_path = dict(zip(q, qt, strict=True))
-    sub_back = {}
-    for qi_t, qi, qdi in zip(qt, q, qd, strict=True):
-        sub_back[sp.Derivative(qi_t, t)] = qdi
-        sub_back[qi_t] = qi
+    x, l, th1, th2, ph1, ph2 = q[1:]
 
     trolley = sp.Matrix([x, 0, 0])
-    hook = sp.Matrix(
-        [
-            x + l * sp.sin(th1) * sp.cos(th2),
-            l * sp.sin(th2),
-            -l * sp.cos(th1) * sp.cos(th2),
-        ]
-    )
-    sling = sp.Matrix(
-        [
-            s * sp.sin(ph1) * sp.cos(ph2),
-            s * sp.sin(ph2),
-            -s * sp.cos(ph1) * sp.cos(ph2),
-        ]
-    )
-    payload = hook + sling
-    omega = sp.Matrix([0, 0, qd[0]])
-
-    def velocity(p: Any) -> Any:
-        return p.subs(sub_path).diff(t).subs(sub_back) + omega.cross(p)
-
+    hook = trolley + _hanging(l, th1, th2)
+    payload = hook + _hanging(s, ph1, ph2)
     v_trolley = velocity(trolley)
     v_hook = velocity(hook)
     v_payload = velocity(payload)
-    rz = sp.Matrix(
-        [
-            [sp.cos(alpha), -sp.sin(alpha), 0],
-            [sp.sin(alpha), sp.cos(alpha), 0],
-            [0, 0, 1],
-        ]
-    )
     kinetic = (
         sp.Rational(1, 2) * J0 * qd[0] ** 2
         + sp.Rational(1, 2) * Mt * (v_trolley.T * v_trolley)[0]
