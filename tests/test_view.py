@@ -549,12 +549,12 @@ def test_view_in_chromium(browser, runs_dir, tmp_path):
     assert page.evaluate(f"{view}.time()") == paused_at  # pause stops the clock
 
     def frames(speed: str) -> np.ndarray:
-        """(frame time [ms], view time [s]) over six animation frames while playing at
-        ``speed`` (set by its menu), the view set back to 0 s after each record.  The probe
-        runs in each frame after the view's own tick, with the same frame time, so each
-        record is what that tick added since the last frame: a check of how the clock
-        advances, not of how fast this machine draws frames (on a loaded one a frame can
-        take half a second; the 3 s run would end within a few at a high speed)."""
+        """(frame time [ms], view time [s], playing 0/1) over six animation frames while
+        playing at ``speed`` (set by its menu), the view set back to 0 s after each record
+        (and played again if the run's end stopped it).  The probe runs in each frame after
+        the view's own tick, with the same frame time, so each record is what that tick did
+        since the last frame: a check of how the clock advances, whatever time this machine
+        takes to draw a frame (on a loaded one a frame can take seconds)."""
         page.select_option("#speed", speed)
         assert page.evaluate(f"{view}.speed()") == float(speed)
         page.evaluate(f"{view}.setTime(0); {view}.play()")
@@ -562,8 +562,9 @@ def test_view_in_chromium(browser, runs_dir, tmp_path):
             """() => new Promise(done => {
                  const view = window.jibswayView, out = [];
                  function probe(now) {
-                   out.push([now, view.time()]);
+                   out.push([now, view.time(), view.playing() ? 1 : 0]);
                    view.setTime(0);
+                   if (!view.playing()) view.play();
                    if (out.length < 6) window.requestAnimationFrame(probe); else done(out);
                  }
                  window.requestAnimationFrame(probe);
@@ -572,12 +573,19 @@ def test_view_in_chromium(browser, runs_dir, tmp_path):
         page.evaluate(f"{view}.pause()")
         return np.array(pairs)
 
+    end = 3.0  # the run's duration [s]: the clock stops there
     for speed in ("0.25", "1"):
         f = frames(speed)
-        wall, sim = np.diff(f[:, 0]) / 1000.0, f[1:, 1]
-        assert np.all(wall > 0) and np.all(sim < 3.0), f  # a frame under 3 s / speed apart
-        # each frame advances the view by the speed times the wall time since the last one
-        np.testing.assert_allclose(sim, float(speed) * wall, rtol=1e-9)
+        wall, sim, playing = np.diff(f[:, 0]) / 1000.0, f[1:, 1], f[1:, 2] == 1
+        replayed = f[:-1, 2] == 0  # the end stopped the last frame: play() starts afresh
+        assert np.all(wall > 0), f
+        # each frame advances the view by the speed times the wall time since the last one,
+        # up to the run's end, where it stops; a frame after play() has no last one to count
+        # from and does not move
+        advance = float(speed) * wall
+        want = np.where(replayed, 0.0, np.minimum(advance, end))
+        np.testing.assert_allclose(sim, want, rtol=1e-9, err_msg=str(f))
+        assert np.array_equal(playing, replayed | (advance < end)), f
     page.evaluate(f"{view}.setTime(0); {view}.play()")
     page.wait_for_function(f"{view}.time() > 0.5", timeout=60_000)
     page.evaluate(f"{view}.pause()")
