@@ -60,6 +60,55 @@ def _reduce_trig(expr: Any, angles: tuple[Any, ...]) -> Any:
     return sp.expand(rem.xreplace(back))
 
 
+def _kinematics(coordinates: tuple[str, ...]) -> tuple[Any, Any, Any, Any]:
+    """Symbols ``q`` and ``qd`` of ``coordinates`` (``alpha`` first), the jib-frame velocity
+    of a point given in the jib frame as a function of ``q``, and ``Rz(alpha)``."""
+    import sympy as sp
+
+    q = sp.symbols(" ".join(coordinates), real=True)
+    qd = sp.symbols(" ".join(f"{name}_dot" for name in coordinates), real=True)
+    t = sp.Symbol("t")
+
+    # Differentiate positions along a path q(t), then replace q(t) by symbols.
+    qt = [sp.Function(f"{name}_t")(t) for name in coordinates]
+    sub_path = dict(zip(q, qt, strict=True))
+    sub_back = {}
+    for qi_t, qi, qdi in zip(qt, q, qd, strict=True):
+        sub_back[sp.Derivative(qi_t, t)] = qdi
+        sub_back[qi_t] = qi
+
+    # Velocities in the jib frame: v = d/dt p_local + omega x p_local, omega = [0, 0, alpha_dot];
+    # the rotation Rz(alpha) preserves |v|, so alpha drops out of the energy as it should.
+    omega = sp.Matrix([0, 0, qd[0]])
+
+    def velocity(p: Any) -> Any:
+        return p.subs(sub_path).diff(t).subs(sub_back) + omega.cross(p)
+
+    alpha = q[0]
+    rz = sp.Matrix(
+        [
+            [sp.cos(alpha), -sp.sin(alpha), 0],
+            [sp.sin(alpha), sp.cos(alpha), 0],
+            [0, 0, 1],
+        ]
+    )
+    return q, qd, velocity, rz
+
+
+def _hanging(length: Any, a1: Any, a2: Any) -> Any:
+    """``length`` along the direction ``(a1, a2)`` in the rope angles' convention (3, 1):
+    ``length [sin(a1) cos(a2), sin(a2), -cos(a1) cos(a2)]``."""
+    import sympy as sp
+
+    return sp.Matrix(
+        [
+            length * sp.sin(a1) * sp.cos(a2),
+            length * sp.sin(a2),
+            -length * sp.cos(a1) * sp.cos(a2),
+        ]
+    )
+
+
 def derive() -> dict[str, Any]:
     """Derive M, C, G, the bias vector and the energies symbolically.
 
@@ -72,44 +121,14 @@ def derive() -> dict[str, Any]:
     """
     import sympy as sp
 
-    q = sp.symbols("alpha x l theta1 theta2", real=True)
-    qd = sp.symbols("alpha_dot x_dot l_dot theta1_dot theta2_dot", real=True)
+    q, qd, velocity, rz = _kinematics(COORDINATES)
     m, Mt, J0, g = sp.symbols("m Mt J0 g", positive=True)
-    alpha, x, l, th1, th2 = q
-    t = sp.Symbol("t")
+    x, l, th1, th2 = q[1:]
 
-    # Differentiate positions along a path q(t), then replace q(t) by symbols.
-    qt = [sp.Function(f"{name}_t")(t) for name in COORDINATES]
-    sub_path = dict(zip(q, qt, strict=True))
-    sub_back = {}
-    for qi_t, qi, qdi in zip(qt, q, qd, strict=True):
-        sub_back[sp.Derivative(qi_t, t)] = qdi
-        sub_back[qi_t] = qi
-
-    # Velocities in the jib frame: v = d/dt p_local + omega x p_local, omega = [0, 0, alpha_dot];
-    # the rotation Rz(alpha) preserves |v|, so alpha drops out of the energy as it should.
     trolley = sp.Matrix([x, 0, 0])
-    payload = sp.Matrix(
-        [
-            x + l * sp.sin(th1) * sp.cos(th2),
-            l * sp.sin(th2),
-            -l * sp.cos(th1) * sp.cos(th2),
-        ]
-    )
-    omega = sp.Matrix([0, 0, qd[0]])
-
-    def velocity(p: Any) -> Any:
-        return p.subs(sub_path).diff(t).subs(sub_back) + omega.cross(p)
-
+    payload = trolley + _hanging(l, th1, th2)
     v_trolley = velocity(trolley)
     v_payload = velocity(payload)
-    rz = sp.Matrix(
-        [
-            [sp.cos(alpha), -sp.sin(alpha), 0],
-            [sp.sin(alpha), sp.cos(alpha), 0],
-            [0, 0, 1],
-        ]
-    )
     kinetic = (
         sp.Rational(1, 2) * J0 * qd[0] ** 2
         + sp.Rational(1, 2) * Mt * (v_trolley.T * v_trolley)[0]
@@ -157,17 +176,29 @@ def derive() -> dict[str, Any]:
     }
 
 
-def _emit_function(
-    name: str,
-    doc: str,
-    args: list[str],
-    unpack: list[str],
-    outputs: list[tuple[str, Any]],
-    returns: str | None = None,
-) -> str:
+Outputs = list[tuple[str, Any]]
+"""``(target, expression)`` pairs of a generated function: ``out[i, j] = ...``."""
+Function = tuple[str, str, list[str], Outputs, str | None]
+"""A generated function: ``(name, doc, arguments, outputs, returned expression or None)``."""
+
+
+def _matrix(target: str, A: Any, rows: int, cols: int) -> Outputs:
+    """``target[i, j]`` for every entry of the ``(rows, cols)`` matrix ``A``, row-major."""
+    return [(f"{target}[{i}, {j}]", A[i, j]) for i in range(rows) for j in range(cols)]
+
+
+def _vector(target: str, v: Any, n: int) -> Outputs:
+    """``target[i]`` for the ``n`` entries of ``v``."""
+    return [(f"{target}[{i}]", v[i]) for i in range(n)]
+
+
+def _emit_function(fn: Function, unpack: list[str]) -> str:
+    """The source of the generated function ``fn``: the lines ``unpack`` (its arguments'
+    entries it uses), then the common subexpressions of its outputs and the outputs."""
     import sympy as sp
     from sympy.printing.pycode import PythonCodePrinter
 
+    name, doc, args, outputs, returns = fn
     printer = PythonCodePrinter({"fully_qualified_modules": True, "standard": "python3"})
     exprs = [expr for _, expr in outputs]
     replacements, reduced = sp.cse(exprs, symbols=sp.numbered_symbols("t"), optimizations="basic")
@@ -182,101 +213,103 @@ def _emit_function(
     return "\n".join(lines) + "\n"
 
 
+def _emit_module(
+    docstring: str,
+    coordinates: tuple[str, ...],
+    parameters: tuple[str, ...],
+    table: list[Function],
+) -> str:
+    """The source of a generated module: its ``docstring``, then one function per row of
+    ``table``, each unpacking from its arguments ``q``, ``qd`` and ``p`` (named by
+    ``coordinates`` and ``parameters``) the entries its expressions use, in that order."""
+    import sympy as sp
+
+    unpack = {
+        "q": [f"{name} = q[{i}]" for i, name in enumerate(coordinates)],
+        "qd": [f"{name}_dot = qd[{i}]" for i, name in enumerate(coordinates)],
+        "p": [f"{name} = p[{i}]" for i, name in enumerate(parameters)],
+    }
+    funcs = []
+    for fn in table:
+        args, outputs = fn[2], fn[3]
+        names = {str(sym) for _, e in outputs for sym in sp.sympify(e).free_symbols}
+        lines = [ln for arg in ("q", "qd", "p") if arg in args for ln in unpack[arg]]
+        funcs.append(_emit_function(fn, [ln for ln in lines if ln.split(" = ")[0] in names]))
+    header = f'"""{docstring}\n"""\n\n# fmt: off\n# ruff: noqa\nimport math\n\n\n'
+    return header + "\n\n".join(funcs)
+
+
 def generate() -> str:
     """Return the source text of ``_generated.py``."""
     import sympy as sp
 
     d = derive()
-    q_unpack = [f"{name} = q[{i}]" for i, name in enumerate(COORDINATES)]
-    qd_unpack = [f"{name}_dot = qd[{i}]" for i, name in enumerate(COORDINATES)]
-    p_unpack = [f"{name} = p[{i}]" for i, name in enumerate(PARAMETERS)]
-
-    def used(exprs: list[Any], lines: list[str]) -> list[str]:
-        names = {str(s) for e in exprs for s in sp.sympify(e).free_symbols}
-        return [ln for ln in lines if ln.split(" = ")[0] in names]
-
     n = len(COORDINATES)
     M, C, G, h = d["M"], d["C"], d["G"], d["h"]
-    m_out = [(f"out[{i}, {j}]", M[i, j]) for i in range(n) for j in range(n)]
-    c_out = [(f"out[{i}, {j}]", C[i, j]) for i in range(n) for j in range(n)]
-    g_out = [(f"out[{i}]", G[i]) for i in range(n)]
-    h_out = [(f"out[{i}]", h[i]) for i in range(n)]
-    pay_out = [(f"out[{i}]", d["payload"][i]) for i in range(3)]
     jac = d["payload"].jacobian(sp.Matrix(d["q"]))
-    jac_out = [(f"out[{i}, {j}]", jac[i, j]) for i in range(3) for j in range(n)]
-
-    def all_unpack(exprs: list[Any]) -> list[str]:
-        return used(exprs, q_unpack + qd_unpack + p_unpack)
-
-    funcs = [
-        _emit_function(
+    table: list[Function] = [
+        (
             "mass_matrix",
             "(8) inertia matrix M(q), written into out (5, 5).",
             ["q", "p", "out"],
-            all_unpack(list(M)),
-            m_out,
+            _matrix("out", M, n, n),
+            None,
         ),
-        _emit_function(
+        (
             "coriolis_matrix",
             "(8) Coriolis/centripetal matrix C(q, qd) from Christoffel symbols, into out (5, 5).",
             ["q", "qd", "p", "out"],
-            all_unpack(list(C)),
-            c_out,
+            _matrix("out", C, n, n),
+            None,
         ),
-        _emit_function(
+        (
             "gravity",
             "(8) gravity vector G(q), into out (5,).",
             ["q", "p", "out"],
-            all_unpack(list(G)),
-            g_out,
+            _vector("out", G, n),
+            None,
         ),
-        _emit_function(
+        (
             "bias",
             "C(q, qd) qd + G(q), into out (5,).",
             ["q", "qd", "p", "out"],
-            all_unpack(list(h)),
-            h_out,
+            _vector("out", h, n),
+            None,
         ),
-        _emit_function(
+        (
             "mass_and_bias",
             "M(q) into M (5, 5) and C(q, qd) qd + G(q) into h (5,), sharing subexpressions.",
             ["q", "qd", "p", "M", "h"],
-            all_unpack(list(M) + list(h)),
-            [(t.replace("out", "M"), e) for t, e in m_out]
-            + [(t.replace("out", "h"), e) for t, e in h_out],
+            _matrix("M", M, n, n) + _vector("h", h, n),
+            None,
         ),
-        _emit_function(
+        (
             "energy",
             "Total mechanical energy T + V.",
             ["q", "qd", "p"],
-            all_unpack([d["T"], d["V"]]),
             [("kinetic", d["T"]), ("potential", d["V"])],
-            returns="kinetic + potential",
+            "kinetic + potential",
         ),
-        _emit_function(
+        (
             "payload_position",
             "World position of the payload relative to the slew axis at jib height, into out (3,).",
             ["q", "out"],
-            used(list(d["payload"]), q_unpack),
-            pay_out,
+            _vector("out", d["payload"], 3),
+            None,
         ),
-        _emit_function(
+        (
             "payload_jacobian",
             "d(payload position)/dq (3, 5): maps a force on the payload to generalized forces.",
             ["q", "out"],
-            used(list(jac), q_unpack),
-            jac_out,
+            _matrix("out", jac, 3, n),
+            None,
         ),
     ]
-    header = (
-        '"""Generated by jibsway.model.derive from the Lagrangian. Do not edit.\n\n'
-        "Parameter vector p = [m, Mt, J0, g]; q = [alpha, x, l, theta1, theta2].\n"
-        '"""\n\n'
-        "# fmt: off\n"
-        "# ruff: noqa\n"
-        "import math\n\n\n"
+    docstring = (
+        "Generated by jibsway.model.derive from the Lagrangian. Do not edit.\n\n"
+        "Parameter vector p = [m, Mt, J0, g]; q = [alpha, x, l, theta1, theta2]."
     )
-    return header + "\n\n".join(funcs)
+    return _emit_module(docstring, COORDINATES, PARAMETERS, table)
 
 
 def derive_rigging() -> dict[str, Any]:
@@ -298,50 +331,16 @@ def derive_rigging() -> dict[str, Any]:
     """
     import sympy as sp
 
-    q = sp.symbols(" ".join(RIGGING_COORDINATES), real=True)
-    qd = sp.symbols(" ".join(f"{name}_dot" for name in RIGGING_COORDINATES), real=True)
+    q, qd, velocity, rz = _kinematics(RIGGING_COORDINATES)
     m, Mt, J0, g, m_hook, s = sp.symbols(" ".join(RIGGING_PARAMETERS), positive=True)
-    alpha, x, l, th1, th2, ph1, ph2 = q
-    t = sp.Symbol("t")
-
-    qt = [sp.Function(f"{name}_t")(t) for name in RIGGING_COORDINATES]
-    sub_path = dict(zip(q, qt, strict=True))
-    sub_back = {}
-    for qi_t, qi, qdi in zip(qt, q, qd, strict=True):
-        sub_back[sp.Derivative(qi_t, t)] = qdi
-        sub_back[qi_t] = qi
+    x, l, th1, th2, ph1, ph2 = q[1:]
 
     trolley = sp.Matrix([x, 0, 0])
-    hook = sp.Matrix(
-        [
-            x + l * sp.sin(th1) * sp.cos(th2),
-            l * sp.sin(th2),
-            -l * sp.cos(th1) * sp.cos(th2),
-        ]
-    )
-    sling = sp.Matrix(
-        [
-            s * sp.sin(ph1) * sp.cos(ph2),
-            s * sp.sin(ph2),
-            -s * sp.cos(ph1) * sp.cos(ph2),
-        ]
-    )
-    payload = hook + sling
-    omega = sp.Matrix([0, 0, qd[0]])
-
-    def velocity(p: Any) -> Any:
-        return p.subs(sub_path).diff(t).subs(sub_back) + omega.cross(p)
-
+    hook = trolley + _hanging(l, th1, th2)
+    payload = hook + _hanging(s, ph1, ph2)
     v_trolley = velocity(trolley)
     v_hook = velocity(hook)
     v_payload = velocity(payload)
-    rz = sp.Matrix(
-        [
-            [sp.cos(alpha), -sp.sin(alpha), 0],
-            [sp.sin(alpha), sp.cos(alpha), 0],
-            [0, 0, 1],
-        ]
-    )
     kinetic = (
         sp.Rational(1, 2) * J0 * qd[0] ** 2
         + sp.Rational(1, 2) * Mt * (v_trolley.T * v_trolley)[0]
@@ -388,85 +387,65 @@ def generate_rigging() -> str:
 
     d = derive_rigging()
     n = len(RIGGING_COORDINATES)
-    q_unpack = [f"{name} = q[{i}]" for i, name in enumerate(RIGGING_COORDINATES)]
-    qd_unpack = [f"{name}_dot = qd[{i}]" for i, name in enumerate(RIGGING_COORDINATES)]
-    p_unpack = [f"{name} = p[{i}]" for i, name in enumerate(RIGGING_PARAMETERS)]
-
-    def used(exprs: list[Any], lines: list[str]) -> list[str]:
-        names = {str(s) for e in exprs for s in sp.sympify(e).free_symbols}
-        return [ln for ln in lines if ln.split(" = ")[0] in names]
-
-    def all_unpack(exprs: list[Any]) -> list[str]:
-        return used(exprs, q_unpack + qd_unpack + p_unpack)
-
     M, h = d["M"], d["h"]
-    m_out = [(f"out[{i}, {j}]", M[i, j]) for i in range(n) for j in range(n)]
-    h_out = [(f"out[{i}]", h[i]) for i in range(n)]
     jac = d["payload"].jacobian(sp.Matrix(d["q"]))
-    funcs = [
-        _emit_function(
+    table: list[Function] = [
+        (
             "mass_matrix",
             "Inertia matrix M(q), written into out (7, 7).",
             ["q", "p", "out"],
-            all_unpack(list(M)),
-            m_out,
+            _matrix("out", M, n, n),
+            None,
         ),
-        _emit_function(
+        (
             "bias",
             "C(q, qd) qd + G(q), into out (7,).",
             ["q", "qd", "p", "out"],
-            all_unpack(list(h)),
-            h_out,
+            _vector("out", h, n),
+            None,
         ),
-        _emit_function(
+        (
             "mass_and_bias",
             "M(q) into M (7, 7) and C(q, qd) qd + G(q) into h (7,), sharing subexpressions.",
             ["q", "qd", "p", "M", "h"],
-            all_unpack(list(M) + list(h)),
-            [(t.replace("out", "M"), e) for t, e in m_out]
-            + [(t.replace("out", "h"), e) for t, e in h_out],
+            _matrix("M", M, n, n) + _vector("h", h, n),
+            None,
         ),
-        _emit_function(
+        (
             "energy",
             "Total mechanical energy T + V [J].",
             ["q", "qd", "p"],
-            all_unpack([d["T"], d["V"]]),
             [("kinetic", d["T"]), ("potential", d["V"])],
-            returns="kinetic + potential",
+            "kinetic + potential",
         ),
-        _emit_function(
+        (
             "hook_position",
             "World position of the hook relative to the slew axis at jib height, into out (3,).",
             ["q", "out"],
-            used(list(d["hook"]), q_unpack),
-            [(f"out[{i}]", d["hook"][i]) for i in range(3)],
+            _vector("out", d["hook"], 3),
+            None,
         ),
-        _emit_function(
+        (
             "payload_position",
             "World position of the payload relative to the slew axis at jib height, into out (3,).",
             ["q", "p", "out"],
-            used(list(d["payload"]), q_unpack + p_unpack),
-            [(f"out[{i}]", d["payload"][i]) for i in range(3)],
+            _vector("out", d["payload"], 3),
+            None,
         ),
-        _emit_function(
+        (
             "payload_jacobian",
             "d(payload position)/dq (3, 7): maps a force on the payload to generalized forces.",
             ["q", "p", "out"],
-            used(list(jac), q_unpack + p_unpack),
-            [(f"out[{i}, {j}]", jac[i, j]) for i in range(3) for j in range(n)],
+            _matrix("out", jac, 3, n),
+            None,
         ),
     ]
-    header = (
-        '"""Generated by jibsway.model.derive from the hook-and-payload Lagrangian. '
-        "Do not edit.\n\n"
+    docstring = (
+        "Generated by jibsway.model.derive from the hook-and-payload Lagrangian. Do not edit.\n\n"
         "Parameter vector p = [m, Mt, J0, g, m_hook, s];\n"
-        "q = [alpha, x, l, theta1, theta2, phi1, phi2].\n"
-        '"""\n\n'
-        "# fmt: off\n"
-        "# ruff: noqa\n"
-        "import math\n\n\n"
+        "q = [alpha, x, l, theta1, theta2, phi1, phi2]."
     )
-    return header + "\n\n".join(funcs)
+    return _emit_module(docstring, RIGGING_COORDINATES, RIGGING_PARAMETERS, table)
 
 
 TERMS_ARGS = "x, l, s1, c1, s2, c2, alpha_dot, x_dot, l_dot, theta1_dot, theta2_dot, m, Mt, J0, g"
