@@ -5,8 +5,9 @@ cos, tanh and exp repeats the scalar kernel's arithmetic to the bit.
     JIBSWAY_LANES_EXACT=1 python tests/lanes_exact.py --one-per-form  # what the suite runs
 
 The flag is read when the lanes are compiled, so the build is a process of its own, with
-its own cache folder: each lane entry it meets compiles there, and so does the scalar
-engine.  The flag changes the sin, cos, tanh and exp of the stages, the plant and the
+its own cache folder for the lanes (``_jit.LANE_MODULES``): each lane entry it meets
+compiles there, while the scalar engine, which the flag does not change, is the plain
+build's.  The flag changes the sin, cos, tanh and exp of the stages, the plant and the
 controllers' lane code.  The full check builds eight entries: both SIMD controllers (pd,
 rasmc) in their lean and full stages, and the generic path of smc, lqi, hsmc and rasmc
 (rasmc under every effect).  ``--one-per-form`` builds four, one per way the lanes compute
