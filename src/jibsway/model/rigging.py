@@ -291,7 +291,7 @@ def rope_tension(m: Any, X: np.ndarray, u: np.ndarray, loads: np.ndarray, r: int
     return -q_l
 
 
-@kernel(inline=True)
+@kernel
 def hook_rhs(
     m: Any, w: Any, X: np.ndarray, u: np.ndarray, loads: np.ndarray, r: int, dX: np.ndarray
 ) -> bool:

@@ -215,7 +215,7 @@ def rope_tension(l: float, l_dot: float, r: float, r_dot: float, rp: np.ndarray,
     return f if f > 0.0 else 0.0
 
 
-@kernel(inline=True)
+@kernel
 def elastic_rhs(
     m: Any,
     w: Any,
