@@ -291,6 +291,8 @@ def rope_tension(m: Any, X: np.ndarray, u: np.ndarray, loads: np.ndarray, r: int
     return -q_l
 
 
+# called, not inlined (as plant_rhs_driven): the rigid run never takes it, and inlined it
+# compiled into every copy of the engine loop
 @kernel
 def hook_rhs(
     m: Any, w: Any, X: np.ndarray, u: np.ndarray, loads: np.ndarray, r: int, dX: np.ndarray
