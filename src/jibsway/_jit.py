@@ -181,7 +181,10 @@ def kernel(fn: F | None = None, *, inline: bool = False, force_inline: bool = Fa
 
     ``inline=True`` inlines at numba's IR level: worth it for the small per-stage kernels
     of the plant and engine (8.5 ms instead of 13 ms per run), not for controllers, whose
-    copies in every caller made the engine take 41 s instead of 8 s to compile.
+    copies in every caller made the engine take 41 s instead of 8 s to compile, nor for a
+    plant a run rarely takes (the elastic rope, the hook, the drive trains: inlined into
+    every copy of the engine loop they made a cold ``simulate`` of fig2 compile in 279 s of
+    CPU instead of 96 s; called, such a run pays one call per stage).
 
     ``force_inline=True`` asks LLVM instead (numba's ``forceinline``): the function is
     compiled once and inlined into its callers when they are optimized, which costs no

@@ -123,9 +123,7 @@ def generalized_force(
         add_drag(q, qd, loads[r, 6], loads[r, 7], loads[r, 8], wtab, J, tau)
 
 
-# called, not inlined: inlined into every copy of the engine loop it tripled the cold
-# compile (281 s -> 97 s with the rope's and hook's right-hand sides also called); runs with
-# drive trains pay one call per stage
+# called, not inlined: a plant the rigid run never takes (jibsway._jit.kernel)
 @kernel
 def plant_rhs_driven(
     m: Any,

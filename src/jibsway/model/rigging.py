@@ -291,8 +291,7 @@ def rope_tension(m: Any, X: np.ndarray, u: np.ndarray, loads: np.ndarray, r: int
     return -q_l
 
 
-# called, not inlined (as plant_rhs_driven): the rigid run never takes it, and inlined it
-# compiled into every copy of the engine loop
+# called, not inlined: a plant the rigid run never takes (jibsway._jit.kernel)
 @kernel
 def hook_rhs(
     m: Any, w: Any, X: np.ndarray, u: np.ndarray, loads: np.ndarray, r: int, dX: np.ndarray

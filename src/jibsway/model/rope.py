@@ -215,8 +215,7 @@ def rope_tension(l: float, l_dot: float, r: float, r_dot: float, rp: np.ndarray,
     return f if f > 0.0 else 0.0
 
 
-# called, not inlined (as plant_rhs_driven): the rigid run never takes it, and inlined it
-# compiled into every copy of the engine loop
+# called, not inlined: a plant the rigid run never takes (jibsway._jit.kernel)
 @kernel
 def elastic_rhs(
     m: Any,
