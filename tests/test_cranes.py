@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import json
 import math
+import tomllib
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -335,3 +337,46 @@ def test_a_sweep_at_scale_refuses_bad_similarity_with_status_2(tmp_path, capsys)
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "similarity.length" in err[0]
     assert not (tmp_path / "o").exists()
+
+
+ELASTIC_LEAGUE = "scenarios/league/mdt178_elastic.toml"
+ROPE_KEYS = ("rope.model", "rope.stiffness_EA", "rope.damping_ratio", "rope.drum_mass")
+
+
+def test_the_elastic_league_is_the_league_at_scale_on_an_elastic_rope():
+    """Paired with ./mdt178.toml draw by draw: the same controllers, draws, seed and cost;
+    only the rope differs (so the two leagues' tables compare the rope, nothing else)."""
+    from jibsway.campaign.spec import load_spec
+
+    rigid = load_spec(LEAGUE, extra_keys=LEAGUE_KEYS)
+    elastic = load_spec(ELASTIC_LEAGUE, extra_keys=LEAGUE_KEYS)
+    assert [(c.name, c.table(), c.settings) for c in elastic.controllers] == [
+        (c.name, c.table(), c.settings) for c in rigid.controllers
+    ]
+    files = [tomllib.loads(Path(f).read_text(encoding="utf-8")) for f in (LEAGUE, ELASTIC_LEAGUE)]
+    for key in ("scenario", "similarity", "samples", "seed", "metrics", "vary", "cost"):
+        assert files[1][key] == files[0][key], key
+    assert [elastic.draw(s) for s in range(3)] == [rigid.draw(s) for s in range(3)]
+    assert {k: v for k, v in elastic.fixed.items() if k not in ROPE_KEYS} == rigid.fixed
+    assert elastic.fixed["rope.model"] == "elastic"
+
+
+def test_the_elastic_leagues_payload_starts_hanging_on_its_rope():
+    """The first draw's run starts at rest with the payload's weight on the rope: the
+    tension at t = 0 is m g (m the draw's payload, 2040 kg, which the controllers' 1500 kg
+    model does not know), not a snatch or a slack start; tolerance 1e-6 relative.  After
+    it, the hoist's force (the controller's gravity compensation for its 1500 kg) lets the
+    payload down: the tension falls towards that force but the rope stays taut."""
+    from jibsway.campaign.spec import load_spec
+
+    spec = load_spec(ELASTIC_LEAGUE, extra_keys=LEAGUE_KEYS)
+    run = next(r for r in spec.runs() if r.controller == "pd")
+    doc = spec.document(run)
+    doc["duration"] = 0.2
+    sc = build(doc)
+    assert sc.system.rope.elastic
+    result = simulate(sc.system, sc.options)
+    m, g = doc["plant"]["m"], doc["plant"]["g"]
+    assert result.status.value == "completed", result.message
+    np.testing.assert_allclose(result.column("rope_tension")[0], m * g, rtol=1e-6)
+    assert np.all(result.column("rope_tension") > 0.0)
