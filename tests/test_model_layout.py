@@ -3,6 +3,8 @@ refusals, and the plants' and controllers' layouts built with it."""
 
 from __future__ import annotations
 
+import math
+
 import pytest
 
 from jibsway.controllers import layout as controllers_layout
@@ -50,3 +52,39 @@ def test_the_plant_addresses_are_those_the_compiled_plants_were_built_on():
     assert plants.N_HOOK_SCRATCH == rigging.N_SCRATCH == 182
     assert plants.HOOK_SCRATCH.shapes["M"] == (7, 7)
     assert plants.state_names(plants.PLANT_HOOK) == ("phi1", "phi2", "phi1_dot", "phi2_dot")
+
+
+def test_the_drive_table_and_the_carry_are_laid_out_by_name():
+    """The engine's drive table and carry: addresses counted by hand from the fields
+    (15 one-float columns; five 3-wide carry parts; the carry's u_prev 3, t_prev 1, u_hold 3,
+    u_cmd 3), and a drive written into its row by name: every value where its name says,
+    computed here from the drive's own keys."""
+    from jibsway.engine import contract
+    from jibsway.model import drives
+    from jibsway.model.devices import Actuator
+
+    assert (drives.A_MAX, drives.A_RATE, drives.A_MODE, drives.A_INERTIA) == (0, 1, 2, 3)
+    assert (drives.A_BDAMP, drives.N_ACT) == (14, 15)
+    carry = (drives.D_RAMPED, drives.D_INTEG, drives.D_TORQUE, drives.D_BRAKE, drives.D_LOCK)
+    assert (*carry, drives.N_DRIVE_CARRY) == (0, 3, 6, 9, 12, 15)
+    engine = (contract.C_UPREV, contract.C_TPREV, contract.C_UHOLD, contract.C_UCMD)
+    assert (*engine, contract.C_SIG) == (0, 3, 4, 7, 10)
+
+    hoist = drives.Drive(
+        axis="l", mode="speed", rotor_inertia=0.3, gear_ratio=24.0, radius=0.3,
+        efficiency=0.9, torque_max=200.0, speed_max=250.0, kp=4.0, ki=20.0, ramp=0.5,
+        brake_torque=300.0, brake_speed=1.0, brake_stiffness=5e4, brake_damping=7.0,
+    )  # fmt: skip
+    table = Actuator(
+        max_abs=(1.0, 2.0, math.inf), max_rate=(4.0, 5.0, math.inf), drives=(None, None, hoist)
+    )
+    row = table.to_array()[2]
+    want = {
+        drives.A_MAX: math.inf, drives.A_RATE: math.inf, drives.A_MODE: drives.MODE_SPEED,
+        drives.A_INERTIA: 0.3 * (24.0 / 0.3) ** 2, drives.A_K: 80.0, drives.A_ETA: 0.9,
+        drives.A_TMAX: 200.0, drives.A_WMAX: 250.0, drives.A_KP: 4.0, drives.A_KI: 20.0,
+        drives.A_RAMP: 0.5, drives.A_BRAKE: 300.0, drives.A_BSPEED: 1.0,
+        drives.A_BSTIFF: 5e4, drives.A_BDAMP: 7.0,
+    }  # fmt: skip
+    assert {i: float(row[i]) for i in range(drives.N_ACT)} == pytest.approx(want, rel=1e-15)
+    assert not table.to_array()[0, drives.A_MODE :].any()  # an ideal source: zeros

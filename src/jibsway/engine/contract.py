@@ -29,6 +29,7 @@ import numpy as np
 from .._jit import kernel
 from ..model.drives import A_INERTIA, N_DRIVE_CARRY
 from ..model.kernels import matrix_scratch
+from ..model.layout import Layout
 from ..model.plants import scratch_size, state_names
 from .derived import Derived
 from .events import EV_SLACK_ROPE
@@ -36,13 +37,20 @@ from .result import SimulationResult, Status
 from .status import refine, status_message
 from .system import CraneSystem, SimulationOptions
 
-# carry layout: u_prev (3), t_prev, u_hold (3), u_cmd held (3), then the held signals
-# (nsig), then the drive trains' state (N_DRIVE_CARRY, from drive_offset)
-C_UPREV = 0
-C_TPREV = 3
-C_UHOLD = 4
-C_UCMD = 7
-C_SIG = 10
+CARRY = Layout(
+    "carry",
+    ("u_prev", 3, "the applied input at the last step (rate limits)"),
+    ("t_prev", 1, "the time of the last control sample [s]"),
+    ("u_hold", 3, "the input held between samples"),
+    ("u_cmd", 3, "the controller's command held with it"),
+)
+"""The engine's carry from step to step; after it the held signals (``ctrl_nsig``), then
+the drive trains' state (``N_DRIVE_CARRY`` from :func:`drive_offset`)."""
+C_UPREV = CARRY["u_prev"]
+C_TPREV = CARRY["t_prev"]
+C_UHOLD = CARRY["u_hold"]
+C_UCMD = CARRY["u_cmd"]
+C_SIG = CARRY.end
 
 
 class CraneModel(NamedTuple):

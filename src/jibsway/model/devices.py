@@ -13,7 +13,7 @@ import numpy as np
 
 from .._validate import integer, nonnegative, positive
 from ..errors import InputError
-from .drives import DRIVE_AXES, N_ACT, Drive
+from .drives import A_MAX, A_RATE, DRIVE_AXES, N_ACT, Drive
 
 STATE_NAMES = (
     "alpha",
@@ -90,14 +90,15 @@ class Actuator:
         return any(d is not None for d in self.drives)
 
     def to_array(self) -> np.ndarray:
-        """Kernel table (3, N_ACT): ``[max_abs, max_rate]`` per axis, then the drive's
-        columns (:mod:`jibsway.model.drives`; zeros: an ideal source)."""
+        """Kernel table (3, N_ACT), laid out by :data:`jibsway.model.drives.DRIVE_TABLE`:
+        ``max_abs`` and ``max_rate`` per axis, then the drive's columns (zeros: an ideal
+        source)."""
         out = np.zeros((3, N_ACT), dtype=np.float64)
-        out[:, 0] = self.max_abs
-        out[:, 1] = self.max_rate
+        out[:, A_MAX] = self.max_abs
+        out[:, A_RATE] = self.max_rate
         for i, drive in enumerate(self.drives):
             if drive is not None:
-                out[i, 2:] = drive.row()
+                drive.write_row(out[i])
         return out
 
 

@@ -48,27 +48,47 @@ import numpy as np
 from .._jit import kernel
 from .._validate import choice, nonnegative, positive, real
 from ..errors import InputError
+from .layout import Layout
 
 DRIVE_AXES = ("alpha", "x", "l")
 MODES = ("force", "speed")
 
-# columns of the engine's act table (3, N_ACT); A_MAX, A_RATE are the Actuator's limits
-A_MAX = 0
-A_RATE = 1
-A_MODE = 2  # 0: ideal source (no drive), 1: drive in force mode, 2: drive in speed mode
-A_INERTIA = 3  # reflected inertia J_m k^2 [kg, kg m^2]
-A_K = 4  # k = n / r: motor rad per axis unit [rad/m, rad/rad]
-A_ETA = 5  # efficiency
-A_TMAX = 6  # motor torque limit [N m]
-A_WMAX = 7  # motor speed limit [rad/s]
-A_KP = 8  # speed loop proportional gain [N m s/rad at the motor]
-A_KI = 9  # speed loop integral gain [N m/rad at the motor]
-A_RAMP = 10  # set-point ramp [m/s^2, rad/s^2 at the axis]
-A_BRAKE = 11  # brake holding torque [N m at the motor], 0: none
-A_BSPEED = 12  # motor speed at or below which the brake closes [rad/s]
-A_BSTIFF = 13  # closed brake's stiffness [N m/rad at the motor]
-A_BDAMP = 14  # closed brake's damping [N m s/rad at the motor]
-N_ACT = 15
+DRIVE_TABLE = Layout(
+    "drive_table",
+    ("max", 1, "saturation |u| <= max, the Actuator's limit [N m, N]"),
+    ("rate", 1, "rate limit |du/dt| <= rate, the Actuator's [N m/s, N/s]"),
+    ("mode", 1, "0: ideal source (no drive), 1: drive in force mode, 2: in speed mode"),
+    ("inertia", 1, "reflected inertia J_m k^2 [kg, kg m^2]"),
+    ("k", 1, "k = n / r: motor rad per axis unit [rad/m, rad/rad]"),
+    ("eta", 1, "efficiency"),
+    ("torque_max", 1, "motor torque limit [N m]"),
+    ("speed_max", 1, "motor speed limit [rad/s]"),
+    ("kp", 1, "speed loop proportional gain [N m s/rad at the motor]"),
+    ("ki", 1, "speed loop integral gain [N m/rad at the motor]"),
+    ("ramp", 1, "set-point ramp [m/s^2, rad/s^2 at the axis]"),
+    ("brake", 1, "brake holding torque [N m at the motor], 0: none"),
+    ("brake_speed", 1, "motor speed at or below which the brake closes [rad/s]"),
+    ("brake_stiffness", 1, "closed brake's stiffness [N m/rad at the motor]"),
+    ("brake_damping", 1, "closed brake's damping [N m s/rad at the motor]"),
+)
+"""One row of the engine's drive table ``CraneModel.drive_table`` (3, N_ACT), per axis
+``alpha, x, l``: the Actuator's limits, then the drive train (:meth:`Drive.to_array`)."""
+A_MAX = DRIVE_TABLE["max"]
+A_RATE = DRIVE_TABLE["rate"]
+A_MODE = DRIVE_TABLE["mode"]
+A_INERTIA = DRIVE_TABLE["inertia"]
+A_K = DRIVE_TABLE["k"]
+A_ETA = DRIVE_TABLE["eta"]
+A_TMAX = DRIVE_TABLE["torque_max"]
+A_WMAX = DRIVE_TABLE["speed_max"]
+A_KP = DRIVE_TABLE["kp"]
+A_KI = DRIVE_TABLE["ki"]
+A_RAMP = DRIVE_TABLE["ramp"]
+A_BRAKE = DRIVE_TABLE["brake"]
+A_BSPEED = DRIVE_TABLE["brake_speed"]
+A_BSTIFF = DRIVE_TABLE["brake_stiffness"]
+A_BDAMP = DRIVE_TABLE["brake_damping"]
+N_ACT = DRIVE_TABLE.size
 
 MODE_IDEAL = 0
 MODE_FORCE = 1
@@ -165,37 +185,43 @@ class Drive:
         """``rotor_inertia k^2``, added to the axis's mass [kg] or inertia [kg m^2]."""
         return self.rotor_inertia * self.k**2
 
-    def row(self) -> np.ndarray:
-        """Columns ``A_MODE ..`` of the axis's row of the act table."""
-        return np.array(
-            [
-                MODE_SPEED if self.mode == "speed" else MODE_FORCE,
-                self.reflected_inertia,
-                self.k,
-                self.efficiency,
-                self.torque_max,
-                self.speed_max,
-                self.kp,
-                self.ki,
-                self.ramp,
-                self.brake_torque,
-                self.brake_speed,
-                self.brake_stiffness,
-                self.brake_damping,
-            ],
-            dtype=np.float64,
-        )
+    def write_row(self, row: np.ndarray) -> None:
+        """The drive train's columns of its axis's row of the drive table (``row``, N_ACT,
+        by :data:`DRIVE_TABLE`'s names; ``max`` and ``rate`` are the Actuator's)."""
+        values = {
+            "mode": MODE_SPEED if self.mode == "speed" else MODE_FORCE,
+            "inertia": self.reflected_inertia,
+            "k": self.k,
+            "eta": self.efficiency,
+            "torque_max": self.torque_max,
+            "speed_max": self.speed_max,
+            "kp": self.kp,
+            "ki": self.ki,
+            "ramp": self.ramp,
+            "brake": self.brake_torque,
+            "brake_speed": self.brake_speed,
+            "brake_stiffness": self.brake_stiffness,
+            "brake_damping": self.brake_damping,
+        }
+        for name, value in values.items():
+            row[DRIVE_TABLE[name]] = value
 
 
-# carry entries per axis used by drive_input, from its offset: ramped set-point, PI
-# integrator, held motor torque, brake closed (1) or open (0), the axis's position where
-# the brake closed
-D_RAMPED = 0
-D_INTEG = 3
-D_TORQUE = 6
-D_BRAKE = 9
-D_LOCK = 12
-N_DRIVE_CARRY = 15
+DRIVE_CARRY = Layout(
+    "carry",
+    ("ramped", 3, "the ramped speed set-point per axis"),
+    ("integral", 3, "the PI speed loop's integrator per axis"),
+    ("torque", 3, "the held motor torque per axis"),
+    ("brake", 3, "brake closed (1) or open (0) per axis"),
+    ("lock", 3, "the axis's position where its brake closed"),
+)
+"""The drive trains' part of the engine's carry, from its offset (``drive_input``)."""
+D_RAMPED = DRIVE_CARRY["ramped"]
+D_INTEG = DRIVE_CARRY["integral"]
+D_TORQUE = DRIVE_CARRY["torque"]
+D_BRAKE = DRIVE_CARRY["brake"]
+D_LOCK = DRIVE_CARRY["lock"]
+N_DRIVE_CARRY = DRIVE_CARRY.size
 
 
 @kernel(inline=True)
