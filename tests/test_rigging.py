@@ -645,3 +645,35 @@ def test_the_rigging_keys_are_in_the_scenario_reference() -> None:
     resolved = build({"rigging": {"hook_mass": 1.0, "sling_length": 0.5}}).resolved["rigging"]
     assert "`[rigging]`" in reference
     assert all(f"`{k}`" in reference for k in resolved), resolved
+
+
+# --------------------------------------------------------------------------- events
+
+
+def test_a_payload_that_swings_out_on_its_sling_is_a_swing_event() -> None:
+    """The swing limit holds for the payload's own angles: on fig2's pd move with a 1 m
+    sling the payload swings further than the hook (measured: 2.86 deg on the sling
+    against 2.65 deg on the rope), so a 2.75 deg limit is crossed by the sling only.  The
+    event is recorded at the first sample where the trajectory's ``phi1``, ``phi2``
+    columns pass it, with their value there; with the default action the run stops there
+    with the status ``swing``."""
+    from jibsway.scenario import load
+
+    limit = 2.75  # deg, between the rope's and the sling's largest swing
+    sets = ['controller.kind="pd"', "rigging.hook_mass=0.3", "rigging.sling_length=1.0"]
+    sets += ["limits.l_max=3.0", f"limits.swing_warn={limit}"]
+    sc = load("paper/fig2", [*sets, 'events.swing="warn"'])
+    warned = simulate(sc.system, sc.options)
+    theta = np.degrees(np.abs(warned.x[:, 3:5])).max(axis=1)
+    sling = np.degrees(np.abs(np.c_[warned.column("phi1"), warned.column("phi2")])).max(axis=1)
+    assert theta.max() < limit < sling.max()  # the rope's angles alone never cross it
+    first = int(np.argmax(sling > limit))
+    (event,) = [e for e in warned.events if e.name == "swing"]
+    assert event.time == pytest.approx(warned.t[first], abs=1e-12)
+    assert math.degrees(event.value) == pytest.approx(sling[first], rel=1e-12)
+    assert event.steps == int(np.sum(sling > limit))
+
+    sc = load("paper/fig2", sets)
+    stopped = simulate(sc.system, sc.options)
+    assert stopped.status == Status.SWING
+    assert stopped.t[-1] == pytest.approx(warned.t[first], abs=1e-12)

@@ -10,7 +10,8 @@
     whose step failed, with that lane's state gathered into an array.
 :func:`check_events`
     At the start of a step: which of the scenario's limits (:mod:`jibsway.engine.events`)
-    the state crosses, recorded, and the first that stops the run.
+    the state crosses, recorded, and the first that stops the run (with a sling, the
+    swing limit holds for the sling's angles too).
 
 Both are in the subset of Python that numba compiles and CPython runs alike.
 """
@@ -23,7 +24,16 @@ import numpy as np
 
 from .._jit import kernel
 from ..model.endstops import ACTION_BUFFER, ROW_ROPE, buffer_force
-from ..model.plants import N_ELASTIC_STATES, P_R, PLANT_ELASTIC, R_RMIN
+from ..model.plants import (
+    N_ELASTIC_STATES,
+    N_HOOK_STATES,
+    P_PHI1,
+    P_PHI2,
+    P_R,
+    PLANT_ELASTIC,
+    PLANT_HOOK,
+    R_RMIN,
+)
 from .events import (
     ACTION_STOP,
     EV_DIVERGED,
@@ -119,13 +129,19 @@ def check_events(
     dists: np.ndarray,
     ev_def: np.ndarray,
     ev_out: np.ndarray,
+    plant_model: int,
 ) -> int:
     """Record the limits crossed at the start of a step; the index of one that stops, or -1.
 
-    ``X`` is the state (>= 10), ``u_app`` the applied input (3), ``fric`` the friction (3)
-    and ``dists[0]`` the loads (:data:`jibsway.model.rhs.N_LOADS`) at time ``t`` [s].
-    ``ev_def`` rows are the events of :data:`~jibsway.engine.events.EVENTS` (``EV_*``):
-    ``[action, low, high]``; ``ev_out`` rows receive ``[first time, value there, count]``.
+    ``X`` is the state (``nx``: ``[q, qd, z, p]``), ``u_app`` the applied input (3),
+    ``fric`` the friction (3) and ``dists[0]`` the loads
+    (:data:`jibsway.model.rhs.N_LOADS`) at time ``t`` [s].  ``ev_def`` rows are the events
+    of :data:`~jibsway.engine.events.EVENTS` (``EV_*``): ``[action, low, high]``;
+    ``ev_out`` rows receive ``[first time, value there, count]``.  ``plant_model`` (an id
+    of :mod:`jibsway.model.plants`) says what swings: with a hook and sling the swing is
+    the larger of the rope's and the sling's angles (the payload's own direction,
+    ``p = [phi1, phi2, ...]`` at the end of ``X``), so a payload that swings out under a
+    calm hook is a failed lift too.
     """
     stop = -1
     for e in range(ev_def.shape[0]):
@@ -141,6 +157,9 @@ def check_events(
             v = X[1]
         elif e == EV_SWING:
             v = max(abs(X[3]), abs(X[4]))
+            if plant_model == PLANT_HOOK:
+                ip = X.shape[0] - N_HOOK_STATES
+                v = max(v, abs(X[ip + P_PHI1]), abs(X[ip + P_PHI2]))
         elif e == EV_DIVERGED:
             v = 0.0
             for i in range(5, 10):

@@ -8,9 +8,11 @@ event              quantity                                    violated when
 ``slack_rope``     rope tension ``-(Fl - F_l + D_l)`` [N]      below 0: the rope would push
 ``rope_length``    rope length ``l`` [m]                       outside [``l_min``, ``l_max``]
 ``trolley_range``  trolley position ``x`` [m]                  outside [``x_min``, ``x_max``]
-``swing``          ``max(|theta1|, |theta2|)`` [rad]           above ``swing_warn`` (limit)
+``swing``          ``max(|theta1|, |theta2|)`` [rad] (*)       above ``swing_warn`` (limit)
 ``diverged``       largest generalized speed [m/s, rad/s]      above ``max_rate``
 =================  ==========================================  ============================
+
+(*) With a hook and sling, the sling's ``|phi1|``, ``|phi2|`` too: the payload's own swing.
 
 The paper's Section 4.1 names the rope limits ``l_l`` and ``l_u`` without values; the
 defaults here fit its task (0.5 m to 1.0 m).  The hard domain stops of the model

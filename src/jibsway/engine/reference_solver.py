@@ -17,6 +17,7 @@ from scipy.integrate import solve_ivp
 from ..controllers.base import IO_U, IO_Z
 from ..model.disturbance import disturbance_eval
 from ..model.kernels import friction
+from ..model.plants import PLANT_RIGID
 from ..model.reference import reference_eval
 from ..model.turbulence import wind_velocity
 from .contract import CraneModel, make_data, make_result, make_workspace
@@ -203,7 +204,7 @@ def simulate_dop853(
         friction(np.ascontiguousarray(out_x[i, 5:8]), a.friction_params, fric)
         disturbance_eval(i * dt, a.dist_parts, a.dist_comps, wbuf, False)
         dist[0, :5] = wbuf
-        hit = check_events(i * dt, out_x[i], out_u[i], fric, dist, ev_def, ev_out)
+        hit = check_events(i * dt, out_x[i], out_u[i], fric, dist, ev_def, ev_out, PLANT_RIGID)
         if hit >= 0:
             m, status, fail = i + 1, Status.EVENT_STOP, (i * dt, hit, ev_out[hit, 1])
             break

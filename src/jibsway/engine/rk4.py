@@ -334,7 +334,9 @@ def run_rk4(k_begin: int, k_end: int, m: CraneModel, d: CraneData) -> tuple[int,
                 if driven:  # the hoist's pull at the rope, after the drive train
                     rope_side_input(m, w, kd, dists)
                     seen = w.buf5
-                hit = check_events(t, X, seen, w.fric, dists, m.event_table, d.ev_out)
+                hit = check_events(
+                    t, X, seen, w.fric, dists, m.event_table, d.ev_out, m.plant_model
+                )
                 if hit >= 0:
                     fail[0] = t
                     fail[1] = float(hit)
@@ -419,8 +421,10 @@ def _final_events(t: float, m: CraneModel, d: CraneData) -> int:
         plant_loads(m, t, False, w.buf5, w.dists, 0)
         driven_derivative(m, d, w.X, 0, w.kd)
         rope_side_input(m, w, w.kd, w.dists)
-        return check_events(t, w.X, w.buf5, w.fric, w.dists, m.event_table, d.ev_out)
-    return check_events(t, w.X, w.u_app, w.fric, w.dists, m.event_table, d.ev_out)
+        seen = w.buf5
+    else:
+        seen = w.u_app
+    return check_events(t, w.X, seen, w.fric, w.dists, m.event_table, d.ev_out, m.plant_model)
 
 
 @kernel(inline=True)
