@@ -178,13 +178,174 @@ def test_the_slack_rope_check_sees_the_rope_buffers_pull():
     assert tension[-1000:] == pytest.approx(m * g + 0.0, rel=0.05)
 
 
-def test_a_driven_hoists_tension_column_is_nan():
-    """With a hoist drive train the column cannot be formed from the trajectory (its brake
-    and losses are not in it): NaN, not a wrong number."""
-    from jibsway.scenario.loader import load
+# a geared hoist drum: 10:1 on a 2 cm drum (k = 500 rad/m), 0.5 kg reflected, 90 % efficient
+GEARED = {"rotor_inertia": 2e-6, "gear_ratio": 10.0, "radius": 0.02, "efficiency": 0.9}
 
-    sc = load("operator/operator", ["duration=0.2"])
-    assert sc.system.actuator.drives[2] is not None
-    result = simulate(sc.system, sc.options)
-    assert np.isnan(result.column("rope_tension")).all()
-    assert np.isfinite(result.column("payload_z")).all()
+
+def geared_hoist(system: CraneSystem, **drive: float) -> CraneSystem:
+    """``system`` with a drive train on the hoist (force mode unless ``drive`` says)."""
+    from dataclasses import replace
+
+    from jibsway.model.devices import Actuator
+    from jibsway.model.drives import Drive
+
+    kw = {**GEARED, **drive}
+    return replace(system, actuator=Actuator(drives=(None, None, Drive("l", **kw))))  # type: ignore[arg-type]
+
+
+def test_a_geared_hoists_tension_follows_the_payloads_acceleration():
+    """The paper's task (PD, 5 s moves) through a geared, lossy, force-mode hoist drive:
+    the column is the rope's pull, not the drive's force.  While the hoist moves
+    (|l_dot| > 1 mm/s) it matches the finite differences to 1e-5 of m g (measured
+    1.0e-6 N).  Near zero hoist speed the gear's direction flips from step to step (the
+    loss law's discontinuity, a chatter of the explicit step), and single samples differ
+    by up to 0.25 N; over 50 samples (50 ms) the chatter averages out to 1e-3 of m g
+    (measured 5.0e-3 N).  The drive's force after its losses, ``-Fl`` alone, is off by
+    2.9 N."""
+    system = geared_hoist(CraneSystem())
+    result = simulate(system, SimulationOptions(duration=8.0))
+    assert result.ok, result.message
+    m, g = system.plant.m, system.plant.g
+    fd, inner = fd_tension(result, m, g)
+    tension = result.column("rope_tension")[inner]
+    assert np.isfinite(tension).all()
+    assert np.ptp(tension) > 0.02 * m * g  # the moves load the rope: not a test at rest
+    moving = np.abs(result.x[inner, 7]) > 1e-3
+    assert moving.mean() > 0.5
+    assert np.abs(tension - fd)[moving].max() < 1e-5 * m * g
+    window = np.ones(50) / 50
+    smooth = np.convolve(tension, window, "valid") - np.convolve(fd, window, "valid")
+    assert np.abs(smooth).max() < 1e-3 * m * g
+    assert np.abs(-result.u[inner, 2] - fd).max() > 0.1 * m * g  # the drive's own force is not it
+
+
+def test_a_geared_hoist_at_rest_holds_its_payload_with_m_g():
+    """The PD controller holding the start through the lossy gear: the hoist creeps at
+    0.3 mm/s and the gear's direction flips within every step, yet the rope carries the
+    payload's weight, m g within 1e-5 of it (measured 3.9e-5 N).  The tension at each
+    sample's own state (the first RK4 stage) is 0.71 N below it there: what the column
+    must not be."""
+    s = CraneState()
+    hold = Reference(AxisReference(s.alpha), AxisReference(s.x), AxisReference(s.l))
+    system = geared_hoist(CraneSystem(reference=hold))
+    result = simulate(system, SimulationOptions(duration=3.0))
+    assert result.ok, result.message
+    m, g = system.plant.m, system.plant.g
+    rest = result.t >= 2.0
+    assert np.abs(result.x[rest, 7]).max() < 1e-3
+    np.testing.assert_allclose(result.column("rope_tension")[rest], m * g, rtol=1e-5, atol=0)
+
+
+def test_a_geared_hoists_tension_leaves_out_the_wind_on_the_payload():
+    """A 1 N wind across the jib on the payload, and the geared hoist: the wind's part
+    along the rope acts on the payload itself, not through the rope, so the column is
+    ``m e_up . (a_p - g) - F_w . e_up`` (the payload's Newton equation), which the finite
+    differences give to 1e-5 of m g while the hoist moves (measured 1.2e-6 N, as without
+    wind; the wind's part along the rope, up to 0.20 N here, would be in the tension if
+    the drum's pull were read from the generalized force on ``l``, which carries it)."""
+    from jibsway.model.wind import Wind
+
+    wind = Wind(enabled=True, mean=1.0)
+    system = geared_hoist(CraneSystem(wind=wind))
+    result = simulate(system, SimulationOptions(duration=8.0))
+    assert result.ok, result.message
+    m, g = system.plant.m, system.plant.g
+    fd, inner = fd_tension(result, m, g)
+    p = np.column_stack([result.column(n) for n in DERIVED_NAMES[:3]])[inner]
+    alpha, x = result.x[inner, 0], result.x[inner, 1]
+    up = np.column_stack([x * np.cos(alpha), x * np.sin(alpha), np.zeros_like(x)]) - p
+    up /= np.linalg.norm(up, axis=1)[:, None]
+    along = up @ (wind.mean * wind.unit())
+    assert np.abs(along).max() > 0.01 * m * g  # the wind has a part along the rope
+    tension = result.column("rope_tension")[inner]
+    moving = np.abs(result.x[inner, 7]) > 1e-3
+    assert moving.mean() > 0.5
+    assert np.abs(tension - (fd - along))[moving].max() < 1e-5 * m * g
+
+
+class _Lower:
+    """Hoist speed set-points: lower at 0.2 m/s for 1 s, then stop."""
+
+    def reset(self, run: object) -> None:
+        pass
+
+    def step(self, t: float, y: np.ndarray, ref: np.ndarray) -> list[float]:
+        return [0.0, 0.0, 0.2 if t < 1.0 else 0.0]
+
+
+def _speed_hoist_run(brake: float):
+    """A speed-mode hoist (the drives test's, 2.5 kg reflected, 90 % efficient) lowering
+    the payload and stopping, with a brake of holding torque ``brake`` [N m] (0: none)."""
+    from jibsway.controllers.python import PythonController
+
+    system = geared_hoist(
+        CraneSystem(controller=PythonController.wrap(_Lower()), initial=CraneState(l=0.5)),
+        mode="speed",
+        rotor_inertia=1e-5,
+        kp=6e-4,
+        ki=3e-3,
+        torque_max=0.05,
+        ramp=0.5,
+        brake_torque=brake,
+        brake_speed=1.0 if brake > 0.0 else 0.0,
+        brake_stiffness=1.0,
+        brake_damping=5e-3,
+    )
+    return system, simulate(system, SimulationOptions(duration=4.0, dt=1e-3))
+
+
+@pytest.mark.parametrize(
+    ("brake", "fd_tol", "rest_tol"),
+    [
+        # measured: 0.071 N, at the brake's closing, where the payload rings on the brake's
+        # stiff spring (267 rad/s: the finite differences' own error); at rest 1.8e-15 N
+        (0.1, 1e-2, 1e-12),
+        # measured: 2.7e-3 N, in the first steps of the speed loop; at rest 6.4e-5 N (the
+        # speed loop still settling)
+        (0.0, 1e-3, 2e-5),
+    ],
+)
+def test_a_speed_mode_hoists_tension_with_and_without_its_brake(brake, fd_tol, rest_tol):
+    """The speed loop's torque is held over each step, so the tension jumps at samples;
+    the column against the finite differences (to ``fd_tol`` of m g) over the whole run,
+    and at rest (the last second) m g to ``rest_tol`` of it, on the closed brake (the
+    inverter gives no torque then) or on the speed loop's torque."""
+    system, result = _speed_hoist_run(brake)
+    assert result.ok, result.message
+    m, g = system.plant.m, system.plant.g
+    fd, inner = fd_tension(result, m, g)
+    tension = result.column("rope_tension")
+    assert np.ptp(tension) > 0.2 * m * g  # lowering and stopping load the rope
+    assert np.abs(tension[inner] - fd).max() < fd_tol * m * g
+    rest = result.t >= 3.0
+    assert np.abs(result.x[rest, 7]).max() < 1e-4
+    assert (result.u[rest, 2] == 0.0).all() == (brake > 0.0)  # braked: no inverter torque
+    np.testing.assert_allclose(tension[rest], m * g, rtol=rest_tol, atol=0)
+
+
+def test_a_geared_hoists_tension_is_the_same_streamed_and_in_files(tmp_path: Path, monkeypatch):
+    """The column is logged by the engine, so a streamed run's file (chunks of 70 steps,
+    the carried step mean crossing every chunk's boundary) holds the run's own numbers,
+    bit for bit; a result put together without the logged force has NaN there."""
+    from dataclasses import replace
+
+    from jibsway.engine import stream
+
+    system = geared_hoist(CraneSystem())
+    options = SimulationOptions(duration=0.5)
+    whole = simulate(system, options)
+    assert np.isfinite(whole.column("rope_tension")).all()
+    monkeypatch.setattr(stream, "STREAM_CHUNK", 70)
+    path = tmp_path / "streamed.csv"
+    cols = columns_of(system)
+    on = system.actuator.enabled
+    writer = TrajectoryWriter(
+        path, "csv", cols, options.dt, commanded=on, derive=Derived.of(system)
+    )
+    last = simulate(system, options, sink=writer)
+    header, streamed = read_table(path)
+    assert header == whole.columns()
+    np.testing.assert_array_equal(streamed, whole.table())
+    assert last.column("rope_tension")[-1] == whole.column("rope_tension")[-1]
+    bare = replace(whole, hoist=None)
+    assert np.isnan(bare.column("rope_tension")).all()

@@ -369,7 +369,7 @@ class TrajectoryWriter:
         p = block.p if block.p.shape[0] == block.x.shape[0] else np.zeros((t.size, 0))
         parts.append(p)
         if self.derive is not None:
-            parts.append(self.derive(t, block.x, block.u, p))
+            parts.append(self.derive(t, block.x, block.u, p, block.hoist))
         return np.hstack(parts)
 
     def write(self, k0: int, block: Block) -> None:

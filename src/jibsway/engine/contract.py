@@ -27,9 +27,9 @@ from typing import NamedTuple
 import numpy as np
 
 from .._jit import kernel
-from ..model.drives import A_INERTIA, N_DRIVE_CARRY
+from ..model.drives import A_INERTIA, A_MODE, MODE_IDEAL, N_DRIVE_CARRY
 from ..model.kernels import matrix_scratch
-from ..model.plants import scratch_size, state_names
+from ..model.plants import PLANT_RIGID, scratch_size, state_names
 from .derived import Derived
 from .events import EV_SLACK_ROPE
 from .result import SimulationResult, Status
@@ -126,6 +126,8 @@ class CraneData(NamedTuple):
     out_ucmd: np.ndarray  # commanded input (n + 1, 3)
     out_sig: np.ndarray  # controller signals (n + 1, nsig)
     out_p: np.ndarray  # the plant's own states (n + 1, np): zero columns for the rigid rope
+    out_hoist: np.ndarray  # the hoist side's force on l [N] (n + 1, 2) with a hoist drive
+    # train on the rigid rope (rk4.run_rk4: at the sample, over the step into it), else (n + 1, 0)
     fail: np.ndarray  # failure record [t, quantity index, value]
     ev_out: np.ndarray  # per event: [first time, value there, count]
     ws: Workspace
@@ -267,13 +269,21 @@ def _one_block(rows: int, widths: Sequence[int]) -> list[np.ndarray]:
     return out
 
 
+def hoist_width(model: CraneModel) -> int:
+    """Columns of ``out_hoist``: 2 when ``model`` is the rigid rope and its hoist (of any
+    run of a batch model) has a drive train, else 0 (such a run logs nothing more: its
+    tension is formed from its logged input, :mod:`jibsway.engine.derived`)."""
+    driven = bool(np.any(model.drive_table[..., 2, A_MODE] != MODE_IDEAL))
+    return 2 if driven and model.plant_model == PLANT_RIGID else 0
+
+
 def make_data(model: CraneModel, n_samples: int) -> CraneData:
     """A fresh :class:`CraneData` for ``n_samples`` samples (``n_steps + 1``), the first
     sample holding the model's initial state."""
     nz = model.init_z.shape[-1]
     n_p = model.plant_np
-    widths = (10, nz, 3, 3, model.ctrl_nsig, n_p)
-    out_x, out_z, out_u, out_ucmd, out_sig, out_p = _one_block(n_samples, widths)
+    widths = (10, nz, 3, 3, model.ctrl_nsig, n_p, hoist_width(model))
+    out_x, out_z, out_u, out_ucmd, out_sig, out_p, out_hoist = _one_block(n_samples, widths)
     if model.init_x.ndim == 1:  # a batch's first sample is set per run (reset_data)
         out_x[0] = model.init_x
         out_z[0] = model.init_z
@@ -288,6 +298,7 @@ def make_data(model: CraneModel, n_samples: int) -> CraneData:
         out_ucmd=out_ucmd,
         out_sig=out_sig,
         out_p=out_p,
+        out_hoist=out_hoist,
         fail=np.zeros(3),
         ev_out=np.zeros((model.event_table.shape[-2], 3)),
         ws=make_workspace(nz, model.ctrl_nio, n_p, model.plant_model),
@@ -412,6 +423,7 @@ def make_result(
         z=data.out_z[:m],
         signals=data.out_sig[:m],
         p=data.out_p[:m],
+        hoist=data.out_hoist[:m],
         p_names=state_names(model.plant_model),
         signal_names=ctrl.signal_names,
         state_names=ctrl.state_names,

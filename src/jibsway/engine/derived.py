@@ -24,11 +24,28 @@ the rope tension.
     ``tests/test_trajectory_columns.py`` checks against finite differences of the
     payload's position.  ``T < 0`` means the rigid rope pushes (the ``slack_rope`` event).
 
-    With a drive train on the hoist (:mod:`jibsway.model.drives`) the column is NaN: the
-    pull on the rope then holds the gear's losses, the brake's force and what the drum's
-    reflected inertia takes, and the trajectory holds neither the brake's state nor the
-    drive's force after its losses.  The ``slack_rope`` event sees that tension during the
-    run (:func:`jibsway.engine.rk4.rope_side_input`).
+    With a drive train on the hoist (:mod:`jibsway.model.drives`) ``Fl`` is not the logged
+    input: the pull on the rope then holds the gear's loss (``eta F`` motoring, ``F / eta``
+    generating), the brake's force and what the drum's reflected inertia takes, and the
+    trajectory holds neither the brake's state nor the gear's direction within a step.  So
+    the engine logs ``Q_l`` itself as it applied it (the result's ``hoist``,
+    :func:`jibsway.engine.rk4.run_rk4`), with the drum's pull
+    ``eta^(+-1) Fl + F_brake - J_r l_ddot`` for ``Fl``
+    (:func:`jibsway.engine.rk4.rope_side_input`, what the ``slack_rope`` event sees), and
+    the column is ``T = -Q_l`` as above.  Logged at a sample is the mean of the two steps
+    on either side of it (each step's mean over its four RK4 stages, with RK4's weights;
+    the first and last samples have one step each).  Not its value at the sample's state:
+    near zero hoist speed the gear's direction flips between the stages of every step
+    (RK4 straddles the law's discontinuity, as a static friction), so a payload at rest
+    has a stage-0 tension off ``m g`` by the 7 % of a discrete chatter (measured: 0.71 N
+    on the 1 kg payload behind a 0.9 efficient gear), while the step's mean holds it
+    (``tests/test_trajectory_columns.py``).  In a smooth run the two steps' mean is the
+    sample's value to ``O(dt^2)``; where the speed loop's held torque or the brake jumps
+    at a sample it is the jump's midpoint, as the payload's motion across it says.
+    Every path that runs the compiled RK4 loop logs it: the kernels', a host (Python)
+    controller's, a numba controller's, and streamed runs (their blocks carry it); the
+    lanes and ``dop853`` refuse drive trains.  A result or block without it (put together
+    by hand) has NaN there.
 
     With the elastic rope (:mod:`jibsway.model.rope`) the column is the rope's own tension
     ``T = max(0, k (r - l) + c (r_dot - l_dot))`` (0 while slack), drive trains or not, and
@@ -111,7 +128,7 @@ class Derived:
     dparts: np.ndarray
     dcomp: np.ndarray
     ev_def: np.ndarray
-    hoist_driven: bool = False  # a drive train on the hoist: no tension column (see the module)
+    hoist_driven: bool = False  # a drive train on the hoist: the tension is the logged Q_l's
     plant_model: int = 0  # jibsway.model.plants: the elastic rope's columns use its states
     rope_params: np.ndarray | None = None  # plants.ROPE_PARAMS
     m: float = 0.0  # payload mass [kg]
@@ -132,11 +149,16 @@ class Derived:
             m=system.plant.m,
         )
 
-    def rope_tension(self, t: np.ndarray, x: np.ndarray, u: np.ndarray) -> np.ndarray:
+    def rope_tension(
+        self, t: np.ndarray, x: np.ndarray, u: np.ndarray, hoist: np.ndarray | None = None
+    ) -> np.ndarray:
         """``T = -(Fl - F_l + D_l + B_l)`` [N] (see the module) at times ``t`` (N) [s],
-        states ``x`` (N, 10) and applied inputs ``u`` (N, 3); NaN with a hoist drive train."""
+        states ``x`` (N, 10) and applied inputs ``u`` (N, 3).  With a hoist drive train
+        ``T = -hoist[:, 0]``, the logged ``Q_l`` (N, 2) [N]; NaN without it."""
         if self.hoist_driven:
-            return np.full(t.shape[0], np.nan)
+            if hoist is None or hoist.shape[-1] == 0 or hoist.shape[0] != t.shape[0]:
+                return np.full(t.shape[0], np.nan)
+            return -hoist[:, 0]
         ld = x[:, 7]
         buffer = buffer_forces(x[:, 2], ld, self.ev_def, ROW_ROPE)
         q_l = u[:, 2] - hoist_friction(ld, self.fr) + buffer
@@ -150,11 +172,17 @@ class Derived:
         return -q_l
 
     def __call__(
-        self, t: np.ndarray, x: np.ndarray, u: np.ndarray, p: np.ndarray | None = None
+        self,
+        t: np.ndarray,
+        x: np.ndarray,
+        u: np.ndarray,
+        p: np.ndarray | None = None,
+        hoist: np.ndarray | None = None,
     ) -> np.ndarray:
         """The derived columns (N, 4) of :data:`DERIVED_NAMES` for times ``t`` (N) [s],
-        states ``x`` (N, 10), applied inputs ``u`` (N, 3) and the plant's own states ``p``
-        (N, np; needed for the elastic rope)."""
+        states ``x`` (N, 10), applied inputs ``u`` (N, 3), the plant's own states ``p``
+        (N, np; needed for the elastic rope) and the logged hoist side's force ``hoist``
+        (N, 2) [N] (needed for the rigid rope with a hoist drive train)."""
         out = np.empty((t.shape[0], len(DERIVED_NAMES)))
         if t.shape[0] == 0:
             return out
@@ -172,5 +200,5 @@ class Derived:
             out[:, :3] += sling_offsets(
                 x[:, 0], p[:, P_PHI1], p[:, P_PHI2], self.rope_params[R_SLING]
             )
-        out[:, 3] = self.rope_tension(t, x, u)
+        out[:, 3] = self.rope_tension(t, x, u, hoist)
         return out

@@ -79,6 +79,11 @@ class SimulationResult:
         ``payload_y``, ``payload_z`` [m], ``rope_tension`` [N]) from ``t``, ``x`` and ``u``;
         they follow the other columns.  Every run's result has it (None: a result put
         together by hand, without them).
+    hoist
+        With a drive train on the hoist (rigid rope), the hoist side's generalized force
+        on ``l`` [N] (N, 2) as the engine applied it (:func:`jibsway.engine.rk4.run_rk4`):
+        column 0 at each sample (``rope_tension`` is its negative), column 1 over the step
+        into it.  None or zero columns without one.
     """
 
     t: np.ndarray
@@ -100,6 +105,7 @@ class SimulationResult:
     derive: Derived | None = field(default=None, repr=False)
     p: np.ndarray | None = field(default=None, repr=False)
     p_names: tuple[str, ...] = ()
+    hoist: np.ndarray | None = field(default=None, repr=False)
 
     @property
     def ok(self) -> bool:
@@ -121,7 +127,7 @@ class SimulationResult:
         (N, 0 without :attr:`derive`)."""
         if self.derive is None:
             return np.zeros((self.t.size, 0))
-        return self.derive(self.t, self.x, self.u, self.plant_states)
+        return self.derive(self.t, self.x, self.u, self.plant_states, self.hoist)
 
     @property
     def plant_states(self) -> np.ndarray:

@@ -32,7 +32,7 @@ from .._jit import kernel
 from ..controllers.base import IO_REF, IO_T, IO_TS, IO_U, IO_Y, IO_Z
 from ..controllers.dispatch import controller_eval
 from ..model.disturbance import disturbance_eval
-from ..model.drives import A_INERTIA, drive_input, has_drives
+from ..model.drives import A_INERTIA, drive_input, drive_loads, has_drives
 from ..model.endstops import ACTION_BUFFER, ROW_ROPE, buffer_force
 from ..model.kernels import SHARED, friction_shared
 from ..model.plants import PLANT_ELASTIC, PLANT_HOOK, PLANT_RIGID
@@ -60,7 +60,7 @@ from .status import (
     STATUS_SINGULAR,
     STATUS_SWING,
 )
-from .tableau import combine, stage_state, stage_time
+from .tableau import DENOMINATOR, WEIGHTS, combine, stage_state, stage_time
 
 __all__ = [
     "C_SIG",
@@ -226,8 +226,12 @@ def run_rk4(k_begin: int, k_end: int, m: CraneModel, d: CraneData) -> tuple[int,
 
     Writes samples ``k_begin + 1 .. k_end`` of the state and the inputs and signals of
     samples ``k_begin .. k_end - 1`` into ``d`` (the caller logs the last one with
-    :func:`log_final`).  Returns ``(status, last_valid_sample)``; on failure ``d.fail``
-    receives ``[t, quantity index, value]``.
+    :func:`log_final`); with a hoist drive train also the hoist side's force on the rope
+    (:func:`hoist_side`) into ``d.out_hoist``: column 1 of sample ``k + 1`` the mean over
+    the step from ``k`` (the stages' values with RK4's weights), column 0 of sample ``k``
+    the mean of the steps into and from it (the step from it alone at ``k = 0``).  Returns
+    ``(status, last_valid_sample)``; on failure ``d.fail`` receives
+    ``[t, quantity index, value]``.
     """
     w = d.ws
     carry = d.carry
@@ -266,7 +270,10 @@ def run_rk4(k_begin: int, k_end: int, m: CraneModel, d: CraneData) -> tuple[int,
     exact = continuous and m.sensor_delay == 0 and noise.shape[0] <= 1 and not quantized
     control_dt = dt * control_every
     driven = has_drives(m.drive_table)
+    out_hoist = d.out_hoist
+    log_hoist = out_hoist.shape[1] > 0
     for k in range(k_begin, k_end):
+        q_hoist = 0.0
         t = k * dt
         t_next = (k + 1) * dt
         for r in range(3):
@@ -329,10 +336,13 @@ def run_rk4(k_begin: int, k_end: int, m: CraneModel, d: CraneData) -> tuple[int,
                 ok = plant_derivative(m, w, Xs, r, kd) and ok
             for i in range(nx):
                 K[s, i] = kd[i]
+            if driven and (s == 0 or log_hoist):  # the hoist's pull at the rope, after the train
+                rope_side_input(m, d, kd)
+                if log_hoist:
+                    q_hoist += WEIGHTS[s] * hoist_side(m, w, r)
             if s == 0:
                 seen = u_app
-                if driven:  # the hoist's pull at the rope, after the drive train
-                    rope_side_input(m, w, kd, dists)
+                if driven:
                     seen = w.buf5
                 hit = check_events(t, X, seen, w.fric, dists, m.event_table, d.ev_out)
                 if hit >= 0:
@@ -346,6 +356,10 @@ def run_rk4(k_begin: int, k_end: int, m: CraneModel, d: CraneData) -> tuple[int,
             status = plant_status(m.plant_model, m.rope_params, X, nx, t_next, fail)
         if status != STATUS_OK:
             return status, k
+        if log_hoist:  # the step's mean, and the sample's: the two steps' around it averaged
+            q_step = q_hoist / DENOMINATOR
+            out_hoist[k, 0] = q_step if k == 0 else 0.5 * (out_hoist[k, 1] + q_step)
+            out_hoist[k + 1, 1] = q_step
         for i in range(10):
             out_x[k + 1, i] = X[i]
         for i in range(nz):
@@ -358,7 +372,9 @@ def run_rk4(k_begin: int, k_end: int, m: CraneModel, d: CraneData) -> tuple[int,
 @kernel
 def log_final(k: int, m: CraneModel, d: CraneData) -> int:
     """Log the inputs and signals of the last valid sample ``k`` (no state update), and
-    check the limits there as at every step.  Returns the index of a stopping event, or -1.
+    check the limits there as at every step.  With a hoist drive train the hoist side's
+    force there is the mean over the step into it (:func:`run_rk4`), or at ``k = 0`` its
+    value at that state.  Returns the index of a stopping event, or -1.
     """
     w = d.ws
     carry = d.carry
@@ -382,7 +398,7 @@ def log_final(k: int, m: CraneModel, d: CraneData) -> int:
             d.out_u[k, i] = u_app[i]
         for i in range(nsig):
             d.out_sig[k, i] = carry[C_SIG + i]
-        return _final_events(t, m, d)
+        return _final_events(k, t, m, d)
     for i in range(10):
         X[i] = d.out_x[k, i]
     for i in range(nz):
@@ -402,12 +418,13 @@ def log_final(k: int, m: CraneModel, d: CraneData) -> int:
         d.out_ucmd[k, i] = io[IO_U + i]
     for i in range(nsig):
         d.out_sig[k, i] = io[IO_Z + 2 * nz + i]
-    return _final_events(t, m, d)
+    return _final_events(k, t, m, d)
 
 
 @kernel(inline=True)
-def _final_events(t: float, m: CraneModel, d: CraneData) -> int:
-    """The limits at the final sample (state ``d.ws.X``, input ``d.ws.u_app``)."""
+def _final_events(k: int, t: float, m: CraneModel, d: CraneData) -> int:
+    """The limits at the final sample ``k`` (time ``t``, state ``d.ws.X``, input
+    ``d.ws.u_app``), and its drum's pull logged."""
     w = d.ws
     for i in range(5):
         w.qd[i] = w.X[5 + i]
@@ -418,23 +435,45 @@ def _final_events(t: float, m: CraneModel, d: CraneData) -> int:
     if has_drives(m.drive_table):
         plant_loads(m, t, False, w.buf5, w.dists, 0)
         driven_derivative(m, d, w.X, 0, w.kd)
-        rope_side_input(m, w, w.kd, w.dists)
+        rope_side_input(m, d, w.kd)
+        if d.out_hoist.shape[1] > 0:  # the last step's mean (no step starts here)
+            d.out_hoist[k, 0] = d.out_hoist[k, 1] if k > 0 else hoist_side(m, w, 0)
         return check_events(t, w.X, w.buf5, w.fric, w.dists, m.event_table, d.ev_out)
     return check_events(t, w.X, w.u_app, w.fric, w.dists, m.event_table, d.ev_out)
 
 
 @kernel(inline=True)
-def rope_side_input(m: CraneModel, w: Workspace, dX: np.ndarray, loads: np.ndarray) -> None:
-    """``w.buf5[:3]``: the applied input as the limit checks read it in a run with drive
-    trains, from the stage just evaluated (``w.tau``, ``w.fric`` and its derivative
-    ``dX``).  On the hoist that is the force the rope feels from the drum: the drive's
-    force after its losses, the brake's, minus what the drum's reflected inertia takes,
-    ``tau_l + fric_l - D_l - B_l - J_r l_ddot`` (``tau_l`` holds the rope buffer ``B_l``,
-    which the check adds itself), so that the slack-rope check's tension
-    ``-(u_l - fric_l + D_l + B_l)`` is the rope's."""
-    w.buf5[0] = w.u_app[0]
-    w.buf5[1] = w.u_app[1]
+def rope_side_input(m: CraneModel, d: CraneData, dX: np.ndarray) -> None:
+    """``d.ws.buf5[:3]``: the applied input as the limit checks read it in a run with drive
+    trains, from the stage just evaluated by :func:`driven_derivative` (its ``w.q``,
+    ``w.qd``, ``w.u_app``, the brakes' state in ``d.carry`` and the derivative ``dX``).
+
+    On the hoist that is the force the rope feels from the drum: the drive's force after
+    its gear loss, plus the brake's, minus what the drum's reflected inertia takes,
+    ``eta^(+-1) F_l + F_brake - J_r l_ddot`` (:func:`jibsway.model.drives.drive_loads`),
+    so that the slack-rope check's tension ``-(u_l - fric_l + D_l + B_l)`` is the rope's,
+    and the trajectory's ``rope_tension`` (:mod:`jibsway.engine.derived`) the same from
+    the logged ``d.out_hoist``.  What acts on the payload itself (wind, drag), which joins
+    ``w.tau[2]`` through ``dp/dl``, is not the rope's pull and is not in it."""
+    w = d.ws
+    b = w.buf5
+    for i in range(5):
+        b[i] = 0.0
+    drive_loads(m.drive_table, d.carry, drive_offset(m), w.q, w.qd, w.u_app, b)
+    loss = b[2]  # the gear's loss and the brake's force on l (0 without a hoist drive)
+    b[0] = w.u_app[0]
+    b[1] = w.u_app[1]
+    b[2] = w.u_app[2] + loss - m.drive_table[2, A_INERTIA] * dX[7]
+
+
+@kernel(inline=True)
+def hoist_side(m: CraneModel, w: Workspace, r: int) -> float:
+    """The hoist side's generalized force on ``l`` [N] at the stage just evaluated, after
+    :func:`rope_side_input`: the drum's pull ``w.buf5[2]`` minus friction (9), plus the
+    disturbance on ``l`` (``w.dists[r]``) and the rope's end buffer, ``Q_l`` of
+    :mod:`jibsway.engine.derived`, whose negative is the rope's tension (the slack-rope
+    check's value)."""
     b = 0.0
     if m.event_table[ROW_ROPE, 0] == ACTION_BUFFER:
         b = buffer_force(w.q[2], w.qd[2], m.event_table, ROW_ROPE)
-    w.buf5[2] = w.tau[2] + w.fric[2] - loads[0, 2] - b - m.drive_table[2, A_INERTIA] * dX[7]
+    return w.buf5[2] - w.fric[2] + w.dists[r, 2] + b

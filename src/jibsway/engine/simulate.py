@@ -5,7 +5,9 @@ from __future__ import annotations
 import time
 from dataclasses import replace
 
-from .contract import CraneData, CraneModel, make_data, make_model, make_result
+import numpy as np
+
+from .contract import CraneData, CraneModel, hoist_width, make_data, make_model, make_result
 from .events import collect
 from .plan import Plan, check_reference_solver_support, route
 from .result import SimulationResult
@@ -68,7 +70,8 @@ def simulate(
         result = _simulate_rk4(system, plan, model, progress, sink)
     if sink is not None and not plan.streamed:  # kept whole: hand it over whole
         p = result.plant_states
-        sink.write(0, Block(result.x, result.z, result.u, result.u_cmd, result.signals, p))
+        hoist = result.hoist if result.hoist is not None else np.zeros((0, 0))
+        sink.write(0, Block(result.x, result.z, result.u, result.u_cmd, result.signals, p, hoist))
         sink.close()
         result = _last_only(result)
     warnings = step_warnings(system, options) if plan.fixed_step else []
@@ -88,6 +91,7 @@ def _last_only(result: SimulationResult) -> SimulationResult:
         z=result.z[tail].copy(),
         signals=result.signals[tail].copy(),
         p=result.plant_states[tail].copy(),
+        hoist=None if result.hoist is None else result.hoist[tail].copy(),
         first=m - 1,
     )
 
@@ -118,6 +122,7 @@ def _simulate_rk4(
             rows,
             sink,
             p0=model.plant_init,
+            hoist=hoist_width(model),
         )
     # bounded chunks even without progress: SIGTERM and Ctrl-C are seen between them
     chunk = min(n, 200_000) if progress is None else max(1000, min(n, 20000))
@@ -131,7 +136,7 @@ def _simulate_rk4(
     while k < n:
         k_end = min(n, k + chunk)
         if store is not None:
-            out_x, out_z, out_u, out_ucmd, out_sig, out_p, noise = store.window(k, k_end)
+            out_x, out_z, out_u, out_ucmd, out_sig, out_p, out_hoist, noise = store.window(k, k_end)
             data = data._replace(
                 out_x=out_x,
                 out_z=out_z,
@@ -139,6 +144,7 @@ def _simulate_rk4(
                 out_ucmd=out_ucmd,
                 out_sig=out_sig,
                 out_p=out_p,
+                out_hoist=out_hoist,
             )
             model = model._replace(sensor_noise=noise)
         status, last = kern.run_rk4(k, k_end, model, data)
@@ -156,8 +162,10 @@ def _simulate_rk4(
         fail[0], fail[1], fail[2] = last * dt, float(hit), ev_out[hit, 1]
     first = 0
     if store is not None:  # the sink has the samples; the result keeps the last one
-        x, z, u, ucmd, sig, p = store.finish(last)
-        data = data._replace(out_x=x, out_z=z, out_u=u, out_ucmd=ucmd, out_sig=sig, out_p=p)
+        x, z, u, ucmd, sig, p, hoist = store.finish(last)
+        data = data._replace(
+            out_x=x, out_z=z, out_u=u, out_ucmd=ucmd, out_sig=sig, out_p=p, out_hoist=hoist
+        )
         first = last
     result = make_result(system, model, data, last + 1 - first, STATUS_OF_CODE[status], first)
     return replace(result, events=collect(system.limits, ev_out))

@@ -46,6 +46,9 @@ class Block(NamedTuple):
     signals: np.ndarray
     p: np.ndarray = np.zeros((0, 0))
     """The plant's own states (rows, np); zero columns (or none given) for the rigid rope."""
+    hoist: np.ndarray = np.zeros((0, 0))
+    """With a hoist drive train, the hoist side's force on the rope (rows, 2)
+    (:attr:`jibsway.engine.result.SimulationResult.hoist`); zero columns without one."""
 
 
 class Sink(Protocol):
@@ -190,6 +193,9 @@ class Store:
         Where the finished samples go.
     chunk
         Steps per chunk (default :data:`STREAM_CHUNK`, read when the run starts).
+    hoist
+        Columns of the hoist side's force (:func:`jibsway.engine.contract.hoist_width`: 2
+        with a hoist drive train, else 0).
     """
 
     def __init__(
@@ -203,6 +209,7 @@ class Store:
         sink: Sink,
         chunk: int | None = None,
         p0: np.ndarray | None = None,
+        hoist: int = 0,
     ) -> None:
         self.n = n
         self.chunk = max(1, min(n, chunk or STREAM_CHUNK))
@@ -215,6 +222,7 @@ class Store:
         self.sig = np.zeros((rows, nsig))
         p0 = np.zeros(0) if p0 is None else p0
         self.p = np.zeros((rows, p0.size))
+        self.hoist = np.zeros((rows, hoist))
         self.x[0] = x0
         self.z[0] = z0
         self.p[0] = p0
@@ -231,12 +239,12 @@ class Store:
 
     def window(self, k_begin: int, k_end: int) -> tuple[np.ndarray, ...]:
         """Arrays for ``run_rk4(k_begin, k_end, ...)`` and ``log_final``, addressed by sample:
-        ``out_x, out_z, out_u, out_ucmd, out_sig, out_p, noise``."""
+        ``out_x, out_z, out_u, out_ucmd, out_sig, out_p, out_hoist, noise``."""
         assert k_begin == self.hi and k_end - k_begin <= self.chunk
         lo = max(k_begin - self.delay, 0)
         if lo != self.lo:  # keep the rows the next chunk reads: the delay's history
             keep = slice(lo - self.lo, k_begin - self.lo + 1)
-            for a in (self.x, self.z, self.p):
+            for a in (self.x, self.z, self.p, self.hoist):  # hoist: the step into k_begin
                 a[: keep.stop - keep.start] = a[keep]
             self.lo = lo
         assert k_end - self.lo < self.x.shape[0]
@@ -259,6 +267,7 @@ class Store:
             _addressed(self.ucmd, self.lo),
             _addressed(self.sig, self.lo),
             _addressed(self.p, self.lo),
+            _addressed(self.hoist, self.lo),
             noise,
         )
 
@@ -276,17 +285,19 @@ class Store:
                 self.ucmd[rows],
                 self.sig[rows],
                 self.p[rows],
+                self.hoist[rows],
             ),
         )
         self.handed = k_stop
 
     def finish(self, last: int) -> tuple[np.ndarray, ...]:
         """Hand the samples up to ``last`` (the last valid one) and close the sink; return the
-        last sample's rows ``out_x, out_z, out_u, out_ucmd, out_sig, out_p`` (one row each)."""
+        last sample's rows ``out_x, out_z, out_u, out_ucmd, out_sig, out_p, out_hoist`` (one
+        row each)."""
         self.hand(last + 1)
         self.sink.close()
         r = last - self.lo
-        arrays = (self.x, self.z, self.u, self.ucmd, self.sig, self.p)
+        arrays = (self.x, self.z, self.u, self.ucmd, self.sig, self.p, self.hoist)
         return tuple(a[r : r + 1].copy() for a in arrays)
 
 
