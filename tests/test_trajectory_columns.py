@@ -349,3 +349,38 @@ def test_a_geared_hoists_tension_is_the_same_streamed_and_in_files(tmp_path: Pat
     assert last.column("rope_tension")[-1] == whole.column("rope_tension")[-1]
     bare = replace(whole, hoist=None)
     assert np.isnan(bare.column("rope_tension")).all()
+
+
+def test_a_geared_hoists_tension_from_a_numba_controller_is_the_host_paths(tmp_path: Path):
+    """A ``kind = "numba"`` controller runs a copy of the engine's loop
+    (:mod:`jibsway.engine.userloop`): it logs the hoist's force as the loop does, so its
+    tension column is the host path's of the same law, bit for bit, and the rope's."""
+    from numba_law import LAW, NO_FAILURE
+
+    import jibsway
+
+    gains = [8.0, 4.0, 20.0, 6.0, 30.0, 8.0, 0.01, *NO_FAILURE]
+    (tmp_path / "law.py").write_text(LAW)
+    scenario = tmp_path / "n.toml"
+    scenario.write_text(
+        'duration = 2.0\nmode = "sampled"\ncontrol_dt = 0.01\n'
+        '[drives.l]\nmode = "force"\nrotor_inertia = 2e-6\ngear_ratio = 10.0\n'
+        "radius = 0.02\nefficiency = 0.9\n"
+        f'[controller]\nkind = "numba"\nentry = "law:compiled"\nparams = {gains}\n'
+        "state = [0.5]\n"
+    )
+    sc = jibsway.load(scenario)
+    assert sc.system.actuator.drives[2] is not None
+    compiled = jibsway.simulate(sc)
+    assert compiled.ok, compiled.message
+    namespace: dict[str, object] = {}
+    exec(LAW, namespace)
+    hosted = jibsway.simulate(sc, controller=namespace["Hosted"](gains, [0.5]))  # type: ignore[operator]
+    tension = compiled.column("rope_tension")
+    assert np.isfinite(tension).all()
+    np.testing.assert_array_equal(tension, hosted.column("rope_tension"))
+    m, g = sc.system.plant.m, sc.system.plant.g
+    fd, inner = fd_tension(compiled, m, g)
+    moving = np.abs(compiled.x[inner, 7]) > 1e-3
+    assert moving.any()
+    assert np.abs(tension[inner] - fd)[moving].max() < 1e-3 * m * g

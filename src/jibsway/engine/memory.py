@@ -38,7 +38,8 @@ CSV_BLOCK_BYTES_PER_VALUE = 96
 def engine_bytes(samples: int, columns: int, noisy: bool = False) -> int:
     """The engine's output arrays: states, controller states, inputs, commands, signals.
 
-    ``columns`` is their total width per sample (10 + nz + 3 + 3 + nsig + np).
+    ``columns`` is their total width per sample (10 + nz + 3 + 3 + nsig + np, and 2
+    with a hoist drive train on the rigid rope).
     """
     per = 8 * columns + (80 if noisy else 0)  # sensor noise: 10 values per sample
     return samples * per
@@ -193,6 +194,7 @@ def run_bytes(
     """
     import numpy as np
 
+    from ..model.plants import PLANT_RIGID
     from .derived import DERIVED_NAMES
 
     ctrl = system.controller
@@ -203,6 +205,8 @@ def run_bytes(
     n_p = system.plant_states  # the plant's own states: logged and trajectory columns
     table = 1 + 10 + 3 + commanded + nsig + n_p + len(DERIVED_NAMES)  # the derived columns too
     columns = 10 + nz + 3 + 3 + nsig + n_p
+    if system.actuator.drives[2] is not None and system.plant_model == PLANT_RIGID:
+        columns += 2  # the hoist's force the engine logs (contract.hoist_width)
     if streamed:
         sensor = system.sensor
         return stream_bytes(columns, sensor.delay_steps, sensor.noisy, kept_rows, table)

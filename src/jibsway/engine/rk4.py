@@ -424,7 +424,7 @@ def log_final(k: int, m: CraneModel, d: CraneData) -> int:
 @kernel(inline=True)
 def _final_events(k: int, t: float, m: CraneModel, d: CraneData) -> int:
     """The limits at the final sample ``k`` (time ``t``, state ``d.ws.X``, input
-    ``d.ws.u_app``), and its drum's pull logged."""
+    ``d.ws.u_app``), and the hoist side's force logged there."""
     w = d.ws
     for i in range(5):
         w.qd[i] = w.X[5 + i]
