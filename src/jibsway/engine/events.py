@@ -5,13 +5,15 @@ Checked at every step, on the state and the applied inputs at the start of the s
 =================  ==========================================  ============================
 event              quantity                                    violated when
 =================  ==========================================  ============================
-``slack_rope``     rope tension ``-(Fl - F_l + D_l)`` [N]      below 0: the rope would push
+``slack_rope``     tension ``-(Fl - F_l + D_l + B_l)`` (+)     below 0: the rope would push
 ``rope_length``    rope length ``l`` [m]                       outside [``l_min``, ``l_max``]
 ``trolley_range``  trolley position ``x`` [m]                  outside [``x_min``, ``x_max``]
 ``swing``          ``max(|theta1|, |theta2|)`` [rad] (*)       above ``swing_warn`` (limit)
 ``diverged``       largest generalized speed [m/s, rad/s]      above ``max_rate``
 =================  ==========================================  ============================
 
+(+) [N], ``B_l`` the rope's end buffer; with a hoist drive train ``Fl`` is the drum's pull
+after the train (:func:`jibsway.engine.rk4.rope_side_input`).
 (*) With a hook and sling, the sling's ``|phi1|``, ``|phi2|`` too: the payload's own swing.
 
 The paper's Section 4.1 names the rope limits ``l_l`` and ``l_u`` without values; the
