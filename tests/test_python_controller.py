@@ -641,6 +641,9 @@ def test_a_numba_controller_runs_in_a_sweep_as_it_runs_alone(tmp_path):
     assert main(["sweep", str(spec), "--out", str(out), "-q", "--workers", "2"]) == 0
     table = pd.read_parquet(out / "runs.parquet")
     assert len(table) == 2 and set(table["status"]) == {"completed"}
+    # the sweep runs the function in lanes: within their bound of its own loop (1e-9
+    # relative, tests/test_lanes_numba.py; the two differ here in the last bit)
+    assert set(table["engine"]) == {"lanes"}
     from jibsway.analysis.metrics import table2_row
 
     for _, row in table.iterrows():
@@ -650,7 +653,10 @@ def test_a_numba_controller_runs_in_a_sweep_as_it_runs_alone(tmp_path):
         )
         alone = table2_row(simulate(sc.system, sc.options), sc.system.reference)
         for key, value in alone.items():
-            assert row[key] == value or (math.isnan(row[key]) and math.isnan(value)), key
+            if math.isnan(value):
+                assert math.isnan(row[key]), key
+            else:
+                assert row[key] == pytest.approx(value, rel=1e-9, abs=1e-12), key
 
 
 # ----------------------------------------------------------------------------------------

@@ -7,8 +7,9 @@ not, the step and duration, ...) are stacked along a leading axis and handed to
 computes the run's metrics in compiled code (:mod:`jibsway.engine.metrics_kernel`),
 so no trajectory leaves the loop.  Which runs go where is :func:`jibsway.engine.plan.route_batch`'s
 decision: groups the lanes cover run in blocks of SIMD lanes (:mod:`jibsway.engine.lanes`),
-the others on the single-run loop, and host and ``numba`` controllers alone through
-:func:`jibsway.engine.simulate`.  On the single-run loop a run's numbers are those of
+``numba`` controllers' included, the others on the single-run loop, and host controllers
+(and ``numba`` runs the lanes do not take) alone through :func:`jibsway.engine.simulate`.
+On the single-run loop a run's numbers are those of
 :func:`jibsway.engine.simulate` on the same system, bit for bit (a test checks it); in lanes
 they differ from them only by the lanes' sin, cos and tanh (1e-9 relative at most; none in
 the exact build).  The kernel releases the GIL, so threads run batches on all cores.
@@ -34,6 +35,7 @@ from .contract import (
     stack_models,
 )
 from .events import EVENTS, collect
+from .lanes import RAISED
 from .lanes import run_group as run_lane_group
 from .metrics_kernel import N_METRICS, table2_metrics, to_row
 from .plan import route_batch
@@ -190,25 +192,33 @@ def run_many(
     :func:`jibsway.analysis.metrics.table2_row`; None: the compiled kernel's).
     ``policy``: how the lanes are used, one of :data:`~jibsway.engine.plan.LANE_POLICIES`
     (``"never"``: every group on the single-run loop, for comparisons).
+
+    ``numba`` runs go through the lanes, sampled, when the plan puts them there; the runs
+    of a lane block in which the user's function raised run again alone through
+    :func:`~jibsway.engine.simulate`, which gives the failing run its ``controller_failed``
+    (the lanes cannot stop one lane for it; see :data:`~jibsway.engine.lanes.RAISED`).
     """
     if len(systems) != len(options):
         raise ValueError("one options object per system")
     models = [make_model(s, o) for s, o in zip(systems, options, strict=True)]
     plan = route_batch(systems, options, models, policy)
+    for i, (given, routed) in enumerate(zip(options, plan.plans, strict=True)):
+        if routed.options is not given:  # a numba run's: sampled
+            models[i] = make_model(systems[i], routed.options)
+    options = [p.options for p in plan.plans]
     out: list[RunOutcome | None] = [None] * len(systems)
-    for i in plan.alone:  # Python and numba controllers: alone, through simulate
+    for i in plan.alone:  # Python controllers (and numba off the lanes): alone, through simulate
         out[i] = _run_alone(systems[i], plan.plans[i].options, plan.plans[i].path, metrics)
     for members in plan.single:
         for i, outcome in zip(
             members, _run_group(systems, options, models, list(members)), strict=True
         ):
             out[i] = outcome
-    for members, form in zip(plan.lanes, plan.lane_forms, strict=True):
+    for members, form, user in zip(plan.lanes, plan.lane_forms, plan.lane_users, strict=True):
         group = list(members)
-        for i, outcome in zip(
-            members, _run_group_lanes(systems, options, models, group, form), strict=True
-        ):
-            out[i] = outcome
+        laned = _run_group_lanes(systems, options, models, group, (form, user))
+        for i, got in zip(members, laned, strict=True):
+            out[i] = got or _run_alone(systems[i], options[i], plan.plans[i].path, metrics)
     return [o for o in out if o is not None]
 
 
@@ -248,11 +258,13 @@ def _run_group_lanes(
     options: Sequence[SimulationOptions],
     models: list[CraneModel],
     members: list[int],
-    form: int,
-) -> list[RunOutcome]:
-    """A group through the lane engine in its lane ``form``, with the metrics and outcomes
+    how: tuple[int, object],
+) -> list[RunOutcome | None]:
+    """A group through the lane engine in its lane form, with the metrics and outcomes
     of :func:`_run_group` (the metrics accumulated in the lane loop: no trajectory is
-    kept)."""
+    kept).  ``how`` is ``(form, user)``: the form, and the runs' ``numba`` function or
+    None.  A run of a block in which that function raised is None: it runs again alone."""
+    form, user = how
     opt = options[members[0]]
     refs = [systems[i].reference for i in members]
     goals = np.array([[*r.targets(), *r.starts(), r.end_time] for r in refs], dtype=np.float64)
@@ -264,10 +276,14 @@ def _run_group_lanes(
         opt.theta2_limit,
         form=form,
         goals=goals,
+        user=user,
     )
-    outcomes = []
+    outcomes: list[RunOutcome | None] = []
     for j, i in enumerate(members):
         system = systems[i]
+        if status[j] == RAISED:
+            outcomes.append(None)
+            continue
         st = refine(STATUS_OF_CODE[int(status[j])], int(fail[j, 1]))
         names = system.controller.state_names
         message = status_message(st, float(fail[j, 0]), int(fail[j, 1]), float(fail[j, 2]), names)

@@ -33,10 +33,10 @@ every compiled controller kind
 ``hsmc``, ``lqi``, ``gslqi`` and the residual kinds), continuous and sampled mode, sensor
 noise, delay and quantization, rate limits and saturation, disturbances, force and
 turbulent wind (and drag in still air), shapers (they are in the reference tables),
-friction with or without a Stribeck peak, and the limits (events).  Outside: the host
-controllers (``python``, ``mpc``), ``numba`` (its kernel lives in its own copy of the
-loop, :mod:`jibsway.engine.userloop`), and a controller of more than :data:`NZ_MAX`
-states; the method (RK4 only) is the router's to check.
+friction with or without a Stribeck peak, and the limits (events); and a user's ``@njit``
+function (``numba``, sampled as on its single path: :func:`_user_entry`).  Outside: the host
+controllers (``python``, ``mpc``), and a controller of more than :data:`NZ_MAX` states; the
+method (RK4 only) is the router's to check.
 
 Two forms of a stage (:func:`_make_stages`, :class:`LaneMode`):
 
@@ -63,7 +63,10 @@ kind's first run from a template whose callee (the kind's lane form) is rebound
 (:func:`_generic_entry`): numba compiles a kernel at its first call, so a run compiles
 only its form's kernels, and of the generic path only its own kind's controller.  A new
 compiled kind (a module of :mod:`jibsway.controllers` and its branch in the generated
-dispatch) runs in the lanes with no edit here.
+dispatch) runs in the lanes with no edit here.  A user's function (``kind = "numba"``)
+has an entry of its own per function, the lane-by-lane form whose dispatch calls it
+(:func:`_user_entry`); a block in which it raises is left to the single path
+(:data:`RAISED`).
 
 A disturbance shared by every run of a group is evaluated once for the group
 (:func:`disturbance_table`, like the reference); otherwise, and for the wind, once per
@@ -127,6 +130,7 @@ from .status import (
     STATUS_SINGULAR,
     STATUS_SWING,
 )
+from .userloop import user_kernels
 
 EXACT = lanes_exact()
 """Compile the lanes with the C library's sin, cos, tanh and exp instead of vmath, read at
@@ -1616,6 +1620,30 @@ def _generic_entry(kind: int) -> Any:
     return _ENTRIES[key]
 
 
+_USER_ENTRIES: dict[int, tuple[Any, Any]] = {}
+"""The entry kernels of users' functions, by ``id`` of the function (with the function, so
+that an id reused by a later function is not taken for it)."""
+
+
+def _user_entry(fn: Any) -> Any:
+    """The generic path's entry kernel for the user's ``@njit`` function ``fn`` (kind
+    ``numba``): the lane-by-lane form (:func:`_control_lanes_scalar`) with its dispatch
+    rebound to the one :mod:`jibsway.engine.userloop` compiles into the single loop
+    (:func:`~jibsway.engine.userloop.user_kernels`: the function, bounds-checked, called
+    once per sample), each copy cached on disk under its kernel's name and the function's
+    tag.  The function is sampled every ``control_dt``, as on the single path (the router
+    gives its runs sampled options)."""
+    hit = _USER_ENTRIES.get(id(fn))
+    if hit is not None and hit[0] is fn:
+        return hit[1]
+    user = user_kernels(fn)
+    control = _rebound(_control_lanes_scalar, user.tag, controller_eval=user.dispatch)
+    stages = _rebound(_stages_generic, user.tag, _control_lanes=control)
+    entry = _rebound(_generic_template, user.tag, _control_lanes=control, _stages_generic=stages)
+    _USER_ENTRIES[id(fn)] = (fn, entry)
+    return entry
+
+
 CONTROLLER_SHAPES = (None, (None,), (None,), (3, 5, 5))
 """One lane's shapes of :func:`~jibsway.controllers.dispatch.controller_eval`'s arguments
 ``(kind, cp, io, cm)``: the kind a scalar (written in), ``cm`` the matrix scratch."""
@@ -1630,6 +1658,7 @@ def run_lanes(
     inp: LaneInputs,
     dev: LaneDevices,
     buf: LaneBuffers,
+    user: Any = None,
 ) -> None:
     """Simulate the runs ``runs`` (indices into the stacked inputs, ``LANES`` of them; a
     repeated index pads a short block) together, and record each one's outcome.
@@ -1649,9 +1678,13 @@ def run_lanes(
     code only on the step where a limit may be crossed or its run ends.
 
     Runs the entry kernel of the group's form (``mode.ctl``, and for the SIMD forms
-    ``mode.lean``), compiled at its first call.
+    ``mode.lean``), compiled at its first call; with ``user``, the user's ``@njit``
+    function of kind ``numba`` (the generic path), that function's entry
+    (:func:`_user_entry`), from which the function's exceptions propagate.
     """
-    if mode.ctl == CTL_GENERIC:
+    if user is not None:
+        _user_entry(user)(n, dt, theta2_max, mode, runs, inp, dev, buf)
+    elif mode.ctl == CTL_GENERIC:
         _generic_entry(mode.kind)(n, dt, theta2_max, mode, runs, inp, dev, buf)
     else:
         _ENTRIES[(mode.ctl, mode.lean, -1)](n, dt, theta2_max, mode, runs, inp, dev, buf)
@@ -1689,15 +1722,14 @@ def why_not(arrays: Any, sampled: bool) -> str:
     """Why the lanes cannot run a model, or ``""`` when they can.
 
     ``arrays`` is the run's :class:`~jibsway.engine.contract.CraneModel`, ``sampled``
-    its mode (both modes run in lanes).  The method (RK4 only) is the router's to check.
+    its mode (both modes run in lanes).  The method (RK4 only) is the router's to check;
+    a ``numba`` kind's function is the caller's to pass (:func:`run_group`'s ``user``).
     """
     del sampled  # both modes: the generic path samples as run_rk4 does
     kind = int(arrays.ctrl_kind)
     base = kind - kinds.RESIDUAL_OFFSET if kind >= kinds.RESIDUAL_OFFSET else kind
     if base in kinds.HOST_KIND_IDS:
         return "host controller"
-    if base == kinds.NUMBA:
-        return "own loop"
     if bool(np.any(np.asarray(arrays.drive_table)[:, 2] != 0.0)):
         return "drive trains (the single path models them)"
     if int(arrays.plant_model) == PLANT_HOOK:
@@ -1799,10 +1831,17 @@ input samples ``0 .. last`` (views into buffers reused by the next block): a cal
 passes one asks for the trajectories, which the lanes then log."""
 
 
+RAISED = -1
+"""The status of a run whose block the user's function (``numba``) made raise: the lanes
+cannot tell which lane's call raised, nor stop one lane's run for it, so every run of that
+block is left unrecorded, for the caller to run on the single path (which gives the
+failing run its ``controller_failed``, and the others their numbers there)."""
+
+
 class GroupOutcome(NamedTuple):
     """What :func:`run_group` records of each run (leading axis: the runs of the group)."""
 
-    status: np.ndarray  # kernel status code (int64)
+    status: np.ndarray  # kernel status code (int64); RAISED: left to the single path
     last: np.ndarray  # last valid sample (int64)
     fail: np.ndarray  # the failure record [t, quantity, value] (runs, 3)
     ev_rec: np.ndarray  # limits crossed (runs, events, 3)
@@ -1858,6 +1897,7 @@ def run_group(
     finish: Finish | None = None,
     form: int | None = None,
     goals: np.ndarray | None = None,
+    user: Any = None,
 ) -> GroupOutcome:
     """Simulate runs of one shape (each with :func:`why_not` empty; one kind, one mode) in
     blocks of ``LANES``.
@@ -1872,7 +1912,10 @@ def run_group(
     have no Stribeck peak (and, for RASMC, a ``friction_epsilon`` equal to the plant's on
     every axis) runs the lean stages (:func:`_lean`), with the same numbers.  ``form``
     (``CTL_GENERIC``) sends a group through the generic path whatever its law (for
-    comparisons); by default a law with a SIMD form takes it.
+    comparisons); by default a law with a SIMD form takes it.  ``user``: the runs'
+    ``@njit`` function when their kind is ``numba`` (every run of a group has the same);
+    a block in which it raises gets status :data:`RAISED` for each of its runs, and no
+    ``finish`` call nor metrics.
     """
     count = len(arrays)
 
@@ -1939,8 +1982,16 @@ def run_group(
         buffers = LaneBuffers(w, out_x, out_u, buf9, buf5, status, last, fail, ev_rec, met)
         if goals is not None:
             metrics_start(met, runs, goals)
-        run_lanes(n, dt, theta2_max, mode, runs, inputs, dev, buffers)
         real = min(LANES, count - b)
+        try:
+            run_lanes(n, dt, theta2_max, mode, runs, inputs, dev, buffers, user)
+        except KeyboardInterrupt:
+            raise
+        except BaseException:  # the user's function raised (SystemExit included, as userloop)
+            if user is None:
+                raise
+            status[block[:real]] = RAISED
+            continue
         if goals is not None:
             metrics_finish(met, out_x, out_u, runs, real, last, dt, metrics)
         if finish is not None:

@@ -20,7 +20,10 @@ The rules, in order:
 5. in a batch, runs on the ``rk4`` path that share their array shapes and their lane form
    form a group; a group the lanes cover (:mod:`jibsway.engine.lanes`) runs in blocks of
    ``LANES`` lanes, however few its runs (:data:`LANE_POLICIES` says why), the others on
-   the single-run loop; host and ``userloop`` runs run alone.
+   the single-run loop; ``userloop`` runs of one function that the lanes cover form a lane
+   group too, sampled, the function compiled into the lane loop as into its own (a block
+   in which it raises runs again on the ``userloop`` path, one run at a time); host runs,
+   and ``userloop`` runs the lanes do not take, run alone.
 """
 
 from __future__ import annotations
@@ -29,10 +32,10 @@ import math
 from collections import defaultdict
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 from ..controllers.hosted import HostController, is_host
-from ..controllers.njit import NUMBA_KIND_ID, sampled_options
+from ..controllers.njit import NUMBA_KIND_ID, NumbaController, sampled_options
 from ..errors import InputError
 from ..model.plants import PLANT_RIGID
 from .memory import check_fits, run_bytes
@@ -211,8 +214,9 @@ class BatchPlan:
     plans
         Each run's :class:`Plan`.
     alone
-        Runs that run one at a time through :func:`~jibsway.engine.simulate` (host and
-        ``userloop`` paths: they cannot enter the compiled batch loop).
+        Runs that run one at a time through :func:`~jibsway.engine.simulate` (the host
+        path, and ``userloop`` runs the lanes do not take: they cannot enter the compiled
+        batch loop).
     lanes
         Groups that run in blocks of SIMD lanes (:func:`jibsway.engine.lanes.run_group`).
     single
@@ -229,6 +233,9 @@ class BatchPlan:
     reasons: tuple[str, ...]
     lane_forms: tuple[int, ...] = ()
     """The lane form of each group of ``lanes`` (:func:`jibsway.engine.lanes.lane_key`)."""
+    lane_users: tuple[Any, ...] = ()
+    """Per group of ``lanes``, the user's ``@njit`` function its runs share (``userloop``
+    runs: :func:`jibsway.engine.lanes.run_group`'s ``user``), or None."""
 
 
 def _signature(options: SimulationOptions, a: CraneModel, key: tuple | None) -> tuple:
@@ -261,12 +268,23 @@ def _signature(options: SimulationOptions, a: CraneModel, key: tuple | None) -> 
     )
 
 
+LANE_PATHS = (FIXED_STEP, "userloop")
+"""The paths whose runs a batch may run in lanes (the compiled kinds, and a ``numba``
+function, which the lanes compile in as :mod:`jibsway.engine.userloop` does)."""
+
+
 def covered_by_lanes(system: CraneSystem, options: SimulationOptions, model: CraneModel) -> bool:
-    """Whether the lanes can run this run: its plan is the fixed-step loop and the lane
-    engine covers its model (a batch then runs it in a block of lanes)."""
-    return route(system, options).path == FIXED_STEP and not lanes_refuse(
-        model, options.mode == "sampled"
-    )
+    """Whether the lanes can run this run: its plan is the fixed-step loop, or the loop of
+    a ``numba`` function, and the lane engine covers its model (a batch then runs it in a
+    block of lanes)."""
+    plan = route(system, options)
+    return plan.path in LANE_PATHS and not lanes_refuse(model, plan.options.mode == "sampled")
+
+
+def _user_function(system: CraneSystem) -> Any:
+    """The user's ``@njit`` function of a ``numba`` controller, else None."""
+    ctrl = system.controller
+    return ctrl.fn if isinstance(ctrl, NumbaController) else None
 
 
 def lanes_refuse(model: CraneModel, sampled: bool) -> str:
@@ -289,7 +307,8 @@ def route_batch(
     """Group runs ``i`` (``systems[i]``, ``options[i]`` and their ``models[i]``,
     :func:`~jibsway.engine.contract.make_model`) for the batched engine.
 
-    ``policy``: one of :data:`LANE_POLICIES`.
+    ``policy``: one of :data:`LANE_POLICIES`.  A run's group follows its plan's options
+    (a ``numba`` run's are sampled): its model must be made with them (``plans[i].options``).
 
     Raises
     ------
@@ -307,20 +326,31 @@ def route_batch(
     reasons: list[str] = []
     groups: dict[tuple, list[int]] = defaultdict(list)
     refused: dict[int, str] = {}
+    users: dict[tuple, Any] = {}
     for i, plan in enumerate(plans):
-        if plan.path != FIXED_STEP:
+        if plan.path not in LANE_PATHS:
             alone.append(i)
             reasons.append(f"run {i} alone: {plan.reasons[0]}")
             continue
-        # covered_by_lanes with the plan at hand (the fixed-step loop: its options are those given)
+        # covered_by_lanes with the plan at hand
         refused[i] = lanes_refuse(models[i], plan.options.mode == "sampled")
+        user = _user_function(systems[i])
+        if user is not None and (policy == "never" or refused[i]):  # its own loop, alone
+            alone.append(i)
+            why = "lanes switched off" if policy == "never" else refused[i]
+            reasons.append(f"run {i} alone: {plan.reasons[0]} (not in lanes: {why})")
+            continue
         covered = policy != "never" and not refused[i]
-        key = lane_key(models[i], policy == "generic") if covered else None
-        groups[_signature(options[i], models[i], key)].append(i)
+        # a user's function has no SIMD form: the generic path, in a group of its own
+        key = lane_key(models[i], policy == "generic" or user is not None) if covered else None
+        signature = (*_signature(plan.options, models[i], key), id(user))
+        groups[signature].append(i)
+        users[signature] = user
     single: list[tuple[int, ...]] = []
     lane_groups: list[tuple[int, ...]] = []
     lane_reasons: list[str] = []
     forms: list[int] = []
+    lane_users: list[Any] = []
     for signature, members in groups.items():
         lane = signature[0]  # the runs' lane_key, or None off the lanes
         if lane is None:
@@ -335,6 +365,7 @@ def route_batch(
         else:
             lane_groups.append(tuple(members))
             forms.append(int(lane[0]))
+            lane_users.append(users[signature])
             lane_reasons.append(f"{len(members)} runs in lanes")
     return BatchPlan(
         plans,
@@ -343,11 +374,13 @@ def route_batch(
         tuple(single),
         (*reasons, *lane_reasons),
         tuple(forms),
+        tuple(lane_users),
     )
 
 
 __all__ = [
     "FIXED_STEP",
+    "LANE_PATHS",
     "LANE_POLICIES",
     "PATHS",
     "BatchPlan",

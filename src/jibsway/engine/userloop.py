@@ -27,10 +27,12 @@ same command back, see :func:`~jibsway.controllers.njit.user_eval_factory`): so 
 at the final sample, which only the final log would meet, is a status too.
 
 The copies are compiled once per function and cached on disk with the engine's kernels
-(:mod:`jibsway._jit`), each under its own name: the kernel's name plus a hash of the
-user's function (its bytecode, constants and module file).  So the first run of a new or
-edited function pays the engine's compile time, later processes load it.  As with numba's
-own cache, an edit of another module the function calls is not noticed.
+(:mod:`jibsway._jit`), each under its own name: the kernel's name plus the function's tag
+(:func:`user_kernels`: a hash of its bytecode, constants and module file).  So the first
+run of a new or edited function pays the engine's compile time, later processes load it.
+As with numba's own cache, an edit of another module the function calls is not noticed.
+The lanes (:mod:`jibsway.engine.lanes`) compile the same dispatch into their loop and name
+their copies by the same tag.
 """
 
 from __future__ import annotations
@@ -42,7 +44,7 @@ import math
 import threading
 import types
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import numba
 
@@ -57,6 +59,7 @@ from .status import STATUS_CONTROLLER, STATUS_OK, note_controller_failure
 
 _LOCK = threading.Lock()
 _COPIES: dict[int, tuple[Any, types.SimpleNamespace]] = {}
+_USER: dict[int, tuple[Any, UserKernels]] = {}
 
 
 def _reaching(module: types.ModuleType, name: str) -> list[str]:
@@ -80,7 +83,7 @@ def _reaching(module: types.ModuleType, name: str) -> list[str]:
     return sorted(found)
 
 
-def _tag(fn: Any) -> str:
+def _hash(fn: Any) -> str:
     """A hash of the user's function: its bytecode, constants and module file."""
     py = getattr(fn, "py_func", fn)
     digest = hashlib.sha256()
@@ -96,7 +99,7 @@ def _copy(dispatcher: Any, namespace: dict[str, Any], tag: str) -> Any:
     py = dispatcher.py_func
     fn = types.FunctionType(py.__code__, namespace, py.__name__, py.__defaults__, py.__closure__)
     # its own name in numba's disk cache, per user function (the cache keys by name)
-    fn.__qualname__ = f"{py.__qualname__}__numba_{tag}"
+    fn.__qualname__ = f"{py.__qualname__}__{tag}"
     fn.__doc__ = py.__doc__
     return kernel(fn, inline=dispatcher.targetoptions.get("inline") == "always")
 
@@ -162,27 +165,55 @@ def loop_kernels(controller: Any) -> Any:
     return GuardedLoop(_copies(controller.fn), controller.label())
 
 
+class UserKernels(NamedTuple):
+    """What every loop that runs a user's function compiles it through."""
+
+    tag: str
+    """``numba_`` and the function's hash: a copied kernel is cached as its name plus
+    ``__`` and this (numba keys its disk cache by the name, not by the globals)."""
+    user_eval: Any
+    """:func:`~jibsway.controllers.njit.user_eval_factory` of the function."""
+    dispatch: Any
+    """``controller_eval(kind, cp, io, cm)`` that calls ``user_eval`` for kind id 11 and
+    the built-in dispatch otherwise: the global a copied kernel calls."""
+
+
+def user_kernels(fn: Any) -> UserKernels:
+    """The :class:`UserKernels` of the user's function ``fn``, built once per function."""
+    with _LOCK:
+        return _user_kernels(fn)
+
+
+def _user_kernels(fn: Any) -> UserKernels:
+    hit = _USER.get(id(fn))
+    if hit is not None and hit[0] is fn:
+        return hit[1]
+    user_eval = user_eval_factory(fn)
+    options = {k: v for k, v in controller_eval.targetoptions.items() if k != "nopython"}
+
+    def dispatch(kind: int, cp: Any, io: Any, cm: Any) -> None:
+        if kind == NUMBA_KIND_ID:
+            user_eval(cp, io)
+        else:
+            controller_eval(kind, cp, io, cm)
+
+    made = UserKernels(f"numba_{_hash(fn)}", user_eval, numba.njit(**options)(dispatch))
+    _USER[id(fn)] = (fn, made)
+    return made
+
+
 def _copies(fn: Any) -> types.SimpleNamespace:
     with _LOCK:
         hit = _COPIES.get(id(fn))
         if hit is not None and hit[0] is fn:
             return hit[1]
-        tag = _tag(fn)
-        user_eval = user_eval_factory(fn)
-        options = {k: v for k, v in controller_eval.targetoptions.items() if k != "nopython"}
-
-        def dispatch(kind: int, cp: Any, io: Any, cm: Any) -> None:
-            if kind == NUMBA_KIND_ID:
-                user_eval(cp, io)
-            else:
-                controller_eval(kind, cp, io, cm)
-
+        user = _user_kernels(fn)
         namespace = dict(vars(rk4))
-        namespace["controller_eval"] = numba.njit(**options)(dispatch)
+        namespace["controller_eval"] = user.dispatch
         for name in _reaching(rk4, "controller_eval"):
-            namespace[name] = _copy(getattr(rk4, name), namespace, tag)
+            namespace[name] = _copy(getattr(rk4, name), namespace, user.tag)
         copies = types.SimpleNamespace(
-            run_rk4=namespace["run_rk4"], log_final=namespace["log_final"], user_eval=user_eval
+            run_rk4=namespace["run_rk4"], log_final=namespace["log_final"], user_eval=user.user_eval
         )
         _COPIES[id(fn)] = (fn, copies)
         return copies
