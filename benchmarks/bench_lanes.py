@@ -27,7 +27,11 @@ mode).  Measured after a warm-up that loads the compile cache:
    with the metrics accumulated in the lane loop (no state trajectory kept), and the same
    group with the trajectories asked for (``finish``: the lanes log every state and input,
    as they did for every run before the metrics moved into the loop), interleaved in one
-   process: CPU time per run and the peak of the memory numpy allocates (tracemalloc).
+   process: CPU time per run and the peak of the memory numpy allocates (tracemalloc);
+6. with ``--numba``: a block of 16 fig2 runs of a user's ``@njit`` law (``kind = "numba"``,
+   :data:`LAW`, sampled every 1 ms) through the lanes, and the same runs one by one on
+   their own loop (``policy="never"``: each through ``simulate``, engine/userloop.py, as
+   campaigns ran them before), interleaved: CPU ms per run, medians.
 """
 
 from __future__ import annotations
@@ -107,6 +111,59 @@ def bench_kinds(repeats: int) -> list[dict[str, Any]]:
         ratio = single / lane
         print(f"{name:40s} lanes {lane:7.2f} ms/run, single {single:7.2f} ms/run: {ratio:5.1f}x")
     return rows
+
+
+LAW = """
+import numba
+
+
+@numba.njit
+def law(t, y, ref, p, s, u):
+    # PD on each axis and an integral of the trolley error kept in s[0]
+    e_x = ref[1] - y[1]
+    s[0] = s[0] + p[6] * e_x
+    u[0] = p[0] * (ref[0] - y[0]) + p[1] * (ref[3] - y[5])
+    u[1] = p[2] * e_x + p[3] * (ref[4] - y[6]) + s[0]
+    u[2] = -9.8 + p[4] * (ref[2] - y[2]) + p[5] * (ref[5] - y[7])
+"""
+"""The ``kind = "numba"`` law of ``--numba`` (the tests' law, tests/numba_law.py, without
+its failure branches)."""
+
+
+def bench_numba(repeats: int) -> dict[str, Any]:
+    """16 fig2 runs of :data:`LAW` in lanes against one by one: CPU ms per run, medians."""
+    from jibsway.engine import batch
+    from jibsway.scenario import load
+
+    with tempfile.TemporaryDirectory() as tmp:
+        (Path(tmp) / "law.py").write_text(LAW)
+        toml = Path(tmp) / "n.toml"
+        head = FIG2.read_text().split("[controller]")[0]  # fig2's task, the law in its place
+        toml.write_text(
+            head + '[controller]\nkind = "numba"\nentry = "law:law"\n'
+            "params = [8.0, 4.0, 20.0, 6.0, 30.0, 8.0, 0.01]\nstate = [0.5]\n"
+        )
+        scs = [load(toml, [f"plant.m={1.0 + 0.01 * i}"]) for i in range(16)]
+        systems = [s.system for s in scs]
+        options = [s.options for s in scs]
+        times: dict[str, list[float]] = {"lanes": [], "single": []}
+        for policy in ("auto", "never"):  # warm-up: compile or load
+            batch.run_many(systems[:1], options[:1], policy=policy)
+        for _ in range(repeats):
+            for policy, engine in (("auto", "lanes"), ("never", "single")):
+                t0 = time.thread_time()
+                out = batch.run_many(systems, options, policy=policy)
+                times[engine].append(1e3 * (time.thread_time() - t0) / len(systems))
+                got = {o.engine for o in out}
+                if got != {engine}:
+                    raise RuntimeError(f"expected engine {engine}, got {got}")
+    res = {k: statistics.median(v) for k, v in times.items()}
+    ratio = res["single"] / res["lanes"]
+    print(
+        f"numba law, fig2 15 s, 16 runs: lanes {res['lanes']:.2f} ms/run, one by one "
+        f"{res['single']:.2f} ms/run (medians of {repeats}): {ratio:.1f}x"
+    )
+    return {"lanes_ms_per_run": res["lanes"], "single_ms_per_run": res["single"]}
 
 
 def bench_memory(repeats: int, duration: float = 15.0) -> dict[str, Any]:
@@ -240,6 +297,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--sweep", type=int, default=0, help="also time a sweep of this many runs")
     ap.add_argument("--kinds", action="store_true", help="also every kind and the variants")
     ap.add_argument("--memory", action="store_true", help="also metrics in the loop vs kept")
+    ap.add_argument("--numba", action="store_true", help="also a numba law, lanes vs alone")
     ap.add_argument("--json", type=Path, help="write the results here")
     ap.add_argument("--cold", help="time a cold first batch of this kind (and nothing else)")
     ap.add_argument("--src", type=Path, default=ROOT / "src", help="the package for --cold")
@@ -268,6 +326,8 @@ def main(argv: list[str] | None = None) -> int:
         res["kinds"] = bench_kinds(args.repeats)
     if args.memory:
         res["memory"] = bench_memory(args.repeats)
+    if args.numba:
+        res["numba"] = bench_numba(args.repeats)
     if args.sweep:
         sw = bench_sweep(args.sweep)
         res["sweep"] = sw
