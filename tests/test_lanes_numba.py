@@ -5,11 +5,17 @@ the final states; a block in which the function raises for one run gives that ru
 
 The law is tests/numba_law.py's, the suite's one user module, so that its compiled loops
 are shared with test_python_controller.py and test_user_code_failures.py.
+
+In the exact build the lanes repeat the function's own loop to the bit; that build is a
+process of its own (tests/lanes_exact.py says why), not run by the suite:
+
+    JIBSWAY_LANES_EXACT=1 python tests/test_lanes_numba.py
 """
 
 from __future__ import annotations
 
 import math
+import tempfile
 import textwrap
 from pathlib import Path
 
@@ -189,3 +195,30 @@ def test_a_block_where_one_run_raises_fails_that_run_only(tmp_path):
             np.testing.assert_array_equal(list(o.metrics.values()), list(row.values()))
         else:
             assert all(_close(o.metrics[k], v) for k, v in row.items())
+
+
+def check_exact_numba_lanes_are_its_own_loop_to_the_bit(tmp: Path) -> None:
+    """In the exact build: every metric, status and final state of the lane runs (both
+    groups of the agreement test) equal the function's own loop's, bit for bit."""
+    assert lanes.EXACT, "set JIBSWAY_LANES_EXACT=1"
+    path = _scenario(tmp, "n.toml", [*GAINS, *NO_FAILURE])
+    for scs in (_draws(path, 5, 2), _draws(path, 3, 3, DEVICES)):
+        systems = [s.system for s in scs]
+        options = [s.options for s in scs]
+        out = batch.run_many(systems, options)
+        # alone, with the compiled metrics kernel, which the lanes' in-loop metrics equal
+        own = batch.run_many(systems, options, policy="never")
+        alone = [simulate(s, o) for s, o in zip(systems, options, strict=True)]
+        finals = _lane_finals(systems, options)
+        for i, (o, b, r) in enumerate(zip(out, own, alone, strict=True)):
+            assert o.engine == "lanes" and b.engine == "single" and o.status is r.status
+            bits = [np.float64(v).tobytes() for v in b.metrics.values()]
+            assert [np.float64(o.metrics[k]).tobytes() for k in b.metrics] == bits
+            assert finals[i][0].tobytes() == r.x[-1].tobytes()
+            assert finals[i][1].tobytes() == r.u[-1].tobytes()
+
+
+if __name__ == "__main__":
+    with tempfile.TemporaryDirectory() as folder:
+        check_exact_numba_lanes_are_its_own_loop_to_the_bit(Path(folder))
+    print("exact-numba ok", flush=True)

@@ -83,6 +83,7 @@ functions of time or of one lane, evaluated by the scalar kernels themselves.
 from __future__ import annotations
 
 import math
+import threading
 import types
 from collections.abc import Callable, Sequence
 from typing import Any, NamedTuple
@@ -1623,6 +1624,7 @@ def _generic_entry(kind: int) -> Any:
 _USER_ENTRIES: dict[int, tuple[Any, Any]] = {}
 """The entry kernels of users' functions, by ``id`` of the function (with the function, so
 that an id reused by a later function is not taken for it)."""
+_USER_LOCK = threading.Lock()  # a campaign's threads meet a new function at once: one entry
 
 
 def _user_entry(fn: Any) -> Any:
@@ -1633,15 +1635,18 @@ def _user_entry(fn: Any) -> Any:
     once per sample), each copy cached on disk under its kernel's name and the function's
     tag.  The function is sampled every ``control_dt``, as on the single path (the router
     gives its runs sampled options)."""
-    hit = _USER_ENTRIES.get(id(fn))
-    if hit is not None and hit[0] is fn:
-        return hit[1]
-    user = user_kernels(fn)
-    control = _rebound(_control_lanes_scalar, user.tag, controller_eval=user.dispatch)
-    stages = _rebound(_stages_generic, user.tag, _control_lanes=control)
-    entry = _rebound(_generic_template, user.tag, _control_lanes=control, _stages_generic=stages)
-    _USER_ENTRIES[id(fn)] = (fn, entry)
-    return entry
+    with _USER_LOCK:
+        hit = _USER_ENTRIES.get(id(fn))
+        if hit is not None and hit[0] is fn:
+            return hit[1]
+        user = user_kernels(fn)
+        control = _rebound(_control_lanes_scalar, user.tag, controller_eval=user.dispatch)
+        stages = _rebound(_stages_generic, user.tag, _control_lanes=control)
+        entry = _rebound(
+            _generic_template, user.tag, _control_lanes=control, _stages_generic=stages
+        )
+        _USER_ENTRIES[id(fn)] = (fn, entry)
+        return entry
 
 
 CONTROLLER_SHAPES = (None, (None,), (None,), (3, 5, 5))
