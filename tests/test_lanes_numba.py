@@ -31,7 +31,7 @@ from jibsway.scenario import load
 
 # numba_law.LAW: PD on each axis and an integral of the trolley error kept in s[0]
 GAINS = [8.0, 4.0, 20.0, 6.0, 30.0, 8.0, 0.01]
-REL = 1e-9  # the lanes' bound against the single path; measured here: at most 6e-15
+REL = 1e-9  # the lanes' bound against the single path; measured here: at most 2.2e-14
 ABS = 1e-12  # for a value that is 0 on one path: metrics in SI units, states in m and rad
 
 # fig2's task (scenarios/paper/fig2.toml: 15 s at 1 ms, friction) with the numba law
