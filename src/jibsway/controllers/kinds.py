@@ -20,7 +20,7 @@ id    kind          kernel
 8     ``lqi``       :func:`~jibsway.controllers.lqi.lqi_eval`
 9     ``mpc``       host controller: :func:`~jibsway.controllers.hosted.host_eval`
 10    ``python``    host controller: :func:`~jibsway.controllers.hosted.host_eval`
-11    ``numba``     compiled into a copy of the loop (:mod:`jibsway.engine.userloop`)
+11    ``numba``     compiled into copies of the loop and the lanes' (:mod:`jibsway.engine.userloop`)
 12    ``gslqi``     :func:`~jibsway.controllers.gslqi.gslqi_eval`
 13    ``operator``  :func:`~jibsway.controllers.operator.operator_eval`
 64+k  residual      kind ``k`` plus a residual input (:mod:`jibsway.controllers.residual`)

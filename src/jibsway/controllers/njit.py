@@ -44,9 +44,12 @@ second evaluation at the same sample, as at the final log, gets the same command
 call that raises (any exception but ``KeyboardInterrupt``, an out-of-range index
 included) stops the run with status ``controller_failed`` and a message naming the time,
 the entry and the exception (:mod:`jibsway.engine.userloop`); a command that is not
-finite stops it with status ``nonfinite``.  Not supported: ``method = "dop853"``, the
-batched sweep engine (a sweep runs each such run through :func:`jibsway.engine.simulate`),
-and the gym env's base controller.
+finite stops it with status ``nonfinite``.  Not supported: ``method = "dop853"`` and the
+gym env's base controller.  In a batch (sweep, league, tune, identify) the runs of one
+function run in SIMD lanes, the function compiled into the lane loop through the same
+dispatch (:func:`jibsway.engine.lanes.run_group`, ``user``); a block in which it raises
+runs again one run at a time through :func:`jibsway.engine.simulate`, which gives the
+failing run ``controller_failed``.
 """
 
 from __future__ import annotations
@@ -252,7 +255,7 @@ class NumbaController(Controller):
 
     kind = "numba"
     kind_id = NUMBA_KIND_ID
-    user_code = True  # no kernel here: compiled into its own loop (engine/userloop.py)
+    user_code = True  # no kernel here: compiled into its own loop and the lanes' (engine/)
     entry: str = ""
     params: tuple[float, ...] = ()
     state: tuple[float, ...] = ()
