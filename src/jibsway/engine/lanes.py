@@ -113,6 +113,7 @@ from ..controllers.rasmc import (
 )
 from ..model._terms import mass_and_bias
 from ..model.disturbance import disturbance_eval
+from ..model.drives import A_MODE, A_RATE
 from ..model.kernels import SHARED, payload_jacobian
 from ..model.plants import PLANT_HOOK
 from ..model.reference import reference_eval
@@ -1735,7 +1736,7 @@ def why_not(arrays: Any, sampled: bool) -> str:
     base = kind - kinds.RESIDUAL_OFFSET if kind >= kinds.RESIDUAL_OFFSET else kind
     if base in kinds.HOST_KIND_IDS:
         return "host controller"
-    if bool(np.any(np.asarray(arrays.drive_table)[:, 2] != 0.0)):
+    if bool(np.any(np.asarray(arrays.drive_table)[:, A_MODE] != 0.0)):
         return "drive trains (the single path models them)"
     if int(arrays.plant_model) == PLANT_HOOK:
         return "a hook and sling (the single path models them)"
@@ -1775,7 +1776,7 @@ def _simd_controller(arrays: Sequence[Any]) -> int:
             return CTL_GENERIC
         if a.init_z.size != (NZ_MAX if kind == KIND_RASMC else 0):
             return CTL_GENERIC
-        if _sensed(a) or _windy(a) or bool(np.any(np.isfinite(a.drive_table[:, 1]))):
+        if _sensed(a) or _windy(a) or bool(np.any(np.isfinite(a.drive_table[:, A_RATE]))):
             return CTL_GENERIC
     return CTL_RASMC if kind == KIND_RASMC else CTL_PD
 
