@@ -8,6 +8,7 @@ workstation and fail in CI (the environment variable CI set).
 from __future__ import annotations
 
 import csv
+import html
 import json
 import math
 import re
@@ -15,6 +16,7 @@ import shutil
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -23,6 +25,8 @@ from chromium import chromium
 from jibsway import cli
 from jibsway.errors import InputError
 from jibsway.view import ViewRun, load_view_run, payload_positions, view_html
+from jibsway.view.data import COLORS, TOWER_TOP
+from jibsway.view.html import PLOTS, TOP_MARGIN
 
 ROOT = Path(__file__).resolve().parents[1]
 QUICKSTART = ROOT / "examples" / "quickstart.toml"
@@ -695,3 +699,259 @@ def test_slack_rope_and_end_stops_in_chromium(browser, slack_dir, tmp_path):
     assert rope["mode"] == "lines+markers" and rope["slackPoints"] == 0
     assert problems == []
     page.close()
+
+
+# --- the figure's JSON against plotly's own objects ------------------------------------------
+
+
+def plotly_figure(runs, geo):
+    """The page's figure built with plotly's own ``make_subplots`` and graph objects (how
+    the page was built before it wrote the JSON itself): its ``to_json``, the moving traces'
+    indices and the cursor's axes."""
+    import plotly.graph_objects as go
+    from plotly.subplots import make_subplots
+
+    rows = len(PLOTS)
+    specs: list[list[dict[str, Any] | None]] = [[{"type": "scene", "rowspan": rows}, {}]]
+    specs += [[None, {}] for _ in range(rows - 1)]
+    fig = make_subplots(
+        rows=rows,
+        cols=2,
+        specs=specs,
+        column_widths=[0.6, 0.4],
+        shared_xaxes=True,
+        vertical_spacing=0.025,
+        horizontal_spacing=0.07,
+    )
+    depth, top = geo["depth"], TOWER_TOP
+    # the tower: a mast from the ground to the top, shared by every run (all slew about z)
+    fig.add_trace(
+        go.Scatter3d(
+            x=[0, 0],
+            y=[0, 0],
+            z=[-depth, top],
+            mode="lines",
+            line={"color": "#555555", "width": 9},
+            name="mast",
+            showlegend=False,
+            hoverinfo="skip",
+        ),
+        row=1,
+        col=1,
+    )
+    targets: list[np.ndarray] = []
+    for run in runs:
+        tp = run.target_position()
+        if tp is not None and not any(np.allclose(tp, o, atol=1e-6) for o in targets):
+            targets.append(tp)
+    for i, tp in enumerate(targets):
+        fig.add_trace(
+            go.Scatter3d(
+                x=[tp[0]],
+                y=[tp[1]],
+                z=[tp[2]],
+                mode="markers",
+                marker={"symbol": "diamond-open", "size": 9, "color": "#000000"},
+                name="target",
+                legendgroup="target",
+                showlegend=i == 0,
+                hovertemplate="target<extra></extra>",
+            ),
+            row=1,
+            col=1,
+        )
+    moving: list[dict[str, int]] = []
+    for k, run in enumerate(runs):
+        color = COLORS[k % len(COLORS)]
+        group = f"run{k}"
+        idx: dict[str, int] = {}
+        p = run.payload()
+        idx["trail"] = len(fig.data)
+        fig.add_trace(
+            go.Scatter3d(
+                x=p[:1, 0],
+                y=p[:1, 1],
+                z=p[:1, 2],
+                mode="lines",
+                line={"color": color, "width": 2, "dash": "dot"},
+                opacity=0.7,
+                name=f"{run.name} payload path",
+                legendgroup=group,
+                showlegend=False,
+                hoverinfo="skip",
+            ),
+            row=1,
+            col=1,
+        )
+        idx["jib"] = len(fig.data)
+        # counter-jib end -> jib tip -> tower top -> counter-jib end: the jib and its ties
+        fig.add_trace(
+            go.Scatter3d(
+                x=[0.0] * 4,
+                y=[0.0] * 4,
+                z=[0.0, 0.0, top, 0.0],
+                mode="lines",
+                line={"color": color, "width": 5},
+                name=f"{run.name} jib",
+                legendgroup=group,
+                showlegend=False,
+                hoverinfo="skip",
+            ),
+            row=1,
+            col=1,
+        )
+        idx["rope"] = len(fig.data)
+        # trolley (small square) -> payload (big ball), joined by the hoisting rope
+        fig.add_trace(
+            go.Scatter3d(
+                x=[0.0, p[0, 0]],
+                y=[0.0, p[0, 1]],
+                z=[0.0, p[0, 2]],
+                mode="lines+markers",
+                line={"color": "#333333", "width": 3},
+                marker={"size": [5, 11], "color": color, "symbol": ["square", "circle"]},
+                name=run.name,
+                legendgroup=group,
+                showlegend=True,
+                hoverinfo="skip",
+            ),
+            row=1,
+            col=1,
+        )
+        idx["slack"] = len(fig.data)
+        # the rope where it is slack: a sagging dashed curve, empty while the rope is taut
+        fig.add_trace(
+            go.Scatter3d(
+                x=[],
+                y=[],
+                z=[],
+                mode="lines",
+                line={"color": "#333333", "width": 3, "dash": "dash"},
+                name=f"{run.name} slack rope",
+                legendgroup=group,
+                showlegend=False,
+                hoverinfo="skip",
+            ),
+            row=1,
+            col=1,
+        )
+        for key, stops, symbol, what in (
+            ("trolley_stops", run.trolley_stops, "square-open", "trolley buffers"),
+            ("rope_stops", run.rope_stops, "x", "rope end stops"),
+        ):
+            if stops is None:
+                continue
+            idx[key] = len(fig.data)
+            fig.add_trace(
+                go.Scatter3d(
+                    x=[0.0, 0.0],
+                    y=[0.0, 0.0],
+                    z=[0.0, 0.0],
+                    mode="markers",
+                    marker={"size": 6, "color": "#000000", "symbol": symbol},
+                    name=f"{run.name} {what} at {stops[0]:g} m, {stops[1]:g} m",
+                    legendgroup=group,
+                    showlegend=True,
+                    hovertemplate=f"{what}<extra></extra>",
+                ),
+                row=1,
+                col=1,
+            )
+        for row, (label, which, col, scale) in enumerate(PLOTS, start=1):
+            series = (run.q if which == "q" else run.u)[:, col] * scale
+            fig.add_trace(
+                go.Scatter(
+                    x=np.round(run.t, 6),
+                    y=np.round(series, 6),
+                    mode="lines",
+                    line={"color": color, "width": 1.5},
+                    name=run.name,
+                    legendgroup=group,
+                    showlegend=False,
+                    hovertemplate=f"{html.escape(run.name)}: %{{y:.4g}} at t = %{{x:.2f}} s"
+                    "<extra></extra>",
+                ),
+                row=row,
+                col=2,
+            )
+            fig.update_yaxes(title_text=label, row=row, col=2)
+        moving.append(idx)
+    duration = max(r.duration for r in runs)
+    t0 = min(float(r.t[0]) for r in runs)
+    fig.update_xaxes(range=[t0, duration], col=2)
+    fig.update_xaxes(title_text="time t [s]", row=rows, col=2)
+    span = {k: geo[f"{k}1"] - geo[f"{k}0"] for k in "xyz"}
+    big = max(span.values())
+    mid = 0.5 * (geo["x0"] + geo["x1"]), 0.5 * (geo["y0"] + geo["y1"])
+    view = math.atan2(mid[1], mid[0]) if math.hypot(*mid) > 1e-9 else 0.0
+    # look from a quarter turn behind the jib's mean direction, from above, so slew is sideways
+    eye_dir = view - 1.1
+    axis = {"showspikes": False, "gridcolor": "#dddddd", "zerolinecolor": "#bbbbbb"}
+    fig.update_layout(
+        scene={
+            "xaxis": {**axis, "title": {"text": "x [m]"}, "range": [geo["x0"], geo["x1"]]},
+            "yaxis": {**axis, "title": {"text": "y [m]"}, "range": [geo["y0"], geo["y1"]]},
+            "zaxis": {
+                **axis,
+                "title": {"text": "z [m] (0 at the jib)"},
+                "range": [geo["z0"], geo["z1"]],
+                "showbackground": True,
+                "backgroundcolor": "#eef3e8",
+            },
+            "aspectmode": "manual",
+            "aspectratio": {k: span[k] / big for k in "xyz"},
+            "camera": {
+                "eye": {"x": 1.9 * math.cos(eye_dir), "y": 1.9 * math.sin(eye_dir), "z": 0.6},
+                "center": {"x": 0, "y": 0, "z": -0.12},
+            },
+            "uirevision": "keep",
+        },
+        legend={"x": 0.01, "y": 0.99, "bgcolor": "rgba(255,255,255,0.7)"},
+        margin={"l": 10, "r": 20, "t": TOP_MARGIN, "b": 45},
+        paper_bgcolor="white",
+        plot_bgcolor="white",
+        uirevision="keep",
+        hovermode="closest",
+    )
+    top_plot = fig.get_subplot(row=1, col=2)
+    bottom = fig.get_subplot(row=len(PLOTS), col=2)
+    axes = {
+        "x": top_plot.xaxis.plotly_name,
+        "top": top_plot.yaxis.plotly_name,
+        "bottom": bottom.yaxis.plotly_name,
+    }
+    return fig.to_json(), moving, axes
+
+
+def figure_cases(runs_dir, slack_dir):
+    """Run sets that take every branch of the figure: one run, two overlaid (one target),
+    two targets, buffers and a slack rope, names that need escaping, NaN in a series."""
+    import dataclasses
+
+    pd_run, soft = load_view_run(runs_dir / "pd"), load_view_run(runs_dir / "soft")
+    slack = load_view_run(slack_dir)
+    moved = dataclasses.replace(soft, name="soft </script> & <b>", target=pd_run.target + 0.1)
+    u = pd_run.u.copy()
+    u[5:9, 1] = np.nan  # a series with gaps (a run that left its range)
+    # "NaN" in a text makes plotly's encoder read its JSON back and write it again
+    gaps = dataclasses.replace(pd_run, name="gaps NaN Infinity", u=u)
+    return {
+        "one": [pd_run],
+        "two": [pd_run, soft],
+        "two targets": [pd_run, moved],
+        "buffers, slack": [slack],
+        "all": [slack, pd_run, moved, gaps],
+    }
+
+
+def test_the_figure_is_plotlys_to_the_byte(runs_dir, slack_dir):
+    from jibsway.view import html as view
+
+    for case, runs in figure_cases(runs_dir, slack_dir).items():
+        small = [r.downsample() for r in runs]
+        geo = view.scene_geometry(small)
+        text, moving = view._figure(small, geo)
+        expected, expected_moving, axes = plotly_figure(small, geo)
+        assert text == expected, case
+        assert moving == expected_moving, case
+        assert axes == view.CURSOR_AXES

@@ -30,6 +30,7 @@ import html
 import json
 import math
 from collections.abc import Mapping, Sequence
+from functools import lru_cache
 from typing import Any
 
 import numpy as np
@@ -108,27 +109,103 @@ def _frames(run: ViewRun, jib: float) -> dict[str, Any]:
     return out
 
 
-def _figure(runs: Sequence[ViewRun], geo: dict[str, float]) -> tuple[Any, list[dict[str, int]]]:
-    """The plotly figure at t = 0, and per run the indices of the traces that move."""
-    import plotly.graph_objects as go
-    from plotly.subplots import make_subplots
+HORIZONTAL_SPACING = 0.07
+VERTICAL_SPACING = 0.025
+COLUMN_WIDTHS = (0.6, 0.4)
+"""The grid of the page's figure: the 3-D scene on the left over every row, one time plot
+per row of :data:`PLOTS` on the right (fractions of the page's width and height)."""
 
+
+def _grid() -> tuple[dict[str, list[float]], list[tuple[list[float], list[float]]]]:
+    """The scene's domain and each time plot's (x, y) domain, top row first.
+
+    The arithmetic of plotly's ``make_subplots`` for this grid (``start_cell`` top-left,
+    no insets), step by step, so that the page's figure is the one plotly would lay out to
+    the last bit.
+    """
     rows = len(PLOTS)
-    specs: list[list[dict[str, Any] | None]] = [[{"type": "scene", "rowspan": rows}, {}]]
-    specs += [[None, {}] for _ in range(rows - 1)]
-    fig = make_subplots(
-        rows=rows,
-        cols=2,
-        specs=specs,
-        column_widths=[0.6, 0.4],
-        shared_xaxes=True,
-        vertical_spacing=0.025,
-        horizontal_spacing=0.07,
-    )
+    total = float(sum(COLUMN_WIDTHS))
+    widths = [(1.0 - HORIZONTAL_SPACING * (2 - 1)) * (w / total) for w in COLUMN_WIDTHS]
+    heights = [(1.0 - VERTICAL_SPACING * (rows - 1)) / rows] * rows
+    grid = [
+        [(sum(widths[:c]) + c * HORIZONTAL_SPACING, sum(heights[:r]) + r * VERTICAL_SPACING)
+         for c in range(2)]
+        for r in range(rows)[::-1]
+    ]  # fmt: skip
+
+    def clamp(v: float) -> float:  # plotly's rounding of values within 0.01 of [0, 1]
+        return 0.0 if -0.01 < v < 0.0 else 1.0 if 1.0 < v < 1.01 else v
+
+    def domain(r: int, c: int, span: int) -> tuple[list[float], list[float]]:
+        x = [grid[r][c][0] + 0.0, grid[r][c][0] + widths[c] - 0.0]
+        y = [clamp(grid[r + span - 1][c][1] + 0.0), clamp(grid[r][c][1] + heights[-1 - r] - 0.0)]
+        return x, y
+
+    sx, sy = domain(0, 0, rows)
+    return {"x": sx, "y": sy}, [domain(r, 1, 1) for r in range(rows)]
+
+
+def _typed(values: np.ndarray) -> Any:
+    """A numpy array as plotly writes it into a figure's JSON (``to_typed_array_spec``):
+    ``{"dtype": "f8", "bdata": base64}`` of its bytes; an empty one as ``[]``."""
+    import base64
+
+    v = np.array(values, order="C")
+    if v.size == 0:
+        return []
+    kind = {"float64": "f8", "float32": "f4"}[str(v.dtype)]  # the view's arrays are floats
+    return {"dtype": kind, "bdata": base64.b64encode(v.tobytes()).decode("ascii")}
+
+
+def _trace(kind: str, on: dict[str, str], **props: Any) -> dict[str, Any]:
+    """One trace as plotly's ``to_json`` gives it: the properties in alphabetical order
+    (as plotly's trace classes set them), nested ones too, then ``type`` and the subplot."""
+    out = {
+        k: dict(sorted(v.items())) if isinstance(v, dict) and "bdata" not in v else v
+        for k, v in sorted(props.items())
+    }
+    return {**out, "type": kind, **on}
+
+
+@lru_cache(maxsize=1)
+def _template() -> dict[str, Any]:
+    """plotly's default template (``plotly``) as a figure's JSON holds it: its file's
+    ``data``, then its ``layout``."""
+    import os
+
+    import plotly
+
+    folder = os.path.join(os.path.dirname(plotly.__file__), "package_data", "templates")
+    with open(os.path.join(folder, "plotly.json"), encoding="utf-8") as fh:
+        raw = json.load(fh)
+    return {"data": raw["data"], "layout": raw["layout"]}
+
+
+def _plotly_json(figure: dict[str, Any]) -> str:
+    """``figure`` as JSON text the way plotly writes a figure with its ``json`` engine:
+    compact, NaN and infinities as ``null``, and ``<``, ``>``, ``/`` escaped so that the
+    text can sit inside a script element."""
+    text = json.dumps(figure, separators=(",", ":"))
+    if "NaN" in text or "Infinity" in text:
+        text = json.dumps(json.loads(text, parse_constant=lambda _: None), separators=(",", ":"))
+    for unsafe, safe in (("<", "\\u003c"), (">", "\\u003e"), ("/", "\\u002f")):
+        text = text.replace(unsafe, safe)
+    return text
+
+
+def _figure(runs: Sequence[ViewRun], geo: dict[str, float]) -> tuple[str, list[dict[str, int]]]:
+    """The figure at t = 0 as JSON text (what plotly's ``make_subplots`` and graph objects
+    give for it, byte for byte, without building them: they cost a warm ``simulate`` about
+    0.2 s), and per run the indices of the traces that move."""
+    rows = len(PLOTS)
+    scene_domain, domains = _grid()
+    scene = {"scene": "scene"}
     depth, top = geo["depth"], TOWER_TOP
     # the tower: a mast from the ground to the top, shared by every run (all slew about z)
-    fig.add_trace(
-        go.Scatter3d(
+    data: list[dict[str, Any]] = [
+        _trace(
+            "scatter3d",
+            scene,
             x=[0, 0],
             y=[0, 0],
             z=[-depth, top],
@@ -137,30 +214,28 @@ def _figure(runs: Sequence[ViewRun], geo: dict[str, float]) -> tuple[Any, list[d
             name="mast",
             showlegend=False,
             hoverinfo="skip",
-        ),
-        row=1,
-        col=1,
-    )
+        )
+    ]
     targets: list[np.ndarray] = []
     for run in runs:
         tp = run.target_position()
         if tp is not None and not any(np.allclose(tp, o, atol=1e-6) for o in targets):
             targets.append(tp)
     for i, tp in enumerate(targets):
-        fig.add_trace(
-            go.Scatter3d(
-                x=[tp[0]],
-                y=[tp[1]],
-                z=[tp[2]],
+        data.append(
+            _trace(
+                "scatter3d",
+                scene,
+                x=[float(tp[0])],
+                y=[float(tp[1])],
+                z=[float(tp[2])],
                 mode="markers",
                 marker={"symbol": "diamond-open", "size": 9, "color": "#000000"},
                 name="target",
                 legendgroup="target",
                 showlegend=i == 0,
                 hovertemplate="target<extra></extra>",
-            ),
-            row=1,
-            col=1,
+            )
         )
     moving: list[dict[str, int]] = []
     for k, run in enumerate(runs):
@@ -168,12 +243,14 @@ def _figure(runs: Sequence[ViewRun], geo: dict[str, float]) -> tuple[Any, list[d
         group = f"run{k}"
         idx: dict[str, int] = {}
         p = run.payload()
-        idx["trail"] = len(fig.data)
-        fig.add_trace(
-            go.Scatter3d(
-                x=p[:1, 0],
-                y=p[:1, 1],
-                z=p[:1, 2],
+        idx["trail"] = len(data)
+        data.append(
+            _trace(
+                "scatter3d",
+                scene,
+                x=_typed(p[:1, 0]),
+                y=_typed(p[:1, 1]),
+                z=_typed(p[:1, 2]),
                 mode="lines",
                 line={"color": color, "width": 2, "dash": "dot"},
                 opacity=0.7,
@@ -181,14 +258,14 @@ def _figure(runs: Sequence[ViewRun], geo: dict[str, float]) -> tuple[Any, list[d
                 legendgroup=group,
                 showlegend=False,
                 hoverinfo="skip",
-            ),
-            row=1,
-            col=1,
+            )
         )
-        idx["jib"] = len(fig.data)
+        idx["jib"] = len(data)
         # counter-jib end -> jib tip -> tower top -> counter-jib end: the jib and its ties
-        fig.add_trace(
-            go.Scatter3d(
+        data.append(
+            _trace(
+                "scatter3d",
+                scene,
                 x=[0.0] * 4,
                 y=[0.0] * 4,
                 z=[0.0, 0.0, top, 0.0],
@@ -198,17 +275,17 @@ def _figure(runs: Sequence[ViewRun], geo: dict[str, float]) -> tuple[Any, list[d
                 legendgroup=group,
                 showlegend=False,
                 hoverinfo="skip",
-            ),
-            row=1,
-            col=1,
+            )
         )
-        idx["rope"] = len(fig.data)
+        idx["rope"] = len(data)
         # trolley (small square) -> payload (big ball), joined by the hoisting rope
-        fig.add_trace(
-            go.Scatter3d(
-                x=[0.0, p[0, 0]],
-                y=[0.0, p[0, 1]],
-                z=[0.0, p[0, 2]],
+        data.append(
+            _trace(
+                "scatter3d",
+                scene,
+                x=[0.0, float(p[0, 0])],
+                y=[0.0, float(p[0, 1])],
+                z=[0.0, float(p[0, 2])],
                 mode="lines+markers",
                 line={"color": "#333333", "width": 3},
                 marker={"size": [5, 11], "color": color, "symbol": ["square", "circle"]},
@@ -216,14 +293,14 @@ def _figure(runs: Sequence[ViewRun], geo: dict[str, float]) -> tuple[Any, list[d
                 legendgroup=group,
                 showlegend=True,
                 hoverinfo="skip",
-            ),
-            row=1,
-            col=1,
+            )
         )
-        idx["slack"] = len(fig.data)
+        idx["slack"] = len(data)
         # the rope where it is slack: a sagging dashed curve, empty while the rope is taut
-        fig.add_trace(
-            go.Scatter3d(
+        data.append(
+            _trace(
+                "scatter3d",
+                scene,
                 x=[],
                 y=[],
                 z=[],
@@ -233,9 +310,7 @@ def _figure(runs: Sequence[ViewRun], geo: dict[str, float]) -> tuple[Any, list[d
                 legendgroup=group,
                 showlegend=False,
                 hoverinfo="skip",
-            ),
-            row=1,
-            col=1,
+            )
         )
         for key, stops, symbol, what in (
             ("trolley_stops", run.trolley_stops, "square-open", "trolley buffers"),
@@ -243,9 +318,11 @@ def _figure(runs: Sequence[ViewRun], geo: dict[str, float]) -> tuple[Any, list[d
         ):
             if stops is None:
                 continue
-            idx[key] = len(fig.data)
-            fig.add_trace(
-                go.Scatter3d(
+            idx[key] = len(data)
+            data.append(
+                _trace(
+                    "scatter3d",
+                    scene,
                     x=[0.0, 0.0],
                     y=[0.0, 0.0],
                     z=[0.0, 0.0],
@@ -255,16 +332,17 @@ def _figure(runs: Sequence[ViewRun], geo: dict[str, float]) -> tuple[Any, list[d
                     legendgroup=group,
                     showlegend=True,
                     hovertemplate=f"{what}<extra></extra>",
-                ),
-                row=1,
-                col=1,
+                )
             )
-        for row, (label, which, col, scale) in enumerate(PLOTS, start=1):
+        for row, (_, which, col, scale) in enumerate(PLOTS, start=1):
             series = (run.q if which == "q" else run.u)[:, col] * scale
-            fig.add_trace(
-                go.Scatter(
-                    x=np.round(run.t, 6),
-                    y=np.round(series, 6),
+            n = "" if row == 1 else str(row)
+            data.append(
+                _trace(
+                    "scatter",
+                    {"xaxis": f"x{n}", "yaxis": f"y{n}"},
+                    x=_typed(np.round(run.t, 6)),
+                    y=_typed(np.round(series, 6)),
                     mode="lines",
                     line={"color": color, "width": 1.5},
                     name=run.name,
@@ -272,42 +350,50 @@ def _figure(runs: Sequence[ViewRun], geo: dict[str, float]) -> tuple[Any, list[d
                     showlegend=False,
                     hovertemplate=f"{html.escape(run.name)}: %{{y:.4g}} at t = %{{x:.2f}} s"
                     "<extra></extra>",
-                ),
-                row=row,
-                col=2,
+                )
             )
-            fig.update_yaxes(title_text=label, row=row, col=2)
         moving.append(idx)
     duration = max(r.duration for r in runs)
     t0 = min(float(r.t[0]) for r in runs)
-    fig.update_xaxes(range=[t0, duration], col=2)
-    fig.update_xaxes(title_text="time t [s]", row=rows, col=2)
+    layout: dict[str, Any] = {"template": _template(), "scene": {"domain": scene_domain}}
+    for row, ((label, *_), (x, y)) in enumerate(zip(PLOTS, domains, strict=True), start=1):
+        n = "" if row == 1 else str(row)
+        # shared time axes: each matches the bottom one, whose tick labels alone are shown
+        xaxis: dict[str, Any] = {"anchor": f"y{n}", "domain": x}
+        if row < rows:
+            xaxis.update(matches=f"x{rows}", showticklabels=False)
+        xaxis["range"] = [t0, duration]
+        if row == rows:
+            xaxis["title"] = {"text": "time t [s]"}
+        layout[f"xaxis{n}"] = xaxis
+        layout[f"yaxis{n}"] = {"anchor": f"x{n}", "domain": y, "title": {"text": label}}
     span = {k: geo[f"{k}1"] - geo[f"{k}0"] for k in "xyz"}
     big = max(span.values())
     mid = 0.5 * (geo["x0"] + geo["x1"]), 0.5 * (geo["y0"] + geo["y1"])
     view = math.atan2(mid[1], mid[0]) if math.hypot(*mid) > 1e-9 else 0.0
     # look from a quarter turn behind the jib's mean direction, from above, so slew is sideways
     eye_dir = view - 1.1
+    # an axis's title first, as plotly sets a nested property before the plain ones
     axis = {"showspikes": False, "gridcolor": "#dddddd", "zerolinecolor": "#bbbbbb"}
-    fig.update_layout(
-        scene={
-            "xaxis": {**axis, "title": {"text": "x [m]"}, "range": [geo["x0"], geo["x1"]]},
-            "yaxis": {**axis, "title": {"text": "y [m]"}, "range": [geo["y0"], geo["y1"]]},
-            "zaxis": {
-                **axis,
-                "title": {"text": "z [m] (0 at the jib)"},
-                "range": [geo["z0"], geo["z1"]],
-                "showbackground": True,
-                "backgroundcolor": "#eef3e8",
-            },
-            "aspectmode": "manual",
-            "aspectratio": {k: span[k] / big for k in "xyz"},
-            "camera": {
-                "eye": {"x": 1.9 * math.cos(eye_dir), "y": 1.9 * math.sin(eye_dir), "z": 0.6},
-                "center": {"x": 0, "y": 0, "z": -0.12},
-            },
-            "uirevision": "keep",
+    layout["scene"].update(
+        xaxis={"title": {"text": "x [m]"}, **axis, "range": [geo["x0"], geo["x1"]]},
+        yaxis={"title": {"text": "y [m]"}, **axis, "range": [geo["y0"], geo["y1"]]},
+        zaxis={
+            "title": {"text": "z [m] (0 at the jib)"},
+            **axis,
+            "range": [geo["z0"], geo["z1"]],
+            "showbackground": True,
+            "backgroundcolor": "#eef3e8",
         },
+        aspectratio={k: span[k] / big for k in "xyz"},
+        camera={
+            "eye": {"x": 1.9 * math.cos(eye_dir), "y": 1.9 * math.sin(eye_dir), "z": 0.6},
+            "center": {"x": 0, "y": 0, "z": -0.12},
+        },
+        aspectmode="manual",
+        uirevision="keep",
+    )
+    layout.update(
         legend={"x": 0.01, "y": 0.99, "bgcolor": "rgba(255,255,255,0.7)"},
         margin={"l": 10, "r": 20, "t": TOP_MARGIN, "b": 45},
         paper_bgcolor="white",
@@ -315,18 +401,12 @@ def _figure(runs: Sequence[ViewRun], geo: dict[str, float]) -> tuple[Any, list[d
         uirevision="keep",
         hovermode="closest",
     )
-    return fig, moving
+    return _plotly_json({"data": data, "layout": layout}), moving
 
 
-def _cursor_axes(fig: Any) -> dict[str, str]:
-    """Layout names of the time plots' axes that bound the time cursor."""
-    top = fig.get_subplot(row=1, col=2)
-    bottom = fig.get_subplot(row=len(PLOTS), col=2)
-    return {
-        "x": top.xaxis.plotly_name,
-        "top": top.yaxis.plotly_name,
-        "bottom": bottom.yaxis.plotly_name,
-    }
+CURSOR_AXES = {"x": "xaxis", "top": "yaxis", "bottom": f"yaxis{len(PLOTS)}"}
+"""Layout names of the time plots' axes that bound the time cursor: the top plot's x and
+y axes and the bottom plot's y axis."""
 
 
 _STYLE = """
@@ -617,15 +697,15 @@ def view_html(
     script = _plotly_tag(plotly, where)
     small = [r.downsample(fps) for r in runs]
     geo = scene_geometry(small)
-    fig, moving = _figure(small, geo)
+    figure, moving = _figure(small, geo)
     t0 = min(float(r.t[0]) for r in small)
     duration = max(r.duration for r in small)
     data = (
         '{"figure":'
-        + fig.to_json()
+        + figure
         + ',"runs":'
         + json.dumps([_frames(r, geo["jib"]) for r in small], allow_nan=False)
-        + f',"moving":{json.dumps(moving)},"axes":{json.dumps(_cursor_axes(fig))},'
+        + f',"moving":{json.dumps(moving)},"axes":{json.dumps(CURSOR_AXES)},'
         + f'"top":{TOWER_TOP},"t0":{t0!r},"plotly":{json.dumps(where)},'
         + f'"duration":{duration!r}}}'
     )
