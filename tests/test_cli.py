@@ -361,3 +361,73 @@ def test_a_finished_folder_carries_its_marker_and_loading_runs_no_code(tmp_path)
         source = source.replace("from importlib import resources", "")
         for forbidden in ("eval(", "exec(", "pickle", "__import__", "importlib"):
             assert forbidden not in source, (module.__name__, forbidden)
+
+
+def _folder_bytes(folder: Path) -> dict[str, bytes]:
+    """A run folder's files, but the lock (it holds the process id) and the run's wall
+    time in metrics.json (it differs from run to run)."""
+    out = {}
+    for path in sorted(folder.iterdir()):
+        if path.name == ".jibsway.lock":
+            continue
+        data = path.read_bytes()
+        if path.name == "metrics.json":
+            metrics = json.loads(data)
+            assert metrics.pop("wall_time_s") > 0
+            data = json.dumps(metrics).encode()
+        out[path.name] = data
+    return out
+
+
+def test_a_fresh_simulate_process_ends_with_its_files_whole_and_its_status(tmp_path):
+    # the console entry ends a simulate process at once when the command returns
+    # (os._exit): its files, its summary line and its exit status are those of the command
+    # run inside a process that goes on (main with argv)
+    scen = str(EXAMPLES / "quickstart.toml")
+    args = ["--set", "duration=2.0"]
+    # stdout buffered, as in a terminal-less run: the summary line is in the buffer at the end
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONUNBUFFERED"}
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "jibsway.cli",
+            "simulate",
+            scen,
+            "--out",
+            str(tmp_path / "fresh"),
+            *args,
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        env={**env, "PYTHONWARNINGS": "ignore"},
+    )
+    assert proc.returncode == 0, proc.stderr
+    line = proc.stdout.splitlines()
+    assert len(line) == 1 and line[0].startswith(f"completed: wrote {tmp_path / 'fresh'}/ (")
+    assert line[0].endswith(" s") and "write " in line[0]
+    assert main(["simulate", scen, "--out", str(tmp_path / "kept"), "-q", *args]) == 0
+    fresh, kept = _folder_bytes(tmp_path / "fresh"), _folder_bytes(tmp_path / "kept")
+    assert sorted(fresh) == sorted(kept) and "view.html" in fresh
+    for name in fresh:
+        assert fresh[name] == kept[name], name
+    rows = fresh["trajectory.csv"].decode().splitlines()
+    assert len(rows) == 1 + 2001  # the header, then every sample of 2 s at dt = 1 ms
+    assert fresh["view.html"].endswith(b"</html>\n")
+
+
+def test_a_fresh_simulate_process_that_stops_early_exits_0_and_says_so(tmp_path):
+    # a run that stops on a limit is a completed command: exit status 0, the limit and the
+    # stop on stderr, the status in metrics.json
+    out = tmp_path / "stopped"
+    proc = run_cli(
+        "simulate", str(EXAMPLES / "quickstart.toml"), "--out", str(out), "--set",
+        "limits.swing_warn=0.01", "-q",
+    )  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["status"] != "completed"
+    assert "jibsway: warning: limit 'swing' crossed" in proc.stderr
+    assert f"jibsway: run {metrics['status']}: " in proc.stderr
+    assert proc.stdout == ""

@@ -1,6 +1,7 @@
 """A ``jibsway`` process's start and end: the cyclic garbage collector waits while the command
 loads its modules and the process's objects are frozen before it exits
-(:func:`jibsway.cli._hold_collector`); ``main`` called with arguments leaves it alone."""
+(:func:`jibsway.cli._hold_collector`), and a ``simulate`` process ends as its command returns
+(:func:`jibsway.cli._exit_now`); ``main`` called with arguments leaves it alone."""
 
 from __future__ import annotations
 
@@ -71,13 +72,15 @@ def test_simulate_holds_the_collector_until_its_kernels_are_loaded(tmp_path):
             seen.append((gc.isenabled(), gc.get_freeze_count() > 10_000))
             return run(*args)
         cli._simulate_in_memory = running
+        ends = []
+        cli._exit_now = ends.append  # simulate's process ends there: recorded instead
         sys.argv = ["jibsway", "simulate", "paper/fig2", "--out", {str(tmp_path / "o")!r},
                     "-q", "--no-view", "--set", "duration=0.2"]
         rc = cli.main()
-        print(rc, seen)
+        print(rc, seen, ends)
         """
     )
-    assert out.splitlines()[-1] == "0 [False, False, (True, True)]"
+    assert out.splitlines()[-1] == "0 [False, False, (True, True)] [0]"
 
 
 def test_a_run_folder_is_the_same_written_by_the_command_process(tmp_path):
@@ -125,6 +128,7 @@ def test_a_compile_resumes_the_collector():
             seen.append(gc.isenabled())
             return 0
         cli.cmd_simulate = compiling  # the command's own: the collector held as it starts
+        cli._exit_now = lambda status: None  # and its process goes on, to print
         sys.argv = ["jibsway", "simulate", "paper/fig2", "--out", "unused", "-q"]
         print(cli.main(), seen)
         """

@@ -264,16 +264,24 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         describe = scenario.controller.describe()
         files: dict[str, Content] = {}
         drawn: dict[str, Content] = {}
-        table: Future[bytes] | None = None
-        with ThreadPoolExecutor(1, thread_name_prefix="jibsway-csv") as pool:
+        table: list[Future[bytes]] = []
+        with ThreadPoolExecutor(2, thread_name_prefix="jibsway-csv") as pool:
             if staged is None and fmt == "csv":
-                # pyarrow formats the CSV text with the GIL let go: in a thread it overlaps
-                # the view's figure and the PNGs, built in Python (fig2: about 0.1 s of CPU
-                # each), with the same bytes.  Its modules are imported first, here: a
-                # module half imported by one thread is what another's checks then see
+                # pyarrow formats the CSV text with the GIL let go: in two threads, each
+                # half of the rows, it overlaps the view's page and the PNGs, built in
+                # Python (fig2: 0.2 s of CPU for the text, half of it on each core), with
+                # the same bytes (a row's text does not depend on the rows around it).
+                # Its modules are imported first, here: a module half imported by one
+                # thread is what another's checks then see
                 import pyarrow.csv  # noqa: F401
 
-                table = pool.submit(tj.csv_bytes, shown.columns(), shown.table())
+                rows = shown.table()
+                half = rows.shape[0] // 2
+                table = [
+                    pool.submit(tj.csv_bytes, shown.columns(), rows[:half]),
+                    pool.submit(tj.csv_block, rows[half:]),
+                ]
+                del rows
             if not args.no_view:
                 from .view import ViewRun
                 from .view.html import view_pages
@@ -293,9 +301,9 @@ def cmd_simulate(args: argparse.Namespace) -> int:
                     for path in plot_runs([curves], Path(tmp)):
                         drawn[path.name] = path.read_bytes()
                 del curves
-        if table is not None:  # the trajectory first, as run_files gives it
-            files[traj] = table.result()
-        inline = staged is None and table is None
+        if table:  # the trajectory first, as run_files gives it
+            files[traj] = b"".join(part.result() for part in table)
+        inline = staged is None and not table
         files.update(run_files(shown, resolved, describe, metrics, fmt, inline))
         if staged is not None:
             files[traj] = staged
@@ -733,14 +741,46 @@ def _one_line_warnings(
 _SHOW_WARNING = warnings.showwarning
 
 
+FAST_EXIT_COMMANDS = ("simulate",)
+"""Subcommands whose process, the console script's, ends at once when the command returns
+(:func:`_exit_now`): every file they write is closed by then, they start no other process
+and leave nothing to the interpreter's exit."""
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``jibsway`` command.
 
     Without ``argv`` (the console script) it is the process's entry, and the process ends
     when it returns: the cyclic garbage collector then waits while the command loads its
-    modules, and what the process holds is frozen before the exit (:func:`_hold_collector`).
-    With ``argv`` (tests, programs) the collector is left as it is.
+    modules, and what the process holds is frozen before the exit (:func:`_hold_collector`);
+    a command of :data:`FAST_EXIT_COMMANDS` ends the process itself.  With ``argv`` (tests,
+    programs) the collector is left as it is, and ``main`` returns.
     """
+    entry = argv is None
+    ran: list[str] = []  # the subcommand, once the arguments are parsed
+    status = _main(argv, ran)
+    if entry and ran and ran[0] in FAST_EXIT_COMMANDS:
+        _exit_now(status)
+    return status
+
+
+def _exit_now(status: int) -> None:
+    """End the process with ``status`` once stdout and stderr are flushed, without the
+    interpreter's exit: it tears down every module and object of numpy, numba and the
+    kernels (0.07 s of CPU of a warm ``simulate``, 2-core AMD EPYC, 2026-12-25) for a
+    process that goes anyway.  A flush that fails (the reader went away) leaves the exit
+    to the interpreter, which reports it as it always did."""
+    try:
+        sys.stdout.flush()
+        sys.stderr.flush()
+    except (OSError, ValueError):
+        return
+    os._exit(status)
+
+
+def _main(argv: Sequence[str] | None, ran: list[str]) -> int:
+    """:func:`main`'s work: parse, run the subcommand (named into ``ran``), return its
+    exit status, and say in one line on stderr why it failed."""
     entry = argv is None
     if entry:
         _hold_collector()
@@ -755,6 +795,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         from .output import check_file_out, check_out_value, set_command
 
         set_command(args.command)
+        ran.append(args.command)
         out = getattr(args, "out", None)
         check_out_value(out)  # "" is the current folder to Path: never what was meant
         if args.command in FILE_OUT_COMMANDS and out:
