@@ -143,6 +143,23 @@ def test_from_result_equals_the_folder(runs_dir):
     assert page_data(view_html([mem]))["runs"] == page_data(view_html([disk]))["runs"]
 
 
+def test_from_result_with_fps_is_the_run_downsampled_first():
+    # simulate draws its page from the run downsampled before its reference is evaluated:
+    # the same frames, reference and page as the whole run downsampled afterwards
+    from jibsway.engine import simulate
+    from jibsway.scenario import load
+
+    scenario = load(QUICKSTART, ["duration=3"])
+    result = simulate(scenario.system, scenario.options)
+    whole = ViewRun.from_result("pd", result, scenario.resolved)
+    first = ViewRun.from_result("pd", result, scenario.resolved, fps=50.0)
+    after = whole.downsample(50.0)
+    assert first.t.size == 151 < whole.t.size  # 3 s at 50 frames/s, both ends kept
+    for key in ("t", "q", "u", "reference", "payload_xyz", "tension", "target"):
+        np.testing.assert_array_equal(getattr(first, key), getattr(after, key), err_msg=key)
+    assert view_html([first]) == view_html([whole])
+
+
 def test_payload_positions_match_the_compiled_kernel():
     from jibsway.model.kernels import payload_position
 

@@ -284,9 +284,13 @@ def cmd_simulate(args: argparse.Namespace) -> int:
                 del rows
             if not args.no_view:
                 from .view import ViewRun
+                from .view.data import DEFAULT_FPS
                 from .view.html import view_pages
 
-                run = ViewRun.from_result(Path(args.scenario).stem, shown, scenario.resolved)
+                # the frames the page draws (it picks them again: the same)
+                run = ViewRun.from_result(
+                    Path(args.scenario).stem, shown, scenario.resolved, fps=DEFAULT_FPS
+                )
                 title = f"jibsway: {Path(args.scenario).name}"
                 drawn.update(view_pages({VIEW_FILE: ([run], title)}, args.plotly))
             if args.plot:  # drawn before the write, so the marker lists the figures too

@@ -114,6 +114,7 @@ class ViewRun:
         name: str,
         result: SimulationResult,
         resolved: Mapping[str, Any] | None = None,
+        fps: float | None = None,
     ) -> ViewRun:
         """A run from an in-memory result and its resolved scenario (file units, degrees).
 
@@ -125,6 +126,10 @@ class ViewRun:
             The simulation's result.
         resolved
             ``Scenario.resolved``; gives the target and the jib's length.  None draws neither.
+        fps
+            If given, the run is first downsampled to that many frames per second of
+            simulated time (:meth:`downsample`), then its reference evaluated: a page draws
+            no more (a 15 s run's reference at every 1 ms sample costs ``simulate`` 0.02 s).
         """
         t = np.asarray(result.t, dtype=np.float64)
         q = np.asarray(result.x, dtype=np.float64)[:, :5]
@@ -133,6 +138,8 @@ class ViewRun:
         derived = np.asarray(result.derived, dtype=np.float64)
         if derived.shape == (t.size, 4):  # DERIVED_NAMES: payload_x, _y, _z, rope_tension
             run = replace(run, payload_xyz=derived[:, :3].copy(), tension=derived[:, 3].copy())
+        if fps is not None:
+            run = run.downsample(fps)
         return _with_scenario(run, resolved, "<result>")
 
     @property
