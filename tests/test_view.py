@@ -972,3 +972,23 @@ def test_the_figure_is_plotlys_to_the_byte(runs_dir, slack_dir):
         assert text == expected, case
         assert moving == expected_moving, case
         assert axes == view.CURSOR_AXES
+
+
+@pytest.mark.parametrize("template", ["plotly_white", "none"])
+def test_the_figure_follows_plotlys_default_template_when_a_program_sets_one(runs_dir, template):
+    import plotly.io as pio
+
+    from jibsway.view import html as view
+
+    runs = [load_view_run(runs_dir / "pd").downsample()]
+    geo = view.scene_geometry(runs)
+    saved = pio.templates.default
+    pio.templates.default = template
+    try:
+        text, _ = view._figure(runs, geo)
+        expected, _, _ = plotly_figure(runs, geo)
+    finally:
+        pio.templates.default = saved
+    assert text == expected
+    # and back to plotly's default, read from its file again
+    assert view._figure(runs, geo)[0] == plotly_figure(runs, geo)[0]

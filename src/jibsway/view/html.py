@@ -29,6 +29,7 @@ from __future__ import annotations
 import html
 import json
 import math
+import sys
 from collections.abc import Mapping, Sequence
 from functools import lru_cache
 from typing import Any
@@ -167,10 +168,24 @@ def _trace(kind: str, on: dict[str, str], **props: Any) -> dict[str, Any]:
     return {**out, "type": kind, **on}
 
 
+def _template() -> dict[str, Any] | None:
+    """The layout's ``template`` as plotly's ``to_json`` writes it: plotly's default
+    template, ``plotly``, read from its file (:func:`_plotly_template`); another one (a
+    program that imported ``plotly.io`` set another default) through plotly's objects, and
+    None for no template."""
+    pio = sys.modules.get("plotly.io")
+    if pio is not None and getattr(pio.templates, "default", "plotly") != "plotly":
+        import plotly.graph_objects as go
+
+        found: dict[str, Any] | None = go.Figure().to_dict()["layout"].get("template")
+        return found
+    return _plotly_template()
+
+
 @lru_cache(maxsize=1)
-def _template() -> dict[str, Any]:
-    """plotly's default template (``plotly``) as a figure's JSON holds it: its file's
-    ``data``, then its ``layout``."""
+def _plotly_template() -> dict[str, Any]:
+    """plotly's template ``plotly`` as a figure's JSON holds it: its file's ``data``, then
+    its ``layout``."""
     import os
 
     import plotly
@@ -355,7 +370,9 @@ def _figure(runs: Sequence[ViewRun], geo: dict[str, float]) -> tuple[str, list[d
         moving.append(idx)
     duration = max(r.duration for r in runs)
     t0 = min(float(r.t[0]) for r in runs)
-    layout: dict[str, Any] = {"template": _template(), "scene": {"domain": scene_domain}}
+    template = _template()
+    layout: dict[str, Any] = {} if template is None else {"template": template}
+    layout["scene"] = {"domain": scene_domain}
     for row, ((label, *_), (x, y)) in enumerate(zip(PLOTS, domains, strict=True), start=1):
         n = "" if row == 1 else str(row)
         # shared time axes: each matches the bottom one, whose tick labels alone are shown
