@@ -261,7 +261,7 @@ def test_plotly_modes_shared_cdn_inline(runs_dir):
     # one copy for the pages of a folder, each referring to it from its depth
     files = view_pages({"runs/fig2/view.html": (runs, "a"), "kept/view.html": (runs, "b")})
     assert sorted(files) == sorted([plotly_file_name(), "runs/fig2/view.html", "kept/view.html"])
-    assert files[plotly_file_name()] == js
+    assert files[plotly_file_name()] == js.encode("utf-8")  # the file's bytes, as they are
     assert f'src="../../plotly-{version}.min.js"' in files["runs/fig2/view.html"]
     assert f'src="../plotly-{version}.min.js"' in files["kept/view.html"]
     assert sorted(view_pages({"view.html": (runs, "c")}, "cdn")) == ["view.html"]

@@ -609,6 +609,16 @@ def plotly_file() -> str:
     return str(plotly.offline.get_plotlyjs())
 
 
+def plotly_file_bytes() -> bytes:
+    """:func:`plotly_file` as the bytes of its file (UTF-8), read as they are: what the
+    ``shared`` mode writes, without decoding 4.8 MB to text and encoding it back."""
+    import os
+    import pkgutil
+
+    data = pkgutil.get_data("plotly", os.path.join("package_data", "plotly.min.js"))
+    return data if data is not None else plotly_file().encode("utf-8")
+
+
 def check_mode(mode: str) -> str:
     """``mode`` if it is one of :data:`PLOTLY_MODES`; an :class:`InputError` otherwise."""
     if mode not in PLOTLY_MODES:
@@ -647,7 +657,7 @@ def shared_path(page: str) -> str:
 
 def view_pages(
     pages: Mapping[str, tuple[Sequence[ViewRun], str]], plotly: str = "shared"
-) -> dict[str, str]:
+) -> dict[str, str | bytes]:
     """The files of the views of one output folder: each page, and in the ``shared`` mode
     the one copy of plotly.js at the folder's top that they all load.
 
@@ -661,15 +671,16 @@ def view_pages(
     Returns
     -------
     dict
-        Path inside the output folder -> text, for :meth:`jibsway.output.OutputFolder.write`.
+        Path inside the output folder -> the page's text, and plotly.js's bytes (the
+        ``shared`` mode), for :meth:`jibsway.output.OutputFolder.write`.
     """
     check_mode(plotly)  # before any page is drawn
-    files = {
+    files: dict[str, str | bytes] = {
         name: view_html(runs, title, plotly=plotly, shared_at=shared_path(name))
         for name, (runs, title) in pages.items()
     }
     if plotly == "shared" and files:
-        files[plotly_file_name()] = plotly_file()
+        files[plotly_file_name()] = plotly_file_bytes()
     return files
 
 
