@@ -268,6 +268,25 @@ def cache_trouble(path: str, what: str, exc: BaseException | None = None) -> Non
     )
 
 
+def load_cached(cache: FunctionCache, sig: Any, target_context: Any) -> Any:
+    """numba's ``FunctionCache.load_overload``, the compiled kernel of ``sig`` from the disk
+    cache (None when it holds none), without its first step: a refresh of the CPU target,
+    which loads every typing and lowering registry of numba (its ``numpy`` support imports
+    scipy.linalg to find a BLAS).  Rebuilding a compiled kernel needs none of them, only
+    compiling does, and every compile refreshes the target itself (numba's
+    ``CompilerBase``).  Measured on a warm ``jibsway simulate paper/fig2`` (2-core AMD
+    EPYC, 2026-12-25): its three kernels load in 0.11-0.19 s instead of 0.43-0.6 s, the
+    run and its files the same to the byte.  A numba without these internals loads its way.
+    """
+    guard = getattr(cache, "_guard_against_spurious_io_errors", None)
+    load = getattr(cache, "_load_overload", None)
+    if guard is None or load is None:
+        return cache.load_overload(sig, target_context)
+    with guard():
+        return load(sig, target_context)
+    return None  # the guard swallowed an error of a cache another process was writing
+
+
 class _SafeCache:
     """numba's cache of one kernel, where a failing read or write is a warning, not an error.
 
@@ -284,7 +303,7 @@ class _SafeCache:
 
     def load_overload(self, sig: Any, target_context: Any) -> Any:
         try:
-            return self._inner.load_overload(sig, target_context)
+            return load_cached(self._inner, sig, target_context)
         except Exception as exc:  # corrupt pickles raise anything
             self._corrupt = True
             cache_trouble(self._path, "has an entry that cannot be read", exc)
