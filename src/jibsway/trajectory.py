@@ -146,14 +146,18 @@ def csv_block(table: np.ndarray) -> bytes:
     )
     parts = []
     names = [str(i) for i in range(table.shape[1])]  # not written
+    # the C library's allocator, not pyarrow's default pool (mimalloc), which kept 20 to
+    # 45 MB more resident for fig2's text, in two threads, whose pages cost system time
+    pool = pa.system_memory_pool()
     for start in range(0, table.shape[0], CSV_BLOCK_ROWS):
         block = np.asarray(table[start : start + CSV_BLOCK_ROWS], dtype=np.float64)
         # from the buffers: pa.array(ndarray) imports pandas first (0.6 s in a fresh process)
         cols = [np.ascontiguousarray(block[:, i]) for i in range(block.shape[1])]
         f64 = pa.float64()
         arrays = [pa.Array.from_buffers(f64, len(c), [None, pa.py_buffer(c)]) for c in cols]
-        sink = pa.BufferOutputStream()
-        pacsv.write_csv(pa.Table.from_arrays(arrays, names=names), sink, write_options=options)
+        sink = pa.BufferOutputStream(memory_pool=pool)
+        data = pa.Table.from_arrays(arrays, names=names)
+        pacsv.write_csv(data, sink, write_options=options, memory_pool=pool)
         parts.append(sink.getvalue().to_pybytes())
     return b"".join(parts)
 
