@@ -178,8 +178,9 @@ def _plot_into(folder: OutputFolder, runs: list[RunCurves]) -> list[Path]:
 def _warm_kernels(system: CraneSystem, options: SimulationOptions) -> float:
     """Seconds to load (or compile) the kernels of a run, by running its first period.
 
-    The first run of a process loads the compiled kernels from the cache (about a second)
-    or compiles them; timing that apart lets ``simulate`` report the run's own time.  A
+    The first run of a process loads the compiled kernels from the cache (fig2's three in
+    about 0.1 s) or compiles them; timing that apart lets ``simulate`` report the run's own
+    time.  A
     host controller (its ``reset`` may be costly) or a run the short version refuses is
     not warmed: its kernels are then counted in the run.
     """
