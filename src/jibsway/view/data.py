@@ -87,7 +87,8 @@ class ViewRun:
         rope's geometry).  A row that is not finite falls back to ``q``'s.
     tension
         The rope tension [N], shape (N,), the derived column ``rope_tension``; NaN where the
-        trajectory does not know it (a hoist drive train), None without the column.
+        trajectory does not know it (a result put together without the engine's logged hoist
+        force), None without the column.
     trolley_stops
         ``(x_min, x_max)`` [m] where the scenario's trolley limits are end-stop buffers
         (``events.trolley_range = "buffer"``), else None.
