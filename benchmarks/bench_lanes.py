@@ -113,25 +113,12 @@ def bench_kinds(repeats: int) -> list[dict[str, Any]]:
     return rows
 
 
-LAW = """
-import numba
-
-
-@numba.njit
-def law(t, y, ref, p, s, u):
-    # PD on each axis and an integral of the trolley error kept in s[0]
-    e_x = ref[1] - y[1]
-    s[0] = s[0] + p[6] * e_x
-    u[0] = p[0] * (ref[0] - y[0]) + p[1] * (ref[3] - y[5])
-    u[1] = p[2] * e_x + p[3] * (ref[4] - y[6]) + s[0]
-    u[2] = -9.8 + p[4] * (ref[2] - y[2]) + p[5] * (ref[5] - y[7])
-"""
-"""The ``kind = "numba"`` law of ``--numba`` (the tests' law, tests/numba_law.py, without
-its failure branches)."""
-
-
 def bench_numba(repeats: int) -> dict[str, Any]:
-    """16 fig2 runs of :data:`LAW` in lanes against one by one: CPU ms per run, medians."""
+    """16 fig2 runs of a ``kind = "numba"`` law (``pi_njit`` of bench_python_controller.py's
+    ``LAW``, the tests' law without its failure branches) in lanes against one by one: CPU
+    ms per run, medians."""
+    from bench_python_controller import LAW  # this script's folder is on sys.path
+
     from jibsway.engine import batch
     from jibsway.scenario import load
 
@@ -140,7 +127,7 @@ def bench_numba(repeats: int) -> dict[str, Any]:
         toml = Path(tmp) / "n.toml"
         head = FIG2.read_text().split("[controller]")[0]  # fig2's task, the law in its place
         toml.write_text(
-            head + '[controller]\nkind = "numba"\nentry = "law:law"\n'
+            head + '[controller]\nkind = "numba"\nentry = "law:pi_njit"\n'
             "params = [8.0, 4.0, 20.0, 6.0, 30.0, 8.0, 0.01]\nstate = [0.5]\n"
         )
         scs = [load(toml, [f"plant.m={1.0 + 0.01 * i}"]) for i in range(16)]

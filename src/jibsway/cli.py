@@ -180,9 +180,8 @@ def _warm_kernels(system: CraneSystem, options: SimulationOptions) -> float:
 
     The first run of a process loads the compiled kernels from the cache (fig2's three in
     about 0.1 s) or compiles them; timing that apart lets ``simulate`` report the run's own
-    time.  A
-    host controller (its ``reset`` may be costly) or a run the short version refuses is
-    not warmed: its kernels are then counted in the run.
+    time.  A host controller (its ``reset`` may be costly) or a run the short version
+    refuses is not warmed: its kernels are then counted in the run.
     """
     from dataclasses import replace
 
