@@ -16,6 +16,7 @@ from jibsway.engine import batch, lanes
 from jibsway.engine.contract import make_model
 from jibsway.engine.plan import covered_by_lanes
 from jibsway.engine.simulate import simulate
+from jibsway.model.drives import A_MODE, MODE_SPEED
 from jibsway.scenario import load
 
 FIG2 = Path(__file__).resolve().parents[1] / "scenarios" / "paper" / "fig2.toml"
@@ -172,7 +173,10 @@ def test_why_not_names_what_stays_outside() -> None:
     assert lanes.why_not(make_model(host.system, host.options), False) == "host controller"
     sc = load(FIG2, ["duration=1.0"])
     model = make_model(sc.system, sc.options)
-    assert lanes.why_not(model._replace(ctrl_kind=11), False) == "own loop"
+    assert lanes.why_not(model._replace(ctrl_kind=11), False) == ""  # numba: in lanes too
+    driven = model.drive_table.copy()
+    driven[2, A_MODE] = MODE_SPEED
+    assert "drive trains" in lanes.why_not(model._replace(drive_table=driven), False)
     assert "states" in lanes.why_not(model._replace(init_z=np.zeros(18)), False)
     dop = dataclasses.replace(sc.options, method="dop853")
     assert not covered_by_lanes(sc.system, dop, model)

@@ -72,7 +72,7 @@ DRIVE_TABLE = Layout(
     ("brake_damping", 1, "closed brake's damping [N m s/rad at the motor]"),
 )
 """One row of the engine's drive table ``CraneModel.drive_table`` (3, N_ACT), per axis
-``alpha, x, l``: the Actuator's limits, then the drive train (:meth:`Drive.to_array`)."""
+``alpha, x, l``: the Actuator's limits, then the drive train (:meth:`Drive.write_row`)."""
 A_MAX = DRIVE_TABLE["max"]
 A_RATE = DRIVE_TABLE["rate"]
 A_MODE = DRIVE_TABLE["mode"]
