@@ -446,7 +446,7 @@ def _final_events(k: int, t: float, m: CraneModel, d: CraneData) -> int:
     return check_events(t, w.X, seen, w.fric, w.dists, m.event_table, d.ev_out, m.plant_model)
 
 
-@kernel(inline=True)
+@kernel  # called, not inlined: only runs with drive trains take it (see _jit.kernel)
 def rope_side_input(m: CraneModel, d: CraneData, dX: np.ndarray) -> None:
     """``d.ws.buf5[:3]``: the applied input as the limit checks read it in a run with drive
     trains, from the stage just evaluated by :func:`driven_derivative` (its ``w.q``,
@@ -470,7 +470,7 @@ def rope_side_input(m: CraneModel, d: CraneData, dX: np.ndarray) -> None:
     b[2] = w.u_app[2] + loss - m.drive_table[2, A_INERTIA] * dX[7]
 
 
-@kernel(inline=True)
+@kernel  # called, not inlined: only runs with a hoist drive train take it
 def hoist_side(m: CraneModel, w: Workspace, r: int) -> float:
     """The hoist side's generalized force on ``l`` [N] at the stage just evaluated, after
     :func:`rope_side_input`: the drum's pull ``w.buf5[2]`` minus friction (9), plus the
