@@ -322,3 +322,27 @@ def drive_loads(
             hold = act[i, A_BSTIFF] * k * (q[i] - carry[off + D_LOCK + i]) + act[i, A_BDAMP] * k * v
             cap = act[i, A_BRAKE]
             tau[i] -= k * min(max(hold, -cap), cap)
+
+
+@kernel(inline=True)
+def drive_block(
+    act: np.ndarray,
+    carry: np.ndarray,
+    off: int,
+    q: np.ndarray,
+    qd: np.ndarray,
+    u: np.ndarray,
+    tau: np.ndarray,
+    M: np.ndarray,
+) -> None:
+    """The drive trains' part of a plant whose first three coordinates are ``alpha, x, l``
+    (the rigid crane's five, the hook plant's seven): :func:`drive_loads` into the
+    generalized force ``tau`` (n), and each axis's reflected inertia ``J_m k^2`` on the
+    mass matrix's diagonal entry ``M[i, i]`` (n, n), ``i < 3`` (exact for a rigid gear:
+    the motor's angle is ``k q_i``, see the module).  ``q``, ``qd`` (>= 3) are the
+    positions and velocities, ``u`` (3) the driven axes' forces ``k tau_m`` before
+    losses.  With zero rotor inertia, ``k = 1`` and efficiency 1 every added term is an
+    exact zero."""
+    drive_loads(act, carry, off, q, qd, u, tau)
+    for i in range(3):
+        M[i, i] += act[i, A_INERTIA]

@@ -42,7 +42,7 @@ import numpy as np
 
 from .._jit import kernel
 from .disturbance import disturbance_eval
-from .drives import A_INERTIA, drive_loads
+from .drives import drive_block
 from .endstops import ACTION_BUFFER, ROW_ROPE, ROW_TROLLEY, buffer_force
 from .kernels import (
     accelerations_shared,
@@ -141,16 +141,16 @@ def plant_rhs_driven(
     driven axis's force ``k tau_m`` before losses, ``m.drive_table`` (3, N_ACT) the drives and
     ``carry[off:]`` their brakes' state.
 
-    The drive block: each driven axis's gear loss and brake force join the generalized
-    force, and its reflected inertia ``J_m k^2`` joins the mass matrix's diagonal entry
-    (exact for a rigid gear, see :mod:`jibsway.model.drives`).  With zero rotor inertia,
+    The drive block (:func:`jibsway.model.drives.drive_block`, which the hook plant's
+    :func:`jibsway.model.rigging.rigging_rhs_driven` calls too): each driven axis's gear
+    loss and brake force join the generalized force, and its reflected inertia
+    ``J_m k^2`` joins the mass matrix's diagonal entry (exact for a rigid gear, see
+    :mod:`jibsway.model.drives`).  With zero rotor inertia,
     ``k = 1`` and efficiency 1 every added term is an exact zero: :func:`plant_rhs` to the bit.
     """
     generalized_force(m, w, X, u, loads, r, table)
-    drive_loads(m.drive_table, carry, off, w.q, w.qd, u, w.tau)
     mass_and_bias_shared(w.q, w.qd, m.plant_params, table, w.M, w.rhs)
-    for i in range(3):
-        w.M[i, i] += m.drive_table[i, A_INERTIA]
+    drive_block(m.drive_table, carry, off, w.q, w.qd, u, w.tau, w.M)
     for i in range(5):
         w.rhs[i] = w.tau[i] - w.rhs[i]
     ok = crane_solve(w.M, w.rhs, w.qdd)
