@@ -98,7 +98,6 @@ HOOK_SCRATCH = Layout(
     ("J", (3, 7), "the payload's Jacobian"),
     ("Jh", (3, 5), "the hook's Jacobian on the first five coordinates"),
     ("fric", 3, "the friction (9) on alpha, x, l"),
-    ("drag", (2, 2), "the drag table add_drag reads for the rope: row 1 [0 (the hook), kr]"),
 )
 """How the hook plant (:func:`jibsway.model.rigging.rigging_rhs`) uses the plant scratch."""
 

@@ -44,8 +44,9 @@ from ..errors import InputError
 from . import _generated_rigging as _gen
 from .endstops import ACTION_BUFFER, ROW_ROPE, ROW_TROLLEY, buffer_force
 from .kernels import _friction_of, cholesky_solve, friction
+from .kernels import payload_jacobian as hook_jacobian  # the rigid payload's, at the hook
 from .plants import HOOK_SCRATCH, HOOK_STATES, P_PHI1, R_HOOK, R_SLING
-from .turbulence import add_drag
+from .turbulence import payload_drag, rope_drag
 
 mass_matrix = kernel(_gen.mass_matrix)
 bias = kernel(_gen.bias)
@@ -73,7 +74,6 @@ S_L = HOOK_SCRATCH["L"]
 S_J = HOOK_SCRATCH["J"]
 S_JH = HOOK_SCRATCH["Jh"]
 S_FRIC = HOOK_SCRATCH["fric"]
-S_DRAG = HOOK_SCRATCH["drag"]
 
 
 def scratch() -> np.ndarray:
@@ -212,27 +212,14 @@ def rigging_force(
         wdir = m.wind_dir
         for i in range(N_DOF):
             tau[i] += wf * (J[0, i] * wdir[0] + J[1, i] * wdir[1] + J[2, i] * wdir[2])
-    if kp != 0.0:
-        # the payload's drag kp |v| v, v the air's velocity relative to the payload
-        v0 = loads[r, 6]
-        v1 = loads[r, 7]
-        v2 = loads[r, 8]
-        for i in range(N_DOF):
-            v0 -= J[0, i] * qd[i]
-            v1 -= J[1, i] * qd[i]
-            v2 -= J[2, i] * qd[i]
-        k = kp * math.sqrt(v0 * v0 + v1 * v1 + v2 * v2)
-        for i in range(N_DOF):
-            tau[i] += k * (J[0, i] * v0 + J[1, i] * v1 + J[2, i] * v2)
+    if kp != 0.0:  # through the payload's own Jacobian (3, 7)
+        payload_drag(qd, loads[r, 6], loads[r, 7], loads[r, 8], kp, J, tau)
     if kr != 0.0:
-        # the hoist rope's drag is the rigid model's (add_drag) with the hook for the
-        # payload: on the first five coordinates, the hook having no drag of its own (the
-        # table's payload coefficient 0; the sling's drag is neglected)
-        table = sc[S_DRAG : S_DRAG + 4].reshape((2, 2))
-        table[1, 0] = 0.0
-        table[1, 1] = kr
+        # the hoist rope's drag is the rigid model's with the hook for the payload: on the
+        # first five coordinates, through the hook's Jacobian (the sling's drag neglected)
         Jh = sc[S_JH : S_JH + 15].reshape((3, 5))
-        add_drag(q, qd, loads[r, 6], loads[r, 7], loads[r, 8], table, Jh, tau)
+        hook_jacobian(q, Jh)
+        rope_drag(q, qd, loads[r, 6], loads[r, 7], loads[r, 8], kr, Jh, tau)
     return views
 
 

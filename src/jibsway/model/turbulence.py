@@ -261,39 +261,49 @@ def wind_velocity(t: float, table: np.ndarray, left: bool, out: np.ndarray) -> N
 
 
 @kernel(inline=True)
-def add_drag(
+def payload_drag(
+    qd: np.ndarray, w0: float, w1: float, w2: float, kp: float, J: np.ndarray, tau: np.ndarray
+) -> None:
+    """Add the payload's generalized drag ``J^T F``, ``F = kp |u| u`` with ``u = w - J qd``
+    the air's velocity relative to the payload, to ``tau`` (n).
+
+    ``J`` (3, n) is the payload's Jacobian (filled by the caller: the rigid model's
+    :func:`~jibsway.model.kernels.payload_jacobian`, n = 5, or the hook plant's, n = 7),
+    ``qd`` (n) the velocities, ``(w0, w1, w2)`` the air velocity (world frame) [m/s] and
+    ``kp`` ``1/2 rho Cd_p A_p`` [kg/m]."""
+    n = J.shape[1]
+    u0 = w0
+    u1 = w1
+    u2 = w2
+    for i in range(n):
+        u0 -= J[0, i] * qd[i]
+        u1 -= J[1, i] * qd[i]
+        u2 -= J[2, i] * qd[i]
+    s = kp * math.sqrt(u0 * u0 + u1 * u1 + u2 * u2)
+    for i in range(n):
+        tau[i] += s * (J[0, i] * u0 + J[1, i] * u1 + J[2, i] * u2)
+
+
+@kernel(inline=True)
+def rope_drag(
     q: np.ndarray,
     qd: np.ndarray,
     w0: float,
     w1: float,
     w2: float,
-    table: np.ndarray,
+    kr: float,
     J: np.ndarray,
     tau: np.ndarray,
 ) -> None:
-    """Add the generalized drag forces on the payload and the rope to ``tau`` (5).
+    """Add the hoist rope's generalized drag (at its midpoint, the normal part only: see
+    the module) to ``tau`` (5, the rope's coordinates ``[alpha, x, l, theta1, theta2]``).
 
-    ``(w0, w1, w2)`` is the air velocity (world frame); ``J`` is (3, 5) scratch.  Column 2
-    of the payload Jacobian, ``dp/dl``, is the rope's unit vector, and the trolley's
-    Jacobian is ``[-x sin(alpha), x cos(alpha), 0]`` (alpha) and ``dp/dx`` (x).
-    """
-    kp = table[1, 0]
-    kr = table[1, 1]
-    payload_jacobian(q, J)
+    ``J`` (3, 5) is the Jacobian of the rope's lower end (the rigid model's payload, the
+    hook plant's hook), filled by :func:`~jibsway.model.kernels.payload_jacobian`: its
+    column 2, ``dp/dl``, is the rope's unit vector, and the trolley's Jacobian is
+    ``[-x sin(alpha), x cos(alpha), 0]`` (alpha) and ``dp/dx`` (x).  ``kr`` is
+    ``1/2 rho Cd_r d`` [kg/m^2]."""
     x = q[1]
-    # payload: relative air velocity u = w - J qd
-    u0 = w0
-    u1 = w1
-    u2 = w2
-    for i in range(5):
-        u0 -= J[0, i] * qd[i]
-        u1 -= J[1, i] * qd[i]
-        u2 -= J[2, i] * qd[i]
-    s = kp * math.sqrt(u0 * u0 + u1 * u1 + u2 * u2)
-    for i in range(5):
-        tau[i] += s * (J[0, i] * u0 + J[1, i] * u1 + J[2, i] * u2)
-    if kr == 0.0:
-        return
     # rope midpoint: Jacobian (J_trolley + J_p) / 2; the trolley has only the alpha, x columns
     ta0 = -x * J[1, 1]  # d(trolley)/d(alpha) = [-x sin(alpha), x cos(alpha), 0]
     ta1 = x * J[0, 1]
@@ -316,3 +326,30 @@ def add_drag(
     tau[1] += 0.5 * (J[0, 1] * f0 + J[1, 1] * f1)
     for i in range(5):
         tau[i] += 0.5 * (J[0, i] * f0 + J[1, i] * f1 + J[2, i] * f2)
+
+
+@kernel(inline=True)
+def add_drag(
+    q: np.ndarray,
+    qd: np.ndarray,
+    w0: float,
+    w1: float,
+    w2: float,
+    table: np.ndarray,
+    J: np.ndarray,
+    tau: np.ndarray,
+) -> None:
+    """Add the generalized drag forces on the payload and the rope to ``tau`` (5) of the
+    rigid model: :func:`payload_drag`, then :func:`rope_drag` (the hook plant calls the
+    two itself, with its own payload Jacobian).
+
+    ``(w0, w1, w2)`` is the air velocity (world frame); ``table`` the wind's table (its row
+    1 ``[kp, kr]``); ``J`` is (3, 5) scratch, left holding the payload's Jacobian.
+    """
+    kp = table[1, 0]
+    kr = table[1, 1]
+    payload_jacobian(q, J)
+    payload_drag(qd, w0, w1, w2, kp, J, tau)
+    if kr == 0.0:
+        return
+    rope_drag(q, qd, w0, w1, w2, kr, J, tau)
