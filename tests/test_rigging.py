@@ -571,11 +571,6 @@ def test_no_sling_is_the_single_pendulum_bit_for_bit() -> None:
         ({"rigging": {"hook_mass": 1.0, "sling_length": 2.5}}, "rigging.sling_length", "l_max"),
         ({"rigging": {"hook_mass": 1.0, "sling": 0.5}}, "rigging.sling", "allowed here"),
         (
-            {"rigging": {"hook_mass": 1.0, "sling_length": 0.5}, "drives": {"x": {}}},
-            "rigging.sling_length",
-            "drives.x",
-        ),
-        (
             {"rigging": {"hook_mass": 1.0, "sling_length": 0.5}, "method": "dop853"},
             "method",
             "hook and sling",

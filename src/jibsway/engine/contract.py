@@ -30,7 +30,7 @@ from .._jit import kernel
 from ..model.drives import A_INERTIA, A_MODE, MODE_IDEAL, N_DRIVE_CARRY
 from ..model.kernels import matrix_scratch
 from ..model.layout import Layout
-from ..model.plants import PLANT_RIGID, scratch_size, state_names
+from ..model.plants import PLANT_ELASTIC, scratch_size, state_names
 from .derived import Derived
 from .events import EV_SLACK_ROPE
 from .result import SimulationResult, Status
@@ -278,11 +278,12 @@ def _one_block(rows: int, widths: Sequence[int]) -> list[np.ndarray]:
 
 
 def hoist_width(model: CraneModel) -> int:
-    """Columns of ``out_hoist``: 2 when ``model`` is the rigid rope and its hoist (of any
-    run of a batch model) has a drive train, else 0 (such a run logs nothing more: its
-    tension is formed from its logged input, :mod:`jibsway.engine.derived`)."""
+    """Columns of ``out_hoist``: 2 when ``model`` is the rigid rope (with or without a hook
+    and sling) and its hoist (of any run of a batch model) has a drive train, else 0 (such
+    a run logs nothing more: its tension is formed from its logged input or, on the
+    elastic rope, its states, :mod:`jibsway.engine.derived`)."""
     driven = bool(np.any(model.drive_table[..., 2, A_MODE] != MODE_IDEAL))
-    return 2 if driven and model.plant_model == PLANT_RIGID else 0
+    return 2 if driven and model.plant_model != PLANT_ELASTIC else 0
 
 
 def make_data(model: CraneModel, n_samples: int) -> CraneData:

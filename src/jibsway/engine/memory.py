@@ -194,7 +194,7 @@ def run_bytes(
     """
     import numpy as np
 
-    from ..model.plants import PLANT_RIGID
+    from ..model.plants import PLANT_ELASTIC
     from .derived import DERIVED_NAMES
 
     ctrl = system.controller
@@ -205,7 +205,7 @@ def run_bytes(
     n_p = system.plant_states  # the plant's own states: logged and trajectory columns
     table = 1 + 10 + 3 + commanded + nsig + n_p + len(DERIVED_NAMES)  # the derived columns too
     columns = 10 + nz + 3 + 3 + nsig + n_p
-    if system.actuator.drives[2] is not None and system.plant_model == PLANT_RIGID:
+    if system.actuator.drives[2] is not None and system.plant_model != PLANT_ELASTIC:
         columns += 2  # the hoist's force the engine logs (contract.hoist_width)
     if streamed:
         sensor = system.sensor

@@ -142,18 +142,21 @@ def plant_derivative(m: CraneModel, w: Workspace, X: np.ndarray, r: int, dX: np.
     if m.plant_model == PLANT_ELASTIC:
         return elastic_rhs(m, w, X, w.u_app, w.dists, r, w.cm[SHARED], w.buf5, 0, False, dX)
     if m.plant_model == PLANT_HOOK:
-        return hook_rhs(m, w, X, w.u_app, w.dists, r, dX)
+        return hook_rhs(m, w, X, w.u_app, w.dists, r, w.buf5, 0, False, dX)
     return plant_rhs(m, w, X, w.u_app, w.dists, r, w.cm[SHARED], dX)
 
 
 @kernel(inline=True)
 def driven_derivative(m: CraneModel, d: CraneData, X: np.ndarray, r: int, dX: np.ndarray) -> bool:
     """:func:`plant_derivative` of a run with drive trains
-    (:func:`jibsway.model.rhs.plant_rhs_driven`, their brakes' state in ``d.carry``)."""
+    (:func:`jibsway.model.rhs.plant_rhs_driven`, their brakes' state in ``d.carry``; the
+    elastic rope's and the hook plant's right-hand sides with their ``driven`` flag)."""
     w = d.ws
     off = drive_offset(m)
     if m.plant_model == PLANT_ELASTIC:
         return elastic_rhs(m, w, X, w.u_app, w.dists, r, w.cm[SHARED], d.carry, off, True, dX)
+    if m.plant_model == PLANT_HOOK:
+        return hook_rhs(m, w, X, w.u_app, w.dists, r, d.carry, off, True, dX)
     return plant_rhs_driven(m, w, X, w.u_app, w.dists, r, w.cm[SHARED], d.carry, off, dX)
 
 

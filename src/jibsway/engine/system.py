@@ -85,17 +85,11 @@ class CraneSystem:
             )
 
     def _check_rigging(self) -> None:
-        """A hook and sling run on the rigid rope, without drive trains (what is modelled),
-        with a sling no longer than the longest rope (``limits.l_max``)."""
+        """A hook and sling run on the rigid rope (what is modelled; ideal drives or drive
+        trains), with a sling no longer than the longest rope (``limits.l_max``)."""
         s = self.rigging.sling_length
         if self.rope.elastic:
             raise InputError("rigging.sling_length", 'a sling needs [rope] model = "rigid"')
-        if any(d is not None for d in self.actuator.drives):
-            axis = DRIVE_AXES[[d is not None for d in self.actuator.drives].index(True)]
-            raise InputError(
-                "rigging.sling_length",
-                f"a sling runs with ideal drives only (drives.{axis} is set)",
-            )
         if not s <= self.limits.l_max:
             raise InputError(
                 "rigging.sling_length",

@@ -26,6 +26,17 @@ payload (the sling's angles are absolute), so Lagrange's ``l`` equation is the t
 masses' Newton equation along the rope, in which only the rope's pull ``-T e``, gravity
 and the loads on the payload appear.  :func:`rope_tension` evaluates it.
 
+Drive trains (:mod:`jibsway.model.drives`) run with the hook plant as with the rigid
+model: :func:`rigging_rhs_driven` adds the rigid model's drive block
+(:func:`jibsway.model.drives.drive_block`: the gear's loss and the brake in ``tau``, the
+reflected inertia ``J_m k^2`` on the 7x7 mass matrix's first three diagonal entries).
+With a hoist train the logged ``rope_tension`` is, as on the rigid rope, minus the hoist
+side's ``Q_l`` as the engine applied it, with the drum's pull
+``eta^(+-1) Fl + F_brake - J_r l_ddot`` for ``Fl``
+(:func:`jibsway.engine.rk4.rope_side_input`; the mean of the two steps around a sample,
+:mod:`jibsway.engine.derived`): the rope's pull at the hook, what the slack-rope check
+sees.
+
 Written in the subset of Python that numba compiles and that CPython runs on numpy arrays
 alike; the kernel allocates nothing (its matrices are views of ``scratch``).
 """
@@ -42,6 +53,7 @@ from .._jit import kernel
 from .._validate import nonnegative
 from ..errors import InputError
 from . import _generated_rigging as _gen
+from .drives import drive_block
 from .endstops import ACTION_BUFFER, ROW_ROPE, ROW_TROLLEY, buffer_force
 from .kernels import _friction_of, cholesky_solve, friction
 from .kernels import payload_jacobian as hook_jacobian  # the rigid payload's, at the hook
@@ -246,12 +258,59 @@ def rigging_rhs(
     (with a sling longer than 0) and ``sc`` (:data:`N_SCRATCH`) the scratch.  Returns False
     when M is not positive definite (the accelerations are then undefined).
     """
+    p, q, qd, _ = rigging_force(m, X, u, loads, r, rig, ip, sc)
+    _mass_and_bias(p, q, qd, sc)
+    return _solve(ip, sc, dX)
+
+
+@kernel(inline=True)
+def rigging_rhs_driven(
+    m: Any,
+    X: np.ndarray,
+    u: np.ndarray,
+    loads: np.ndarray,
+    r: int,
+    rig: np.ndarray,
+    ip: int,
+    sc: np.ndarray,
+    carry: np.ndarray,
+    off: int,
+    dX: np.ndarray,
+) -> bool:
+    """:func:`rigging_rhs` with drive trains (:mod:`jibsway.model.drives`), as the rigid
+    model's :func:`jibsway.model.rhs.plant_rhs_driven`: ``u`` holds each driven axis's
+    force ``k tau_m`` before losses, ``m.drive_table`` (3, N_ACT) the drives and
+    ``carry[off:]`` their brakes' state.  The drive block is the rigid model's,
+    :func:`jibsway.model.drives.drive_block`, on the first three of the seven coordinates
+    (alpha, x, l are the rigid model's: the gear's relation ``phi = k q_i`` does not see
+    the sling).  With zero rotor inertia, ``k = 1`` and efficiency 1 every added term is
+    an exact zero: :func:`rigging_rhs` to the bit."""
     p, q, qd, tau = rigging_force(m, X, u, loads, r, rig, ip, sc)
+    M = _mass_and_bias(p, q, qd, sc)
+    drive_block(m.drive_table, carry, off, q, qd, u, tau, M)
+    return _solve(ip, sc, dX)
+
+
+@kernel(inline=True)
+def _mass_and_bias(p: np.ndarray, q: np.ndarray, qd: np.ndarray, sc: np.ndarray) -> np.ndarray:
+    """M (7, 7) and ``C qd + G`` (7) into ``sc`` at ``q``, ``qd`` (7) and the parameters
+    ``p`` (6); returns the view of M."""
+    M = sc[S_M : S_M + N_DOF * N_DOF].reshape((N_DOF, N_DOF))
+    mass_and_bias(q, qd, p, M, sc[S_RHS : S_RHS + N_DOF])
+    return M
+
+
+@kernel(inline=True)
+def _solve(ip: int, sc: np.ndarray, dX: np.ndarray) -> bool:
+    """``qdd = M^-1 (tau - C qd - G)`` from ``sc`` (:func:`rigging_force`,
+    :func:`_mass_and_bias`) into ``dX`` (the hook's ten and the sling's four at ``ip``);
+    False when M is not positive definite."""
+    qd = sc[S_QD : S_QD + N_DOF]
+    tau = sc[S_TAU : S_TAU + N_DOF]
     rhs = sc[S_RHS : S_RHS + N_DOF]
     qdd = sc[S_QDD : S_QDD + N_DOF]
     M = sc[S_M : S_M + N_DOF * N_DOF].reshape((N_DOF, N_DOF))
     L = sc[S_L : S_L + N_DOF * N_DOF].reshape((N_DOF, N_DOF))
-    mass_and_bias(q, qd, p, M, rhs)
     for i in range(N_DOF):
         rhs[i] = tau[i] - rhs[i]
     ok = cholesky_solve(M, rhs, L, qdd)
@@ -281,12 +340,25 @@ def rope_tension(m: Any, X: np.ndarray, u: np.ndarray, loads: np.ndarray, r: int
 # called, not inlined: a plant the rigid run never takes (jibsway._jit.kernel)
 @kernel
 def hook_rhs(
-    m: Any, w: Any, X: np.ndarray, u: np.ndarray, loads: np.ndarray, r: int, dX: np.ndarray
+    m: Any,
+    w: Any,
+    X: np.ndarray,
+    u: np.ndarray,
+    loads: np.ndarray,
+    r: int,
+    carry: np.ndarray,
+    off: int,
+    driven: bool,
+    dX: np.ndarray,
 ) -> bool:
-    """:func:`rigging_rhs` as the engine runs it: ``m`` the run's
+    """:func:`rigging_rhs` as the engine runs it, or with ``driven``
+    :func:`rigging_rhs_driven` (the brakes' state in ``carry[off:]``; without, ``carry``
+    and ``off`` are not read): ``m`` the run's
     :class:`~jibsway.engine.contract.CraneModel` (the hook's parameters in ``m.rope_params``,
     its states the last ``m.plant_np`` of ``X``), ``w`` its workspace (the scratch
-    ``w.plant_scratch``; the friction is left in ``w.fric`` for the limit checks).
+    ``w.plant_scratch``; the friction is left in ``w.fric`` for the limit checks, and
+    with ``driven`` the hook's ``q``, ``qd`` (5) in ``w.q``, ``w.qd``, which the hoist's
+    logged pull reads, :func:`jibsway.engine.rk4.rope_side_input`).
 
     Returns False when M is not positive definite or the sling's ``|phi2|`` reaches the
     swing limit ``m.limit_theta2`` (the angles' chart, like the rope's, is singular at
@@ -295,7 +367,13 @@ def hook_rhs(
     ip = X.shape[0] - m.plant_np + P_PHI1
     rig = m.rope_params[R_HOOK : R_SLING + 1]
     sc = w.plant_scratch
-    ok = rigging_rhs(m, X, u, loads, r, rig, ip, sc, dX)
+    if driven:
+        ok = rigging_rhs_driven(m, X, u, loads, r, rig, ip, sc, carry, off, dX)
+        for i in range(5):
+            w.q[i] = X[i]
+            w.qd[i] = X[5 + i]
+    else:
+        ok = rigging_rhs(m, X, u, loads, r, rig, ip, sc, dX)
     for i in range(3):
         w.fric[i] = sc[S_FRIC + i]
     return ok and abs(X[ip + 1]) < m.limit_theta2
