@@ -182,3 +182,41 @@ def test_the_tension_with_a_hoist_train_is_the_newton_equation_of_hook_and_paylo
     # the hoist's command alone is not the pull: the gear's loss and the drum's
     # J_r l_ddot make 1.3 N of difference (measured)
     assert np.abs(-r.u[1:-1, 2] - newton)[50:].max() > 0.5
+
+
+def _gear_loss(force: np.ndarray, velocity: np.ndarray, eta: float) -> np.ndarray:
+    """Loss power of a gear, from its definition: motoring (F v >= 0) a share 1 - eta of
+    the motor's power, generating the load's power times 1 - eta."""
+    p = force * velocity
+    return p - np.where(p >= 0.0, eta * p, p / eta)
+
+
+def test_the_energy_balance_of_a_move_with_lossy_gears() -> None:
+    """The paper's task under RASMC through torque-mode trains of efficiency 0.8, no
+    friction: ``d/dt (E + sum J_m k^2 v^2 / 2) = sum (F v - loss)``, ``F`` the logged
+    force ``k tau_m`` before losses."""
+    eta = 0.8
+    trains = {axis: {**keys, "efficiency": eta} for axis, keys in TRAINS.items()}
+    s = 0.4
+    r = run({**sling(s), "drives": trains, "friction": {"enabled": False}})
+    assert r.status == Status.COMPLETED, r.message
+    dt = float(r.t[1] - r.t[0])
+    p = rigging.parameters(np.array([M_PAYLOAD, 3.6, 6.8, G]), np.array([M_HOOK, s]))
+    q = np.concatenate([r.x[:, :5], r.p[:, :2]], axis=1)
+    qd = np.concatenate([r.x[:, 5:10], r.p[:, 2:4]], axis=1)
+    plant = np.array([rigging.energy(a.copy(), b.copy(), p) for a, b in zip(q, qd, strict=True)])
+    total = plant + 0.5 * (reflected(trains) * r.x[:, 5:8] ** 2).sum(axis=1)
+    F = r.u[:, :3]
+    v = r.x[:, 5:8]
+    power = (F * v).sum(axis=1)
+    loss = sum(_gear_loss(F[:, i], v[:, i], eta) for i in range(3))
+    work = np.concatenate([[0.0], np.cumsum(0.5 * (power[1:] + power[:-1]) * dt)])
+    lost = np.concatenate([[0.0], np.cumsum(0.5 * (loss[1:] + loss[:-1]) * dt)])
+    gap = total - total[0] - (work - lost)
+    # the trapezoid's O(dt^2) and the gear's direction flipping inside a step: measured
+    # 2.9e-6 J at most, on an energy that spans 6.4 J
+    assert np.abs(gap).max() < 2e-5
+    # the balance would not close without the loss (1.29 J lost, measured), which takes
+    # power both ways: motoring and generating
+    assert lost[-1] > 0.5
+    assert ((F * v) < 0.0).any() and ((F * v) > 0.0).any()
