@@ -9,9 +9,12 @@ import tomllib
 from pathlib import Path
 
 import numpy as np
+import pytest
 
+from jibsway.cli import main
 from jibsway.engine.result import SimulationResult, Status
 from jibsway.engine.simulate import simulate
+from jibsway.errors import InputError
 from jibsway.model import rigging
 from jibsway.scenario import build
 
@@ -220,3 +223,26 @@ def test_the_energy_balance_of_a_move_with_lossy_gears() -> None:
     # power both ways: motoring and generating
     assert lost[-1] > 0.5
     assert ((F * v) < 0.0).any() and ((F * v) > 0.0).any()
+
+
+def test_what_a_sling_with_drive_trains_still_refuses_it_refuses_in_one_line(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """The FMU's plant is the single pendulum on ideal sources, and a sling needs the rigid
+    rope: each says so in one line, exit status 2 from the command."""
+    scen = tmp_path / "rig.toml"
+    scen.write_text(
+        "[rigging]\nhook_mass = 0.3\nsling_length = 0.4\n[drives.x]\nrotor_inertia = 1e-5\n"
+    )
+    out = tmp_path / "crane.fmu"
+    assert main(["export-fmu", str(scen), "--out", str(out)]) == 2
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert len(lines) == 1 and "drives.x" in lines[0] and "the FMU" in lines[0], lines
+    assert not out.exists()
+    doc = {**sling(0.4), "drives": TRAINS}
+    doc["rope"] = {"model": "elastic", "stiffness_EA": 1e5, "drum_mass": 1.0}
+    with pytest.raises(InputError) as info:
+        build(doc, "s.toml")
+    line = info.value.line()
+    assert line.startswith("s.toml: rigging.sling_length: ") and "rigid" in line, line
+    assert "\n" not in line
