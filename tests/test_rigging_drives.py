@@ -12,11 +12,13 @@ import numpy as np
 import pytest
 
 from jibsway.cli import main
+from jibsway.engine.derived import Derived
 from jibsway.engine.result import SimulationResult, Status
 from jibsway.engine.simulate import simulate
 from jibsway.errors import InputError
 from jibsway.model import rigging
 from jibsway.scenario import build
+from jibsway.trajectory import TrajectoryWriter, columns_of, read_table
 
 ROOT = Path(__file__).resolve().parent.parent
 M_PAYLOAD = 1.0
@@ -246,3 +248,29 @@ def test_what_a_sling_with_drive_trains_still_refuses_it_refuses_in_one_line(
     line = info.value.line()
     assert line.startswith("s.toml: rigging.sling_length: ") and "rigid" in line, line
     assert "\n" not in line
+
+
+def test_a_streamed_sling_run_with_a_hoist_train_logs_what_the_whole_run_does(
+    tmp_path: Path,
+) -> None:
+    """The hoist's logged pull goes through the stream's blocks: the streamed file is the
+    whole run's table, its rope tension included."""
+    sc = build({"duration": 0.5, **sling(0.4), "drives": {"l": {**TRAINS["l"], "efficiency": 0.9}}})
+    whole = simulate(sc.system, sc.options)
+    assert whole.status == Status.COMPLETED, whole.message
+    tension = column(whole, "rope_tension")
+    assert np.isfinite(tension).all() and tension.min() > 0.0
+    path = tmp_path / "streamed.csv"
+    system, options = sc.system, sc.options
+    writer = TrajectoryWriter(
+        path,
+        "csv",
+        columns_of(system),
+        options.dt,
+        commanded=system.actuator.enabled,  # a drive train's command is logged beside it
+        derive=Derived.of(system),
+    )
+    simulate(system, options, sink=writer)
+    header, streamed = read_table(path)
+    assert header == whole.columns()
+    np.testing.assert_array_equal(streamed, whole.table())
