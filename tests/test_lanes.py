@@ -265,6 +265,59 @@ def check_exact_lanes_are_the_scalar_kernel_to_the_bit(kinds: tuple[str, ...]) -
             np.testing.assert_array_equal(got[r][1], res.u)
 
 
+FIG6 = FIG2.with_name("fig6.toml")
+
+
+def _scaled_fig6(kind: str, count: int, seed: int, duration: float = 6.0) -> list:
+    """fig6 runs as the shipped league draws them: the five disturbances scaled by a
+    factor drawn per run (fig6's own amplitudes times 0 to 1) and a seed per run, so each
+    run's noise has its own frequencies and phases (the lanes evaluate their sines
+    together)."""
+    rng = np.random.default_rng(seed)
+    out = []
+    for i in range(count):
+        f = rng.uniform(0.0, 1.0)
+        sets = [f"controller.kind='{kind}'", f"duration={duration}", f"seed={seed + i}",
+                f"disturbance.parts.0.amplitude={1.5 * f}", f"disturbance.parts.1.amplitude={1.0 * f}",
+                f"disturbance.parts.2.amplitude={2.0 * f}", f"disturbance.parts.3.rms={0.1 * f}",
+                f"disturbance.parts.4.value={0.15 * f}", f"plant.m={rng.uniform(0.5, 2.0)}"]  # fmt: skip
+        out.append(load(FIG6, sets))
+    return out
+
+
+def test_lanes_evaluate_each_runs_own_noise() -> None:
+    scs = _scaled_fig6("pd", lanes.LANES + 1, seed=21)  # a full block and a padded one
+    comps = [make_model(s.system, s.options).dist_comps for s in scs]
+    assert len({c[:, 1:].tobytes() for c in comps}) == len(comps)  # every run its own sines
+    out = _compare(scs)
+    assert all(o.status.value == "completed" for o in out)
+
+
+def check_exact_noise_in_lanes_is_the_scalar_kernel_to_the_bit() -> None:
+    """A block of fig6 runs, each with its own noise (strength and seed drawn per run),
+    repeats simulate's samples to the bit in the exact build (the lanes' noise sines are
+    the C library's there)."""
+    group = _scaled_fig6("rasmc", 3, seed=22, duration=3.0)
+    got: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+
+    def keep(r: int, last: int, x: np.ndarray, u: np.ndarray) -> None:
+        got[r] = (x.copy(), u.copy())
+
+    arrays = [make_model(s.system, s.options) for s in group]
+    lanes.run_group(
+        arrays,
+        np.stack([s.system.limits.table() for s in group]),
+        group[0].options.n_steps,
+        group[0].options.dt,
+        group[0].options.theta2_limit,
+        keep,
+    )
+    for r, sc in enumerate(group):
+        res = simulate(sc.system, sc.options)
+        np.testing.assert_array_equal(got[r][0], res.x)
+        np.testing.assert_array_equal(got[r][1], res.u)
+
+
 def test_groups_outside_the_lane_loop_controllers_take_the_generic_path() -> None:
     """Sampled mode, another kind and RASMC's consistent variant run in lanes (the generic
     path); a host controller does not."""
@@ -337,7 +390,8 @@ def test_lanes_built_with_the_c_library_are_the_scalar_kernel_to_the_bit() -> No
     )
     assert done.returncode == 0, done.stderr[-3000:]
     assert done.stdout.split() == [
-        *("exact-bits", "ok", "exact-failing", "ok", "exact-generic", "ok"),
+        *("exact-bits", "ok", "exact-failing", "ok", "exact-noise", "ok"),
+        *("exact-generic", "ok"),
     ]
 
 

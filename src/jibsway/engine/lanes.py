@@ -112,13 +112,13 @@ from ..controllers.rasmc import (
     P_VARIANT,
 )
 from ..model._terms import mass_and_bias
-from ..model.disturbance import disturbance_eval
+from ..model.disturbance import disturbance_eval, disturbance_sum
 from ..model.drives import A_MODE, A_RATE
 from ..model.kernels import SHARED, payload_jacobian
 from ..model.plants import PLANT_HOOK
 from ..model.reference import reference_eval
 from ..model.turbulence import add_drag, wind_velocity
-from ..model.vmath import vexp, vsincos, vtanh
+from ..model.vmath import vexp, vsin, vsincos, vtanh
 from .contract import C_SIG, C_TPREV, C_UCMD, C_UHOLD, C_UPREV
 from .lanegen import lane_kernel
 from .metric_names import HOLD
@@ -224,6 +224,13 @@ def _sc(x: float) -> tuple[float, float]:
     if EXACT:
         return math.sin(x), math.cos(x)
     return vsincos(x)
+
+
+@kernel(force_inline=True)
+def _sn(x: float) -> float:
+    if EXACT:
+        return math.sin(x)
+    return vsin(x)
 
 
 @kernel(force_inline=True)
@@ -805,6 +812,10 @@ class LaneDevices(NamedTuple):
     carry: np.ndarray  # each lane's drive carry (LANES, C_SIG): the rk4 carry's C_* slots
     noise: np.ndarray  # each lane's sensor noise (LANES, n + 1, 10), or (LANES, 1, 10)
     src: np.ndarray  # per lane: the lane whose disturbance, wind force, gust it copies (LANES, 3)
+    omega: np.ndarray  # the block's noise components' omega [rad/s] and phi [rad] in lanes
+    phi: np.ndarray  # (C * LANES each; C the components of a run's disturbance)
+    sines: np.ndarray  # their sines at the time asked, in lanes (C * LANES) ...
+    sines2: np.ndarray  # ... and the same memory as (C, LANES), the view disturbance_sum reads
     act: np.ndarray  # drives per run (runs, 3, 2)
     delay: np.ndarray  # sensor delay [steps] per run (runs,)
     quant: np.ndarray  # sensor resolution per run (runs, 10)
@@ -1373,6 +1384,7 @@ def _make_entry(ctl: int, lean_form: bool = False) -> Any:
         shared_tab = rtab.shape[0] > 0
         shared_dist = dtab.shape[0] > 0
         disturbed = dparts.shape[1] > 0 and not shared_dist  # else the slots stay 0, or the table
+        nc = dcomp.shape[1] if disturbed else 0  # noise components per run
         precheck = ev_def.shape[1] == N_EVENTS
         sampled = mode.sampled
         src = dev.src
@@ -1406,6 +1418,9 @@ def _make_entry(ctl: int, lean_form: bool = False) -> Any:
             for i in range(10):
                 _put(w, S_X + i, lane, x0[r, i])
                 out_x[lane, 0, i] = x0[r, i]
+            for c in range(nc):
+                _put(dev.omega, c, lane, dcomp[r, c, 1])
+                _put(dev.phi, c, lane, dcomp[r, c, 2])
             for i in range(nz):
                 _put(w, S_X + 10 + i, lane, z0[r, i])
             _put(w, S_OK, lane, 1.0)
@@ -1463,10 +1478,17 @@ def _make_entry(ctl: int, lean_form: bool = False) -> Any:
                             _put(w, S_DIST + 5 * rr + i, lane, v)
             for rr in range(nr if disturbed else 0):
                 tr = t if rr == 0 else (t + 0.5 * dt if rr == 1 else t_next)
+                # the noise's sines, across lanes (a noise part sums tens of them)
+                for c in range(nc):
+                    for lane in range(nl):
+                        arg = _get(dev.omega, c, lane) * tr + _get(dev.phi, c, lane)
+                        _put(dev.sines, c, lane, _sn(arg))
                 for lane in range(LANES):
                     first = src[lane, 0]  # a lane whose disturbance another has: a copy
                     if first == lane:
-                        disturbance_eval(tr, dparts[runs[lane]], dcomp[runs[lane]], buf5, rr == 2)
+                        r = runs[lane]
+                        sines = dev.sines2[:, lane : lane + 1]
+                        disturbance_sum(tr, dparts[r], dcomp[r], sines, True, buf5, rr == 2)
                         for i in range(5):
                             _put(w, S_DIST + 5 * rr + i, lane, buf5[i])
                     else:
@@ -1868,6 +1890,8 @@ def _devices(arrays: Sequence[Any]) -> LaneDevices:
         return np.ascontiguousarray(np.stack([getattr(a, name) for a in arrays]))
 
     first = arrays[0]
+    nc = first.dist_comps.shape[0]
+    sines = np.zeros(nc * LANES)
     return LaneDevices(
         io=np.zeros((LANES, max(int(first.ctrl_nio), 1))),
         iol=np.zeros(max(int(first.ctrl_nio), 1) * LANES),
@@ -1877,6 +1901,10 @@ def _devices(arrays: Sequence[Any]) -> LaneDevices:
         carry=np.zeros((LANES, C_SIG)),
         noise=np.zeros((LANES, first.sensor_noise.shape[0], 10)),
         src=np.zeros((LANES, 3), dtype=np.int64),
+        omega=np.zeros(nc * LANES),
+        phi=np.zeros(nc * LANES),
+        sines=sines,
+        sines2=sines.reshape(nc, LANES),
         act=stack("drive_table"),
         delay=np.array([a.sensor_delay for a in arrays], dtype=np.int64),
         quant=stack("sensor_quant"),

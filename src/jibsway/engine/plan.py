@@ -263,7 +263,6 @@ def _signature(options: SimulationOptions, a: CraneModel, key: tuple | None) -> 
         a.wind_table.shape,
         a.ref_moves.shape,
         a.sensor_noise.shape,
-        a.plant_model,
         a.plant_np,
     )
 
@@ -308,7 +307,11 @@ def route_batch(
     :func:`~jibsway.engine.contract.make_model`) for the batched engine.
 
     ``policy``: one of :data:`LANE_POLICIES`.  A run's group follows its plan's options
-    (a ``numba`` run's are sampled): its model must be made with them (``plans[i].options``).
+    (``plans[i].options``; a ``numba`` run's are sampled), which the caller then runs it
+    with.  ``models[i]`` may be made with the options given: of a model the grouping reads
+    its shapes, kind and tables, not its mode (a ``numba`` run's lane form is the generic
+    one in either mode), and :func:`~jibsway.engine.batch.run_many` makes a run's model
+    again when its plan changed the options.
 
     Raises
     ------

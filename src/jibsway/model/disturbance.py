@@ -174,6 +174,23 @@ def disturbance_eval(
     Edges are compared with a tolerance of ``EDGE_TOL * max(1, |t|)``: grid times are
     ``k * dt`` and miss a decimal edge such as 0.009 s by an ulp, either way.
     """
+    disturbance_sum(t, parts, comps, comps, False, out, left)
+
+
+@kernel(inline=True)
+def disturbance_sum(
+    t: float,
+    parts: np.ndarray,
+    comps: np.ndarray,
+    sines: np.ndarray,
+    shared: bool,
+    out: np.ndarray,
+    left: bool,
+) -> None:
+    """:func:`disturbance_eval`; with ``shared`` the sine of each noise component ``k`` of
+    ``comps`` (C, 3) [``amplitude, omega, phi``] is read from ``sines[k, 0]``
+    (``sin(omega_k t + phi_k)`` at the same ``t``, evaluated by the caller: the lanes
+    evaluate their runs' sines together) instead of evaluated here."""
     for i in range(5):
         out[i] = 0.0
     tol = EDGE_TOL * max(1.0, abs(t))
@@ -207,5 +224,6 @@ def disturbance_eval(
             v = 0.0
             first = int(a)
             for k in range(first, first + int(b)):
-                v += comps[k, 0] * math.sin(comps[k, 1] * t + comps[k, 2])
+                sk = sines[k, 0] if shared else math.sin(comps[k, 1] * t + comps[k, 2])
+                v += comps[k, 0] * sk
         out[dof] += v
