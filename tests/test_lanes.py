@@ -266,6 +266,13 @@ def check_exact_lanes_are_the_scalar_kernel_to_the_bit(kinds: tuple[str, ...]) -
 
 
 FIG6 = FIG2.with_name("fig6.toml")
+FIG6_STRENGTHS = (
+    ("0.amplitude", 1.5),
+    ("1.amplitude", 1.0),
+    ("2.amplitude", 2.0),
+    ("3.rms", 0.1),
+    ("4.value", 0.15),
+)  # fig6.toml's disturbances, scaled per run
 
 
 def _scaled_fig6(kind: str, count: int, seed: int, duration: float = 6.0) -> list:
@@ -277,10 +284,10 @@ def _scaled_fig6(kind: str, count: int, seed: int, duration: float = 6.0) -> lis
     out = []
     for i in range(count):
         f = rng.uniform(0.0, 1.0)
-        sets = [f"controller.kind='{kind}'", f"duration={duration}", f"seed={seed + i}",
-                f"disturbance.parts.0.amplitude={1.5 * f}", f"disturbance.parts.1.amplitude={1.0 * f}",
-                f"disturbance.parts.2.amplitude={2.0 * f}", f"disturbance.parts.3.rms={0.1 * f}",
-                f"disturbance.parts.4.value={0.15 * f}", f"plant.m={rng.uniform(0.5, 2.0)}"]  # fmt: skip
+        sets = [f"controller.kind='{kind}'", f"duration={duration}", f"seed={seed + i}"]
+        sets.append(f"plant.m={rng.uniform(0.5, 2.0)}")
+        for key, value in FIG6_STRENGTHS:
+            sets.append(f"disturbance.parts.{key}={value * f}")
         out.append(load(FIG6, sets))
     return out
 

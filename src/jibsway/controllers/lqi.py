@@ -32,6 +32,7 @@ error would drive it further stops integrating; the others go on.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
 from typing import Any
@@ -42,6 +43,7 @@ from .._jit import kernel
 from .._validate import boolean, entries
 from ..errors import InputError
 from ..model.linearize import PAPER_STATE_NAMES, linearize, lqr, quasi_static
+from ..model.params import PlantParams
 from . import kinds
 from .base import Controller
 from .layout import IO_Q, IO_R, IO_RD, IO_RDD, IO_U, IO_Y, NOMINAL, Field, KernelIo, ParamLayout
@@ -143,6 +145,31 @@ class IntegralAction(Controller):
         return u0, ff
 
 
+@functools.lru_cache(maxsize=64)
+def design(
+    nominal: tuple[float, ...],
+    op: tuple[float, float, float],
+    Q: tuple[float, ...],
+    R: tuple[float, ...],
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
+    """(L2), (L3) on the nominal model ``(m, Mt, J0, g)`` linearized at rest at ``op``
+    ``(alpha, x, l)``: the gain ``K`` (3, 13), the holding input ``u_op`` (3), the
+    quasi-steady feedforward ``U_ff`` (3, 3) and the closed loop's fastest rate [1/s].
+
+    Cached (read-only arrays): a league or a sweep builds the same design for every draw
+    of one nominal model, and the Riccati solve is most of a build.
+    """
+    lin = linearize(np.array([op[0], op[1], op[2], 0.0, 0.0]), PlantParams(*nominal))
+    paper = lin.reordered()
+    A_aug, B_aug = augment_integral(paper.A, paper.B)
+    K = lqr(A_aug, B_aug, np.diag(Q), np.diag(R))
+    rate = float(np.max(np.abs(np.linalg.eigvals(A_aug - B_aug @ K))))
+    out = (K, lin.u_op.copy(), quasi_static(lin)[0])
+    for a in out:
+        a.setflags(write=False)
+    return (*out, rate)
+
+
 @dataclass(frozen=True)
 class LQI(IntegralAction):
     """LQR with integral action (L1)-(L5), designed at ``operating_point``.
@@ -197,16 +224,12 @@ class LQI(IntegralAction):
         alpha, x, length = (float(v) for v in self.operating_point)
         if not length > 0:
             raise InputError("operating_point", "rope length must be > 0")
-        lin = linearize(np.array([alpha, x, length, 0.0, 0.0]), self.nominal)
-        paper = lin.reordered()
-        A_aug, B_aug = augment_integral(paper.A, paper.B)
-        K = lqr(A_aug, B_aug, np.diag(self.Q), np.diag(self.R))
-        object.__setattr__(self, "K", K)
-        object.__setattr__(self, "_u_op", lin.u_op.copy())
-        object.__setattr__(self, "_U_ff", quasi_static(lin)[0])
-        object.__setattr__(
-            self, "_rate", float(np.max(np.abs(np.linalg.eigvals(A_aug - B_aug @ K))))
-        )
+        nominal = tuple(float(v) for v in self.nominal.to_array())
+        K, u_op, U_ff, rate = design(nominal, (alpha, x, length), self.Q, self.R)
+        object.__setattr__(self, "K", K.copy())
+        object.__setattr__(self, "_u_op", u_op.copy())
+        object.__setattr__(self, "_U_ff", U_ff.copy())
+        object.__setattr__(self, "_rate", rate)
 
     def describe(self) -> dict[str, Any]:
         U_ff = np.round(self._U_ff, 12).tolist()  # type: ignore[attr-defined]

@@ -18,6 +18,7 @@ operating-point input ``Fl = -m g`` for comparison.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -74,6 +75,30 @@ def given_gain(value: Any) -> np.ndarray:
     return out
 
 
+def closed_loop_rate(A: np.ndarray, B: np.ndarray, K: np.ndarray) -> float:
+    """The fastest pole of ``A - B K`` [1/s]: what the step check asks of a gain."""
+    return float(np.max(np.abs(np.linalg.eigvals(A - B @ K))))
+
+
+@functools.lru_cache(maxsize=64)
+def design(
+    nominal: tuple[float, ...],
+    op: tuple[float, float, float],
+    Q: tuple[float, ...],
+    R: tuple[float, ...],
+) -> tuple[np.ndarray, float]:
+    """The LQR gain (3, 10, the paper's state order, read-only) on the nominal model ``(m,
+    Mt, J0, g)`` linearized at rest at ``op`` ``(alpha, x, l)`` with the weights ``Q``,
+    ``R``, and the closed loop's fastest rate [1/s].  Cached: a league or a sweep builds
+    the same gain for every draw of one nominal model, and the Riccati solve is most of a
+    build."""
+    lin = linearize(np.array([op[0], op[1], op[2], 0.0, 0.0]), PlantParams(*nominal))
+    paper = lin.reordered()
+    K = lqr(paper.A, paper.B, np.diag(Q), np.diag(R))
+    K.setflags(write=False)
+    return K, closed_loop_rate(paper.A, paper.B, K)
+
+
 @dataclass(frozen=True)
 class LQR(Controller):
     """LQR on the model linearized at ``operating_point``.
@@ -113,14 +138,18 @@ class LQR(Controller):
         alpha, x, length = (float(v) for v in self.operating_point)
         if not length > 0:
             raise InputError("operating_point", "rope length must be > 0")
-        lin = linearize(np.array([alpha, x, length, 0.0, 0.0]), self.nominal).reordered()
         given = self.K is not None
-        K = given_gain(self.K) if given else lqr(lin.A, lin.B, np.diag(self.Q), np.diag(self.R))
+        nominal = tuple(float(v) for v in self.nominal.to_array())
+        if given:
+            K = given_gain(self.K)
+            lin = linearize(np.array([alpha, x, length, 0.0, 0.0]), self.nominal).reordered()
+            rate = closed_loop_rate(lin.A, lin.B, K)
+        else:
+            K, rate = design(nominal, (alpha, x, length), self.Q, self.R)
+            K = K.copy()
         object.__setattr__(self, "_given", given)
         # the step check asks for the fastest closed-loop pole: keep it from this linearization
-        object.__setattr__(
-            self, "_rate", float(np.max(np.abs(np.linalg.eigvals(lin.A - lin.B @ K))))
-        )
+        object.__setattr__(self, "_rate", rate)
         object.__setattr__(self, "K", K)
 
     @classmethod
