@@ -336,6 +336,16 @@ def test_groups_follow_kind_and_coverage_and_host_runs_run_alone():
         route_batch(systems[:1], [replace(options[0], method="dop853")], models[:1])
 
 
+def test_runs_the_lanes_do_not_model_say_which_model_it_is():
+    """The plan's reason names the plant the lanes lack: the hook and sling, the elastic
+    rope, each its own."""
+    hook = _batch(["pd"], rigging={"hook_mass": 0.3, "sling_length": 0.4})
+    rope = _batch(["pd"], rope={"model": "elastic", "stiffness_EA": 1e4, "drum_mass": 1.0})
+    for batch, says, not_says in ((hook, "hook and sling", "elastic"), (rope, "elastic", "hook")):
+        (why,) = route_batch(*batch).reasons
+        assert "single-run loop" in why and says in why and not_says not in why, why
+
+
 def test_a_run_alone_takes_the_metrics_it_is_given_or_the_kernels():
     import math
 

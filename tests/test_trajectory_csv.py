@@ -121,6 +121,27 @@ def test_the_writer_streams_the_same_file(tmp_path: Path):
     assert header == cols and same_bits(back, whole)
 
 
+def test_the_writer_refuses_rows_that_do_not_fit_its_columns(tmp_path: Path):
+    """Column names with the commanded inputs but ``commanded=False`` would write rows
+    three values short of the header: the writer says so instead."""
+    from jibsway.engine.stream import Block
+
+    n = 5
+    cols = ["t", *(f"x{i}" for i in range(10)), "T", "Fx", "Fl", "T_cmd", "Fx_cmd", "Fl_cmd"]
+    block = Block(np.zeros((n, 10)), np.zeros((n, 1)), np.zeros((n, 3)), np.ones((n, 3)),
+                  np.zeros((n, 0)))  # fmt: skip
+    for commanded, fits in ((True, True), (False, False)):
+        w = TrajectoryWriter(tmp_path / f"{commanded}.csv", "csv", cols, 1e-3, commanded=commanded)
+        if fits:
+            w.write(0, block)
+            w.close()
+            header, back = read_table(tmp_path / f"{commanded}.csv")
+            assert header == cols and back.shape == (n, len(cols))
+        else:
+            with pytest.raises(ValueError, match="14 values a row for 17 columns"):
+                w.write(0, block)
+
+
 def test_writing_imports_no_pandas():
     """pyarrow's pa.array(ndarray) imports pandas first: 0.6 s of a fresh simulate's write."""
     import subprocess

@@ -397,6 +397,11 @@ class TrajectoryWriter:
     def _emit(self, table: np.ndarray) -> None:
         if table.shape[0] == 0:
             return
+        if table.shape[1] != len(self.columns):  # a column list and flags that disagree
+            raise ValueError(
+                f"{table.shape[1]} values a row for {len(self.columns)} columns "
+                f"(commanded={self.commanded}, derived={self.derive is not None})"
+            )
         self.rows += table.shape[0]
         if self.fmt == "csv":
             self._fh.write(csv_block(table))

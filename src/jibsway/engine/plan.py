@@ -37,7 +37,7 @@ from typing import TYPE_CHECKING, Any
 from ..controllers.hosted import HostController, is_host
 from ..controllers.njit import NUMBA_KIND_ID, NumbaController, sampled_options
 from ..errors import InputError
-from ..model.plants import PLANT_RIGID
+from ..model.plants import PLANT_ELASTIC
 from .memory import check_fits, run_bytes
 from .system import CraneSystem, SimulationOptions
 
@@ -287,14 +287,14 @@ def _user_function(system: CraneSystem) -> Any:
 
 
 def lanes_refuse(model: CraneModel, sampled: bool) -> str:
-    """Why the lanes cannot run ``model`` (:func:`jibsway.engine.lanes.why_not`, and a
-    plant other than the rigid rope, :mod:`jibsway.model.plants`, whose right-hand side
-    the lanes' stage does not have), or ``""`` when they can."""
+    """Why the lanes cannot run ``model`` (:func:`jibsway.engine.lanes.why_not`, and the
+    elastic rope, :mod:`jibsway.model.plants`, whose right-hand side the lanes' stage does
+    not have), or ``""`` when they can."""
     from .lanes import why_not  # its kernels load only for a batch
 
-    if model.plant_model != PLANT_RIGID:
+    if model.plant_model == PLANT_ELASTIC:
         return "the elastic rope (the single-run loop models it; the lanes' stage does not)"
-    return why_not(model, sampled)
+    return why_not(model, sampled)  # the hook plant's reason too
 
 
 def route_batch(
