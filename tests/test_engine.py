@@ -194,12 +194,12 @@ def test_disturbance_edge_at_a_decimal_time_acts_from_that_sample_on():
     assert out[1] == 10.0
 
 
-def test_disturbance_with_the_noise_sines_given_is_disturbance_eval_to_the_bit():
-    """The lanes evaluate the noise's sines of all their runs together and hand each run's
-    to disturbance_sum: with the sines libm gives (what the exact lane build uses), the
-    disturbance is disturbance_eval's to the bit, at the nodes and left limits an RK4 step
-    asks for, noise windows and other parts included."""
-    from jibsway.model.disturbance import disturbance_eval, disturbance_sum
+def test_disturbance_with_the_noise_sums_given_is_disturbance_eval_to_the_bit():
+    """The lanes sum the noise of all their runs together and hand each run its noise
+    parts' values: summed in the same order with the sines libm gives (what the exact lane
+    build uses), the disturbance is disturbance_eval's to the bit, at the nodes and left
+    limits an RK4 step asks for, noise windows and other parts included."""
+    from jibsway.model.disturbance import D_NOISE, disturbance_eval, disturbance_sum
 
     dist = Disturbance(
         (
@@ -211,19 +211,22 @@ def test_disturbance_with_the_noise_sines_given_is_disturbance_eval_to_the_bit()
     )
     tab, comps = dist.tables()
     rng = np.random.default_rng(5)
-    sines = np.zeros((comps.shape[0], 3))[:, 1:2]  # a strided view, as the lanes pass one
+    sums = np.zeros((tab.shape[0], 3))[:, 1:2]  # a strided view, as the lanes pass one
     for t in np.concatenate([[0.0, 1.0], rng.uniform(0.0, 15.0, 300)]):
-        for k in range(comps.shape[0]):
-            sines[k, 0] = math.sin(comps[k, 1] * t + comps[k, 2])
+        for j in np.flatnonzero(tab[:, 1] == D_NOISE):
+            v = 0.0
+            for k in range(int(tab[j, 4]), int(tab[j, 4] + tab[j, 5])):
+                v += comps[k, 0] * math.sin(comps[k, 1] * t + comps[k, 2])
+            sums[j, 0] = v
         for left in (False, True):
             want, got = np.empty(5), np.empty(5)
             disturbance_eval(t, tab, comps, want, left)
-            disturbance_sum(t, tab, comps, sines, True, got, left)
+            disturbance_sum(t, tab, comps, sums, True, got, left)
             assert np.array_equal(got, want), (t, left)
             assert t < 1e-12 or (want[3] != 0.0 and want[1] != 0.0)  # noise and sine on
-        if t > 0.0:  # wrong sines: the noise changes (it reads them), the sine part not
-            sines[:, 0] += 1.0
-            disturbance_sum(t, tab, comps, sines, True, got, True)
+        if t > 0.0:  # wrong sums: the noise changes (it reads them), the sine part not
+            sums[:, 0] += 1.0
+            disturbance_sum(t, tab, comps, sums, True, got, True)
             assert got[3] != want[3] and got[1] == want[1]
 
 

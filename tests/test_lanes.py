@@ -278,8 +278,7 @@ FIG6_STRENGTHS = (
 def _scaled_fig6(kind: str, count: int, seed: int, duration: float = 6.0) -> list:
     """fig6 runs as the shipped league draws them: the five disturbances scaled by a
     factor drawn per run (fig6's own amplitudes times 0 to 1) and a seed per run, so each
-    run's noise has its own frequencies and phases (the lanes evaluate their sines
-    together)."""
+    run's noise has its own frequencies and phases (the lanes sum it across lanes)."""
     rng = np.random.default_rng(seed)
     out = []
     for i in range(count):
@@ -294,8 +293,12 @@ def _scaled_fig6(kind: str, count: int, seed: int, duration: float = 6.0) -> lis
 
 def test_lanes_evaluate_each_runs_own_noise() -> None:
     scs = _scaled_fig6("pd", lanes.LANES + 1, seed=21)  # a full block and a padded one
-    comps = [make_model(s.system, s.options).dist_comps for s in scs]
-    assert len({c[:, 1:].tobytes() for c in comps}) == len(comps)  # every run its own sines
+    models = [make_model(s.system, s.options) for s in scs]
+    assert len({m.dist_comps[:, 1:].tobytes() for m in models}) == len(models)  # own sines
+    assert lanes._noise_rows(models).tolist() == [[3, 0, 64]]  # summed across lanes
+    other = _draws("pd", 2, seed=3)[1]  # another scenario's parts: each lane its own
+    other_model = make_model(other.system, other.options)
+    assert lanes._noise_rows([*models[:2], other_model]).shape == (0, 3)
     out = _compare(scs)
     assert all(o.status.value == "completed" for o in out)
 

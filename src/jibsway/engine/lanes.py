@@ -112,7 +112,7 @@ from ..controllers.rasmc import (
     P_VARIANT,
 )
 from ..model._terms import mass_and_bias
-from ..model.disturbance import disturbance_eval, disturbance_sum
+from ..model.disturbance import D_NOISE, disturbance_eval, disturbance_sum
 from ..model.drives import A_MODE, A_RATE
 from ..model.kernels import SHARED, payload_jacobian
 from ..model.plants import PLANT_HOOK
@@ -812,10 +812,13 @@ class LaneDevices(NamedTuple):
     carry: np.ndarray  # each lane's drive carry (LANES, C_SIG): the rk4 carry's C_* slots
     noise: np.ndarray  # each lane's sensor noise (LANES, n + 1, 10), or (LANES, 1, 10)
     src: np.ndarray  # per lane: the lane whose disturbance, wind force, gust it copies (LANES, 3)
-    omega: np.ndarray  # the block's noise components' omega [rad/s] and phi [rad] in lanes
-    phi: np.ndarray  # (C * LANES each; C the components of a run's disturbance)
-    sines: np.ndarray  # their sines at the time asked, in lanes (C * LANES) ...
-    sines2: np.ndarray  # ... and the same memory as (C, LANES), the view disturbance_sum reads
+    noise_rows: np.ndarray  # the group's noise parts [row, first, count] (Q, 3), when every
+    # run has them in the same rows of its table, else (0, 3): see _noise_rows
+    amp: np.ndarray  # the block's noise components' amplitude, omega [rad/s] and phi [rad]
+    omega: np.ndarray  # in lanes (C * LANES each; C the components of a run's table)
+    phi: np.ndarray
+    sums: np.ndarray  # each noise part's value at the step's three times, in lanes, flat
+    sums3: np.ndarray  # (3 * P * LANES) and as (3, P, LANES), the view disturbance_sum reads
     act: np.ndarray  # drives per run (runs, 3, 2)
     delay: np.ndarray  # sensor delay [steps] per run (runs,)
     quant: np.ndarray  # sensor resolution per run (runs, 10)
@@ -1384,7 +1387,9 @@ def _make_entry(ctl: int, lean_form: bool = False) -> Any:
         shared_tab = rtab.shape[0] > 0
         shared_dist = dtab.shape[0] > 0
         disturbed = dparts.shape[1] > 0 and not shared_dist  # else the slots stay 0, or the table
-        nc = dcomp.shape[1] if disturbed else 0  # noise components per run
+        nq = dev.noise_rows.shape[0] if disturbed else 0  # noise parts summed across lanes
+        nc = dcomp.shape[1] if nq > 0 else 0  # their components
+        npart = dparts.shape[1]
         precheck = ev_def.shape[1] == N_EVENTS
         sampled = mode.sampled
         src = dev.src
@@ -1419,6 +1424,7 @@ def _make_entry(ctl: int, lean_form: bool = False) -> Any:
                 _put(w, S_X + i, lane, x0[r, i])
                 out_x[lane, 0, i] = x0[r, i]
             for c in range(nc):
+                _put(dev.amp, c, lane, dcomp[r, c, 0])
                 _put(dev.omega, c, lane, dcomp[r, c, 1])
                 _put(dev.phi, c, lane, dcomp[r, c, 2])
             for i in range(nz):
@@ -1478,17 +1484,25 @@ def _make_entry(ctl: int, lean_form: bool = False) -> Any:
                             _put(w, S_DIST + 5 * rr + i, lane, v)
             for rr in range(nr if disturbed else 0):
                 tr = t if rr == 0 else (t + 0.5 * dt if rr == 1 else t_next)
-                # the noise's sines, across lanes (a noise part sums tens of them)
-                for c in range(nc):
+                # each noise part's sum of tens of sines, across lanes; a step starts where
+                # the last one ended (the same time, so the same sums)
+                node = 2 if (rr == 0 and k > 0) else rr
+                for q in range(nq if node == rr else 0):
+                    slot = node * npart + dev.noise_rows[q, 0]
                     for lane in range(nl):
-                        arg = _get(dev.omega, c, lane) * tr + _get(dev.phi, c, lane)
-                        _put(dev.sines, c, lane, _sn(arg))
+                        _put(dev.sums, slot, lane, 0.0)
+                    c0 = dev.noise_rows[q, 1]
+                    for c in range(c0, c0 + dev.noise_rows[q, 2]):
+                        for lane in range(nl):
+                            arg = _get(dev.omega, c, lane) * tr + _get(dev.phi, c, lane)
+                            v = _get(dev.sums, slot, lane) + _get(dev.amp, c, lane) * _sn(arg)
+                            _put(dev.sums, slot, lane, v)
                 for lane in range(LANES):
                     first = src[lane, 0]  # a lane whose disturbance another has: a copy
                     if first == lane:
                         r = runs[lane]
-                        sines = dev.sines2[:, lane : lane + 1]
-                        disturbance_sum(tr, dparts[r], dcomp[r], sines, True, buf5, rr == 2)
+                        sums = dev.sums3[node, :, lane : lane + 1]
+                        disturbance_sum(tr, dparts[r], dcomp[r], sums, nq > 0, buf5, rr == 2)
                         for i in range(5):
                             _put(w, S_DIST + 5 * rr + i, lane, buf5[i])
                     else:
@@ -1882,6 +1896,23 @@ def _sources(keys: Sequence[bytes], block: Sequence[int]) -> np.ndarray:
     return np.array([first.setdefault(keys[r], lane) for lane, r in enumerate(block)])
 
 
+def _noise_rows(arrays: Sequence[Any]) -> np.ndarray:
+    """``[row, first, count]`` (Q, 3) of each noise part of a group whose runs all have the
+    same parts (DOF and kind) in the same rows and their noise components at the same rows of
+    the components table (as draws of one scenario do, whatever their amplitudes, seeds and
+    windows): the lanes then sum the noise across lanes (:func:`run_lanes`).  Else (0, 3),
+    and each lane evaluates its own (:func:`jibsway.model.disturbance.disturbance_eval`)."""
+    first = arrays[0].dist_parts
+    rows = [j for j in range(first.shape[0]) if int(first[j, 1]) == D_NOISE]
+    same = all(
+        np.array_equal(a.dist_parts[:, :2], first[:, :2])
+        and np.array_equal(a.dist_parts[rows, 4:6], first[rows, 4:6])
+        for a in arrays[1:]
+    )
+    found = [(j, int(first[j, 4]), int(first[j, 5])) for j in rows] if same else []
+    return np.array(found, dtype=np.int64).reshape(-1, 3)
+
+
 def _devices(arrays: Sequence[Any]) -> LaneDevices:
     """The generic path's per-run arrays of a group and fresh per-lane ones (the noise and
     the copy sources are set per block by :func:`run_group`)."""
@@ -1891,7 +1922,8 @@ def _devices(arrays: Sequence[Any]) -> LaneDevices:
 
     first = arrays[0]
     nc = first.dist_comps.shape[0]
-    sines = np.zeros(nc * LANES)
+    npart = first.dist_parts.shape[0]
+    sums = np.zeros(3 * npart * LANES)
     return LaneDevices(
         io=np.zeros((LANES, max(int(first.ctrl_nio), 1))),
         iol=np.zeros(max(int(first.ctrl_nio), 1) * LANES),
@@ -1901,10 +1933,12 @@ def _devices(arrays: Sequence[Any]) -> LaneDevices:
         carry=np.zeros((LANES, C_SIG)),
         noise=np.zeros((LANES, first.sensor_noise.shape[0], 10)),
         src=np.zeros((LANES, 3), dtype=np.int64),
+        noise_rows=_noise_rows(arrays),
+        amp=np.zeros(nc * LANES),
         omega=np.zeros(nc * LANES),
         phi=np.zeros(nc * LANES),
-        sines=sines,
-        sines2=sines.reshape(nc, LANES),
+        sums=sums,
+        sums3=sums.reshape(3, npart, LANES),
         act=stack("drive_table"),
         delay=np.array([a.sensor_delay for a in arrays], dtype=np.int64),
         quant=stack("sensor_quant"),

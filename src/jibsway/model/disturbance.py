@@ -182,15 +182,14 @@ def disturbance_sum(
     t: float,
     parts: np.ndarray,
     comps: np.ndarray,
-    sines: np.ndarray,
-    shared: bool,
+    sums: np.ndarray,
+    given: bool,
     out: np.ndarray,
     left: bool,
 ) -> None:
-    """:func:`disturbance_eval`; with ``shared`` the sine of each noise component ``k`` of
-    ``comps`` (C, 3) [``amplitude, omega, phi``] is read from ``sines[k, 0]``
-    (``sin(omega_k t + phi_k)`` at the same ``t``, evaluated by the caller: the lanes
-    evaluate their runs' sines together) instead of evaluated here."""
+    """:func:`disturbance_eval`; with ``given`` the value of each noise part ``j`` at ``t``,
+    its sum of sinusoids, is read from ``sums[j, 0]`` (evaluated by the caller in the same
+    order: the lanes sum their runs' noise together) instead of summed here."""
     for i in range(5):
         out[i] = 0.0
     tol = EDGE_TOL * max(1.0, abs(t))
@@ -223,7 +222,7 @@ def disturbance_sum(
         else:  # D_NOISE
             v = 0.0
             first = int(a)
-            for k in range(first, first + int(b)):
-                sk = sines[k, 0] if shared else math.sin(comps[k, 1] * t + comps[k, 2])
-                v += comps[k, 0] * sk
+            for k in range(first, first + (0 if given else int(b))):
+                v += comps[k, 0] * math.sin(comps[k, 1] * t + comps[k, 2])
+            v = sums[j, 0] if given else v
         out[dof] += v
