@@ -62,8 +62,11 @@ def _chunk_ms(
     from jibsway.engine import batch
     from jibsway.scenario import load
 
-    # runs that differ a little (payload mass), as a sweep's do
-    scs = [load(scenario, [*sets, f"plant.m={1.0 + 0.01 * i}"]) for i in range(chunk)]
+    # runs that differ a little (payload mass), as a sweep's do; "{i}" in a setting: the run
+    scs = [
+        load(scenario, [*(s.format(i=i) for s in sets), f"plant.m={1.0 + 0.01 * i}"])
+        for i in range(chunk)
+    ]
     systems = [s.system for s in scs]
     options = [s.options for s in scs]
     policy = ("auto" if simd else "generic") if lanes_on else "never"
@@ -100,6 +103,9 @@ def bench_kinds(repeats: int) -> list[dict[str, Any]]:
         (k, (f"controller.kind='{k}'",), True) for k in KINDS
     ]
     cases += [("rasmc fig6 (disturbances)", (), True)]
+    # a league's draws: each run its own noise (seed) and strength
+    league = ("seed={i}", "disturbance.parts.3.rms=0.0{i:02d}")
+    cases += [("rasmc fig6, seed and noise per run", league, True)]
     cases += [(f"{k} (generic path)", (f"controller.kind='{k}'",), False) for k in ("pd", "rasmc")]
     cases += [("rasmc sampled 10 ms, noise, saturation", SAMPLED_NOISY, True)]
     rows = []

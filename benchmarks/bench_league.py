@@ -6,6 +6,7 @@ Run from the repository root::
     python benchmarks/bench_league.py --quick        # n = 100, 2,000 resamples
     python benchmarks/bench_league.py --json out.json
     python benchmarks/bench_league.py --runs 40      # the shipped league's runs, 40 draws
+    python benchmarks/bench_league.py --controllers  # per entry, 16 draws: lanes vs single
 
 Measured in one process, medians over repeats, on the same synthetic paired data:
 
@@ -170,6 +171,52 @@ def bench_runs(draws: int, workers: int | None, table: str | None) -> dict[str, 
     }
 
 
+def bench_controllers(repeats: int) -> list[dict[str, Any]]:
+    """Per entry of the shipped league: its first 16 draws (one lane block) through the
+    batched engine, in lanes and on the single-run loop (``policy="never"``, the usual
+    way: one run after another), CPU ms per run of one thread, medians of ``repeats``; and
+    the scenario build per run (the campaign does it for every run)."""
+    import statistics
+
+    from jibsway.analysis.metrics import table2_row
+    from jibsway.engine.batch import run_many
+    from jibsway.league.spec import load_league
+    from jibsway.scenario.loader import build
+
+    path = ROOT / "src" / "jibsway" / "scenarios" / "league" / "paper.toml"
+    spec = load_league(path).sweep
+    by: dict[str, list[Any]] = {}
+    for run in spec.runs():
+        by.setdefault(run.controller, []).append(run)
+    rows = []
+    for name, runs in by.items():
+        runs = runs[:16]
+        t0 = time.thread_time()
+        scs = [
+            build(spec.document(r), str(spec.scenario_path), spec.scenario_path.parent)
+            for r in runs
+        ]
+        built = 1e3 * (time.thread_time() - t0) / len(runs)
+        systems = [s.system for s in scs]
+        options = [s.options for s in scs]
+        times: dict[str, list[float]] = {"auto": [], "never": []}
+        for policy in times:
+            run_many(systems, options, table2_row, policy=policy)  # warm-up: compile or load
+        for _ in range(repeats):
+            for policy in times:
+                t0 = time.thread_time()
+                run_many(systems, options, table2_row, policy=policy)
+                times[policy].append(1e3 * (time.thread_time() - t0) / len(runs))
+        lane, single = (statistics.median(times[p]) for p in ("auto", "never"))
+        rows.append({"controller": name, "build_ms": built, "lanes_ms": lane, "single_ms": single})
+        print(
+            f"{name:18s} build {built:6.2f}  lanes {lane:7.2f}  single {single:7.2f} ms/run: "
+            f"{single / lane:5.1f}x",
+            flush=True,
+        )
+    return rows
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true")
@@ -177,7 +224,13 @@ def main() -> None:
     parser.add_argument("--runs", type=int, default=None, metavar="DRAWS")
     parser.add_argument("--workers", type=int, default=None)
     parser.add_argument("--table", default=None)
+    parser.add_argument("--controllers", action="store_true", help="per entry: lanes vs single")
     args = parser.parse_args()
+    if args.controllers:
+        rows = bench_controllers(3)
+        if args.json:
+            Path(args.json).write_text(json.dumps(rows, indent=2))
+        return
     if args.runs is not None:
         runs = bench_runs(args.runs, args.workers, args.table)
         print(
