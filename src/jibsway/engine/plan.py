@@ -37,7 +37,7 @@ from typing import TYPE_CHECKING, Any
 from ..controllers.hosted import HostController, is_host
 from ..controllers.njit import NUMBA_KIND_ID, NumbaController, sampled_options
 from ..errors import InputError
-from ..model.plants import PLANT_RIGID
+from ..model.plants import PLANT_ELASTIC
 from .memory import check_fits, run_bytes
 from .system import CraneSystem, SimulationOptions
 
@@ -263,7 +263,6 @@ def _signature(options: SimulationOptions, a: CraneModel, key: tuple | None) -> 
         a.wind_table.shape,
         a.ref_moves.shape,
         a.sensor_noise.shape,
-        a.plant_model,
         a.plant_np,
     )
 
@@ -288,14 +287,14 @@ def _user_function(system: CraneSystem) -> Any:
 
 
 def lanes_refuse(model: CraneModel, sampled: bool) -> str:
-    """Why the lanes cannot run ``model`` (:func:`jibsway.engine.lanes.why_not`, and a
-    plant other than the rigid rope, :mod:`jibsway.model.plants`, whose right-hand side
-    the lanes' stage does not have), or ``""`` when they can."""
+    """Why the lanes cannot run ``model`` (:func:`jibsway.engine.lanes.why_not`, and the
+    elastic rope, :mod:`jibsway.model.plants`, whose right-hand side the lanes' stage does
+    not have), or ``""`` when they can."""
     from .lanes import why_not  # its kernels load only for a batch
 
-    if model.plant_model != PLANT_RIGID:
+    if model.plant_model == PLANT_ELASTIC:
         return "the elastic rope (the single-run loop models it; the lanes' stage does not)"
-    return why_not(model, sampled)
+    return why_not(model, sampled)  # the hook plant's reason too
 
 
 def route_batch(
@@ -308,7 +307,11 @@ def route_batch(
     :func:`~jibsway.engine.contract.make_model`) for the batched engine.
 
     ``policy``: one of :data:`LANE_POLICIES`.  A run's group follows its plan's options
-    (a ``numba`` run's are sampled): its model must be made with them (``plans[i].options``).
+    (``plans[i].options``; a ``numba`` run's are sampled), which the caller then runs it
+    with.  ``models[i]`` may be made with the options given: of a model the grouping reads
+    its shapes, kind and tables, not its mode (a ``numba`` run's lane form is the generic
+    one in either mode), and :func:`~jibsway.engine.batch.run_many` makes a run's model
+    again when its plan changed the options.
 
     Raises
     ------

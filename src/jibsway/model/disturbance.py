@@ -174,6 +174,22 @@ def disturbance_eval(
     Edges are compared with a tolerance of ``EDGE_TOL * max(1, |t|)``: grid times are
     ``k * dt`` and miss a decimal edge such as 0.009 s by an ulp, either way.
     """
+    disturbance_sum(t, parts, comps, comps, False, out, left)
+
+
+@kernel(inline=True)
+def disturbance_sum(
+    t: float,
+    parts: np.ndarray,
+    comps: np.ndarray,
+    sums: np.ndarray,
+    given: bool,
+    out: np.ndarray,
+    left: bool,
+) -> None:
+    """:func:`disturbance_eval`; with ``given`` the value of each noise part ``j`` at ``t``,
+    its sum of sinusoids, is read from ``sums[j, 0]`` (evaluated by the caller in the same
+    order: the lanes sum their runs' noise together) instead of summed here."""
     for i in range(5):
         out[i] = 0.0
     tol = EDGE_TOL * max(1.0, abs(t))
@@ -206,6 +222,7 @@ def disturbance_eval(
         else:  # D_NOISE
             v = 0.0
             first = int(a)
-            for k in range(first, first + int(b)):
+            for k in range(first, first + (0 if given else int(b))):
                 v += comps[k, 0] * math.sin(comps[k, 1] * t + comps[k, 2])
+            v = sums[j, 0] if given else v
         out[dof] += v
