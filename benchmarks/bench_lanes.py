@@ -31,7 +31,11 @@ mode).  Measured after a warm-up that loads the compile cache:
 6. with ``--numba``: a block of 16 fig2 runs of a user's ``@njit`` law (``kind = "numba"``,
    :data:`LAW`, sampled every 1 ms) through the lanes, and the same runs one by one on
    their own loop (``policy="never"``: each through ``simulate``, engine/userloop.py, as
-   campaigns ran them before), interleaved: CPU ms per run, medians.
+   campaigns ran them before), interleaved: CPU ms per run, medians;
+7. with ``--buffers``: fig2's RASMC task with the trolley's and the rope's limits set to
+   ``buffer`` inside the move (:data:`BUFFERS`: both buffers hit), 16 runs a chunk through
+   the lanes (the generic path, which adds the buffers per lane) and through the single-run
+   loop: CPU ms per run, medians.
 """
 
 from __future__ import annotations
@@ -111,6 +115,25 @@ def bench_kinds(repeats: int) -> list[dict[str, Any]]:
         ratio = single / lane
         print(f"{name:40s} lanes {lane:7.2f} ms/run, single {single:7.2f} ms/run: {ratio:5.1f}x")
     return rows
+
+
+BUFFERS = (
+    "events.trolley_range='buffer'",
+    "events.rope_length='buffer'",
+    "limits.x_max=0.7",  # fig2 moves the trolley to 0.8 m and the rope to 1.0 m
+    "limits.l_max=0.9",
+)
+
+
+def bench_buffers(repeats: int) -> dict[str, Any]:
+    """fig2 RASMC with both end buffers hit: lane and single ms per run, medians."""
+    lane = statistics.median(_chunk_ms(True, 16, repeats, BUFFERS))
+    single = statistics.median(_chunk_ms(False, 16, repeats, BUFFERS))
+    print(
+        f"fig2 RASMC with end buffers: lanes {lane:.2f} ms/run, single {single:.2f} ms/run: "
+        f"{single / lane:.1f}x"
+    )
+    return {"lanes_ms": lane, "single_ms": single, "repeats": repeats, "chunk": 16}
 
 
 def bench_numba(repeats: int) -> dict[str, Any]:
@@ -285,6 +308,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--kinds", action="store_true", help="also every kind and the variants")
     ap.add_argument("--memory", action="store_true", help="also metrics in the loop vs kept")
     ap.add_argument("--numba", action="store_true", help="also a numba law, lanes vs alone")
+    ap.add_argument(
+        "--buffers", action="store_true", help="time fig2 with end buffers hit (and nothing else)"
+    )
     ap.add_argument("--json", type=Path, help="write the results here")
     ap.add_argument("--cold", help="time a cold first batch of this kind (and nothing else)")
     ap.add_argument("--src", type=Path, default=ROOT / "src", help="the package for --cold")
@@ -295,6 +321,11 @@ def main(argv: list[str] | None = None) -> int:
             args.json.write_text(json.dumps(res_cold, indent=2))
         return 0
     sys.path.insert(0, str(ROOT / "src"))
+    if args.buffers:
+        res_buf = {"buffers": bench_buffers(args.repeats)}
+        if args.json:
+            args.json.write_text(json.dumps(res_buf, indent=2))
+        return 0
     lane = _chunk_ms(True, 16, args.repeats)
     single = _chunk_ms(False, 16, args.repeats)
     res: dict[str, Any] = {

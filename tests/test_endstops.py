@@ -217,7 +217,7 @@ def test_the_resolved_scenario_records_the_buffers_it_used(tmp_path):
     )
 
 
-def test_buffered_runs_go_to_the_single_path_and_a_batch_gives_the_same_numbers():
+def test_buffered_runs_go_to_the_lanes_and_a_batch_gives_the_same_numbers():
     from jibsway.engine import lanes
     from jibsway.engine.batch import run_many
 
@@ -229,11 +229,10 @@ def test_buffered_runs_go_to_the_single_path_and_a_batch_gives_the_same_numbers(
         limits=Limits(actions=BUFFERS),
     )
     options = SimulationOptions(duration=0.5)
-    assert "buffer" in lanes.why_not(make_model(system, options), False)
-    assert lanes.why_not(make_model(CraneSystem(), options), False) == ""
+    assert lanes.why_not(make_model(system, options), False) == ""
     single = simulate(system, options)
     (out,) = run_many([system], [options])
-    assert out.engine != "lanes"
+    assert out.engine == "lanes"
     assert out.status == single.status and out.events == tuple(e.name for e in single.events)
     assert "trolley_range" in out.events and out.t_end == single.t[-1]
 
@@ -261,3 +260,35 @@ def test_a_rescaled_crane_gets_the_buffer_its_masses_give(tmp_path):
         mass = plant.m if event == "rope_length" else plant.Mt + plant.m
         assert math.sqrt(k / mass) / (2 * math.pi) == pytest.approx(10.0 / math.sqrt(lam))
         assert c / (2 * math.sqrt(k * mass)) == pytest.approx(0.3)
+
+
+def test_the_events_table_layout_keeps_its_addresses():
+    """The rows and columns of the events table are declared by name
+    (model/endstops.py EVENT_ROWS, EVENT_COLUMNS); their addresses are the ones the table
+    had when it was numbered by hand, which the FMU's and the golden record's tables
+    hold: rows slack_rope .. diverged 0 .. 4, columns action, low, high, stiffness,
+    damping 0 .. 4."""
+    from jibsway.engine import events
+    from jibsway.model import endstops
+
+    assert [endstops.EVENT_ROWS[e] for e in events.EVENTS] == [0, 1, 2, 3, 4]
+    assert events.EVENTS == ("slack_rope", "rope_length", "trolley_range", "swing", "diverged")
+    assert (endstops.ROW_ROPE, endstops.ROW_TROLLEY) == (1, 2)
+    cols = ("action", "low", "high", "stiffness", "damping")
+    assert cols == events.TABLE_COLUMNS
+    assert [endstops.EVENT_COLUMNS[c] for c in cols] == [0, 1, 2, 3, 4]
+    assert (endstops.COL_STIFFNESS, endstops.COL_DAMPING) == (3, 4)
+    assert endstops.ACTION_BUFFER == 3.0 and events.ACTIONS == ("off", "warn", "stop", "buffer")
+    # Limits.table writes each value where its names say
+    limits = Limits(l_min=0.2, l_max=1.7, x_min=0.1, x_max=1.2, actions=BUFFERS)
+    plant = PlantParams()
+    table = limits.table(plant)
+    assert table.shape == (5, 5)
+    rope = table[endstops.ROW_ROPE]
+    k, c = limits.buffer("rope_length", plant)
+    assert rope.tolist() == [3.0, 0.2, 1.7, k, c]
+    k, c = limits.buffer("trolley_range", plant)
+    assert table[endstops.ROW_TROLLEY].tolist() == [3.0, 0.1, 1.2, k, c]
+    assert table[events.EV_SWING].tolist() == [2.0, -math.inf, limits.swing_warn, 0.0, 0.0]
+    assert table[events.EV_SLACK_ROPE].tolist() == [2.0, 0.0, math.inf, 0.0, 0.0]
+    assert table[events.EV_DIVERGED].tolist() == [2.0, -math.inf, 100.0, 0.0, 0.0]

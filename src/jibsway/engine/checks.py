@@ -23,7 +23,7 @@ import math
 import numpy as np
 
 from .._jit import kernel
-from ..model.endstops import ACTION_BUFFER, ROW_ROPE, buffer_force
+from ..model.endstops import ACTION_BUFFER, COL_ACTION, COL_HIGH, COL_LOW, ROW_ROPE, buffer_force
 from ..model.plants import (
     N_ELASTIC_STATES,
     N_HOOK_STATES,
@@ -145,7 +145,7 @@ def check_events(
     """
     stop = -1
     for e in range(ev_def.shape[0]):
-        if ev_def[e, 0] == 0.0:
+        if ev_def[e, COL_ACTION] == 0.0:
             continue
         if e == EV_SLACK_ROPE:
             v = -(u_app[2] - fric[2] + dists[0, 2])  # rope tension: what the hoist pulls
@@ -166,11 +166,11 @@ def check_events(
                 v = max(v, abs(X[i]))
         else:
             continue
-        if v < ev_def[e, 1] or v > ev_def[e, 2]:
+        if v < ev_def[e, COL_LOW] or v > ev_def[e, COL_HIGH]:
             if ev_out[e, 2] == 0.0:
                 ev_out[e, 0] = t
                 ev_out[e, 1] = v
             ev_out[e, 2] += 1.0
-            if ev_def[e, 0] == ACTION_STOP and stop < 0:
+            if ev_def[e, COL_ACTION] == ACTION_STOP and stop < 0:
                 stop = e
     return stop

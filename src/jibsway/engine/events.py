@@ -54,25 +54,24 @@ from ..errors import InputError
 from ..model import endstops
 from ..model.params import PlantParams
 
-EVENTS = ("slack_rope", "rope_length", "trolley_range", "swing", "diverged")
-ACTIONS = ("off", "warn", "stop", "buffer")
+EVENTS = tuple(endstops.EVENT_ROWS.offsets)
+"""The events, in the order of the events table's rows
+(:data:`jibsway.model.endstops.EVENT_ROWS`)."""
+ACTIONS = endstops.ACTIONS
 ACTION_ID = {a: i for i, a in enumerate(ACTIONS)}
 BUFFERED = ("rope_length", "trolley_range")
 """The events whose limit can be a buffer (the others are not travel limits)."""
 # the rows of the events table (Limits.table) and of the kernels' record, by name
-EV_SLACK_ROPE = EVENTS.index("slack_rope")
-EV_ROPE_LENGTH = EVENTS.index("rope_length")
-EV_TROLLEY_RANGE = EVENTS.index("trolley_range")
-EV_SWING = EVENTS.index("swing")
-EV_DIVERGED = EVENTS.index("diverged")
+EV_SLACK_ROPE = endstops.EVENT_ROWS["slack_rope"]
+EV_ROPE_LENGTH = endstops.EVENT_ROWS["rope_length"]
+EV_TROLLEY_RANGE = endstops.EVENT_ROWS["trolley_range"]
+EV_SWING = endstops.EVENT_ROWS["swing"]
+EV_DIVERGED = endstops.EVENT_ROWS["diverged"]
 ACTION_STOP = float(ACTION_ID["stop"])  # the action column of the table, as the kernels read it
-ACTION_BUFFER = float(ACTION_ID["buffer"])
-# the plant's buffer kernel (model/endstops.py) reads the same rows and action id
-assert ACTION_BUFFER == endstops.ACTION_BUFFER
-assert EV_ROPE_LENGTH == endstops.ROW_ROPE and EV_TROLLEY_RANGE == endstops.ROW_TROLLEY
-TABLE_COLUMNS = ("action", "low", "high", "stiffness", "damping")
-"""The columns of :meth:`Limits.table`; stiffness [N/m] and damping [N s/m] are 0 but in a
-row set to ``buffer``."""
+ACTION_BUFFER = endstops.ACTION_BUFFER
+TABLE_COLUMNS = tuple(endstops.EVENT_COLUMNS.offsets)
+"""The columns of :meth:`Limits.table` (:data:`jibsway.model.endstops.EVENT_COLUMNS`);
+stiffness [N/m] and damping [N s/m] are 0 but in a row set to ``buffer``."""
 BUFFER_FREQUENCY = 10.0
 """Default natural frequency of a buffer on the mass it stops [Hz].  Elastomer and cellular
 buffers of cranes stop the trolley in a contact of a few tens of milliseconds (a half
@@ -195,7 +194,7 @@ class Limits:
             (-inf, self.max_rate),
         ]
         modes = self.buffer_modes(plant)
-        rows = []
+        table = np.zeros((endstops.EVENT_ROWS.size, endstops.EVENT_COLUMNS.size))
         for name, a, (lo, hi) in zip(EVENTS, self.actions, bounds, strict=True):
             k, c, mass = modes.get(name, (0.0, 0.0, 1.0))
             if dt is not None and name in modes:
@@ -208,8 +207,13 @@ class Limits:
                         f"{dt:g} s cannot step (stable for dt <= {bound:.3g} s): lower the "
                         "stiffness or the step",
                     )
-            rows.append((ACTION_ID[a], lo, hi, k, c))
-        return np.array(rows, dtype=np.float64)
+            row = table[endstops.EVENT_ROWS[name]]
+            row[endstops.COL_ACTION] = ACTION_ID[a]
+            row[endstops.COL_LOW] = lo
+            row[endstops.COL_HIGH] = hi
+            row[endstops.COL_STIFFNESS] = k
+            row[endstops.COL_DAMPING] = c
+        return table
 
 
 def rk4_step_bound(stiffness: float, damping: float, mass: float) -> float:

@@ -33,7 +33,8 @@ every compiled controller kind
 ``hsmc``, ``lqi``, ``gslqi`` and the residual kinds), continuous and sampled mode, sensor
 noise, delay and quantization, rate limits and saturation, disturbances, force and
 turbulent wind (and drag in still air), shapers (they are in the reference tables),
-friction with or without a Stribeck peak, and the limits (events); and a user's ``@njit``
+friction with or without a Stribeck peak, the limits (events) and the trolley's and the
+rope's end-stop buffers; and a user's ``@njit``
 function (``numba``, sampled as on its single path: :func:`_user_entry`).  Outside: the host
 controllers (``python``, ``mpc``), and a controller of more than :data:`NZ_MAX` states; the
 method (RK4 only) is the router's to check.
@@ -50,9 +51,10 @@ Two forms of a stage (:func:`_make_stages`, :class:`LaneMode`):
   kind's own kernel and helpers, rewritten for the structure of arrays, never copied by
   hand), the drives by :func:`jibsway.engine.rk4.actuate` on each lane's command and
   drive carry (:func:`_control_lanes`), and a SIMD loop for the plant (:func:`_plant_lane`).
-  With wind the plant's loop is split where the generalized force is complete, and the
-  wind force and drag are added per lane by the scalar kernels in between
-  (:func:`_wind_lanes`).  Sampled mode evaluates the controller once per sample, holds its
+  With wind or end-stop buffers the plant's loop is split where the generalized force
+  of drive input, friction and disturbance is complete, and the buffers, the wind force
+  and drag are added per lane by the scalar kernels in between, in the scalar order
+  (:func:`_loads_lanes`).  Sampled mode evaluates the controller once per sample, holds its
   input and advances its state by ``control_dt`` times its derivative; the sensor is
   :func:`jibsway.engine.rk4.measure` per lane (:func:`_measure_lanes`), all as
   :func:`jibsway.engine.rk4.run_rk4` does, in its order.
@@ -114,11 +116,23 @@ from ..controllers.rasmc import (
 from ..model._terms import mass_and_bias
 from ..model.disturbance import disturbance_eval
 from ..model.drives import A_MODE, A_RATE
+from ..model.endstops import (
+    ACTION_BUFFER,
+    COL_ACTION,
+    COL_HIGH,
+    COL_LOW,
+    COL_STIFFNESS,
+    EVENT_ROWS,
+    ROW_ROPE,
+    ROW_TROLLEY,
+    buffer_force,
+)
 from ..model.kernels import SHARED, payload_jacobian
-from ..model.plants import PLANT_HOOK
+from ..model.plants import PLANT_HOOK, PLANT_RIGID
 from ..model.reference import reference_eval
 from ..model.turbulence import add_drag, wind_velocity
 from ..model.vmath import vexp, vsincos, vtanh
+from .checks import check_events
 from .contract import C_SIG, C_TPREV, C_UCMD, C_UHOLD, C_UPREV
 from .lanegen import lane_kernel
 from .metric_names import HOLD
@@ -146,6 +160,10 @@ NZ_MAX = 17  # rasmc's 17 states; pd has none
 NX = 10 + NZ_MAX
 NCP = 48  # controller parameter slots (rasmc uses 40)
 
+N_EVENTS = EVENT_ROWS.size  # rows of the limits table the vector check knows
+N_EVD = COL_HIGH + 1  # the columns it reads: action, low and high (model/endstops.py)
+assert (COL_ACTION, COL_LOW) == (0, 1)  # the first columns, in that order
+
 SLOTS = Layout(
     "lanes.w",
     ("plant", 4, "plant m, Mt, J0, g"),
@@ -168,7 +186,7 @@ SLOTS = Layout(
     ("kd", NX, "the stage derivative (NX)"),
     ("rs", 9, "the stage's reference (9)"),
     ("ds", 5, "the stage's disturbance (5)"),
-    ("evd", (5, 3), "the limits table, [action, low, high] for each of the 5 events (15)"),
+    ("evd", (N_EVENTS, N_EVD), "the limits table's [action, low, high] of each event"),
     ("live", 1, "1.0 while the lane runs (0: finished, or a padding copy)"),
     ("hit", 1, "1.0 when a limit may be crossed at the start of this step"),
     ("acc", 1, "sum of x - x over the new state: 0 when every entry is finite"),
@@ -216,7 +234,6 @@ S_MY = SLOTS["my"]
 S_WIND = SLOTS["wind"]
 S_WS = SLOTS["ws"]
 N_SLOTS = SLOTS.size
-N_EVENTS = 5  # rows of the limits table the vector check knows (engine/events.py EVENTS)
 
 
 @kernel(force_inline=True)
@@ -785,6 +802,7 @@ class LaneMode(NamedTuple):
     control_dt: float  # dt * control_every [s]
     sensed: bool  # sensor noise, delay or quantization: the controller sees S_MY
     windy: bool  # wind force or drag: the stage's force gets the wind per lane
+    buffered: bool  # an end-stop buffer in some run: the stage's force gets it per lane
     nz: int  # controller states
 
 
@@ -812,6 +830,7 @@ class LaneDevices(NamedTuple):
     wcomps: np.ndarray
     wdir: np.ndarray
     wtab: np.ndarray
+    ev: np.ndarray  # the events table per run (runs, events, 5), the buffers' columns too
     x: np.ndarray  # scratch: a state (10)
     y: np.ndarray  # scratch: a measured state (10)
     u: np.ndarray  # scratch: an applied input (3)
@@ -819,6 +838,8 @@ class LaneDevices(NamedTuple):
     qd: np.ndarray  # scratch (5)
     tau: np.ndarray  # scratch (5)
     J: np.ndarray  # scratch: the payload Jacobian (3, 5)
+    fric: np.ndarray  # scratch: a friction (3)
+    dist: np.ndarray  # scratch: the loads at a step's start (1, 5)
 
 
 def _gen_controller(cp: np.ndarray, io: np.ndarray, cm: np.ndarray, nl: int) -> None:
@@ -988,10 +1009,13 @@ def _measure_lanes(
 
 
 @kernel
-def _wind_lanes(w: np.ndarray, runs: np.ndarray, dev: LaneDevices) -> None:
-    """Add the wind force (along the run's direction, through the payload Jacobian) and the
-    drag of :func:`jibsway.model.turbulence.add_drag` to each live lane's ``S_TAU``, in
-    :func:`jibsway.engine.rk4.plant_derivative`'s order."""
+def _loads_lanes(w: np.ndarray, runs: np.ndarray, mode: LaneMode, dev: LaneDevices) -> None:
+    """Add the loads that act on each live lane's ``S_TAU`` past the drive input, friction
+    and disturbance, by the scalar kernels in :func:`jibsway.model.rhs.generalized_force`'s
+    order: the end stops' buffers on ``x`` and ``l`` (:func:`jibsway.model.endstops.buffer_force`,
+    a group with ``mode.buffered``), then the wind force (along the run's direction, through
+    the payload Jacobian) and the drag of :func:`jibsway.model.turbulence.add_drag` (a group
+    with ``mode.windy``)."""
     q = dev.q
     qd = dev.qd
     tau = dev.tau
@@ -1004,18 +1028,25 @@ def _wind_lanes(w: np.ndarray, runs: np.ndarray, dev: LaneDevices) -> None:
             q[i] = _get(w, S_Y + i, lane)
             qd[i] = _get(w, S_Y + 5 + i, lane)
             tau[i] = _get(w, S_TAU + i, lane)
-        wf = _get(w, S_WS, lane)
-        if wf != 0.0:
-            wdir = dev.wdir[r]
-            payload_jacobian(q, J)
-            for i in range(5):
-                tau[i] += wf * (J[0, i] * wdir[0] + J[1, i] * wdir[1] + J[2, i] * wdir[2])
-        wtab = dev.wtab[r]
-        if wtab[1, 0] != 0.0 or wtab[1, 1] != 0.0:
-            v0 = _get(w, S_WS + 1, lane)
-            v1 = _get(w, S_WS + 2, lane)
-            v2 = _get(w, S_WS + 3, lane)
-            add_drag(q, qd, v0, v1, v2, wtab, J, tau)
+        if mode.buffered:
+            ev = dev.ev[r]
+            if ev[ROW_TROLLEY, 0] == ACTION_BUFFER:
+                tau[1] += buffer_force(q[1], qd[1], ev, ROW_TROLLEY)
+            if ev[ROW_ROPE, 0] == ACTION_BUFFER:
+                tau[2] += buffer_force(q[2], qd[2], ev, ROW_ROPE)
+        if mode.windy:
+            wf = _get(w, S_WS, lane)
+            if wf != 0.0:
+                wdir = dev.wdir[r]
+                payload_jacobian(q, J)
+                for i in range(5):
+                    tau[i] += wf * (J[0, i] * wdir[0] + J[1, i] * wdir[1] + J[2, i] * wdir[2])
+            wtab = dev.wtab[r]
+            if wtab[1, 0] != 0.0 or wtab[1, 1] != 0.0:
+                v0 = _get(w, S_WS + 1, lane)
+                v1 = _get(w, S_WS + 2, lane)
+                v2 = _get(w, S_WS + 3, lane)
+                add_drag(q, qd, v0, v1, v2, wtab, J, tau)
         for i in range(5):
             _put(w, S_TAU + i, lane, tau[i])
 
@@ -1047,7 +1078,7 @@ def _make_stages(ctl: int, lean_form: bool = False) -> Any:
         the mode, the same in every lane, are outside the loops.  The SIMD controllers
         (``CTL_PD``, ``CTL_RASMC``) run in the lane loop; the generic path runs the controller
         and the drives per lane (:func:`_control_lanes`), then the plant in the lane loop,
-        split around the per-lane wind (:func:`_wind_lanes`) when there is wind.
+        split around the per-lane loads (:func:`_loads_lanes`) when there is wind or a buffer.
         """
         h, ts, tsamp = times
         r = 0 if s == 0 else (2 if s == 3 else 1)
@@ -1085,17 +1116,18 @@ def _make_stages(ctl: int, lean_form: bool = False) -> Any:
                         _put(w, S_KD + i, lane, 0.0)
             else:
                 _control_lanes(w, s, ts, tsamp, mode, runs, cp, dev)
-            if mode.windy:
-                for i in range(4):
-                    for lane in range(nl):
-                        _put(w, S_WS + i, lane, _get(w, S_WIND + 4 * r + i, lane))
+            if mode.windy or mode.buffered:
+                if mode.windy:
+                    for i in range(4):
+                        for lane in range(nl):
+                            _put(w, S_WS + i, lane, _get(w, S_WIND + 4 * r + i, lane))
                 if lean:
                     for lane in range(nl):
                         _plant_lane(w, lane, s, True, 1)
                 else:
                     for lane in range(nl):
                         _plant_lane(w, lane, s, False, 1)
-                _wind_lanes(w, runs, dev)
+                _loads_lanes(w, runs, mode, dev)
                 for lane in range(nl):
                     _plant_lane(w, lane, s, False, 2)
             elif lean:
@@ -1151,22 +1183,30 @@ def _event_values(w: np.ndarray, lane: int) -> tuple[float, float, float, float,
 
 
 @kernel(force_inline=True)
-def _events(w: np.ndarray, lane: int, t: float, ev_def: np.ndarray, ev_out: np.ndarray) -> int:
-    """:func:`jibsway.engine.rk4.check_events` at the start of a step, in one lane."""
-    stop = -1
-    v0, v1, v2, v3, v4 = _event_values(w, lane)
-    for e in range(ev_def.shape[0]):
-        if ev_def[e, 0] == 0.0:
-            continue
-        v = v0 if e == 0 else (v1 if e == 1 else (v2 if e == 2 else (v3 if e == 3 else v4)))
-        if v < ev_def[e, 1] or v > ev_def[e, 2]:
-            if ev_out[e, 2] == 0.0:
-                ev_out[e, 0] = t
-                ev_out[e, 1] = v
-            ev_out[e, 2] += 1.0
-            if ev_def[e, 0] == 2.0 and stop < 0:
-                stop = e
-    return stop
+def _events(
+    w: np.ndarray,
+    lane: int,
+    t: float,
+    ev_def: np.ndarray,
+    ev_out: np.ndarray,
+    dev: LaneDevices,
+) -> int:
+    """:func:`jibsway.engine.checks.check_events` at the start of a step, in one lane: the
+    lane's state, stage-0 input, friction and loads gathered into ``dev``'s scratch, so
+    that every action (``buffer`` too: recorded, the run goes on; the rope's buffer in
+    the slack-rope tension) is the scalar engine's."""
+    x = dev.x
+    u = dev.u
+    fric = dev.fric
+    dist = dev.dist
+    for i in range(10):
+        x[i] = _get(w, S_X + i, lane)
+    for i in range(3):
+        u[i] = _get(w, S_U + i, lane)
+        fric[i] = _get(w, S_FRIC + i, lane)
+    for i in range(5):
+        dist[0, i] = _get(w, S_DIST + i, lane)
+    return check_events(t, x, u, fric, dist, ev_def, ev_out, PLANT_RIGID)
 
 
 @kernel(force_inline=True)
@@ -1188,8 +1228,9 @@ def _same_reference(
 def _outside(w: np.ndarray, lane: int, e: int, v: float) -> bool:
     """Whether event ``e`` is on and ``v`` not inside its bounds (NaN: outside, so that
     :func:`_events` decides)."""
-    on = _get(w, S_EVD + 3 * e, lane) != 0.0
-    inside = (v >= _get(w, S_EVD + 3 * e + 1, lane)) & (v <= _get(w, S_EVD + 3 * e + 2, lane))
+    row = S_EVD + N_EVD * e
+    on = _get(w, row + COL_ACTION, lane) != 0.0
+    inside = (v >= _get(w, row + COL_LOW, lane)) & (v <= _get(w, row + COL_HIGH, lane))
     return on & (not inside)
 
 
@@ -1411,8 +1452,8 @@ def _make_entry(ctl: int, lean_form: bool = False) -> Any:
             _put(w, S_OK, lane, 1.0)
             if precheck:
                 for e in range(N_EVENTS):
-                    for j in range(3):
-                        _put(w, S_EVD + 3 * e + j, lane, ev_def[r, e, j])
+                    for j in range(N_EVD):
+                        _put(w, S_EVD + N_EVD * e + j, lane, ev_def[r, e, j])
             pad = lane > 0 and runs[lane - 1] == r
             _put(w, S_LIVE, lane, 0.0 if pad else 1.0)
             _put(w, S_HIT, lane, 1.0)  # every lane checked until _event_flags says otherwise
@@ -1501,7 +1542,7 @@ def _make_entry(ctl: int, lean_form: bool = False) -> Any:
                     out_u[lane, k, i] = _get(w, S_U + i, lane)
                 hit = -1
                 if _get(w, S_HIT, lane) != 0.0:
-                    hit = _events(w, lane, t, ev_def[r], ev_rec[r])
+                    hit = _events(w, lane, t, ev_def[r], ev_rec[r], dev)
                 if final:
                     st = STATUS_OK
                     if hit >= 0:
@@ -1515,7 +1556,7 @@ def _make_entry(ctl: int, lean_form: bool = False) -> Any:
                     fail_out[r, 0] = t
                     fail_out[r, 1] = float(hit)
                     fail_out[r, 2] = ev_rec[r, hit, 1]
-                    _events(w, lane, t, ev_def[r], ev_rec[r])  # log_final checks again
+                    _events(w, lane, t, ev_def[r], ev_rec[r], dev)  # log_final checks again
                     status_out[r] = STATUS_EVENT
                     last_out[r] = k
                     _put(w, S_LIVE, lane, 0.0)
@@ -1565,7 +1606,7 @@ def _make_entry(ctl: int, lean_form: bool = False) -> Any:
                         fail_out[r, 1] = 4.0
                         fail_out[r, 2] = x4
                     fail_out[r, 0] = t_next
-                    _events(w, lane, t, ev_def[r], ev_rec[r])  # log_final at the last sample
+                    _events(w, lane, t, ev_def[r], ev_rec[r], dev)  # log_final at the last sample
                     status_out[r] = st
                     last_out[r] = k
                     _put(w, S_LIVE, lane, 0.0)
@@ -1743,10 +1784,6 @@ def why_not(arrays: Any, sampled: bool) -> str:
     nz = int(arrays.init_z.size)
     if nz > NZ_MAX:
         return f"{nz} controller states; the lanes hold at most {NZ_MAX}"
-    from .events import ACTION_BUFFER
-
-    if bool(np.any(np.asarray(arrays.event_table)[:, 0] == ACTION_BUFFER)):
-        return "end-stop buffers (the lanes' stage has no buffer force)"
     return ""
 
 
@@ -1764,10 +1801,17 @@ def _windy(a: Any) -> bool:
     return a.wind_parts.shape[0] > 0 or bool(np.any(a.wind_table[1, :2] != 0.0))
 
 
+def _buffered(a: Any) -> bool:
+    """Whether a model has an end-stop buffer (a trolley or rope limit set to ``buffer``)."""
+    ev = np.asarray(a.event_table)
+    return bool(ev[ROW_TROLLEY, 0] == ACTION_BUFFER or ev[ROW_ROPE, 0] == ACTION_BUFFER)
+
+
 def _simd_controller(arrays: Sequence[Any]) -> int:
     """``CTL_PD`` or ``CTL_RASMC`` when every run of a group fits the controller written
     for the lane loop (continuous, no sensor effect, no rate limit, no wind; RASMC's
-    published variant), else ``CTL_GENERIC``."""
+    published variant; no end-stop buffer: a buffered group takes the generic path, whose
+    per-lane loads step adds it), else ``CTL_GENERIC``."""
     kind = arrays[0].ctrl_kind
     if kind not in (KIND_PD, KIND_RASMC) or arrays[0].opt_sampled:
         return CTL_GENERIC
@@ -1777,6 +1821,8 @@ def _simd_controller(arrays: Sequence[Any]) -> int:
         if a.init_z.size != (NZ_MAX if kind == KIND_RASMC else 0):
             return CTL_GENERIC
         if _sensed(a) or _windy(a) or bool(np.any(np.isfinite(a.drive_table[:, A_RATE]))):
+            return CTL_GENERIC
+        if _buffered(a):
             return CTL_GENERIC
     return CTL_RASMC if kind == KIND_RASMC else CTL_PD
 
@@ -1854,15 +1900,26 @@ class GroupOutcome(NamedTuple):
     metrics: np.ndarray  # METRIC_NAMES, angles in rad (runs, N_METRICS); NaN without goals
 
 
+def _run_tables(ev_def: np.ndarray, arrays: Sequence[Any]) -> np.ndarray:
+    """The events tables the lanes check (:func:`run_group`): ``ev_def``'s actions and
+    bounds, each run's own buffer columns (stiffness, damping)."""
+    table = np.array(ev_def, dtype=np.float64)
+    for i, a in enumerate(arrays):
+        own = np.asarray(a.event_table)
+        table[i, :, COL_STIFFNESS:] = own[:, COL_STIFFNESS:]
+    return np.ascontiguousarray(table)
+
+
 def _sources(keys: Sequence[bytes], block: Sequence[int]) -> np.ndarray:
     """Per lane of ``block``, the first lane whose run has the same table ``keys[run]``."""
     first: dict[bytes, int] = {}
     return np.array([first.setdefault(keys[r], lane) for lane, r in enumerate(block)])
 
 
-def _devices(arrays: Sequence[Any]) -> LaneDevices:
-    """The generic path's per-run arrays of a group and fresh per-lane ones (the noise and
-    the copy sources are set per block by :func:`run_group`)."""
+def _devices(arrays: Sequence[Any], tables: np.ndarray) -> LaneDevices:
+    """The generic path's per-run arrays of a group (``tables``: the events tables the
+    lanes check, :func:`_run_tables`) and fresh per-lane ones (the noise and the copy
+    sources are set per block by :func:`run_group`)."""
 
     def stack(name: str) -> np.ndarray:
         return np.ascontiguousarray(np.stack([getattr(a, name) for a in arrays]))
@@ -1884,6 +1941,7 @@ def _devices(arrays: Sequence[Any]) -> LaneDevices:
         wcomps=stack("wind_comps"),
         wdir=stack("wind_dir"),
         wtab=stack("wind_table"),
+        ev=tables,
         x=np.zeros(10),
         y=np.zeros(10),
         u=np.zeros(3),
@@ -1891,6 +1949,8 @@ def _devices(arrays: Sequence[Any]) -> LaneDevices:
         qd=np.zeros(5),
         tau=np.zeros(5),
         J=np.zeros((3, 5)),
+        fric=np.zeros(3),
+        dist=np.zeros((1, 5)),
     )
 
 
@@ -1908,7 +1968,10 @@ def run_group(
     """Simulate runs of one shape (each with :func:`why_not` empty; one kind, one mode) in
     blocks of ``LANES``.
 
-    ``arrays[i]`` are run ``i``'s kernel arrays and ``ev_def[i]`` its limits table.  Returns
+    ``arrays[i]`` are run ``i``'s kernel arrays and ``ev_def[i]`` its limits table, whose
+    actions and bounds the lanes check; the end stops' stiffness and damping come from
+    ``arrays[i].event_table``, the single path's table (on the run's plant masses, where
+    :meth:`~jibsway.engine.events.Limits.table` called without a plant has the paper's).  Returns
     the :class:`GroupOutcome`: ``status, last, fail, ev_rec`` as
     :func:`jibsway.engine.batch.run_batch` fills them, and with ``goals`` (runs, 7: each
     run's final reference ``[alpha, x, l]``, its starts and its end time [s]) the metrics
@@ -1944,9 +2007,11 @@ def run_group(
         control_dt=float(first.opt_dt * first.opt_control_every),
         sensed=any(_sensed(a) for a in arrays),
         windy=ctl == CTL_GENERIC and any(_windy(a) for a in arrays),
+        buffered=ctl == CTL_GENERIC and any(_buffered(a) for a in arrays),
         nz=int(first.init_z.size),
     )
     lim = np.ascontiguousarray(stack("drive_table")[:, :, 0])
+    tables = _run_tables(ev_def, arrays)
     inputs = LaneInputs(
         stack("init_x"),
         stack("init_z").reshape(count, -1),
@@ -1959,11 +2024,11 @@ def run_group(
         stack("ref_moves"),
         stack("ref_count"),
         stack("ref_start"),
-        np.ascontiguousarray(ev_def),
+        tables,
         _shared_table(arrays, n, dt),
         _shared_disturbance(arrays, n, dt),
     )
-    dev = _devices(arrays)
+    dev = _devices(arrays, tables)
     keys = [
         [a.dist_parts.tobytes() + a.dist_comps.tobytes() for a in arrays],
         [a.wind_parts.tobytes() + a.wind_comps.tobytes() for a in arrays],
@@ -2007,15 +2072,15 @@ def run_group(
     return GroupOutcome(status, last, fail, ev_rec, metrics)
 
 
-def lane_key(model: Any, generic: bool = False) -> tuple[int, bool, bool]:
+def lane_key(model: Any, generic: bool = False) -> tuple[int, bool, bool, bool]:
     """What of one covered run decides how the lanes run it, and so its last bits: its form
     (``CTL_PD`` or ``CTL_RASMC``, the law's SIMD form, or ``CTL_GENERIC``; the generic path
-    whatever the law with ``generic``), whether its sensor adds anything and whether it has
-    wind.  It depends on the run alone; the batch plan groups runs by it
-    (:func:`jibsway.engine.plan.route_batch`), so a run's numbers never depend on its
-    batch-mates."""
+    whatever the law with ``generic``), whether its sensor adds anything, whether it has
+    wind and whether it has an end-stop buffer.  It depends on the run alone; the batch
+    plan groups runs by it (:func:`jibsway.engine.plan.route_batch`), so a run's numbers
+    never depend on its batch-mates."""
     form = CTL_GENERIC if generic else _simd_controller([model])
-    return form, _sensed(model), _windy(model)
+    return form, _sensed(model), _windy(model), _buffered(model)
 
 
 # ---------------------------------------------------------------------------------------

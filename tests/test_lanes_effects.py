@@ -1,0 +1,193 @@
+"""End-stop buffers in the lanes (engine/lanes.py's generic path, its per-lane loads step)
+against the single-run path: 1e-9 relative on every metric and the final states, the same
+events (first time, value, count) and status; a block that mixes buffered and unbuffered
+runs; the router keeps buffered runs in groups of their own.
+
+In the exact build the lanes repeat the single path to the bit; that build is a process of
+its own (tests/lanes_exact.py says why), not run by the suite:
+
+    JIBSWAY_LANES_EXACT=1 python tests/test_lanes_effects.py
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from test_lanes_kinds import _runs
+
+from jibsway.analysis.metrics import table2_row
+from jibsway.engine import batch, lanes, simulate
+from jibsway.engine.contract import make_model
+from jibsway.engine.events import EVENTS
+from jibsway.engine.plan import route_batch
+
+REL = 1e-9  # the lanes' bound against the single path (measured here: see each test)
+ABS = 1e-12  # for a value that is 0 on one path: metrics in SI units, states in m and rad
+# fig2's task (x 0.3 -> 0.6.. m, l 0.5.. -> 1.0 m) with the trolley's and the rope's far
+# limits inside it, both buffers: within the first 3 s the trolley runs into its buffer at
+# 0.31 m and the payload, lowered towards 1.0 m, into the rope's at 0.75 m
+X_MAX = 0.31
+L_MAX = 0.75
+BUFFERS = [
+    "events.trolley_range='buffer'",
+    "events.rope_length='buffer'",
+    f"limits.x_max={X_MAX}",
+    f"limits.l_max={L_MAX}",
+]
+DURATION = 3.0
+
+
+def _group(scs: list) -> tuple[lanes.GroupOutcome, dict[int, np.ndarray]]:
+    """:func:`lanes.run_group` on ``scs`` in one group (the generic path), with each run's
+    last state."""
+    finals: dict[int, np.ndarray] = {}
+
+    def keep(run: int, last: int, x: np.ndarray, u: np.ndarray) -> None:
+        finals[run] = x[last].copy()
+
+    opt = scs[0].options
+    out = lanes.run_group(
+        [make_model(s.system, s.options) for s in scs],
+        np.stack([s.system.limits.table() for s in scs]),
+        opt.n_steps,
+        opt.dt,
+        opt.theta2_limit,
+        finish=keep,
+        form=lanes.CTL_GENERIC,
+    )
+    return out, finals
+
+
+def _agree(scs: list) -> list:
+    """Each run of ``scs`` in one lane group against :func:`simulate`: status, stop, every
+    event's record, the final state and every metric; returns the single runs."""
+    out, finals = _group(scs)
+    alone = [simulate(s.system, s.options) for s in scs]
+    for i, r in enumerate(alone):
+        assert out.last[i] == r.x.shape[0] - 1
+        records = {e.name: (e.time, e.value, e.steps) for e in r.events}
+        names = [name for j, name in enumerate(EVENTS) if out.ev_rec[i, j, 2] > 0]
+        assert sorted(names) == sorted(records)
+        for j, name in enumerate(EVENTS):
+            if name in records:
+                t, v, steps = records[name]
+                assert out.ev_rec[i, j, 0] == pytest.approx(t, abs=1e-12)
+                assert out.ev_rec[i, j, 1] == pytest.approx(v, rel=REL, abs=ABS)
+                assert out.ev_rec[i, j, 2] == steps
+        np.testing.assert_allclose(finals[i], r.x[-1], rtol=REL, atol=ABS)
+    return alone
+
+
+def _close(a: float, b: float) -> bool:
+    if math.isnan(a) or math.isnan(b):
+        return math.isnan(a) and math.isnan(b)
+    return a == pytest.approx(b, rel=REL, abs=ABS)
+
+
+def test_a_buffered_block_agrees_with_single_runs_on_every_metric() -> None:
+    """Both buffers hit in every run (the event recorded, the run completed); the batched
+    engine runs them in lanes, with the single path's metrics."""
+    scs = _runs(["controller.kind='rasmc'", *BUFFERS], 3, DURATION)
+    alone = _agree(scs)
+    for r in alone:
+        assert r.status.value == "completed"
+        assert {"trolley_range", "rope_length"} <= {e.name for e in r.events}
+        assert all(e.action == "buffer" for e in r.events)
+        # the buffers held the coordinates near their limits: past them by their stroke
+        # (rasmc pushing into them; 0.3 mm and 3 cm measured at l_max = 0.8 m), far short
+        # of where the move goes (0.6 m, 1.0 m)
+        assert X_MAX < r.x[:, 1].max() < X_MAX + 0.05
+        assert L_MAX < r.x[:, 2].max() < L_MAX + 0.1
+    systems = [s.system for s in scs]
+    options = [s.options for s in scs]
+    out = batch.run_many(systems, options)
+    for o, r, sc in zip(out, alone, scs, strict=True):
+        assert o.engine == "lanes"
+        assert (o.status, o.events) == (r.status, tuple(e.name for e in r.events))
+        row = table2_row(r, sc.system.reference)
+        bad = {k: (o.metrics[k], v) for k, v in row.items() if not _close(o.metrics[k], v)}
+        assert bad == {}
+
+
+def test_a_block_mixing_buffered_and_unbuffered_runs() -> None:
+    """Unbuffered lanes next to buffered ones (the trolley's buffer only, the rope's only,
+    none; a padded block) each give their own single run's numbers, and the unbuffered run
+    passes its limits as a warning."""
+    sets = [
+        ["events.trolley_range='buffer'", f"limits.x_max={X_MAX}"],
+        ["events.rope_length='buffer'", f"limits.l_max={L_MAX}"],
+        [f"limits.x_max={X_MAX}", f"limits.l_max={L_MAX}"],
+    ]
+    scs = [_runs(["controller.kind='pd'", *s], 3, DURATION)[i] for i, s in enumerate(sets)]
+    alone = _agree(scs)
+    actions = [{e.name: e.action for e in r.events} for r in alone]
+    assert actions[0]["trolley_range"] == "buffer"
+    assert actions[1]["rope_length"] == "buffer"
+    assert actions[2]["trolley_range"] == "warn"
+    # the buffer stopped the trolley; the unbuffered trolley ran on past the same limit
+    # (pd: at 0.40 m at 3 s)
+    assert alone[0].x[:, 1].max() < X_MAX + 0.02 < alone[2].x[:, 1].max()
+
+
+def test_the_router_keeps_buffered_and_unbuffered_runs_apart() -> None:
+    buffered = _runs(["controller.kind='pd'", *BUFFERS], 2, 0.5)
+    plain = _runs(["controller.kind='pd'"], 2, 0.5)
+    scs = [buffered[0], plain[0], buffered[1], plain[1]]
+    systems = [s.system for s in scs]
+    options = [s.options for s in scs]
+    models = [make_model(s, o) for s, o in zip(systems, options, strict=True)]
+    assert all(lanes.why_not(m, False) == "" for m in models)
+    plan = route_batch(systems, options, models)
+    assert sorted(plan.lanes) == [(0, 2), (1, 3)] and plan.alone == ()
+    # the buffered group takes the generic path, the plain one pd's SIMD form
+    forms = dict(zip(plan.lanes, plan.lane_forms, strict=True))
+    assert forms[(0, 2)] == lanes.CTL_GENERIC and forms[(1, 3)] == lanes.CTL_PD
+
+
+def check_exact_buffered_lanes_are_the_single_path_to_the_bit() -> None:
+    """With the C library in the lanes: every state and input sample of a buffered group
+    (both buffers, and mixed with an unbuffered run) equals simulate's."""
+    assert lanes.EXACT, "set JIBSWAY_LANES_EXACT=1"
+    groups = [
+        _runs(["controller.kind='rasmc'", *BUFFERS], 2, DURATION),
+        [
+            _runs(["controller.kind='pd'", *BUFFERS], 2, DURATION)[0],
+            _runs(["controller.kind='pd'"], 2, DURATION)[1],
+        ],
+    ]
+    for scs in groups:
+        got: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+
+        def keep(r: int, last: int, x: np.ndarray, u: np.ndarray) -> None:
+            got[r] = (x.copy(), u.copy())  # noqa: B023
+
+        opt = scs[0].options
+        out = lanes.run_group(
+            [make_model(s.system, s.options) for s in scs],
+            np.stack([s.system.limits.table() for s in scs]),
+            opt.n_steps,
+            opt.dt,
+            opt.theta2_limit,
+            keep,
+            lanes.CTL_GENERIC,
+        )
+        for r, sc in enumerate(scs):
+            res = simulate(sc.system, sc.options)
+            np.testing.assert_array_equal(got[r][0], res.x)
+            np.testing.assert_array_equal(got[r][1], res.u)
+            rec = {e.name: (e.time, e.value, e.steps) for e in res.events}
+            for j, name in enumerate(EVENTS):
+                if name in rec:
+                    assert tuple(out.ev_rec[r, j]) == rec[name]
+
+
+if __name__ == "__main__":
+    check_exact_buffered_lanes_are_the_single_path_to_the_bit()
+    print("exact-buffers ok", flush=True)
