@@ -1,7 +1,8 @@
-"""End-stop buffers in the lanes (engine/lanes.py's generic path, its per-lane loads step)
-against the single-run path: 1e-9 relative on every metric and the final states, the same
-events (first time, value, count) and status; a block that mixes buffered and unbuffered
-runs; the router keeps buffered runs in groups of their own.
+"""End-stop buffers and drive trains in the lanes (engine/lanes.py's generic path, its
+per-lane loads and drive steps) against the single-run path: 1e-9 relative on every metric
+and the final states, the same events (first time, value, count) and status; a block that
+mixes buffered and unbuffered runs; the router keeps buffered and driven runs in groups of
+their own; drive trains in force mode and in speed mode (speed loops, ramps, brakes).
 
 In the exact build the lanes repeat the single path to the bit; that build is a process of
 its own (tests/lanes_exact.py says why), not run by the suite:
@@ -27,6 +28,7 @@ from jibsway.engine import batch, lanes, simulate
 from jibsway.engine.contract import make_model
 from jibsway.engine.events import EVENTS
 from jibsway.engine.plan import route_batch
+from jibsway.scenario import load
 
 REL = 1e-9  # the lanes' bound against the single path (measured here: see each test)
 ABS = 1e-12  # for a value that is 0 on one path: metrics in SI units, states in m and rad
@@ -42,6 +44,36 @@ BUFFERS = [
     f"limits.l_max={L_MAX}",
 ]
 DURATION = 3.0
+# force-mode drive trains on fig2's slew and trolley (motor inertia, gear, efficiency,
+# torque limit), and on the hoist as well
+FORCE_DRIVES = [
+    "drives.alpha.rotor_inertia=2e-4",
+    "drives.alpha.gear_ratio=20.0",
+    "drives.alpha.efficiency=0.85",
+    "drives.alpha.torque_max=0.2",
+    "drives.x.rotor_inertia=1e-5",
+    "drives.x.gear_ratio=10.0",
+    "drives.x.radius=0.02",
+    "drives.x.efficiency=0.9",
+]
+HOIST_DRIVE = ["drives.l.rotor_inertia=1e-5", "drives.l.gear_ratio=10.0", "drives.l.radius=0.02"]
+
+
+def _batch_agrees(scs: list) -> list:
+    """The batched engine in lanes against :func:`simulate` on every run: engine, status,
+    events and every metric; returns the single runs."""
+    systems = [s.system for s in scs]
+    options = [s.options for s in scs]
+    out = batch.run_many(systems, options)
+    alone = [simulate(s, o) for s, o in zip(systems, options, strict=True)]
+    for o, r, sc in zip(out, alone, scs, strict=True):
+        assert o.engine == "lanes"
+        assert (o.status, o.events) == (r.status, tuple(e.name for e in r.events))
+        assert o.t_end == pytest.approx(float(r.t[-1]), abs=1e-12)
+        row = table2_row(r, sc.system.reference)
+        bad = {k: (o.metrics[k], v) for k, v in row.items() if not _close(o.metrics[k], v)}
+        assert bad == {}
+    return alone
 
 
 def _group(scs: list) -> tuple[lanes.GroupOutcome, dict[int, np.ndarray]]:
@@ -146,14 +178,23 @@ def test_the_router_keeps_buffered_and_unbuffered_runs_apart() -> None:
     assert all(lanes.why_not(m, False) == "" for m in models)
     plan = route_batch(systems, options, models)
     assert sorted(plan.lanes) == [(0, 2), (1, 3)] and plan.alone == ()
+    driven = _runs(["controller.kind='pd'", *FORCE_DRIVES], 1, 0.5)[0]
+    mixed = route_batch(
+        [*systems, driven.system],
+        [*options, driven.options],
+        [*models, make_model(driven.system, driven.options)],
+    )
+    assert sorted(mixed.lanes) == [(0, 2), (1, 3), (4,)]
     # the buffered group takes the generic path, the plain one pd's SIMD form
     forms = dict(zip(plan.lanes, plan.lane_forms, strict=True))
     assert forms[(0, 2)] == lanes.CTL_GENERIC and forms[(1, 3)] == lanes.CTL_PD
 
 
-def check_exact_buffered_lanes_are_the_single_path_to_the_bit() -> None:
+def check_exact_buffers_and_drives_in_lanes_are_the_single_path_to_the_bit() -> None:
     """With the C library in the lanes: every state and input sample of a buffered group
-    (both buffers, and mixed with an unbuffered run) equals simulate's."""
+    (both buffers, and mixed with an unbuffered run) and of a group with force-mode drive
+    trains equals simulate's; the metrics of the speed-mode group (with a hoist train: no
+    trajectory from the lanes) equal the single-run loop's."""
     assert lanes.EXACT, "set JIBSWAY_LANES_EXACT=1"
     groups = [
         _runs(["controller.kind='rasmc'", *BUFFERS], 2, DURATION),
@@ -161,6 +202,7 @@ def check_exact_buffered_lanes_are_the_single_path_to_the_bit() -> None:
             _runs(["controller.kind='pd'", *BUFFERS], 2, DURATION)[0],
             _runs(["controller.kind='pd'"], 2, DURATION)[1],
         ],
+        _runs(["controller.kind='pd'", *FORCE_DRIVES], 2, DURATION),
     ]
     for scs in groups:
         got: dict[int, tuple[np.ndarray, np.ndarray]] = {}
@@ -186,8 +228,61 @@ def check_exact_buffered_lanes_are_the_single_path_to_the_bit() -> None:
             for j, name in enumerate(EVENTS):
                 if name in rec:
                     assert tuple(out.ev_rec[r, j]) == rec[name]
+    scs = _operator_runs()
+    systems = [s.system for s in scs]
+    options = [s.options for s in scs]
+    laned = batch.run_many(systems, options)
+    own = batch.run_many(systems, options, policy="never")
+    for a, b in zip(laned, own, strict=True):
+        assert a.engine == "lanes" and b.engine == "single" and a.status is b.status
+        bits = [np.float64(v).tobytes() for v in b.metrics.values()]
+        assert [np.float64(a.metrics[k]).tobytes() for k in b.metrics] == bits
 
 
 if __name__ == "__main__":
-    check_exact_buffered_lanes_are_the_single_path_to_the_bit()
-    print("exact-buffers ok", flush=True)
+    check_exact_buffers_and_drives_in_lanes_are_the_single_path_to_the_bit()
+    print("exact-effects ok", flush=True)
+
+
+def test_force_mode_drive_trains_in_lanes_agree_with_single_runs() -> None:
+    """Slew and trolley trains: the final states and events through the lane group, the
+    metrics through the batched engine; a hoist train next: metrics and events (its
+    trajectory the lanes refuse to hand out: they do not log the hoist side's force)."""
+    scs = _runs(["controller.kind='pd'", *FORCE_DRIVES], 3, DURATION)
+    alone = _agree(scs)
+    assert all(r.status.value == "completed" for r in alone)
+    _batch_agrees(scs)
+    hoisted = _runs(["controller.kind='pd'", *FORCE_DRIVES, *HOIST_DRIVE], 2, DURATION)
+    for r in _batch_agrees(hoisted):
+        assert r.status.value == "completed"
+    with pytest.raises(ValueError, match="hoist side"):
+        _group(hoisted)
+
+
+def _operator_runs() -> list:
+    """scenarios/operator/operator.toml's move, 3 s, three payloads and operator speeds."""
+    return [
+        load(
+            "operator/operator",
+            [
+                f"duration={DURATION}",
+                f"plant.m={0.8 + 0.2 * i}",
+                f"reference.x={{ operator = {{ speed = {0.15 + 0.03 * i}, t_start = 0.3, "
+                "hold = 1.0 } }",
+            ],
+        )
+        for i in range(3)
+    ]
+
+
+def test_speed_mode_drive_trains_in_lanes_agree_with_single_runs() -> None:
+    """The operator's joystick move on speed-controlled drives (scenarios/operator: PI
+    speed loops, torque limits, ramps, the hoist on its brake), payloads and pushes that
+    differ: metrics and events as the single runs'."""
+    scs = _operator_runs()
+    models = [make_model(s.system, s.options) for s in scs]
+    assert all(lanes.why_not(m, False) == "" for m in models)
+    alone = _batch_agrees(scs)
+    # the speed loops moved the trolley, each at its operator's speed
+    moved = [float(r.x[-1, 1] - r.x[0, 1]) for r in alone]
+    assert all(m > 0.05 for m in moved) and moved[0] < moved[1] < moved[2]

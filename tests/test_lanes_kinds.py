@@ -176,7 +176,7 @@ def test_why_not_names_what_stays_outside() -> None:
     assert lanes.why_not(model._replace(ctrl_kind=11), False) == ""  # numba: in lanes too
     driven = model.drive_table.copy()
     driven[2, A_MODE] = MODE_SPEED
-    assert "drive trains" in lanes.why_not(model._replace(drive_table=driven), False)
+    assert lanes.why_not(model._replace(drive_table=driven), False) == ""  # drives: in lanes
     assert "states" in lanes.why_not(model._replace(init_z=np.zeros(18)), False)
     dop = dataclasses.replace(sc.options, method="dop853")
     assert not covered_by_lanes(sc.system, dop, model)

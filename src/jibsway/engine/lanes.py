@@ -33,8 +33,9 @@ every compiled controller kind
 ``hsmc``, ``lqi``, ``gslqi`` and the residual kinds), continuous and sampled mode, sensor
 noise, delay and quantization, rate limits and saturation, disturbances, force and
 turbulent wind (and drag in still air), shapers (they are in the reference tables),
-friction with or without a Stribeck peak, the limits (events) and the trolley's and the
-rope's end-stop buffers; and a user's ``@njit``
+friction with or without a Stribeck peak, the limits (events), the trolley's and the
+rope's end-stop buffers and drive trains (force and speed mode: their trajectories with a
+hoist train excepted, :data:`HOIST_LOG`); and a user's ``@njit``
 function (``numba``, sampled as on its single path: :func:`_user_entry`).  Outside: the host
 controllers (``python``, ``mpc``), and a controller of more than :data:`NZ_MAX` states; the
 method (RK4 only) is the router's to check.
@@ -115,7 +116,7 @@ from ..controllers.rasmc import (
 )
 from ..model._terms import mass_and_bias
 from ..model.disturbance import disturbance_eval
-from ..model.drives import A_MODE, A_RATE
+from ..model.drives import A_INERTIA, A_MODE, A_RATE, N_DRIVE_CARRY, drive_input, drive_loads
 from ..model.endstops import (
     ACTION_BUFFER,
     COL_ACTION,
@@ -198,6 +199,9 @@ SLOTS = Layout(
     ("my", 10, "the measured state at the start of the step (10)"),
     ("wind", (3, 4), "wind force magnitude and air velocity at t, t + dt/2, t + dt (3 x 4)"),
     ("ws", 4, "the stage's wind (4)"),
+    # drive trains (the generic path)
+    ("inertia", 3, "the drives' reflected inertia on alpha, x, l (3)"),
+    ("seen", 1, "the hoist's pull at the rope at stage 0, as the limits see it"),
 )
 """The slots of the lane workspace, each ``LANES`` floats (slot ``i`` of lane ``l`` is
 ``w[i * LANES + l]``): named fields whose addresses are computed, never written by hand
@@ -233,6 +237,8 @@ S_SC = SLOTS["sc"]
 S_MY = SLOTS["my"]
 S_WIND = SLOTS["wind"]
 S_WS = SLOTS["ws"]
+S_INERTIA = SLOTS["inertia"]
+S_SEEN = SLOTS["seen"]
 N_SLOTS = SLOTS.size
 
 
@@ -697,8 +703,11 @@ def _plant_lane(w: np.ndarray, lane: int, s: int, lean: bool, part: int) -> None
     generic path: the controller and the drives ran per lane before).
 
     ``part`` 0: all of it; 1: up to the generalized force (into ``S_TAU``, the sines and
-    cosines into ``S_SC``), for the wind to add to per lane; 2: the rest, from there.  The
-    arithmetic is :func:`jibsway.engine.rk4.plant_derivative`'s, in its order."""
+    cosines into ``S_SC``), for the per-lane loads to add to; 2: the rest, from there; 3:
+    that rest with the drive trains' reflected inertia ``S_INERTIA`` on the mass matrix's
+    diagonal (:func:`jibsway.model.rhs.plant_rhs_driven`).  The arithmetic is
+    :func:`jibsway.engine.rk4.plant_derivative`'s (and ``driven_derivative``'s), in its
+    order."""
     first = s == 0
     y1 = _get(w, S_Y + 1, lane)
     y2 = _get(w, S_Y + 2, lane)
@@ -707,7 +716,7 @@ def _plant_lane(w: np.ndarray, lane: int, s: int, lean: bool, part: int) -> None
     y7 = _get(w, S_Y + 7, lane)
     y8 = _get(w, S_Y + 8, lane)
     y9 = _get(w, S_Y + 9, lane)
-    if part == 2:
+    if part >= 2:
         s1 = _get(w, S_SC + 0, lane)
         c1 = _get(w, S_SC + 1, lane)
         s2 = _get(w, S_SC + 2, lane)
@@ -769,6 +778,10 @@ def _plant_lane(w: np.ndarray, lane: int, s: int, lean: bool, part: int) -> None
         _get(w, S_P + 2, lane),
         _get(w, S_P + 3, lane),
     )
+    if part == 3:
+        M00 += _get(w, S_INERTIA + 0, lane)
+        M11 += _get(w, S_INERTIA + 1, lane)
+        d2 += _get(w, S_INERTIA + 2, lane)
     ok, a0, a1, a2, a3, a4 = _crane_solve(
         (M00, M01, M02, M03, M04, M11, M12, M13, M14),
         (d2, d3, d4),
@@ -804,6 +817,8 @@ class LaneMode(NamedTuple):
     windy: bool  # wind force or drag: the stage's force gets the wind per lane
     buffered: bool  # an end-stop buffer in some run: the stage's force gets it per lane
     nz: int  # controller states
+    driven: bool  # a drive train in some run: drive_input per stage, drive_loads per lane
+    dt: float  # the step [s], for the speed loops
 
 
 CTL_PD = 0
@@ -915,12 +930,17 @@ def _drive_lane(
 ) -> None:
     """After a lane's controller (its command and state derivative in ``dev.io[lane]``):
     its drives by :func:`jibsway.engine.rk4.actuate` into ``S_UA``, its carry, and its
-    controller state advanced (a sample, ``s = -1``) or its derivative into ``S_KD``."""
+    controller state advanced (a sample, ``s = -1``) or its derivative into ``S_KD``.  At a
+    stage, a drive train then turns the command into its force on the stage state
+    (:func:`jibsway.model.drives.drive_input`), before the carry takes it, as
+    :func:`jibsway.engine.rk4.stage_input` does."""
     nz = mode.nz
     io = dev.io[lane]
     carry = dev.carry[lane]
     u = dev.u
     actuate(io, carry, ts - carry[C_TPREV], dev.act[r], u)
+    if mode.driven and s >= 0:
+        _drive_force(w, s, mode, lane, r, dev, u)
     for i in range(3):
         _put(w, S_UA + i, lane, u[i])
     if s < 0:
@@ -940,6 +960,61 @@ def _drive_lane(
             carry[C_UPREV + i] = u[i]
             carry[C_UCMD + i] = io[IO_U + i]
         carry[C_TPREV] = tsamp
+
+
+@kernel(force_inline=True)
+def _drive_force(
+    w: np.ndarray, s: int, mode: LaneMode, lane: int, r: int, dev: LaneDevices, u: np.ndarray
+) -> None:
+    """``u`` (3), a lane's applied command at stage ``s``, turned into its drive trains'
+    forces by :func:`jibsway.model.drives.drive_input` on the stage state ``S_Y`` (a speed
+    loop advances at stage 0), with the lane's drive carry after the rk4 carry's slots."""
+    x = dev.x
+    for i in range(10):
+        x[i] = _get(w, S_Y + i, lane)
+    drive_input(dev.act[r], dev.carry[lane], C_SIG, x, s == 0, mode.dt, u)
+
+
+@kernel
+def _held_lanes(w: np.ndarray, s: int, mode: LaneMode, runs: np.ndarray, dev: LaneDevices) -> None:
+    """Sampled mode with drive trains: each live lane's stage input ``S_UA``, the held input
+    of the last sample turned into the drives' forces at stage ``s``
+    (:func:`_drive_force`), as :func:`jibsway.engine.rk4.stage_input` does."""
+    u = dev.u
+    for lane in range(LANES):
+        if _get(w, S_LIVE, lane) == 0.0:
+            continue
+        carry = dev.carry[lane]
+        for i in range(3):
+            u[i] = carry[C_UHOLD + i]
+        _drive_force(w, s, mode, lane, runs[lane], dev, u)
+        for i in range(3):
+            _put(w, S_UA + i, lane, u[i])
+
+
+@kernel
+def _seen_lanes(w: np.ndarray, runs: np.ndarray, dev: LaneDevices) -> None:
+    """``S_SEEN``: after stage 0 of a step with drive trains, each live lane's hoist pull at
+    the rope as the limits read it, :func:`jibsway.engine.rk4.rope_side_input`'s: the
+    drive's force after its gear loss and brake (:func:`jibsway.model.drives.drive_loads`
+    on a zero force) less what the drum's reflected inertia takes, ``J_r l_ddot``."""
+    q = dev.q
+    qd = dev.qd
+    u = dev.u
+    b = dev.tau
+    for lane in range(LANES):
+        if _get(w, S_LIVE, lane) == 0.0:
+            continue
+        act = dev.act[runs[lane]]
+        for i in range(5):
+            q[i] = _get(w, S_Y + i, lane)
+            qd[i] = _get(w, S_Y + 5 + i, lane)
+            b[i] = 0.0
+        for i in range(3):
+            u[i] = _get(w, S_UA + i, lane)
+        drive_loads(act, dev.carry[lane], C_SIG, q, qd, u, b)
+        loss = b[2]
+        _put(w, S_SEEN, lane, u[2] + loss - act[2, A_INERTIA] * _get(w, S_KD + 7, lane))
 
 
 LANE_BY_LANE = frozenset({kinds.SMC, kinds.HSMC, kinds.RASMC})
@@ -1015,7 +1090,9 @@ def _loads_lanes(w: np.ndarray, runs: np.ndarray, mode: LaneMode, dev: LaneDevic
     order: the end stops' buffers on ``x`` and ``l`` (:func:`jibsway.model.endstops.buffer_force`,
     a group with ``mode.buffered``), then the wind force (along the run's direction, through
     the payload Jacobian) and the drag of :func:`jibsway.model.turbulence.add_drag` (a group
-    with ``mode.windy``)."""
+    with ``mode.windy``); then with ``mode.driven`` the drive trains' gear losses and
+    brakes (:func:`jibsway.model.drives.drive_loads`), as
+    :func:`jibsway.model.rhs.plant_rhs_driven` adds them."""
     q = dev.q
     qd = dev.qd
     tau = dev.tau
@@ -1047,6 +1124,11 @@ def _loads_lanes(w: np.ndarray, runs: np.ndarray, mode: LaneMode, dev: LaneDevic
                 v1 = _get(w, S_WS + 2, lane)
                 v2 = _get(w, S_WS + 3, lane)
                 add_drag(q, qd, v0, v1, v2, wtab, J, tau)
+        if mode.driven:  # plant_rhs_driven: the gear losses and brakes, after the loads
+            u = dev.u
+            for i in range(3):
+                u[i] = _get(w, S_UA + i, lane)
+            drive_loads(dev.act[r], dev.carry[lane], C_SIG, q, qd, u, tau)
         for i in range(5):
             _put(w, S_TAU + i, lane, tau[i])
 
@@ -1114,9 +1196,11 @@ def _make_stages(ctl: int, lean_form: bool = False) -> Any:
                 for i in range(10, NX):  # the held input's controller state does not move
                     for lane in range(nl):
                         _put(w, S_KD + i, lane, 0.0)
+                if mode.driven:
+                    _held_lanes(w, s, mode, runs, dev)
             else:
                 _control_lanes(w, s, ts, tsamp, mode, runs, cp, dev)
-            if mode.windy or mode.buffered:
+            if mode.windy or mode.buffered or mode.driven:
                 if mode.windy:
                     for i in range(4):
                         for lane in range(nl):
@@ -1128,8 +1212,14 @@ def _make_stages(ctl: int, lean_form: bool = False) -> Any:
                     for lane in range(nl):
                         _plant_lane(w, lane, s, False, 1)
                 _loads_lanes(w, runs, mode, dev)
-                for lane in range(nl):
-                    _plant_lane(w, lane, s, False, 2)
+                if mode.driven:
+                    for lane in range(nl):
+                        _plant_lane(w, lane, s, False, 3)
+                    if s == 0:
+                        _seen_lanes(w, runs, dev)
+                else:
+                    for lane in range(nl):
+                        _plant_lane(w, lane, s, False, 2)
             elif lean:
                 for lane in range(nl):
                     _plant_lane(w, lane, s, True, 0)
@@ -1190,11 +1280,13 @@ def _events(
     ev_def: np.ndarray,
     ev_out: np.ndarray,
     dev: LaneDevices,
+    driven: bool,
 ) -> int:
     """:func:`jibsway.engine.checks.check_events` at the start of a step, in one lane: the
     lane's state, stage-0 input, friction and loads gathered into ``dev``'s scratch, so
     that every action (``buffer`` too: recorded, the run goes on; the rope's buffer in
-    the slack-rope tension) is the scalar engine's."""
+    the slack-rope tension) is the scalar engine's.  With drive trains (``driven``) the
+    hoist's input is its pull at the rope, ``S_SEEN`` (:func:`_seen_lanes`)."""
     x = dev.x
     u = dev.u
     fric = dev.fric
@@ -1204,6 +1296,8 @@ def _events(
     for i in range(3):
         u[i] = _get(w, S_U + i, lane)
         fric[i] = _get(w, S_FRIC + i, lane)
+    if driven:
+        u[2] = _get(w, S_SEEN, lane)
     for i in range(5):
         dist[0, i] = _get(w, S_DIST + i, lane)
     return check_events(t, x, u, fric, dist, ev_def, ev_out, PLANT_RIGID)
@@ -1450,6 +1544,8 @@ def _make_entry(ctl: int, lean_form: bool = False) -> Any:
             for i in range(nz):
                 _put(w, S_X + 10 + i, lane, z0[r, i])
             _put(w, S_OK, lane, 1.0)
+            for i in range(3):
+                _put(w, S_INERTIA + i, lane, dev.act[r, i, A_INERTIA])
             if precheck:
                 for e in range(N_EVENTS):
                     for j in range(N_EVD):
@@ -1531,7 +1627,7 @@ def _make_entry(ctl: int, lean_form: bool = False) -> Any:
                 _stages_rasmc(w, nl, s0, stage0, mode, runs, cp, dev)
             else:
                 _stages_generic(w, nl, s0, stage0, mode, runs, cp, dev)
-            if precheck:
+            if precheck and not mode.driven:  # a hoist train's pull: every lane checks
                 _event_flags(w, nl)
             _accumulate(w, met, nl, k, dt)  # sample k of every live lane, for its metrics
             for lane in range(LANES):
@@ -1542,7 +1638,7 @@ def _make_entry(ctl: int, lean_form: bool = False) -> Any:
                     out_u[lane, k, i] = _get(w, S_U + i, lane)
                 hit = -1
                 if _get(w, S_HIT, lane) != 0.0:
-                    hit = _events(w, lane, t, ev_def[r], ev_rec[r], dev)
+                    hit = _events(w, lane, t, ev_def[r], ev_rec[r], dev, mode.driven)
                 if final:
                     st = STATUS_OK
                     if hit >= 0:
@@ -1556,7 +1652,8 @@ def _make_entry(ctl: int, lean_form: bool = False) -> Any:
                     fail_out[r, 0] = t
                     fail_out[r, 1] = float(hit)
                     fail_out[r, 2] = ev_rec[r, hit, 1]
-                    _events(w, lane, t, ev_def[r], ev_rec[r], dev)  # log_final checks again
+                    # log_final checks again
+                    _events(w, lane, t, ev_def[r], ev_rec[r], dev, mode.driven)
                     status_out[r] = STATUS_EVENT
                     last_out[r] = k
                     _put(w, S_LIVE, lane, 0.0)
@@ -1606,7 +1703,8 @@ def _make_entry(ctl: int, lean_form: bool = False) -> Any:
                         fail_out[r, 1] = 4.0
                         fail_out[r, 2] = x4
                     fail_out[r, 0] = t_next
-                    _events(w, lane, t, ev_def[r], ev_rec[r], dev)  # log_final at the last sample
+                    # log_final at the last sample
+                    _events(w, lane, t, ev_def[r], ev_rec[r], dev, mode.driven)
                     status_out[r] = st
                     last_out[r] = k
                     _put(w, S_LIVE, lane, 0.0)
@@ -1777,8 +1875,6 @@ def why_not(arrays: Any, sampled: bool) -> str:
     base = kind - kinds.RESIDUAL_OFFSET if kind >= kinds.RESIDUAL_OFFSET else kind
     if base in kinds.HOST_KIND_IDS:
         return "host controller"
-    if bool(np.any(np.asarray(arrays.drive_table)[:, A_MODE] != 0.0)):
-        return "drive trains (the single path models them)"
     if int(arrays.plant_model) == PLANT_HOOK:
         return "a hook and sling (the single path models them)"
     nz = int(arrays.init_z.size)
@@ -1801,6 +1897,11 @@ def _windy(a: Any) -> bool:
     return a.wind_parts.shape[0] > 0 or bool(np.any(a.wind_table[1, :2] != 0.0))
 
 
+def _driven(a: Any) -> bool:
+    """Whether a model has a drive train on some axis."""
+    return bool(np.any(np.asarray(a.drive_table)[:, A_MODE] != 0.0))
+
+
 def _buffered(a: Any) -> bool:
     """Whether a model has an end-stop buffer (a trolley or rope limit set to ``buffer``)."""
     ev = np.asarray(a.event_table)
@@ -1810,8 +1911,8 @@ def _buffered(a: Any) -> bool:
 def _simd_controller(arrays: Sequence[Any]) -> int:
     """``CTL_PD`` or ``CTL_RASMC`` when every run of a group fits the controller written
     for the lane loop (continuous, no sensor effect, no rate limit, no wind; RASMC's
-    published variant; no end-stop buffer: a buffered group takes the generic path, whose
-    per-lane loads step adds it), else ``CTL_GENERIC``."""
+    published variant; no end-stop buffer nor drive train: such a group takes the generic
+    path, whose per-lane steps add them), else ``CTL_GENERIC``."""
     kind = arrays[0].ctrl_kind
     if kind not in (KIND_PD, KIND_RASMC) or arrays[0].opt_sampled:
         return CTL_GENERIC
@@ -1822,7 +1923,7 @@ def _simd_controller(arrays: Sequence[Any]) -> int:
             return CTL_GENERIC
         if _sensed(a) or _windy(a) or bool(np.any(np.isfinite(a.drive_table[:, A_RATE]))):
             return CTL_GENERIC
-        if _buffered(a):
+        if _buffered(a) or _driven(a):
             return CTL_GENERIC
     return CTL_RASMC if kind == KIND_RASMC else CTL_PD
 
@@ -1931,7 +2032,7 @@ def _devices(arrays: Sequence[Any], tables: np.ndarray) -> LaneDevices:
         cpl=np.zeros(first.ctrl_params.size * LANES),
         cml=np.zeros(75 * LANES),
         cm=np.zeros((LANES, 3, 5, 5)),
-        carry=np.zeros((LANES, C_SIG)),
+        carry=np.zeros((LANES, C_SIG + N_DRIVE_CARRY)),
         noise=np.zeros((LANES, first.sensor_noise.shape[0], 10)),
         src=np.zeros((LANES, 3), dtype=np.int64),
         act=stack("drive_table"),
@@ -1952,6 +2053,16 @@ def _devices(arrays: Sequence[Any], tables: np.ndarray) -> LaneDevices:
         fric=np.zeros(3),
         dist=np.zeros((1, 5)),
     )
+
+
+HOIST_LOG = (
+    "a hoist drive train's trajectory needs the hoist side's force on the rope (its "
+    "rope_tension), which only the single-run loop logs: run it there"
+)
+"""Why :func:`run_group` refuses to hand out (``finish``) the trajectory of a run with a
+hoist drive train: the lanes keep states and inputs, not the force the drum pulls with
+after its train (:func:`jibsway.engine.rk4.hoist_side`), from which a trajectory's
+``rope_tension`` is derived.  Their metrics and limits need no such log."""
 
 
 def run_group(
@@ -1977,7 +2088,8 @@ def run_group(
     run's final reference ``[alpha, x, l]``, its starts and its end time [s]) the metrics
     of :func:`jibsway.engine.metrics_kernel.table2_metrics`, accumulated as the lanes run
     (equal to that kernel's on the trajectory, to the bit).  No trajectory is kept unless
-    ``finish`` asks for it: it is handed each run's samples.  A group whose runs
+    ``finish`` asks for it: it is handed each run's samples (refused, ValueError, for a
+    group with a hoist drive train: :data:`HOIST_LOG`).  A group whose runs
     have no Stribeck peak (and, for RASMC, a ``friction_epsilon`` equal to the plant's on
     every axis) runs the lean stages (:func:`_lean`), with the same numbers.  ``form``
     (``CTL_GENERIC``) sends a group through the generic path whatever its law (for
@@ -1987,6 +2099,8 @@ def run_group(
     ``finish`` call nor metrics.
     """
     count = len(arrays)
+    if finish is not None and any(np.asarray(a.drive_table)[2, A_MODE] != 0.0 for a in arrays):
+        raise ValueError(HOIST_LOG)
 
     def stack(name: str) -> np.ndarray:
         return np.ascontiguousarray(np.stack([getattr(a, name) for a in arrays]))
@@ -2009,6 +2123,8 @@ def run_group(
         windy=ctl == CTL_GENERIC and any(_windy(a) for a in arrays),
         buffered=ctl == CTL_GENERIC and any(_buffered(a) for a in arrays),
         nz=int(first.init_z.size),
+        driven=ctl == CTL_GENERIC and any(_driven(a) for a in arrays),
+        dt=float(first.opt_dt),
     )
     lim = np.ascontiguousarray(stack("drive_table")[:, :, 0])
     tables = _run_tables(ev_def, arrays)
@@ -2072,15 +2188,16 @@ def run_group(
     return GroupOutcome(status, last, fail, ev_rec, metrics)
 
 
-def lane_key(model: Any, generic: bool = False) -> tuple[int, bool, bool, bool]:
+def lane_key(model: Any, generic: bool = False) -> tuple[int, bool, bool, bool, bool]:
     """What of one covered run decides how the lanes run it, and so its last bits: its form
     (``CTL_PD`` or ``CTL_RASMC``, the law's SIMD form, or ``CTL_GENERIC``; the generic path
     whatever the law with ``generic``), whether its sensor adds anything, whether it has
-    wind and whether it has an end-stop buffer.  It depends on the run alone; the batch
-    plan groups runs by it (:func:`jibsway.engine.plan.route_batch`), so a run's numbers
-    never depend on its batch-mates."""
+    wind, whether it has an end-stop buffer and whether it has a drive train.  It depends
+    on the run alone; the batch plan groups runs by it
+    (:func:`jibsway.engine.plan.route_batch`), so a run's numbers never depend on its
+    batch-mates."""
     form = CTL_GENERIC if generic else _simd_controller([model])
-    return form, _sensed(model), _windy(model), _buffered(model)
+    return form, _sensed(model), _windy(model), _buffered(model), _driven(model)
 
 
 # ---------------------------------------------------------------------------------------
