@@ -515,7 +515,8 @@ def test_the_slots_are_those_the_lanes_were_built_on() -> None:
         "S_MINV": 286, "S_PX": 311, "S_V": 314, "S_Y": 349, "S_KD": 376, "S_RS": 403,
         "S_DS": 412, "S_EVD": 417, "S_LIVE": 432, "S_HIT": 433, "S_ACC": 434, "S_FAIL": 435,
         "S_UA": 436, "S_TAU": 439, "S_SC": 444, "S_MY": 448, "S_WIND": 458, "S_WS": 470,
-        "N_SLOTS": 474,
+        # the drive trains' slots, added after the hand-numbered ones
+        "S_INERTIA": 474, "S_SEEN": 477, "N_SLOTS": 478,
     }  # fmt: skip
     assert {k: getattr(lanes, k) for k in by_hand} == by_hand
     assert lanes.SLOTS.size == lanes.N_SLOTS

@@ -239,11 +239,6 @@ def check_exact_buffers_and_drives_in_lanes_are_the_single_path_to_the_bit() -> 
         assert [np.float64(a.metrics[k]).tobytes() for k in b.metrics] == bits
 
 
-if __name__ == "__main__":
-    check_exact_buffers_and_drives_in_lanes_are_the_single_path_to_the_bit()
-    print("exact-effects ok", flush=True)
-
-
 def test_force_mode_drive_trains_in_lanes_agree_with_single_runs() -> None:
     """Slew and trolley trains: the final states and events through the lane group, the
     metrics through the batched engine; a hoist train next: metrics and events (its
@@ -286,3 +281,8 @@ def test_speed_mode_drive_trains_in_lanes_agree_with_single_runs() -> None:
     # the speed loops moved the trolley, each at its operator's speed
     moved = [float(r.x[-1, 1] - r.x[0, 1]) for r in alone]
     assert all(m > 0.05 for m in moved) and moved[0] < moved[1] < moved[2]
+
+
+if __name__ == "__main__":
+    check_exact_buffers_and_drives_in_lanes_are_the_single_path_to_the_bit()
+    print("exact-effects ok", flush=True)
