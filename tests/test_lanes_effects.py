@@ -30,7 +30,10 @@ from jibsway.engine.events import EVENTS
 from jibsway.engine.plan import route_batch
 from jibsway.scenario import load
 
-REL = 1e-9  # the lanes' bound against the single path (measured here: see each test)
+# the lanes' bound against the single path; measured here (2026-12-25): at most 1.3e-13
+# relative on the metrics and 1.1e-14 on the final states (the buffered rasmc group), 5e-16
+# with drive trains (vmath's sin, cos, tanh against the C library's)
+REL = 1e-9
 ABS = 1e-12  # for a value that is 0 on one path: metrics in SI units, states in m and rad
 # fig2's task (x 0.3 -> 0.6.. m, l 0.5.. -> 1.0 m) with the trolley's and the rope's far
 # limits inside it, both buffers: within the first 3 s the trolley runs into its buffer at
