@@ -245,11 +245,12 @@ def test_brake_holds_the_hoist_and_slips_when_too_weak():
     assert weak.t[-1] < 4.0 or weak.x[-1, 7] > 0.1  # slipping: still falling (or stopped)
 
 
-def test_drive_runs_do_not_go_to_the_lanes():
+def test_drive_runs_go_to_the_lanes():
+    """The lanes model drive trains (tests/test_lanes_effects.py compares them)."""
     act = Actuator(drives=(None, speed_drive(), None))
     system = CraneSystem(controller=NoController(), actuator=act)
     model = make_model(system, SimulationOptions(duration=1.0))
-    assert "drive" in why_not(model, False)
+    assert why_not(model, False) == ""
     assert why_not(make_model(CraneSystem(), SimulationOptions(duration=1.0)), False) == ""
 
 
