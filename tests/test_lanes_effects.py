@@ -257,12 +257,13 @@ def test_force_mode_drive_trains_in_lanes_agree_with_single_runs() -> None:
         _group(hoisted)
 
 
-def _operator_runs() -> list:
+def _operator_runs(extra: tuple[str, ...] = ()) -> list:
     """scenarios/operator/operator.toml's move, 3 s, three payloads and operator speeds."""
     return [
         load(
             "operator/operator",
             [
+                *extra,
                 f"duration={DURATION}",
                 f"plant.m={0.8 + 0.2 * i}",
                 f"reference.x={{ operator = {{ speed = {0.15 + 0.03 * i}, t_start = 0.3, "
@@ -284,6 +285,13 @@ def test_speed_mode_drive_trains_in_lanes_agree_with_single_runs() -> None:
     # the speed loops moved the trolley, each at its operator's speed
     moved = [float(r.x[-1, 1] - r.x[0, 1]) for r in alone]
     assert all(m > 0.05 for m in moved) and moved[0] < moved[1] < moved[2]
+    # sampled every 10 ms: the held input through the drives at each stage
+    sampled = _batch_agrees(_operator_runs(("mode='sampled'", "control_dt=0.01")))
+    assert all(r.status.value == "completed" for r in sampled)
+    # runs stopped by a limit: the last sample's input is the single path's final one (a
+    # speed loop's second step there)
+    stopped = _batch_agrees(_operator_runs(("events.trolley_range='stop'", "limits.x_max=0.34")))
+    assert all(r.status.value == "stopped_by_event" for r in stopped)
 
 
 if __name__ == "__main__":

@@ -993,6 +993,40 @@ def _held_lanes(w: np.ndarray, s: int, mode: LaneMode, runs: np.ndarray, dev: La
 
 
 @kernel
+def _final_drive(
+    w: np.ndarray,
+    lane: int,
+    r: int,
+    k: int,
+    mode: LaneMode,
+    dev: LaneDevices,
+    out_u: np.ndarray,
+) -> None:
+    """``out_u[lane, k]`` of a lane with drive trains that stops at sample ``k``, as
+    :func:`jibsway.engine.rk4.log_final` logs it there: the input of sample ``k`` again
+    (sampled: the held one; continuous: the step's command through ``actuate``, no time
+    elapsed since its stage 0), then :func:`jibsway.model.drives.drive_input` as a first
+    stage, which advances a speed loop once more.  (The limits this sample's check reads
+    keep the step's values: the hoist's pull is not solved again.)"""
+    carry = dev.carry[lane]
+    u = dev.u
+    if mode.sampled:
+        for i in range(3):
+            u[i] = carry[C_UHOLD + i]
+    else:
+        io = dev.io[lane]
+        for i in range(3):
+            io[IO_U + i] = carry[C_UCMD + i]
+        actuate(io, carry, 0.0, dev.act[r], u)
+    x = dev.x
+    for i in range(10):
+        x[i] = _get(w, S_X + i, lane)
+    drive_input(dev.act[r], carry, C_SIG, x, True, mode.dt, u)
+    for i in range(3):
+        out_u[lane, k, i] = u[i]
+
+
+@kernel
 def _seen_lanes(w: np.ndarray, runs: np.ndarray, dev: LaneDevices) -> None:
     """``S_SEEN``: after stage 0 of a step with drive trains, each live lane's hoist pull at
     the rope as the limits read it, :func:`jibsway.engine.rk4.rope_side_input`'s: the
@@ -1654,6 +1688,8 @@ def _make_entry(ctl: int, lean_form: bool = False) -> Any:
                     fail_out[r, 2] = ev_rec[r, hit, 1]
                     # log_final checks again
                     _events(w, lane, t, ev_def[r], ev_rec[r], dev, mode.driven)
+                    if mode.driven:
+                        _final_drive(w, lane, r, k, mode, dev, out_u)
                     status_out[r] = STATUS_EVENT
                     last_out[r] = k
                     _put(w, S_LIVE, lane, 0.0)
@@ -1705,6 +1741,8 @@ def _make_entry(ctl: int, lean_form: bool = False) -> Any:
                     fail_out[r, 0] = t_next
                     # log_final at the last sample
                     _events(w, lane, t, ev_def[r], ev_rec[r], dev, mode.driven)
+                    if mode.driven:
+                        _final_drive(w, lane, r, k, mode, dev, out_u)
                     status_out[r] = st
                     last_out[r] = k
                     _put(w, S_LIVE, lane, 0.0)
