@@ -270,7 +270,7 @@ def _run_group_lanes(
     goals = np.array([[*r.targets(), *r.starts(), r.end_time] for r in refs], dtype=np.float64)
     status, last, fail, ev_rec, metrics = run_lane_group(
         [models[i] for i in members],
-        np.stack([systems[i].limits.table() for i in members]),
+        np.stack([models[i].event_table for i in members]),  # the buffers on each plant
         opt.n_steps,
         opt.dt,
         opt.theta2_limit,

@@ -33,7 +33,9 @@ every compiled controller kind
 ``hsmc``, ``lqi``, ``gslqi`` and the residual kinds), continuous and sampled mode, sensor
 noise, delay and quantization, rate limits and saturation, disturbances, force and
 turbulent wind (and drag in still air), shapers (they are in the reference tables),
-friction with or without a Stribeck peak, and the limits (events); and a user's ``@njit``
+friction with or without a Stribeck peak, the limits (events), the trolley's and the
+rope's end-stop buffers and drive trains (force and speed mode: their trajectories with a
+hoist train excepted, :data:`HOIST_LOG`); and a user's ``@njit``
 function (``numba``, sampled as on its single path: :func:`_user_entry`).  Outside: the host
 controllers (``python``, ``mpc``), and a controller of more than :data:`NZ_MAX` states; the
 method (RK4 only) is the router's to check.
@@ -50,9 +52,10 @@ Two forms of a stage (:func:`_make_stages`, :class:`LaneMode`):
   kind's own kernel and helpers, rewritten for the structure of arrays, never copied by
   hand), the drives by :func:`jibsway.engine.rk4.actuate` on each lane's command and
   drive carry (:func:`_control_lanes`), and a SIMD loop for the plant (:func:`_plant_lane`).
-  With wind the plant's loop is split where the generalized force is complete, and the
-  wind force and drag are added per lane by the scalar kernels in between
-  (:func:`_wind_lanes`).  Sampled mode evaluates the controller once per sample, holds its
+  With wind or end-stop buffers the plant's loop is split where the generalized force
+  of drive input, friction and disturbance is complete, and the buffers, the wind force
+  and drag are added per lane by the scalar kernels in between, in the scalar order
+  (:func:`_loads_lanes`).  Sampled mode evaluates the controller once per sample, holds its
   input and advances its state by ``control_dt`` times its derivative; the sensor is
   :func:`jibsway.engine.rk4.measure` per lane (:func:`_measure_lanes`), all as
   :func:`jibsway.engine.rk4.run_rk4` does, in its order.
@@ -113,12 +116,24 @@ from ..controllers.rasmc import (
 )
 from ..model._terms import mass_and_bias
 from ..model.disturbance import D_NOISE, disturbance_eval, disturbance_sum
-from ..model.drives import A_MODE, A_RATE
+from ..model.drives import A_INERTIA, A_MODE, A_RATE, N_DRIVE_CARRY, drive_input, drive_loads
+from ..model.endstops import (
+    ACTION_BUFFER,
+    COL_ACTION,
+    COL_HIGH,
+    COL_LOW,
+    COL_STIFFNESS,
+    EVENT_ROWS,
+    ROW_ROPE,
+    ROW_TROLLEY,
+    buffer_force,
+)
 from ..model.kernels import SHARED, payload_jacobian
-from ..model.plants import PLANT_HOOK
+from ..model.plants import PLANT_HOOK, PLANT_RIGID
 from ..model.reference import reference_eval
 from ..model.turbulence import add_drag, wind_velocity
 from ..model.vmath import vexp, vsin, vsincos, vtanh
+from .checks import check_events
 from .contract import C_SIG, C_TPREV, C_UCMD, C_UHOLD, C_UPREV
 from .lanegen import lane_kernel
 from .metric_names import HOLD
@@ -146,6 +161,10 @@ NZ_MAX = 17  # rasmc's 17 states; pd has none
 NX = 10 + NZ_MAX
 NCP = 48  # controller parameter slots (rasmc uses 40)
 
+N_EVENTS = EVENT_ROWS.size  # rows of the limits table the vector check knows
+N_EVD = COL_HIGH + 1  # the columns it reads: action, low and high (model/endstops.py)
+assert (COL_ACTION, COL_LOW) == (0, 1)  # the first columns, in that order
+
 SLOTS = Layout(
     "lanes.w",
     ("plant", 4, "plant m, Mt, J0, g"),
@@ -168,7 +187,7 @@ SLOTS = Layout(
     ("kd", NX, "the stage derivative (NX)"),
     ("rs", 9, "the stage's reference (9)"),
     ("ds", 5, "the stage's disturbance (5)"),
-    ("evd", (5, 3), "the limits table, [action, low, high] for each of the 5 events (15)"),
+    ("evd", (N_EVENTS, N_EVD), "the limits table's [action, low, high] of each event"),
     ("live", 1, "1.0 while the lane runs (0: finished, or a padding copy)"),
     ("hit", 1, "1.0 when a limit may be crossed at the start of this step"),
     ("acc", 1, "sum of x - x over the new state: 0 when every entry is finite"),
@@ -180,6 +199,9 @@ SLOTS = Layout(
     ("my", 10, "the measured state at the start of the step (10)"),
     ("wind", (3, 4), "wind force magnitude and air velocity at t, t + dt/2, t + dt (3 x 4)"),
     ("ws", 4, "the stage's wind (4)"),
+    # drive trains (the generic path)
+    ("inertia", 3, "the drives' reflected inertia on alpha, x, l (3)"),
+    ("seen", 1, "the hoist's pull at the rope at stage 0, as the limits see it"),
 )
 """The slots of the lane workspace, each ``LANES`` floats (slot ``i`` of lane ``l`` is
 ``w[i * LANES + l]``): named fields whose addresses are computed, never written by hand
@@ -215,8 +237,9 @@ S_SC = SLOTS["sc"]
 S_MY = SLOTS["my"]
 S_WIND = SLOTS["wind"]
 S_WS = SLOTS["ws"]
+S_INERTIA = SLOTS["inertia"]
+S_SEEN = SLOTS["seen"]
 N_SLOTS = SLOTS.size
-N_EVENTS = 5  # rows of the limits table the vector check knows (engine/events.py EVENTS)
 
 
 @kernel(force_inline=True)
@@ -687,8 +710,11 @@ def _plant_lane(w: np.ndarray, lane: int, s: int, lean: bool, part: int) -> None
     generic path: the controller and the drives ran per lane before).
 
     ``part`` 0: all of it; 1: up to the generalized force (into ``S_TAU``, the sines and
-    cosines into ``S_SC``), for the wind to add to per lane; 2: the rest, from there.  The
-    arithmetic is :func:`jibsway.engine.rk4.plant_derivative`'s, in its order."""
+    cosines into ``S_SC``), for the per-lane loads to add to; 2: the rest, from there; 3:
+    that rest with the drive trains' reflected inertia ``S_INERTIA`` on the mass matrix's
+    diagonal (:func:`jibsway.model.rhs.plant_rhs_driven`).  The arithmetic is
+    :func:`jibsway.engine.rk4.plant_derivative`'s (and ``driven_derivative``'s), in its
+    order."""
     first = s == 0
     y1 = _get(w, S_Y + 1, lane)
     y2 = _get(w, S_Y + 2, lane)
@@ -697,7 +723,7 @@ def _plant_lane(w: np.ndarray, lane: int, s: int, lean: bool, part: int) -> None
     y7 = _get(w, S_Y + 7, lane)
     y8 = _get(w, S_Y + 8, lane)
     y9 = _get(w, S_Y + 9, lane)
-    if part == 2:
+    if part >= 2:
         s1 = _get(w, S_SC + 0, lane)
         c1 = _get(w, S_SC + 1, lane)
         s2 = _get(w, S_SC + 2, lane)
@@ -759,6 +785,10 @@ def _plant_lane(w: np.ndarray, lane: int, s: int, lean: bool, part: int) -> None
         _get(w, S_P + 2, lane),
         _get(w, S_P + 3, lane),
     )
+    if part == 3:
+        M00 += _get(w, S_INERTIA + 0, lane)
+        M11 += _get(w, S_INERTIA + 1, lane)
+        d2 += _get(w, S_INERTIA + 2, lane)
     ok, a0, a1, a2, a3, a4 = _crane_solve(
         (M00, M01, M02, M03, M04, M11, M12, M13, M14),
         (d2, d3, d4),
@@ -792,7 +822,10 @@ class LaneMode(NamedTuple):
     control_dt: float  # dt * control_every [s]
     sensed: bool  # sensor noise, delay or quantization: the controller sees S_MY
     windy: bool  # wind force or drag: the stage's force gets the wind per lane
+    buffered: bool  # an end-stop buffer in some run: the stage's force gets it per lane
     nz: int  # controller states
+    driven: bool  # a drive train in some run: drive_input per stage, drive_loads per lane
+    dt: float  # the step [s], for the speed loops
 
 
 CTL_PD = 0
@@ -826,6 +859,7 @@ class LaneDevices(NamedTuple):
     wcomps: np.ndarray
     wdir: np.ndarray
     wtab: np.ndarray
+    ev: np.ndarray  # the events table per run (runs, events, 5), the buffers' columns too
     x: np.ndarray  # scratch: a state (10)
     y: np.ndarray  # scratch: a measured state (10)
     u: np.ndarray  # scratch: an applied input (3)
@@ -833,6 +867,8 @@ class LaneDevices(NamedTuple):
     qd: np.ndarray  # scratch (5)
     tau: np.ndarray  # scratch (5)
     J: np.ndarray  # scratch: the payload Jacobian (3, 5)
+    fric: np.ndarray  # scratch: a friction (3)
+    dist: np.ndarray  # scratch: the loads at a step's start (1, 5)
 
 
 def _gen_controller(cp: np.ndarray, io: np.ndarray, cm: np.ndarray, nl: int) -> None:
@@ -908,12 +944,17 @@ def _drive_lane(
 ) -> None:
     """After a lane's controller (its command and state derivative in ``dev.io[lane]``):
     its drives by :func:`jibsway.engine.rk4.actuate` into ``S_UA``, its carry, and its
-    controller state advanced (a sample, ``s = -1``) or its derivative into ``S_KD``."""
+    controller state advanced (a sample, ``s = -1``) or its derivative into ``S_KD``.  At a
+    stage, a drive train then turns the command into its force on the stage state
+    (:func:`jibsway.model.drives.drive_input`), before the carry takes it, as
+    :func:`jibsway.engine.rk4.stage_input` does."""
     nz = mode.nz
     io = dev.io[lane]
     carry = dev.carry[lane]
     u = dev.u
     actuate(io, carry, ts - carry[C_TPREV], dev.act[r], u)
+    if mode.driven and s >= 0:
+        _drive_force(w, s, mode, lane, r, dev, u)
     for i in range(3):
         _put(w, S_UA + i, lane, u[i])
     if s < 0:
@@ -933,6 +974,95 @@ def _drive_lane(
             carry[C_UPREV + i] = u[i]
             carry[C_UCMD + i] = io[IO_U + i]
         carry[C_TPREV] = tsamp
+
+
+@kernel(force_inline=True)
+def _drive_force(
+    w: np.ndarray, s: int, mode: LaneMode, lane: int, r: int, dev: LaneDevices, u: np.ndarray
+) -> None:
+    """``u`` (3), a lane's applied command at stage ``s``, turned into its drive trains'
+    forces by :func:`jibsway.model.drives.drive_input` on the stage state ``S_Y`` (a speed
+    loop advances at stage 0), with the lane's drive carry after the rk4 carry's slots."""
+    x = dev.x
+    for i in range(10):
+        x[i] = _get(w, S_Y + i, lane)
+    drive_input(dev.act[r], dev.carry[lane], C_SIG, x, s == 0, mode.dt, u)
+
+
+@kernel
+def _held_lanes(w: np.ndarray, s: int, mode: LaneMode, runs: np.ndarray, dev: LaneDevices) -> None:
+    """Sampled mode with drive trains: each live lane's stage input ``S_UA``, the held input
+    of the last sample turned into the drives' forces at stage ``s``
+    (:func:`_drive_force`), as :func:`jibsway.engine.rk4.stage_input` does."""
+    u = dev.u
+    for lane in range(LANES):
+        if _get(w, S_LIVE, lane) == 0.0:
+            continue
+        carry = dev.carry[lane]
+        for i in range(3):
+            u[i] = carry[C_UHOLD + i]
+        _drive_force(w, s, mode, lane, runs[lane], dev, u)
+        for i in range(3):
+            _put(w, S_UA + i, lane, u[i])
+
+
+@kernel
+def _final_drive(
+    w: np.ndarray,
+    lane: int,
+    r: int,
+    k: int,
+    mode: LaneMode,
+    dev: LaneDevices,
+    out_u: np.ndarray,
+) -> None:
+    """``out_u[lane, k]`` of a lane with drive trains that stops at sample ``k``, as
+    :func:`jibsway.engine.rk4.log_final` logs it there: the input of sample ``k`` again
+    (sampled: the held one; continuous: the step's command through ``actuate``, no time
+    elapsed since its stage 0), then :func:`jibsway.model.drives.drive_input` as a first
+    stage, which advances a speed loop once more.  (The limits this sample's check reads
+    keep the step's values: the hoist's pull is not solved again.)"""
+    carry = dev.carry[lane]
+    u = dev.u
+    if mode.sampled:
+        for i in range(3):
+            u[i] = carry[C_UHOLD + i]
+    else:
+        io = dev.io[lane]
+        for i in range(3):
+            io[IO_U + i] = carry[C_UCMD + i]
+        actuate(io, carry, 0.0, dev.act[r], u)
+    x = dev.x
+    for i in range(10):
+        x[i] = _get(w, S_X + i, lane)
+    drive_input(dev.act[r], carry, C_SIG, x, True, mode.dt, u)
+    for i in range(3):
+        out_u[lane, k, i] = u[i]
+
+
+@kernel
+def _seen_lanes(w: np.ndarray, runs: np.ndarray, dev: LaneDevices) -> None:
+    """``S_SEEN``: after stage 0 of a step with drive trains, each live lane's hoist pull at
+    the rope as the limits read it, :func:`jibsway.engine.rk4.rope_side_input`'s: the
+    drive's force after its gear loss and brake (:func:`jibsway.model.drives.drive_loads`
+    on a zero force) less what the drum's reflected inertia takes, ``J_r l_ddot``."""
+    q = dev.q
+    qd = dev.qd
+    u = dev.u
+    b = dev.tau
+    for lane in range(LANES):
+        if _get(w, S_LIVE, lane) == 0.0:
+            continue
+        act = dev.act[runs[lane]]
+        for i in range(5):
+            q[i] = _get(w, S_Y + i, lane)
+            qd[i] = _get(w, S_Y + 5 + i, lane)
+            b[i] = 0.0
+        for i in range(3):
+            u[i] = _get(w, S_UA + i, lane)
+        drive_loads(act, dev.carry[lane], C_SIG, q, qd, u, b)
+        loss = b[2]
+        _put(w, S_SEEN, lane, u[2] + loss - act[2, A_INERTIA] * _get(w, S_KD + 7, lane))
 
 
 LANE_BY_LANE = frozenset({kinds.SMC, kinds.HSMC, kinds.RASMC})
@@ -1002,10 +1132,15 @@ def _measure_lanes(
 
 
 @kernel
-def _wind_lanes(w: np.ndarray, runs: np.ndarray, dev: LaneDevices) -> None:
-    """Add the wind force (along the run's direction, through the payload Jacobian) and the
-    drag of :func:`jibsway.model.turbulence.add_drag` to each live lane's ``S_TAU``, in
-    :func:`jibsway.engine.rk4.plant_derivative`'s order."""
+def _loads_lanes(w: np.ndarray, runs: np.ndarray, mode: LaneMode, dev: LaneDevices) -> None:
+    """Add the loads that act on each live lane's ``S_TAU`` past the drive input, friction
+    and disturbance, by the scalar kernels in :func:`jibsway.model.rhs.generalized_force`'s
+    order: the end stops' buffers on ``x`` and ``l`` (:func:`jibsway.model.endstops.buffer_force`,
+    a group with ``mode.buffered``), then the wind force (along the run's direction, through
+    the payload Jacobian) and the drag of :func:`jibsway.model.turbulence.add_drag` (a group
+    with ``mode.windy``); then with ``mode.driven`` the drive trains' gear losses and
+    brakes (:func:`jibsway.model.drives.drive_loads`), as
+    :func:`jibsway.model.rhs.plant_rhs_driven` adds them."""
     q = dev.q
     qd = dev.qd
     tau = dev.tau
@@ -1018,18 +1153,30 @@ def _wind_lanes(w: np.ndarray, runs: np.ndarray, dev: LaneDevices) -> None:
             q[i] = _get(w, S_Y + i, lane)
             qd[i] = _get(w, S_Y + 5 + i, lane)
             tau[i] = _get(w, S_TAU + i, lane)
-        wf = _get(w, S_WS, lane)
-        if wf != 0.0:
-            wdir = dev.wdir[r]
-            payload_jacobian(q, J)
-            for i in range(5):
-                tau[i] += wf * (J[0, i] * wdir[0] + J[1, i] * wdir[1] + J[2, i] * wdir[2])
-        wtab = dev.wtab[r]
-        if wtab[1, 0] != 0.0 or wtab[1, 1] != 0.0:
-            v0 = _get(w, S_WS + 1, lane)
-            v1 = _get(w, S_WS + 2, lane)
-            v2 = _get(w, S_WS + 3, lane)
-            add_drag(q, qd, v0, v1, v2, wtab, J, tau)
+        if mode.buffered:
+            ev = dev.ev[r]
+            if ev[ROW_TROLLEY, 0] == ACTION_BUFFER:
+                tau[1] += buffer_force(q[1], qd[1], ev, ROW_TROLLEY)
+            if ev[ROW_ROPE, 0] == ACTION_BUFFER:
+                tau[2] += buffer_force(q[2], qd[2], ev, ROW_ROPE)
+        if mode.windy:
+            wf = _get(w, S_WS, lane)
+            if wf != 0.0:
+                wdir = dev.wdir[r]
+                payload_jacobian(q, J)
+                for i in range(5):
+                    tau[i] += wf * (J[0, i] * wdir[0] + J[1, i] * wdir[1] + J[2, i] * wdir[2])
+            wtab = dev.wtab[r]
+            if wtab[1, 0] != 0.0 or wtab[1, 1] != 0.0:
+                v0 = _get(w, S_WS + 1, lane)
+                v1 = _get(w, S_WS + 2, lane)
+                v2 = _get(w, S_WS + 3, lane)
+                add_drag(q, qd, v0, v1, v2, wtab, J, tau)
+        if mode.driven:  # plant_rhs_driven: the gear losses and brakes, after the loads
+            u = dev.u
+            for i in range(3):
+                u[i] = _get(w, S_UA + i, lane)
+            drive_loads(dev.act[r], dev.carry[lane], C_SIG, q, qd, u, tau)
         for i in range(5):
             _put(w, S_TAU + i, lane, tau[i])
 
@@ -1061,7 +1208,7 @@ def _make_stages(ctl: int, lean_form: bool = False) -> Any:
         the mode, the same in every lane, are outside the loops.  The SIMD controllers
         (``CTL_PD``, ``CTL_RASMC``) run in the lane loop; the generic path runs the controller
         and the drives per lane (:func:`_control_lanes`), then the plant in the lane loop,
-        split around the per-lane wind (:func:`_wind_lanes`) when there is wind.
+        split around the per-lane loads (:func:`_loads_lanes`) when there is wind or a buffer.
         """
         h, ts, tsamp = times
         r = 0 if s == 0 else (2 if s == 3 else 1)
@@ -1097,21 +1244,30 @@ def _make_stages(ctl: int, lean_form: bool = False) -> Any:
                 for i in range(10, NX):  # the held input's controller state does not move
                     for lane in range(nl):
                         _put(w, S_KD + i, lane, 0.0)
+                if mode.driven:
+                    _held_lanes(w, s, mode, runs, dev)
             else:
                 _control_lanes(w, s, ts, tsamp, mode, runs, cp, dev)
-            if mode.windy:
-                for i in range(4):
-                    for lane in range(nl):
-                        _put(w, S_WS + i, lane, _get(w, S_WIND + 4 * r + i, lane))
+            if mode.windy or mode.buffered or mode.driven:
+                if mode.windy:
+                    for i in range(4):
+                        for lane in range(nl):
+                            _put(w, S_WS + i, lane, _get(w, S_WIND + 4 * r + i, lane))
                 if lean:
                     for lane in range(nl):
                         _plant_lane(w, lane, s, True, 1)
                 else:
                     for lane in range(nl):
                         _plant_lane(w, lane, s, False, 1)
-                _wind_lanes(w, runs, dev)
-                for lane in range(nl):
-                    _plant_lane(w, lane, s, False, 2)
+                _loads_lanes(w, runs, mode, dev)
+                if mode.driven:
+                    for lane in range(nl):
+                        _plant_lane(w, lane, s, False, 3)
+                    if s == 0:
+                        _seen_lanes(w, runs, dev)
+                else:
+                    for lane in range(nl):
+                        _plant_lane(w, lane, s, False, 2)
             elif lean:
                 for lane in range(nl):
                     _plant_lane(w, lane, s, True, 0)
@@ -1165,22 +1321,34 @@ def _event_values(w: np.ndarray, lane: int) -> tuple[float, float, float, float,
 
 
 @kernel(force_inline=True)
-def _events(w: np.ndarray, lane: int, t: float, ev_def: np.ndarray, ev_out: np.ndarray) -> int:
-    """:func:`jibsway.engine.rk4.check_events` at the start of a step, in one lane."""
-    stop = -1
-    v0, v1, v2, v3, v4 = _event_values(w, lane)
-    for e in range(ev_def.shape[0]):
-        if ev_def[e, 0] == 0.0:
-            continue
-        v = v0 if e == 0 else (v1 if e == 1 else (v2 if e == 2 else (v3 if e == 3 else v4)))
-        if v < ev_def[e, 1] or v > ev_def[e, 2]:
-            if ev_out[e, 2] == 0.0:
-                ev_out[e, 0] = t
-                ev_out[e, 1] = v
-            ev_out[e, 2] += 1.0
-            if ev_def[e, 0] == 2.0 and stop < 0:
-                stop = e
-    return stop
+def _events(
+    w: np.ndarray,
+    lane: int,
+    t: float,
+    ev_def: np.ndarray,
+    ev_out: np.ndarray,
+    dev: LaneDevices,
+    driven: bool,
+) -> int:
+    """:func:`jibsway.engine.checks.check_events` at the start of a step, in one lane: the
+    lane's state, stage-0 input, friction and loads gathered into ``dev``'s scratch, so
+    that every action (``buffer`` too: recorded, the run goes on; the rope's buffer in
+    the slack-rope tension) is the scalar engine's.  With drive trains (``driven``) the
+    hoist's input is its pull at the rope, ``S_SEEN`` (:func:`_seen_lanes`)."""
+    x = dev.x
+    u = dev.u
+    fric = dev.fric
+    dist = dev.dist
+    for i in range(10):
+        x[i] = _get(w, S_X + i, lane)
+    for i in range(3):
+        u[i] = _get(w, S_U + i, lane)
+        fric[i] = _get(w, S_FRIC + i, lane)
+    if driven:
+        u[2] = _get(w, S_SEEN, lane)
+    for i in range(5):
+        dist[0, i] = _get(w, S_DIST + i, lane)
+    return check_events(t, x, u, fric, dist, ev_def, ev_out, PLANT_RIGID)
 
 
 @kernel(force_inline=True)
@@ -1202,8 +1370,9 @@ def _same_reference(
 def _outside(w: np.ndarray, lane: int, e: int, v: float) -> bool:
     """Whether event ``e`` is on and ``v`` not inside its bounds (NaN: outside, so that
     :func:`_events` decides)."""
-    on = _get(w, S_EVD + 3 * e, lane) != 0.0
-    inside = (v >= _get(w, S_EVD + 3 * e + 1, lane)) & (v <= _get(w, S_EVD + 3 * e + 2, lane))
+    row = S_EVD + N_EVD * e
+    on = _get(w, row + COL_ACTION, lane) != 0.0
+    inside = (v >= _get(w, row + COL_LOW, lane)) & (v <= _get(w, row + COL_HIGH, lane))
     return on & (not inside)
 
 
@@ -1430,10 +1599,12 @@ def _make_entry(ctl: int, lean_form: bool = False) -> Any:
             for i in range(nz):
                 _put(w, S_X + 10 + i, lane, z0[r, i])
             _put(w, S_OK, lane, 1.0)
+            for i in range(3):
+                _put(w, S_INERTIA + i, lane, dev.act[r, i, A_INERTIA])
             if precheck:
                 for e in range(N_EVENTS):
-                    for j in range(3):
-                        _put(w, S_EVD + 3 * e + j, lane, ev_def[r, e, j])
+                    for j in range(N_EVD):
+                        _put(w, S_EVD + N_EVD * e + j, lane, ev_def[r, e, j])
             pad = lane > 0 and runs[lane - 1] == r
             _put(w, S_LIVE, lane, 0.0 if pad else 1.0)
             _put(w, S_HIT, lane, 1.0)  # every lane checked until _event_flags says otherwise
@@ -1526,7 +1697,7 @@ def _make_entry(ctl: int, lean_form: bool = False) -> Any:
                 _stages_rasmc(w, nl, s0, stage0, mode, runs, cp, dev)
             else:
                 _stages_generic(w, nl, s0, stage0, mode, runs, cp, dev)
-            if precheck:
+            if precheck and not mode.driven:  # a hoist train's pull: every lane checks
                 _event_flags(w, nl)
             _accumulate(w, met, nl, k, dt)  # sample k of every live lane, for its metrics
             for lane in range(LANES):
@@ -1537,7 +1708,7 @@ def _make_entry(ctl: int, lean_form: bool = False) -> Any:
                     out_u[lane, k, i] = _get(w, S_U + i, lane)
                 hit = -1
                 if _get(w, S_HIT, lane) != 0.0:
-                    hit = _events(w, lane, t, ev_def[r], ev_rec[r])
+                    hit = _events(w, lane, t, ev_def[r], ev_rec[r], dev, mode.driven)
                 if final:
                     st = STATUS_OK
                     if hit >= 0:
@@ -1551,7 +1722,10 @@ def _make_entry(ctl: int, lean_form: bool = False) -> Any:
                     fail_out[r, 0] = t
                     fail_out[r, 1] = float(hit)
                     fail_out[r, 2] = ev_rec[r, hit, 1]
-                    _events(w, lane, t, ev_def[r], ev_rec[r])  # log_final checks again
+                    # log_final checks again
+                    _events(w, lane, t, ev_def[r], ev_rec[r], dev, mode.driven)
+                    if mode.driven:
+                        _final_drive(w, lane, r, k, mode, dev, out_u)
                     status_out[r] = STATUS_EVENT
                     last_out[r] = k
                     _put(w, S_LIVE, lane, 0.0)
@@ -1601,7 +1775,10 @@ def _make_entry(ctl: int, lean_form: bool = False) -> Any:
                         fail_out[r, 1] = 4.0
                         fail_out[r, 2] = x4
                     fail_out[r, 0] = t_next
-                    _events(w, lane, t, ev_def[r], ev_rec[r])  # log_final at the last sample
+                    # log_final at the last sample
+                    _events(w, lane, t, ev_def[r], ev_rec[r], dev, mode.driven)
+                    if mode.driven:
+                        _final_drive(w, lane, r, k, mode, dev, out_u)
                     status_out[r] = st
                     last_out[r] = k
                     _put(w, S_LIVE, lane, 0.0)
@@ -1772,17 +1949,11 @@ def why_not(arrays: Any, sampled: bool) -> str:
     base = kind - kinds.RESIDUAL_OFFSET if kind >= kinds.RESIDUAL_OFFSET else kind
     if base in kinds.HOST_KIND_IDS:
         return "host controller"
-    if bool(np.any(np.asarray(arrays.drive_table)[:, A_MODE] != 0.0)):
-        return "drive trains (the single path models them)"
     if int(arrays.plant_model) == PLANT_HOOK:
         return "a hook and sling (the single path models them)"
     nz = int(arrays.init_z.size)
     if nz > NZ_MAX:
         return f"{nz} controller states; the lanes hold at most {NZ_MAX}"
-    from .events import ACTION_BUFFER
-
-    if bool(np.any(np.asarray(arrays.event_table)[:, 0] == ACTION_BUFFER)):
-        return "end-stop buffers (the lanes' stage has no buffer force)"
     return ""
 
 
@@ -1800,10 +1971,22 @@ def _windy(a: Any) -> bool:
     return a.wind_parts.shape[0] > 0 or bool(np.any(a.wind_table[1, :2] != 0.0))
 
 
+def _driven(a: Any) -> bool:
+    """Whether a model has a drive train on some axis."""
+    return bool(np.any(np.asarray(a.drive_table)[:, A_MODE] != 0.0))
+
+
+def _buffered(a: Any) -> bool:
+    """Whether a model has an end-stop buffer (a trolley or rope limit set to ``buffer``)."""
+    ev = np.asarray(a.event_table)
+    return bool(ev[ROW_TROLLEY, 0] == ACTION_BUFFER or ev[ROW_ROPE, 0] == ACTION_BUFFER)
+
+
 def _simd_controller(arrays: Sequence[Any]) -> int:
     """``CTL_PD`` or ``CTL_RASMC`` when every run of a group fits the controller written
     for the lane loop (continuous, no sensor effect, no rate limit, no wind; RASMC's
-    published variant), else ``CTL_GENERIC``."""
+    published variant; no end-stop buffer nor drive train: such a group takes the generic
+    path, whose per-lane steps add them), else ``CTL_GENERIC``."""
     kind = arrays[0].ctrl_kind
     if kind not in (KIND_PD, KIND_RASMC) or arrays[0].opt_sampled:
         return CTL_GENERIC
@@ -1813,6 +1996,8 @@ def _simd_controller(arrays: Sequence[Any]) -> int:
         if a.init_z.size != (NZ_MAX if kind == KIND_RASMC else 0):
             return CTL_GENERIC
         if _sensed(a) or _windy(a) or bool(np.any(np.isfinite(a.drive_table[:, A_RATE]))):
+            return CTL_GENERIC
+        if _buffered(a) or _driven(a):
             return CTL_GENERIC
     return CTL_RASMC if kind == KIND_RASMC else CTL_PD
 
@@ -1890,6 +2075,16 @@ class GroupOutcome(NamedTuple):
     metrics: np.ndarray  # METRIC_NAMES, angles in rad (runs, N_METRICS); NaN without goals
 
 
+def _run_tables(ev_def: np.ndarray, arrays: Sequence[Any]) -> np.ndarray:
+    """The events tables the lanes check (:func:`run_group`): ``ev_def``'s actions and
+    bounds, each run's own buffer columns (stiffness, damping)."""
+    table = np.array(ev_def, dtype=np.float64)
+    for i, a in enumerate(arrays):
+        own = np.asarray(a.event_table)
+        table[i, :, COL_STIFFNESS:] = own[:, COL_STIFFNESS:]
+    return np.ascontiguousarray(table)
+
+
 def _sources(keys: Sequence[bytes], block: Sequence[int]) -> np.ndarray:
     """Per lane of ``block``, the first lane whose run has the same table ``keys[run]``."""
     first: dict[bytes, int] = {}
@@ -1913,9 +2108,10 @@ def _noise_rows(arrays: Sequence[Any]) -> np.ndarray:
     return np.array(found, dtype=np.int64).reshape(-1, 3)
 
 
-def _devices(arrays: Sequence[Any]) -> LaneDevices:
-    """The generic path's per-run arrays of a group and fresh per-lane ones (the noise and
-    the copy sources are set per block by :func:`run_group`)."""
+def _devices(arrays: Sequence[Any], tables: np.ndarray) -> LaneDevices:
+    """The generic path's per-run arrays of a group (``tables``: the events tables the
+    lanes check, :func:`_run_tables`) and fresh per-lane ones (the noise and the copy
+    sources are set per block by :func:`run_group`)."""
 
     def stack(name: str) -> np.ndarray:
         return np.ascontiguousarray(np.stack([getattr(a, name) for a in arrays]))
@@ -1930,7 +2126,7 @@ def _devices(arrays: Sequence[Any]) -> LaneDevices:
         cpl=np.zeros(first.ctrl_params.size * LANES),
         cml=np.zeros(75 * LANES),
         cm=np.zeros((LANES, 3, 5, 5)),
-        carry=np.zeros((LANES, C_SIG)),
+        carry=np.zeros((LANES, C_SIG + N_DRIVE_CARRY)),
         noise=np.zeros((LANES, first.sensor_noise.shape[0], 10)),
         src=np.zeros((LANES, 3), dtype=np.int64),
         noise_rows=_noise_rows(arrays),
@@ -1946,6 +2142,7 @@ def _devices(arrays: Sequence[Any]) -> LaneDevices:
         wcomps=stack("wind_comps"),
         wdir=stack("wind_dir"),
         wtab=stack("wind_table"),
+        ev=tables,
         x=np.zeros(10),
         y=np.zeros(10),
         u=np.zeros(3),
@@ -1953,7 +2150,19 @@ def _devices(arrays: Sequence[Any]) -> LaneDevices:
         qd=np.zeros(5),
         tau=np.zeros(5),
         J=np.zeros((3, 5)),
+        fric=np.zeros(3),
+        dist=np.zeros((1, 5)),
     )
+
+
+HOIST_LOG = (
+    "a hoist drive train's trajectory needs the hoist side's force on the rope (its "
+    "rope_tension), which only the single-run loop logs: run it there"
+)
+"""Why :func:`run_group` refuses to hand out (``finish``) the trajectory of a run with a
+hoist drive train: the lanes keep states and inputs, not the force the drum pulls with
+after its train (:func:`jibsway.engine.rk4.hoist_side`), from which a trajectory's
+``rope_tension`` is derived.  Their metrics and limits need no such log."""
 
 
 def run_group(
@@ -1970,13 +2179,17 @@ def run_group(
     """Simulate runs of one shape (each with :func:`why_not` empty; one kind, one mode) in
     blocks of ``LANES``.
 
-    ``arrays[i]`` are run ``i``'s kernel arrays and ``ev_def[i]`` its limits table.  Returns
+    ``arrays[i]`` are run ``i``'s kernel arrays and ``ev_def[i]`` its limits table, whose
+    actions and bounds the lanes check; the end stops' stiffness and damping come from
+    ``arrays[i].event_table``, the single path's table (on the run's plant masses, where
+    :meth:`~jibsway.engine.events.Limits.table` called without a plant has the paper's).  Returns
     the :class:`GroupOutcome`: ``status, last, fail, ev_rec`` as
     :func:`jibsway.engine.batch.run_batch` fills them, and with ``goals`` (runs, 7: each
     run's final reference ``[alpha, x, l]``, its starts and its end time [s]) the metrics
     of :func:`jibsway.engine.metrics_kernel.table2_metrics`, accumulated as the lanes run
     (equal to that kernel's on the trajectory, to the bit).  No trajectory is kept unless
-    ``finish`` asks for it: it is handed each run's samples.  A group whose runs
+    ``finish`` asks for it: it is handed each run's samples (refused, ValueError, for a
+    group with a hoist drive train: :data:`HOIST_LOG`).  A group whose runs
     have no Stribeck peak (and, for RASMC, a ``friction_epsilon`` equal to the plant's on
     every axis) runs the lean stages (:func:`_lean`), with the same numbers.  ``form``
     (``CTL_GENERIC``) sends a group through the generic path whatever its law (for
@@ -1986,6 +2199,8 @@ def run_group(
     ``finish`` call nor metrics.
     """
     count = len(arrays)
+    if finish is not None and any(np.asarray(a.drive_table)[2, A_MODE] != 0.0 for a in arrays):
+        raise ValueError(HOIST_LOG)
 
     def stack(name: str) -> np.ndarray:
         return np.ascontiguousarray(np.stack([getattr(a, name) for a in arrays]))
@@ -2006,9 +2221,13 @@ def run_group(
         control_dt=float(first.opt_dt * first.opt_control_every),
         sensed=any(_sensed(a) for a in arrays),
         windy=ctl == CTL_GENERIC and any(_windy(a) for a in arrays),
+        buffered=ctl == CTL_GENERIC and any(_buffered(a) for a in arrays),
         nz=int(first.init_z.size),
+        driven=ctl == CTL_GENERIC and any(_driven(a) for a in arrays),
+        dt=float(first.opt_dt),
     )
     lim = np.ascontiguousarray(stack("drive_table")[:, :, 0])
+    tables = _run_tables(ev_def, arrays)
     inputs = LaneInputs(
         stack("init_x"),
         stack("init_z").reshape(count, -1),
@@ -2021,11 +2240,11 @@ def run_group(
         stack("ref_moves"),
         stack("ref_count"),
         stack("ref_start"),
-        np.ascontiguousarray(ev_def),
+        tables,
         _shared_table(arrays, n, dt),
         _shared_disturbance(arrays, n, dt),
     )
-    dev = _devices(arrays)
+    dev = _devices(arrays, tables)
     keys = [
         [a.dist_parts.tobytes() + a.dist_comps.tobytes() for a in arrays],
         [a.wind_parts.tobytes() + a.wind_comps.tobytes() for a in arrays],
@@ -2069,15 +2288,16 @@ def run_group(
     return GroupOutcome(status, last, fail, ev_rec, metrics)
 
 
-def lane_key(model: Any, generic: bool = False) -> tuple[int, bool, bool]:
+def lane_key(model: Any, generic: bool = False) -> tuple[int, bool, bool, bool, bool]:
     """What of one covered run decides how the lanes run it, and so its last bits: its form
     (``CTL_PD`` or ``CTL_RASMC``, the law's SIMD form, or ``CTL_GENERIC``; the generic path
-    whatever the law with ``generic``), whether its sensor adds anything and whether it has
-    wind.  It depends on the run alone; the batch plan groups runs by it
+    whatever the law with ``generic``), whether its sensor adds anything, whether it has
+    wind, whether it has an end-stop buffer and whether it has a drive train.  It depends
+    on the run alone; the batch plan groups runs by it
     (:func:`jibsway.engine.plan.route_batch`), so a run's numbers never depend on its
     batch-mates."""
     form = CTL_GENERIC if generic else _simd_controller([model])
-    return form, _sensed(model), _windy(model)
+    return form, _sensed(model), _windy(model), _buffered(model), _driven(model)
 
 
 # ---------------------------------------------------------------------------------------
