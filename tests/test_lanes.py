@@ -245,24 +245,29 @@ def check_exact_lanes_are_the_scalar_kernel_to_the_bit(kinds: tuple[str, ...]) -
     seeds = {"rasmc": 11, "pd": 12}
     groups = [[sc] for kind in kinds for sc in _draws(kind, 2, seed=seeds[kind])]
     for group in groups:  # per kind: plain, then disturbances and a Stribeck peak
-        got: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+        _samples_are_simulates(group)
 
-        def keep(r: int, last: int, x: np.ndarray, u: np.ndarray) -> None:
-            got[r] = (x.copy(), u.copy())  # noqa: B023
 
-        arrays = [make_model(s.system, s.options) for s in group]
-        lanes.run_group(
-            arrays,
-            np.stack([s.system.limits.table() for s in group]),
-            group[0].options.n_steps,
-            group[0].options.dt,
-            group[0].options.theta2_limit,
-            keep,
-        )
-        for r, sc in enumerate(group):
-            res = simulate(sc.system, sc.options)
-            np.testing.assert_array_equal(got[r][0], res.x)
-            np.testing.assert_array_equal(got[r][1], res.u)
+def _samples_are_simulates(group: list) -> None:
+    """``group`` through the lanes in one group, its trajectories kept: every state and
+    input sample equals simulate's."""
+    got: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+
+    def keep(r: int, last: int, x: np.ndarray, u: np.ndarray) -> None:
+        got[r] = (x.copy(), u.copy())
+
+    lanes.run_group(
+        [make_model(s.system, s.options) for s in group],
+        np.stack([s.system.limits.table() for s in group]),
+        group[0].options.n_steps,
+        group[0].options.dt,
+        group[0].options.theta2_limit,
+        keep,
+    )
+    for r, sc in enumerate(group):
+        res = simulate(sc.system, sc.options)
+        np.testing.assert_array_equal(got[r][0], res.x)
+        np.testing.assert_array_equal(got[r][1], res.u)
 
 
 FIG6 = FIG2.with_name("fig6.toml")
@@ -307,25 +312,7 @@ def check_exact_noise_in_lanes_is_the_scalar_kernel_to_the_bit() -> None:
     """A block of fig6 runs, each with its own noise (strength and seed drawn per run),
     repeats simulate's samples to the bit in the exact build (the lanes' noise sines are
     the C library's there)."""
-    group = _scaled_fig6("rasmc", 3, seed=22, duration=3.0)
-    got: dict[int, tuple[np.ndarray, np.ndarray]] = {}
-
-    def keep(r: int, last: int, x: np.ndarray, u: np.ndarray) -> None:
-        got[r] = (x.copy(), u.copy())
-
-    arrays = [make_model(s.system, s.options) for s in group]
-    lanes.run_group(
-        arrays,
-        np.stack([s.system.limits.table() for s in group]),
-        group[0].options.n_steps,
-        group[0].options.dt,
-        group[0].options.theta2_limit,
-        keep,
-    )
-    for r, sc in enumerate(group):
-        res = simulate(sc.system, sc.options)
-        np.testing.assert_array_equal(got[r][0], res.x)
-        np.testing.assert_array_equal(got[r][1], res.u)
+    _samples_are_simulates(_scaled_fig6("rasmc", 3, seed=22, duration=3.0))
 
 
 def test_groups_outside_the_lane_loop_controllers_take_the_generic_path() -> None:
