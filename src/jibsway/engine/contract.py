@@ -28,6 +28,7 @@ import numpy as np
 
 from .._jit import kernel
 from ..model.drives import A_INERTIA, A_MODE, MODE_IDEAL, N_DRIVE_CARRY
+from ..model.endstops import COL_ACTION
 from ..model.kernels import matrix_scratch
 from ..model.layout import Layout
 from ..model.plants import PLANT_ELASTIC, scratch_size, state_names
@@ -192,7 +193,7 @@ def _event_table(system: CraneSystem, options: SimulationOptions) -> np.ndarray:
     table = system.limits.table(system.plant, options.dt)
     if system.rope.elastic:
         check_rope_step(system, options)
-        table[EV_SLACK_ROPE, 0] = 0.0
+        table[EV_SLACK_ROPE, COL_ACTION] = 0.0
     return table
 
 

@@ -1155,9 +1155,9 @@ def _loads_lanes(w: np.ndarray, runs: np.ndarray, mode: LaneMode, dev: LaneDevic
             tau[i] = _get(w, S_TAU + i, lane)
         if mode.buffered:
             ev = dev.ev[r]
-            if ev[ROW_TROLLEY, 0] == ACTION_BUFFER:
+            if ev[ROW_TROLLEY, COL_ACTION] == ACTION_BUFFER:
                 tau[1] += buffer_force(q[1], qd[1], ev, ROW_TROLLEY)
-            if ev[ROW_ROPE, 0] == ACTION_BUFFER:
+            if ev[ROW_ROPE, COL_ACTION] == ACTION_BUFFER:
                 tau[2] += buffer_force(q[2], qd[2], ev, ROW_ROPE)
         if mode.windy:
             wf = _get(w, S_WS, lane)
@@ -1979,7 +1979,9 @@ def _driven(a: Any) -> bool:
 def _buffered(a: Any) -> bool:
     """Whether a model has an end-stop buffer (a trolley or rope limit set to ``buffer``)."""
     ev = np.asarray(a.event_table)
-    return bool(ev[ROW_TROLLEY, 0] == ACTION_BUFFER or ev[ROW_ROPE, 0] == ACTION_BUFFER)
+    return bool(
+        ev[ROW_TROLLEY, COL_ACTION] == ACTION_BUFFER or ev[ROW_ROPE, COL_ACTION] == ACTION_BUFFER
+    )
 
 
 def _simd_controller(arrays: Sequence[Any]) -> int:

@@ -33,7 +33,7 @@ from ..controllers.base import IO_REF, IO_T, IO_TS, IO_U, IO_Y, IO_Z
 from ..controllers.dispatch import controller_eval
 from ..model.disturbance import disturbance_eval
 from ..model.drives import A_INERTIA, drive_input, drive_loads, has_drives
-from ..model.endstops import ACTION_BUFFER, ROW_ROPE, buffer_force
+from ..model.endstops import ACTION_BUFFER, COL_ACTION, ROW_ROPE, buffer_force
 from ..model.kernels import SHARED, friction_shared
 from ..model.plants import PLANT_ELASTIC, PLANT_HOOK, PLANT_RIGID
 from ..model.reference import reference_eval
@@ -481,6 +481,6 @@ def hoist_side(m: CraneModel, w: Workspace, r: int) -> float:
     :mod:`jibsway.engine.derived`, whose negative is the rope's tension (the slack-rope
     check's value)."""
     b = 0.0
-    if m.event_table[ROW_ROPE, 0] == ACTION_BUFFER:
+    if m.event_table[ROW_ROPE, COL_ACTION] == ACTION_BUFFER:
         b = buffer_force(w.q[2], w.qd[2], m.event_table, ROW_ROPE)
     return w.buf5[2] - w.fric[2] + w.dists[r, 2] + b

@@ -27,7 +27,7 @@ from ..engine.system import CraneSystem
 from ..errors import InputError
 from ..model.disturbance import disturbance_eval
 from ..model.drives import DRIVE_AXES
-from ..model.endstops import ACTION_BUFFER, ROW_ROPE, buffer_force
+from ..model.endstops import ACTION_BUFFER, COL_ACTION, ROW_ROPE, buffer_force
 from ..model.kernels import SHARED as SHARED_TABLE
 from ..model.kernels import friction, payload_position
 from ..model.rhs import plant_loads, plant_rhs
@@ -195,6 +195,6 @@ def plant_outputs(
         disturbance_eval(t, plant.dist_parts, plant.dist_comps, ws.buf5, False)
         d = ws.buf5[2]
     b = 0.0
-    if plant.event_table[ROW_ROPE, 0] == ACTION_BUFFER:
+    if plant.event_table[ROW_ROPE, COL_ACTION] == ACTION_BUFFER:
         b = buffer_force(x[2], x[7], plant.event_table, ROW_ROPE)
     out[3] = -(fl - ws.fric[2] + d + b)

@@ -43,7 +43,7 @@ import numpy as np
 from .._jit import kernel
 from .disturbance import disturbance_eval
 from .drives import drive_block
-from .endstops import ACTION_BUFFER, ROW_ROPE, ROW_TROLLEY, buffer_force
+from .endstops import ACTION_BUFFER, COL_ACTION, ROW_ROPE, ROW_TROLLEY, buffer_force
 from .kernels import (
     accelerations_shared,
     crane_solve,
@@ -110,9 +110,9 @@ def generalized_force(
     tau[4] = loads[r, 4]
     # end stops set to "buffer": a spring-damper on x or l past its limit (model/endstops.py)
     ev = m.event_table
-    if ev[ROW_TROLLEY, 0] == ACTION_BUFFER:
+    if ev[ROW_TROLLEY, COL_ACTION] == ACTION_BUFFER:
         tau[1] += buffer_force(q[1], qd[1], ev, ROW_TROLLEY)
-    if ev[ROW_ROPE, 0] == ACTION_BUFFER:
+    if ev[ROW_ROPE, COL_ACTION] == ACTION_BUFFER:
         tau[2] += buffer_force(q[2], qd[2], ev, ROW_ROPE)
     wf = loads[r, 5]
     if wf != 0.0:

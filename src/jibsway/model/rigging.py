@@ -54,7 +54,7 @@ from .._validate import nonnegative
 from ..errors import InputError
 from . import _generated_rigging as _gen
 from .drives import drive_block
-from .endstops import ACTION_BUFFER, ROW_ROPE, ROW_TROLLEY, buffer_force
+from .endstops import ACTION_BUFFER, COL_ACTION, ROW_ROPE, ROW_TROLLEY, buffer_force
 from .kernels import _friction_of, cholesky_solve, friction
 from .kernels import payload_jacobian as hook_jacobian  # the rigid payload's, at the hook
 from .plants import HOOK_SCRATCH, HOOK_STATES, P_PHI1, R_HOOK, R_SLING
@@ -208,9 +208,9 @@ def rigging_force(
     tau[5] = 0.0
     tau[6] = 0.0
     ev = m.event_table
-    if ev[ROW_TROLLEY, 0] == ACTION_BUFFER:
+    if ev[ROW_TROLLEY, COL_ACTION] == ACTION_BUFFER:
         tau[1] += buffer_force(q[1], qd[1], ev, ROW_TROLLEY)
-    if ev[ROW_ROPE, 0] == ACTION_BUFFER:
+    if ev[ROW_ROPE, COL_ACTION] == ACTION_BUFFER:
         tau[2] += buffer_force(q[2], qd[2], ev, ROW_ROPE)
     wf = loads[r, 5]
     wtab = m.wind_table
@@ -332,7 +332,7 @@ def rope_tension(m: Any, X: np.ndarray, u: np.ndarray, loads: np.ndarray, r: int
     q_l = u[2] - _friction_of(v, m.friction_params, 2, math.tanh(v / m.friction_params[8]))
     q_l += loads[r, 2]
     ev = m.event_table
-    if ev[ROW_ROPE, 0] == ACTION_BUFFER:
+    if ev[ROW_ROPE, COL_ACTION] == ACTION_BUFFER:
         q_l += buffer_force(X[2], v, ev, ROW_ROPE)
     return -q_l
 

@@ -40,7 +40,7 @@ from .._jit import kernel
 from .._validate import choice, nonnegative, positive
 from ..errors import InputError
 from .drives import A_INERTIA, drive_loads
-from .endstops import ACTION_BUFFER, ROW_ROPE, buffer_force
+from .endstops import ACTION_BUFFER, COL_ACTION, ROW_ROPE, buffer_force
 from .kernels import crane_solve, friction_shared, mass_and_bias_shared
 from .plants import (
     N_ELASTIC_STATES,
@@ -262,7 +262,7 @@ def elastic_rhs(
     # (at r_dot), disturbance and buffer, which belong to the drum: taken off again
     generalized_force(m, w, xp, up, loads, r, table)
     hoist = -w.fric[2] + loads[r, 2]
-    buffered = ev[ROW_ROPE, 0] == ACTION_BUFFER
+    buffered = ev[ROW_ROPE, COL_ACTION] == ACTION_BUFFER
     if buffered:
         hoist += buffer_force(rr, rrd, ev, ROW_ROPE)
     T = rope_tension(l, ld, rr, rrd, rp, mass)
