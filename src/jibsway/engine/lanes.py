@@ -116,7 +116,15 @@ from ..controllers.rasmc import (
 )
 from ..model._terms import mass_and_bias
 from ..model.disturbance import D_NOISE, disturbance_eval, disturbance_sum
-from ..model.drives import A_INERTIA, A_MODE, A_RATE, N_DRIVE_CARRY, drive_input, drive_loads
+from ..model.drives import (
+    A_INERTIA,
+    A_MODE,
+    A_RATE,
+    N_DRIVE_CARRY,
+    drive_input,
+    drive_loads,
+    hoist_pull,
+)
 from ..model.endstops import (
     ACTION_BUFFER,
     COL_ACTION,
@@ -1043,9 +1051,8 @@ def _final_drive(
 @kernel
 def _seen_lanes(w: np.ndarray, runs: np.ndarray, dev: LaneDevices) -> None:
     """``S_SEEN``: after stage 0 of a step with drive trains, each live lane's hoist pull at
-    the rope as the limits read it, :func:`jibsway.engine.rk4.rope_side_input`'s: the
-    drive's force after its gear loss and brake (:func:`jibsway.model.drives.drive_loads`
-    on a zero force) less what the drum's reflected inertia takes, ``J_r l_ddot``."""
+    the rope as the limits read it, :func:`jibsway.engine.rk4.rope_side_input`'s
+    (:func:`jibsway.model.drives.hoist_pull`)."""
     q = dev.q
     qd = dev.qd
     u = dev.u
@@ -1057,12 +1064,10 @@ def _seen_lanes(w: np.ndarray, runs: np.ndarray, dev: LaneDevices) -> None:
         for i in range(5):
             q[i] = _get(w, S_Y + i, lane)
             qd[i] = _get(w, S_Y + 5 + i, lane)
-            b[i] = 0.0
         for i in range(3):
             u[i] = _get(w, S_UA + i, lane)
-        drive_loads(act, dev.carry[lane], C_SIG, q, qd, u, b)
-        loss = b[2]
-        _put(w, S_SEEN, lane, u[2] + loss - act[2, A_INERTIA] * _get(w, S_KD + 7, lane))
+        l_ddot = _get(w, S_KD + 7, lane)
+        _put(w, S_SEEN, lane, hoist_pull(act, dev.carry[lane], C_SIG, q, qd, u, l_ddot, b))
 
 
 LANE_BY_LANE = frozenset({kinds.SMC, kinds.HSMC, kinds.RASMC})

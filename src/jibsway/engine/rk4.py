@@ -32,7 +32,7 @@ from .._jit import kernel
 from ..controllers.base import IO_REF, IO_T, IO_TS, IO_U, IO_Y, IO_Z
 from ..controllers.dispatch import controller_eval
 from ..model.disturbance import disturbance_eval
-from ..model.drives import A_INERTIA, drive_input, drive_loads, has_drives
+from ..model.drives import drive_input, has_drives, hoist_pull
 from ..model.endstops import ACTION_BUFFER, COL_ACTION, ROW_ROPE, buffer_force
 from ..model.kernels import SHARED, friction_shared
 from ..model.plants import PLANT_ELASTIC, PLANT_HOOK, PLANT_RIGID
@@ -457,20 +457,17 @@ def rope_side_input(m: CraneModel, d: CraneData, dX: np.ndarray) -> None:
 
     On the hoist that is the force the rope feels from the drum: the drive's force after
     its gear loss, plus the brake's, minus what the drum's reflected inertia takes,
-    ``eta^(+-1) F_l + F_brake - J_r l_ddot`` (:func:`jibsway.model.drives.drive_loads`),
+    ``eta^(+-1) F_l + F_brake - J_r l_ddot`` (:func:`jibsway.model.drives.hoist_pull`),
     so that the slack-rope check's tension ``-(u_l - fric_l + D_l + B_l)`` is the rope's,
     and the trajectory's ``rope_tension`` (:mod:`jibsway.engine.derived`) the same from
     the logged ``d.out_hoist``.  What acts on the payload itself (wind, drag), which joins
     ``w.tau[2]`` through ``dp/dl``, is not the rope's pull and is not in it."""
     w = d.ws
     b = w.buf5
-    for i in range(5):
-        b[i] = 0.0
-    drive_loads(m.drive_table, d.carry, drive_offset(m), w.q, w.qd, w.u_app, b)
-    loss = b[2]  # the gear's loss and the brake's force on l (0 without a hoist drive)
+    pull = hoist_pull(m.drive_table, d.carry, drive_offset(m), w.q, w.qd, w.u_app, dX[7], b)
     b[0] = w.u_app[0]
     b[1] = w.u_app[1]
-    b[2] = w.u_app[2] + loss - m.drive_table[2, A_INERTIA] * dX[7]
+    b[2] = pull
 
 
 @kernel  # called, not inlined: only runs with a hoist drive train take it

@@ -325,6 +325,28 @@ def drive_loads(
 
 
 @kernel(inline=True)
+def hoist_pull(
+    act: np.ndarray,
+    carry: np.ndarray,
+    off: int,
+    q: np.ndarray,
+    qd: np.ndarray,
+    u: np.ndarray,
+    l_ddot: float,
+    b: np.ndarray,
+) -> float:
+    """The force [N] the rope feels from a hoist drive train: the drive's force ``u[2]``
+    after its gear loss, plus the brake's, minus what the drum's reflected inertia takes,
+    ``eta^(+-1) F_l + F_brake - J_r l_ddot`` (:func:`drive_loads` on the state ``q``,
+    ``qd`` (5), ``l_ddot`` [m/s^2] the stage's rope acceleration); ``b`` (5) is scratch.
+    Without a hoist train, ``u[2]``."""
+    for i in range(5):
+        b[i] = 0.0
+    drive_loads(act, carry, off, q, qd, u, b)
+    return u[2] + b[2] - act[2, A_INERTIA] * l_ddot
+
+
+@kernel(inline=True)
 def drive_block(
     act: np.ndarray,
     carry: np.ndarray,
