@@ -44,12 +44,12 @@ def test_the_plant_addresses_are_those_the_compiled_plants_were_built_on():
     rope = (plants.R_EA, plants.R_ZETA, plants.R_DRUM, plants.R_RMIN, plants.R_HOOK)
     assert (*rope, plants.R_SLING, plants.N_ROPE_PARAMS) == (0, 1, 2, 3, 4, 5, 6)
     assert (plants.S_XP, plants.S_UP, plants.S_TD, plants.N_ELASTIC_SCRATCH) == (0, 10, 13, 18)
-    # p 6, q 7, qd 7, tau 7, rhs 7, qdd 7, M 7x7, L 7x7, J 3x7, Jh 3x5, fric 3, drag 2x2
+    # p 6, q 7, qd 7, tau 7, rhs 7, qdd 7, M 7x7, L 7x7, J 3x7, Jh 3x5, fric 3
     scratch = (rigging.S_P, rigging.S_Q, rigging.S_QD, rigging.S_TAU, rigging.S_RHS)
     scratch += (rigging.S_QDD, rigging.S_M, rigging.S_L, rigging.S_J, rigging.S_JH)
-    scratch += (rigging.S_FRIC, rigging.S_DRAG)
-    assert scratch == (0, 6, 13, 20, 27, 34, 41, 90, 139, 160, 175, 178)
-    assert plants.N_HOOK_SCRATCH == rigging.N_SCRATCH == 182
+    scratch += (rigging.S_FRIC,)
+    assert scratch == (0, 6, 13, 20, 27, 34, 41, 90, 139, 160, 175)
+    assert plants.N_HOOK_SCRATCH == rigging.N_SCRATCH == 178
     assert plants.HOOK_SCRATCH.shapes["M"] == (7, 7)
     assert plants.state_names(plants.PLANT_HOOK) == ("phi1", "phi2", "phi1_dot", "phi2_dot")
 
