@@ -367,13 +367,16 @@ def hook_rhs(
     ip = X.shape[0] - m.plant_np + P_PHI1
     rig = m.rope_params[R_HOOK : R_SLING + 1]
     sc = w.plant_scratch
+    # one copy of the 7-DOF mass matrix in this kernel (rigging_rhs, rigging_rhs_driven
+    # inlined both: the generated code twice, minutes of a cold compile)
+    p, q, qd, tau = rigging_force(m, X, u, loads, r, rig, ip, sc)
+    M = _mass_and_bias(p, q, qd, sc)
     if driven:
-        ok = rigging_rhs_driven(m, X, u, loads, r, rig, ip, sc, carry, off, dX)
+        drive_block(m.drive_table, carry, off, q, qd, u, tau, M)
         for i in range(5):
             w.q[i] = X[i]
             w.qd[i] = X[5 + i]
-    else:
-        ok = rigging_rhs(m, X, u, loads, r, rig, ip, sc, dX)
+    ok = _solve(ip, sc, dX)
     for i in range(3):
         w.fric[i] = sc[S_FRIC + i]
     return ok and abs(X[ip + 1]) < m.limit_theta2
