@@ -134,12 +134,12 @@ from ..model.endstops import (
     EVENT_ROWS,
     ROW_ROPE,
     ROW_TROLLEY,
-    buffer_force,
 )
-from ..model.kernels import SHARED, payload_jacobian
+from ..model.kernels import SHARED
 from ..model.plants import PLANT_HOOK, PLANT_RIGID
 from ..model.reference import reference_eval
-from ..model.turbulence import add_drag, wind_velocity
+from ..model.rhs import stop_and_wind_loads
+from ..model.turbulence import wind_velocity
 from ..model.vmath import vexp, vsin, vsincos, vtanh
 from .checks import check_events
 from .contract import C_SIG, C_TPREV, C_UCMD, C_UHOLD, C_UPREV
@@ -1139,12 +1139,10 @@ def _measure_lanes(
 @kernel
 def _loads_lanes(w: np.ndarray, runs: np.ndarray, mode: LaneMode, dev: LaneDevices) -> None:
     """Add the loads that act on each live lane's ``S_TAU`` past the drive input, friction
-    and disturbance, by the scalar kernels in :func:`jibsway.model.rhs.generalized_force`'s
-    order: the end stops' buffers on ``x`` and ``l`` (:func:`jibsway.model.endstops.buffer_force`,
-    a group with ``mode.buffered``), then the wind force (along the run's direction, through
-    the payload Jacobian) and the drag of :func:`jibsway.model.turbulence.add_drag` (a group
-    with ``mode.windy``); then with ``mode.driven`` the drive trains' gear losses and
-    brakes (:func:`jibsway.model.drives.drive_loads`), as
+    and disturbance, by the single run's kernel in its order
+    (:func:`jibsway.model.rhs.stop_and_wind_loads`: the end stops' buffers, the wind force,
+    the drag; the wind's values of a group with ``mode.windy``); then with ``mode.driven``
+    the drive trains' gear losses and brakes (:func:`jibsway.model.drives.drive_loads`), as
     :func:`jibsway.model.rhs.plant_rhs_driven` adds them."""
     q = dev.q
     qd = dev.qd
@@ -1158,25 +1156,14 @@ def _loads_lanes(w: np.ndarray, runs: np.ndarray, mode: LaneMode, dev: LaneDevic
             q[i] = _get(w, S_Y + i, lane)
             qd[i] = _get(w, S_Y + 5 + i, lane)
             tau[i] = _get(w, S_TAU + i, lane)
-        if mode.buffered:
-            ev = dev.ev[r]
-            if ev[ROW_TROLLEY, COL_ACTION] == ACTION_BUFFER:
-                tau[1] += buffer_force(q[1], qd[1], ev, ROW_TROLLEY)
-            if ev[ROW_ROPE, COL_ACTION] == ACTION_BUFFER:
-                tau[2] += buffer_force(q[2], qd[2], ev, ROW_ROPE)
+        wf, v0, v1, v2 = 0.0, 0.0, 0.0, 0.0  # a group without wind has none
         if mode.windy:
             wf = _get(w, S_WS, lane)
-            if wf != 0.0:
-                wdir = dev.wdir[r]
-                payload_jacobian(q, J)
-                for i in range(5):
-                    tau[i] += wf * (J[0, i] * wdir[0] + J[1, i] * wdir[1] + J[2, i] * wdir[2])
-            wtab = dev.wtab[r]
-            if wtab[1, 0] != 0.0 or wtab[1, 1] != 0.0:
-                v0 = _get(w, S_WS + 1, lane)
-                v1 = _get(w, S_WS + 2, lane)
-                v2 = _get(w, S_WS + 3, lane)
-                add_drag(q, qd, v0, v1, v2, wtab, J, tau)
+            v0 = _get(w, S_WS + 1, lane)
+            v1 = _get(w, S_WS + 2, lane)
+            v2 = _get(w, S_WS + 3, lane)
+        ev, wdir, wtab = dev.ev[r], dev.wdir[r], dev.wtab[r]
+        stop_and_wind_loads(ev, wdir, wtab, q, qd, wf, v0, v1, v2, J, tau)
         if mode.driven:  # plant_rhs_driven: the gear losses and brakes, after the loads
             u = dev.u
             for i in range(3):

@@ -98,8 +98,6 @@ def generalized_force(
     fric = w.fric
     tau = w.tau
     J = w.J
-    wdir = m.wind_dir
-    wtab = m.wind_table
     for i in range(5):
         q[i] = X[i]
         qd[i] = X[5 + i]
@@ -108,19 +106,51 @@ def generalized_force(
         tau[i] = u[i] - fric[i] + loads[r, i]
     tau[3] = loads[r, 3]
     tau[4] = loads[r, 4]
-    # end stops set to "buffer": a spring-damper on x or l past its limit (model/endstops.py)
-    ev = m.event_table
+    stop_and_wind_loads(
+        m.event_table,
+        m.wind_dir,
+        m.wind_table,
+        q,
+        qd,
+        loads[r, 5],
+        loads[r, 6],
+        loads[r, 7],
+        loads[r, 8],
+        J,
+        tau,
+    )
+
+
+@kernel(inline=True)
+def stop_and_wind_loads(
+    ev: np.ndarray,
+    wdir: np.ndarray,
+    wtab: np.ndarray,
+    q: np.ndarray,
+    qd: np.ndarray,
+    wf: float,
+    v0: float,
+    v1: float,
+    v2: float,
+    J: np.ndarray,
+    tau: np.ndarray,
+) -> None:
+    """Add to the generalized force ``tau`` (5) at ``q``, ``qd`` (5), in this order: the end
+    stops set to ``buffer`` in the events table ``ev`` (a spring-damper on ``x`` or ``l``
+    past its limit, :mod:`jibsway.model.endstops`), the wind force ``wf`` [N] along ``wdir``
+    through the payload Jacobian ``J`` (3, 5; scratch), and the turbulent air's drag (air
+    velocity ``v0, v1, v2`` [m/s]) when ``wtab`` has a drag coefficient.  The single
+    run (:func:`generalized_force`) and the lanes (per lane) call it."""
     if ev[ROW_TROLLEY, COL_ACTION] == ACTION_BUFFER:
         tau[1] += buffer_force(q[1], qd[1], ev, ROW_TROLLEY)
     if ev[ROW_ROPE, COL_ACTION] == ACTION_BUFFER:
         tau[2] += buffer_force(q[2], qd[2], ev, ROW_ROPE)
-    wf = loads[r, 5]
     if wf != 0.0:
         payload_jacobian(q, J)
         for i in range(5):
             tau[i] += wf * (J[0, i] * wdir[0] + J[1, i] * wdir[1] + J[2, i] * wdir[2])
     if wtab[1, 0] != 0.0 or wtab[1, 1] != 0.0:
-        add_drag(q, qd, loads[r, 6], loads[r, 7], loads[r, 8], wtab, J, tau)
+        add_drag(q, qd, v0, v1, v2, wtab, J, tau)
 
 
 # called, not inlined: a plant the rigid run never takes (jibsway._jit.kernel)
