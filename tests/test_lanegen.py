@@ -182,8 +182,8 @@ EFFECT_TESTS = {  # the tests of model/rhs.py's kernels that an effect's lanes t
     "stribeck": "fr[9 + i] != fr[i]",
     "force_wind": "wf != 0.0",
     "turbulent": "wtab[1, 0] != 0.0 or wtab[1, 1] != 0.0",
-    "buffers_x": "ev[ROW_TROLLEY, 0] == ACTION_BUFFER",
-    "buffers_l": "ev[ROW_ROPE, 0] == ACTION_BUFFER",
+    "buffers_x": "ev[ROW_TROLLEY, COL_ACTION] == ACTION_BUFFER",
+    "buffers_l": "ev[ROW_ROPE, COL_ACTION] == ACTION_BUFFER",
 }
 TURBULENT = [
     "seed=12",

@@ -149,7 +149,8 @@ def check_events(
             continue
         if e == EV_SLACK_ROPE:
             v = -(u_app[2] - fric[2] + dists[0, 2])  # rope tension: what the hoist pulls
-            if ev_def[ROW_ROPE, 0] == ACTION_BUFFER:  # and the drum's end buffer, as in (9)'s Q_l
+            # and the drum's end buffer, as in (9)'s Q_l
+            if ev_def[ROW_ROPE, COL_ACTION] == ACTION_BUFFER:
                 v -= buffer_force(X[2], X[7], ev_def, ROW_ROPE)
         elif e == EV_ROPE_LENGTH:
             v = X[2]
