@@ -179,16 +179,17 @@ def kernel(fn: F | None = None, *, inline: bool = False, force_inline: bool = Fa
     it a stage costs about a third.  The price is that kernels cannot allocate arrays:
     callers pass every buffer in (see :func:`jibsway.engine.contract.make_workspace`).
 
-    ``inline=True`` inlines at numba's IR level: worth it for the small per-stage kernels
-    of the plant and engine (8.5 ms instead of 13 ms per run), not for controllers, whose
-    copies in every caller made the engine take 41 s instead of 8 s to compile, nor for a
-    plant a run rarely takes (the elastic rope, the hook, the drive trains: inlined into
-    every copy of the engine loop they made a cold ``simulate`` of fig2 compile in 279 s of
-    CPU instead of 96 s; called, such a run pays one call per stage).
-
-    ``force_inline=True`` asks LLVM instead (numba's ``forceinline``): the function is
-    compiled once and inlined into its callers when they are optimized, which costs no
-    numba compile time per call site; the lane engine's many small helpers need it.
+    ``force_inline=True`` is how the engine's small per-stage kernels are inlined: LLVM
+    does it (numba's ``forceinline``), so the kernel is typed and compiled once and
+    inlined into its callers when they are optimized.  Numba's own inlining
+    (``inline=True``, at its IR level) types a kernel again at every call site; the
+    engine's kernels had it, and a cold ``simulate`` of fig2 compiled in 140 s of CPU where
+    it now takes 95 s (2026-12-25, one after the other), with the same bits (the golden record) and the same run
+    time.  ``inline=True`` is left for what a call cannot do: a kernel that returns views
+    of its arguments' arrays (a compiled call could only return arrays with numba's
+    runtime).  Not inlined at all: controllers (their copies in every caller made the
+    engine compile in 41 s instead of 8 s) and the plants a run rarely takes (the elastic
+    rope, the hook, the drive trains: called, such a run pays one call per stage).
 
     A cache folder that cannot be used (a file in its place, read-only, full, corrupt
     entries) never stops a run: the kernels are compiled in memory instead, and one

@@ -140,7 +140,7 @@ SC_RHO = KERNEL_IO.local_scratch["rho"]
 N_SCRATCH_CONSISTENT = KERNEL_IO.n_scratch
 
 
-@kernel(inline=True)
+@kernel(force_inline=True)
 def minv_apply(Minv: np.ndarray, x: np.ndarray, out: np.ndarray) -> None:
     """``out = M^-1 x`` with flat ``Minv`` (25,)."""
     for i in range(5):
@@ -150,7 +150,7 @@ def minv_apply(Minv: np.ndarray, x: np.ndarray, out: np.ndarray) -> None:
         out[i] = s
 
 
-@kernel(inline=True)
+@kernel(force_inline=True)
 def mdot_apply(C: np.ndarray, x: np.ndarray, out: np.ndarray) -> None:
     """``out = Mdot x = (C + C^T) x``: ``Mdot - 2 C`` is skew, so ``Mdot = C + C^T``."""
     for i in range(5):

@@ -45,7 +45,7 @@ SC_RDD = SCRATCH["rdd"]
 N_SCRATCH = SCRATCH.size
 
 
-@kernel(inline=True)
+@kernel(force_inline=True)
 def pinv_apply(Minv: np.ndarray, v: np.ndarray, out: np.ndarray) -> bool:
     """``out = (Phi^T Phi)^-1 Phi^T v`` with ``Phi`` the first three columns of flat ``Minv``.
 

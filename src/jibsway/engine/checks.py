@@ -55,7 +55,7 @@ from .status import (
 __all__ = ["check_events", "plant_status", "step_status"]
 
 
-@kernel(inline=True)
+@kernel(force_inline=True)
 def step_status(
     X: np.ndarray, n: int, ok: bool, theta2_max: float, t: float, fail: np.ndarray
 ) -> int:
@@ -90,7 +90,7 @@ def step_status(
     return status
 
 
-@kernel(inline=True)
+@kernel(force_inline=True)
 def plant_status(
     plant_model: int, rp: np.ndarray, X: np.ndarray, n: int, t: float, fail: np.ndarray
 ) -> int:
@@ -120,7 +120,7 @@ def plant_status(
     return status
 
 
-@kernel(inline=True)
+@kernel(force_inline=True)
 def check_events(
     t: float,
     X: np.ndarray,

@@ -228,7 +228,7 @@ def shortest_rope(system: CraneSystem) -> float:
     return min(system.initial.l, ref.start, *(mv.target for mv in ref.moves))
 
 
-@kernel(inline=True)
+@kernel(force_inline=True)
 def drive_offset(m: CraneModel) -> int:
     """Where the drive trains' state starts in the carry (after the held signals)."""
     return C_SIG + m.ctrl_nsig
@@ -347,7 +347,7 @@ def stack_models(models: Sequence[CraneModel]) -> CraneModel:
     return CraneModel(**fields)  # type: ignore[arg-type]
 
 
-@kernel(inline=True)
+@kernel(force_inline=True)
 def model_row(b: CraneModel, r: int) -> CraneModel:
     """Run ``r`` of the batch model ``b`` (:func:`stack_models`), as a single-run model.
 
@@ -388,7 +388,7 @@ def model_row(b: CraneModel, r: int) -> CraneModel:
     )
 
 
-@kernel(inline=True)
+@kernel(force_inline=True)
 def reset_data(m: CraneModel, d: CraneData) -> None:
     """Put ``d`` back as :func:`make_data` leaves it for ``m`` (the batched engine reuses one
     data record for all its runs; the scratch arrays need no reset)."""

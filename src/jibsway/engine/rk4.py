@@ -86,7 +86,7 @@ __all__ = [
 ]
 
 
-@kernel(inline=True)
+@kernel(force_inline=True)
 def actuate(
     io: np.ndarray,
     carry: np.ndarray,
@@ -109,7 +109,7 @@ def actuate(
         out[i] = min(max(v, -lim), lim)
 
 
-@kernel(inline=True)
+@kernel(force_inline=True)
 def control(m: CraneModel, w: Workspace, t: float, t_sample: float, r: int, X: np.ndarray) -> None:
     """Fill ``w.io`` with time, measurement ``w.y``, reference ``w.refs[r]`` and the controller
     state ``X[10 : 10 + nz]`` (the plant's own ``m.plant_np`` states follow it); evaluate the
@@ -127,7 +127,7 @@ def control(m: CraneModel, w: Workspace, t: float, t_sample: float, r: int, X: n
     controller_eval(m.ctrl_kind, m.ctrl_params, io, w.cm)
 
 
-@kernel(inline=True)
+@kernel(force_inline=True)
 def plant_derivative(m: CraneModel, w: Workspace, X: np.ndarray, r: int, dX: np.ndarray) -> bool:
     """Plant part of dX: ``[qd, qdd]`` under the applied input ``w.u_app`` and the loads
     ``w.dists[r]`` (:func:`jibsway.model.rhs.plant_rhs`), with the table the controller
@@ -146,7 +146,7 @@ def plant_derivative(m: CraneModel, w: Workspace, X: np.ndarray, r: int, dX: np.
     return plant_rhs(m, w, X, w.u_app, w.dists, r, w.cm[SHARED], dX)
 
 
-@kernel(inline=True)
+@kernel(force_inline=True)
 def driven_derivative(m: CraneModel, d: CraneData, X: np.ndarray, r: int, dX: np.ndarray) -> bool:
     """:func:`plant_derivative` of a run with drive trains
     (:func:`jibsway.model.rhs.plant_rhs_driven`, their brakes' state in ``d.carry``; the
@@ -160,7 +160,7 @@ def driven_derivative(m: CraneModel, d: CraneData, X: np.ndarray, r: int, dX: np
     return plant_rhs_driven(m, w, X, w.u_app, w.dists, r, w.cm[SHARED], d.carry, off, dX)
 
 
-@kernel(inline=True)
+@kernel(force_inline=True)
 def stage_input(
     m: CraneModel,
     d: CraneData,
@@ -195,7 +195,7 @@ def stage_input(
         drive_input(m.drive_table, carry, drive_offset(m), X, r == 0, m.opt_dt, w.u_app)
 
 
-@kernel(inline=True)
+@kernel(force_inline=True)
 def measure(
     k: int,
     X: np.ndarray,
@@ -426,7 +426,7 @@ def log_final(k: int, m: CraneModel, d: CraneData) -> int:
     return _final_events(k, t, m, d)
 
 
-@kernel(inline=True)
+@kernel(force_inline=True)
 def _final_events(k: int, t: float, m: CraneModel, d: CraneData) -> int:
     """The limits at the final sample ``k`` (time ``t``, state ``d.ws.X``, input
     ``d.ws.u_app``), and the hoist side's force logged there."""

@@ -90,7 +90,7 @@ if STAGES != 4 or sorted(set(NODES)) != [0.0, 0.5, 1.0]:
     raise ValueError(f"the kernels step four stages at t, t + dt/2 and t + dt, not {NODES}")
 
 
-@kernel(inline=True)
+@kernel(force_inline=True)
 def stage_time(s: int, t: float, t_next: float, dt: float) -> float:
     """Time of stage ``s`` of the step from ``t``: ``t + c_s dt``, and exactly ``t_next``
     (the grid's next time, ``(k + 1) dt``) at the node ``c = 1``."""
@@ -99,7 +99,7 @@ def stage_time(s: int, t: float, t_next: float, dt: float) -> float:
     return t + NODES[s] * dt
 
 
-@kernel(inline=True)
+@kernel(force_inline=True)
 def stage_state(X: np.ndarray, K: np.ndarray, s: int, dt: float, n: int, Xs: np.ndarray) -> None:
     """Stage ``s``'s state into ``Xs[:n]``: ``X + a[s][s-1] dt K[s - 1]`` (``X`` at the
     first); ``K`` (4, >= n) holds the stage derivatives."""
@@ -112,7 +112,7 @@ def stage_state(X: np.ndarray, K: np.ndarray, s: int, dt: float, n: int, Xs: np.
             Xs[i] = X[i] + h * K[s - 1, i]
 
 
-@kernel(inline=True)
+@kernel(force_inline=True)
 def combine(X: np.ndarray, K: np.ndarray, dt: float, n: int) -> None:
     """The step, in place: ``X[:n] += dt / 6 (K0 + 2 K1 + 2 K2 + K3)`` (the weights of
     :data:`RK4`, added in this order)."""

@@ -101,7 +101,12 @@ def _copy(dispatcher: Any, namespace: dict[str, Any], tag: str) -> Any:
     # its own name in numba's disk cache, per user function (the cache keys by name)
     fn.__qualname__ = f"{py.__qualname__}__{tag}"
     fn.__doc__ = py.__doc__
-    return kernel(fn, inline=dispatcher.targetoptions.get("inline") == "always")
+    options = dispatcher.targetoptions
+    return kernel(
+        fn,
+        inline=options.get("inline") == "always",
+        force_inline=bool(options.get("forceinline", False)),
+    )
 
 
 class GuardedLoop:

@@ -19,7 +19,7 @@ from .kernels import SHARED, crane_inverse, mass_and_bias_shared, matrix_scratch
 from .params import PlantParams
 
 
-@kernel(inline=True)
+@kernel(force_inline=True)
 def affine_terms(
     q: np.ndarray,
     qd: np.ndarray,

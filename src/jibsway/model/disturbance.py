@@ -163,7 +163,7 @@ class Disturbance:
         return out
 
 
-@kernel(inline=True)
+@kernel(force_inline=True)
 def disturbance_eval(
     t: float, parts: np.ndarray, comps: np.ndarray, out: np.ndarray, left: bool
 ) -> None:
@@ -177,7 +177,7 @@ def disturbance_eval(
     disturbance_sum(t, parts, comps, comps, False, out, left)
 
 
-@kernel(inline=True)
+@kernel(force_inline=True)
 def disturbance_sum(
     t: float,
     parts: np.ndarray,

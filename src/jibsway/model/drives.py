@@ -224,13 +224,13 @@ D_LOCK = DRIVE_CARRY["lock"]
 N_DRIVE_CARRY = DRIVE_CARRY.size
 
 
-@kernel(inline=True)
+@kernel(force_inline=True)
 def has_drives(act: np.ndarray) -> bool:
     """Whether any axis of the act table (3, N_ACT) has a drive train."""
     return act[0, A_MODE] + act[1, A_MODE] + act[2, A_MODE] != 0.0
 
 
-@kernel(inline=True)
+@kernel(force_inline=True)
 def drive_input(
     act: np.ndarray,
     carry: np.ndarray,
@@ -295,7 +295,7 @@ def drive_input(
         u[i] = k * carry[off + D_TORQUE + i]
 
 
-@kernel(inline=True)
+@kernel(force_inline=True)
 def drive_loads(
     act: np.ndarray,
     carry: np.ndarray,
@@ -324,7 +324,7 @@ def drive_loads(
             tau[i] -= k * min(max(hold, -cap), cap)
 
 
-@kernel(inline=True)
+@kernel(force_inline=True)
 def hoist_pull(
     act: np.ndarray,
     carry: np.ndarray,
@@ -346,7 +346,7 @@ def hoist_pull(
     return u[2] + b[2] - act[2, A_INERTIA] * l_ddot
 
 
-@kernel(inline=True)
+@kernel(force_inline=True)
 def drive_block(
     act: np.ndarray,
     carry: np.ndarray,

@@ -60,7 +60,7 @@ COL_STIFFNESS = EVENT_COLUMNS["stiffness"]
 COL_DAMPING = EVENT_COLUMNS["damping"]
 
 
-@kernel(inline=True)
+@kernel(force_inline=True)
 def buffer_force(v: float, vd: float, ev: np.ndarray, row: int) -> float:
     """The buffer's generalized force [N] on coordinate ``v`` [m] moving at ``vd`` [m/s],
     from row ``row`` of the events table ``ev``: 0 inside ``[low, high]``, else the push

@@ -19,9 +19,9 @@ coriolis_matrix = kernel(_generated.coriolis_matrix)
 gravity = kernel(_generated.gravity)
 bias = kernel(_generated.bias)
 energy = kernel(_generated.energy)
-mass_and_bias = kernel(_generated.mass_and_bias, inline=True)
+mass_and_bias = kernel(_generated.mass_and_bias, force_inline=True)
 payload_position = kernel(_generated.payload_position)
-payload_jacobian = kernel(_generated.payload_jacobian, inline=True)
+payload_jacobian = kernel(_generated.payload_jacobian, force_inline=True)
 
 N_DOF = 5
 N_ACTUATED = 3
@@ -62,7 +62,7 @@ def cholesky_solve(A: np.ndarray, b: np.ndarray, L: np.ndarray, out: np.ndarray)
     return True
 
 
-@kernel(inline=True)
+@kernel(force_inline=True)
 def _schur(M: np.ndarray) -> tuple[bool, float, float, float, float, float, float]:
     """``(ok, 1/M22, 1/M33, 1/M44, S00, S01, S11)``: the diagonal block's inverse and the
     2x2 Schur complement ``S = A - B D^-1 B^T`` onto (alpha, x); ``ok`` is False unless M
@@ -82,7 +82,7 @@ def _schur(M: np.ndarray) -> tuple[bool, float, float, float, float, float, floa
     return ok, i2, i3, i4, s00, s01, s11
 
 
-@kernel(inline=True)
+@kernel(force_inline=True)
 def crane_solve(M: np.ndarray, b: np.ndarray, out: np.ndarray) -> bool:
     """Solve ``M out = b`` for the crane's mass matrix by block elimination.
 
@@ -110,7 +110,7 @@ def crane_solve(M: np.ndarray, b: np.ndarray, out: np.ndarray) -> bool:
     return True
 
 
-@kernel(inline=True)
+@kernel(force_inline=True)
 def crane_inverse(M: np.ndarray, out: np.ndarray) -> bool:
     """``M^-1`` by the same block elimination as :func:`crane_solve`, into flat ``out`` (25,).
 
@@ -166,7 +166,7 @@ def crane_inverse(M: np.ndarray, out: np.ndarray) -> bool:
     return True
 
 
-@kernel(inline=True)
+@kernel(force_inline=True)
 def friction(qd: np.ndarray, fr: np.ndarray, out: np.ndarray) -> None:
     """Friction on the actuated axes: (9) with an optional Stribeck breakaway peak.
 
@@ -180,7 +180,7 @@ def friction(qd: np.ndarray, fr: np.ndarray, out: np.ndarray) -> None:
         out[i] = _friction_of(v, fr, i, math.tanh(v / fr[6 + i]))
 
 
-@kernel(inline=True)
+@kernel(force_inline=True)
 def _friction_of(v: float, fr: np.ndarray, i: int, t: float) -> float:
     """Axis ``i``'s friction at speed ``v``, given ``t = tanh(v / eps_i)``."""
     level = fr[i]
@@ -190,7 +190,7 @@ def _friction_of(v: float, fr: np.ndarray, i: int, t: float) -> float:
     return level * t + fr[3 + i] * abs(v) * v
 
 
-@kernel(inline=True)
+@kernel(force_inline=True)
 def accelerations(
     q: np.ndarray,
     qd: np.ndarray,
@@ -235,13 +235,13 @@ def matrix_scratch() -> np.ndarray:
     return cm
 
 
-@kernel(inline=True)
+@kernel(force_inline=True)
 def _same(key: float, x: float) -> bool:
     """Whether ``x`` has the bits of ``key`` (``==`` alone takes -0.0 for 0.0)."""
     return key == x and math.copysign(1.0, key) == math.copysign(1.0, x)
 
 
-@kernel(inline=True)
+@kernel(force_inline=True)
 def shared_sincos(x: float, table: np.ndarray, row: int) -> tuple[float, float]:
     """``(sin x, cos x)``, from row ``row`` of the shared table when it holds ``x``."""
     if not _same(table[row, 0], x):
@@ -251,7 +251,7 @@ def shared_sincos(x: float, table: np.ndarray, row: int) -> tuple[float, float]:
     return table[row, 1], table[row, 2]
 
 
-@kernel(inline=True)
+@kernel(force_inline=True)
 def shared_tanh(x: float, table: np.ndarray, axis: int) -> float:
     """``tanh x``, from the shared table's row of ``axis`` when it holds ``x``."""
     row = ROW_TANH + axis
@@ -261,7 +261,7 @@ def shared_tanh(x: float, table: np.ndarray, axis: int) -> float:
     return table[row, 1]
 
 
-@kernel(inline=True)
+@kernel(force_inline=True)
 def mass_and_bias_shared(
     q: np.ndarray, qd: np.ndarray, p: np.ndarray, table: np.ndarray, M: np.ndarray, h: np.ndarray
 ) -> None:
@@ -299,7 +299,7 @@ def mass_and_bias_shared(
     h[4] = h4
 
 
-@kernel(inline=True)
+@kernel(force_inline=True)
 def accelerations_shared(
     q: np.ndarray,
     qd: np.ndarray,
@@ -317,7 +317,7 @@ def accelerations_shared(
     return crane_solve(M, rhs, out)
 
 
-@kernel(inline=True)
+@kernel(force_inline=True)
 def friction_shared(qd: np.ndarray, fr: np.ndarray, table: np.ndarray, out: np.ndarray) -> None:
     """:func:`friction` with its tanh from the shared table."""
     for i in range(N_ACTUATED):

@@ -208,7 +208,7 @@ class Reference:
         return out
 
 
-@kernel(inline=True)
+@kernel(force_inline=True)
 def reference_eval(
     t: float, moves: np.ndarray, counts: np.ndarray, starts: np.ndarray, out: np.ndarray
 ) -> None:
@@ -240,7 +240,7 @@ def reference_eval(
         out[6 + a] = rdd
 
 
-@kernel(inline=True)
+@kernel(force_inline=True)
 def _cycloids(
     t: float, moves: np.ndarray, count: int, start: float, a: int
 ) -> tuple[float, float, float]:
@@ -272,7 +272,7 @@ def _cycloids(
     return r, rd, rdd
 
 
-@kernel(inline=True)
+@kernel(force_inline=True)
 def _speed_knots(t: float, moves: np.ndarray, a: int) -> tuple[float, float, float]:
     """The speed knots of axis ``a`` (columns 6-9 of :meth:`Reference.tables`):
     ``(r, r_dot, r_ddot)`` at time ``t``, the speed linear between knots."""

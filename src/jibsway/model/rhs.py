@@ -58,7 +58,7 @@ N_LOADS = 9
 [N m, N, N, N m, N m], the wind force's magnitude [N] and the air velocity (3) [m/s]."""
 
 
-@kernel(inline=True)
+@kernel(force_inline=True)
 def plant_rhs(
     m: Any,
     w: Any,
@@ -87,7 +87,7 @@ def plant_rhs(
     return ok
 
 
-@kernel(inline=True)
+@kernel(force_inline=True)
 def generalized_force(
     m: Any, w: Any, X: np.ndarray, u: np.ndarray, loads: np.ndarray, r: int, table: np.ndarray
 ) -> None:
@@ -121,7 +121,7 @@ def generalized_force(
     )
 
 
-@kernel(inline=True)
+@kernel(force_inline=True)
 def stop_and_wind_loads(
     ev: np.ndarray,
     wdir: np.ndarray,
@@ -190,7 +190,7 @@ def plant_rhs_driven(
     return ok
 
 
-@kernel(inline=True)
+@kernel(force_inline=True)
 def plant_loads(m: Any, t: float, left: bool, buf: np.ndarray, loads: np.ndarray, r: int) -> None:
     """``loads[r]`` (:data:`N_LOADS`) at time ``t`` [s] from the tables of ``m`` (see the
     module); with ``left`` each time function's limit from below (the end of a step sees

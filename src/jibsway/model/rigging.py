@@ -62,11 +62,11 @@ from .turbulence import payload_drag, rope_drag
 
 mass_matrix = kernel(_gen.mass_matrix)
 bias = kernel(_gen.bias)
-mass_and_bias = kernel(_gen.mass_and_bias, inline=True)
+mass_and_bias = kernel(_gen.mass_and_bias, force_inline=True)
 energy = kernel(_gen.energy)
 hook_position = kernel(_gen.hook_position)
 payload_position = kernel(_gen.payload_position)
-payload_jacobian = kernel(_gen.payload_jacobian, inline=True)
+payload_jacobian = kernel(_gen.payload_jacobian, force_inline=True)
 
 N_DOF = 7
 N_P = HOOK_STATES.size
@@ -159,7 +159,7 @@ def parameters(plant: np.ndarray, rig: np.ndarray) -> np.ndarray:
     return np.concatenate([np.asarray(plant, dtype=np.float64)[:4], rig[:2]])
 
 
-@kernel(inline=True)
+@kernel(inline=True)  # returns views: numba inlines it (a call cannot)
 def _load(
     m: Any, X: np.ndarray, rig: np.ndarray, ip: int, sc: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -183,7 +183,7 @@ def _load(
     return p, q, qd, tau
 
 
-@kernel(inline=True)
+@kernel(inline=True)  # returns views: numba inlines it (a call cannot)
 def rigging_force(
     m: Any,
     X: np.ndarray,
@@ -235,7 +235,7 @@ def rigging_force(
     return views
 
 
-@kernel(inline=True)
+@kernel(force_inline=True)
 def rigging_rhs(
     m: Any,
     X: np.ndarray,
@@ -263,7 +263,7 @@ def rigging_rhs(
     return _solve(ip, sc, dX)
 
 
-@kernel(inline=True)
+@kernel(force_inline=True)
 def rigging_rhs_driven(
     m: Any,
     X: np.ndarray,
@@ -291,7 +291,7 @@ def rigging_rhs_driven(
     return _solve(ip, sc, dX)
 
 
-@kernel(inline=True)
+@kernel(inline=True)  # returns views: numba inlines it (a call cannot)
 def _mass_and_bias(p: np.ndarray, q: np.ndarray, qd: np.ndarray, sc: np.ndarray) -> np.ndarray:
     """M (7, 7) and ``C qd + G`` (7) into ``sc`` at ``q``, ``qd`` (7) and the parameters
     ``p`` (6); returns the view of M."""
@@ -300,7 +300,7 @@ def _mass_and_bias(p: np.ndarray, q: np.ndarray, qd: np.ndarray, sc: np.ndarray)
     return M
 
 
-@kernel(inline=True)
+@kernel(force_inline=True)
 def _solve(ip: int, sc: np.ndarray, dX: np.ndarray) -> bool:
     """``qdd = M^-1 (tau - C qd - G)`` from ``sc`` (:func:`rigging_force`,
     :func:`_mass_and_bias`) into ``dX`` (the hook's ten and the sling's four at ``ip``);
@@ -324,7 +324,7 @@ def _solve(ip: int, sc: np.ndarray, dX: np.ndarray) -> bool:
     return ok
 
 
-@kernel(inline=True)
+@kernel(force_inline=True)
 def rope_tension(m: Any, X: np.ndarray, u: np.ndarray, loads: np.ndarray, r: int) -> float:
     """The hoist rope's pull on the hook [N], ``-(Fl - F_l(l_dot) + D_l + B_l)`` (see the
     module), at state ``X`` (the hook's ten first), input ``u`` and loads ``loads[r]``."""

@@ -202,7 +202,7 @@ def rope_tensions(
     return np.where(r > l, pull, 0.0)
 
 
-@kernel(inline=True)
+@kernel(force_inline=True)
 def rope_tension(l: float, l_dot: float, r: float, r_dot: float, rp: np.ndarray, m: float) -> float:
     """``T = max(0, k (r - l) + c (r_dot - l_dot))`` [N] while ``r > l``, else 0, with
     ``k = EA / l`` and ``c = 2 zeta sqrt(k m)`` from ``rp``

@@ -235,7 +235,7 @@ def still_air_table() -> np.ndarray:
     return np.zeros((HEADER, 3))
 
 
-@kernel(inline=True)
+@kernel(force_inline=True)
 def wind_velocity(t: float, table: np.ndarray, left: bool, out: np.ndarray) -> None:
     """Air velocity at the payload (world frame) into ``out[:3]``; zero before the start.
 
@@ -260,7 +260,7 @@ def wind_velocity(t: float, table: np.ndarray, left: bool, out: np.ndarray) -> N
         ]
 
 
-@kernel(inline=True)
+@kernel(force_inline=True)
 def payload_drag(
     qd: np.ndarray, w0: float, w1: float, w2: float, kp: float, J: np.ndarray, tau: np.ndarray
 ) -> None:
@@ -284,7 +284,7 @@ def payload_drag(
         tau[i] += s * (J[0, i] * u0 + J[1, i] * u1 + J[2, i] * u2)
 
 
-@kernel(inline=True)
+@kernel(force_inline=True)
 def rope_drag(
     q: np.ndarray,
     qd: np.ndarray,
@@ -328,7 +328,7 @@ def rope_drag(
         tau[i] += 0.5 * (J[0, i] * f0 + J[1, i] * f1 + J[2, i] * f2)
 
 
-@kernel(inline=True)
+@kernel(force_inline=True)
 def add_drag(
     q: np.ndarray,
     qd: np.ndarray,
