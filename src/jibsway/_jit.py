@@ -183,13 +183,14 @@ def kernel(fn: F | None = None, *, inline: bool = False, force_inline: bool = Fa
     does it (numba's ``forceinline``), so the kernel is typed and compiled once and
     inlined into its callers when they are optimized.  Numba's own inlining
     (``inline=True``, at its IR level) types a kernel again at every call site; the
-    engine's kernels had it, and a cold ``simulate`` of fig2 compiled in 140 s of CPU where
-    it now takes 95 s (2026-12-25, one after the other), with the same bits (the golden record) and the same run
-    time.  ``inline=True`` is left for what a call cannot do: a kernel that returns views
-    of its arguments' arrays (a compiled call could only return arrays with numba's
-    runtime).  Not inlined at all: controllers (their copies in every caller made the
-    engine compile in 41 s instead of 8 s) and the plants a run rarely takes (the elastic
-    rope, the hook, the drive trains: called, such a run pays one call per stage).
+    engine's kernels had it, and a cold ``simulate`` of fig2 compiled in 140 s of CPU
+    where it now takes 95 s (2026-12-25, one after the other), with the same bits (the
+    golden record) and the same run time (docs/performance.md).  ``inline=True`` is left
+    for what a call cannot do: a kernel that returns views of its arguments' arrays (a
+    compiled call could only return arrays with numba's runtime).  Not inlined at all:
+    controllers (their copies in every caller made the engine compile in 41 s instead of
+    8 s) and the plants a run rarely takes (the elastic rope, the hook, the drive trains:
+    called, such a run pays one call per stage).
 
     A cache folder that cannot be used (a file in its place, read-only, full, corrupt
     entries) never stops a run: the kernels are compiled in memory instead, and one
