@@ -183,8 +183,8 @@ def kernel(fn: F | None = None, *, inline: bool = False, force_inline: bool = Fa
     does it (numba's ``forceinline``), so the kernel is typed and compiled once and
     inlined into its callers when they are optimized.  Numba's own inlining
     (``inline=True``, at its IR level) types a kernel again at every call site; the
-    engine's kernels had it, and a cold ``simulate`` of fig2 compiled in 140 s of CPU
-    where it now takes 95 s (2026-12-25, one after the other), with the same bits (the
+    engine's kernels had it, and a cold ``simulate`` of fig2 compiled in 138 s of CPU
+    where it now takes 92 s (2026-12-25, one after the other), with the same bits (the
     golden record) and the same run time (docs/performance.md).  ``inline=True`` is left
     for what a call cannot do: a kernel that returns views of its arguments' arrays (a
     compiled call could only return arrays with numba's runtime).  Not inlined at all:
