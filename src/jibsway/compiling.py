@@ -45,16 +45,18 @@ from typing import Any
 RECORD_FILE = "compile-times.json"
 
 MEASURED: dict[str, tuple[float, int]] = {
-    "reproduce": (45.0, 32),
-    "simulate": (45.0, 24),
+    "reproduce": (80.0, 111),
+    "simulate": (72.0, 106),
     "sweep": (67.0, 102),
     "league": (67.0, 102),
 }
 """Seconds and kernels of a cold compile per command (the estimate when the cache folder
 holds no record of an earlier compile): the CPU seconds of each first run less those of
-the second, on a 2-core AMD EPYC machine on 2026-12-24 (a compile uses one core, so this
-is its time on an idle one); the kernel counts are those the compile recorded.  A
-league compiles what a sweep does."""
+the second, on a 2-core AMD EPYC machine (a compile uses one core, so this is its time on
+an idle one); the kernel counts are those the compile recorded.  ``reproduce`` and
+``simulate`` (of fig2) as recorded on 2026-12-25, the engine's small kernels inlined by
+LLVM (each its own kernel in the count), ``sweep`` on 2026-12-24.  A league compiles
+what a sweep does."""
 
 PARTIAL = 0.9
 """A compile of fewer kernels than this share of the recorded one leaves the record."""
