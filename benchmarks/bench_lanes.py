@@ -35,7 +35,12 @@ mode).  Measured after a warm-up that loads the compile cache:
 7. with ``--buffers``: fig2's RASMC task with the trolley's and the rope's limits set to
    ``buffer`` inside the move (:data:`BUFFERS`: both buffers hit), 16 runs a chunk through
    the lanes (the generic path, which adds the buffers per lane) and through the single-run
-   loop: CPU ms per run, medians.
+   loop: CPU ms per run, medians;
+8. with ``--plants``: fig2's task on the plants with states of their own, the elastic rope
+   (:data:`ELASTIC`; RASMC, and PD, whose lane form is generated) and the hook and sling
+   (:data:`HOOK`; RASMC), 16 runs a chunk through the lanes (``policy="generic"``: the
+   router's ``auto`` keeps these plants on the single-run loop, engine/plan.py) and through
+   the single-run loop: CPU ms per run, medians.
 """
 
 from __future__ import annotations
@@ -140,6 +145,33 @@ def bench_buffers(repeats: int) -> dict[str, Any]:
         f"{single / lane:.1f}x"
     )
     return {"lanes_ms": lane, "single_ms": single, "repeats": repeats, "chunk": 16}
+
+
+ELASTIC = (
+    "rope.model='elastic'",
+    "rope.stiffness_EA=3e4",  # |lambda| dt = 0.35 at fig2's 1 ms on its 0.5 m rope
+    "rope.damping_ratio=0.05",
+    "rope.drum_mass=1.0",
+)
+
+
+HOOK = ("rigging.hook_mass=0.3", "rigging.sling_length=0.25")
+
+
+def bench_plants(repeats: int) -> list[dict[str, Any]]:
+    """fig2 on the elastic rope and on the hook plant: lane and single ms per run, medians."""
+    cases = [
+        ("rasmc, elastic rope", ELASTIC),
+        ("pd, elastic rope", (*ELASTIC, "controller.kind='pd'")),
+        ("rasmc, hook and sling", HOOK),
+    ]
+    rows = []
+    for name, sets in cases:
+        lane = statistics.median(_chunk_ms(True, 16, repeats, sets, simd=False))
+        single = statistics.median(_chunk_ms(False, 16, repeats, sets))
+        rows.append({"case": name, "lanes_ms": lane, "single_ms": single})
+        print(f"fig2 {name:24s} lanes {lane:7.2f} ms/run, single {single:7.2f} ms/run")
+    return rows
 
 
 def bench_numba(repeats: int) -> dict[str, Any]:
@@ -317,6 +349,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument(
         "--buffers", action="store_true", help="time fig2 with end buffers hit (and nothing else)"
     )
+    ap.add_argument(
+        "--plants", action="store_true", help="time fig2 on the rope and hook plants (only)"
+    )
     ap.add_argument("--json", type=Path, help="write the results here")
     ap.add_argument("--cold", help="time a cold first batch of this kind (and nothing else)")
     ap.add_argument("--src", type=Path, default=ROOT / "src", help="the package for --cold")
@@ -327,10 +362,14 @@ def main(argv: list[str] | None = None) -> int:
             args.json.write_text(json.dumps(res_cold, indent=2))
         return 0
     sys.path.insert(0, str(ROOT / "src"))
-    if args.buffers:
-        res_buf = {"buffers": bench_buffers(args.repeats)}
+    if args.buffers or args.plants:
+        res_one = (
+            {"buffers": bench_buffers(args.repeats)}
+            if args.buffers
+            else {"plants": bench_plants(args.repeats)}
+        )
         if args.json:
-            args.json.write_text(json.dumps(res_buf, indent=2))
+            args.json.write_text(json.dumps(res_one, indent=2))
         return 0
     lane = _chunk_ms(True, 16, args.repeats)
     single = _chunk_ms(False, 16, args.repeats)

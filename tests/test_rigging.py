@@ -623,9 +623,12 @@ def test_a_batch_runs_a_sling_apart_and_off_the_lanes() -> None:
     systems = [plain.system, rig.system, plain.system]
     options = [plain.options] * 3
     models = [make_model(s, o) for s, o in zip(systems, options, strict=True)]
-    assert "hook" in why_not(models[1], False) and why_not(models[0], False) == ""
+    assert why_not(models[1], False) == why_not(models[0], False) == ""  # the lanes cover both
     # stacked with the single pendulum, the sling would run the first run's plant
     assert route_batch(systems, options, models, policy="never").single == ((0, 2), (1,))
+    assert route_batch(systems, options, models, policy="generic").lanes == ((0, 2), (1,))
+    auto = route_batch(systems, options, models)  # the sling slower in the lanes: single
+    assert auto.lanes == ((0, 2),) and auto.single == ((1,),), auto
 
 
 def test_similarity_scales_the_hook_as_a_mass_and_the_sling_as_a_length() -> None:

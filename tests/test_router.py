@@ -18,7 +18,7 @@ import pytest
 import jibsway
 from jibsway.controllers.python import PythonController
 from jibsway.engine.contract import make_model
-from jibsway.engine.plan import route, route_batch
+from jibsway.engine.plan import PLANT_SLOWER, route, route_batch
 from jibsway.engine.system import SimulationOptions
 from jibsway.errors import InputError
 from jibsway.scenario import build, load
@@ -337,13 +337,24 @@ def test_groups_follow_kind_and_coverage_and_host_runs_run_alone():
 
 
 def test_runs_the_lanes_do_not_model_say_which_model_it_is():
-    """The plan's reason names the plant the lanes lack: the hook and sling, the elastic
-    rope, each its own."""
-    hook = _batch(["pd"], rigging={"hook_mass": 0.3, "sling_length": 0.4})
-    rope = _batch(["pd"], rope={"model": "elastic", "stiffness_EA": 1e4, "drum_mass": 1.0})
-    for batch, says, not_says in ((hook, "hook and sling", "elastic"), (rope, "elastic", "hook")):
-        (why,) = route_batch(*batch).reasons
-        assert "single-run loop" in why and says in why and not_says not in why, why
+    """The hook and sling and the elastic rope: the lanes cover them, the plan keeps them on
+    the single-run loop (slower in the lanes) and says so, ``policy="generic"`` runs them
+    there; with a drive train they stay on the single-run loop whatever the policy, and
+    the plan's reason names the plant, each its own."""
+    rig = {"rigging": {"hook_mass": 0.3, "sling_length": 0.4}}
+    rope = {"rope": {"model": "elastic", "stiffness_EA": 1e4, "drum_mass": 1.0}}
+    for extra in (rig, rope):
+        plan = route_batch(*_batch(["pd"], **extra))
+        assert plan.single == ((0,),) and PLANT_SLOWER in plan.reasons[0], plan
+        plan = route_batch(*_batch(["pd"], **extra), policy="generic")
+        assert plan.lanes == ((0,),) and plan.single == (), plan
+    drive = {"drives": {"l": {"rotor_inertia": 1.0}}}
+    for extra, says, not_says in ((rig, "hook and sling", "elastic"), (rope, "elastic", "hook")):
+        plan = route_batch(*_batch(["pd"], **extra, **drive), policy="generic")
+        (why,) = plan.reasons
+        assert plan.single == ((0,),), plan
+        assert "single-run loop" in why and "drive train" in why, why
+        assert says in why and not_says not in why, why
 
 
 def test_a_run_alone_takes_the_metrics_it_is_given_or_the_kernels():

@@ -36,9 +36,11 @@ turbulent wind (and drag in still air), shapers (they are in the reference table
 friction with or without a Stribeck peak, the limits (events), the trolley's and the
 rope's end-stop buffers and drive trains (force and speed mode: their trajectories with a
 hoist train excepted, :data:`HOIST_LOG`); and a user's ``@njit``
-function (``numba``, sampled as on its single path: :func:`_user_entry`).  Outside: the host
-controllers (``python``, ``mpc``), and a controller of more than :data:`NZ_MAX` states; the
-method (RK4 only) is the router's to check.
+function (``numba``, sampled as on its single path: :func:`_user_entry`); and the plants
+with states of their own (:mod:`jibsway.model.plants`: the elastic rope, the hook and
+sling), on the generic path, without drive trains.  Outside: the host controllers
+(``python``, ``mpc``), a controller of more than :data:`NZ_MAX` states, and a drive train
+on the elastic rope or the hook plant; the method (RK4 only) is the router's to check.
 
 Two forms of a stage (:func:`_make_stages`, :class:`LaneMode`):
 
@@ -58,7 +60,13 @@ Two forms of a stage (:func:`_make_stages`, :class:`LaneMode`):
   (:func:`_loads_lanes`).  Sampled mode evaluates the controller once per sample, holds its
   input and advances its state by ``control_dt`` times its derivative; the sensor is
   :func:`jibsway.engine.rk4.measure` per lane (:func:`_measure_lanes`), all as
-  :func:`jibsway.engine.rk4.run_rk4` does, in its order.
+  :func:`jibsway.engine.rk4.run_rk4` does, in its order.  A plant with states of its own
+  has no SIMD loop: its stage is its single-run kernel itself in each live lane
+  (:func:`_make_plant_stage`: :func:`jibsway.model.rope.elastic_rhs`,
+  :func:`jibsway.model.rigging.hook_rhs`, with the lane's run and a single-run workspace
+  of its own), its states in the lane state after the controller's (:data:`NP_MAX`),
+  integrated by the lanes' RK4 and checked after each step as ``run_rk4`` checks them
+  (:func:`_plant_checks`); a block's lanes run one plant (:func:`lane_key`).
 
 The SIMD forms have their stage and entry kernels (:func:`_make_stages`,
 :func:`_make_entry`); the generic path has one entry per controller kind, made at the
@@ -136,13 +144,26 @@ from ..model.endstops import (
     ROW_TROLLEY,
 )
 from ..model.kernels import SHARED
-from ..model.plants import PLANT_HOOK, PLANT_RIGID
+from ..model.plants import PLANT_ELASTIC, PLANT_HOOK, PLANT_RIGID
 from ..model.reference import reference_eval
 from ..model.rhs import stop_and_wind_loads
+from ..model.rigging import hook_rhs
+from ..model.rope import elastic_rhs
 from ..model.turbulence import wind_velocity
 from ..model.vmath import vexp, vsin, vsincos, vtanh
-from .checks import check_events
-from .contract import C_SIG, C_TPREV, C_UCMD, C_UHOLD, C_UPREV
+from .checks import check_events, plant_status, step_status
+from .contract import (
+    C_SIG,
+    C_TPREV,
+    C_UCMD,
+    C_UHOLD,
+    C_UPREV,
+    CraneModel,
+    Workspace,
+    make_workspace,
+    model_row,
+    stack_models,
+)
 from .lanegen import lane_kernel
 from .metric_names import HOLD
 from .metrics_kernel import N_METRICS, SETTLED, band_of, input_metrics, settled_limit, time_after
@@ -166,7 +187,8 @@ LANES = 16  # float64 lanes per block: two AVX-512 registers (lscpu: avx512f) pe
 KIND_PD = kinds.PD
 KIND_RASMC = kinds.RASMC
 NZ_MAX = 17  # rasmc's 17 states; pd has none
-NX = 10 + NZ_MAX
+NP_MAX = 4  # a plant's own states (model/plants.py): the hook's 4, the elastic rope's 2
+NX = 10 + NZ_MAX + NP_MAX  # [q, qd, z, p], p right after the nz controller states
 NCP = 48  # controller parameter slots (rasmc uses 40)
 
 N_EVENTS = EVENT_ROWS.size  # rows of the limits table the vector check knows
@@ -210,6 +232,8 @@ SLOTS = Layout(
     # drive trains (the generic path)
     ("inertia", 3, "the drives' reflected inertia on alpha, x, l (3)"),
     ("seen", 1, "the hoist's pull at the rope at stage 0, as the limits see it"),
+    # a plant with states of its own (the elastic rope)
+    ("pfail", 1, "1.0 when the new state leaves the plant's own range (plant_status)"),
 )
 """The slots of the lane workspace, each ``LANES`` floats (slot ``i`` of lane ``l`` is
 ``w[i * LANES + l]``): named fields whose addresses are computed, never written by hand
@@ -247,6 +271,7 @@ S_WIND = SLOTS["wind"]
 S_WS = SLOTS["ws"]
 S_INERTIA = SLOTS["inertia"]
 S_SEEN = SLOTS["seen"]
+S_PFAIL = SLOTS["pfail"]
 N_SLOTS = SLOTS.size
 
 
@@ -834,6 +859,8 @@ class LaneMode(NamedTuple):
     nz: int  # controller states
     driven: bool  # a drive train in some run: drive_input per stage, drive_loads per lane
     dt: float  # the step [s], for the speed loops
+    plant: int  # the plant (model/plants.py): PLANT_RIGID, or a plant of the scalar kernel
+    np: int  # its own states, in the lane state right after the controller's
 
 
 CTL_PD = 0
@@ -877,6 +904,10 @@ class LaneDevices(NamedTuple):
     J: np.ndarray  # scratch: the payload Jacobian (3, 5)
     fric: np.ndarray  # scratch: a friction (3)
     dist: np.ndarray  # scratch: the loads at a step's start (1, 5)
+    model: CraneModel  # the group's runs stacked (contract.stack_models): a plant's arrays
+    ws: Workspace  # each lane's single-run workspace (leading axis LANES), kept over the run
+    xe: np.ndarray  # scratch: a whole state [q, qd, z, p] (10 + nz + np)
+    pf: np.ndarray  # each lane's failure record of a plant check (LANES, 3)
 
 
 def _gen_controller(cp: np.ndarray, io: np.ndarray, cm: np.ndarray, nl: int) -> None:
@@ -1173,13 +1204,139 @@ def _loads_lanes(w: np.ndarray, runs: np.ndarray, mode: LaneMode, dev: LaneDevic
             _put(w, S_TAU + i, lane, tau[i])
 
 
-def _make_stages(ctl: int, lean_form: bool = False) -> Any:
+@kernel(force_inline=True)
+def _ws_row(ws: Workspace, lane: int) -> Workspace:
+    """Lane ``lane``'s single-run :class:`~jibsway.engine.contract.Workspace` of the
+    stacked ``ws`` (:func:`_lane_workspaces`): the record a plant's kernel takes on the
+    single path, views of the same types, so the kernel compiled for it runs unchanged."""
+    return Workspace(
+        X=ws.X[lane],
+        Xs=ws.Xs[lane],
+        kd=ws.kd[lane],
+        K=ws.K[lane],
+        y=ws.y[lane],
+        u_app=ws.u_app[lane],
+        io=ws.io[lane],
+        q=ws.q[lane],
+        qd=ws.qd[lane],
+        fric=ws.fric[lane],
+        tau=ws.tau[lane],
+        rhs=ws.rhs[lane],
+        qdd=ws.qdd[lane],
+        M=ws.M[lane],
+        refs=ws.refs[lane],
+        dists=ws.dists[lane],
+        buf9=ws.buf9[lane],
+        buf5=ws.buf5[lane],
+        J=ws.J[lane],
+        cm=ws.cm[lane],
+        plant_scratch=ws.plant_scratch[lane],
+    )
+
+
+def _make_plant_stage(elastic: bool) -> Any:
+    """The plant stage of a plant with states of its own (:mod:`jibsway.model.plants`):
+    the elastic rope's (``elastic``) or the hook plant's; the plant a constant of the
+    kernel's closure, so that each compiles only its own plant's kernel."""
+
+    @kernel
+    def _plant_lanes(
+        w: np.ndarray, s: int, mode: LaneMode, runs: np.ndarray, dev: LaneDevices
+    ) -> None:
+        """The plant's part of stage ``s`` in each live lane, under the applied input
+        ``S_UA``, by the single run's kernel itself
+        (:func:`jibsway.model.rope.elastic_rhs`, :func:`jibsway.model.rigging.hook_rhs`,
+        as :func:`jibsway.engine.rk4.plant_derivative` calls them): the lane's run
+        (:func:`~jibsway.engine.contract.model_row`), its own workspace (``dev.ws``, its
+        scratch and shared table kept over the run as a single run keeps them), the stage
+        state ``S_Y`` with the plant's states after the controller's, the stage's loads
+        (``S_DS``, and ``S_WS`` with wind) as row 0 of the loads.  The derivative of
+        ``[q, qd]`` and of the plant's states goes to ``S_KD`` (the controller's part is
+        its own), and at stage 0 the applied input and the friction the kernel leaves to
+        the limit checks to ``S_U``, ``S_FRIC``."""
+        p0 = 10 + mode.nz
+        nx = p0 + mode.np
+        first = s == 0
+        r0 = s - s
+        for lane in range(LANES):
+            if _get(w, S_LIVE, lane) == 0.0:
+                continue  # finished, or a padding copy
+            m = model_row(dev.model, runs[lane])
+            ws = _ws_row(dev.ws, lane)
+            X = ws.Xs
+            for i in range(nx):
+                X[i] = _get(w, S_Y + i, lane)
+            u = ws.u_app
+            for i in range(3):
+                u[i] = _get(w, S_UA + i, lane)
+            loads = ws.dists
+            for i in range(5):
+                loads[r0, i] = _get(w, S_DS + i, lane)
+            for i in range(4):
+                loads[r0, 5 + i] = _get(w, S_WS + i, lane) if mode.windy else 0.0
+            kd = ws.kd
+            # the arguments of rk4.plant_derivative's call, of the same types (row r0 of
+            # the loads, a number not typed as a literal): the kernel compiled for the
+            # single path, not a second specialization of it
+            if elastic:
+                ok = elastic_rhs(m, ws, X, u, loads, r0, ws.cm[SHARED], ws.buf5, 0, False, kd)
+            else:
+                ok = hook_rhs(m, ws, X, u, loads, r0, ws.buf5, 0, False, kd)
+            for i in range(10):
+                _put(w, S_KD + i, lane, kd[i])
+            for i in range(p0, nx):
+                _put(w, S_KD + i, lane, kd[i])
+            for i in range(3):
+                _keep(w, S_U + i, lane, u[i], first)
+                _keep(w, S_FRIC + i, lane, ws.fric[i], first)
+            okv = _get(w, S_OK, lane)
+            _put(w, S_OK, lane, okv if ok else 0.0)
+
+    return _plant_lanes
+
+
+_plant_lanes_elastic = _make_plant_stage(True)
+_plant_lanes_hook = _make_plant_stage(False)
+
+
+@kernel
+def _plant_checks(
+    w: np.ndarray, t: float, theta2_max: float, mode: LaneMode, runs: np.ndarray, dev: LaneDevices
+) -> None:
+    """Before :func:`_advance`, the plant's own range at the new state ``S_XN`` (reached at
+    ``t``) in each live lane, as :func:`jibsway.engine.rk4.run_rk4` checks it: when
+    :func:`~jibsway.engine.checks.step_status` finds the state valid and
+    :func:`~jibsway.engine.checks.plant_status` does not, ``S_PFAIL`` gets the status
+    and ``dev.pf[lane]`` the failure record, and the lane stops (``S_LIVE`` 0, so that
+    :func:`_advance` keeps its last valid state)."""
+    nx = 10 + mode.nz + mode.np
+    x = dev.xe
+    for lane in range(LANES):
+        if _get(w, S_LIVE, lane) == 0.0:
+            continue
+        for i in range(nx):
+            x[i] = _get(w, S_XN + i, lane)
+        fail = dev.pf[lane]
+        ok = _get(w, S_OK, lane) != 0.0
+        st = step_status(x, nx, ok, theta2_max, t, fail)
+        if st == STATUS_OK:
+            rp = dev.model.rope_params[runs[lane]]
+            st = plant_status(mode.plant, rp, x, nx, t, fail)
+            if st != STATUS_OK:
+                _put(w, S_PFAIL, lane, float(st))
+                _put(w, S_LIVE, lane, 0.0)
+
+
+def _make_stages(ctl: int, lean_form: bool = False, plant: int = PLANT_RIGID) -> Any:
     """The stage kernel of the form ``ctl`` (``CTL_PD``, ``CTL_RASMC`` or
     ``CTL_GENERIC``) and, for the SIMD forms, ``lean_form`` (``mode.lean``; the generic
-    path reads it at run time): constants of the kernel's closure, so that numba prunes
+    path reads it at run time), and for the generic path the ``plant``
+    (:mod:`jibsway.model.plants`): constants of the kernel's closure, so that numba prunes
     the other forms' branches before typing and compiles only what this form runs."""
     pd_form = ctl == CTL_PD
     rasmc_form = ctl == CTL_RASMC
+    elastic_form = plant == PLANT_ELASTIC
+    hook_form = plant == PLANT_HOOK
 
     @kernel
     def _stages(
@@ -1240,7 +1397,15 @@ def _make_stages(ctl: int, lean_form: bool = False) -> Any:
                     _held_lanes(w, s, mode, runs, dev)
             else:
                 _control_lanes(w, s, ts, tsamp, mode, runs, cp, dev)
-            if mode.windy or mode.buffered or mode.driven:
+            if (elastic_form or hook_form) and mode.windy:
+                for i in range(4):
+                    for lane in range(nl):
+                        _put(w, S_WS + i, lane, _get(w, S_WIND + 4 * r + i, lane))
+            if elastic_form:  # the plant's own kernel, per lane: its loads are in it
+                _plant_lanes_elastic(w, s, mode, runs, dev)
+            elif hook_form:
+                _plant_lanes_hook(w, s, mode, runs, dev)
+            elif mode.windy or mode.buffered or mode.driven:
                 if mode.windy:
                     for i in range(4):
                         for lane in range(nl):
@@ -1279,6 +1444,9 @@ _stages_pd_lean = _make_stages(CTL_PD, lean_form=True)
 _stages_rasmc = _make_stages(CTL_RASMC)
 _stages_rasmc_lean = _make_stages(CTL_RASMC, lean_form=True)
 _stages_generic = _make_stages(CTL_GENERIC)  # a template: _generic_entry rebinds it per kind
+_stages_generic_plants = {
+    plant: _make_stages(CTL_GENERIC, plant=plant) for plant in (PLANT_ELASTIC, PLANT_HOOK)
+}  # the templates of the plants with states of their own
 
 
 @kernel
@@ -1320,18 +1488,23 @@ def _events(
     ev_def: np.ndarray,
     ev_out: np.ndarray,
     dev: LaneDevices,
-    driven: bool,
+    mode: LaneMode,
 ) -> int:
     """:func:`jibsway.engine.checks.check_events` at the start of a step, in one lane: the
     lane's state, stage-0 input, friction and loads gathered into ``dev``'s scratch, so
     that every action (``buffer`` too: recorded, the run goes on; the rope's buffer in
-    the slack-rope tension) is the scalar engine's.  With drive trains (``driven``) the
-    hoist's input is its pull at the rope, ``S_SEEN`` (:func:`_seen_lanes`)."""
+    the slack-rope tension) is the scalar engine's.  With drive trains (``mode.driven``)
+    the hoist's input is its pull at the rope, ``S_SEEN`` (:func:`_seen_lanes`); with a
+    plant of states of its own (``mode.plant``) the whole state, which the hook plant's
+    swing limit reads."""
+    driven = mode.driven
     x = dev.x
+    if mode.plant != PLANT_RIGID:
+        x = dev.xe
     u = dev.u
     fric = dev.fric
     dist = dev.dist
-    for i in range(10):
+    for i in range(x.shape[0]):
         x[i] = _get(w, S_X + i, lane)
     for i in range(3):
         u[i] = _get(w, S_U + i, lane)
@@ -1340,7 +1513,7 @@ def _events(
         u[2] = _get(w, S_SEEN, lane)
     for i in range(5):
         dist[0, i] = _get(w, S_DIST + i, lane)
-    return check_events(t, x, u, fric, dist, ev_def, ev_out, PLANT_RIGID)
+    return check_events(t, x, u, fric, dist, ev_def, ev_out, mode.plant)
 
 
 @kernel(force_inline=True)
@@ -1511,17 +1684,20 @@ class LaneBuffers(NamedTuple):
     fail_out: np.ndarray
     ev_rec: np.ndarray
     met: LaneMetrics
+    out_p: np.ndarray  # (LANES, n + 1 when the states are logged, else 1, np): the plant's
 
 
-def _make_entry(ctl: int, lean_form: bool = False) -> Any:
-    """The entry kernel of :func:`run_lanes` for the form ``ctl`` (and ``lean_form``, as
-    :func:`_make_stages`): the form is a constant of its closure, so numba prunes the
-    other forms' calls before typing, and a run compiles only the stage kernel (and, for
-    the generic path, the per-lane controller, sensor and wind kernels) that it uses, at
-    the first call of its own entry."""
+def _make_entry(ctl: int, lean_form: bool = False, plant: int = PLANT_RIGID) -> Any:
+    """The entry kernel of :func:`run_lanes` for the form ``ctl`` (and ``lean_form`` and
+    ``plant``, as :func:`_make_stages`): the form is a constant of its closure, so numba
+    prunes the other forms' calls before typing, and a run compiles only the stage kernel
+    (and, for the generic path, the per-lane controller, sensor and wind kernels) that it
+    uses, at the first call of its own entry."""
     pd_form = ctl == CTL_PD
     rasmc_form = ctl == CTL_RASMC
     generic = ctl == CTL_GENERIC
+    elastic_form = plant == PLANT_ELASTIC
+    plant_form = plant != PLANT_RIGID
 
     @kernel
     def run_lanes(
@@ -1536,9 +1712,11 @@ def _make_entry(ctl: int, lean_form: bool = False) -> Any:
     ) -> None:
         """:func:`run_lanes` for one form of stage (``mode.ctl`` is this kernel's)."""
         x0, z0, p, fr, lim, cp, dparts, dcomp, rmoves, rcount, rstart, ev_def, rtab, dtab = inp
-        w, out_x, out_u, buf9, buf5, status_out, last_out, fail_out, ev_rec, met = buf
+        w, out_x, out_u, buf9, buf5, status_out, last_out, fail_out, ev_rec, met, out_p = buf
         keep_x = out_x.shape[1] > n  # the states are logged (asked, or a delayed sensor)
         nz = z0.shape[1]
+        npl = mode.np  # the plant's own states, at S_X + 10 + nz
+        nx = 10 + nz + npl
         # LANES, read from an array so that LLVM does not know it: with a known count it
         # inlines the stages here and unrolls their lane loops into scalar code (4x slower)
         nl = runs.shape[0]
@@ -1551,7 +1729,8 @@ def _make_entry(ctl: int, lean_form: bool = False) -> Any:
         nq = dev.noise_rows.shape[0] if disturbed else 0  # noise parts summed across lanes
         nc = dcomp.shape[1] if nq > 0 else 0  # their components
         npart = dparts.shape[1]
-        precheck = ev_def.shape[1] == N_EVENTS
+        # the vector pre-check knows the rope's swing, not a sling's: every hook lane checks
+        precheck = ev_def.shape[1] == N_EVENTS and plant != PLANT_HOOK
         sampled = mode.sampled
         src = dev.src
         for i in range(w.shape[0]):
@@ -1571,6 +1750,15 @@ def _make_entry(ctl: int, lean_form: bool = False) -> Any:
                     )
                 for i in range(cp.shape[1]):
                     _put(dev.cpl, i, lane, cp[runs[lane], i])
+        if plant_form:  # each lane's workspace as make_data leaves a run's
+            for lane in range(LANES):
+                for i in range(75):  # matrix_scratch(), as for dev.cm above
+                    v = math.nan if i // 25 == SHARED else 0.0
+                    dev.ws.cm[lane, i // 25, (i // 5) % 5, i % 5] = v
+                for i in range(dev.ws.plant_scratch.shape[1]):
+                    dev.ws.plant_scratch[lane, i] = 0.0
+                for i in range(5):
+                    dev.ws.qdd[lane, i] = 0.0
         for lane in range(LANES):
             r = runs[lane]
             for i in range(4):
@@ -1590,6 +1778,10 @@ def _make_entry(ctl: int, lean_form: bool = False) -> Any:
                 _put(dev.phi, c, lane, dcomp[r, c, 2])
             for i in range(nz):
                 _put(w, S_X + 10 + i, lane, z0[r, i])
+            if plant_form:
+                for i in range(npl):
+                    _put(w, S_X + 10 + nz + i, lane, dev.model.plant_init[r, i])
+                    out_p[lane, 0, i] = dev.model.plant_init[r, i]
             _put(w, S_OK, lane, 1.0)
             for i in range(3):
                 _put(w, S_INERTIA + i, lane, dev.act[r, i, A_INERTIA])
@@ -1700,7 +1892,7 @@ def _make_entry(ctl: int, lean_form: bool = False) -> Any:
                     out_u[lane, k, i] = _get(w, S_U + i, lane)
                 hit = -1
                 if _get(w, S_HIT, lane) != 0.0:
-                    hit = _events(w, lane, t, ev_def[r], ev_rec[r], dev, mode.driven)
+                    hit = _events(w, lane, t, ev_def[r], ev_rec[r], dev, mode)
                 if final:
                     st = STATUS_OK
                     if hit >= 0:
@@ -1715,7 +1907,7 @@ def _make_entry(ctl: int, lean_form: bool = False) -> Any:
                     fail_out[r, 1] = float(hit)
                     fail_out[r, 2] = ev_rec[r, hit, 1]
                     # log_final checks again
-                    _events(w, lane, t, ev_def[r], ev_rec[r], dev, mode.driven)
+                    _events(w, lane, t, ev_def[r], ev_rec[r], dev, mode)
                     if mode.driven:
                         _final_drive(w, lane, r, k, mode, dev, out_u)
                     status_out[r] = STATUS_EVENT
@@ -1738,14 +1930,26 @@ def _make_entry(ctl: int, lean_form: bool = False) -> Any:
                 else:
                     _stages_generic(w, nl, s, times, mode, runs, cp, dev)
             _update(w, nl, dt / 6.0)
+            if elastic_form:  # the plant's own range (the hook's is in its kernel's ok)
+                _plant_checks(w, t_next, theta2_max, mode, runs, dev)
             _advance(w, nl, theta2_max)
             for lane in range(LANES):
+                if elastic_form and _get(w, S_PFAIL, lane) != 0.0:  # out of the plant's range
+                    r = runs[lane]
+                    status_out[r] = int(_get(w, S_PFAIL, lane))
+                    _put(w, S_PFAIL, lane, 0.0)
+                    for j in range(3):
+                        fail_out[r, j] = dev.pf[lane, j]
+                    _events(w, lane, t, ev_def[r], ev_rec[r], dev, mode)  # log_final
+                    last_out[r] = k
+                    active -= 1
+                    continue
                 if _get(w, S_LIVE, lane) == 0.0:
                     continue
                 r = runs[lane]
                 if _get(w, S_FAIL, lane) != 0.0:  # the scalar kernel's checks, in its order
                     st = STATUS_OK
-                    for i in range(10 + nz):
+                    for i in range(nx):
                         v = _get(w, S_XN + i, lane)
                         if not math.isfinite(v):
                             st = STATUS_NONFINITE
@@ -1768,7 +1972,7 @@ def _make_entry(ctl: int, lean_form: bool = False) -> Any:
                         fail_out[r, 2] = x4
                     fail_out[r, 0] = t_next
                     # log_final at the last sample
-                    _events(w, lane, t, ev_def[r], ev_rec[r], dev, mode.driven)
+                    _events(w, lane, t, ev_def[r], ev_rec[r], dev, mode)
                     if mode.driven:
                         _final_drive(w, lane, r, k, mode, dev, out_u)
                     status_out[r] = st
@@ -1779,6 +1983,8 @@ def _make_entry(ctl: int, lean_form: bool = False) -> Any:
                 if keep_x:
                     for i in range(10):
                         out_x[lane, k + 1, i] = _get(w, S_X + i, lane)
+                    for i in range(npl if plant_form else 0):
+                        out_p[lane, k + 1, i] = _get(w, S_X + 10 + nz + i, lane)
             if active == 0:
                 break
 
@@ -1791,6 +1997,14 @@ _ENTRIES: dict[tuple[int, bool, int], Any] = {
 """The entry kernels by ``(ctl, lean, kind)``: the SIMD forms' under kind -1; the generic
 path's, one per controller kind, are made at a kind's first run (:func:`_generic_entry`)."""
 _generic_template = _make_entry(CTL_GENERIC)  # rebound per kind by _generic_entry
+_generic_templates = {
+    PLANT_RIGID: (_generic_template, _stages_generic),
+    **{
+        plant: (_make_entry(CTL_GENERIC, plant=plant), stages)
+        for plant, stages in _stages_generic_plants.items()
+    },
+}
+"""The generic path's entry and stage templates by plant (:mod:`jibsway.model.plants`)."""
 
 
 def _rebound(fn: Any, tag: str, **names: Any) -> Any:
@@ -1806,52 +2020,54 @@ def _rebound(fn: Any, tag: str, **names: Any) -> Any:
     return kernel(copy)
 
 
-def _generic_entry(kind: int) -> Any:
-    """The generic path's entry kernel for controller ``kind``: its stages call the kind's
-    lane form, generated from :func:`jibsway.controllers.dispatch.controller_eval` with the
-    kind written in (:func:`jibsway.engine.lanegen.lane_kernel`), so a run compiles the
-    kernel of its own kind only, and a new kind needs no line here."""
-    key = (CTL_GENERIC, False, kind)
+def _generic_entry(kind: int, plant: int = PLANT_RIGID) -> Any:
+    """The generic path's entry kernel for controller ``kind`` on ``plant``: its stages
+    call the kind's lane form, generated from
+    :func:`jibsway.controllers.dispatch.controller_eval` with the kind written in
+    (:func:`jibsway.engine.lanegen.lane_kernel`), so a run compiles the kernel of its own
+    kind (and plant) only, and a new kind needs no line here."""
+    key = (CTL_GENERIC, False, kind + 1000 * plant)
     if key not in _ENTRIES:
-        tag = f"kind{kind}"
+        tag = f"kind{kind}" if plant == PLANT_RIGID else f"kind{kind}_plant{plant}"
+        entry_template, stages_template = _generic_templates[plant]
         base = kind - kinds.RESIDUAL_OFFSET if kind >= kinds.RESIDUAL_OFFSET else kind
         if base in LANE_BY_LANE:
             control = _rebound(_control_lanes_scalar, tag)
         else:
             ctl = lane_kernel(controller_eval, CONTROLLER_SHAPES, {"kind": kind}, LANES)
             control = _rebound(_control_lanes, tag, _gen_controller=ctl)
-        stages = _rebound(_stages_generic, tag, _control_lanes=control)
+        stages = _rebound(stages_template, tag, _control_lanes=control)
         _ENTRIES[key] = _rebound(
-            _generic_template, tag, _control_lanes=control, _stages_generic=stages
+            entry_template, tag, _control_lanes=control, _stages_generic=stages
         )
     return _ENTRIES[key]
 
 
-_USER_ENTRIES: dict[int, tuple[Any, Any]] = {}
+_USER_ENTRIES: dict[tuple[int, int], tuple[Any, Any]] = {}
 """The entry kernels of users' functions, by ``id`` of the function (with the function, so
 that an id reused by a later function is not taken for it)."""
 _USER_LOCK = threading.Lock()  # a campaign's threads meet a new function at once: one entry
 
 
-def _user_entry(fn: Any) -> Any:
+def _user_entry(fn: Any, plant: int = PLANT_RIGID) -> Any:
     """The generic path's entry kernel for the user's ``@njit`` function ``fn`` (kind
-    ``numba``): the lane-by-lane form (:func:`_control_lanes_scalar`) with its dispatch
+    ``numba``) on ``plant``: the lane-by-lane form (:func:`_control_lanes_scalar`) with its dispatch
     rebound to the one :mod:`jibsway.engine.userloop` compiles into the single loop
     (:func:`~jibsway.engine.userloop.user_kernels`: the function, bounds-checked, called
     once per sample), each copy cached on disk under its kernel's name and the function's
     tag.  The function is sampled every ``control_dt``, as on the single path (the router
     gives its runs sampled options)."""
     with _USER_LOCK:
-        hit = _USER_ENTRIES.get(id(fn))
+        hit = _USER_ENTRIES.get((id(fn), plant))
         if hit is not None and hit[0] is fn:
             return hit[1]
         user = user_kernels(fn)
-        control = _rebound(_control_lanes_scalar, user.tag, controller_eval=user.dispatch)
-        stages = _rebound(_stages_generic, user.tag, _control_lanes=control)
-        entry = _rebound(
-            _generic_template, user.tag, _control_lanes=control, _stages_generic=stages
-        )
-        _USER_ENTRIES[id(fn)] = (fn, entry)
+        tag = user.tag if plant == PLANT_RIGID else f"{user.tag}_plant{plant}"
+        entry_template, stages_template = _generic_templates[plant]
+        control = _rebound(_control_lanes_scalar, tag, controller_eval=user.dispatch)
+        stages = _rebound(stages_template, tag, _control_lanes=control)
+        entry = _rebound(entry_template, tag, _control_lanes=control, _stages_generic=stages)
+        _USER_ENTRIES[(id(fn), plant)] = (fn, entry)
         return entry
 
 
@@ -1894,9 +2110,9 @@ def run_lanes(
     (:func:`_user_entry`), from which the function's exceptions propagate.
     """
     if user is not None:
-        _user_entry(user)(n, dt, theta2_max, mode, runs, inp, dev, buf)
+        _user_entry(user, mode.plant)(n, dt, theta2_max, mode, runs, inp, dev, buf)
     elif mode.ctl == CTL_GENERIC:
-        _generic_entry(mode.kind)(n, dt, theta2_max, mode, runs, inp, dev, buf)
+        _generic_entry(mode.kind, mode.plant)(n, dt, theta2_max, mode, runs, inp, dev, buf)
     else:
         _ENTRIES[(mode.ctl, mode.lean, -1)](n, dt, theta2_max, mode, runs, inp, dev, buf)
 
@@ -1914,18 +2130,21 @@ def workspace_bytes(n: int, dt: float | None = None, sensed: bool = True) -> int
     return (slots * LANES + LANES * (n + 1) * per_sample) * 8 + table
 
 
-def workspace(n: int, dt: float, keep_x: bool = False) -> tuple[Any, ...]:
+def workspace(n: int, dt: float, keep_x: bool = False, n_p: int = 0) -> tuple[Any, ...]:
     """Buffers of :func:`run_lanes` for runs of ``n`` steps of ``dt``: ``(w, out_x, out_u,
-    buf9, buf5, met)``; ``out_x`` holds the states only with ``keep_x`` (the metrics then
-    read their tail from it, and the tail ring has one row)."""
+    buf9, buf5, met, out_p)``; ``out_x`` holds the states only with ``keep_x`` (the metrics
+    then read their tail from it, and the tail ring has one row), and ``out_p`` the
+    plant's ``n_p`` own states likewise."""
     tail = 1 if keep_x else tail_rows(n, dt)
+    rows = n + 1 if keep_x else 1
     return (
         np.zeros(N_SLOTS * LANES),
-        np.zeros((LANES, n + 1 if keep_x else 1, 10)),
+        np.zeros((LANES, rows, 10)),
         np.zeros((LANES, n + 1, 3)),
         np.zeros(9),
         np.zeros(5),
         LaneMetrics(np.zeros(N_METRIC_SLOTS * LANES), np.zeros(tail * TAIL * LANES)),
+        np.zeros((LANES, rows, n_p)),
     )
 
 
@@ -1941,8 +2160,13 @@ def why_not(arrays: Any, sampled: bool) -> str:
     base = kind - kinds.RESIDUAL_OFFSET if kind >= kinds.RESIDUAL_OFFSET else kind
     if base in kinds.HOST_KIND_IDS:
         return "host controller"
-    if int(arrays.plant_model) == PLANT_HOOK:
-        return "a hook and sling (the single path models them)"
+    plant = int(arrays.plant_model)
+    if plant != PLANT_RIGID and _driven(arrays):
+        name = "the elastic rope" if plant == PLANT_ELASTIC else "the hook and sling"
+        return (
+            f"a drive train on {name} (the single-run loop models the two together; the "
+            "lanes' plant stage calls the plant's kernel without drives)"
+        )
     nz = int(arrays.init_z.size)
     if nz > NZ_MAX:
         return f"{nz} controller states; the lanes hold at most {NZ_MAX}"
@@ -1984,6 +2208,8 @@ def _simd_controller(arrays: Sequence[Any]) -> int:
     kind = arrays[0].ctrl_kind
     if kind not in (KIND_PD, KIND_RASMC) or arrays[0].opt_sampled:
         return CTL_GENERIC
+    if any(int(a.plant_model) != PLANT_RIGID for a in arrays):
+        return CTL_GENERIC  # the SIMD stage is the rigid plant's
     for a in arrays:
         if kind == KIND_RASMC and (a.ctrl_params.size > NCP or a.ctrl_params[P_VARIANT] != 0.0):
             return CTL_GENERIC
@@ -2046,10 +2272,12 @@ def _shared_disturbance(arrays: Sequence[Any], n: int, dt: float) -> np.ndarray:
     return out
 
 
-Finish = Callable[[int, int, np.ndarray, np.ndarray], None]
+Finish = Callable[..., None]
 """Called as ``finish(run, last, x, u)`` once a run is done, with its state and applied
 input samples ``0 .. last`` (views into buffers reused by the next block): a caller that
-passes one asks for the trajectories, which the lanes then log."""
+passes one asks for the trajectories, which the lanes then log.  A plant with states of
+its own (:mod:`jibsway.model.plants`) adds their samples, ``finish(run, last, x, u, p)``
+(``p``: samples, np), the single run's ``out_p``."""
 
 
 RAISED = -1
@@ -2146,7 +2374,29 @@ def _devices(arrays: Sequence[Any], tables: np.ndarray) -> LaneDevices:
         J=np.zeros((3, 5)),
         fric=np.zeros(3),
         dist=np.zeros((1, 5)),
+        model=_plant_models(arrays),
+        ws=_lane_workspaces(first),
+        xe=np.zeros(10 + first.init_z.size + int(first.plant_np)),
+        pf=np.zeros((LANES, 3)),
     )
+
+
+def _plant_models(arrays: Sequence[Any]) -> CraneModel:
+    """The group's runs stacked (:func:`~jibsway.engine.contract.stack_models`), which the
+    plant stage reads a run's model from (:func:`_make_plant_stage`); their sensor noise
+    left out (the plant does not read it; the lanes hold a block's).  A rigid group's
+    stage reads none: its first run alone."""
+    if int(arrays[0].plant_model) == PLANT_RIGID:
+        arrays = arrays[:1]
+    return stack_models([a._replace(sensor_noise=np.zeros((1, 10))) for a in arrays])
+
+
+def _lane_workspaces(first: Any) -> Workspace:
+    """``LANES`` single-run workspaces (:func:`~jibsway.engine.contract.make_workspace`)
+    stacked field by field, lane ``l``'s the rows ``[l]`` (:func:`_ws_row`)."""
+    nz, npl = int(first.init_z.size), int(first.plant_np)
+    one = make_workspace(nz, max(int(first.ctrl_nio), 1), npl, int(first.plant_model))
+    return Workspace(*(np.ascontiguousarray(np.stack([f] * LANES)) for f in one))
 
 
 HOIST_LOG = (
@@ -2219,6 +2469,8 @@ def run_group(
         nz=int(first.init_z.size),
         driven=ctl == CTL_GENERIC and any(_driven(a) for a in arrays),
         dt=float(first.opt_dt),
+        plant=int(first.plant_model),
+        np=int(first.plant_np),
     )
     lim = np.ascontiguousarray(stack("drive_table")[:, :, 0])
     tables = _run_tables(ev_def, arrays)
@@ -2250,7 +2502,9 @@ def run_group(
     ev_rec = np.zeros((count, ev_def.shape[1], 3))
     metrics = np.full((count, N_METRICS), math.nan)
     delayed = any(int(a.sensor_delay) > 0 for a in arrays)  # the sensor reads the logged states
-    w, out_x, out_u, buf9, buf5, met = workspace(n, dt, finish is not None or delayed)
+    w, out_x, out_u, buf9, buf5, met, out_p = workspace(
+        n, dt, finish is not None or delayed, mode.np
+    )
     for b in range(0, count, LANES):
         block = list(range(b, min(b + LANES, count)))
         block += [block[-1]] * (LANES - len(block))  # padding repeats the last run
@@ -2260,7 +2514,7 @@ def run_group(
         if mode.sensed:
             for lane, r in enumerate(block):
                 dev.noise[lane] = arrays[r].sensor_noise
-        buffers = LaneBuffers(w, out_x, out_u, buf9, buf5, status, last, fail, ev_rec, met)
+        buffers = LaneBuffers(w, out_x, out_u, buf9, buf5, status, last, fail, ev_rec, met, out_p)
         if goals is not None:
             metrics_start(met, runs, goals)
         real = min(LANES, count - b)
@@ -2278,20 +2532,25 @@ def run_group(
         if finish is not None:
             for lane, r in enumerate(block[:real]):
                 m = int(last[r]) + 1
-                finish(r, int(last[r]), out_x[lane, :m], out_u[lane, :m])
+                if mode.np:  # a plant with states of its own hands them too
+                    finish(r, int(last[r]), out_x[lane, :m], out_u[lane, :m], out_p[lane, :m])
+                else:
+                    finish(r, int(last[r]), out_x[lane, :m], out_u[lane, :m])
     return GroupOutcome(status, last, fail, ev_rec, metrics)
 
 
-def lane_key(model: Any, generic: bool = False) -> tuple[int, bool, bool, bool, bool]:
+def lane_key(model: Any, generic: bool = False) -> tuple[int, bool, bool, bool, bool, int]:
     """What of one covered run decides how the lanes run it, and so its last bits: its form
     (``CTL_PD`` or ``CTL_RASMC``, the law's SIMD form, or ``CTL_GENERIC``; the generic path
     whatever the law with ``generic``), whether its sensor adds anything, whether it has
-    wind, whether it has an end-stop buffer and whether it has a drive train.  It depends
+    wind, whether it has an end-stop buffer, whether it has a drive train and its plant
+    (:mod:`jibsway.model.plants`: a block's lanes run one plant's stage).  It depends
     on the run alone; the batch plan groups runs by it
     (:func:`jibsway.engine.plan.route_batch`), so a run's numbers never depend on its
     batch-mates."""
     form = CTL_GENERIC if generic else _simd_controller([model])
-    return form, _sensed(model), _windy(model), _buffered(model), _driven(model)
+    plant = int(model.plant_model)
+    return form, _sensed(model), _windy(model), _buffered(model), _driven(model), plant
 
 
 # ---------------------------------------------------------------------------------------

@@ -37,7 +37,7 @@ from typing import TYPE_CHECKING, Any
 from ..controllers.hosted import HostController, is_host
 from ..controllers.njit import NUMBA_KIND_ID, NumbaController, sampled_options
 from ..errors import InputError
-from ..model.plants import PLANT_ELASTIC
+from ..model.plants import PLANT_RIGID
 from .memory import check_fits, run_bytes
 from .system import CraneSystem, SimulationOptions
 
@@ -66,7 +66,24 @@ runs one at a time.  The lanes are kept anyway: in the usual build a lane's numb
 from the single-run loop's in their last bits (:mod:`jibsway.engine.lanes`), and a run's
 numbers must not depend on how many runs of its shape share its batch.  The campaign
 runner (:func:`jibsway.campaign.runner.block_chunks`) fills whole blocks instead, so a
-padded block is one per controller at most."""
+padded block is one per controller at most.
+
+One cost rule: under ``"auto"`` the plants with states of their own (the elastic rope and
+the hook and sling, :mod:`jibsway.model.plants`) stay on the single-run loop although the
+lanes cover them (:data:`PLANT_SLOWER`): their lane stage calls the plant's scalar kernel
+lane by lane, and a lane run costs more than a single one.  ``"generic"`` runs them in the
+lanes (for comparisons; with a lane-by-lane controller the numbers are the single run's to
+the bit, tests/test_lanes_plants.py)."""
+
+PLANT_SLOWER = (
+    "the elastic rope and the hook and sling run slower in the lanes than on the single-run "
+    "loop (their plant's kernel is called lane by lane; measured, fig2 RASMC, CPU time per "
+    "run: elastic 76 ms in lanes, 52 ms single): policy 'generic' runs them there"
+)
+"""Why :func:`route_batch` keeps a covered run of a plant with states of its own off the
+lanes under the ``"auto"`` policy (:data:`LANE_POLICIES`; benchmarks/bench_lanes.py
+``--plants``, 2026-12-25, the project's 2-core AVX-512 machine shared with a test run and a
+CI run)."""
 
 
 @dataclass(frozen=True)
@@ -287,14 +304,12 @@ def _user_function(system: CraneSystem) -> Any:
 
 
 def lanes_refuse(model: CraneModel, sampled: bool) -> str:
-    """Why the lanes cannot run ``model`` (:func:`jibsway.engine.lanes.why_not`, and the
-    elastic rope, :mod:`jibsway.model.plants`, whose right-hand side the lanes' stage does
-    not have), or ``""`` when they can."""
+    """Why the lanes cannot run ``model`` (:func:`jibsway.engine.lanes.why_not`: the
+    elastic rope and the hook plant run there, their own kernels per lane, without drive
+    trains), or ``""`` when they can."""
     from .lanes import why_not  # its kernels load only for a batch
 
-    if model.plant_model == PLANT_ELASTIC:
-        return "the elastic rope (the single-run loop models it; the lanes' stage does not)"
-    return why_not(model, sampled)  # the hook plant's reason too
+    return why_not(model, sampled)
 
 
 def route_batch(
@@ -337,6 +352,8 @@ def route_batch(
             continue
         # covered_by_lanes with the plan at hand
         refused[i] = lanes_refuse(models[i], plan.options.mode == "sampled")
+        if not refused[i] and policy == "auto" and models[i].plant_model != PLANT_RIGID:
+            refused[i] = PLANT_SLOWER  # covered, but slower there: the cost rule
         user = _user_function(systems[i])
         if user is not None and (policy == "never" or refused[i]):  # its own loop, alone
             alone.append(i)
@@ -362,7 +379,7 @@ def route_batch(
             why = (
                 "lanes switched off"
                 if policy == "never"
-                else "not covered by the lanes (" + "; ".join(whys) + ")"
+                else "not in the lanes (" + "; ".join(whys) + ")"
             )
             reasons.append(f"{len(members)} runs on the single-run loop: {why}")
         else:
@@ -386,6 +403,7 @@ __all__ = [
     "LANE_PATHS",
     "LANE_POLICIES",
     "PATHS",
+    "PLANT_SLOWER",
     "BatchPlan",
     "Plan",
     "check_reference_solver_support",
