@@ -133,6 +133,21 @@ def test_elastic_lanes_are_simulate_to_the_bit() -> None:
         assert all(g[2].shape[1] == 2 for g in got.values())
 
 
+def test_a_payload_that_flies_over_stops_its_lane_as_its_single_run() -> None:
+    """A torque on theta1 (no swing limit) swings two payloads up to the jib's height, the
+    elastic rope's own range (checks.plant_status: above_jib), at their own times; a
+    third, pushed less, completes beside them (measured on the single path: 20 N m stops
+    at 0.809 s, 60 N m at 0.473 s)."""
+    push = "disturbance.parts=[{{dof='theta1', kind='constant', value={v}, start=0.2}}]"
+    sets = [*ELASTIC, "events.swing='off'", "rope.stiffness_EA=2e4", "rope.drum_mass=2.0"]
+    scs = [load(FIG2, ["duration=1.5", *sets, push.format(v=v)]) for v in (20.0, 60.0, 0.2)]
+    out = _compare(scs)
+    assert [o.status.value for o in out] == ["payload_above_jib"] * 2 + ["completed"]
+    assert out[0].t_end != out[1].t_end
+    got = _samples_are_simulates(scs)
+    assert [g[0].shape[0] for g in got.values()][:2] == [round(o.t_end / 1e-3) + 1 for o in out[:2]]
+
+
 def test_hook_plant_runs_in_lanes_agree_with_single_runs() -> None:
     scs = [
         load(

@@ -77,8 +77,9 @@ the bit, tests/test_lanes_plants.py)."""
 
 PLANT_SLOWER = (
     "the elastic rope and the hook and sling run slower in the lanes than on the single-run "
-    "loop (their plant's kernel is called lane by lane; measured, fig2 RASMC, CPU time per "
-    "run: elastic 76 ms in lanes, 52 ms single): policy 'generic' runs them there"
+    "loop (their plant's kernel is called lane by lane; measured, fig2, CPU ms per run in "
+    "lanes / single: elastic rasmc 66-80 / 51-67, pd 44 / 29; hook rasmc 63-77 / 64-78, "
+    "pd 46-49 / 39): policy 'generic' runs them there"
 )
 """Why :func:`route_batch` keeps a covered run of a plant with states of its own off the
 lanes under the ``"auto"`` policy (:data:`LANE_POLICIES`; benchmarks/bench_lanes.py
