@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from test_lanes_kinds import EFFECTS
 
 from jibsway.engine import batch, lanes
 from jibsway.engine.contract import make_model
@@ -116,6 +117,30 @@ def test_elastic_rope_runs_in_lanes_agree_with_single_runs(kind: str) -> None:
     assert all(o.status.value == "completed" for o in out)
 
 
+PLANT_EFFECTS = ("sampled", "noise", "force_wind", "turbulent_wind", "saturation")
+
+
+@pytest.mark.parametrize("effect", PLANT_EFFECTS)
+def test_elastic_rope_with_an_effect_in_lanes_agrees_with_single_runs(effect: str) -> None:
+    """The effects the lanes add around the plant (tests/test_lanes_kinds.py's settings):
+    the sampled controller, the sensor, the wind the plant's kernel takes as its loads."""
+    _compare(_draws([*ELASTIC, *EFFECTS[effect]], 2, duration=1.5))
+
+
+def test_buffers_on_the_elastic_rope_in_lanes_agree_with_single_runs() -> None:
+    """Both end stops set to buffer inside the move (the draws' trolley passes 0.47 m by
+    6 s, measured on the single path; fig2's rope reaches 1.0 m): the elastic rope's
+    kernel adds them, the trolley's and the drum's."""
+    buffers = [
+        "events.trolley_range='buffer'",
+        "events.rope_length='buffer'",
+        "limits.x_max=0.4",
+        "limits.l_max=0.9",
+    ]
+    out = _compare(_draws([*ELASTIC, *buffers], 2, duration=6.0))
+    assert all("trolley_range" in o.events and "rope_length" in o.events for o in out)
+
+
 def test_a_slack_rope_in_lanes_agrees_with_single_runs() -> None:
     scs = _draws([*ELASTIC, *SLACK], 2, duration=1.5)
     # the case is what it claims: on the single path the rope's tension reaches 0
@@ -157,6 +182,15 @@ def test_hook_plant_runs_in_lanes_agree_with_single_runs() -> None:
     ]
     out = _compare(scs)
     assert all(o.status.value == "completed" for o in out)
+
+
+@pytest.mark.parametrize("effect", ["sampled", "force_wind", "turbulent_wind"])
+def test_hook_plant_with_an_effect_in_lanes_agrees_with_single_runs(effect: str) -> None:
+    scs = [
+        load(FIG2, ["duration=1.5", *HOOK, f"plant.m={0.8 + 0.2 * i}", *EFFECTS[effect]])
+        for i in range(2)
+    ]
+    _compare(scs)
 
 
 def test_hook_lanes_are_simulate_to_the_bit() -> None:
