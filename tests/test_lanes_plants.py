@@ -231,3 +231,14 @@ def test_lanes_group_runs_by_plant_and_refuse_drive_trains_on_them() -> None:
         [driven.system], [driven.options], [make_model(driven.system, driven.options)]
     )
     assert plan.single == ((0,),) and why in plan.reasons[0]
+
+
+def check_exact_plant_lanes_are_the_scalar_kernel_to_the_bit() -> None:
+    """With the C library in the lanes (tests/lanes_exact.py), pd's generated lane form on
+    the elastic rope (taut and slack) and on the hook plant: every sample of the state, the
+    input and the plant's states is simulate's."""
+    pd = "controller.kind='pd'"
+    _samples_are_simulates(_draws([*ELASTIC, pd], 2, duration=1.0))
+    _samples_are_simulates(_draws([*ELASTIC, *SLACK, pd], 2, duration=1.0))
+    hook = [load(FIG2, ["duration=1.0", *HOOK, pd, f"plant.m={0.8 + 0.2 * i}"]) for i in range(2)]
+    _samples_are_simulates(hook)
