@@ -904,8 +904,11 @@ class LaneDevices(NamedTuple):
     J: np.ndarray  # scratch: the payload Jacobian (3, 5)
     fric: np.ndarray  # scratch: a friction (3)
     dist: np.ndarray  # scratch: the loads at a step's start (1, 5)
-    model: CraneModel  # the group's runs stacked (contract.stack_models): a plant's arrays
-    ws: Workspace  # each lane's single-run workspace (leading axis LANES), kept over the run
+    # a plant with states of its own (else None: a rigid group's kernels never read them, and
+    # a record of fifty arrays passed to every stage call cost the SIMD forms a third more
+    # time, measured on fig2 RASMC)
+    model: Any  # the group's runs stacked (contract.stack_models): CraneModel, or None
+    ws: Any  # each lane's single-run workspace (leading axis LANES): Workspace, or None
     xe: np.ndarray  # scratch: a whole state [q, qd, z, p] (10 + nz + np)
     pf: np.ndarray  # each lane's failure record of a plant check (LANES, 3)
 
@@ -2342,6 +2345,7 @@ def _devices(arrays: Sequence[Any], tables: np.ndarray) -> LaneDevices:
     nc = first.dist_comps.shape[0]
     npart = first.dist_parts.shape[0]
     sums = np.zeros(3 * npart * LANES)
+    own = int(first.plant_model) != PLANT_RIGID  # a plant with states of its own
     return LaneDevices(
         io=np.zeros((LANES, max(int(first.ctrl_nio), 1))),
         iol=np.zeros(max(int(first.ctrl_nio), 1) * LANES),
@@ -2374,8 +2378,8 @@ def _devices(arrays: Sequence[Any], tables: np.ndarray) -> LaneDevices:
         J=np.zeros((3, 5)),
         fric=np.zeros(3),
         dist=np.zeros((1, 5)),
-        model=_plant_models(arrays),
-        ws=_lane_workspaces(first),
+        model=_plant_models(arrays) if own else None,
+        ws=_lane_workspaces(first) if own else None,
         xe=np.zeros(10 + first.init_z.size + int(first.plant_np)),
         pf=np.zeros((LANES, 3)),
     )
@@ -2384,10 +2388,7 @@ def _devices(arrays: Sequence[Any], tables: np.ndarray) -> LaneDevices:
 def _plant_models(arrays: Sequence[Any]) -> CraneModel:
     """The group's runs stacked (:func:`~jibsway.engine.contract.stack_models`), which the
     plant stage reads a run's model from (:func:`_make_plant_stage`); their sensor noise
-    left out (the plant does not read it; the lanes hold a block's).  A rigid group's
-    stage reads none: its first run alone."""
-    if int(arrays[0].plant_model) == PLANT_RIGID:
-        arrays = arrays[:1]
+    left out (the plant does not read it; the lanes hold a block's)."""
     return stack_models([a._replace(sensor_noise=np.zeros((1, 10))) for a in arrays])
 
 
