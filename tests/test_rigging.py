@@ -627,7 +627,7 @@ def test_a_batch_runs_a_sling_apart_and_off_the_lanes() -> None:
     # stacked with the single pendulum, the sling would run the first run's plant
     assert route_batch(systems, options, models, policy="never").single == ((0, 2), (1,))
     assert route_batch(systems, options, models, policy="generic").lanes == ((0, 2), (1,))
-    auto = route_batch(systems, options, models)  # the sling slower in the lanes: single
+    auto = route_batch(systems, options, models)  # no faster in the lanes: single
     assert auto.lanes == ((0, 2),) and auto.single == ((1,),), auto
 
 

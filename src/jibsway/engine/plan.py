@@ -71,20 +71,20 @@ padded block is one per controller at most.
 One cost rule: under ``"auto"`` the plants with states of their own (the elastic rope and
 the hook and sling, :mod:`jibsway.model.plants`) stay on the single-run loop although the
 lanes cover them (:data:`PLANT_SLOWER`): their lane stage calls the plant's scalar kernel
-lane by lane, and a lane run costs more than a single one.  ``"generic"`` runs them in the
+lane by lane, and a lane run costs as much as a single one or more.  ``"generic"`` runs them in the
 lanes (for comparisons; with a lane-by-lane controller the numbers are the single run's to
 the bit, tests/test_lanes_plants.py)."""
 
 PLANT_SLOWER = (
-    "the elastic rope and the hook and sling run slower in the lanes than on the single-run "
+    "the elastic rope and the hook and sling run no faster in the lanes than on the single-run "
     "loop (their plant's kernel is called lane by lane; measured, fig2, CPU ms per run in "
-    "lanes / single: elastic rasmc 66-80 / 51-67, pd 44 / 29; hook rasmc 63-77 / 64-78, "
-    "pd 46-49 / 39): policy 'generic' runs them there"
+    "lanes / single: elastic rasmc 35 / 22, pd 19 / 10; hook rasmc 42 / 42, and under load "
+    "hook pd 46-49 / 39): policy 'generic' runs them there"
 )
 """Why :func:`route_batch` keeps a covered run of a plant with states of its own off the
 lanes under the ``"auto"`` policy (:data:`LANE_POLICIES`; benchmarks/bench_lanes.py
-``--plants``, 2026-12-25, the project's 2-core AVX-512 machine shared with a test run and a
-CI run)."""
+``--plants``, 2026-12-25, the project's 2-core AVX-512 machine at load 0.5, and at load 3
+to 5 with a test run and a CI run: elastic rasmc 66-80 / 51-67, pd 44 / 29)."""
 
 
 @dataclass(frozen=True)
@@ -354,7 +354,7 @@ def route_batch(
         # covered_by_lanes with the plan at hand
         refused[i] = lanes_refuse(models[i], plan.options.mode == "sampled")
         if not refused[i] and policy == "auto" and models[i].plant_model != PLANT_RIGID:
-            refused[i] = PLANT_SLOWER  # covered, but slower there: the cost rule
+            refused[i] = PLANT_SLOWER  # covered, but no faster there: the cost rule
         user = _user_function(systems[i])
         if user is not None and (policy == "never" or refused[i]):  # its own loop, alone
             alone.append(i)
