@@ -248,26 +248,36 @@ def check_exact_lanes_are_the_scalar_kernel_to_the_bit(kinds: tuple[str, ...]) -
         _samples_are_simulates(group)
 
 
-def _samples_are_simulates(group: list) -> None:
-    """``group`` through the lanes in one group, its trajectories kept: every state and
-    input sample equals simulate's."""
-    got: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+def _samples_are_simulates(
+    group: list, form: int | None = None, label: str = ""
+) -> dict[int, tuple[np.ndarray, ...]]:
+    """``group`` through the lanes in one group (in the lane form ``form``, None: the one
+    the lanes choose), its trajectories kept: every state and input sample, and a plant's
+    own states (the elastic rope's, the sling's), equals simulate's (``label`` names the
+    case in a failure).  Returns the lanes' samples per run."""
+    got: dict[int, tuple[np.ndarray, ...]] = {}
 
-    def keep(r: int, last: int, x: np.ndarray, u: np.ndarray) -> None:
-        got[r] = (x.copy(), u.copy())
+    def keep(r: int, last: int, x: np.ndarray, u: np.ndarray, *p: np.ndarray) -> None:
+        got[r] = (x.copy(), u.copy(), *(a.copy() for a in p))
 
+    models = [make_model(s.system, s.options) for s in group]
+    forms = () if form is None else (form,)
     lanes.run_group(
-        [make_model(s.system, s.options) for s in group],
-        np.stack([s.system.limits.table() for s in group]),
+        models,
+        np.stack([m.event_table for m in models]),
         group[0].options.n_steps,
         group[0].options.dt,
         group[0].options.theta2_limit,
         keep,
+        *forms,
     )
     for r, sc in enumerate(group):
         res = simulate(sc.system, sc.options)
-        np.testing.assert_array_equal(got[r][0], res.x)
-        np.testing.assert_array_equal(got[r][1], res.u)
+        np.testing.assert_array_equal(got[r][0], res.x, err_msg=label)
+        np.testing.assert_array_equal(got[r][1], res.u, err_msg=label)
+        if len(got[r]) > 2:
+            np.testing.assert_array_equal(got[r][2], res.p, err_msg=label)
+    return got
 
 
 FIG6 = FIG2.with_name("fig6.toml")

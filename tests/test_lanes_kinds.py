@@ -10,12 +10,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from test_lanes import _samples_are_simulates
 
 from jibsway.controllers.residual import ResidualController
 from jibsway.engine import batch, lanes
 from jibsway.engine.contract import make_model
 from jibsway.engine.plan import covered_by_lanes
-from jibsway.engine.simulate import simulate
 from jibsway.model.drives import A_MODE, MODE_SPEED
 from jibsway.scenario import load
 
@@ -190,25 +190,7 @@ def check_exact_generic_lanes_are_the_scalar_kernel_to_the_bit(kinds: tuple[str,
     cases = [[f"controller.kind='{k}'"] for k in kinds]
     cases += [["controller.kind='rasmc'", *EFFECTS[e]] for e in sorted(EFFECTS)]
     for sets in cases:
-        group = _runs(sets, 2, 2.5)
-        got: dict[int, tuple[np.ndarray, np.ndarray]] = {}
-
-        def keep(r: int, last: int, x: np.ndarray, u: np.ndarray) -> None:
-            got[r] = (x.copy(), u.copy())  # noqa: B023
-
-        lanes.run_group(
-            [make_model(s.system, s.options) for s in group],
-            np.stack([s.system.limits.table() for s in group]),
-            group[0].options.n_steps,
-            group[0].options.dt,
-            group[0].options.theta2_limit,
-            keep,
-            lanes.CTL_GENERIC,
-        )
-        for r, sc in enumerate(group):
-            res = simulate(sc.system, sc.options)
-            np.testing.assert_array_equal(got[r][0], res.x, err_msg=str(sets))
-            np.testing.assert_array_equal(got[r][1], res.u, err_msg=str(sets))
+        _samples_are_simulates(_runs(sets, 2, 2.5), lanes.CTL_GENERIC, str(sets))
 
 
 def test_speed_references_that_differ_only_in_their_knots_stay_apart_in_a_block() -> None:

@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from test_lanes import _samples_are_simulates
 from test_lanes_kinds import EFFECTS
 
 from jibsway.engine import batch, lanes
@@ -80,32 +81,6 @@ def _compare(scs: list) -> list:
             else:
                 assert a.metrics[k] == pytest.approx(v, rel=REL, abs=1e-12), k
     return lane
-
-
-def _samples_are_simulates(group: list) -> dict[int, tuple[np.ndarray, ...]]:
-    """``group`` through the lanes in one group, its trajectories kept: every state, input
-    and plant state sample equals simulate's (a lane-by-lane controller on the plant's own
-    kernel: the scalar arithmetic, to the bit)."""
-    got: dict[int, tuple[np.ndarray, ...]] = {}
-
-    def keep(r: int, last: int, x: np.ndarray, u: np.ndarray, p: np.ndarray) -> None:
-        got[r] = (x.copy(), u.copy(), p.copy())
-
-    models = [make_model(s.system, s.options) for s in group]
-    lanes.run_group(
-        models,
-        np.stack([m.event_table for m in models]),
-        group[0].options.n_steps,
-        group[0].options.dt,
-        group[0].options.theta2_limit,
-        keep,
-    )
-    for r, sc in enumerate(group):
-        res = simulate(sc.system, sc.options)
-        np.testing.assert_array_equal(got[r][0], res.x)
-        np.testing.assert_array_equal(got[r][1], res.u)
-        np.testing.assert_array_equal(got[r][2], res.p)
-    return got
 
 
 @pytest.mark.parametrize("kind", ["rasmc", "pd"])
