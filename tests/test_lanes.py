@@ -577,9 +577,25 @@ def test_the_slots_are_those_the_lanes_were_built_on() -> None:
         "S_DS": 412, "S_EVD": 417, "S_LIVE": 432, "S_HIT": 433, "S_ACC": 434, "S_FAIL": 435,
         "S_UA": 436, "S_TAU": 439, "S_SC": 444, "S_MY": 448, "S_WIND": 458, "S_WS": 470,
         # the drive trains' slots, added after the hand-numbered ones
-        "S_INERTIA": 474, "S_SEEN": 477, "N_SLOTS": 478,
+        "S_INERTIA": 474, "S_SEEN": 477, "S_PFAIL": 478, "N_SLOTS": 479,
     }  # fmt: skip
-    assert {k: getattr(lanes, k) for k in by_hand} == by_hand
+    # those were numbered for a state of 27 (NX); a plant's own states (model/plants.py)
+    # made it longer since: every address moves by that growth times the state-sized
+    # fields before it (x, the four k, xn, y, kd)
+    grown = lanes.NX - 27
+    assert grown == lanes.NP_MAX
+    blocks = {"S_P": 0, "S_FR": 0, "S_LIM": 0, "S_CP": 0, "S_X": 0, "S_K": 1}
+    order = list(by_hand)
+    for name in order[order.index("S_REF") :]:
+        blocks[name] = 5
+    for name in order[order.index("S_QDD") :]:
+        blocks[name] = 6
+    for name in order[order.index("S_KD") :]:
+        blocks[name] = 7
+    for name in order[order.index("S_RS") :]:
+        blocks[name] = 8
+    expected = {k: v + grown * blocks[k] for k, v in by_hand.items()}
+    assert {k: getattr(lanes, k) for k in by_hand} == expected
     assert lanes.SLOTS.size == lanes.N_SLOTS
     # every slot of the table, in address order, with no gap or overlap
     table = lanes.SLOTS.table()
