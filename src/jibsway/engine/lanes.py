@@ -1690,6 +1690,18 @@ class LaneBuffers(NamedTuple):
     out_p: np.ndarray  # (LANES, n + 1 when the states are logged, else 1, np): the plant's
 
 
+@kernel(force_inline=True)
+def _fresh_matrix_scratch(cm: np.ndarray) -> None:
+    """``cm`` (3, 5, 5) as :func:`jibsway.model.kernels.matrix_scratch` makes it: the two
+    matrices zero, the shared table NaN (so that no value is taken from it before it is
+    written)."""
+    for k in range(3):
+        v = math.nan if k == SHARED else 0.0
+        for i in range(5):
+            for j in range(5):
+                cm[k, i, j] = v
+
+
 def _make_entry(ctl: int, lean_form: bool = False, plant: int = PLANT_RIGID) -> Any:
     """The entry kernel of :func:`run_lanes` for the form ``ctl`` (and ``lean_form`` and
     ``plant``, as :func:`_make_stages`): the form is a constant of its closure, so numba
@@ -1746,18 +1758,14 @@ def _make_entry(ctl: int, lean_form: bool = False, plant: int = PLANT_RIGID) -> 
                 for i in range(dev.carry.shape[1]):
                     dev.carry[lane, i] = 0.0
                 dev.carry[lane, C_TPREV] = -math.inf
-                for i in range(75):  # matrix_scratch(): (3, 5, 5), the shared table NaN
-                    _put(dev.cml, i, lane, math.nan if i // 25 == SHARED else 0.0)
-                    dev.cm[lane, i // 25, (i // 5) % 5, i % 5] = (
-                        math.nan if i // 25 == SHARED else 0.0
-                    )
+                _fresh_matrix_scratch(dev.cm[lane])
+                for i in range(75):
+                    _put(dev.cml, i, lane, dev.cm[lane, i // 25, (i // 5) % 5, i % 5])
                 for i in range(cp.shape[1]):
                     _put(dev.cpl, i, lane, cp[runs[lane], i])
         if plant_form:  # each lane's workspace as make_data leaves a run's
             for lane in range(LANES):
-                for i in range(75):  # matrix_scratch(), as for dev.cm above
-                    v = math.nan if i // 25 == SHARED else 0.0
-                    dev.ws.cm[lane, i // 25, (i // 5) % 5, i % 5] = v
+                _fresh_matrix_scratch(dev.ws.cm[lane])
                 for i in range(dev.ws.plant_scratch.shape[1]):
                     dev.ws.plant_scratch[lane, i] = 0.0
                 for i in range(5):
